@@ -1,0 +1,119 @@
+"""Benchmarks that print numbers: ``medoe bench chainball`` (speed) and ``medoe bench chainball-learning``.
+
+Speed: populations of tabular IPPO with the paper's Chainball settings (8 envs per run, n_steps 4,
+16 epochs), trained by the real runner with evaluation (100 episodes every 20k steps), TensorBoard and
+metrics logging and checkpoints at their default periods. Reported per population size: aggregate
+env-steps/s including the updates, the raw environment stepping rate (random actions, no learning), and the
+compile time separately.
+
+Learning: IPPO on the Att and Def drills (4 seeds, 100k steps), and IPPO and MAPPO from scratch on the
+4-agent target (16 seeds, 1M steps), each as its config in ``configs/chainball/`` says.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .config import ConfigError
+from .envs import make_env
+from .runner import Trainer, load_config
+from .runtime import setup_jax
+from .stats import mean_ci95
+
+CONFIGS = Path(__file__).resolve().parents[2] / "configs"
+
+
+def _config_path(name: str) -> Path:
+    path = CONFIGS / name
+    if not path.is_file():
+        raise ConfigError(f"benchmark config {path} not found: run the benchmarks from a clone of the repository")
+    return path
+
+
+def raw_env_rate(env, n_envs: int, n_steps: int = 2000) -> float:
+    """Env-steps/s of stepping ``n_envs`` environments with uniformly random actions (auto-reset on)."""
+    def run(key):
+        obs, state = jax.vmap(env.reset)(jax.random.split(key, n_envs))
+
+        def body(carry, k):
+            state, total = carry
+            k_act, k_env = jax.random.split(k)
+            actions = jax.random.randint(k_act, (n_envs, env.n_agents), 0, env.n_actions)
+            _, state, reward, _, _ = jax.vmap(env.step)(jax.random.split(k_env, n_envs), state, actions)
+            return (state, total + reward.sum()), None
+        (_, total), _ = jax.lax.scan(body, (state, 0.0), jax.random.split(key, n_steps))
+        return total
+    fn = jax.jit(run).lower(jax.random.PRNGKey(0)).compile()
+    jax.block_until_ready(fn(jax.random.PRNGKey(0)))
+    t0 = time.perf_counter()
+    jax.block_until_ready(fn(jax.random.PRNGKey(1)))
+    return n_envs * n_steps / (time.perf_counter() - t0)
+
+
+def chainball_speed(populations=(1, 16, 48, 256), steps_per_run: int | None = None, out: str | None = None):
+    setup_jax()
+    root = Path(out) if out else Path(tempfile.mkdtemp(prefix="medoe-bench-"))
+    print(f"Chainball-11, tabular IPPO, 8 envs/run, n_steps 4, 16 epochs; eval 100 episodes every 20k steps, "
+          f"logging and checkpoints on; {len(jax.devices('cpu'))} CPU device(s)")
+    header = f"{'P':>5} {'steps/run':>10} {'compile s':>10} {'train s':>8} {'env-steps/s (with updates)':>27} " \
+             f"{'per run':>9} {'raw env steps/s':>16}"
+    print(header)
+    rows = []
+    for p in populations:
+        steps = steps_per_run or int(np.clip(round(6_000_000 / p / 20_000) * 20_000, 40_000, 1_000_000))
+        cfg = load_config(_config_path("chainball/ippo.yaml"), [f"seeds={p}", f"total_steps={steps}",
+                                                              "log.progress=off"])
+        trainer = Trainer(cfg, root / f"P{p}", progress="off")
+        summary = trainer.run()
+        rate = summary["timing"]["env_steps_per_s"]
+        raw = raw_env_rate(make_env(cfg.env), p * cfg.algo.n_envs)
+        rows.append({"P": p, "steps_per_run": steps, "compile_s": trainer.compile_time,
+                     "train_s": summary["timing"]["train_s"], "env_steps_per_s": rate, "raw_env_steps_per_s": raw})
+        print(f"{p:>5} {steps:>10,} {trainer.compile_time:>10.1f} {summary['timing']['train_s']:>8.1f} "
+              f"{rate:>27,.0f} {rate / p:>9,.0f} {raw:>16,.0f}", flush=True)
+    print(f"(runs written to {root})")
+    return rows
+
+
+def _arm(label: str, config: str, overrides: list[str], root: Path) -> dict:
+    cfg = load_config(_config_path(config), [*overrides, "log.progress=off"])
+    t0 = time.perf_counter()
+    summary = Trainer(cfg, root / label.replace(" ", "_"), progress="off").run()
+    wall = time.perf_counter() - t0
+    values = [r["eval/normalised_return"] for r in summary["per_run"]]
+    m, ci = mean_ci95(values)
+    row = {"arm": label, "runs": len(values), "steps": summary["steps_per_run"], "mean": float(m),
+           "ci95": float(ci), "min": float(np.min(values)), "max": float(np.max(values)), "wall_s": wall}
+    print(f"{label:<48} {row['runs']:>4} {row['steps']:>10,} {m:>7.3f} ± {ci:.3f}  "
+          f"[{row['min']:.2f}, {row['max']:.2f}] {wall:>7.0f}s", flush=True)
+    return row
+
+
+def chainball_learning(out: str | None = None, quick: bool = False):
+    setup_jax()
+    root = Path(out) if out else Path(tempfile.mkdtemp(prefix="medoe-learning-"))
+    src = ["seeds=2", "total_steps=40000"] if quick else []
+    tgt = ["seeds=4", "total_steps=200000"] if quick else []
+    print("Final normalised return (R - R_min)/(R_max - R_min) of the final 100-episode evaluation, each task "
+          "normalised by its own exact optimum and worst case; mean ± 95% CI over runs [min, max]")
+    print(f"{'arm':<48} {'runs':>4} {'steps':>10} {'return':>15} {'range':>12} {'wall':>8}")
+    rows = [
+        _arm("Att drill, IPPO (as the authors' code ran)", "chainball/att.yaml", src, root),
+        _arm("Def drill, IPPO (as the authors' code ran)", "chainball/def.yaml", src, root),
+        _arm("Att drill, IPPO (paper: 16 epochs, lambda .95)", "chainball/att.yaml",
+             [*src, "algo.n_epochs=16", "algo.gae_lambda=0.95"], root),
+        _arm("Def drill, IPPO (paper: 16 epochs, lambda .95)", "chainball/def.yaml",
+             [*src, "algo.n_epochs=16", "algo.gae_lambda=0.95"], root),
+        _arm("Target, IPPO from scratch (paper: 16 epochs)", "chainball/ippo.yaml", tgt, root),
+        _arm("Target, IPPO from scratch (as the code ran)", "chainball/ippo.yaml",
+             [*tgt, "algo.n_epochs=1", "algo.gae_lambda=1.0"], root),
+        _arm("Target, MAPPO from scratch", "chainball/mappo.yaml", tgt, root),
+    ]
+    print(f"(runs written to {root})")
+    return rows

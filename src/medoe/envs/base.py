@@ -1,0 +1,80 @@
+"""The environment contract shared by every JAX-native environment.
+
+An environment is a Python object holding its (constant) tables; its methods are pure JAX functions of
+one environment instance, so callers ``vmap`` them over environments and over runs:
+
+* ``reset(key) -> (obs, state)``
+* ``step_env(key, state, actions) -> (obs, state, reward, terminated, truncated)`` -- one transition,
+  no reset;
+* ``step(key, state, actions) -> (obs, state, reward, done, info)`` -- the same with auto-reset: when the
+  episode ends, ``obs``/``state`` are those of a fresh episode and ``info`` keeps the final observation
+  (``final_obs``, ``final_global_state``) and why it ended (``terminated``, ``truncated``).
+
+Shapes for one environment: ``obs`` is ``[n_agents, obs_dim]`` float32, ``actions`` ``[n_agents]`` int32,
+``reward`` ``[n_agents]`` float32; ``global_state(state)`` is ``[state_dim]`` (the centralised critic's
+input). ``return_bounds()`` gives the (worst, best) expected *team* return (sum over agents) when the
+environment can compute it, so that returns can be normalised to [0, 1].
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+
+class StepInfo(NamedTuple):
+    terminated: jax.Array
+    truncated: jax.Array
+    final_obs: jax.Array
+    final_global_state: jax.Array
+
+
+class JaxEnv:
+    """Base class: subclasses set the attributes below and implement reset, step_env, global_state."""
+
+    name: str
+    agents: tuple[str, ...]
+    n_actions: int
+    obs_dim: int
+    state_dim: int
+    max_steps: int
+    #: observations are one-hot vectors (so tabular actors and critics apply)
+    one_hot_obs: bool = False
+    #: the global state is a one-hot vector (so a tabular centralised critic applies)
+    one_hot_state: bool = False
+    #: reset draws random numbers (if not, auto-reset needs no key of its own)
+    random_reset: bool = True
+    obs_low: float = -jnp.inf
+    obs_high: float = jnp.inf
+
+    @property
+    def n_agents(self) -> int:
+        return len(self.agents)
+
+    def reset(self, key: jax.Array) -> tuple[jax.Array, Any]:
+        raise NotImplementedError
+
+    def step_env(self, key: jax.Array, state: Any, actions: jax.Array):
+        raise NotImplementedError
+
+    def global_state(self, state: Any) -> jax.Array:
+        raise NotImplementedError
+
+    def return_bounds(self) -> tuple[float, float] | None:
+        return None
+
+    def describe(self) -> dict:
+        """Human-readable facts for ``medoe env describe``."""
+        return {}
+
+    def step(self, key: jax.Array, state: Any, actions: jax.Array):
+        key_step, key_reset = jax.random.split(key) if self.random_reset else (key, key)
+        obs, state, reward, terminated, truncated = self.step_env(key_step, state, actions)
+        done = terminated | truncated
+        info = StepInfo(terminated, truncated, obs, self.global_state(state))
+        reset_obs, reset_state = self.reset(key_reset)
+        obs = jnp.where(done, reset_obs, obs)
+        state = jax.tree_util.tree_map(lambda r, s: jnp.where(done, r, s), reset_state, state)
+        return obs, state, reward, done, info

@@ -1,0 +1,98 @@
+"""Where a training job reports: TensorBoard event files per run, and a progress display.
+
+``TensorBoardWriter`` writes scalar events synchronously (no background thread per run, so a population of
+hundreds of runs costs hundreds of small files, not hundreds of threads). After a resume it writes a
+``SessionLog.START`` at the resumed step, which tells TensorBoard to drop the events of the killed run that
+came after that step.
+
+``Progress`` shows a tqdm bar (steps, steps/s, ETA) on a terminal and plain log lines elsewhere.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+from tensorboardX.event_file_writer import EventsWriter
+from tensorboardX.proto import event_pb2, summary_pb2
+
+
+class TensorBoardWriter:
+    def __init__(self, logdir: str | Path, purge_step: int | None = None):
+        Path(logdir).mkdir(parents=True, exist_ok=True)
+        self._writer = EventsWriter(str(Path(logdir) / "events"))
+        if purge_step is not None:
+            self._writer.write_event(event_pb2.Event(
+                wall_time=time.time(), step=purge_step,
+                session_log=event_pb2.SessionLog(status=event_pb2.SessionLog.START)))
+
+    def scalars(self, step: int, values: dict[str, float]) -> None:
+        summary = summary_pb2.Summary(value=[summary_pb2.Summary.Value(tag=k, simple_value=float(v))
+                                             for k, v in values.items()])
+        self._writer.write_event(event_pb2.Event(wall_time=time.time(), step=int(step), summary=summary))
+
+    def flush(self) -> None:
+        self._writer.flush()
+
+    def close(self) -> None:
+        self._writer.close()
+
+
+def _fmt_rate(x: float) -> str:
+    for unit, scale in (("M", 1e6), ("k", 1e3)):
+        if x >= scale:
+            return f"{x / scale:.2f}{unit}"
+    return f"{x:.0f}"
+
+
+def _fmt_time(s: float) -> str:
+    s = int(max(s, 0))
+    return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}" if s >= 3600 else f"{s // 60}:{s % 60:02d}"
+
+
+class Progress:
+    """Progress of one population: ``total`` env-steps per run, ``runs`` runs."""
+
+    def __init__(self, total: int, runs: int, mode: str = "auto", start: int = 0, stream=None):
+        self.stream = stream or sys.stderr
+        if mode == "auto":
+            mode = "bar" if getattr(self.stream, "isatty", lambda: False)() else "lines"
+        self.mode, self.total, self.runs, self.done = mode, total, runs, start
+        self._t0, self._start = time.perf_counter(), start
+        self._bar = None
+        if mode == "bar":
+            from tqdm import tqdm
+            self._bar = tqdm(total=total, initial=start, unit="step", unit_scale=True, file=self.stream,
+                             dynamic_ncols=True, desc=f"{runs} run{'s' if runs != 1 else ''}")
+
+    def restart_clock(self) -> None:
+        """Measure speed from now (call after compilation)."""
+        self._t0, self._start = time.perf_counter(), self.done
+
+    def rate(self) -> float:
+        """Aggregate env-steps per second over all runs since the clock started."""
+        dt = time.perf_counter() - self._t0
+        return (self.done - self._start) * self.runs / dt if dt > 0 else 0.0
+
+    def update(self, done: int, summary: str = "") -> None:
+        delta, self.done = done - self.done, done
+        if self.mode == "bar":
+            self._bar.update(delta)
+            self._bar.set_postfix_str(f"{_fmt_rate(self.rate())} env-steps/s total {summary}".strip())
+        elif self.mode == "lines":
+            rate = self.rate()
+            eta = (self.total - done) * self.runs / rate if rate > 0 else float("nan")
+            eta_s = _fmt_time(eta) if eta == eta else "?"
+            print(f"[step {done:,}/{self.total:,}] {_fmt_rate(rate)} env-steps/s total, ETA {eta_s}"
+                  f"{'  ' + summary if summary else ''}", file=self.stream, flush=True)
+
+    def message(self, text: str) -> None:
+        if self.mode == "bar":
+            self._bar.write(text, file=self.stream)
+        elif self.mode == "lines":
+            print(text, file=self.stream, flush=True)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()

@@ -1,0 +1,436 @@
+"""Train a population of runs together: ``medoe train``.
+
+A population is every (sweep point, seed) pair of one config. Its runs share one compiled program: the
+runner ``vmap``s the algorithm's ``train_step`` over the runs, loops over updates inside ``jit``, and
+splits the population across the CPU cores (one XLA host device per core) or runs it on a GPU. Every run
+has its own PRNG key derived from its seed alone, so its results do not depend on which other runs share
+the population or on how it is split across devices.
+
+Between compiled chunks of updates the host evaluates, logs and checkpoints at the configured periods.
+A checkpoint holds the whole population state (parameters, optimiser, environments, PRNG keys) and the
+host's running sums, so ``resume`` continues exactly where the checkpoint left off.
+
+Output directory::
+
+    config.yaml          the resolved config       population.json   runs, seeds and hyperparameters
+    run-000/metrics.jsonl, ...                     tensorboard/run-000/, ...
+    checkpoints/update-000031250.npz               summary.json      final evaluation of every run
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+import time
+from pathlib import Path
+from typing import Any, Literal
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from . import __version__
+from .algos.ppo import HYPER_FIELDS, PPO, Hyper, PPOConfig
+from .config import ConfigError, config_hash, convert, dump_yaml, field_info, from_dict, param, to_dict
+from .envs import EnvConfig, env_config, make_env
+from .io import CheckpointError, JsonlWriter, load_pytree, save_pytree, write_json, write_text
+from .monitor import Progress, TensorBoardWriter
+from .runtime import setup_jax
+from .stats import mean_ci95
+
+
+@dataclasses.dataclass
+class EvalConfig:
+    period: int = param(20_000, ge=0, doc="evaluate every this many env steps per run (0 = at the end only)")
+    episodes: int = param(100, ge=1, doc="episodes per evaluation, run side by side")
+    greedy: bool = param(False, doc="act greedily instead of sampling")
+    temperature: float | None = param(None, gt=0, doc="sampling temperature (null = algo.temperature)")
+    at_start: bool = param(True, doc="also evaluate before training")
+
+
+@dataclasses.dataclass
+class CheckpointConfig:
+    period: int = param(100_000, ge=0, doc="checkpoint every this many env steps per run (0 = at the end only)")
+    keep: int = param(2, ge=1, doc="checkpoints kept (the newest)")
+
+
+@dataclasses.dataclass
+class LogConfig:
+    period: int | None = param(None, ge=1, doc="log training statistics every this many steps (null = eval period)")
+    tensorboard: bool = param(True, doc="write TensorBoard event files")
+    progress: Literal["auto", "bar", "lines", "off"] = param("auto", doc="auto: a bar on a terminal, else lines")
+    max_chunk_updates: int = param(2000, ge=1, doc="at most this many updates per compiled call")
+
+
+@dataclasses.dataclass
+class TrainConfig:
+    name: str = param("train", doc="experiment name: results go to out_dir/name/<date-time>")
+    env: EnvConfig = param(default_factory=lambda: env_config("chainball-11"))
+    algo: PPOConfig = param(default_factory=PPOConfig)
+    seed: int = param(0, ge=0, doc="seed of the first run; run k of each sweep point has seed + k")
+    seeds: int = param(1, ge=1, doc="runs per sweep point")
+    sweep: dict[str, list[Any]] = param({}, doc="algo.<hyperparameter> -> values, crossed with the seeds")
+    total_steps: int = param(1_000_000, ge=1, doc="env steps per run")
+    eval: EvalConfig = param(default_factory=EvalConfig)
+    checkpoint: CheckpointConfig = param(default_factory=CheckpointConfig)
+    log: LogConfig = param(default_factory=LogConfig)
+    out_dir: str = param("runs", doc="root folder of results")
+    device: Literal["cpu", "gpu", "auto"] = param("cpu", doc="where to run; auto = JAX's default backend")
+    cpu_devices: int | None = param(None, ge=1, doc="CPU cores to split the population over (null = all)")
+
+    def validate(self, path: str) -> None:
+        allowed = [f"algo.{f}" for f in HYPER_FIELDS]
+        for key, values in self.sweep.items():
+            if key not in allowed:
+                raise ConfigError(f"sweep.{key}: unknown hyperparameter; allowed: {', '.join(allowed)}")
+            if not values:
+                raise ConfigError(f"sweep.{key}: got an empty list; expected at least one value")
+            tp, meta = field_info(PPOConfig, key.split(".", 1)[1])
+            self.sweep[key] = [convert(tp, v, f"sweep.{key}[{i}]", meta) for i, v in enumerate(values)]
+
+
+def load_config(path: str | Path | None, overrides=()) -> TrainConfig:
+    from .config import apply_overrides, load_yaml
+    data = load_yaml(path) if path is not None else {}
+    if path is not None and "name" not in data:
+        data["name"] = Path(path).stem
+    return from_dict(TrainConfig, apply_overrides(data, overrides))
+
+
+@dataclasses.dataclass
+class RunSpec:
+    index: int
+    name: str
+    seed: int
+    hyper: dict
+
+
+def population(cfg: TrainConfig) -> list[RunSpec]:
+    keys = list(cfg.sweep)
+    grid = list(itertools.product(*(cfg.sweep[k] for k in keys))) or [()]
+    runs = []
+    for point in grid:
+        hyper = {k.split(".", 1)[1]: float(v) for k, v in zip(keys, point)}
+        for s in range(cfg.seeds):
+            i = len(runs)
+            runs.append(RunSpec(i, f"run-{i:03d}", cfg.seed + s, hyper))
+    return runs
+
+
+def select_devices(cfg: TrainConfig) -> list:
+    if cfg.device == "gpu":
+        try:
+            devices = jax.devices("gpu")
+        except RuntimeError:
+            raise ConfigError("device: got 'gpu' but JAX finds no GPU; expected 'cpu' or 'auto' "
+                              "(install a CUDA build of jax to use a GPU)") from None
+    elif cfg.device == "cpu":
+        devices = jax.devices("cpu")
+    else:
+        devices = jax.devices()
+    if devices[0].platform == "cpu" and cfg.cpu_devices is not None:
+        devices = devices[:cfg.cpu_devices]
+    return devices
+
+
+def _next_multiple(u: int, period: int) -> int:
+    return (u // period + 1) * period
+
+
+class Trainer:
+    """One population of one config, writing to ``out``."""
+
+    def __init__(self, cfg: TrainConfig, out: str | Path, resume: bool = False, progress: str | None = None):
+        setup_jax()
+        self.cfg, self.out, self.resume = cfg, Path(out), resume
+        self.progress_mode = progress or cfg.log.progress
+        self.env = make_env(cfg.env)
+        self.algo = PPO(cfg.algo, self.env)
+        self.runs = population(cfg)
+        self.n_runs = len(self.runs)
+        self.bounds = self.env.return_bounds()
+
+        spu = self.algo.steps_per_update
+        self.steps_per_update = spu
+        self.total_updates = math.ceil(cfg.total_steps / spu)
+
+        def period(steps):
+            return self.total_updates if not steps else max(1, math.ceil(steps / spu))
+        self.eval_every = period(cfg.eval.period)
+        self.ckpt_every = period(cfg.checkpoint.period)
+        self.log_every = period(cfg.log.period if cfg.log.period is not None else cfg.eval.period)
+
+        # Split the population over the devices, padding it with copies of its last run. XLA computes a
+        # matrix product batched over one run by another routine than over several, which rounds
+        # differently, so with MLPs every device holds at least two runs: then a run's numbers never depend
+        # on the population it is part of. (Tables involve no matrix products.)
+        devices = select_devices(cfg)
+        min_share = 1 if self.algo.actor.tabular and self.algo.critic.tabular else 2
+        n_dev = min(len(devices), math.ceil(self.n_runs / min_share))
+        self.padded = max(math.ceil(self.n_runs / n_dev), min_share) * n_dev
+        self.mesh = Mesh(np.array(devices[:n_dev]), ("pop",))
+        self.sharding = NamedSharding(self.mesh, PartitionSpec("pop"))
+        specs = self.runs + [self.runs[-1]] * (self.padded - self.n_runs)
+        self.hyper = Hyper(**{f: np.array([r.hyper.get(f, getattr(cfg.algo, f)) for r in specs], np.float32)
+                              for f in HYPER_FIELDS})
+        roots = jax.vmap(jax.random.PRNGKey)(jnp.array([r.seed for r in specs], jnp.uint32))
+        self._init_keys = np.asarray(jax.vmap(lambda k: jax.random.fold_in(k, 0))(roots))
+        self._eval_roots = np.asarray(jax.vmap(lambda k: jax.random.fold_in(k, 1))(roots))
+        self.compile_time = 0.0
+        self._build()
+
+    # ---- compiled programs ----------------------------------------------------------------------------------
+    def _build(self) -> None:
+        algo, cfg = self.algo, self.cfg
+        stat_shapes = jax.eval_shape(
+            lambda: algo.train_step(algo.init(jax.random.PRNGKey(0)), Hyper.from_config(cfg.algo))[1])
+        self.stat_names = sorted(stat_shapes)
+
+        def chunk(states, hp, n_updates):
+            states = states._replace(episodes=states.episodes.cleared())
+            sums = {k: jnp.zeros((self.padded,)) for k in self.stat_names}
+
+            def body(_, carry):
+                s, acc = carry
+                s, stats = jax.vmap(algo.train_step)(s, hp)
+                return s, {k: acc[k] + stats[k] for k in acc}
+            return jax.lax.fori_loop(0, n_updates, body, (states, sums))
+
+        temperature = cfg.eval.temperature
+
+        def evaluate(actor_params, hp, eval_roots, update):
+            def one(params, h, root):
+                t = h.temperature if temperature is None else jnp.float32(temperature)
+                return algo.evaluate(params, h, jax.random.fold_in(root, update), cfg.eval.episodes,
+                                     cfg.eval.greedy, t)
+            return jax.vmap(one)(actor_params, hp, eval_roots)
+
+        shard = self._shard
+        self._init_fn = jax.jit(jax.vmap(algo.init), out_shardings=self.sharding)
+        states = self._init_fn(shard(self._init_keys))
+        hp = shard(self.hyper)
+        t0 = time.perf_counter()
+        self._chunk_fn = jax.jit(chunk, donate_argnums=0).lower(states, hp, np.int32(1)).compile()
+        self._eval_fn = jax.jit(evaluate).lower(states.params["actor"], hp, shard(self._eval_roots),
+                                                np.int32(0)).compile()
+        self.compile_time = time.perf_counter() - t0
+        self._fresh_states = states
+
+    def _shard(self, tree):
+        return jax.device_put(tree, self.sharding)
+
+    # ---- checkpoints ---------------------------------------------------------------------------------------
+    def _zero_acc(self) -> dict:
+        n = self.env.n_agents
+        return {"updates": np.zeros((), np.int64), "stats": {k: np.zeros(self.padded) for k in self.stat_names},
+                "ep_return": np.zeros((self.padded, n)), "ep_length": np.zeros(self.padded),
+                "ep_count": np.zeros(self.padded)}
+
+    def _checkpoint_path(self, update: int) -> Path:
+        return self.out / "checkpoints" / f"update-{update:09d}.npz"
+
+    def _save_checkpoint(self, update: int, states, acc) -> None:
+        tree = {"state": jax.device_get(states), "acc": acc}
+        meta = {"update": update, "config_hash": config_hash(self.cfg), "version": __version__}
+        save_pytree(self._checkpoint_path(update), tree, meta)
+        kept = sorted((self.out / "checkpoints").glob("update-*.npz"))
+        for old in kept[:-self.cfg.checkpoint.keep]:
+            old.unlink(missing_ok=True)
+
+    def _load_latest(self):
+        template = {"state": jax.device_get(self._fresh_states), "acc": self._zero_acc()}
+        for path in sorted((self.out / "checkpoints").glob("update-*.npz"), reverse=True):
+            try:
+                tree, meta = load_pytree(path, template)
+            except CheckpointError as err:
+                self._say(f"skipping unreadable checkpoint: {err}")
+                continue
+            if meta.get("config_hash") != config_hash(self.cfg):
+                raise ConfigError(f"{path} was written by a different config; resume with the run's own "
+                                  f"config.yaml")
+            return int(meta["update"]), tree
+        return 0, None
+
+    def _say(self, text: str) -> None:
+        if self.progress_mode != "off":
+            print(text, flush=True)
+
+    # ---- metrics -------------------------------------------------------------------------------------------
+    def _eval_rows(self, returns: np.ndarray) -> list[dict]:
+        team = returns.sum(axis=-1)                 # [P, episodes]
+        rows = []
+        for i in range(self.n_runs):
+            row = {"eval/team_return": float(team[i].mean()), "eval/team_return_std": float(team[i].std()),
+                   "eval/team_return_min": float(team[i].min()), "eval/team_return_max": float(team[i].max())}
+            for a, agent in enumerate(self.env.agents):
+                row[f"eval/return/{agent}"] = float(returns[i, :, a].mean())
+            if self.bounds is not None:
+                lo, hi = self.bounds
+                row["eval/normalised_return"] = (row["eval/team_return"] - lo) / (hi - lo)
+            rows.append(row)
+        return rows
+
+    def _train_rows(self, acc: dict) -> list[dict]:
+        rows = []
+        n_upd = max(int(acc["updates"]), 1)
+        for i in range(self.n_runs):
+            row = {f"train/{k}": float(acc["stats"][k][i] / n_upd) for k in self.stat_names}
+            count = acc["ep_count"][i]
+            row["train/episodes"] = int(count)
+            if count > 0:
+                row["train/team_return"] = float(acc["ep_return"][i].sum() / count)
+                row["train/episode_length"] = float(acc["ep_length"][i] / count)
+            rows.append(row)
+        return rows
+
+    # ---- the loop ------------------------------------------------------------------------------------------
+    def run(self) -> dict:
+        cfg, out = self.cfg, self.out
+        out.mkdir(parents=True, exist_ok=True)
+        start, loaded = (0, None)
+        if self.resume:
+            saved = out / "config.yaml"
+            if saved.exists() and saved.read_text() != dump_yaml(cfg):
+                raise ConfigError(f"{saved} differs from the config given; resume without a config or with "
+                                  f"the same one")
+            start, loaded = self._load_latest()
+        write_text(out / "config.yaml", dump_yaml(cfg))
+        write_json(out / "population.json", {
+            "runs": [dataclasses.asdict(r) for r in self.runs], "padded_to": self.padded,
+            "devices": [str(d) for d in self.mesh.devices.flat], "steps_per_update": self.steps_per_update,
+            "total_updates": self.total_updates})
+
+        if loaded is not None:
+            states, acc = self._shard(loaded["state"]), loaded["acc"]
+        else:
+            states, acc = self._fresh_states, self._zero_acc()
+        keep_step = start * self.steps_per_update if loaded is not None else None
+        if keep_step is None and self.resume:
+            keep_step = -1
+        writers = [JsonlWriter(out / r.name / "metrics.jsonl", keep_step) for r in self.runs]
+        tboards = ([TensorBoardWriter(out / "tensorboard" / r.name, keep_step + 1 if keep_step is not None else None)
+                    for r in self.runs] if cfg.log.tensorboard else [])
+        hp, eval_roots = self._shard(self.hyper), self._shard(self._eval_roots)
+        progress = Progress(self.total_updates * self.steps_per_update, self.n_runs, self.progress_mode,
+                            start * self.steps_per_update)
+        if loaded is not None:
+            progress.message(f"resuming from update {start:,} (step {start * self.steps_per_update:,})"
+                             + ("; already complete" if start == self.total_updates else ""))
+        progress.message(f"compiled in {self.compile_time:.1f}s; {self.n_runs} runs on "
+                         f"{self.mesh.devices.size} {self.mesh.devices.flat[0].platform} device(s)")
+        final_eval: list[dict] = [{} for _ in self.runs]
+        t_start = time.perf_counter()
+
+        def emit(update: int, eval_rows, train_rows):
+            step = update * self.steps_per_update
+            for i, r in enumerate(self.runs):
+                row = {"step": step, "update": update}
+                if train_rows:
+                    row.update(train_rows[i])
+                if eval_rows:
+                    row.update(eval_rows[i])
+                writers[i].write(row)
+                if tboards:
+                    tboards[i].scalars(step, {k: v for k, v in row.items() if k not in ("step", "update")})
+            for tb in tboards:
+                tb.flush()
+
+        def evaluate(update: int):
+            returns = np.asarray(self._eval_fn(states.params["actor"], hp, eval_roots, np.int32(update)))
+            return self._eval_rows(returns[: self.n_runs])
+
+        def summary_text(rows):
+            key = "eval/normalised_return" if self.bounds is not None else "eval/team_return"
+            m, ci = mean_ci95([r[key] for r in rows])
+            return f"{'normalised' if self.bounds is not None else 'team'} return {m:.3f} ± {ci:.3f}"
+
+        update = start
+        if update == 0 and cfg.eval.at_start and loaded is None:
+            rows = evaluate(0)
+            emit(0, rows, None)
+            progress.message(f"[step 0] {summary_text(rows)}")
+        progress.restart_clock()
+        while update < self.total_updates:
+            target = min(self.total_updates, update + cfg.log.max_chunk_updates,
+                         _next_multiple(update, self.eval_every), _next_multiple(update, self.ckpt_every),
+                         _next_multiple(update, self.log_every))
+            states, sums = self._chunk_fn(states, hp, np.int32(target - update))
+            sums = jax.device_get(sums)
+            episodes = jax.device_get(states.episodes)
+            acc["updates"] = acc["updates"] + (target - update)
+            for k in self.stat_names:
+                acc["stats"][k] = acc["stats"][k] + sums[k]
+            acc["ep_return"] = acc["ep_return"] + episodes.return_sum
+            acc["ep_length"] = acc["ep_length"] + episodes.length_sum
+            acc["ep_count"] = acc["ep_count"] + episodes.count
+            update = target
+            done = update == self.total_updates
+            train_rows = eval_rows = None
+            if update % self.log_every == 0 or done:
+                train_rows, acc = self._train_rows(acc), self._zero_acc()
+            if update % self.eval_every == 0 or done:
+                eval_rows = evaluate(update)
+            if train_rows or eval_rows:
+                emit(update, eval_rows, train_rows)
+            if update % self.ckpt_every == 0 or done:
+                self._save_checkpoint(update, states, acc)
+            progress.update(update * self.steps_per_update, summary_text(eval_rows) if eval_rows else "")
+            if eval_rows:
+                final_eval = eval_rows
+        progress.close()
+        wall = time.perf_counter() - t_start
+        for w in writers:
+            w.close()
+        for tb in tboards:
+            tb.close()
+        if not any(final_eval) and loaded is not None:      # resumed an already finished run
+            final_eval = evaluate(update)
+        return self._write_summary(final_eval, wall, (update - start) * self.steps_per_update)
+
+    def _write_summary(self, final_eval: list[dict], wall: float, steps_done: int) -> dict:
+        key = "eval/normalised_return" if self.bounds is not None else "eval/team_return"
+        values = [r.get(key, float("nan")) for r in final_eval]
+        m, ci = mean_ci95(values)
+        summary = {
+            "name": self.cfg.name, "env": self.cfg.env.id, "algo": self.cfg.algo.name,
+            "steps_per_run": self.total_updates * self.steps_per_update, "runs": self.n_runs,
+            "return_bounds": list(self.bounds) if self.bounds is not None else None,
+            "final": {"metric": key, "mean": float(m), "ci95": float(ci)},
+            "timing": {"compile_s": self.compile_time, "train_s": wall,
+                       "env_steps_per_s": steps_done * self.n_runs / wall if wall > 0 else None},
+            "per_run": [{"name": r.name, "seed": r.seed, "hyper": r.hyper, **e}
+                        for r, e in zip(self.runs, final_eval)],
+        }
+        write_json(self.out / "summary.json", summary)
+        return summary
+
+
+def load_checkpoint(run_dir: str | Path, update: int | None = None) -> tuple[int, dict]:
+    """(update, state) of a run directory's latest (or given) checkpoint, as numpy arrays with a leading run
+    axis (padded runs included; population.json says which are real)."""
+    folder = Path(run_dir) / "checkpoints"
+    paths = sorted(folder.glob("update-*.npz"))
+    if update is not None:
+        paths = [p for p in paths if p.name == f"update-{update:09d}.npz"]
+    if not paths:
+        raise CheckpointError(f"{folder}: no checkpoint{'' if update is None else f' at update {update}'}")
+    with np.load(paths[-1], allow_pickle=False) as data:
+        arrays = {k: data[k] for k in data.files if k != "__meta__"}
+    state: dict = {}
+    for key, value in arrays.items():
+        node = state
+        *parents, leaf = key.split("/")
+        for part in parents:
+            node = node.setdefault(part, {})
+        node[leaf] = value
+    return int(paths[-1].stem.split("-")[1]), state
+
+
+def default_out_dir(cfg: TrainConfig) -> Path:
+    return Path(cfg.out_dir) / cfg.name / time.strftime("%Y%m%d-%H%M%S")
+
+
+__all__ = ["TrainConfig", "EvalConfig", "CheckpointConfig", "LogConfig", "Trainer", "load_config", "population",
+           "to_dict"]

@@ -1,0 +1,77 @@
+"""Typed configs: YAML loading, dotted overrides, and errors that name the key, the value and what is allowed."""
+
+from pathlib import Path
+
+import pytest
+
+from medoe.config import ConfigError, apply_overrides, dump_yaml, from_dict, yaml_load
+from medoe.runner import TrainConfig, load_config, population
+
+ROOT = Path(__file__).resolve().parents[1]
+IPPO = ROOT / "configs/chainball/ippo.yaml"
+
+
+def test_every_shipped_config_loads():
+    for path in sorted((ROOT / "configs").rglob("*.yaml")):
+        cfg = load_config(path)
+        assert cfg.name
+
+
+def test_overrides_reach_nested_fields_and_parse_values():
+    cfg = load_config(IPPO, ["algo.lr_actor=0.01", "seeds=16", "algo.actor.kind=mlp", "algo.actor.hidden=[32, 16]",
+                             "env.spawn=5", "eval.greedy=true", "algo.ent_coef=1e-3", "log.progress=off"])
+    assert cfg.algo.lr_actor == 0.01 and cfg.seeds == 16 and cfg.algo.actor.hidden == [32, 16]
+    assert cfg.env.spawn == 5 and cfg.eval.greedy is True and cfg.algo.ent_coef == 0.001
+    assert cfg.log.progress == "off"
+    assert cfg.name == "chainball-ippo"
+
+
+def test_resolved_config_round_trips():
+    cfg = load_config(IPPO, ["env.id=chainball-11-att", "sweep={algo.lr_actor: [0.01, 0.02]}"])
+    again = from_dict(TrainConfig, yaml_load(dump_yaml(cfg)))
+    assert again == cfg
+    assert again.env.roles == [2, 3]
+
+
+@pytest.mark.parametrize("override,message", [
+    ("algo.lr_actr=0.01", r"algo.lr_actr: unknown key; allowed keys in algo: .*lr_actor"),
+    ("algo.lr_actor=fast", r"algo.lr_actor: got 'fast'; expected a number > 0"),
+    ("algo.lr_actor=-1", r"algo.lr_actor: got -1; expected a number > 0"),
+    ("algo.gamma=1.5", r"algo.gamma: got 1.5; expected a number >= 0 and <= 1"),
+    ("seeds=0", r"seeds: got 0; expected an integer >= 1"),
+    ("seeds=2.5", r"seeds: got 2.5; expected an integer >= 1"),
+    ("algo.name=vdn", r"algo.name: got 'vdn'; expected one of 'ippo', 'mappo'"),
+    ("algo.normalize_advantages=maybe", r"algo.normalize_advantages: got 'maybe'; expected true or false"),
+    ("algo.n_minibatches=3", r"algo.n_minibatches: got 3; expected a divisor of n_envs \* n_steps = 32"),
+    ("env.id=overcooked", r"env.id: got 'overcooked'; expected one of chainball-11"),
+    ("env.terminal_states=[6]", r"env.spawn: 6 is listed in terminal_states"),
+    ("sweep={algo.n_epochs: [1, 2]}", r"sweep.algo.n_epochs: unknown hyperparameter; allowed: algo.lr_actor"),
+    ("sweep={algo.lr_actor: [0.1, -2]}", r"sweep.algo.lr_actor\[1\]: got -2; expected a number > 0"),
+    ("algo.actor.hidden=[0]", r"algo.actor.hidden: got \[0\]; expected positive layer sizes"),
+    ("eval=3", r"eval: got 3; expected a mapping"),
+])
+def test_bad_values_fail_with_the_key_the_value_and_what_is_allowed(override, message):
+    with pytest.raises(ConfigError, match=message):
+        load_config(IPPO, [override])
+
+
+def test_malformed_overrides_and_files():
+    with pytest.raises(ConfigError, match="expected KEY=VALUE"):
+        apply_overrides({}, ["seeds"])
+    with pytest.raises(ConfigError, match="seeds is a value, not a section"):
+        apply_overrides({"seeds": 1}, ["seeds.x=1"])
+    with pytest.raises(ConfigError, match="does not exist"):
+        load_config("no/such/file.yaml")
+
+
+def test_population_crosses_sweep_and_seeds():
+    cfg = load_config(IPPO, ["seeds=3", "seed=10", "sweep={algo.lr_actor: [0.1, 0.2], algo.ent_coef: [0.0, 0.01]}"])
+    runs = population(cfg)
+    assert len(runs) == 12
+    assert [r.seed for r in runs[:3]] == [10, 11, 12]
+    assert runs[0].hyper == {"lr_actor": 0.1, "ent_coef": 0.0} and runs[-1].hyper == {"lr_actor": 0.2, "ent_coef": 0.01}
+    assert [r.name for r in runs[:2]] == ["run-000", "run-001"]
+
+
+def test_yaml_one_point_one_pitfalls_are_avoided():
+    assert yaml_load("a: off\nb: 1e-3\nc: no") == {"a": "off", "b": 0.001, "c": "no"}

@@ -1,0 +1,125 @@
+"""The PPO core: GAE against hand-computed values, the two loss forms, shapes of IPPO/MAPPO/MLP updates."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from medoe.algos.ppo import PPO, Hyper, PPOConfig, gae
+from medoe.envs import env_config, make_env
+from medoe.nets import NetConfig
+
+
+def hand_gae(r, v, nv, done, term, gamma, lam, leak=False):
+    T = len(r)
+    adv, ret = np.zeros(T), np.zeros(T)
+    a_next, g_next = 0.0, nv[-1]
+    for t in reversed(range(T)):
+        boot = 0.0 if term[t] else nv[t]
+        delta = r[t] + gamma * boot - v[t]
+        a_next = delta + gamma * lam * (a_next if leak else (1 - done[t]) * a_next)
+        g = r[t] + gamma * (0.0 if term[t] else (nv[t] if done[t] else g_next))
+        adv[t], ret[t] = a_next, g
+        g_next = g
+    return adv, ret
+
+
+def test_gae_hand_computed_case():
+    # 5 steps; the episode ends at t=1 (terminated) and the window ends mid-episode.
+    r = np.array([0.0, 1.0, 0.0, 0.0, -1.0])
+    v = np.array([0.5, 0.8, 0.1, 0.2, 0.3])
+    nv = np.array([0.8, 9.9, 0.2, 0.3, 0.4])       # 9.9 is the final obs value: must not be used (terminated)
+    done = np.array([0, 1, 0, 0, 0])
+    gamma, lam = 0.9, 0.8
+    # by hand: t=4: delta = -1 + .9*.4 - .3 = -0.94; A4 = -0.94; G4 = -1 + .9*.4 = -0.64
+    # t=3: delta = 0 + .9*.3 - .2 = .07; A3 = .07 + .72*(-0.94) = -0.6068; G3 = .9*(-0.64) = -0.576
+    # t=2: delta = .9*.2 - .1 = .08; A2 = .08 + .72*(-0.6068) = -0.356896; G2 = .9*(-0.576) = -0.5184
+    # t=1: terminated: delta = 1 - .8 = .2; A1 = .2 (cut); G1 = 1
+    # t=0: delta = .9*.8 - .5 = .22; A0 = .22 + .72*.2 = .364; G0 = 0 + .9*1 = .9
+    expected_adv = [0.364, 0.2, -0.356896, -0.6068, -0.94]
+    expected_ret = [0.9, 1.0, -0.5184, -0.576, -0.64]
+    adv, ret = gae(jnp.array(r), jnp.array(v), jnp.array(nv), jnp.array(done, bool), jnp.array(done, bool),
+                   gamma, lam)
+    np.testing.assert_allclose(adv, expected_adv, rtol=1e-5)
+    np.testing.assert_allclose(ret, expected_ret, rtol=1e-5)
+    np.testing.assert_allclose(adv, hand_gae(r, v, nv, done, done, gamma, lam)[0], rtol=1e-5)
+
+
+def test_gae_truncation_bootstraps_and_reference_leak():
+    rng = np.random.default_rng(0)
+    T = 7
+    r, v, nv = rng.normal(size=T), rng.normal(size=T), rng.normal(size=T)
+    done = np.array([0, 0, 1, 0, 0, 1, 0])
+    term = np.array([0, 0, 0, 0, 0, 1, 0])          # t=2 is a time-limit end: bootstrap from its final value
+    for leak in (False, True):
+        adv, ret = gae(jnp.array(r), jnp.array(v), jnp.array(nv), jnp.array(done, bool), jnp.array(term, bool),
+                       0.99, 0.95, leak=leak)
+        exp_adv, exp_ret = hand_gae(r, v, nv, done, term, 0.99, 0.95, leak=leak)
+        np.testing.assert_allclose(adv, exp_adv, rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(ret, exp_ret, rtol=1e-5, atol=1e-6)
+    # batched over trailing axes
+    adv_b, _ = gae(jnp.tile(jnp.array(r)[:, None, None], (1, 3, 2)), jnp.tile(jnp.array(v)[:, None, None], (1, 3, 2)),
+                   jnp.tile(jnp.array(nv)[:, None, None], (1, 3, 2)), jnp.tile(jnp.array(done, bool)[:, None], (1, 3)),
+                   jnp.tile(jnp.array(term, bool)[:, None], (1, 3)), 0.99, 0.95)
+    np.testing.assert_allclose(adv_b[:, 1, 0], hand_gae(r, v, nv, done, term, 0.99, 0.95)[0], rtol=1e-5, atol=1e-6)
+
+
+def _batch(algo, key):
+    state = algo.init(key)
+    params = jax.tree_util.tree_map(lambda x: 0.5 * jax.random.normal(key, x.shape), state.params)
+    state = state._replace(params=params)
+    hp = Hyper.from_config(algo.cfg)
+    _, obs, _, traj = algo.rollout(state, hp, key)
+    adv, ret = algo.advantages(params["critic"], traj, obs, jax.vmap(algo.env.global_state)(state.env_state), hp)
+    flat = lambda x: x.reshape((algo.batch_size,) + x.shape[2:])
+    samples = dict(actor_in=flat(algo.actor.prepare(traj.obs)), action=flat(traj.action), logp=flat(traj.logp),
+                   adv=flat(adv), critic_in=flat(algo.critic_input(traj.obs, traj.global_state)), returns=flat(ret))
+    return params, hp, samples
+
+
+@pytest.mark.parametrize("name", ["ippo", "mappo"])
+def test_cell_losses_equal_per_sample_losses(name):
+    env = make_env(env_config("chainball-11"))
+    cfg = PPOConfig(name=name, n_envs=16, n_steps=8)
+    fast, slow = PPO(cfg, env), PPO(cfg, env, cell_losses=False)
+    params, hp, s = _batch(fast, jax.random.PRNGKey(3))
+    moved = jax.tree_util.tree_map(lambda x: x + 0.3 * jax.random.normal(jax.random.PRNGKey(4), x.shape), params)
+    results = []
+    for algo in (fast, slow):
+        data = {"actor": algo.actor_data(params["actor"], s["actor_in"], s["action"], s["adv"], s["logp"], hp),
+                "critic": algo.critic_data(s["critic_in"], s["returns"])}
+        (loss, stats), grads = jax.value_and_grad(algo.loss, has_aux=True)(moved, data, hp, algo.batch_size)
+        results.append((loss, stats, grads))
+    (l1, s1, g1), (l2, s2, g2) = results
+    np.testing.assert_allclose(l1, l2, rtol=1e-5)
+    for k in s1:
+        np.testing.assert_allclose(s1[k], s2[k], rtol=1e-4, atol=1e-6, err_msg=k)
+    for a, b in zip(jax.tree_util.tree_leaves(g1), jax.tree_util.tree_leaves(g2)):
+        np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-6)
+
+
+@pytest.mark.parametrize("name,kind", [("ippo", "tabular"), ("mappo", "tabular"), ("ippo", "mlp"), ("mappo", "mlp")])
+def test_train_step_runs_and_changes_params(name, kind):
+    env = make_env(env_config("chainball-11"))
+    net = NetConfig(kind=kind, hidden=[16, 8])
+    cfg = PPOConfig(name=name, actor=net, critic=net, n_epochs=2, n_minibatches=2)
+    algo = PPO(cfg, env)
+    state = algo.init(jax.random.PRNGKey(0))
+    new, stats = jax.jit(algo.train_step)(state, Hyper.from_config(cfg))
+    assert int(new.update) == 1
+    assert set(stats) == {"actor_loss", "critic_loss", "entropy", "approx_kl", "clip_frac"}
+    changed = [not np.allclose(a, b) for a, b in zip(jax.tree_util.tree_leaves(state.params),
+                                                     jax.tree_util.tree_leaves(new.params))]
+    assert all(changed)
+    n_critics = 1 if name == "mappo" else env.n_agents
+    assert jax.tree_util.tree_leaves(new.params["critic"])[0].shape[0] == n_critics
+    assert all(np.isfinite(float(v)) for v in stats.values())
+
+
+def test_tabular_needs_one_hot_observations():
+    env = make_env(env_config("chainball-11"))
+    env.one_hot_obs = False
+    with pytest.raises(Exception, match="algo.actor.kind"):
+        PPO(PPOConfig(), env)

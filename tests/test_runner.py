@@ -1,0 +1,141 @@
+"""The population runner: determinism, population independence, sweeps, kill-and-resume."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from medoe.io import read_jsonl
+from medoe.runner import Trainer, load_checkpoint, load_config
+
+ROOT = Path(__file__).resolve().parents[1]
+SMALL = ["total_steps=3200", "eval.period=1600", "eval.episodes=10", "checkpoint.period=1600",
+         "log.progress=off"]
+
+
+def small(*overrides, config="configs/chainball/ippo.yaml"):
+    return load_config(ROOT / config, [*SMALL, *overrides])
+
+
+def train(tmp_path, name, *overrides, config="configs/chainball/ippo.yaml"):
+    out = tmp_path / name
+    summary = Trainer(small(*overrides, config=config), out).run()
+    return out, summary
+
+
+def params_of(out, index):
+    _, state = load_checkpoint(out)
+    actor = state["state"]["params"]["actor"]
+    critic = state["state"]["params"]["critic"]
+    return {k: v[index] for k, v in {**{"a" + k: v for k, v in _flat(actor).items()},
+                                     **{"c" + k: v for k, v in _flat(critic).items()}}.items()}
+
+
+def _flat(tree, prefix=""):
+    out = {}
+    for k, v in tree.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}/{k}"))
+        else:
+            out[f"{prefix}/{k}"] = v
+    return out
+
+
+def test_outputs_and_metrics(tmp_path):
+    out, summary = train(tmp_path, "a", "seeds=3")
+    assert (out / "config.yaml").is_file() and (out / "population.json").is_file()
+    assert (out / "summary.json").is_file()
+    rows = read_jsonl(out / "run-002" / "metrics.jsonl")
+    assert [r["step"] for r in rows] == [0, 1600, 3200]
+    assert "eval/normalised_return" in rows[0] and "train/actor_loss" in rows[1]
+    assert 0.0 <= rows[-1]["eval/normalised_return"] <= 1.0
+    assert summary["runs"] == 3 and len(summary["per_run"]) == 3
+    assert list((out / "tensorboard").iterdir())
+    saved = load_config(out / "config.yaml")
+    assert saved == small("seeds=3")
+
+
+def test_same_config_and_seed_give_identical_metrics(tmp_path):
+    a, _ = train(tmp_path, "a", "seeds=2")
+    b, _ = train(tmp_path, "b", "seeds=2")
+    for run in ("run-000", "run-001"):
+        assert (a / run / "metrics.jsonl").read_bytes() == (b / run / "metrics.jsonl").read_bytes()
+    ra, rb = params_of(a, 1), params_of(b, 1)
+    assert all(np.array_equal(ra[k], rb[k]) for k in ra)
+    c, _ = train(tmp_path, "c", "seeds=2", "seed=5")
+    assert (a / "run-000" / "metrics.jsonl").read_bytes() != (c / "run-000" / "metrics.jsonl").read_bytes()
+
+
+@pytest.mark.parametrize("config,extra", [("configs/chainball/ippo.yaml", []),
+                                          ("configs/chainball/mappo.yaml", ["algo.actor.kind=mlp",
+                                                                            "algo.critic.kind=mlp",
+                                                                            "algo.actor.hidden=[16]",
+                                                                            "algo.critic.hidden=[16]"])])
+def test_a_run_does_not_depend_on_its_population(tmp_path, config, extra):
+    alone, _ = train(tmp_path, "alone", "seed=3", "seeds=1", *extra, config=config)
+    crowd, _ = train(tmp_path, "crowd", "seed=0", "seeds=5", *extra, config=config)   # 5 runs, padded to 6
+    assert (alone / "run-000" / "metrics.jsonl").read_bytes() == (crowd / "run-003" / "metrics.jsonl").read_bytes()
+    pa, pc = params_of(alone, 0), params_of(crowd, 3)
+    assert all(np.array_equal(pa[k], pc[k]) for k in pa)
+
+
+def test_sweep_gives_each_run_its_hyperparameters(tmp_path):
+    out, summary = train(tmp_path, "sweep", "seeds=2", "sweep={algo.lr_actor: [0.01, 0.05]}")
+    assert [r["hyper"] for r in summary["per_run"]] == [{"lr_actor": 0.01}] * 2 + [{"lr_actor": 0.05}] * 2
+    assert [r["seed"] for r in summary["per_run"]] == [0, 1, 0, 1]
+    single, _ = train(tmp_path, "single", "seeds=1", "seed=1", "algo.lr_actor=0.05")
+    assert (out / "run-003" / "metrics.jsonl").read_bytes() == (single / "run-000" / "metrics.jsonl").read_bytes()
+
+
+def _metrics(out, n):
+    return [(out / f"run-{i:03d}" / "metrics.jsonl").read_bytes() for i in range(n)]
+
+
+def test_killed_run_resumes_to_the_same_result(tmp_path):
+    overrides = ["seeds=2", "total_steps=96000", "eval.period=8000", "eval.episodes=10", "checkpoint.period=8000",
+                 "log.progress=lines"]
+    ref = tmp_path / "ref"
+    Trainer(load_config(ROOT / "configs/chainball/ippo.yaml", [*overrides, "log.progress=off"]), ref).run()
+
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "medoe.cli", "train", str(ROOT / "configs/chainball/ippo.yaml"), *overrides,
+           "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 240
+    while time.time() < deadline and not list((out / "checkpoints").glob("update-*.npz")):
+        time.sleep(0.02)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    done_at_kill = sorted((out / "checkpoints").glob("update-*.npz"))
+    assert done_at_kill, "no checkpoint was written before the kill"
+    assert not (out / "summary.json").exists(), "the run finished before it could be killed"
+
+    cfg = load_config(out / "config.yaml")
+    Trainer(cfg, out, resume=True, progress="off").run()
+    assert _metrics(out, 2) == _metrics(ref, 2)
+    for i in range(2):
+        a, b = params_of(out, i), params_of(ref, i)
+        assert all(np.array_equal(a[k], b[k]) for k in a)
+    _, state_a = load_checkpoint(out)
+    _, state_b = load_checkpoint(ref)
+    fa, fb = _flat(state_a["state"]), _flat(state_b["state"])
+    assert all(np.array_equal(fa[k], fb[k]) for k in fa)      # keys, optimiser and environments too
+
+
+def test_resume_of_a_finished_run_changes_nothing(tmp_path):
+    out, _ = train(tmp_path, "done")
+    before = _metrics(out, 1)
+    Trainer(load_config(out / "config.yaml"), out, resume=True, progress="off").run()
+    assert _metrics(out, 1) == before
+
+
+def test_resume_refuses_a_different_config(tmp_path):
+    out, _ = train(tmp_path, "x")
+    from medoe.config import ConfigError
+    with pytest.raises(ConfigError, match="differs"):
+        Trainer(small("algo.lr_actor=0.5"), out, resume=True).run()
