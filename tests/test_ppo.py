@@ -74,8 +74,8 @@ def _batch(algo, key):
     _, obs, _, traj = algo.rollout(state, hp, key)
     adv, ret = algo.advantages(params["critic"], traj, obs, jax.vmap(algo.env.global_state)(state.env_state), hp)
     flat = lambda x: x.reshape((algo.batch_size,) + x.shape[2:])
-    samples = dict(actor_in=flat(algo.actor.prepare(traj.obs)), action=flat(traj.action), logp=flat(traj.logp),
-                   adv=flat(adv), critic_in=flat(algo.critic_input(traj.obs, traj.global_state)), returns=flat(ret))
+    samples = dict(actor_in=flat(traj.actor_in), action=flat(traj.action), logp=flat(traj.logp),
+                   adv=flat(adv), critic_in=flat(traj.critic_in), returns=flat(ret))
     return params, hp, samples
 
 

@@ -22,6 +22,7 @@ import numpy as np
 
 from .config import ConfigError
 from .envs import make_env
+from .io import read_jsonl
 from .runner import Trainer, load_config
 from .runtime import setup_jax
 from .stats import mean_ci95
@@ -84,14 +85,20 @@ def chainball_speed(populations=(1, 16, 48, 256), steps_per_run: int | None = No
 def _arm(label: str, config: str, overrides: list[str], root: Path) -> dict:
     cfg = load_config(_config_path(config), [*overrides, "log.progress=off"])
     t0 = time.perf_counter()
-    summary = Trainer(cfg, root / label.replace(" ", "_"), progress="off").run()
+    name = "".join(c if c.isalnum() else "_" for c in label)
+    summary = Trainer(cfg, root / name, progress="off").run()
     wall = time.perf_counter() - t0
     values = [r["eval/normalised_return"] for r in summary["per_run"]]
     m, ci = mean_ci95(values)
+    # the last five evaluations of each run, averaged: less noisy than the last one alone
+    last5 = [np.mean([row["eval/normalised_return"] for row in read_jsonl(root / name / r["name"] / "metrics.jsonl")
+                      if "eval/normalised_return" in row][-5:]) for r in summary["per_run"]]
+    m5, ci5 = mean_ci95(last5)
     row = {"arm": label, "runs": len(values), "steps": summary["steps_per_run"], "mean": float(m),
-           "ci95": float(ci), "min": float(np.min(values)), "max": float(np.max(values)), "wall_s": wall}
+           "ci95": float(ci), "min": float(np.min(values)), "max": float(np.max(values)), "last5_mean": float(m5),
+           "last5_ci95": float(ci5), "wall_s": wall}
     print(f"{label:<48} {row['runs']:>4} {row['steps']:>10,} {m:>7.3f} ± {ci:.3f}  "
-          f"[{row['min']:.2f}, {row['max']:.2f}] {wall:>7.0f}s", flush=True)
+          f"[{row['min']:.2f}, {row['max']:.2f}] {m5:>7.3f} ± {ci5:.3f} {wall:>6.0f}s", flush=True)
     return row
 
 
@@ -100,9 +107,10 @@ def chainball_learning(out: str | None = None, quick: bool = False):
     root = Path(out) if out else Path(tempfile.mkdtemp(prefix="medoe-learning-"))
     src = ["seeds=2", "total_steps=40000"] if quick else []
     tgt = ["seeds=4", "total_steps=200000"] if quick else []
-    print("Final normalised return (R - R_min)/(R_max - R_min) of the final 100-episode evaluation, each task "
-          "normalised by its own exact optimum and worst case; mean ± 95% CI over runs [min, max]")
-    print(f"{'arm':<48} {'runs':>4} {'steps':>10} {'return':>15} {'range':>12} {'wall':>8}")
+    print("Normalised return (R - R_min)/(R_max - R_min), each task normalised by its own exact optimum and worst "
+          "case: final 100-episode evaluation, mean ± 95% CI over runs [min, max]; and the mean of each run's last "
+          "5 evaluations, mean ± 95% CI")
+    print(f"{'arm':<48} {'runs':>4} {'steps':>10} {'final':>15} {'range':>12} {'last 5 evals':>15} {'wall':>7}")
     rows = [
         _arm("Att drill, IPPO (as the authors' code ran)", "chainball/att.yaml", src, root),
         _arm("Def drill, IPPO (as the authors' code ran)", "chainball/def.yaml", src, root),

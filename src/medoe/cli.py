@@ -44,7 +44,12 @@ def cmd_train(args) -> int:
             raise ConfigError(f"--out {out}: holds a run already; use --resume {out} to continue it, or "
                               f"another --out")
     trainer = Trainer(cfg, out, resume=bool(args.resume), progress=args.progress)
-    summary = trainer.run()
+    print(f"{'resuming' if args.resume else 'training'} {trainer.n_runs} run(s); results in {out}/", flush=True)
+    try:
+        summary = trainer.run()
+    except KeyboardInterrupt:
+        print(f"\ninterrupted; continue with: medoe train --resume {out}", file=sys.stderr)
+        return 130
     final = summary["final"]
     label = "normalised return" if final["metric"] == "eval/normalised_return" else "team return"
     rate = summary["timing"]["env_steps_per_s"]

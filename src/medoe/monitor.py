@@ -10,6 +10,7 @@ came after that step.
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from pathlib import Path
@@ -63,8 +64,13 @@ class Progress:
         self._bar = None
         if mode == "bar":
             from tqdm import tqdm
+            try:   # some (pseudo-)terminals report a 0 x 0 size, which makes tqdm hide the bar
+                size_known = min(os.get_terminal_size(self.stream.fileno())) > 0
+            except (OSError, AttributeError, ValueError):
+                size_known = False
             self._bar = tqdm(total=total, initial=start, unit="step", unit_scale=True, file=self.stream,
-                             dynamic_ncols=True, desc=f"{runs} run{'s' if runs != 1 else ''}")
+                             dynamic_ncols=size_known, ncols=None if size_known else 120,
+                             nrows=None if size_known else 24, desc=f"{runs} run{'s' if runs != 1 else ''}")
 
     def restart_clock(self) -> None:
         """Measure speed from now (call after compilation)."""

@@ -118,15 +118,16 @@ class RunState(NamedTuple):
 
 
 class Transition(NamedTuple):
-    obs: jax.Array            # [E, n, obs_dim]
-    global_state: jax.Array   # [E, state_dim]
+    """One step of ``n_envs`` environments, with observations already in the networks' input form
+    (``Net.prepare``: a state index per agent for tables), which keeps tabular rollouts small."""
+    actor_in: jax.Array       # [E, n, ...] each actor's input
+    critic_in: jax.Array      # [E, C, ...] each critic's input (own observation, or the global state)
     action: jax.Array         # [E, n]
     logp: jax.Array           # [E, n] log-probability under the acting policy
     reward: jax.Array         # [E, n]
     done: jax.Array           # [E] episode ended (terminated or truncated)
     terminated: jax.Array     # [E]
-    final_obs: jax.Array      # [E, n, obs_dim] the observation the episode ended on (where done)
-    final_global_state: jax.Array
+    final_critic_in: Any      # [E, C, ...] critic input of the final observation (only to bootstrap truncation)
 
 
 def gae(rewards, values, next_values, dones, terminals, gamma, lam, leak: bool = False):
@@ -236,12 +237,13 @@ class PPO:
         def one_step(carry, step_key):
             env_state, obs, episodes = carry
             keys = jax.random.split(step_key, 1 + self.cfg.n_envs)
-            log_pi = self.log_policy(state.params["actor"], self.actor.prepare(obs), hp.temperature)
-            action, logp = sample_actions(keys[0], log_pi)
-            global_state = jax.vmap(env.global_state)(env_state)
+            actor_in = self.actor.prepare(obs)
+            action, logp = sample_actions(keys[0], self.log_policy(state.params["actor"], actor_in, hp.temperature))
+            critic_in = self.critic_input(obs, jax.vmap(env.global_state)(env_state))
             next_obs, env_state, reward, done, info = jax.vmap(env.step)(keys[1:], env_state, action)
-            step = Transition(obs, global_state, action, logp, reward, done, info.terminated,
-                              info.final_obs, info.final_global_state)
+            final = (self.critic_input(info.final_obs, info.final_global_state) if self.cfg.bootstrap_truncation
+                     else None)
+            step = Transition(actor_in, critic_in, action, logp, reward, done, info.terminated, final)
             return (env_state, next_obs, episodes.record(reward, done)), step
 
         carry = (state.env_state, state.obs, state.episodes)
@@ -252,11 +254,11 @@ class PPO:
     # ---- advantages ---------------------------------------------------------------------------------------
     def advantages(self, critic_params, traj: Transition, last_obs, last_global_state, hp: Hyper):
         cfg = self.cfg
-        values = self.values(critic_params, self.critic_input(traj.obs, traj.global_state))      # [T, E, C]
+        values = self.values(critic_params, traj.critic_in)                                      # [T, E, C]
         last_value = self.values(critic_params, self.critic_input(last_obs, last_global_state))  # [E, C]
         next_values = jnp.concatenate([values[1:], last_value[None]], axis=0)
         if cfg.bootstrap_truncation:
-            final_values = self.values(critic_params, self.critic_input(traj.final_obs, traj.final_global_state))
+            final_values = self.values(critic_params, traj.final_critic_in)
             next_values = jnp.where(traj.done[..., None], final_values, next_values)
             terminals = traj.terminated
         else:
@@ -351,8 +353,8 @@ class PPO:
         if cfg.normalize_advantages:   # per agent over the whole batch; unbiased std as torch does
             flat = adv.reshape(-1, adv.shape[-1])
             adv = (adv - flat.mean(axis=0)) * inverse(jnp.std(flat, axis=0, ddof=1) + 1e-8)
-        samples = {"actor_in": self.actor.prepare(traj.obs), "action": traj.action, "logp": traj.logp,
-                   "adv": adv, "critic_in": self.critic_input(traj.obs, traj.global_state), "returns": returns}
+        samples = {"actor_in": traj.actor_in, "action": traj.action, "logp": traj.logp, "adv": adv,
+                   "critic_in": traj.critic_in, "returns": returns}
         samples = jax.tree_util.tree_map(lambda x: x.reshape((self.batch_size,) + x.shape[2:]), samples)
         grad_fn = jax.grad(lambda *args: self.loss(*args)[0])
         mb_size = self.batch_size // cfg.n_minibatches
