@@ -123,3 +123,15 @@ def test_tabular_needs_one_hot_observations():
     env.one_hot_obs = False
     with pytest.raises(Exception, match="algo.actor.kind"):
         PPO(PPOConfig(), env)
+
+
+@pytest.mark.parametrize("shape", [(13, 64), (64, 64), (256, 128), (7, 3)])
+def test_orthogonal_init(shape):
+    from medoe.nets import orthogonal
+    w = np.asarray(orthogonal(jax.random.PRNGKey(0), shape, 1.0), np.float64)
+    small = min(shape)
+    gram = w.T @ w if shape[0] >= shape[1] else w @ w.T
+    np.testing.assert_allclose(gram, np.eye(small), atol=1e-5)
+    w2 = np.asarray(orthogonal(jax.random.PRNGKey(0), shape, 2.0))
+    np.testing.assert_allclose(w2, 2 * w, rtol=1e-6, atol=1e-7)
+    assert not np.allclose(w, orthogonal(jax.random.PRNGKey(1), shape, 1.0))

@@ -24,8 +24,11 @@ def small(*overrides, config="configs/chainball/ippo.yaml"):
 
 def train(tmp_path, name, *overrides, config="configs/chainball/ippo.yaml"):
     out = tmp_path / name
-    summary = Trainer(small(*overrides, config=config), out).run()
-    return out, summary
+    trainer = Trainer(small(*overrides, config=config), out)
+    # no library calls (LAPACK and the like) inside the programs: on the CPU they share the intra-op thread
+    # pool and can deadlock when the population is split across host devices
+    assert "custom-call" not in trainer._chunk_fn.as_text() + trainer._eval_fn.as_text()
+    return out, trainer.run()
 
 
 def params_of(out, index):
@@ -139,3 +142,15 @@ def test_resume_refuses_a_different_config(tmp_path):
     from medoe.config import ConfigError
     with pytest.raises(ConfigError, match="differs"):
         Trainer(small("algo.lr_actor=0.5"), out, resume=True).run()
+
+
+def test_greedy_evaluation_and_a_missing_gpu(tmp_path):
+    import jax
+    from medoe.config import ConfigError
+    _, summary = train(tmp_path, "greedy", "eval.greedy=true", "eval.temperature=0.5")
+    assert 0.0 <= summary["final"]["mean"] <= 1.2
+    try:
+        jax.devices("gpu")
+    except RuntimeError:
+        with pytest.raises(ConfigError, match="device: got 'gpu' but JAX finds no GPU"):
+            Trainer(small("device=gpu"), tmp_path / "gpu")

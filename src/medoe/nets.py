@@ -44,6 +44,38 @@ def one_hot_index(x: jax.Array) -> jax.Array:
     return jnp.sum(jnp.where(x > 0.5, jnp.arange(x.shape[-1], dtype=jnp.int32), 0), axis=-1)
 
 
+def _householder_q(a: jax.Array) -> jax.Array:
+    """Q of the QR decomposition of a tall matrix ``a`` [n, m] (n >= m), signs fixed so that diag(R) > 0.
+
+    Written with matrix products only: XLA's CPU QR (LAPACK through a custom call) runs its batch on the
+    intra-op thread pool and can deadlock when two such calls wait on a two-thread pool.
+    """
+    n, m = a.shape
+    rows = jnp.arange(n)
+
+    def reflect(k, carry):
+        r, q = carry
+        x = jnp.where(rows >= k, r[:, k], 0.0)
+        norm = jnp.sqrt(jnp.sum(x * x))
+        alpha = jnp.where(x[k] >= 0, -norm, norm)
+        v = x - alpha * (rows == k)
+        v = v * inverse(jnp.maximum(jnp.sqrt(jnp.sum(v * v)), 1e-30))
+        r = r - 2.0 * v[:, None] * (v @ r)[None, :]
+        q = q - 2.0 * (q @ v)[:, None] * v[None, :]
+        return r, q
+
+    r, q = jax.lax.fori_loop(0, m, reflect, (a, jnp.eye(n, dtype=a.dtype)))
+    return q[:, :m] * jnp.where(jnp.diagonal(r)[:m] < 0, -1.0, 1.0)
+
+
+def orthogonal(key: jax.Array, shape: tuple[int, int], gain: float) -> jax.Array:
+    """A random matrix with orthonormal rows or columns (whichever are fewer), times ``gain``."""
+    n_in, n_out = shape
+    tall = jax.random.normal(key, (max(n_in, n_out), min(n_in, n_out)), jnp.float32)
+    q = _householder_q(tall)
+    return gain * (q if n_in >= n_out else q.T)
+
+
 class Net:
     """One network: ``init(key) -> params``, ``apply(params, x) -> [..., out_dim]`` and the policy terms."""
 
@@ -61,7 +93,7 @@ class Net:
         keys = jax.random.split(key, len(self.sizes) - 1)
         for i, (k, n_in, n_out) in enumerate(zip(keys, self.sizes[:-1], self.sizes[1:])):
             gain = self.cfg.output_gain if i == len(self.sizes) - 2 else self.cfg.hidden_gain
-            w = jax.nn.initializers.orthogonal(gain)(k, (n_in, n_out), jnp.float32)
+            w = orthogonal(k, (n_in, n_out), gain)
             layers.append({"w": w, "b": jnp.zeros((n_out,), jnp.float32)})
         return {"layers": layers}
 

@@ -208,10 +208,7 @@ class Trainer:
             return jax.vmap(one)(actor_params, hp, eval_roots)
 
         shard = self._shard
-        # Initialise on one device, then split: orthogonal initialisation calls LAPACK's QR, and two host
-        # devices running batched QRs at once deadlock in XLA's CPU runtime.
-        with jax.default_device(self.mesh.devices.flat[0]):
-            states = shard(jax.jit(jax.vmap(algo.init))(self._init_keys))
+        states = jax.jit(jax.vmap(algo.init), out_shardings=self.sharding)(shard(self._init_keys))
         hp = shard(self.hyper)
         t0 = time.perf_counter()
         self._chunk_fn = jax.jit(chunk, donate_argnums=0).lower(states, hp, np.int32(1)).compile()
