@@ -5,15 +5,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from medoe.io import read_jsonl
+from medoe.bench import last_evaluations
 from medoe.runner import Trainer, load_config
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def last_evals(out, runs, k=5):
-    return [np.mean([r["eval/normalised_return"] for r in read_jsonl(out / f"run-{i:03d}" / "metrics.jsonl")
-                     if "eval/normalised_return" in r][-k:]) for i in range(runs)]
+def last_evals(out, runs):
+    return last_evaluations(out, [f"run-{i:03d}" for i in range(runs)])
 
 
 @pytest.mark.slow

@@ -82,6 +82,12 @@ def chainball_speed(populations=(1, 16, 48, 256), steps_per_run: int | None = No
     return rows
 
 
+def last_evaluations(out: Path, run_names, k: int = 5) -> list[float]:
+    """Each run's mean normalised return over its last ``k`` evaluations (less noisy than the last alone)."""
+    return [float(np.mean([row["eval/normalised_return"] for row in read_jsonl(Path(out) / name / "metrics.jsonl")
+                           if "eval/normalised_return" in row][-k:])) for name in run_names]
+
+
 def _arm(label: str, config: str, overrides: list[str], root: Path) -> dict:
     cfg = load_config(_config_path(config), [*overrides, "log.progress=off"])
     t0 = time.perf_counter()
@@ -90,10 +96,7 @@ def _arm(label: str, config: str, overrides: list[str], root: Path) -> dict:
     wall = time.perf_counter() - t0
     values = [r["eval/normalised_return"] for r in summary["per_run"]]
     m, ci = mean_ci95(values)
-    # the last five evaluations of each run, averaged: less noisy than the last one alone
-    last5 = [np.mean([row["eval/normalised_return"] for row in read_jsonl(root / name / r["name"] / "metrics.jsonl")
-                      if "eval/normalised_return" in row][-5:]) for r in summary["per_run"]]
-    m5, ci5 = mean_ci95(last5)
+    m5, ci5 = mean_ci95(last_evaluations(root / name, [r["name"] for r in summary["per_run"]]))
     row = {"arm": label, "runs": len(values), "steps": summary["steps_per_run"], "mean": float(m),
            "ci95": float(ci), "min": float(np.min(values)), "max": float(np.max(values)), "last5_mean": float(m5),
            "last5_ci95": float(ci5), "wall_s": wall}
