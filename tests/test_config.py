@@ -12,8 +12,12 @@ IPPO = ROOT / "configs/chainball/ippo.yaml"
 
 
 def test_every_shipped_config_loads():
+    from medoe.curriculum import load_curriculum
     for path in sorted((ROOT / "configs").rglob("*.yaml")):
-        cfg = load_config(path)
+        if "curriculum" in path.stem:
+            cfg, _ = load_curriculum(path)
+        else:
+            cfg = load_config(path)
         assert cfg.name
 
 

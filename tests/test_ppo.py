@@ -88,7 +88,7 @@ def test_cell_losses_equal_per_sample_losses(name):
     moved = jax.tree_util.tree_map(lambda x: x + 0.3 * jax.random.normal(jax.random.PRNGKey(4), x.shape), params)
     results = []
     for algo in (fast, slow):
-        data = {"actor": algo.actor_data(params["actor"], s["actor_in"], s["action"], s["adv"], s["logp"], hp),
+        data = {"actor": algo.actor_data(params["actor"], {}, s["actor_in"], s["action"], s["adv"], s["logp"], None, hp),
                 "critic": algo.critic_data(s["critic_in"], s["returns"])}
         (loss, stats), grads = jax.value_and_grad(algo.loss, has_aux=True)(moved, data, hp, algo.batch_size)
         results.append((loss, stats, grads))
@@ -135,3 +135,100 @@ def test_orthogonal_init(shape):
     w2 = np.asarray(orthogonal(jax.random.PRNGKey(0), shape, 2.0))
     np.testing.assert_allclose(w2, 2 * w, rtol=1e-6, atol=1e-7)
     assert not np.allclose(w, orthogonal(jax.random.PRNGKey(1), shape, 1.0))
+
+
+def _finetune_pieces(algo, params, key):
+    """A behaviour prior (moved away from the actors) and a DoE table with values across (0, 1)."""
+    prior = jax.tree_util.tree_map(lambda x: x + 0.4 * jax.random.normal(key, x.shape), params["actor"])
+    table = jax.random.uniform(jax.random.fold_in(key, 1), (algo.n_agents, algo.env.obs_dim))
+    return {"prior": prior, "doe": {"table": table}}
+
+
+@pytest.mark.parametrize("behaviour", ["stored", "reference_linear"])
+def test_modulated_cell_losses_equal_per_sample_losses(behaviour):
+    from medoe.algos.ppo import ModulationConfig
+    env = make_env(env_config("chainball-11"))
+    cfg = PPOConfig(n_envs=16, n_steps=8, kl_coef=0.005,
+                    medoe=ModulationConfig(temp_boost=4, ent_boost=36, kl_boost=36, clip_boost=2,
+                                           behaviour_temperature=behaviour))
+    fast, slow = PPO(cfg, env, prior=True, doe="table"), PPO(cfg, env, cell_losses=False, prior=True, doe="table")
+    key = jax.random.PRNGKey(5)
+    state = fast.init(key)
+    params = jax.tree_util.tree_map(lambda x: 0.5 * jax.random.normal(key, x.shape), state.params)
+    frozen = _finetune_pieces(fast, params, key)
+    state = state._replace(params=params, frozen=frozen)
+    hp = Hyper.from_config(cfg)
+    _, obs, _, traj = fast.rollout(state, hp, key)
+    assert traj.temperature is not None and float(traj.temperature.min()) >= 0.5 - 1e-6
+    adv, ret = fast.advantages(params["critic"], traj, obs, None, hp)
+    flat = lambda x: x.reshape((fast.batch_size,) + x.shape[2:])
+    s = dict(actor_in=flat(traj.actor_in), action=flat(traj.action), logp=flat(traj.logp), adv=flat(adv),
+             critic_in=flat(traj.critic_in), returns=flat(ret))
+    s["logp"], s["weight"] = fast.importance(params["actor"], frozen, s, hp)
+    assert float(s["weight"].min()) < 0.95 and float(s["weight"].max()) > 1.05      # weights really vary
+    moved = jax.tree_util.tree_map(lambda x: x + 0.3 * jax.random.normal(jax.random.PRNGKey(4), x.shape), params)
+    results = []
+    for algo in (fast, slow):
+        data = {"actor": algo.actor_data(params["actor"], frozen, s["actor_in"], s["action"], s["adv"], s["logp"],
+                                         s["weight"], hp),
+                "critic": algo.critic_data(s["critic_in"], s["returns"], s["weight"])}
+        results.append(jax.value_and_grad(algo.loss, has_aux=True)(moved, data, hp, algo.batch_size))
+    ((l1, s1), g1), ((l2, s2), g2) = results
+    np.testing.assert_allclose(l1, l2, rtol=1e-5)
+    for k in s1:
+        np.testing.assert_allclose(s1[k], s2[k], rtol=1e-4, atol=1e-6, err_msg=k)
+    for a, b in zip(jax.tree_util.tree_leaves(g1), jax.tree_util.tree_leaves(g2)):
+        np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-6)
+
+
+@pytest.mark.parametrize("kind", ["tabular", "mlp"])
+def test_modulation_with_unit_boosts_is_plain_ppo(kind):
+    """Naive STC inside a MEDoE population: every boost 1 and kappa 0 give the IPPO update."""
+    env = make_env(env_config("chainball-11"))
+    net = NetConfig(kind=kind, hidden=[16])
+    cfg = PPOConfig(actor=net, critic=net, n_epochs=4)
+    plain = PPO(cfg, env)
+    modulated = PPO(cfg, env, prior=True, doe="table" if kind == "tabular" else "mlp", doe_hidden=(8,))
+    key = jax.random.PRNGKey(2)
+    state = plain.init(key)
+    params = jax.tree_util.tree_map(lambda x: x + 0.3 * jax.random.normal(key, x.shape), state.params)
+    state = state._replace(params=params)
+    doe = ({"table": jax.random.uniform(key, (env.n_agents, env.obs_dim))} if kind == "tabular" else
+           {"mlp": jax.vmap(modulated.doe_net.init)(jax.random.split(key, env.n_agents))})
+    hp = Hyper.from_config(cfg)
+    new_plain, _ = jax.jit(plain.train_step)(state, hp)
+    new_mod, stats = jax.jit(modulated.train_step)(state._replace(frozen={"prior": params["actor"], "doe": doe}), hp)
+    np.testing.assert_allclose(float(stats["imp_weight_min"]), 1.0, atol=1e-6)
+    for a, b in zip(jax.tree_util.tree_leaves(new_plain.params), jax.tree_util.tree_leaves(new_mod.params)):
+        np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
+
+
+def test_medoe_coefficients_follow_the_paper():
+    from medoe.algos.ppo import ModulationConfig
+    env = make_env(env_config("chainball-11"))
+    cfg = PPOConfig(ent_coef=0.004, kl_coef=0.005, medoe=ModulationConfig(temp_boost=4, ent_boost=36, kl_boost=36))
+    algo = PPO(cfg, env, prior=True, doe="table")
+    hp = Hyper.from_config(cfg)
+    d = jnp.array([0.0, 1.0])
+    alpha, kappa, eps = algo.coefficients(hp, d)
+    np.testing.assert_allclose(algo.acting_temperature(hp, d), [2.0, 0.5], rtol=1e-6)
+    np.testing.assert_allclose(algo.policy_temperature(hp), 0.5, rtol=1e-6)
+    np.testing.assert_allclose(alpha, [0.004 * 6, 0.004 / 6], rtol=1e-5)
+    np.testing.assert_allclose(kappa, [0.005 / 6, 0.005 * 6], rtol=1e-5)
+    np.testing.assert_allclose(eps, [0.1, 0.1], rtol=1e-6)
+
+
+@pytest.mark.parametrize("mode", ["reservoir", "first"])
+def test_experience_buffer(mode):
+    from medoe.algos.ppo import Experience, reservoir_add
+    size, n = 50, 2000
+    buf = Experience(jnp.full((size,), -1, jnp.int32), jnp.int32(0))
+    items = jnp.arange(n, dtype=jnp.int32)
+    for chunk in range(0, n, 100):
+        buf = reservoir_add(buf, items[chunk:chunk + 100], jax.random.PRNGKey(chunk), mode)
+    kept = np.asarray(buf.data)
+    assert int(buf.seen) == n and len(set(kept.tolist())) == size and kept.min() >= 0
+    if mode == "first":
+        assert sorted(kept.tolist()) == list(range(size))
+    else:   # a uniform sample of the whole stream: its mean is near the stream's, not the start's
+        assert abs(kept.mean() - n / 2) < 0.25 * n and kept.max() > n / 2

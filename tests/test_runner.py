@@ -1,14 +1,11 @@
 """The population runner: determinism, population independence, sweeps, kill-and-resume."""
 
-import os
-import signal
-import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import kill_at_first_file
 
 from medoe.io import read_jsonl
 from medoe.runner import Trainer, load_checkpoint, load_config
@@ -108,12 +105,7 @@ def test_killed_run_resumes_to_the_same_result(tmp_path):
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "medoe.cli", "train", str(ROOT / "configs/chainball/ippo.yaml"), *overrides,
            "--out", str(out)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.time() + 240
-    while time.time() < deadline and not list((out / "checkpoints").glob("update-*.npz")):
-        time.sleep(0.02)
-    os.kill(proc.pid, signal.SIGKILL)
-    proc.wait()
+    kill_at_first_file(cmd, out, "checkpoints/update-*.npz", timeout=240)
     done_at_kill = sorted((out / "checkpoints").glob("update-*.npz"))
     assert done_at_kill, "no checkpoint was written before the kill"
     assert not (out / "summary.json").exists(), "the run finished before it could be killed"

@@ -128,3 +128,39 @@ def chainball_learning(out: str | None = None, quick: bool = False):
     ]
     print(f"(runs written to {root})")
     return rows
+
+
+def chainball_curriculum(out: str | None = None, quick: bool = False, ablation: bool = False) -> list[dict]:
+    """The paper's Chainball study from ``configs/chainball/curriculum.yaml``: zoo, Naive STC, STC + BP and
+    MEDoE (48 runs each), IPPO and MAPPO from scratch (16 each). Prints per arm the final normalised
+    return (mean, 95% CI over runs), the steps (sub-task steps included) at which the arm's mean curve
+    first reaches 0.9, and the wall time of each stage."""
+    from .curriculum import ABLATION_CELLS, Curriculum, arm_table, load_curriculum
+    overrides = []
+    if quick:
+        overrides += ["sources.0.seeds=2", "sources.1.seeds=2", "finetune.seeds=1",
+                      "finetune.overrides=[total_steps=200000]", "baselines.0.seeds=4", "baselines.1.seeds=4",
+                      "baselines.0.overrides=[total_steps=200000]", "baselines.1.overrides=[total_steps=200000]"]
+    if ablation:   # the paper's ablation: 8 cells x 16 pairings x 1 seed
+        overrides += [f"finetune.arms=[naive,bp,{','.join(ABLATION_CELLS)}]", "finetune.seeds=1"]
+    cfg, base = load_curriculum(_config_path("chainball/curriculum.yaml"), overrides)
+    root = Path(out) if out else Path(tempfile.mkdtemp(prefix="medoe-bench-curriculum-"))
+    cfg.zoo, cfg.out_dir = str(root / "zoo"), str(root / "runs")
+    t0 = time.perf_counter()
+    record = Curriculum(cfg, base, progress="lines").run()
+    wall = time.perf_counter() - t0
+    rows = arm_table(record)
+    print(f"\nChainball-11 curriculum ({cfg.profile} profile), results in {root}")
+    print(f"{'arm':12s} {'kind':13s} {'runs':>4s} {'final normalised return':>24s} {'steps to 0.9':>13s}")
+    for r in rows:
+        reach = f"{r['steps_to_level']:,}" if r["steps_to_level"] is not None else "never"
+        print(f"{r['arm']:12s} {r['kind']:13s} {r['runs']:4d} {r['final_mean']:15.3f} ± {r['final_ci95']:.3f} "
+              f"{reach:>13s}")
+    ft = record["finetune"]["summary"]["timing"]
+    print(f"curriculum steps include {record['source_steps']:,} sub-task steps (N_tot); "
+          f"fine-tuning population: {record['finetune']['summary']['runs']} runs, "
+          f"{ft['train_s'] + ft['compile_s']:.0f} s; whole study {wall:.0f} s")
+    for b in record["baselines"]:
+        t = b["summary"]["timing"]
+        print(f"  {b['label']}: {b['summary']['runs']} runs, {t['train_s'] + t['compile_s']:.0f} s")
+    return rows

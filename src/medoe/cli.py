@@ -5,7 +5,10 @@
     medoe config show CONFIG [KEY=VALUE ...]            print the fully resolved config
     medoe env list                                      environment ids
     medoe env describe NAME [KEY=VALUE ...]             agents, spaces, optimum and worst case
-    medoe bench chainball | chainball-learning          speed and learning benchmarks
+    medoe curriculum run FILE [KEY=VALUE ...]           sources -> zoo -> DoE -> fine-tune arms -> baselines
+    medoe zoo ls | show TEAM | verify [TEAM] | rm TEAM   the agent zoo (--zoo DIR, default ./zoo)
+    medoe doe show TEAM                                  D(o) per state and agent of a target team's classifiers
+    medoe bench chainball | chainball-learning | chainball-curriculum
 """
 
 from __future__ import annotations
@@ -116,11 +119,88 @@ def cmd_env_describe(args) -> int:
     return 0
 
 
+def cmd_curriculum_run(args) -> int:
+    from .curriculum import Curriculum, arm_table, load_curriculum
+    cfg, base = load_curriculum(args.file, args.overrides)
+    if args.zoo:
+        cfg.zoo = args.zoo
+    if args.out_dir:
+        cfg.out_dir = args.out_dir
+    record = Curriculum(cfg, base, progress=args.progress).run()
+    print(f"\ncurriculum {cfg.name}: results in {cfg.out_dir}/{cfg.name}/ (curriculum.json)")
+    print(f"{'arm':14s} {'runs':>5s} {'final (95% CI)':>18s} {'steps to 0.9':>14s}")
+    for row in arm_table(record):
+        reach = f"{row['steps_to_level']:,}" if row["steps_to_level"] is not None else "never"
+        print(f"{row['arm']:14s} {row['runs']:5d} {row['final_mean']:8.3f} ± {row['final_ci95']:.3f}  {reach:>14s}")
+    print(f"(curriculum arms' steps include the {record['source_steps']:,} source-task steps)")
+    return 0
+
+
+def cmd_zoo(args) -> int:
+    from . import zoo as zoo_lib
+    root = Path(args.zoo)
+    if args.zoo_command == "ls":
+        teams = zoo_lib.list_teams(root)
+        if not teams:
+            print(f"zoo {root}: empty")
+        for t in teams:
+            m = t["manifest"]
+            ev = m.get("evaluation", {})
+            score = ev.get("eval/normalised_return", ev.get("eval/team_return"))
+            print(f"{t['ref']:60s} {m.get('kind', '?'):6s} seed {m.get('seed', '-')!s:4s} "
+                  f"steps {m.get('steps', 0):>11,}  " + (f"eval {score:.3f}" if score is not None else ""))
+        return 0
+    if args.zoo_command == "show":
+        print(zoo_lib.describe(root, args.team))
+        return 0
+    if args.zoo_command == "verify":
+        paths = [zoo_lib.team_dir(root, args.team)] if args.team else [t["path"] for t in zoo_lib.list_teams(root)]
+        bad = 0
+        for path in paths:
+            problems = zoo_lib.verify(path)
+            bad += bool(problems)
+            print(f"{path.relative_to(root)}: " + ("ok" if not problems else "DAMAGED\n  " + "\n  ".join(problems)))
+        print(f"{len(paths)} entries, {bad} damaged")
+        return 1 if bad else 0
+    if args.zoo_command == "rm":
+        print(f"removed {zoo_lib.remove(root, args.team)}")
+        return 0
+    raise AssertionError(args.zoo_command)
+
+
+def cmd_doe_show(args) -> int:
+    import numpy as np
+    from .algos import doe as doe_lib
+    from . import zoo as zoo_lib
+    from safetensors.numpy import load
+    path = zoo_lib.team_dir(args.zoo, args.team)
+    problems = zoo_lib.verify(path)
+    if problems:
+        raise zoo_lib.ZooError("damaged entry, not loaded:\n  " + "\n  ".join(problems))
+    body = zoo_lib.read_manifest(path)
+    if body.get("kind") != "doe":
+        raise ConfigError(f"doe show {args.team}: not a DoE classifier entry; see 'medoe zoo ls' (…/combined/…)")
+    flat = load((path / "doe.safetensors").read_bytes())
+    n_layers = len({k.split("/")[3] for k in flat if k.startswith("doe/layers/")})
+    layers = [{"w": flat[f"doe/layers/{i}/w"], "b": flat[f"doe/layers/{i}/b"]} for i in range(n_layers)]
+    obs_dim = layers[0]["w"].shape[1]
+    d = doe_lib.predict({"layers": layers}, body["classifier"]["hidden"], np.eye(obs_dim, dtype=np.float32))
+    agents = body.get("agents") or [f"agent{i}" for i in range(d.shape[0])]
+    print(f"D(o) of {body['name']} (members: {', '.join(body['members'])})")
+    print(f"validation accuracy {', '.join(f'{a:.3f}' for a in body['report']['validation_accuracy'])}")
+    print("state " + " ".join(f"{a:>7s}" for a in agents))
+    for s in range(obs_dim):
+        print(f"{s:5d} " + " ".join(f"{d[i, s]:7.3f}" for i in range(d.shape[0])))
+    return 0
+
+
 def cmd_bench(args) -> int:
     from . import bench
     if args.which == "chainball":
         pops = [int(p) for p in args.populations.split(",")]
         bench.chainball_speed(pops, steps_per_run=args.steps, out=args.out)
+    elif args.which == "chainball-curriculum":
+        bench.chainball_curriculum(out=args.out, quick=args.quick, ablation=args.ablation)
     else:
         bench.chainball_learning(out=args.out, quick=args.quick)
     return 0
@@ -159,10 +239,45 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--export-table", metavar="FILE.npy", help="write the forward-probability table")
     q.set_defaults(func=cmd_env_describe)
 
+    p = sub.add_parser("curriculum", help="run sub-task curricula", description="Sub-task curricula.")
+    csub = p.add_subparsers(dest="curriculum_command", metavar="SUBCOMMAND", required=True)
+    q = csub.add_parser("run", help="run every stage of a curriculum", description=(
+        "Train the source teams into the zoo, combine them, train DoE classifiers, fine-tune every arm, run the "
+        "baselines. Stages already done for the same config are skipped; an interrupted stage resumes."))
+    q.add_argument("file", help="curriculum YAML, e.g. configs/chainball/curriculum.yaml")
+    q.add_argument("overrides", nargs="*", metavar="KEY=VALUE", help="e.g. finetune.seeds=1")
+    q.add_argument("--zoo", help="zoo folder (default: the file's zoo:, ./zoo)")
+    q.add_argument("--out-dir", help="results folder (default: the file's out_dir:, ./runs)")
+    q.add_argument("--progress", choices=["auto", "bar", "lines", "off"])
+    q.set_defaults(func=cmd_curriculum_run)
+
+    p = sub.add_parser("zoo", help="list, show, verify and remove zoo teams", description="The agent zoo.")
+    p.add_argument("--zoo", default="zoo", help="zoo folder (default ./zoo)")
+    zsub = p.add_subparsers(dest="zoo_command", metavar="SUBCOMMAND", required=True)
+    zsub.add_parser("ls", help="every entry").set_defaults(func=cmd_zoo)
+    q = zsub.add_parser("show", help="one entry's manifest")
+    q.add_argument("team", help="task/name or name")
+    q.set_defaults(func=cmd_zoo)
+    q = zsub.add_parser("verify", help="check files against the manifests' checksums")
+    q.add_argument("team", nargs="?", help="one entry (default: all)")
+    q.set_defaults(func=cmd_zoo)
+    q = zsub.add_parser("rm", help="remove one entry")
+    q.add_argument("team")
+    q.set_defaults(func=cmd_zoo)
+
+    p = sub.add_parser("doe", help="inspect DoE classifiers", description="DoE classifiers.")
+    p.add_argument("--zoo", default="zoo", help="zoo folder (default ./zoo)")
+    dsub = p.add_subparsers(dest="doe_command", metavar="SUBCOMMAND", required=True)
+    q = dsub.add_parser("show", help="D(o) per state and agent (tabular tasks)")
+    q.add_argument("team", help="a classifier entry, e.g. chainball-11/combined/<team>.doe-<hash>")
+    q.set_defaults(func=cmd_doe_show)
+
     p = sub.add_parser("bench", help="speed and learning benchmarks", description=(
         "chainball: env-steps/s of tabular IPPO populations; chainball-learning: IPPO on the Att/Def drills "
-        "and IPPO/MAPPO from scratch on the target, with final normalised returns."))
-    p.add_argument("which", choices=["chainball", "chainball-learning"])
+        "and IPPO/MAPPO from scratch on the target, with final normalised returns; chainball-curriculum: the "
+        "paper's Chainball study (zoo, Naive STC, STC + BP, MEDoE, IPPO and MAPPO from scratch)."))
+    p.add_argument("which", choices=["chainball", "chainball-learning", "chainball-curriculum"])
+    p.add_argument("--ablation", action="store_true", help="chainball-curriculum: also the 8 MEDoE ablation cells")
     p.add_argument("--populations", default="1,16,48,256", help="chainball: population sizes (default 1,16,48,256)")
     p.add_argument("--steps", type=int, default=None, help="chainball: env steps per run (default: by size)")
     p.add_argument("--quick", action="store_true", help="chainball-learning: fewer seeds and steps")
@@ -178,6 +293,12 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     except ConfigError as err:
         print(f"medoe: error: {err}", file=sys.stderr)
+        return 2
+    except RuntimeError as err:
+        from .zoo import ZooError
+        if not isinstance(err, ZooError):
+            raise
+        print(f"medoe: zoo error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("medoe: interrupted; continue with --resume RUN_DIR", file=sys.stderr)

@@ -265,14 +265,29 @@ def apply_overrides(data: dict, overrides: Sequence[str]) -> dict:
     for text in overrides:
         keys, value = parse_override(text)
         node = data
-        for i, k in enumerate(keys[:-1]):
+        for i, k in enumerate(keys):
+            last = i == len(keys) - 1
+            if isinstance(node, list):      # an index into a list, e.g. sources.0.seeds
+                if not k.isdigit() or int(k) >= len(node):
+                    raise ConfigError(f"override {text!r}: {'.'.join(keys[:i])} is a list of {len(node)}; "
+                                      f"expected an index 0..{len(node) - 1}, got {k!r}")
+                k = int(k)
+                if last:
+                    node[k] = value
+                    break
+                node = node[k]
+                continue
+            if not isinstance(node, dict):
+                raise ConfigError(f"override {text!r}: {'.'.join(keys[:i])} is a value, not a section")
+            if last:
+                node[k] = value
+                break
             nxt = node.get(k)
             if nxt is None:
                 nxt = node[k] = {}
-            if not isinstance(nxt, dict):
+            if not isinstance(nxt, (dict, list)):
                 raise ConfigError(f"override {text!r}: {'.'.join(keys[:i + 1])} is a value, not a section")
             node = nxt
-        node[keys[-1]] = value
     return data
 
 

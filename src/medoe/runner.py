@@ -32,7 +32,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from . import __version__
-from .algos.ppo import HYPER_FIELDS, PPO, Hyper, PPOConfig
+from .algos.ppo import HYPER_FIELDS, HYPER_PATHS, PPO, Hyper, PPOConfig, hyper_default
 from .config import ConfigError, config_hash, convert, dump_yaml, field_info, from_dict, param, to_dict
 from .envs import EnvConfig, env_config, make_env
 from .io import CheckpointError, JsonlWriter, load_pytree, save_pytree, write_json, write_text
@@ -79,9 +79,11 @@ class TrainConfig:
     out_dir: str = param("runs", doc="root folder of results")
     device: Literal["cpu", "gpu", "auto"] = param("cpu", doc="where to run; auto = JAX's default backend")
     cpu_devices: int | None = param(None, ge=1, doc="CPU cores to split the population over (null = all)")
+    obs_pad_to: int | None = param(None, ge=1, doc="zero-pad observations to this size (a sub-task whose agents "
+                                                   "fill roles of a target with larger observations)")
 
     def validate(self, path: str) -> None:
-        allowed = [f"algo.{f}" for f in HYPER_FIELDS]
+        allowed = [f"algo.{p}" for p in HYPER_PATHS.values()]
         for key, values in self.sweep.items():
             if key not in allowed:
                 raise ConfigError(f"sweep.{key}: unknown hyperparameter; allowed: {', '.join(allowed)}")
@@ -89,6 +91,18 @@ class TrainConfig:
                 raise ConfigError(f"sweep.{key}: got an empty list; expected at least one value")
             tp, meta = field_info(PPOConfig, key.split(".", 1)[1])
             self.sweep[key] = [convert(tp, v, f"sweep.{key}[{i}]", meta) for i, v in enumerate(values)]
+
+
+def build_env(cfg: "TrainConfig"):
+    """The config's environment, zero-padded where ``obs_pad_to`` declares it."""
+    env = make_env(cfg.env)
+    if cfg.obs_pad_to is not None:
+        from .envs.base import PaddedObs
+        try:
+            env = PaddedObs(env, cfg.obs_pad_to)
+        except ValueError as err:
+            raise ConfigError(str(err)) from None
+    return env
 
 
 def load_config(path: str | Path | None, overrides=()) -> TrainConfig:
@@ -105,6 +119,7 @@ class RunSpec:
     name: str
     seed: int
     hyper: dict
+    labels: dict = dataclasses.field(default_factory=dict)   # e.g. the arm and team of a fine-tuning run
 
 
 def population(cfg: TrainConfig) -> list[RunSpec]:
@@ -112,7 +127,7 @@ def population(cfg: TrainConfig) -> list[RunSpec]:
     grid = list(itertools.product(*(cfg.sweep[k] for k in keys))) or [()]
     runs = []
     for point in grid:
-        hyper = {k.split(".", 1)[1]: float(v) for k, v in zip(keys, point)}
+        hyper = {k.rsplit(".", 1)[1]: float(v) for k, v in zip(keys, point)}
         for s in range(cfg.seeds):
             i = len(runs)
             runs.append(RunSpec(i, f"run-{i:03d}", cfg.seed + s, hyper))
@@ -140,16 +155,37 @@ def _next_multiple(u: int, period: int) -> int:
 
 
 class Trainer:
-    """One population of one config, writing to ``out``."""
+    """One population of one config, writing to ``out``.
 
-    def __init__(self, cfg: TrainConfig, out: str | Path, resume: bool = False, progress: str | None = None):
+    By default the population is ``population(cfg)``, every run starting from fresh networks. Fine-tuning
+    passes its own ``runs`` and ``start``: per run, the initial ``params`` and the ``frozen`` pieces
+    (behaviour prior, DoE classifiers), as numpy trees with a leading run axis; ``doe`` names the
+    classifiers' form ("table" or "mlp").
+    """
+
+    def __init__(self, cfg: TrainConfig, out: str | Path, resume: bool = False, progress: str | None = None,
+                 runs: list[RunSpec] | None = None, start: dict | None = None, doe: str | None = None,
+                 keep_experience: bool = False, doe_hidden: tuple[int, ...] = (128,)):
         setup_jax()
         self.cfg, self.out, self.resume = cfg, Path(out), resume
         self.progress_mode = progress or cfg.log.progress
-        self.env = make_env(cfg.env)
-        self.algo = PPO(cfg.algo, self.env)
-        self.runs = population(cfg)
+        self.env = build_env(cfg)
+        prior = start is not None and "prior" in start.get("frozen", {})
+        algo_cfg = cfg.algo if keep_experience else dataclasses.replace(
+            cfg.algo, experience=dataclasses.replace(cfg.algo.experience, size=0))
+        self.algo = PPO(algo_cfg, self.env, prior=prior, doe=doe, doe_hidden=doe_hidden)
+        self.runs = runs if runs is not None else population(cfg)
         self.n_runs = len(self.runs)
+        if doe is None:
+            for r in self.runs:
+                for b in ("temp_boost", "ent_boost", "kl_boost", "clip_boost"):
+                    if r.hyper.get(b, hyper_default(cfg.algo, b)) != 1.0:
+                        raise ConfigError(f"algo.medoe.{b}: got {r.hyper.get(b, hyper_default(cfg.algo, b))}; "
+                                          f"modulation needs DoE classifiers (fine-tune from the zoo with "
+                                          f"'medoe curriculum run'); expected 1 here")
+        if not prior and any(r.hyper.get("kl_coef", cfg.algo.kl_coef) != 0 for r in self.runs):
+            raise ConfigError("algo.kl_coef: a behaviour prior needs source policies (fine-tune from the zoo "
+                              "with 'medoe curriculum run'); expected 0 here")
         self.bounds = self.env.return_bounds()
 
         spu = self.algo.steps_per_update
@@ -173,8 +209,12 @@ class Trainer:
         self.mesh = Mesh(np.array(devices[:n_dev]), ("pop",))
         self.sharding = NamedSharding(self.mesh, PartitionSpec("pop"))
         specs = self.runs + [self.runs[-1]] * (self.padded - self.n_runs)
-        self.hyper = Hyper(**{f: np.array([r.hyper.get(f, getattr(cfg.algo, f)) for r in specs], np.float32)
+        self.hyper = Hyper(**{f: np.array([r.hyper.get(f, hyper_default(cfg.algo, f)) for r in specs], np.float32)
                               for f in HYPER_FIELDS})
+        self._start = None
+        if start is not None:
+            pad = [r.index for r in self.runs] + [self.runs[-1].index] * (self.padded - self.n_runs)
+            self._start = jax.tree_util.tree_map(lambda x: np.asarray(x)[np.array(pad)], start)
         roots = jax.vmap(jax.random.PRNGKey)(jnp.array([r.seed for r in specs], jnp.uint32))
         self._init_keys = np.asarray(jax.vmap(lambda k: jax.random.fold_in(k, 0))(roots))
         self._eval_roots = np.asarray(jax.vmap(lambda k: jax.random.fold_in(k, 1))(roots))
@@ -184,8 +224,11 @@ class Trainer:
     # ---- compiled programs ----------------------------------------------------------------------------------
     def _build(self) -> None:
         algo, cfg = self.algo, self.cfg
+        first_start = (None if self._start is None else
+                       jax.tree_util.tree_map(lambda x: jax.ShapeDtypeStruct(x.shape[1:], x.dtype), self._start))
         stat_shapes = jax.eval_shape(
-            lambda: algo.train_step(algo.init(jax.random.PRNGKey(0)), Hyper.from_config(cfg.algo))[1])
+            lambda s: algo.train_step(algo.init(jax.random.PRNGKey(0), s), Hyper.from_config(cfg.algo))[1],
+            first_start)
         self.stat_names = sorted(stat_shapes)
 
         def chunk(states, hp, n_updates):
@@ -202,13 +245,17 @@ class Trainer:
 
         def evaluate(actor_params, hp, eval_roots, update):
             def one(params, h, root):
-                t = h.temperature if temperature is None else jnp.float32(temperature)
+                t = algo.policy_temperature(h) if temperature is None else jnp.float32(temperature)
                 return algo.evaluate(params, h, jax.random.fold_in(root, update), cfg.eval.episodes,
                                      cfg.eval.greedy, t)
             return jax.vmap(one)(actor_params, hp, eval_roots)
 
         shard = self._shard
-        states = jax.jit(jax.vmap(algo.init), out_shardings=self.sharding)(shard(self._init_keys))
+        if self._start is None:
+            states = jax.jit(jax.vmap(algo.init), out_shardings=self.sharding)(shard(self._init_keys))
+        else:
+            states = jax.jit(jax.vmap(algo.init), out_shardings=self.sharding)(shard(self._init_keys),
+                                                                               shard(self._start))
         hp = shard(self.hyper)
         t0 = time.perf_counter()
         self._chunk_fn = jax.jit(chunk, donate_argnums=0).lower(states, hp, np.int32(1)).compile()
@@ -379,6 +426,7 @@ class Trainer:
             if eval_rows:
                 final_eval = eval_rows
         progress.close()
+        self.final_states = states
         wall = time.perf_counter() - t_start
         for w in writers:
             w.close()
@@ -399,7 +447,7 @@ class Trainer:
             "final": {"metric": key, "mean": float(m), "ci95": float(ci)},
             "timing": {"compile_s": self.compile_time, "train_s": wall,
                        "env_steps_per_s": steps_done * self.n_runs / wall if wall > 0 else None},
-            "per_run": [{"name": r.name, "seed": r.seed, "hyper": r.hyper, **e}
+            "per_run": [{"name": r.name, "seed": r.seed, "hyper": r.hyper, **r.labels, **e}
                         for r, e in zip(self.runs, final_eval)],
         }
         write_json(self.out / "summary.json", summary)

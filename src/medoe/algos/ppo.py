@@ -13,6 +13,23 @@ the current critic; GAE(lambda) advantages with episode ends masked; critic targ
 bootstrapped returns to the end of the window (or the lambda-returns); then ``n_epochs`` passes of
 ``n_minibatches`` minibatches of the clipped surrogate with an entropy bonus and a squared-error critic
 loss, Adam (one learning rate for the actors, one for the critics).
+
+Fine-tuning from the agent zoo adds two optional, frozen pieces to a run (``RunState.frozen``):
+
+* ``prior``: the source actors, for the behaviour-prior term kappa * KL(pi_theta || pi_BP) (STC + BP);
+* ``doe``: the domain-of-expertise classifiers D_i(o) in [0, 1], which modulate per sample (MEDoE)
+
+      T_i = T_base * b_T^(1 - D)      alpha_i = alpha_base * b_alpha^(1 - D)
+      kappa_i = kappa_base * b_kappa^D      eps_i = eps_base * b_eps^(1 - D)
+
+  with base = coefficient / sqrt(boost). Actions are sampled at T_i, the T_i used is stored with the
+  transition, and the importance weight w = pi(a | o; T_base) / pi(a | o; T_i) (old parameters, no
+  gradient) multiplies the clipped surrogate and the critic's squared error. The learned, evaluated
+  policy is the one at T_base. With every boost 1 the modulation is the identity (w = 1), so Naive STC,
+  STC + BP, MEDoE and every ablation cell are one algorithm with different per-run coefficients.
+
+A run may also keep an experience buffer of its agents' observations (``experience``): a reservoir
+sample over the whole of training, or the reference code's first-N, for the zoo's DoE classifiers.
 """
 
 from __future__ import annotations
@@ -27,6 +44,29 @@ import optax
 from ..config import ConfigError, param
 from ..nets import Net, NetConfig, inverse
 from ..optim import adam
+
+
+@dataclasses.dataclass
+class ModulationConfig:
+    """MEDoE's per-sample modulation by the DoE classifier (paper section 5; all boosts 1 = off)."""
+    temp_boost: float = param(1.0, ge=1, doc="b_T: act at T_base * b_T^(1-D), T_base = temperature / sqrt(b_T)")
+    ent_boost: float = param(1.0, ge=1, doc="b_alpha: entropy coef alpha_base * b_alpha^(1-D)")
+    kl_boost: float = param(1.0, ge=1, doc="b_kappa: behaviour-prior coef kappa_base * b_kappa^D")
+    clip_boost: float = param(1.0, ge=1, doc="b_eps: PPO clip eps_base * b_eps^(1-D) (the authors' code; off)")
+    importance_weights: bool = param(True, doc="weight losses by pi(a|o; T_base) / pi(a|o; T_acting)")
+    behaviour_temperature: Literal["stored", "reference_linear"] = param(
+        "stored", doc="T of the behaviour policy in the weights: the stored acting T, or the authors' linear "
+                      "T_base * (b_T - (b_T - 1) D) (reference C5)")
+    policy_temperature: Literal["base", "one"] = param(
+        "base", doc="T of the learned and evaluated policy: T_base (paper) or algo.temperature (reference: 1)")
+
+
+@dataclasses.dataclass
+class ExperienceConfig:
+    """Each agent's buffer of observations seen in training (what the zoo keeps for DoE classifiers)."""
+    size: int = param(40_000, ge=0, doc="observations kept per agent when saving to the zoo (0 = none)")
+    mode: Literal["reservoir", "first"] = param(
+        "reservoir", doc="reservoir: a uniform sample of all of training; first: the first `size` (reference C2)")
 
 
 @dataclasses.dataclass
@@ -51,6 +91,9 @@ class PPOConfig:
     critic_target: Literal["nstep", "lambda"] = param("nstep", doc="n-step returns or lambda-returns")
     bootstrap_truncation: bool = param(False, doc="bootstrap from the final observation at time-limit ends")
     reference_gae_leak: bool = param(False, doc="the authors' GAE: advantages leak across episode ends (C6)")
+    kl_coef: float = param(0.0, ge=0, doc="behaviour-prior coefficient kappa (fine-tuning from the zoo only)")
+    medoe: ModulationConfig = param(default_factory=ModulationConfig)
+    experience: ExperienceConfig = param(default_factory=ExperienceConfig)
 
     def validate(self, path: str) -> None:
         batch = self.n_envs * self.n_steps
@@ -59,8 +102,21 @@ class PPOConfig:
                               f"n_envs * n_steps = {batch}")
 
 
-#: Hyperparameters that may differ between the runs of one population (a sweep over them costs nothing).
-HYPER_FIELDS = ("lr_actor", "lr_critic", "ent_coef", "clip_eps", "gamma", "gae_lambda", "temperature")
+#: Hyperparameters that may differ between the runs of one population (a sweep over them costs nothing):
+#: name -> dotted path inside PPOConfig.
+HYPER_PATHS = {"lr_actor": "lr_actor", "lr_critic": "lr_critic", "ent_coef": "ent_coef", "clip_eps": "clip_eps",
+               "gamma": "gamma", "gae_lambda": "gae_lambda", "temperature": "temperature", "kl_coef": "kl_coef",
+               "temp_boost": "medoe.temp_boost", "ent_boost": "medoe.ent_boost", "kl_boost": "medoe.kl_boost",
+               "clip_boost": "medoe.clip_boost"}
+HYPER_FIELDS = tuple(HYPER_PATHS)
+BOOSTS = ("temp_boost", "ent_boost", "kl_boost", "clip_boost")
+
+
+def hyper_default(cfg: PPOConfig, name: str) -> float:
+    value = cfg
+    for part in HYPER_PATHS[name].split("."):
+        value = getattr(value, part)
+    return float(value)
 
 
 class Hyper(NamedTuple):
@@ -71,10 +127,15 @@ class Hyper(NamedTuple):
     gamma: jax.Array
     gae_lambda: jax.Array
     temperature: jax.Array
+    kl_coef: jax.Array
+    temp_boost: jax.Array
+    ent_boost: jax.Array
+    kl_boost: jax.Array
+    clip_boost: jax.Array
 
     @classmethod
     def from_config(cls, cfg: PPOConfig, **overrides) -> "Hyper":
-        values = {name: overrides.get(name, getattr(cfg, name)) for name in HYPER_FIELDS}
+        values = {name: overrides.get(name, hyper_default(cfg, name)) for name in HYPER_FIELDS}
         return cls(**{k: jnp.float32(v) for k, v in values.items()})
 
 
@@ -107,6 +168,11 @@ class EpisodeStats(NamedTuple):
         )
 
 
+class Experience(NamedTuple):
+    data: jax.Array         # [size, n, ...] actor inputs (a state index per agent for tables)
+    seen: jax.Array         # [] observations offered so far
+
+
 class RunState(NamedTuple):
     params: dict            # {"actor": stacked over agents, "critic": stacked over critics}
     opt_state: Any
@@ -115,6 +181,8 @@ class RunState(NamedTuple):
     key: jax.Array
     update: jax.Array       # updates done
     episodes: EpisodeStats
+    frozen: dict            # fine-tuning only: {"prior": source actors, "doe": expertise classifiers}
+    experience: Any         # Experience, or None without a buffer
 
 
 class Transition(NamedTuple):
@@ -128,6 +196,7 @@ class Transition(NamedTuple):
     done: jax.Array           # [E] episode ended (terminated or truncated)
     terminated: jax.Array     # [E]
     final_critic_in: Any      # [E, C, ...] critic input of the final observation (only to bootstrap truncation)
+    temperature: Any          # [E, n] the acting temperature T_i (modulated runs only, else None)
 
 
 def gae(rewards, values, next_values, dones, terminals, gamma, lam, leak: bool = False):
@@ -170,10 +239,36 @@ def sample_actions(key: jax.Array, logp_all: jax.Array) -> tuple[jax.Array, jax.
     return action, jnp.take_along_axis(logp_all, action[..., None], axis=-1)[..., 0]
 
 
-class PPO:
-    """IPPO / MAPPO for one run of ``env``; all methods are pure and jit-able."""
+def reservoir_add(buffer: Experience, items: jax.Array, key: jax.Array, mode: str) -> Experience:
+    """Offer ``items`` [B, ...] to the buffer one by one (Algorithm R: item t replaces a uniform slot with
+    probability size / (t + 1)); ``mode="first"`` keeps the first ``size`` items only."""
+    size = buffer.data.shape[0]
 
-    def __init__(self, cfg: PPOConfig, env, cell_losses: bool = True):
+    def offer(carry, item):
+        data, seen = carry
+        if mode == "first":
+            slot = seen
+        else:
+            drawn = jax.random.randint(jax.random.fold_in(key, seen), (), 0, seen + 1)
+            slot = jnp.where(seen < size, seen, drawn)
+        keep = slot < size
+        slot = jnp.minimum(slot, size - 1)
+        data = data.at[slot].set(jnp.where(keep, item, data[slot]))
+        return (data, seen + 1), None
+
+    (data, seen), _ = jax.lax.scan(offer, (buffer.data, buffer.seen), items)
+    return Experience(data, seen)
+
+
+class PPO:
+    """IPPO / MAPPO for one run of ``env``; all methods are pure and jit-able.
+
+    ``prior``: runs carry frozen source actors (behaviour prior); ``doe``: runs carry DoE classifiers in the
+    form ``"table"`` (D per state, for tabular actors) or ``"mlp"`` (an MLP per agent on the observation).
+    """
+
+    def __init__(self, cfg: PPOConfig, env, cell_losses: bool = True, prior: bool = False,
+                 doe: Literal["table", "mlp"] | None = None, doe_hidden: tuple[int, ...] = (128,)):
         self.cfg, self.env = cfg, env
         self.n_agents = env.n_agents
         self.central = cfg.name == "mappo"
@@ -193,19 +288,34 @@ class PPO:
         self.optimizer = adam(eps=cfg.adam_eps)
         self.batch_size = cfg.n_envs * cfg.n_steps
         self.steps_per_update = self.batch_size
+        self.prior, self.doe = prior, doe
+        if doe is not None and self.central:
+            raise ConfigError("algo.name: got 'mappo' with DoE modulation; MEDoE fine-tunes with 'ippo'")
+        if doe == "table" and not self.actor.tabular:
+            raise ConfigError("DoE classifiers as tables need tabular actors; use the 'mlp' form")
+        self.doe_net = Net(NetConfig(kind="mlp", hidden=list(doe_hidden)), env.obs_dim, 1) if doe == "mlp" else None
 
     # ---- networks over agents ---------------------------------------------------------------------------
     # Inputs here are *prepared* (``Net.prepare``: a state index for a table); agents are the axis before
     # the input's own dimensions.
+    def _agent_axis(self, x, net=None):
+        return x.ndim - 1 - (net or self.actor).input_ndim
+
     def log_policy(self, actor_params, actor_in, temperature):
-        """log pi(. | o) [..., n, A], each agent with its own actor."""
-        axis = actor_in.ndim - 1 - self.actor.input_ndim
+        """log pi(. | o) [..., n, A], each agent with its own actor, at one temperature."""
+        axis = self._agent_axis(actor_in)
         return jax.vmap(self.actor.log_policy, in_axes=(0, axis, None), out_axes=axis)(
             actor_params, actor_in, temperature)
 
+    def log_policy_each(self, actor_params, actor_in, temperature):
+        """log pi(. | o) [..., n, A] with a temperature per sample and agent (``temperature`` [..., n])."""
+        axis = self._agent_axis(actor_in)
+        logits = jax.vmap(self.actor.apply, in_axes=(0, axis), out_axes=axis)(actor_params, actor_in)
+        return jax.nn.log_softmax(logits * inverse(temperature)[..., None], axis=-1)
+
     def action_terms(self, actor_params, actor_in, action, temperature):
         """(log pi(action | o), entropy of pi(. | o)), each [..., n]."""
-        axis = actor_in.ndim - 1 - self.actor.input_ndim
+        axis = self._agent_axis(actor_in)
         return jax.vmap(self.actor.action_terms, in_axes=(0, axis, axis, None), out_axes=axis)(
             actor_params, actor_in, action, temperature)
 
@@ -215,20 +325,62 @@ class PPO:
 
     def values(self, critic_params, critic_in):
         """[..., C] values."""
-        axis = critic_in.ndim - 1 - self.critic.input_ndim
+        axis = self._agent_axis(critic_in, self.critic)
         return jax.vmap(self.critic.apply, in_axes=(0, axis), out_axes=axis)(critic_params, critic_in)[..., 0]
 
     def team_rewards(self, rewards):
         return rewards.mean(axis=-1, keepdims=True) if self.central else rewards
 
+    # ---- domain of expertise ------------------------------------------------------------------------------
+    def expertise(self, doe_params, actor_in):
+        """D_i(o) in [0, 1] for prepared actor inputs [..., n, ...] -> [..., n]."""
+        if self.doe == "table":       # doe_params["table"]: [n, D], D of every state
+            return jax.vmap(lambda t, x: t[x], in_axes=(0, actor_in.ndim - 1), out_axes=-1)(
+                doe_params["table"], actor_in)
+        axis = self._agent_axis(actor_in)
+        logits = jax.vmap(self.doe_net.apply, in_axes=(0, axis), out_axes=axis)(doe_params["mlp"], actor_in)
+        return jax.nn.sigmoid(logits[..., 0])
+
+    def policy_temperature(self, hp: Hyper):
+        """The temperature of the learned (and evaluated) policy: T_base, or algo.temperature."""
+        if self.doe is None or self.cfg.medoe.policy_temperature == "one":
+            return hp.temperature
+        return hp.temperature * inverse(jnp.sqrt(hp.temp_boost))
+
+    @staticmethod
+    def modulated(base, boost, exponent):
+        """base / sqrt(boost) * boost ** exponent: the paper's base-and-boost rule."""
+        return base * inverse(jnp.sqrt(boost)) * jnp.power(boost, exponent)
+
+    def coefficients(self, hp: Hyper, d):
+        """Per-sample (alpha, kappa, eps) for expertise ``d``; constants without a classifier."""
+        if self.doe is None:
+            return hp.ent_coef, hp.kl_coef, hp.clip_eps
+        return (self.modulated(hp.ent_coef, hp.ent_boost, 1.0 - d), self.modulated(hp.kl_coef, hp.kl_boost, d),
+                self.modulated(hp.clip_eps, hp.clip_boost, 1.0 - d))
+
+    def acting_temperature(self, hp: Hyper, d):
+        return self.modulated(hp.temperature, hp.temp_boost, 1.0 - d)
+
     # ---- state --------------------------------------------------------------------------------------------
-    def init(self, key: jax.Array) -> RunState:
+    def init(self, key: jax.Array, start: dict | None = None) -> RunState:
+        """A fresh run; ``start`` (fine-tuning) gives its initial ``params`` and its ``frozen`` pieces."""
         k_actor, k_critic, k_env, k_train = jax.random.split(key, 4)
         params = {"actor": jax.vmap(self.actor.init)(jax.random.split(k_actor, self.n_agents)),
                   "critic": jax.vmap(self.critic.init)(jax.random.split(k_critic, self.n_critics))}
+        frozen = {}
+        if start is not None:
+            params = start["params"]
+            frozen = start.get("frozen", {})
         obs, env_state = jax.vmap(self.env.reset)(jax.random.split(k_env, self.cfg.n_envs))
+        exp_cfg = self.cfg.experience
+        experience = None
+        if exp_cfg.size:
+            shape = (exp_cfg.size, self.n_agents) + ((self.env.obs_dim,) if not self.actor.tabular else ())
+            experience = Experience(jnp.zeros(shape, jnp.int32 if self.actor.tabular else jnp.float32),
+                                    jnp.int32(0))
         return RunState(params, self.optimizer.init(params), env_state, obs, k_train, jnp.int32(0),
-                        EpisodeStats.zeros(self.cfg.n_envs, self.n_agents))
+                        EpisodeStats.zeros(self.cfg.n_envs, self.n_agents), frozen, experience)
 
     # ---- rollout ------------------------------------------------------------------------------------------
     def rollout(self, state: RunState, hp: Hyper, key: jax.Array):
@@ -238,12 +390,18 @@ class PPO:
             env_state, obs, episodes = carry
             keys = jax.random.split(step_key, 1 + self.cfg.n_envs)
             actor_in = self.actor.prepare(obs)
-            action, logp = sample_actions(keys[0], self.log_policy(state.params["actor"], actor_in, hp.temperature))
+            if self.doe is None:
+                temperature = None
+                log_pi = self.log_policy(state.params["actor"], actor_in, hp.temperature)
+            else:
+                temperature = self.acting_temperature(hp, self.expertise(state.frozen["doe"], actor_in))
+                log_pi = self.log_policy_each(state.params["actor"], actor_in, temperature)
+            action, logp = sample_actions(keys[0], log_pi)
             critic_in = self.critic_input(obs, jax.vmap(env.global_state)(env_state))
             next_obs, env_state, reward, done, info = jax.vmap(env.step)(keys[1:], env_state, action)
             final = (self.critic_input(info.final_obs, info.final_global_state) if self.cfg.bootstrap_truncation
                      else None)
-            step = Transition(actor_in, critic_in, action, logp, reward, done, info.terminated, final)
+            step = Transition(actor_in, critic_in, action, logp, reward, done, info.terminated, final, temperature)
             return (env_state, next_obs, episodes.record(reward, done)), step
 
         carry = (state.env_state, state.obs, state.episodes)
@@ -270,84 +428,153 @@ class PPO:
         adv = jnp.broadcast_to(adv, traj.action.shape)   # MAPPO: every actor gets the shared advantage
         return adv, returns
 
+    def importance(self, old_actor_params, frozen, samples, hp: Hyper):
+        """(log pi_old(a | o; T_policy), importance weight w) per sample [B, n] for a modulated run."""
+        t_policy = self.policy_temperature(hp)
+        actor_in, action = samples["actor_in"], samples["action"]
+        logp_prox, _ = self.action_terms(old_actor_params, actor_in, action, t_policy)
+        mcfg = self.cfg.medoe
+        if not mcfg.importance_weights:
+            return logp_prox, jnp.ones_like(logp_prox)
+        if mcfg.behaviour_temperature == "stored":
+            logp_behaviour = samples["logp"]
+        else:   # the authors' update: T_base * (b + (1 - b) D), linear in D
+            d = self.expertise(frozen["doe"], actor_in)
+            t_upd = hp.temperature * inverse(jnp.sqrt(hp.temp_boost)) * (hp.temp_boost + (1 - hp.temp_boost) * d)
+            log_all = self.log_policy_each(old_actor_params, actor_in, t_upd)
+            logp_behaviour = jnp.take_along_axis(log_all, action[..., None], axis=-1)[..., 0]
+        return logp_prox, jnp.exp(logp_prox - logp_behaviour)
+
     # ---- losses -------------------------------------------------------------------------------------------
     # Each loss is a mean over the batch's samples. For a tabular actor, all samples of one (state, action)
     # cell share their probability ratio r, and the clipped surrogate is linear in the advantage once its
     # sign is fixed: min(r A, clip(r) A) = A min(r, 1+eps) for A >= 0 and A max(r, 1-eps) for A < 0. So a
     # batch reduces to per-cell sums (of positive and of negative advantages, and counts), built once per
     # update, and every epoch works on [A, D] tables instead of the batch. Likewise a tabular critic's
-    # sum_i (G_i - V_s)^2 = sum_s (n_s V_s^2 - 2 V_s sum G + sum G^2). The two forms are equal (tested).
+    # sum_i (G_i - V_s)^2 = sum_s (n_s V_s^2 - 2 V_s sum G + sum G^2). Importance weights w > 0 keep the
+    # sign, so they fold into those sums (w A, w, w G, w G^2); with tabular actors D, and so every modulated
+    # coefficient, is a function of the state. The two forms are equal (tested).
 
-    def actor_data(self, old_actor_params, actor_in, action, adv, logp, hp: Hyper):
+    def actor_data(self, old_actor_params, frozen, actor_in, action, adv, logp, weight, hp: Hyper):
         """What the actor loss needs of a batch [B, n, ...]: the samples, or per-cell sums for tables."""
+        t_policy = self.policy_temperature(hp)
         if not self.actor_cells:
-            return {"actor_in": actor_in, "action": action, "adv": adv, "logp": logp}
+            data = {"actor_in": actor_in, "action": action, "adv": adv, "logp": logp}
+            if self.doe is not None:
+                data["weight"] = weight
+                data["doe"] = self.expertise(frozen["doe"], actor_in)
+            if self.prior:
+                data["prior_log_pi"] = self.log_policy(frozen["prior"], actor_in, t_policy)
+            return data
 
-        def cells(params, state, act, a):
+        def cells(params, state, act, a, w):
             zeros = jnp.zeros((self.env.n_actions, self.actor.in_dim))
-            return {"adv_pos": zeros.at[act, state].add(jnp.maximum(a, 0.0)),
-                    "adv_neg": zeros.at[act, state].add(jnp.minimum(a, 0.0)),
+            wa = a if w is None else w * a
+            return {"adv_pos": zeros.at[act, state].add(jnp.maximum(wa, 0.0)),
+                    "adv_neg": zeros.at[act, state].add(jnp.minimum(wa, 0.0)),
                     "count": zeros.at[act, state].add(1.0),
-                    "old_log_pi": self.actor.table_log_policy(params, hp.temperature)}
-        return jax.vmap(cells, in_axes=(0, 1, 1, 1))(old_actor_params, actor_in, action, adv)  # leaves [n, A, D]
+                    "old_log_pi": self.actor.table_log_policy(params, t_policy)}
+        w = weight if self.doe is not None else None
+        data = jax.vmap(cells, in_axes=(0, 1, 1, 1, None if w is None else 1))(
+            old_actor_params, actor_in, action, adv, w)                                      # leaves [n, A, D]
+        if self.doe is not None:
+            data["doe"] = frozen["doe"]["table"]                                             # [n, D]
+        if self.prior:
+            data["prior_log_pi"] = jax.vmap(self.actor.table_log_policy, in_axes=(0, None))(frozen["prior"], t_policy)
+        return data
 
-    def critic_data(self, critic_in, returns):
+    def critic_data(self, critic_in, returns, weight=None):
         if not self.critic_cells:
-            return {"critic_in": critic_in, "returns": returns}
+            data = {"critic_in": critic_in, "returns": returns}
+            if weight is not None:
+                data["weight"] = weight
+            return data
 
-        def cells(state, g):
+        def cells(state, g, w):
             zeros = jnp.zeros((self.critic.in_dim,))
-            return {"count": zeros.at[state].add(1.0), "sum": zeros.at[state].add(g),
-                    "sum_sq": zeros.at[state].add(g * g)}
-        return jax.vmap(cells, in_axes=1)(critic_in, returns)             # leaves [C, D]
+            if w is None:
+                return {"count": zeros.at[state].add(1.0), "sum": zeros.at[state].add(g),
+                        "sum_sq": zeros.at[state].add(g * g)}
+            return {"count": zeros.at[state].add(w), "sum": zeros.at[state].add(w * g),
+                    "sum_sq": zeros.at[state].add(w * g * g)}
+        return jax.vmap(cells, in_axes=(1, 1, None if weight is None else 1))(critic_in, returns, weight)  # [C, D]
 
     def actor_loss(self, actor_params, data, hp: Hyper, batch_size):
-        """Per agent: (clipped-surrogate loss, mean entropy, approx KL, clip fraction), each [n]."""
-        eps, temp = hp.clip_eps, hp.temperature
+        """Per agent, each [n]: the loss terms (surrogate, entropy bonus, KL penalty) and diagnostics
+        (mean entropy, mean KL to the prior, approx KL to the old policy, clip fraction)."""
+        temp = self.policy_temperature(hp)
         if self.actor_cells:
             def per_agent(params, d):
                 log_table = self.actor.table_log_policy(params, temp)                            # [A, D]
+                alpha, kappa, eps = self.coefficients(hp, d["doe"] if self.doe is not None else None)
                 log_ratio = jnp.where(d["count"] > 0, log_table - d["old_log_pi"], 0.0)
                 ratio = jnp.exp(log_ratio)
                 surrogate = jnp.minimum(ratio, 1 + eps) * d["adv_pos"] + jnp.maximum(ratio, 1 - eps) * d["adv_neg"]
+                visits = d["count"].sum(axis=0)                                                 # [D]
                 entropy = -jnp.sum(jnp.exp(log_table) * log_table, axis=0)                      # [D]
-                return (-jnp.sum(surrogate) / batch_size,
-                        jnp.sum(d["count"].sum(axis=0) * entropy) / batch_size,
-                        jnp.sum(d["count"] * (ratio - 1 - log_ratio)) / batch_size,
-                        jnp.sum(d["count"] * (jnp.abs(ratio - 1) > eps)) / batch_size)
+                terms = {"surrogate": -jnp.sum(surrogate) / batch_size,
+                         "entropy": jnp.sum(visits * entropy) / batch_size,
+                         "approx_kl": jnp.sum(d["count"] * (ratio - 1 - log_ratio)) / batch_size,
+                         "clip_frac": jnp.sum(d["count"] * (jnp.abs(ratio - 1) > eps)) / batch_size}
+                terms["ent_bonus"] = (hp.ent_coef * terms["entropy"] if self.doe is None
+                                      else jnp.sum(visits * alpha * entropy) / batch_size)
+                if self.prior:
+                    kl = jnp.sum(jnp.exp(log_table) * (log_table - d["prior_log_pi"]), axis=0)  # [D]
+                    terms["prior_kl"] = jnp.sum(visits * kl) / batch_size
+                    terms["kl_penalty"] = (hp.kl_coef * terms["prior_kl"] if self.doe is None
+                                           else jnp.sum(visits * kappa * kl) / batch_size)
+                return terms
             return jax.vmap(per_agent)(actor_params, data)
 
         def per_agent(params, d):
-            logp, entropy = self.actor.action_terms(params, d["actor_in"], d["action"], temp)
+            d_exp = d.get("doe")
+            alpha, kappa, eps = self.coefficients(hp, d_exp)
+            log_all = self.actor.log_policy(params, d["actor_in"], temp)
+            logp = jnp.take_along_axis(log_all, d["action"][..., None], axis=-1)[..., 0]
+            entropy = -jnp.sum(jnp.exp(log_all) * log_all, axis=-1)
             log_ratio = logp - d["logp"]
             ratio = jnp.exp(log_ratio)
             adv = d["adv"]
             surrogate = jnp.minimum(ratio * adv, jnp.clip(ratio, 1 - eps, 1 + eps) * adv)
-            return (-surrogate.mean(), entropy.mean(), jnp.mean(ratio - 1 - log_ratio),
-                    jnp.mean((jnp.abs(ratio - 1) > eps).astype(jnp.float32)))
-        agent_axis = 1
-        return jax.vmap(per_agent, in_axes=(0, agent_axis))(actor_params, data)
+            if "weight" in d:
+                surrogate = d["weight"] * surrogate
+            terms = {"surrogate": -surrogate.mean(), "entropy": entropy.mean(),
+                     "approx_kl": jnp.mean(ratio - 1 - log_ratio),
+                     "clip_frac": jnp.mean((jnp.abs(ratio - 1) > eps).astype(jnp.float32))}
+            terms["ent_bonus"] = hp.ent_coef * terms["entropy"] if d_exp is None else jnp.mean(alpha * entropy)
+            if self.prior:
+                kl = jnp.sum(jnp.exp(log_all) * (log_all - d["prior_log_pi"]), axis=-1)
+                terms["prior_kl"] = kl.mean()
+                terms["kl_penalty"] = hp.kl_coef * terms["prior_kl"] if d_exp is None else jnp.mean(kappa * kl)
+            return terms
+        return jax.vmap(per_agent, in_axes=(0, 1))(actor_params, data)
 
     def critic_loss(self, critic_params, data, batch_size):
-        """Per critic: mean squared error to the targets, [C]."""
+        """Per critic: mean (importance-weighted) squared error to the targets, [C]."""
         if self.critic_cells:
             def per_critic(params, d):
                 v = params["w"][0]
                 return jnp.sum(d["count"] * v * v - 2 * v * d["sum"] + d["sum_sq"]) / batch_size
             return jax.vmap(per_critic)(critic_params, data)
         values = self.values(critic_params, data["critic_in"])                                 # [B, C]
-        return jnp.square(data["returns"] - values).mean(axis=0)
+        sq = jnp.square(data["returns"] - values)
+        if "weight" in data:
+            sq = data["weight"] * sq
+        return sq.mean(axis=0)
 
     def loss(self, params, data: dict, hp: Hyper, batch_size):
-        policy_loss, entropy, approx_kl, clip_frac = self.actor_loss(params["actor"], data["actor"], hp, batch_size)
+        t = self.actor_loss(params["actor"], data["actor"], hp, batch_size)
         critic_loss = self.critic_loss(params["critic"], data["critic"], batch_size)
-        total = jnp.sum(policy_loss - hp.ent_coef * entropy) + jnp.sum(critic_loss)
-        stats = {"actor_loss": policy_loss.mean(), "critic_loss": critic_loss.mean(), "entropy": entropy.mean(),
-                 "approx_kl": approx_kl.mean(), "clip_frac": clip_frac.mean()}
+        actor_total = t["surrogate"] - t["ent_bonus"] + (t["kl_penalty"] if self.prior else 0.0)
+        total = jnp.sum(actor_total) + jnp.sum(critic_loss)
+        stats = {"actor_loss": t["surrogate"].mean(), "critic_loss": critic_loss.mean(),
+                 "entropy": t["entropy"].mean(), "approx_kl": t["approx_kl"].mean(), "clip_frac": t["clip_frac"].mean()}
+        if self.prior:
+            stats["prior_kl"] = t["prior_kl"].mean()
         return total, stats
 
     # ---- update -------------------------------------------------------------------------------------------
-    def update(self, params, opt_state, traj: Transition, last_obs, last_global_state, hp: Hyper, key):
+    def update(self, params, opt_state, frozen, traj: Transition, last_obs, last_global_state, hp: Hyper, key):
         cfg = self.cfg
         adv, returns = self.advantages(params["critic"], traj, last_obs, last_global_state, hp)
         if cfg.normalize_advantages:   # per agent over the whole batch; unbiased std as torch does
@@ -356,12 +583,20 @@ class PPO:
         samples = {"actor_in": traj.actor_in, "action": traj.action, "logp": traj.logp, "adv": adv,
                    "critic_in": traj.critic_in, "returns": returns}
         samples = jax.tree_util.tree_map(lambda x: x.reshape((self.batch_size,) + x.shape[2:]), samples)
+        weight_stats = {}
+        if self.doe is not None:   # decoupled objective: ratios against pi_old at T_policy, weights to behaviour
+            samples["logp"], samples["weight"] = self.importance(params["actor"], frozen, samples, hp)
+            weight_stats = {"imp_weight_mean": samples["weight"].mean(), "imp_weight_min": samples["weight"].min(),
+                            "imp_weight_max": samples["weight"].max(),
+                            "doe_mean": self.expertise(frozen["doe"], samples["actor_in"]).mean()}
         grad_fn = jax.grad(lambda *args: self.loss(*args)[0])
         mb_size = self.batch_size // cfg.n_minibatches
 
         def loss_data(s):
-            return {"actor": self.actor_data(params["actor"], s["actor_in"], s["action"], s["adv"], s["logp"], hp),
-                    "critic": self.critic_data(s["critic_in"], s["returns"])}
+            w = s.get("weight")
+            return {"actor": self.actor_data(params["actor"], frozen, s["actor_in"], s["action"], s["adv"], s["logp"],
+                                             w, hp),
+                    "critic": self.critic_data(s["critic_in"], s["returns"], w)}
 
         def minibatch_step(carry, data):
             params, opt_state = carry
@@ -390,16 +625,21 @@ class PPO:
         (new_params, opt_state), _ = jax.lax.scan(epoch, (params, opt_state), jax.random.split(key, cfg.n_epochs))
         # Diagnostics of the update as a whole: the final policy against the batch it learned from.
         _, stats = self.loss(new_params, full_batch, hp, self.batch_size)
-        return new_params, opt_state, stats
+        return new_params, opt_state, {**stats, **weight_stats}
 
     def train_step(self, state: RunState, hp: Hyper):
         """One rollout and one PPO update of one run."""
         key, k_roll, k_update = jax.random.split(state.key, 3)
         env_state, obs, episodes, traj = self.rollout(state, hp, k_roll)
         last_global_state = jax.vmap(self.env.global_state)(env_state)
-        params, opt_state, stats = self.update(state.params, state.opt_state, traj, obs, last_global_state,
-                                               hp, k_update)
-        return RunState(params, opt_state, env_state, obs, key, state.update + 1, episodes), stats
+        params, opt_state, stats = self.update(state.params, state.opt_state, state.frozen, traj, obs,
+                                               last_global_state, hp, k_update)
+        experience = state.experience
+        if experience is not None:
+            items = traj.actor_in.reshape((self.batch_size,) + traj.actor_in.shape[2:])
+            experience = reservoir_add(experience, items, jax.random.fold_in(k_update, 7), self.cfg.experience.mode)
+        return RunState(params, opt_state, env_state, obs, key, state.update + 1, episodes, state.frozen,
+                        experience), stats
 
     # ---- evaluation ---------------------------------------------------------------------------------------
     def evaluate(self, actor_params, hp: Hyper, key: jax.Array, n_episodes: int, greedy: bool,

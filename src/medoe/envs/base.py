@@ -78,3 +78,40 @@ class JaxEnv:
         obs = jnp.where(done, reset_obs, obs)
         state = jax.tree_util.tree_map(lambda r, s: jnp.where(done, r, s), reset_state, state)
         return obs, state, reward, done, info
+
+
+class PaddedObs(JaxEnv):
+    """``env`` with every observation zero-padded at the end to ``obs_dim`` features: how a sub-task whose
+    observation is smaller than the target's declares that its agents are to fill target roles
+    (``obs_pad_to`` in its task config). One-hot observations stay one-hot."""
+
+    def __init__(self, env: JaxEnv, obs_dim: int):
+        if obs_dim < env.obs_dim:
+            raise ValueError(f"obs_pad_to: got {obs_dim}; {env.name}'s observation has {env.obs_dim} features "
+                             f"already; expected at least that")
+        self.inner, self.pad = env, obs_dim - env.obs_dim
+        for attr in ("name", "agents", "n_actions", "state_dim", "max_steps", "one_hot_obs", "one_hot_state",
+                     "random_reset", "obs_low", "obs_high"):
+            setattr(self, attr, getattr(env, attr))
+        self.obs_dim = obs_dim
+        self.padded_from = env.obs_dim
+
+    def _pad(self, obs):
+        return jnp.pad(obs, [(0, 0)] * (obs.ndim - 1) + [(0, self.pad)])
+
+    def reset(self, key):
+        obs, state = self.inner.reset(key)
+        return self._pad(obs), state
+
+    def step_env(self, key, state, actions):
+        obs, state, reward, terminated, truncated = self.inner.step_env(key, state, actions)
+        return self._pad(obs), state, reward, terminated, truncated
+
+    def global_state(self, state):
+        return self.inner.global_state(state)
+
+    def return_bounds(self):
+        return self.inner.return_bounds()
+
+    def describe(self):
+        return {**self.inner.describe(), "observation padding": f"{self.padded_from} -> {self.obs_dim} (zeros)"}

@@ -1,0 +1,23 @@
+# The paper's Chainball study (section 4-5): Def team (target agents alice, bob) and Att team (carol, dave),
+# 4 seeds each, 100k steps; the 16 pairings x 3 seeds for each of Naive STC, STC + BP and MEDoE, 1M steps;
+# IPPO and MAPPO from scratch, 16 seeds, 1M steps.
+#   medoe curriculum run configs/chainball/curriculum.yaml
+# The ablation (8 cells x 16 pairings): add finetune.arms=[medoe-Tak,medoe-Ta-,...] or run
+# `medoe bench chainball-curriculum --ablation`. profile: reference gives the authors' code's behaviour.
+name: chainball
+profile: paper
+agents: [alice, bob, carol, dave]
+sources:
+  - {name: def, task: def.yaml, team: [alice, bob], seeds: 4}
+  - {name: att, task: att.yaml, team: [carol, dave], seeds: 4}
+combine: all-pairs
+classifier: {hidden: [128]}
+finetune:
+  task: finetune.yaml
+  arms: [naive, bp, medoe]
+  seeds: 3
+  seed: 1
+  kl_coef: 0.005
+baselines:
+  - {name: ippo, task: ippo.yaml, seeds: 16}
+  - {name: mappo, task: mappo.yaml, seeds: 16}

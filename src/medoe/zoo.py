@@ -1,0 +1,283 @@
+"""The agent zoo on disk: save, load, list, verify, remove. It knows nothing of training.
+
+::
+
+    zoo/<task>/<team>/team.json                 manifest: schema, task config and hash, algorithm and
+                                                effective hyperparameters, seed, steps, evaluation,
+                                                package version, per-agent space signatures, checksums
+    zoo/<task>/<team>/<agent>.safetensors       actor/... and critic/... weights
+    zoo/<task>/<team>/<agent>.experience.npz    ``obs`` [E, obs_dim]: observations seen in training
+    zoo/<task>/combined/<team>/...              target teams formed from zoo teams, with their DoE
+                                                classifiers (written by ``medoe.doe``)
+
+A team entry is written into a temporary folder beside its final place and renamed into place, so a
+kill never leaves half an entry; paths inside are relative, so a zoo can be copied anywhere.
+``verify`` checks every file against the size and SHA-256 recorded in the manifest, and every load
+verifies first: a missing, truncated or altered file is reported, not loaded.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import os
+import shutil
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import __version__
+from .config import ConfigError
+from .io import atomic_write, flatten_named
+
+SCHEMA_VERSION = 1
+MANIFEST = "team.json"
+
+
+class ZooError(RuntimeError):
+    """A zoo entry is missing, corrupted, or does not fit where it is used."""
+
+
+def sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def signature(env, actor_cfg, critic_cfg, obs_pad_to: int | None = None) -> dict:
+    """What an agent slot needs of an agent: observation and action spaces and network shapes."""
+    def net(cfg):
+        return {"kind": cfg.kind, "hidden": list(cfg.hidden) if cfg.kind == "mlp" else []}
+    sig = {"obs": {"shape": [env.obs_dim], "one_hot": bool(env.one_hot_obs)}, "actions": {"n": env.n_actions},
+           "actor": net(actor_cfg), "critic": net(critic_cfg)}
+    if obs_pad_to is not None:
+        sig["obs"]["padded_to"] = obs_pad_to
+    return sig
+
+
+def signature_text(sig: dict) -> str:
+    obs = sig["obs"]
+    parts = [f"obs {tuple(obs['shape'])}{' one-hot' if obs.get('one_hot') else ''}", f"{sig['actions']['n']} actions"]
+    for role in ("actor", "critic"):
+        n = sig[role]
+        parts.append(f"{role} {n['kind']}{n['hidden'] if n['kind'] == 'mlp' else ''}")
+    return ", ".join(parts)
+
+
+def check_fits(agent: str, team: str, have: dict, need: dict, role: str) -> None:
+    """Fail, naming both signatures, when a zoo agent cannot fill a target role."""
+    def core(sig):
+        return ({"shape": sig["obs"]["shape"]}, sig["actions"], sig["actor"], sig["critic"])
+    if core(have) != core(need):
+        raise ZooError(f"zoo agent {team}/{agent} cannot fill role {role!r}: the agent has "
+                       f"[{signature_text(have)}], the role needs [{signature_text(need)}]. If the source task's "
+                       f"observation is smaller, declare zero-padding in its task config (obs_pad_to)")
+
+
+# ---- writing --------------------------------------------------------------------------------------------------
+def _weights_bytes(actor: Any, critic: Any) -> bytes:
+    from safetensors.numpy import save
+    tensors = {f"actor/{k}": np.ascontiguousarray(v) for k, v in flatten_named(actor).items()}
+    tensors.update({f"critic/{k}": np.ascontiguousarray(v) for k, v in flatten_named(critic).items()})
+    return save(tensors)
+
+
+def _npz_bytes(**arrays) -> bytes:
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    return buf.getvalue()
+
+
+def save_entry(root: str | Path, task: str, name: str, blobs: dict[str, bytes], manifest: dict,
+               overwrite: bool = False) -> Path:
+    """Write an entry folder ``root/task/name`` holding ``blobs`` (file name -> bytes) and a manifest that
+    records their sizes and checksums: built in a temporary folder, then renamed into place."""
+    final = Path(root) / task / name
+    if final.exists() and not overwrite:
+        raise ZooError(f"{final} exists already")
+    tmp = final.parent / f".{final.name}.tmp-{os.getpid()}"
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    tmp.mkdir(parents=True)
+    try:
+        files = {}
+        for fname, data in blobs.items():
+            atomic_write(tmp / fname, data)
+            files[fname] = {"sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data)}
+        body = {"schema": SCHEMA_VERSION, "name": name, "task_id": task, **manifest, "files": files,
+                "package_version": __version__, "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+        atomic_write(tmp / MANIFEST, (json.dumps(body, indent=2) + "\n").encode())
+        if final.exists():
+            old = final.parent / f".{final.name}.old-{os.getpid()}"
+            os.replace(final, old)
+            os.replace(tmp, final)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, final)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return final
+
+
+def save_team(root: str | Path, task: str, name: str, agents: dict[str, dict], manifest: dict,
+              overwrite: bool = False) -> Path:
+    """Write one team entry. ``agents``: name -> {"actor", "critic" (param trees), "experience" [E, obs_dim],
+    "signature"}; ``manifest``: everything else the entry records (task, algorithm, seed, ...)."""
+    blobs, members = {}, {}
+    for agent, data in agents.items():
+        entries = {"weights": f"{agent}.safetensors"}
+        blobs[entries["weights"]] = _weights_bytes(data["actor"], data["critic"])
+        if data.get("experience") is not None:
+            entries["experience"] = f"{agent}.experience.npz"
+            blobs[entries["experience"]] = _npz_bytes(obs=np.asarray(data["experience"], np.float32))
+        members[agent] = {"signature": data["signature"], "files": entries}
+    return save_entry(root, task, name, blobs, {"kind": "team", **manifest, "agents": members}, overwrite)
+
+
+# ---- reading --------------------------------------------------------------------------------------------------
+def team_dir(root: str | Path, ref: str) -> Path:
+    """A team by ``task/name`` or by bare name (searched over tasks)."""
+    root = Path(root)
+    direct = root / ref
+    if (direct / MANIFEST).exists() or direct.is_dir() and "/" in ref:
+        return direct
+    hits = [p.parent for p in root.glob(f"*/{ref}/{MANIFEST}")] + [p.parent for p in root.glob(f"*/*/{ref}/{MANIFEST}")]
+    if not hits:
+        known = ", ".join(sorted(e["ref"] for e in list_teams(root))) or "none"
+        raise ZooError(f"zoo {root}: no team {ref!r}; teams: {known}")
+    if len(hits) > 1:
+        raise ZooError(f"zoo {root}: {ref!r} is ambiguous ({', '.join(str(h.relative_to(root)) for h in hits)}); "
+                       f"give it as task/name")
+    return hits[0]
+
+
+def read_manifest(path: Path) -> dict:
+    file = path / MANIFEST
+    if not file.exists():
+        raise ZooError(f"{path}: no {MANIFEST}")
+    try:
+        body = json.loads(file.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise ZooError(f"{file}: not valid JSON ({err})") from None
+    if body.get("schema") != SCHEMA_VERSION:
+        raise ZooError(f"{file}: schema {body.get('schema')!r}; this medoe reads schema {SCHEMA_VERSION}")
+    return body
+
+
+def verify(path: str | Path) -> list[str]:
+    """Problems with one team entry (empty when every file is present and matches its checksum)."""
+    path = Path(path)
+    try:
+        body = read_manifest(path)
+    except ZooError as err:
+        return [str(err)]
+    problems = []
+    for name, meta in body.get("files", {}).items():
+        f = path / name
+        if not f.exists():
+            problems.append(f"{f}: missing")
+        elif f.stat().st_size != meta["bytes"]:
+            problems.append(f"{f}: {f.stat().st_size} bytes, the manifest says {meta['bytes']} (truncated?)")
+        elif sha256(f) != meta["sha256"]:
+            problems.append(f"{f}: checksum differs from the manifest (altered)")
+    return problems
+
+
+def list_teams(root: str | Path) -> list[dict]:
+    root = Path(root)
+    out = []
+    for file in sorted(root.glob(f"*/*/{MANIFEST}")) + sorted(root.glob(f"*/combined/*/{MANIFEST}")):
+        path = file.parent
+        try:
+            body = json.loads(file.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            body = {}
+        out.append({"ref": str(path.relative_to(root)), "path": path, "manifest": body})
+    return out
+
+
+def load_team(root: str | Path, ref: str, templates: dict[str, tuple[Any, Any]] | None = None) -> dict:
+    """A verified team: ``{"manifest", "agents": {agent: {"actor", "critic", "experience"}}}``.
+
+    ``templates`` (agent -> (actor tree, critic tree)) gives the structure to load weights into; without it
+    the weights come back flat (``"actor/w"`` -> array).
+    """
+    path = team_dir(root, ref)
+    problems = verify(path)
+    if problems:
+        raise ZooError(f"zoo team {ref} is damaged and was not loaded:\n  " + "\n  ".join(problems))
+    body = read_manifest(path)
+    from safetensors.numpy import load
+    agents = {}
+    for agent, member in body["agents"].items():
+        tensors = load((path / member["files"]["weights"]).read_bytes())
+        entry = {"flat": tensors, "signature": member["signature"]}
+        if templates is not None and agent in templates:
+            entry["actor"] = _fill(tensors, "actor", templates[agent][0], f"{ref}/{agent}")
+            entry["critic"] = _fill(tensors, "critic", templates[agent][1], f"{ref}/{agent}")
+        if "experience" in member["files"]:
+            with np.load(path / member["files"]["experience"], allow_pickle=False) as data:
+                entry["experience"] = data["obs"]
+        agents[agent] = entry
+    return {"manifest": body, "agents": agents, "path": path}
+
+
+def _fill(tensors: dict, prefix: str, template: Any, where: str):
+    import jax
+    leaves, treedef = jax.tree_util.tree_flatten_with_path(template)
+    named = flatten_named(template)
+    out = []
+    for (p, leaf), key in zip(leaves, named):
+        full = f"{prefix}/{key}"
+        if full not in tensors:
+            raise ZooError(f"zoo agent {where}: no tensor {full!r} (its networks differ from the role's)")
+        arr = tensors[full]
+        if arr.shape != np.shape(leaf):
+            raise ZooError(f"zoo agent {where}: {full} has shape {arr.shape}, the role needs {np.shape(leaf)}")
+        out.append(arr)
+    return jax.tree_util.tree_unflatten(treedef, out)
+
+
+def remove(root: str | Path, ref: str) -> Path:
+    path = team_dir(root, ref)
+    trash = path.parent / f".{path.name}.removing-{os.getpid()}"
+    os.replace(path, trash)          # one rename: the entry is gone at once, even if the delete is cut short
+    shutil.rmtree(trash)
+    return path
+
+
+def describe(root: str | Path, ref: str) -> str:
+    path = team_dir(root, ref)
+    body = read_manifest(path)
+    lines = [f"{body['task_id']}/{body['name']}  ({path})"]
+    for key in ("kind", "algorithm", "seed", "steps", "config_hash"):
+        if key in body:
+            lines.append(f"  {key}: {body[key]}")
+    if "evaluation" in body:
+        ev = body["evaluation"]
+        lines.append("  evaluation: " + ", ".join(f"{k.split('/', 1)[-1]} {v:.3f}" for k, v in ev.items()
+                                                  if isinstance(v, float)))
+    if "hyperparameters" in body:
+        lines.append("  hyperparameters: " + ", ".join(f"{k}={v}" for k, v in body["hyperparameters"].items()
+                                                       if not isinstance(v, dict)))
+    for agent, member in body.get("agents", {}).items():
+        lines.append(f"  {agent}: {signature_text(member['signature'])}; files {', '.join(member['files'].values())}")
+    if body.get("sources"):
+        lines.append("  sources: " + ", ".join(body["sources"]))
+    lines.append(f"  package {body.get('package_version')}, created {body.get('created')}")
+    problems = verify(path)
+    lines.append("  verify: " + ("ok" if not problems else "; ".join(problems)))
+    return "\n".join(lines)
+
+
+def require_root(root: str | Path) -> Path:
+    root = Path(root)
+    if not root.is_dir():
+        raise ConfigError(f"--zoo {root}: no such folder")
+    return root

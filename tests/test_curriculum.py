@@ -1,0 +1,256 @@
+"""Zoo, DoE classifiers and curricula end to end, on tiny budgets."""
+
+import json
+import shutil
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from helpers import kill_at_first_file
+
+from medoe import zoo as zoo_lib
+from medoe.cli import main
+from medoe.config import ConfigError
+from medoe.curriculum import ABLATION_CELLS, Curriculum, arm_hyper, arm_preset, load_curriculum
+from medoe.runner import load_checkpoint
+
+ROOT = Path(__file__).resolve().parents[1]
+CB = ROOT / "configs" / "chainball"
+SOURCE = ["total_steps=4000", "eval.period=2000", "eval.episodes=10", "checkpoint.period=2000",
+          "algo.experience.size=1000"]
+
+
+def write_curriculum(folder: Path, **changes) -> Path:
+    spec = {
+        "name": "tiny", "zoo": str(folder / "zoo"), "out_dir": str(folder / "runs"),
+        "agents": ["alice", "bob", "carol", "dave"],
+        "sources": [{"name": "def", "task": str(CB / "def.yaml"), "team": ["alice", "bob"], "seeds": 2,
+                     "overrides": SOURCE},
+                    {"name": "att", "task": str(CB / "att.yaml"), "team": ["carol", "dave"], "seeds": 2,
+                     "overrides": SOURCE}],
+        "classifier": {"max_epochs": 4, "batch_size": 256},
+        "finetune": {"task": str(CB / "finetune.yaml"), "arms": ["naive", "bp", "medoe"], "seeds": 1,
+                     "overrides": ["total_steps=48000", "eval.period=8000", "eval.episodes=10",
+                                   "checkpoint.period=8000"]},
+        "baselines": [{"name": "ippo", "task": str(CB / "ippo.yaml"), "seeds": 2,
+                       "overrides": ["total_steps=4000", "eval.period=2000", "eval.episodes=10"]}],
+    }
+    spec.update(changes)
+    path = folder / "curriculum.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    return path
+
+
+def run_curriculum(path: Path, log=None):
+    cfg, base = load_curriculum(path)
+    return Curriculum(cfg, base, progress="off", log=log or (lambda *_: None)).run()
+
+
+@pytest.fixture(scope="module")
+def done(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("curriculum")
+    path = write_curriculum(folder)
+    return folder, path, run_curriculum(path)
+
+
+def test_curriculum_runs_every_stage(done):
+    folder, _, record = done
+    ft = record["finetune"]
+    assert ft["arms"] == ["naive", "bp", "medoe"] and len(ft["teams"]) == 4        # 2 x 2 pairings
+    per_run = ft["summary"]["per_run"]
+    assert len(per_run) == 12 and {r["arm"] for r in per_run} == {"naive", "bp", "medoe"}
+    assert all(np.isfinite(r["eval/normalised_return"]) for r in per_run)
+    assert ft["offset_steps"] == record["source_steps"] == 8000                     # N_tot counts the sources
+    assert record["baselines"][0]["summary"]["runs"] == 2
+    kinds = sorted(t["manifest"]["kind"] for t in zoo_lib.list_teams(folder / "zoo"))
+    assert kinds == ["doe"] * 4 + ["team"] * 4
+    stage = json.loads((Path(ft["dir"]) / "stage.json").read_text())
+    assert len(stage["classifiers"]) == 4
+    pop = json.loads((Path(ft["dir"]) / "population.json").read_text())
+    medoe_hyper = [r["hyper"] for r in pop["runs"] if r["labels"]["arm"] == "medoe"][0]
+    assert medoe_hyper["temp_boost"] == 4 and medoe_hyper["kl_boost"] == 36 and medoe_hyper["kl_coef"] == 0.005
+    assert [r["hyper"]["kl_coef"] for r in pop["runs"] if r["labels"]["arm"] == "naive"] == [0.0] * 4
+
+
+def test_rerun_skips_every_stage(done):
+    folder, path, record = done
+    lines = []
+    again = run_curriculum(path, log=lines.append)
+    assert all("skipped" in line for line in lines), lines
+    assert again["finetune"]["summary"]["per_run"] == record["finetune"]["summary"]["per_run"]
+
+
+def test_zoo_round_trip_is_exact(done):
+    folder, _, record = done
+    stage = next(s for s in record["stages"] if s["stage"] == "att")
+    _, state = load_checkpoint(stage["dir"])
+    team = zoo_lib.load_team(folder / "zoo", stage["teams"][1])
+    body = team["manifest"]
+    assert body["seed"] == 1 and body["steps"] == 4000 and body["schema"] == zoo_lib.SCHEMA_VERSION
+    assert body["task"]["config"]["id"] == "chainball-11-att" and "hash" in body["task"]
+    assert body["hyperparameters"]["n_epochs"] == 1 and "eval/normalised_return" in body["evaluation"]
+    for a, agent in enumerate(["alice", "bob"]):
+        entry = team["agents"][agent]
+        np.testing.assert_array_equal(entry["flat"]["actor/w"], state["state"]["params"]["actor"]["w"][1, a])
+        np.testing.assert_array_equal(entry["flat"]["critic/w"], state["state"]["params"]["critic"]["w"][1, a])
+        rows = state["state"]["experience"]["data"][1, :, a]
+        np.testing.assert_array_equal(entry["experience"], np.eye(13, dtype=np.float32)[rows])
+        assert entry["signature"]["obs"]["shape"] == [13] and entry["signature"]["actions"]["n"] == 4
+    assert not any(Path(p).is_absolute() for p in json.dumps(body["agents"]).split('"') if p.endswith(".npz"))
+
+
+def test_a_zoo_can_be_copied(done, tmp_path):
+    folder, _, record = done
+    shutil.copytree(folder / "zoo", tmp_path / "elsewhere")
+    ref = record["stages"][0]["teams"][0]
+    assert zoo_lib.verify(tmp_path / "elsewhere" / ref) == []
+    zoo_lib.load_team(tmp_path / "elsewhere", ref)
+
+
+def test_corrupted_zoo_files_are_reported_not_loaded(done, tmp_path, capsys):
+    folder, _, record = done
+    root = tmp_path / "zoo"
+    shutil.copytree(folder / "zoo", root)
+    ref = record["stages"][0]["teams"][0]
+    entry = root / ref
+    weights = entry / "alice.safetensors"
+    weights.write_bytes(weights.read_bytes()[:-7])                          # truncated
+    exp = entry / "bob.experience.npz"
+    data = bytearray(exp.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    exp.write_bytes(bytes(data))                                          # altered
+    (entry / "bob.safetensors").unlink()                                  # missing
+    problems = "\n".join(zoo_lib.verify(entry))
+    assert "alice.safetensors" in problems and "truncated" in problems
+    assert "bob.experience.npz" in problems and "altered" in problems
+    assert "bob.safetensors: missing" in problems
+    with pytest.raises(zoo_lib.ZooError, match="damaged and was not loaded"):
+        zoo_lib.load_team(root, ref)
+    assert main(["zoo", "--zoo", str(root), "verify"]) == 1
+    assert "DAMAGED" in capsys.readouterr().out
+    (entry / "team.json").write_text("{not json")
+    assert "not valid JSON" in zoo_lib.verify(entry)[0]
+
+
+def test_zoo_cli_and_doe_show(done, capsys):
+    folder, _, record = done
+    root = str(folder / "zoo")
+    assert main(["zoo", "--zoo", root, "ls"]) == 0
+    listing = capsys.readouterr().out
+    assert listing.count("chainball-11-def/") == 2 and listing.count("combined/") == 4
+    assert main(["zoo", "--zoo", root, "show", record["stages"][0]["teams"][0]]) == 0
+    assert "verify: ok" in capsys.readouterr().out
+    doe_ref = next(t["ref"] for t in zoo_lib.list_teams(root) if t["manifest"]["kind"] == "doe")
+    assert main(["doe", "--zoo", root, "show", doe_ref]) == 0
+    out = capsys.readouterr().out.splitlines()
+    table = {int(line.split()[0]): [float(v) for v in line.split()[1:]] for line in out if line[:5].strip().isdigit()}
+    for s in (2, 3, 4):          # the defence drill's states: the defenders are the experts
+        assert table[s][0] > 0.5 and table[s][1] > 0.5 and table[s][2] < 0.5 and table[s][3] < 0.5
+    for s in (8, 9, 10):         # the attack drill's
+        assert table[s][0] < 0.5 and table[s][2] > 0.5
+    tmp = folder / "removed"
+    shutil.copytree(folder / "zoo", tmp)
+    assert main(["zoo", "--zoo", str(tmp), "rm", record["stages"][0]["teams"][0]]) == 0
+    assert not (tmp / record["stages"][0]["teams"][0]).exists()
+
+
+def test_a_role_with_other_spaces_is_refused():
+    have = {"obs": {"shape": [13], "one_hot": True}, "actions": {"n": 4}, "actor": {"kind": "tabular", "hidden": []},
+            "critic": {"kind": "tabular", "hidden": []}}
+    need = {**have, "obs": {"shape": [21], "one_hot": False}}
+    with pytest.raises(zoo_lib.ZooError) as err:
+        zoo_lib.check_fits("alice", "att/x", have, need, "carol")
+    assert "obs (13,) one-hot" in str(err.value) and "obs (21,)" in str(err.value) and "carol" in str(err.value)
+
+
+def test_depth_two_curriculum(tmp_path):
+    leaf = {"name": "att0", "task": str(CB / "att.yaml"), "team": ["alice", "bob"], "seeds": 1, "overrides": SOURCE}
+    nested = {"name": "att", "task": str(CB / "att.yaml"), "team": ["carol", "dave"], "seeds": 1, "arm": "bp",
+              "overrides": [*SOURCE], "sources": [leaf]}
+    defence = {"name": "def", "task": str(CB / "def.yaml"), "team": ["alice", "bob"], "seeds": 1, "overrides": SOURCE}
+    path = write_curriculum(tmp_path, sources=[defence, nested], baselines=[],
+                            finetune={"task": str(CB / "finetune.yaml"), "arms": ["medoe"], "seeds": 1,
+                                      "overrides": ["total_steps=4000", "eval.period=2000", "eval.episodes=10"]})
+    record = run_curriculum(path)
+    att = next(s for s in record["stages"] if s["stage"] == "att")
+    assert att["steps"] == 8000 and record["source_steps"] == 12000       # N_tot is recursive
+    body = zoo_lib.load_team(tmp_path / "zoo", att["teams"][0])["manifest"]
+    assert body["sources"][0].startswith("chainball-11-att/att0-") and body["labels"]["arm"] == "bp"
+    assert len(record["finetune"]["summary"]["per_run"]) == 1
+
+
+def test_killed_curriculum_resumes_to_the_same_result(done, tmp_path):
+    _, _, reference = done
+    path = write_curriculum(tmp_path)
+    code = ("import sys; from medoe.curriculum import Curriculum, load_curriculum; "
+            "cfg, base = load_curriculum(sys.argv[1]); Curriculum(cfg, base, progress='off').run()")
+    kill_at_first_file([sys.executable, "-c", code, str(path)], tmp_path / "runs",
+                       "tiny/tiny-finetune-*/checkpoints/*.npz")
+    ft_dirs = list((tmp_path / "runs").glob("tiny/tiny-finetune-*"))
+    assert ft_dirs and not (ft_dirs[0] / "summary.json").exists(), "the fine-tuning finished before the kill"
+    lines = []
+    record = run_curriculum(path, log=lines.append)
+    assert any("def" in line and "skipped" in line for line in lines)
+    assert record["finetune"]["summary"]["per_run"] == reference["finetune"]["summary"]["per_run"]
+
+
+def test_arms_and_reference_profile(tmp_path):
+    assert arm_hyper(arm_preset("naive"), 0.005, "paper") == {"kl_coef": 0.0, "temp_boost": 1.0, "ent_boost": 1.0,
+                                                                "kl_boost": 1.0, "clip_boost": 1.0}
+    assert arm_hyper(arm_preset("medoe"), 0.005, "reference")["clip_eps"] == 1.0          # reference C7
+    assert "clip_eps" not in arm_hyper(arm_preset("medoe"), 0.005, "paper")
+    assert arm_hyper(arm_preset("medoe-T--"), 0.005, "paper")["ent_boost"] == 1.0
+    assert len(set(ABLATION_CELLS)) == 8
+    with pytest.raises(ConfigError, match="unknown arm 'medeo'"):
+        arm_preset("medeo")
+    path = write_curriculum(tmp_path, profile="reference", classifier={"batch_size": 256})
+    cfg, base = load_curriculum(path)
+    assert (cfg.classifier.split, cfg.classifier.max_epochs, cfg.classifier.validation_fraction) == \
+        ("reference", 1, 0.1)
+    task = Curriculum(cfg, base).task_config(str(CB / "finetune.yaml"), [], "finetune", "x")
+    assert task.algo.reference_gae_leak and task.algo.experience.mode == "first"
+    assert task.algo.medoe.behaviour_temperature == "reference_linear" and task.algo.medoe.policy_temperature == "one"
+
+
+def test_reference_classifier_trains_on_the_small_split():
+    from medoe.algos.doe import ClassifierConfig, train
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(0, 1, (500, 3)) + 2, rng.normal(0, 1, (500, 3)) - 2
+    _, proper = train([a, b], [0, 1], ClassifierConfig(max_epochs=20, batch_size=64))
+    _, ref = train([a, b], [0, 1], ClassifierConfig(split="reference", validation_fraction=0.1, max_epochs=1,
+                                                    batch_size=64))
+    assert proper["train_rows"] == 800 and ref["train_rows"] == 100 and ref["epochs_run"] == 1
+    assert min(proper["validation_accuracy"]) > 0.95
+
+
+def test_bad_curriculum_input_names_the_field(tmp_path):
+    path = write_curriculum(tmp_path, profile="papr")
+    with pytest.raises(ConfigError, match="profile"):
+        load_curriculum(path)
+    bad_team = write_curriculum(tmp_path, sources=[{"name": "def", "task": str(CB / "def.yaml"),
+                                                    "team": ["alice", "zed"], "seeds": 1}])
+    cfg, base = load_curriculum(bad_team)
+    with pytest.raises(ConfigError, match=r"sources\[0\].team"):
+        Curriculum(cfg, base, progress="off").run()
+
+
+def test_declared_zero_padding():
+    import jax
+    from medoe.runner import build_env
+    cfg = load_config_text(["obs_pad_to=16"])
+    env = build_env(cfg)
+    obs, state = env.reset(jax.random.PRNGKey(0))
+    assert obs.shape == (2, 16) and float(obs[:, 13:].sum()) == 0 and float(obs.sum()) == 2.0
+    obs, *_ = env.step(jax.random.PRNGKey(1), state, jax.numpy.zeros(2, jax.numpy.int32))
+    assert obs.shape == (2, 16)
+    sig = zoo_lib.signature(env, cfg.algo.actor, cfg.algo.critic, cfg.obs_pad_to)
+    assert sig["obs"] == {"shape": [16], "one_hot": True, "padded_to": 16}
+    with pytest.raises(ConfigError, match="obs_pad_to: got 5"):
+        build_env(load_config_text(["obs_pad_to=5"]))
+
+
+def load_config_text(overrides):
+    from medoe.runner import load_config
+    return load_config(CB / "att.yaml", overrides)
