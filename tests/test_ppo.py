@@ -88,7 +88,7 @@ def test_cell_losses_equal_per_sample_losses(name):
     moved = jax.tree_util.tree_map(lambda x: x + 0.3 * jax.random.normal(jax.random.PRNGKey(4), x.shape), params)
     results = []
     for algo in (fast, slow):
-        data = {"actor": algo.actor_data(params["actor"], {}, s["actor_in"], s["action"], s["adv"], s["logp"], None, hp),
+        data = {"actor": algo.actor_data(params["actor"], {}, s, hp),
                 "critic": algo.critic_data(s["critic_in"], s["returns"])}
         (loss, stats), grads = jax.value_and_grad(algo.loss, has_aux=True)(moved, data, hp, algo.batch_size)
         results.append((loss, stats, grads))
@@ -164,13 +164,14 @@ def test_modulated_cell_losses_equal_per_sample_losses(behaviour):
     flat = lambda x: x.reshape((fast.batch_size,) + x.shape[2:])
     s = dict(actor_in=flat(traj.actor_in), action=flat(traj.action), logp=flat(traj.logp), adv=flat(adv),
              critic_in=flat(traj.critic_in), returns=flat(ret))
-    s["logp"], s["weight"] = fast.importance(params["actor"], frozen, s, hp)
+    s["doe"] = fast.expertise(frozen["doe"], s["actor_in"])
+    s["prior_log_pi"] = fast.log_policy(frozen["prior"], s["actor_in"], fast.policy_temperature(hp))
+    s["logp"], s["weight"] = fast.importance(params["actor"], s, hp)
     assert float(s["weight"].min()) < 0.95 and float(s["weight"].max()) > 1.05      # weights really vary
     moved = jax.tree_util.tree_map(lambda x: x + 0.3 * jax.random.normal(jax.random.PRNGKey(4), x.shape), params)
     results = []
     for algo in (fast, slow):
-        data = {"actor": algo.actor_data(params["actor"], frozen, s["actor_in"], s["action"], s["adv"], s["logp"],
-                                         s["weight"], hp),
+        data = {"actor": algo.actor_data(params["actor"], frozen, s, hp),
                 "critic": algo.critic_data(s["critic_in"], s["returns"], s["weight"])}
         results.append(jax.value_and_grad(algo.loss, has_aux=True)(moved, data, hp, algo.batch_size))
     ((l1, s1), g1), ((l2, s2), g2) = results

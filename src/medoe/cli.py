@@ -172,7 +172,6 @@ def cmd_doe_show(args) -> int:
     import numpy as np
     from .algos import doe as doe_lib
     from . import zoo as zoo_lib
-    from safetensors.numpy import load
     path = zoo_lib.team_dir(args.zoo, args.team)
     problems = zoo_lib.verify(path)
     if problems:
@@ -180,11 +179,9 @@ def cmd_doe_show(args) -> int:
     body = zoo_lib.read_manifest(path)
     if body.get("kind") != "doe":
         raise ConfigError(f"doe show {args.team}: not a DoE classifier entry; see 'medoe zoo ls' (…/combined/…)")
-    flat = load((path / "doe.safetensors").read_bytes())
-    n_layers = len({k.split("/")[3] for k in flat if k.startswith("doe/layers/")})
-    layers = [{"w": flat[f"doe/layers/{i}/w"], "b": flat[f"doe/layers/{i}/b"]} for i in range(n_layers)]
-    obs_dim = layers[0]["w"].shape[1]
-    d = doe_lib.predict({"layers": layers}, body["classifier"]["hidden"], np.eye(obs_dim, dtype=np.float32))
+    params = doe_lib.from_bytes((path / "doe.safetensors").read_bytes())
+    obs_dim = params["layers"][0]["w"].shape[1]
+    d = doe_lib.predict(params, body["classifier"]["hidden"], np.eye(obs_dim, dtype=np.float32))
     agents = body.get("agents") or [f"agent{i}" for i in range(d.shape[0])]
     print(f"D(o) of {body['name']} (members: {', '.join(body['members'])})")
     print(f"validation accuracy {', '.join(f'{a:.3f}' for a in body['report']['validation_accuracy'])}")

@@ -43,7 +43,6 @@ from .algos import doe as doe_lib
 from .algos.ppo import BOOSTS
 from .config import ConfigError, apply_overrides, config_hash, from_dict, load_yaml, param, to_dict
 from .io import read_jsonl, write_json
-from .nets import Net
 from .runner import RunSpec, Trainer, TrainConfig, load_config
 from .stats import mean_ci95
 from . import zoo as zoo_lib
@@ -207,8 +206,8 @@ class Curriculum:
         t0 = time.perf_counter()
         cfg = self.cfg
         ft_cfg = self.task_config(cfg.finetune.task, cfg.finetune.overrides, "finetune", f"{cfg.name}-finetune")
-        from .envs import make_env
-        target_env = make_env(ft_cfg.env)
+        from .runner import build_env
+        target_env = build_env(ft_cfg)
         if list(target_env.agents) != list(cfg.agents):
             raise ConfigError(f"agents: got {cfg.agents}; the target task {ft_cfg.env.id} has agents "
                               f"{list(target_env.agents)}")
@@ -257,8 +256,7 @@ class Curriculum:
         h = task_hash(cfg)
         names = [f"{stage.name}-{h}-s{stage.seed + s}" for s in range(stage.seeds)]
         task_dir = cfg.env.id
-        present = [(self.zoo / task_dir / n / zoo_lib.MANIFEST).exists() and not zoo_lib.verify(self.zoo / task_dir / n)
-                   for n in names]
+        present = [not zoo_lib.verify(self.zoo / task_dir / n) for n in names]
         out = self.out / f"{stage.name}-{h}"
         if all(present):
             self.log(f"[{stage.name}] {len(names)} zoo teams present; skipped")
@@ -289,9 +287,9 @@ class Curriculum:
     def finetune(self, label: str, cfg: TrainConfig, agents: list[str], source_teams, combine, where: str,
                  arms: list[ArmConfig], seeds: int, seed: int, kl_default: float, save_to_zoo: bool = False) -> dict:
         combos = self.combinations(source_teams, combine, where)
-        covered = [list(itertools.chain.from_iterable(t.mapping.values() for t in c)) for c in combos[:1]]
-        if covered and sorted(covered[0]) != sorted(agents):
-            raise ConfigError(f"{where}: the sources' teams cover {covered[0]}; the task's agents are {agents}: "
+        covered = [a for t in combos[0] for a in t.mapping.values()] if combos else []
+        if sorted(covered) != sorted(agents):
+            raise ConfigError(f"{where}: the sources' teams cover {covered}; the task's agents are {agents}: "
                               f"every agent must come from exactly one source")
         from .runner import build_env
         env = build_env(cfg)
@@ -318,12 +316,15 @@ class Curriculum:
         # start parameters, priors and classifiers of every target team
         template = {"actor": probe.actor.init(jax.random.PRNGKey(0)), "critic": probe.critic.init(jax.random.PRNGKey(0))}
         team_start, team_doe, doe_reports = [], [], []
+        loaded_teams = {}      # each zoo team is read and verified once, however many pairings use it
         for c, combo_name in zip(combos, team_names):
             members = {}
             buffers, groups = {}, {}
             for g, t in enumerate(c):
-                loaded = zoo_lib.load_team(self.zoo, t.ref, {a: (template["actor"], template["critic"])
-                                                             for a in t.mapping})
+                if t.ref not in loaded_teams:
+                    loaded_teams[t.ref] = zoo_lib.load_team(self.zoo, t.ref, {a: (template["actor"], template["critic"])
+                                                                              for a in t.mapping})
+                loaded = loaded_teams[t.ref]
                 for src_agent, dst_agent in t.mapping.items():
                     entry = loaded["agents"][src_agent]
                     zoo_lib.check_fits(src_agent, t.ref, entry["signature"], need, dst_agent)
@@ -337,7 +338,7 @@ class Curriculum:
                     raise zoo_lib.ZooError(f"{combo_name}: no experience buffer for {missing}; MEDoE arms need the "
                                            f"source teams' buffers (algo.experience.size > 0)")
                 params, report = self.classifier(cfg.env.id, combo_name, c, [buffers[a] for a in agents],
-                                                 [groups[a] for a in agents], env.obs_dim)
+                                                 [groups[a] for a in agents])
                 doe_reports.append({"team": combo_name, **{k: report[k] for k in ("validation_accuracy",
                                                                                  "validation_loss", "epochs_run")}})
                 if doe_form == "table":
@@ -376,7 +377,7 @@ class Curriculum:
             write_json(out / "zoo_teams.json", result["zoo_teams"])
         return result
 
-    def classifier(self, task: str, combo_name: str, combo, buffers, groups, obs_dim):
+    def classifier(self, task: str, combo_name: str, combo, buffers, groups):
         """Train (or reuse) the DoE classifiers of one target team; stored beside it in the zoo."""
         clf_cfg = self.cfg.classifier
         inputs = [zoo_lib.read_manifest(zoo_lib.team_dir(self.zoo, t.ref))["files"] for t in combo]
@@ -384,17 +385,10 @@ class Curriculum:
                          "members": [t.ref for t in combo]})[:8]
         name = f"{combo_name}.doe-{h}"
         path = self.zoo / task / "combined" / name
-        if (path / zoo_lib.MANIFEST).exists() and not zoo_lib.verify(path):
-            from safetensors.numpy import load
-            body = zoo_lib.read_manifest(path)
-            flat = load((path / "doe.safetensors").read_bytes())
-            net = Net(doe_lib.NetConfig(kind="mlp", hidden=list(clf_cfg.hidden)), obs_dim, 1)
-            template = jax.vmap(net.init)(jax.random.split(jax.random.PRNGKey(0), len(groups)))
-            return zoo_lib._fill(flat, "doe", template, name), body["report"]
+        if not zoo_lib.verify(path):          # present and intact: reuse
+            return doe_lib.from_bytes((path / "doe.safetensors").read_bytes()), zoo_lib.read_manifest(path)["report"]
         params, report = doe_lib.train(buffers, groups, clf_cfg)
-        from safetensors.numpy import save
-        from .io import flatten_named
-        blob = save({f"doe/{k}": np.ascontiguousarray(v) for k, v in flatten_named(params).items()})
+        blob = doe_lib.to_bytes(params)
         manifest = {"kind": "doe", "members": [t.ref for t in combo], "agent_groups": groups,
                     "classifier": to_dict(clf_cfg), "report": {k: v for k, v in report.items() if k != "history"},
                     "agents": self.cfg.agents if len(groups) == len(self.cfg.agents) else None}

@@ -32,7 +32,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from . import __version__
-from .algos.ppo import HYPER_FIELDS, HYPER_PATHS, PPO, Hyper, PPOConfig, hyper_default
+from .algos.ppo import BOOSTS, HYPER_FIELDS, HYPER_PATHS, PPO, Hyper, PPOConfig, hyper_default
 from .config import ConfigError, config_hash, convert, dump_yaml, field_info, from_dict, param, to_dict
 from .envs import EnvConfig, env_config, make_env
 from .io import CheckpointError, JsonlWriter, load_pytree, save_pytree, write_json, write_text
@@ -178,7 +178,7 @@ class Trainer:
         self.n_runs = len(self.runs)
         if doe is None:
             for r in self.runs:
-                for b in ("temp_boost", "ent_boost", "kl_boost", "clip_boost"):
+                for b in BOOSTS:
                     if r.hyper.get(b, hyper_default(cfg.algo, b)) != 1.0:
                         raise ConfigError(f"algo.medoe.{b}: got {r.hyper.get(b, hyper_default(cfg.algo, b))}; "
                                           f"modulation needs DoE classifiers (fine-tune from the zoo with "
@@ -213,8 +213,8 @@ class Trainer:
                               for f in HYPER_FIELDS})
         self._start = None
         if start is not None:
-            pad = [r.index for r in self.runs] + [self.runs[-1].index] * (self.padded - self.n_runs)
-            self._start = jax.tree_util.tree_map(lambda x: np.asarray(x)[np.array(pad)], start)
+            order = np.array([r.index for r in specs])
+            self._start = jax.tree_util.tree_map(lambda x: np.asarray(x)[order], start)
         roots = jax.vmap(jax.random.PRNGKey)(jnp.array([r.seed for r in specs], jnp.uint32))
         self._init_keys = np.asarray(jax.vmap(lambda k: jax.random.fold_in(k, 0))(roots))
         self._eval_roots = np.asarray(jax.vmap(lambda k: jax.random.fold_in(k, 1))(roots))
@@ -251,11 +251,8 @@ class Trainer:
             return jax.vmap(one)(actor_params, hp, eval_roots)
 
         shard = self._shard
-        if self._start is None:
-            states = jax.jit(jax.vmap(algo.init), out_shardings=self.sharding)(shard(self._init_keys))
-        else:
-            states = jax.jit(jax.vmap(algo.init), out_shardings=self.sharding)(shard(self._init_keys),
-                                                                               shard(self._start))
+        states = jax.jit(jax.vmap(algo.init), out_shardings=self.sharding)(shard(self._init_keys),
+                                                                           shard(self._start))
         hp = shard(self.hyper)
         t0 = time.perf_counter()
         self._chunk_fn = jax.jit(chunk, donate_argnums=0).lower(states, hp, np.int32(1)).compile()

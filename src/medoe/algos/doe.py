@@ -137,6 +137,20 @@ def _epoch_fn(hidden: tuple, obs_dim: int, lr: float, eps: float, batch: int, n_
     return jax.jit(epoch)
 
 
+def to_bytes(params: dict) -> bytes:
+    """Classifier parameters (stacked over agents) as safetensors: ``layers/<i>/w`` and ``layers/<i>/b``."""
+    from safetensors.numpy import save
+    return save({f"layers/{i}/{k}": np.ascontiguousarray(layer[k]) for i, layer in enumerate(params["layers"])
+                 for k in ("w", "b")})
+
+
+def from_bytes(blob: bytes) -> dict:
+    from safetensors.numpy import load
+    flat = load(blob)
+    n_layers = len({k.split("/")[1] for k in flat})
+    return {"layers": [{"w": flat[f"layers/{i}/w"], "b": flat[f"layers/{i}/b"]} for i in range(n_layers)]}
+
+
 def predict(params: dict, hidden: list[int], x: np.ndarray) -> np.ndarray:
     """D [n_agents, N] for observations ``x`` [N, obs_dim]."""
     net = Net(NetConfig(kind="mlp", hidden=list(hidden)), x.shape[-1], 1)

@@ -428,8 +428,9 @@ class PPO:
         adv = jnp.broadcast_to(adv, traj.action.shape)   # MAPPO: every actor gets the shared advantage
         return adv, returns
 
-    def importance(self, old_actor_params, frozen, samples, hp: Hyper):
-        """(log pi_old(a | o; T_policy), importance weight w) per sample [B, n] for a modulated run."""
+    def importance(self, old_actor_params, samples, hp: Hyper):
+        """(log pi_old(a | o; T_policy), importance weight w) per sample [B, n] for a modulated run
+        (``samples["doe"]`` holds D of every sample)."""
         t_policy = self.policy_temperature(hp)
         actor_in, action = samples["actor_in"], samples["action"]
         logp_prox, _ = self.action_terms(old_actor_params, actor_in, action, t_policy)
@@ -439,7 +440,7 @@ class PPO:
         if mcfg.behaviour_temperature == "stored":
             logp_behaviour = samples["logp"]
         else:   # the authors' update: T_base * (b + (1 - b) D), linear in D
-            d = self.expertise(frozen["doe"], actor_in)
+            d = samples["doe"]
             t_upd = hp.temperature * inverse(jnp.sqrt(hp.temp_boost)) * (hp.temp_boost + (1 - hp.temp_boost) * d)
             log_all = self.log_policy_each(old_actor_params, actor_in, t_upd)
             logp_behaviour = jnp.take_along_axis(log_all, action[..., None], axis=-1)[..., 0]
@@ -455,17 +456,13 @@ class PPO:
     # sign, so they fold into those sums (w A, w, w G, w G^2); with tabular actors D, and so every modulated
     # coefficient, is a function of the state. The two forms are equal (tested).
 
-    def actor_data(self, old_actor_params, frozen, actor_in, action, adv, logp, weight, hp: Hyper):
-        """What the actor loss needs of a batch [B, n, ...]: the samples, or per-cell sums for tables."""
+    def actor_data(self, old_actor_params, frozen, s: dict, hp: Hyper):
+        """What the actor loss needs of a batch of samples ``s`` (leaves [B, n, ...]; see ``update``): the
+        samples themselves, or per-cell sums for tables."""
         t_policy = self.policy_temperature(hp)
         if not self.actor_cells:
-            data = {"actor_in": actor_in, "action": action, "adv": adv, "logp": logp}
-            if self.doe is not None:
-                data["weight"] = weight
-                data["doe"] = self.expertise(frozen["doe"], actor_in)
-            if self.prior:
-                data["prior_log_pi"] = self.log_policy(frozen["prior"], actor_in, t_policy)
-            return data
+            return {k: s[k] for k in ("actor_in", "action", "adv", "logp", "weight", "doe", "prior_log_pi") if k in s}
+        actor_in, action, adv = s["actor_in"], s["action"], s["adv"]
 
         def cells(params, state, act, a, w):
             zeros = jnp.zeros((self.env.n_actions, self.actor.in_dim))
@@ -474,7 +471,7 @@ class PPO:
                     "adv_neg": zeros.at[act, state].add(jnp.minimum(wa, 0.0)),
                     "count": zeros.at[act, state].add(1.0),
                     "old_log_pi": self.actor.table_log_policy(params, t_policy)}
-        w = weight if self.doe is not None else None
+        w = s.get("weight")
         data = jax.vmap(cells, in_axes=(0, 1, 1, 1, None if w is None else 1))(
             old_actor_params, actor_in, action, adv, w)                                      # leaves [n, A, D]
         if self.doe is not None:
@@ -585,18 +582,19 @@ class PPO:
         samples = jax.tree_util.tree_map(lambda x: x.reshape((self.batch_size,) + x.shape[2:]), samples)
         weight_stats = {}
         if self.doe is not None:   # decoupled objective: ratios against pi_old at T_policy, weights to behaviour
-            samples["logp"], samples["weight"] = self.importance(params["actor"], frozen, samples, hp)
+            samples["doe"] = self.expertise(frozen["doe"], samples["actor_in"])          # D, once per update
+            samples["logp"], samples["weight"] = self.importance(params["actor"], samples, hp)
             weight_stats = {"imp_weight_mean": samples["weight"].mean(), "imp_weight_min": samples["weight"].min(),
-                            "imp_weight_max": samples["weight"].max(),
-                            "doe_mean": self.expertise(frozen["doe"], samples["actor_in"]).mean()}
+                            "imp_weight_max": samples["weight"].max(), "doe_mean": samples["doe"].mean()}
+        if self.prior and not self.actor_cells:    # the frozen prior's policy, once per update
+            samples["prior_log_pi"] = self.log_policy(frozen["prior"], samples["actor_in"],
+                                                      self.policy_temperature(hp))
         grad_fn = jax.grad(lambda *args: self.loss(*args)[0])
         mb_size = self.batch_size // cfg.n_minibatches
 
         def loss_data(s):
-            w = s.get("weight")
-            return {"actor": self.actor_data(params["actor"], frozen, s["actor_in"], s["action"], s["adv"], s["logp"],
-                                             w, hp),
-                    "critic": self.critic_data(s["critic_in"], s["returns"], w)}
+            return {"actor": self.actor_data(params["actor"], frozen, s, hp),
+                    "critic": self.critic_data(s["critic_in"], s["returns"], s.get("weight"))}
 
         def minibatch_step(carry, data):
             params, opt_state = carry
