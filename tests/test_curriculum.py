@@ -33,7 +33,7 @@ def write_curriculum(folder: Path, **changes) -> Path:
         "classifier": {"max_epochs": 4, "batch_size": 256},
         "finetune": {"task": str(CB / "finetune.yaml"), "arms": ["naive", "bp", "medoe"], "seeds": 1,
                      "overrides": ["total_steps=48000", "eval.period=8000", "eval.episodes=10",
-                                   "checkpoint.period=8000"]},
+                                   "checkpoint.period=8000", "checkpoint.snapshots=4"]},
         "baselines": [{"name": "ippo", "task": str(CB / "ippo.yaml"), "seeds": 2,
                        "overrides": ["total_steps=4000", "eval.period=2000", "eval.episodes=10"]}],
     }
@@ -254,3 +254,21 @@ def test_declared_zero_padding():
 def load_config_text(overrides):
     from medoe.runner import load_config
     return load_config(CB / "att.yaml", overrides)
+
+
+def test_forgetting_evaluates_snapshots_back_in_the_source_tasks(done, capsys):
+    folder, _, record = done
+    run_dir = Path(record["finetune"]["dir"])
+    snaps = sorted((run_dir / "snapshots").glob("update-*.npz"))
+    assert len(snaps) == 5                                    # the start and every quarter
+    assert main(["forgetting", str(run_dir), "--zoo", str(folder / "zoo"), "--episodes", "20"]) == 0
+    result = json.loads((run_dir / "forgetting.json").read_text())
+    assert (run_dir / "forgetting.png").stat().st_size > 1000
+    assert sorted(result["curves"]) == ["chainball-11-att (carol, dave)", "chainball-11-def (alice, bob)"]
+    for arms in result["curves"].values():
+        assert sorted(arms) == ["bp", "medoe", "naive"]
+        assert arms["naive"]["steps"] == [0, 12000, 24000, 36000, 48000] and arms["naive"]["runs"] == 4
+        # every arm starts from the same source agents; naive and bp evaluate them at the same temperature
+        assert arms["naive"]["mean"][0] == arms["bp"]["mean"][0]
+        assert all(-1e-4 <= m <= 1.0 + 1e-4 for a in arms.values() for m in a["mean"])
+    assert "source task chainball-11-def (alice, bob):" in capsys.readouterr().out

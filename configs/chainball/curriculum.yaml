@@ -1,6 +1,6 @@
 # The paper's Chainball study (section 4-5): Def team (target agents alice, bob) and Att team (carol, dave),
 # 4 seeds each, 100k steps; the 16 pairings x 3 seeds for each of Naive STC, STC + BP and MEDoE, 1M steps;
-# IPPO and MAPPO from scratch, 16 seeds, 1M steps.
+# IPPO, MAPPO and QMIX from scratch, 16 seeds, 1M steps.
 #   medoe curriculum run configs/chainball/curriculum.yaml
 # The ablation (8 cells x 16 pairings): add finetune.arms=[medoe-Tak,medoe-Ta-,...] or run
 # `medoe bench chainball-curriculum --ablation`. profile: reference gives the authors' code's behaviour.
@@ -21,3 +21,4 @@ finetune:
 baselines:
   - {name: ippo, task: ippo.yaml, seeds: 16}
   - {name: mappo, task: mappo.yaml, seeds: 16}
+  - {name: qmix, task: qmix.yaml, seeds: 16}

@@ -1,4 +1,5 @@
-"""Benchmarks that print numbers: ``medoe bench chainball`` (speed) and ``medoe bench chainball-learning``.
+"""Benchmarks that print numbers: ``medoe bench chainball`` (speed), ``medoe bench chainball-learning``,
+``chainball-curriculum`` (the paper's study) and ``qmix`` (QMIX from scratch).
 
 Speed: populations of tabular IPPO with the paper's Chainball settings (8 envs per run, n_steps 4,
 16 epochs), trained by the real runner with evaluation (100 episodes every 20k steps), TensorBoard and
@@ -12,6 +13,7 @@ Learning: IPPO on the Att and Def drills (4 seeds, 100k steps), and IPPO and MAP
 
 from __future__ import annotations
 
+import json
 import tempfile
 import time
 from pathlib import Path
@@ -37,8 +39,10 @@ def _config_path(name: str) -> Path:
     return path
 
 
-def raw_env_rate(env, n_envs: int, n_steps: int = 2000) -> float:
-    """Env-steps/s of stepping ``n_envs`` environments with uniformly random actions (auto-reset on)."""
+def raw_env_rate(env, n_envs: int, n_steps: int = 2000, repeats: int = 1, with_obs: bool = False) -> float:
+    """Env-steps/s of stepping ``n_envs`` environments with uniformly random actions (auto-reset on): compiled
+    once, the best of ``repeats`` timed calls; with ``with_obs`` the observations are summed into the carry,
+    so they are computed too."""
     def run(key):
         obs, state = jax.vmap(env.reset)(jax.random.split(key, n_envs))
 
@@ -46,15 +50,23 @@ def raw_env_rate(env, n_envs: int, n_steps: int = 2000) -> float:
             state, total = carry
             k_act, k_env = jax.random.split(k)
             actions = jax.random.randint(k_act, (n_envs, env.n_agents), 0, env.n_actions)
-            _, state, reward, _, _ = jax.vmap(env.step)(jax.random.split(k_env, n_envs), state, actions)
-            return (state, total + reward.sum()), None
+            obs, state, reward, _, _ = jax.vmap(env.step)(jax.random.split(k_env, n_envs), state, actions)
+            return (state, total + reward.sum() + (obs.sum() if with_obs else 0.0)), None
         (_, total), _ = jax.lax.scan(body, (state, 0.0), jax.random.split(key, n_steps))
         return total
+    return best_rate(run, n_envs * n_steps, repeats)
+
+
+def best_rate(run, n_items: int, repeats: int = 1) -> float:
+    """``n_items`` / the best wall time of ``repeats`` calls of ``run(key)``, compiled and warmed up first."""
     fn = jax.jit(run).lower(jax.random.PRNGKey(0)).compile()
     jax.block_until_ready(fn(jax.random.PRNGKey(0)))
-    t0 = time.perf_counter()
-    jax.block_until_ready(fn(jax.random.PRNGKey(1)))
-    return n_envs * n_steps / (time.perf_counter() - t0)
+    best = float("inf")
+    for r in range(repeats):
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn(jax.random.PRNGKey(r + 1)))
+        best = min(best, time.perf_counter() - t0)
+    return n_items / best
 
 
 def chainball_speed(populations=(1, 16, 48, 256), steps_per_run: int | None = None, out: str | None = None):
@@ -80,6 +92,22 @@ def chainball_speed(populations=(1, 16, 48, 256), steps_per_run: int | None = No
               f"{rate:>27,.0f} {rate / p:>9,.0f} {raw:>16,.0f}", flush=True)
     print(f"(runs written to {root})")
     return rows
+
+
+def football_speed(sizes=(32, 256, 1024), training: bool = True, out: str | None = None, quick: bool = False):
+    """``medoe bench football``: our VMAS football layer against raw vmas at each number of environments, and
+    host-loop training env-steps/s (``bench_football`` says what each column measures)."""
+    from .bench_football import football
+    return football(sizes=sizes, training=training, out=out, quick=quick)
+
+
+def overcooked_speed(env_counts=(1, 32, 1024, 4096, 8192), populations=(1, 4, 16), steps_per_run: int | None = None,
+                     training: bool = True, out: str | None = None):
+    """``medoe bench overcooked``: raw env-steps/s of the Overcooked target (random actions, with and without
+    the observations) at each number of environments, and IPPO training env-steps/s with the paper's MLP
+    settings at each population size (``bench_overcooked`` says what each column measures)."""
+    from .bench_overcooked import overcooked
+    return overcooked(env_counts, populations, steps_per_run=steps_per_run, training=training, out=out)
 
 
 def last_evaluations(out: Path, run_names, k: int = 5) -> list[float]:
@@ -130,37 +158,95 @@ def chainball_learning(out: str | None = None, quick: bool = False):
     return rows
 
 
+def qmix_learning(env: str = "chainball", out: str | None = None, quick: bool = False) -> list[dict]:
+    """``medoe bench qmix``: QMIX from scratch on ``configs/<env>/qmix.yaml`` (16 seeds, the paper's budget and
+    QMIX values), the final normalised return (mean ± 95% CI over runs) and env-steps/s of the population.
+    On Chainball also the 30k epsilon anneal of the paper's tuning grid beside the table's 30M."""
+    setup_jax()
+    root = Path(out) if out else Path(tempfile.mkdtemp(prefix="medoe-qmix-"))
+    budget = ["seeds=4", "total_steps=100000"] if quick else []
+    arms = [(f"{env} QMIX (paper values)", [])]
+    if env == "chainball":
+        arms.append((f"{env} QMIX, epsilon annealed over 30k steps", ["algo.epsilon_anneal_steps=30000"]))
+    print(f"{'arm':<48} {'runs':>4} {'steps':>10} {'final':>15} {'range':>12} {'last 5 evals':>15} {'wall':>7}")
+    rows = []
+    for label, extra in arms:
+        row = _arm(label, f"{env}/qmix.yaml", [*budget, *extra], root)
+        summary = json.loads((root / "".join(c if c.isalnum() else "_" for c in label) / "summary.json").read_text())
+        row["env_steps_per_s"] = summary["timing"]["env_steps_per_s"]
+        row["compile_s"] = summary["timing"]["compile_s"]
+        print(f"    {row['env_steps_per_s']:,.0f} env-steps/s over {row['runs']} runs "
+              f"(compile {row['compile_s']:.1f}s)", flush=True)
+        rows.append(row)
+    print(f"(runs written to {root})")
+    return rows
+
+
 def chainball_curriculum(out: str | None = None, quick: bool = False, ablation: bool = False) -> list[dict]:
     """The paper's Chainball study from ``configs/chainball/curriculum.yaml``: zoo, Naive STC, STC + BP and
-    MEDoE (48 runs each), IPPO and MAPPO from scratch (16 each). Prints per arm the final normalised
-    return (mean, 95% CI over runs), the steps (sub-task steps included) at which the arm's mean curve
-    first reaches 0.9, and the wall time of each stage."""
-    from .curriculum import ABLATION_CELLS, Curriculum, arm_table, load_curriculum
+    MEDoE (48 runs each), IPPO, MAPPO and QMIX from scratch (16 each)."""
+    from .curriculum import ABLATION_CELLS
     overrides = []
     if quick:
         overrides += ["sources.0.seeds=2", "sources.1.seeds=2", "finetune.seeds=1",
-                      "finetune.overrides=[total_steps=200000]", "baselines.0.seeds=4", "baselines.1.seeds=4",
-                      "baselines.0.overrides=[total_steps=200000]", "baselines.1.overrides=[total_steps=200000]"]
+                      "finetune.overrides=[total_steps=200000]"]
+        overrides += [f"baselines.{i}.{k}" for i in range(3) for k in ("seeds=4", "overrides=[total_steps=200000]")]
     if ablation:   # the paper's ablation: 8 cells x 16 pairings x 1 seed
         overrides += [f"finetune.arms=[naive,bp,{','.join(ABLATION_CELLS)}]", "finetune.seeds=1"]
-    cfg, base = load_curriculum(_config_path("chainball/curriculum.yaml"), overrides)
+    return curriculum_study("chainball/curriculum.yaml", overrides, out, "Chainball-11")
+
+
+#: ``medoe bench overcooked-curriculum``: the paper's Overcooked budgets (zoo 3M, fine-tuning 10M, from scratch
+#: 30M) divided by ``scale``; QMIX from scratch is left out here (``medoe bench qmix --env overcooked``).
+def overcooked_curriculum(out: str | None = None, quick: bool = False, scale: int = 30) -> list[dict]:
+    """The paper's Overcooked study from ``configs/overcooked/curriculum.yaml`` with every budget divided by
+    ``scale`` (30: zoo 100k, fine-tuning 333k, from scratch 1M steps): 8 source teams, 16 target teams x
+    Naive STC / STC + BP / MEDoE, IPPO and MAPPO from scratch (16 seeds each)."""
+    zoo, ft, scratch = 3_000_000 // scale, 10_000_000 // scale, 30_000_000 // scale
+    seeds = {"sources": 2, "scratch": 4} if quick else {"sources": 4, "scratch": 16}
+
+    def periods(total):
+        return [f"total_steps={total}", f"eval.period={max(total // 20, 512)}", f"checkpoint.period={total // 4}"]
+    overrides = [f"sources.{i}.seeds={seeds['sources']}" for i in range(2)]
+    overrides += [f"sources.{i}.overrides=[{','.join(periods(zoo))}]" for i in range(2)]
+    overrides += [f"finetune.overrides=[{','.join(periods(ft))}]"]
+    overrides += ["baselines=[{name: ippo, task: ippo.yaml, seeds: %d, overrides: [%s]}, "
+                  "{name: mappo, task: mappo.yaml, seeds: %d, overrides: [%s]}]"
+                  % (seeds["scratch"], ",".join(periods(scratch)), seeds["scratch"], ",".join(periods(scratch)))]
+    return curriculum_study("overcooked/curriculum.yaml", overrides, out, f"Overcooked (budgets / {scale})",
+                            level=0.9)
+
+
+def curriculum_study(config: str, overrides: list[str], out: str | None, title: str,
+                     level: float = 0.9) -> list[dict]:
+    """Run the curriculum ``configs/<config>`` (zoo, fine-tuning arms, baselines) and print per arm the final
+    normalised return (mean, 95% CI over runs), the steps (sub-task steps included) at which the arm's mean
+    curve first reaches ``level``, the curve at a few points, and the wall time of each stage; the curves go
+    to ``curves.png`` beside ``curriculum.json``."""
+    from .curriculum import Curriculum, arm_curves, arm_table, load_curriculum
+    cfg, base = load_curriculum(_config_path(config), overrides)
     root = Path(out) if out else Path(tempfile.mkdtemp(prefix="medoe-bench-curriculum-"))
     cfg.zoo, cfg.out_dir = str(root / "zoo"), str(root / "runs")
     t0 = time.perf_counter()
     record = Curriculum(cfg, base, progress="lines").run()
     wall = time.perf_counter() - t0
-    rows = arm_table(record)
-    print(f"\nChainball-11 curriculum ({cfg.profile} profile), results in {root}")
-    print(f"{'arm':12s} {'kind':13s} {'runs':>4s} {'final normalised return':>24s} {'steps to 0.9':>13s}")
+    rows = arm_table(record, level)
+    print(f"\n{title} curriculum ({cfg.profile} profile), results in {root}")
+    print(f"{'arm':12s} {'kind':13s} {'runs':>4s} {'final normalised return':>24s} {f'steps to {level}':>13s}")
     for r in rows:
         reach = f"{r['steps_to_level']:,}" if r["steps_to_level"] is not None else "never"
         print(f"{r['arm']:12s} {r['kind']:13s} {r['runs']:4d} {r['final_mean']:15.3f} ± {r['final_ci95']:.3f} "
               f"{reach:>13s}")
-    ft = record["finetune"]["summary"]["timing"]
+    print("normalised return over training (mean; steps include the sub-task steps):")
+    for label, c in arm_curves(record).items():
+        picks = np.unique(np.linspace(0, len(c["steps"]) - 1, 6).astype(int)) if c["steps"] else []
+        print(f"  {label:12s} " + "  ".join(f"{c['steps'][j]:>10,}: {c['mean'][j]:.3f}" for j in picks))
+    fts = record["finetune"]["summary"]["timing"]
     print(f"curriculum steps include {record['source_steps']:,} sub-task steps (N_tot); "
           f"fine-tuning population: {record['finetune']['summary']['runs']} runs, "
-          f"{ft['train_s'] + ft['compile_s']:.0f} s; whole study {wall:.0f} s")
+          f"{fts['train_s'] + fts['compile_s']:.0f} s; whole study {wall:.0f} s")
     for b in record["baselines"]:
         t = b["summary"]["timing"]
         print(f"  {b['label']}: {b['summary']['runs']} runs, {t['train_s'] + t['compile_s']:.0f} s")
+    print(f"curves: {Path(cfg.out_dir) / cfg.name / 'curves.png'}")
     return rows

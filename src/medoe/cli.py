@@ -8,7 +8,8 @@
     medoe curriculum run FILE [KEY=VALUE ...]           sources -> zoo -> DoE -> fine-tune arms -> baselines
     medoe zoo ls | show TEAM | verify [TEAM] | rm TEAM   the agent zoo (--zoo DIR, default ./zoo)
     medoe doe show TEAM                                  D(o) per state and agent of a target team's classifiers
-    medoe bench chainball | chainball-learning | chainball-curriculum
+    medoe forgetting RUN_DIR ... [--env KEY=VALUE ...]  fine-tuned agents back in their source tasks (Figure 4)
+    medoe bench chainball | chainball-learning | chainball-curriculum | qmix | football | overcooked
 """
 
 from __future__ import annotations
@@ -27,7 +28,8 @@ def _split_config_and_overrides(items: list[str]) -> tuple[str | None, list[str]
 
 
 def cmd_train(args) -> int:
-    from .runner import Trainer, default_out_dir, load_config
+    from .host_runner import make_trainer
+    from .runner import default_out_dir, load_config
     config_path, overrides = _split_config_and_overrides(args.items)
     if args.resume:
         run_dir = Path(args.resume)
@@ -46,7 +48,7 @@ def cmd_train(args) -> int:
         if (out / "checkpoints").exists() and any((out / "checkpoints").iterdir()):
             raise ConfigError(f"--out {out}: holds a run already; use --resume {out} to continue it, or "
                               f"another --out")
-    trainer = Trainer(cfg, out, resume=bool(args.resume), progress=args.progress)
+    trainer = make_trainer(cfg, out, resume=bool(args.resume), progress=args.progress)   # host loop for football
     print(f"{'resuming' if args.resume else 'training'} {trainer.n_runs} run(s); results in {out}/", flush=True)
     try:
         summary = trainer.run()
@@ -168,6 +170,20 @@ def cmd_zoo(args) -> int:
     raise AssertionError(args.zoo_command)
 
 
+def cmd_forgetting(args) -> int:
+    from .forgetting import forgetting
+    result = forgetting(args.run_dirs, zoo=args.zoo, episodes=args.episodes, env_overrides=args.env or [],
+                        out=args.out, greedy=args.greedy)
+    out = Path(args.out or args.run_dirs[0])
+    for label, arms in result["curves"].items():
+        print(f"source task {label}:")
+        for arm, c in arms.items():
+            print(f"  {arm:12s} start {c['mean'][0]:.3f}  min {min(c['mean']):.3f}  end {c['mean'][-1]:.3f} "
+                  f"± {c['ci95'][-1]:.3f}  ({c['runs']} runs)")
+    print(f"results: {out / 'forgetting.json'}, plot: {out / 'forgetting.png'}")
+    return 0
+
+
 def cmd_doe_show(args) -> int:
     import numpy as np
     from .algos import doe as doe_lib
@@ -194,10 +210,21 @@ def cmd_doe_show(args) -> int:
 def cmd_bench(args) -> int:
     from . import bench
     if args.which == "chainball":
-        pops = [int(p) for p in args.populations.split(",")]
+        pops = [int(p) for p in (args.populations or "1,16,48,256").split(",")]
         bench.chainball_speed(pops, steps_per_run=args.steps, out=args.out)
     elif args.which == "chainball-curriculum":
         bench.chainball_curriculum(out=args.out, quick=args.quick, ablation=args.ablation)
+    elif args.which == "overcooked-curriculum":
+        bench.overcooked_curriculum(out=args.out, quick=args.quick, scale=args.scale)
+    elif args.which == "qmix":
+        bench.qmix_learning(args.env or "chainball", out=args.out, quick=args.quick)
+    elif args.which == "football":
+        sizes = [int(e) for e in (args.envs or "32,256,1024").split(",")]
+        bench.football_speed(sizes, training=not args.no_training, out=args.out, quick=args.quick)
+    elif args.which == "overcooked":
+        counts = [int(e) for e in (args.envs or "1,32,1024,4096,8192").split(",")]
+        pops = [int(p) for p in (args.populations or "1,4,16").split(",")]
+        bench.overcooked_speed(counts, pops, steps_per_run=args.steps, training=not args.no_training, out=args.out)
     else:
         bench.chainball_learning(out=args.out, quick=args.quick)
     return 0
@@ -269,14 +296,39 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("team", help="a classifier entry, e.g. chainball-11/combined/<team>.doe-<hash>")
     q.set_defaults(func=cmd_doe_show)
 
+    p = sub.add_parser("forgetting", help="evaluate fine-tuning snapshots back in the source tasks", description=(
+        "For each fine-tuning stage directory (written with checkpoint.snapshots > 0), evaluate every run's "
+        "snapshots with each source team's agents back in its source task, and plot source-task normalised "
+        "return against fine-tuning steps per arm."))
+    p.add_argument("run_dirs", nargs="+", help="fine-tuning stage directories (runs/<curriculum>/<stage>-<hash>)")
+    p.add_argument("--zoo", default="zoo", help="zoo folder holding the source teams (default ./zoo)")
+    p.add_argument("--episodes", type=int, default=100, help="evaluation episodes per snapshot and run")
+    p.add_argument("--env", action="append", metavar="KEY=VALUE",
+                   help="override a field of every source task's env (repeatable), e.g. spawn=deterministic")
+    p.add_argument("--greedy", action="store_true", help="act greedily instead of sampling")
+    p.add_argument("--out", default=None, help="where forgetting.json/.png go (default: the first RUN_DIR)")
+    p.set_defaults(func=cmd_forgetting)
+
     p = sub.add_parser("bench", help="speed and learning benchmarks", description=(
         "chainball: env-steps/s of tabular IPPO populations; chainball-learning: IPPO on the Att/Def drills "
         "and IPPO/MAPPO from scratch on the target, with final normalised returns; chainball-curriculum: the "
-        "paper's Chainball study (zoo, Naive STC, STC + BP, MEDoE, IPPO and MAPPO from scratch)."))
-    p.add_argument("which", choices=["chainball", "chainball-learning", "chainball-curriculum"])
+        "paper's Chainball study (zoo, Naive STC, STC + BP, MEDoE, IPPO, MAPPO and QMIX from scratch); qmix: "
+        "QMIX from scratch on a target (--env), final normalised return and env-steps/s; football: VMAS football "
+        "env-steps/s of our layer against raw vmas at 32/256/1024 envs, and host-loop PPO training env-steps/s; "
+        "overcooked: raw env-steps/s at 1/32/1024/4096/8192 envs (--envs) and MLP IPPO training env-steps/s at "
+        "P = 1, 4, 16 runs (--populations, --steps per run)."))
+    p.add_argument("which", choices=["chainball", "chainball-learning", "chainball-curriculum", "qmix", "football",
+                                     "overcooked", "overcooked-curriculum"])
+    p.add_argument("--scale", type=int, default=30, help="overcooked-curriculum: divide the paper's budgets by this")
+    p.add_argument("--env", default=None, help="qmix: the environment's configs (chainball, overcooked)")
+    p.add_argument("--envs", default=None, help="football: numbers of environments (default 32,256,1024); "
+                   "overcooked: default 1,32,1024,4096,8192")
+    p.add_argument("--no-training", action="store_true", help="football, overcooked: environment speed only")
     p.add_argument("--ablation", action="store_true", help="chainball-curriculum: also the 8 MEDoE ablation cells")
-    p.add_argument("--populations", default="1,16,48,256", help="chainball: population sizes (default 1,16,48,256)")
-    p.add_argument("--steps", type=int, default=None, help="chainball: env steps per run (default: by size)")
+    p.add_argument("--populations", default=None, help="chainball: population sizes (default 1,16,48,256); "
+                   "overcooked: default 1,4,16")
+    p.add_argument("--steps", type=int, default=None, help="chainball: env steps per run (default: by size); "
+                   "overcooked: default 20480 (40 updates)")
     p.add_argument("--quick", action="store_true", help="chainball-learning: fewer seeds and steps")
     p.add_argument("--out", default=None, help="where the benchmark's runs go (default: a temporary folder)")
     p.set_defaults(func=cmd_bench)

@@ -87,7 +87,8 @@ class StageConfig:
     """A source stage: its task, the target agents its sub-team becomes, and its seeds."""
     name: str = param(doc="stage name (part of zoo team names)")
     task: str = param(doc="train config of the sub-task (a path relative to the curriculum file)")
-    team: list[str] = param(doc="the parent's agents this sub-team's agents become, in the sub-task's agent order")
+    team: list[str | None] = param(doc="the parent's agents this sub-team's agents become, in the sub-task's agent "
+                                       "order; null: that agent of the sub-task does not go into the parent")
     overrides: list[str] = param([], doc="KEY=VALUE overrides of the task config")
     seeds: int = param(4, ge=1, doc="teams to train (seed, seed + 1, ...)")
     seed: int = param(0, ge=0)
@@ -224,6 +225,7 @@ class Curriculum:
         self.record["source_steps"] = source_steps
         self.record["wall_s"] = time.perf_counter() - t0
         write_json(self.out / "curriculum.json", self.record)
+        plot_arm_curves(self.record, self.out / "curves.png", f"{cfg.name}: {target_env.name}")
         return self.record
 
     def stage(self, stage: StageConfig, where: str, parent_agents: list[str]) -> tuple[list[TeamRef], int]:
@@ -231,14 +233,15 @@ class Curriculum:
         cfg = self.task_config(stage.task, stage.overrides, where, stage.name)
         from .runner import build_env
         env = build_env(cfg)
-        if len(stage.team) != env.n_agents or any(a not in parent_agents for a in stage.team) or \
-                len(set(stage.team)) != len(stage.team):
+        used = [a for a in stage.team if a is not None]
+        if len(stage.team) != env.n_agents or any(a not in parent_agents for a in used) or not used or \
+                len(set(used)) != len(used):
             raise ConfigError(f"{where}.team: got {stage.team}; expected {env.n_agents} distinct agents of "
                               f"{parent_agents} (one per agent of {cfg.env.id}: {list(env.agents)})")
         if cfg.algo.name != "ippo":
             raise ConfigError(f"{where}: source teams train with algo.name 'ippo' (an actor and critic per agent); "
                               f"got {cfg.algo.name!r}")
-        mapping = dict(zip(env.agents, stage.team))
+        mapping = {a: b for a, b in zip(env.agents, stage.team) if b is not None}
         if stage.sources:
             sub_teams, sub_steps = [], 0
             for i, sub in enumerate(stage.sources):
@@ -362,7 +365,9 @@ class Curriculum:
         self.log(f"[{label}] fine-tuning {len(runs)} runs ({len(arms)} arms x {len(combos)} teams x {seeds} seeds), "
                  f"{cfg.total_steps:,} steps each")
         write_json(out / "stage.json", {"label": label, "arms": [to_dict(a) for a in arms], "teams": team_names,
-                                        "team_members": [[t.ref for t in c] for c in combos], "seeds": seeds,
+                                        "team_members": [[t.ref for t in c] for c in combos],
+                                        "team_mappings": [[{"ref": t.ref, "mapping": t.mapping} for t in c]
+                                                          for c in combos], "seeds": seeds,
                                         "classifiers": doe_reports, "profile": self.cfg.profile})
         trainer = Trainer(cfg, out, resume=True, progress=self.progress, runs=runs, start=start, doe=doe_form,
                           doe_hidden=tuple(clf_cfg.hidden), keep_experience=save_to_zoo)
@@ -489,3 +494,48 @@ def arm_table(record: dict, level: float = 0.9) -> list[dict]:
         rows.append({"arm": b["label"], "kind": "from scratch", "runs": len(per_run), "final_mean": m,
                      "final_ci95": ci, "steps_to_level": steps_to_reach(steps, values, level), "offset_steps": 0})
     return rows
+
+
+def arm_curves(record: dict) -> dict:
+    """Per fine-tuning arm and baseline: {"steps": steps shifted by the sub-task steps (N_tot), "mean", "ci95",
+    "runs"} of the normalised-return evaluation curve over runs."""
+    out = {}
+    ft = record["finetune"]
+    metric = ft["summary"]["final"]["metric"]
+    groups = [(arm, ft["dir"], [r for r in ft["summary"]["per_run"] if r.get("arm") == arm], ft["offset_steps"])
+              for arm in ft["arms"]]
+    groups += [(b["label"], b["dir"], b["summary"]["per_run"], 0) for b in record.get("baselines", [])]
+    for label, run_dir, runs, offset in groups:
+        steps, values = curves(run_dir, runs, metric)
+        stats = [mean_ci95(values[:, j]) for j in range(values.shape[1])] if values.size else []
+        out[label] = {"steps": [int(s) + offset for s in steps], "mean": [float(m) for m, _ in stats],
+                      "ci95": [float(c) for _, c in stats], "runs": len(runs), "metric": metric}
+    return out
+
+
+def plot_arm_curves(record: dict, path: str | Path, title: str = "") -> dict:
+    """Learning curves of every arm and baseline with 95% confidence bands, curriculum arms shifted right by
+    their sub-task steps, as a PNG at ``path``; returns the curves."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .io import save_figure
+    data = arm_curves(record)
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for label, c in data.items():
+        steps, m, ci = np.array(c["steps"]), np.array(c["mean"]), np.array(c["ci95"])
+        if not steps.size:
+            continue
+        ax.plot(steps, m, label=f"{label} ({c['runs']} runs)")
+        ax.fill_between(steps, m - ci, m + ci, alpha=0.2)
+    if record.get("source_steps"):
+        ax.axvline(record["source_steps"], color="grey", lw=0.8, ls="--", label="sub-task steps")
+    ax.set_xlabel("env steps (curriculum arms include the sub-task steps)")
+    ax.set_ylabel("normalised return")
+    ax.set_title(title or record.get("name", ""), fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    save_figure(fig, path)
+    return data

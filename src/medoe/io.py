@@ -142,3 +142,28 @@ def read_jsonl(path: str | Path) -> list[dict]:
 
 def write_rows(path: str | Path, rows: Iterable[dict]) -> None:
     write_text(path, "".join(json.dumps(r) + "\n" for r in rows))
+
+
+def read_tree(path: str | Path) -> tuple[dict, dict]:
+    """(nested dict of arrays, meta) of a file written by ``save_pytree``, without a template: keys split at
+    "/" into nested dicts (list indices stay string keys)."""
+    with np.load(path, allow_pickle=False) as data:
+        arrays = {k: data[k] for k in data.files}
+    meta = json.loads(bytes(arrays.pop("__meta__")).decode()) if "__meta__" in arrays else {}
+    tree: dict = {}
+    for key, value in arrays.items():
+        node = tree
+        *parents, leaf = key.split("/")
+        for part in parents:
+            node = node.setdefault(part, {})
+        node[leaf] = value
+    return tree, meta
+
+
+def save_figure(fig, path: str | Path, dpi: int = 110) -> None:
+    """A matplotlib figure as a PNG at ``path``, written atomically; the figure is closed."""
+    import matplotlib.pyplot as plt
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    plt.close(fig)
+    atomic_write(path, buf.getvalue())

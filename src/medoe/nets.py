@@ -6,12 +6,14 @@
   gradient is one scatter-add. Policy terms (log-softmax, entropy) are computed once per table row and
   then gathered, which is exact and cheaper than per sample.
 * ``mlp``: Linear -> ReLU -> ... -> Linear, orthogonal initialisation (gain ``hidden_gain`` on hidden
-  layers, ``output_gain`` on the last), zero biases.
+  layers, ``output_gain`` on the last), zero biases; or (``init: torch``) torch.nn.Linear's default uniform
+  initialisation of weights and biases.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Literal
 
 import jax
@@ -26,6 +28,9 @@ class NetConfig:
     hidden: list[int] = param([64, 64], doc="mlp hidden layer sizes")
     hidden_gain: float = param(1.0, gt=0, doc="orthogonal init gain of hidden layers")
     output_gain: float = param(1.0, gt=0, doc="orthogonal init gain of the output layer")
+    init: Literal["orthogonal", "torch"] = param(
+        "orthogonal", doc="mlp weights: orthogonal with the gains above, zero biases; or torch.nn.Linear's "
+                          "default, weights and biases U(-1/sqrt(fan_in), 1/sqrt(fan_in)) (what EPyMARL's QMIX has)")
 
     def validate(self, path: str) -> None:
         if any(h < 1 for h in self.hidden):
@@ -90,6 +95,17 @@ class Net:
         if self.tabular:   # stored output-major, [out_dim, in_dim]: reductions over actions are across rows
             return {"w": jnp.zeros((self.out_dim, self.in_dim), jnp.float32)}
         layers = []
+        if self.cfg.init == "torch":     # one draw for the whole network: each PRNG call is a lot of program
+            shapes = [s for n_in, n_out in zip(self.sizes[:-1], self.sizes[1:]) for s in ((n_in, n_out), (n_out,))]
+            flat = jax.random.uniform(key, (sum(math.prod(s) for s in shapes),), jnp.float32, -1.0, 1.0)
+            offset = 0
+            for n_in, n_out in zip(self.sizes[:-1], self.sizes[1:]):
+                bound = 1.0 / float(n_in) ** 0.5
+                w = flat[offset:offset + n_in * n_out].reshape(n_in, n_out) * bound
+                offset += n_in * n_out
+                layers.append({"w": w, "b": flat[offset:offset + n_out] * bound})
+                offset += n_out
+            return {"layers": layers}
         keys = jax.random.split(key, len(self.sizes) - 1)
         for i, (k, n_in, n_out) in enumerate(zip(keys, self.sizes[:-1], self.sizes[1:])):
             gain = self.cfg.output_gain if i == len(self.sizes) - 2 else self.cfg.hidden_gain

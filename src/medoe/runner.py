@@ -32,10 +32,11 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from . import __version__
-from .algos.ppo import BOOSTS, HYPER_FIELDS, HYPER_PATHS, PPO, Hyper, PPOConfig, hyper_default
+from .algos import AlgoConfig, config_class, hyper_paths, make_algo
+from .algos.ppo import BOOSTS, PPOConfig
 from .config import ConfigError, config_hash, convert, dump_yaml, field_info, from_dict, param, to_dict
 from .envs import EnvConfig, env_config, make_env
-from .io import CheckpointError, JsonlWriter, load_pytree, save_pytree, write_json, write_text
+from .io import CheckpointError, JsonlWriter, load_pytree, read_tree, save_pytree, write_json, write_text
 from .monitor import Progress, TensorBoardWriter
 from .runtime import setup_jax
 from .stats import mean_ci95
@@ -54,6 +55,9 @@ class EvalConfig:
 class CheckpointConfig:
     period: int = param(100_000, ge=0, doc="checkpoint every this many env steps per run (0 = at the end only)")
     keep: int = param(2, ge=1, doc="checkpoints kept (the newest)")
+    snapshots: int = param(0, ge=0, doc="also save the acting parameters this many times, evenly spaced over "
+                                        "training, and at the start (100 = every 1%; for the forgetting study); "
+                                        "never pruned")
 
 
 @dataclasses.dataclass
@@ -68,7 +72,8 @@ class LogConfig:
 class TrainConfig:
     name: str = param("train", doc="experiment name: results go to out_dir/name/<date-time>")
     env: EnvConfig = param(default_factory=lambda: env_config("chainball-11"))
-    algo: PPOConfig = param(default_factory=PPOConfig)
+    algo: AlgoConfig = param(default_factory=PPOConfig, doc="the algorithm: its name (ippo, mappo, qmix) picks its "
+                                                            "fields")
     seed: int = param(0, ge=0, doc="seed of the first run; run k of each sweep point has seed + k")
     seeds: int = param(1, ge=1, doc="runs per sweep point")
     sweep: dict[str, list[Any]] = param({}, doc="algo.<hyperparameter> -> values, crossed with the seeds")
@@ -83,13 +88,13 @@ class TrainConfig:
                                                    "fill roles of a target with larger observations)")
 
     def validate(self, path: str) -> None:
-        allowed = [f"algo.{p}" for p in HYPER_PATHS.values()]
+        allowed = [f"algo.{p}" for p in hyper_paths(self.algo.name).values()]
         for key, values in self.sweep.items():
             if key not in allowed:
                 raise ConfigError(f"sweep.{key}: unknown hyperparameter; allowed: {', '.join(allowed)}")
             if not values:
                 raise ConfigError(f"sweep.{key}: got an empty list; expected at least one value")
-            tp, meta = field_info(PPOConfig, key.split(".", 1)[1])
+            tp, meta = field_info(config_class(self.algo.name), key.split(".", 1)[1])
             self.sweep[key] = [convert(tp, v, f"sweep.{key}[{i}]", meta) for i, v in enumerate(values)]
 
 
@@ -154,63 +159,74 @@ def _next_multiple(u: int, period: int) -> int:
     return (u // period + 1) * period
 
 
-class Trainer:
-    """One population of one config, writing to ``out``.
+class PopulationTrainer:
+    """The host side of training one population, shared by ``Trainer`` (JAX environments, compiled chunks of
+    updates) and ``host_runner.HostTrainer`` (environments stepped from Python): the outputs (``config.yaml``,
+    ``population.json``, ``metrics.jsonl``, TensorBoard, checkpoints, snapshots, ``summary.json``), resume,
+    the progress display, and the loop that interleaves chunks of updates with evaluation, logging,
+    snapshots and checkpoints at the configured periods.
 
-    By default the population is ``population(cfg)``, every run starting from fresh networks. Fine-tuning
-    passes its own ``runs`` and ``start``: per run, the initial ``params`` and the ``frozen`` pieces
-    (behaviour prior, DoE classifiers), as numpy trees with a leading run axis; ``doe`` names the
-    classifiers' form ("table" or "mlp").
+    A subclass's constructor calls ``_setup``; sets ``env`` (``agents``, ``n_agents``, ``return_bounds``),
+    ``algo``, ``padded`` (runs including padding copies) and ``devices``; calls ``_schedule`` and
+    ``_population_tables``; and builds its programs, setting ``stat_names``, ``_fresh_states`` and
+    ``compile_time``. It implements ``_place`` (host arrays to where the population lives), ``_advance``
+    (how a chunk of updates runs), ``_evaluate`` (the population's evaluation returns) and ``_describe``,
+    and may override ``_restore``, ``_population_info`` and ``_timing``.
     """
 
-    def __init__(self, cfg: TrainConfig, out: str | Path, resume: bool = False, progress: str | None = None,
-                 runs: list[RunSpec] | None = None, start: dict | None = None, doe: str | None = None,
-                 keep_experience: bool = False, doe_hidden: tuple[int, ...] = (128,)):
-        setup_jax()
+    #: extra fields of every checkpoint's metadata
+    checkpoint_meta: dict = {}
+    #: said after "resuming from update N" (what a resume does not restore)
+    resume_note = ""
+
+    # ---- construction --------------------------------------------------------------------------------------
+    def _setup(self, cfg: TrainConfig, out: str | Path, resume: bool, progress: str | None,
+               runs: list[RunSpec] | None) -> None:
         self.cfg, self.out, self.resume = cfg, Path(out), resume
         self.progress_mode = progress or cfg.log.progress
-        self.env = build_env(cfg)
-        prior = start is not None and "prior" in start.get("frozen", {})
-        algo_cfg = cfg.algo if keep_experience else dataclasses.replace(
-            cfg.algo, experience=dataclasses.replace(cfg.algo.experience, size=0))
-        self.algo = PPO(algo_cfg, self.env, prior=prior, doe=doe, doe_hidden=doe_hidden)
         self.runs = runs if runs is not None else population(cfg)
         self.n_runs = len(self.runs)
-        if doe is None:
-            for r in self.runs:
-                for b in BOOSTS:
-                    if r.hyper.get(b, hyper_default(cfg.algo, b)) != 1.0:
-                        raise ConfigError(f"algo.medoe.{b}: got {r.hyper.get(b, hyper_default(cfg.algo, b))}; "
-                                          f"modulation needs DoE classifiers (fine-tune from the zoo with "
-                                          f"'medoe curriculum run'); expected 1 here")
-        if not prior and any(r.hyper.get("kl_coef", cfg.algo.kl_coef) != 0 for r in self.runs):
+        self.compile_time = 0.0
+
+    @staticmethod
+    def _algo_config(cfg: TrainConfig, keep_experience: bool):
+        """``cfg.algo``, without PPO's experience buffer unless it is kept (the curriculum's source runs)."""
+        algo_cfg = cfg.algo
+        if isinstance(algo_cfg, PPOConfig) and not keep_experience:
+            algo_cfg = dataclasses.replace(algo_cfg, experience=dataclasses.replace(algo_cfg.experience, size=0))
+        return algo_cfg
+
+    def _check_fine_tuning_pieces(self, prior: bool, doe: str | None) -> None:
+        """PPO: MEDoE boosts and the behaviour prior's coefficient need the zoo's pieces."""
+        for r in self.runs:
+            for b in BOOSTS if doe is None else ():
+                value = r.hyper.get(b, self.algo.hyper_default(b))
+                if value != 1.0:
+                    raise ConfigError(f"algo.medoe.{b}: got {value}; modulation needs DoE classifiers (fine-tune "
+                                      f"from the zoo with 'medoe curriculum run'); expected 1 here")
+        if not prior and any(r.hyper.get("kl_coef", self.cfg.algo.kl_coef) != 0 for r in self.runs):
             raise ConfigError("algo.kl_coef: a behaviour prior needs source policies (fine-tune from the zoo "
                               "with 'medoe curriculum run'); expected 0 here")
-        self.bounds = self.env.return_bounds()
 
-        spu = self.algo.steps_per_update
-        self.steps_per_update = spu
+    def _schedule(self) -> None:
+        """Updates in all, and the periods (in updates) of evaluation, checkpoints, snapshots and logging."""
+        cfg = self.cfg
+        spu = self.steps_per_update = self.algo.steps_per_update
         self.total_updates = math.ceil(cfg.total_steps / spu)
 
         def period(steps):
             return self.total_updates if not steps else max(1, math.ceil(steps / spu))
         self.eval_every = period(cfg.eval.period)
         self.ckpt_every = period(cfg.checkpoint.period)
+        self.snapshot_every = (max(1, self.total_updates // cfg.checkpoint.snapshots) if cfg.checkpoint.snapshots
+                               else None)
         self.log_every = period(cfg.log.period if cfg.log.period is not None else cfg.eval.period)
 
-        # Split the population over the devices, padding it with copies of its last run. XLA computes a
-        # matrix product batched over one run by another routine than over several, which rounds
-        # differently, so with MLPs every device holds at least two runs: then a run's numbers never depend
-        # on the population it is part of. (Tables involve no matrix products.)
-        devices = select_devices(cfg)
-        min_share = 1 if self.algo.actor.tabular and self.algo.critic.tabular else 2
-        n_dev = min(len(devices), math.ceil(self.n_runs / min_share))
-        self.padded = max(math.ceil(self.n_runs / n_dev), min_share) * n_dev
-        self.mesh = Mesh(np.array(devices[:n_dev]), ("pop",))
-        self.sharding = NamedSharding(self.mesh, PartitionSpec("pop"))
-        specs = self.runs + [self.runs[-1]] * (self.padded - self.n_runs)
-        self.hyper = Hyper(**{f: np.array([r.hyper.get(f, hyper_default(cfg.algo, f)) for r in specs], np.float32)
-                              for f in HYPER_FIELDS})
+    def _population_tables(self, specs: list[RunSpec], start: dict | None) -> None:
+        """Per run of ``specs`` (the runs, padding included): hyperparameters, start trees, init and eval keys."""
+        algo = self.algo
+        self.hyper = algo.Hyper(**{f: np.array([r.hyper.get(f, algo.hyper_default(f)) for r in specs], np.float32)
+                                   for f in algo.hyper_paths})
         self._start = None
         if start is not None:
             order = np.array([r.index for r in specs])
@@ -218,51 +234,36 @@ class Trainer:
         roots = jax.vmap(jax.random.PRNGKey)(jnp.array([r.seed for r in specs], jnp.uint32))
         self._init_keys = np.asarray(jax.vmap(lambda k: jax.random.fold_in(k, 0))(roots))
         self._eval_roots = np.asarray(jax.vmap(lambda k: jax.random.fold_in(k, 1))(roots))
-        self.compile_time = 0.0
-        self._build()
 
-    # ---- compiled programs ----------------------------------------------------------------------------------
-    def _build(self) -> None:
-        algo, cfg = self.algo, self.cfg
-        first_start = (None if self._start is None else
-                       jax.tree_util.tree_map(lambda x: jax.ShapeDtypeStruct(x.shape[1:], x.dtype), self._start))
-        stat_shapes = jax.eval_shape(
-            lambda s: algo.train_step(algo.init(jax.random.PRNGKey(0), s), Hyper.from_config(cfg.algo))[1],
-            first_start)
-        self.stat_names = sorted(stat_shapes)
+    # ---- what a subclass provides --------------------------------------------------------------------------
+    def _place(self, tree):
+        raise NotImplementedError
 
-        def chunk(states, hp, n_updates):
-            states = states._replace(episodes=states.episodes.cleared())
-            sums = {k: jnp.zeros((self.padded,)) for k in self.stat_names}
+    def _advance(self, states, hp, update: int, n_updates: int):
+        """Run updates ``update`` .. ``update + n_updates``; yields ``(states, updates done, summed statistics
+        [padded], episodes)`` per piece, ``episodes`` having the summed returns, lengths and count of the
+        episodes the piece finished."""
+        raise NotImplementedError
 
-            def body(_, carry):
-                s, acc = carry
-                s, stats = jax.vmap(algo.train_step)(s, hp)
-                return s, {k: acc[k] + stats[k] for k in acc}
-            return jax.lax.fori_loop(0, n_updates, body, (states, sums))
+    def _evaluate(self, states, hp, eval_roots, update: int) -> np.ndarray:
+        """Returns ``[n_runs, eval.episodes, n_agents]`` of the population's evaluation at ``update``."""
+        raise NotImplementedError
 
-        temperature = cfg.eval.temperature
+    def _describe(self) -> str:
+        raise NotImplementedError
 
-        def evaluate(actor_params, hp, eval_roots, update):
-            def one(params, h, root):
-                t = algo.policy_temperature(h) if temperature is None else jnp.float32(temperature)
-                return algo.evaluate(params, h, jax.random.fold_in(root, update), cfg.eval.episodes,
-                                     cfg.eval.greedy, t)
-            return jax.vmap(one)(actor_params, hp, eval_roots)
+    def _restore(self, state):
+        """A checkpoint's population state (numpy) placed for training."""
+        return self._place(state)
 
-        shard = self._shard
-        states = jax.jit(jax.vmap(algo.init), out_shardings=self.sharding)(shard(self._init_keys),
-                                                                           shard(self._start))
-        hp = shard(self.hyper)
-        t0 = time.perf_counter()
-        self._chunk_fn = jax.jit(chunk, donate_argnums=0).lower(states, hp, np.int32(1)).compile()
-        self._eval_fn = jax.jit(evaluate).lower(states.params["actor"], hp, shard(self._eval_roots),
-                                                np.int32(0)).compile()
-        self.compile_time = time.perf_counter() - t0
-        self._fresh_states = states
+    def _population_info(self) -> dict:
+        return {"runs": [dataclasses.asdict(r) for r in self.runs], "padded_to": self.padded,
+                "devices": [str(d) for d in self.devices], "steps_per_update": self.steps_per_update,
+                "total_updates": self.total_updates}
 
-    def _shard(self, tree):
-        return jax.device_put(tree, self.sharding)
+    def _timing(self, steps_done: int) -> dict:
+        """Extra fields of summary.json's timing."""
+        return {}
 
     # ---- checkpoints ---------------------------------------------------------------------------------------
     def _zero_acc(self) -> dict:
@@ -276,11 +277,18 @@ class Trainer:
 
     def _save_checkpoint(self, update: int, states, acc) -> None:
         tree = {"state": jax.device_get(states), "acc": acc}
-        meta = {"update": update, "config_hash": config_hash(self.cfg), "version": __version__}
+        meta = {"update": update, "config_hash": config_hash(self.cfg), "version": __version__,
+                **self.checkpoint_meta}
         save_pytree(self._checkpoint_path(update), tree, meta)
         kept = sorted((self.out / "checkpoints").glob("update-*.npz"))
         for old in kept[:-self.cfg.checkpoint.keep]:
             old.unlink(missing_ok=True)
+
+    def _save_snapshot(self, update: int, states) -> None:
+        """The acting parameters of every run (padded runs included) at ``update``: snapshots/update-N.npz."""
+        path = self.out / "snapshots" / f"update-{update:09d}.npz"
+        save_pytree(path, {"actor": jax.device_get(states.params["actor"])},
+                    {"update": update, "step": update * self.steps_per_update, "config_hash": config_hash(self.cfg)})
 
     def _load_latest(self):
         template = {"state": jax.device_get(self._fresh_states), "acc": self._zero_acc()}
@@ -328,9 +336,18 @@ class Trainer:
             rows.append(row)
         return rows
 
+    def _accumulate(self, acc: dict, n_updates: int, sums: dict, episodes) -> None:
+        acc["updates"] = acc["updates"] + n_updates
+        for k in self.stat_names:
+            acc["stats"][k] = acc["stats"][k] + sums[k]
+        acc["ep_return"] = acc["ep_return"] + episodes.return_sum
+        acc["ep_length"] = acc["ep_length"] + episodes.length_sum
+        acc["ep_count"] = acc["ep_count"] + episodes.count
+
     # ---- the loop ------------------------------------------------------------------------------------------
     def run(self) -> dict:
         cfg, out = self.cfg, self.out
+        spu = self.steps_per_update
         out.mkdir(parents=True, exist_ok=True)
         start, loaded = (0, None)
         if self.resume:
@@ -340,34 +357,29 @@ class Trainer:
                                   f"the same one")
             start, loaded = self._load_latest()
         write_text(out / "config.yaml", dump_yaml(cfg))
-        write_json(out / "population.json", {
-            "runs": [dataclasses.asdict(r) for r in self.runs], "padded_to": self.padded,
-            "devices": [str(d) for d in self.mesh.devices.flat], "steps_per_update": self.steps_per_update,
-            "total_updates": self.total_updates})
+        write_json(out / "population.json", self._population_info())
 
         if loaded is not None:
-            states, acc = self._shard(loaded["state"]), loaded["acc"]
+            states, acc = self._restore(loaded["state"]), loaded["acc"]
         else:
             states, acc = self._fresh_states, self._zero_acc()
-        keep_step = start * self.steps_per_update if loaded is not None else None
+        keep_step = start * spu if loaded is not None else None
         if keep_step is None and self.resume:
             keep_step = -1
         writers = [JsonlWriter(out / r.name / "metrics.jsonl", keep_step) for r in self.runs]
         tboards = ([TensorBoardWriter(out / "tensorboard" / r.name, keep_step + 1 if keep_step is not None else None)
                     for r in self.runs] if cfg.log.tensorboard else [])
-        hp, eval_roots = self._shard(self.hyper), self._shard(self._eval_roots)
-        progress = Progress(self.total_updates * self.steps_per_update, self.n_runs, self.progress_mode,
-                            start * self.steps_per_update)
+        hp, eval_roots = self._place(self.hyper), self._place(self._eval_roots)
+        progress = Progress(self.total_updates * spu, self.n_runs, self.progress_mode, start * spu)
         if loaded is not None:
-            progress.message(f"resuming from update {start:,} (step {start * self.steps_per_update:,})"
+            progress.message(f"resuming from update {start:,} (step {start * spu:,}){self.resume_note}"
                              + ("; already complete" if start == self.total_updates else ""))
-        progress.message(f"compiled in {self.compile_time:.1f}s; {self.n_runs} runs on "
-                         f"{self.mesh.devices.size} {self.mesh.devices.flat[0].platform} device(s)")
+        progress.message(f"compiled in {self.compile_time:.1f}s; {self._describe()}")
         final_eval: list[dict] = [{} for _ in self.runs]
         t_start = time.perf_counter()
 
         def emit(update: int, eval_rows, train_rows):
-            step = update * self.steps_per_update
+            step = update * spu
             for i, r in enumerate(self.runs):
                 row = {"step": step, "update": update}
                 if train_rows:
@@ -381,8 +393,7 @@ class Trainer:
                 tb.flush()
 
         def evaluate(update: int):
-            returns = np.asarray(self._eval_fn(states.params["actor"], hp, eval_roots, np.int32(update)))
-            return self._eval_rows(returns[: self.n_runs])
+            return self._eval_rows(self._evaluate(states, hp, eval_roots, update))
 
         def summary_text(rows):
             key = "eval/normalised_return" if self.bounds is not None else "eval/team_return"
@@ -394,21 +405,19 @@ class Trainer:
             rows = evaluate(0)
             emit(0, rows, None)
             progress.message(f"[step 0] {summary_text(rows)}")
+        if update == 0 and self.snapshot_every:
+            self._save_snapshot(0, states)
         progress.restart_clock()
         while update < self.total_updates:
             target = min(self.total_updates, update + cfg.log.max_chunk_updates,
                          _next_multiple(update, self.eval_every), _next_multiple(update, self.ckpt_every),
+                         _next_multiple(update, self.snapshot_every or self.total_updates),
                          _next_multiple(update, self.log_every))
-            states, sums = self._chunk_fn(states, hp, np.int32(target - update))
-            sums = jax.device_get(sums)
-            episodes = jax.device_get(states.episodes)
-            acc["updates"] = acc["updates"] + (target - update)
-            for k in self.stat_names:
-                acc["stats"][k] = acc["stats"][k] + sums[k]
-            acc["ep_return"] = acc["ep_return"] + episodes.return_sum
-            acc["ep_length"] = acc["ep_length"] + episodes.length_sum
-            acc["ep_count"] = acc["ep_count"] + episodes.count
-            update = target
+            for states, n_done, sums, episodes in self._advance(states, hp, update, target - update):
+                self._accumulate(acc, n_done, sums, episodes)
+                update += n_done
+                if update < target and progress.mode == "bar":
+                    progress.update(update * spu)
             done = update == self.total_updates
             train_rows = eval_rows = None
             if update % self.log_every == 0 or done:
@@ -417,9 +426,11 @@ class Trainer:
                 eval_rows = evaluate(update)
             if train_rows or eval_rows:
                 emit(update, eval_rows, train_rows)
+            if self.snapshot_every and (update % self.snapshot_every == 0 or done):
+                self._save_snapshot(update, states)
             if update % self.ckpt_every == 0 or done:
                 self._save_checkpoint(update, states, acc)
-            progress.update(update * self.steps_per_update, summary_text(eval_rows) if eval_rows else "")
+            progress.update(update * spu, summary_text(eval_rows) if eval_rows else "")
             if eval_rows:
                 final_eval = eval_rows
         progress.close()
@@ -431,7 +442,7 @@ class Trainer:
             tb.close()
         if not any(final_eval) and loaded is not None:      # resumed an already finished run
             final_eval = evaluate(update)
-        return self._write_summary(final_eval, wall, (update - start) * self.steps_per_update)
+        return self._write_summary(final_eval, wall, (update - start) * spu)
 
     def _write_summary(self, final_eval: list[dict], wall: float, steps_done: int) -> dict:
         key = "eval/normalised_return" if self.bounds is not None else "eval/team_return"
@@ -443,12 +454,108 @@ class Trainer:
             "return_bounds": list(self.bounds) if self.bounds is not None else None,
             "final": {"metric": key, "mean": float(m), "ci95": float(ci)},
             "timing": {"compile_s": self.compile_time, "train_s": wall,
-                       "env_steps_per_s": steps_done * self.n_runs / wall if wall > 0 else None},
+                       "env_steps_per_s": steps_done * self.n_runs / wall if wall > 0 else None,
+                       **self._timing(steps_done)},
             "per_run": [{"name": r.name, "seed": r.seed, "hyper": r.hyper, **r.labels, **e}
                         for r, e in zip(self.runs, final_eval)],
         }
         write_json(self.out / "summary.json", summary)
         return summary
+
+
+class Trainer(PopulationTrainer):
+    """One population of one config on a JAX environment, writing to ``out``.
+
+    By default the population is ``population(cfg)``, every run starting from fresh networks. Fine-tuning
+    passes its own ``runs`` and ``start``: per run, the initial ``params`` and the ``frozen`` pieces
+    (behaviour prior, DoE classifiers), as numpy trees with a leading run axis; ``doe`` names the
+    classifiers' form ("table" or "mlp").
+    """
+
+    def __init__(self, cfg: TrainConfig, out: str | Path, resume: bool = False, progress: str | None = None,
+                 runs: list[RunSpec] | None = None, start: dict | None = None, doe: str | None = None,
+                 keep_experience: bool = False, doe_hidden: tuple[int, ...] = (128,)):
+        setup_jax()
+        self._setup(cfg, out, resume, progress, runs)
+        self.env = build_env(cfg)
+        prior = start is not None and "prior" in start.get("frozen", {})
+        self.algo = make_algo(self._algo_config(cfg, keep_experience), self.env, prior=prior, doe=doe,
+                              doe_hidden=doe_hidden)
+        if isinstance(cfg.algo, PPOConfig):
+            self._check_fine_tuning_pieces(prior, doe)
+        self.bounds = self.env.return_bounds()
+        self._schedule()
+
+        # Split the population over the devices, padding it with copies of its last run. XLA computes a
+        # matrix product batched over one run by another routine than over several, which rounds
+        # differently, so with MLPs every device holds at least two runs: then a run's numbers never depend
+        # on the population it is part of. (Tables involve no matrix products.)
+        devices = select_devices(cfg)
+        min_share = 1 if self.algo.matmul_free else 2
+        n_dev = min(len(devices), math.ceil(self.n_runs / min_share))
+        self.padded = max(math.ceil(self.n_runs / n_dev), min_share) * n_dev
+        self.mesh = Mesh(np.array(devices[:n_dev]), ("pop",))
+        self.devices = list(self.mesh.devices.flat)
+        self.sharding = NamedSharding(self.mesh, PartitionSpec("pop"))
+        self._population_tables(self.runs + [self.runs[-1]] * (self.padded - self.n_runs), start)
+        self._build()
+
+    # ---- compiled programs ----------------------------------------------------------------------------------
+    def _build(self) -> None:
+        algo, cfg = self.algo, self.cfg
+        first_start = (None if self._start is None else
+                       jax.tree_util.tree_map(lambda x: jax.ShapeDtypeStruct(x.shape[1:], x.dtype), self._start))
+        stat_shapes = jax.eval_shape(
+            lambda s: algo.train_step(algo.init(jax.random.PRNGKey(0), s), algo.default_hyper())[1],
+            first_start)
+        self.stat_names = sorted(stat_shapes)
+
+        def chunk(states, hp, n_updates):
+            states = states._replace(episodes=states.episodes.cleared())
+            sums = {k: jnp.zeros((self.padded,)) for k in self.stat_names}
+
+            def body(_, carry):
+                s, acc = carry
+                s, stats = jax.vmap(algo.train_step)(s, hp)
+                return s, {k: acc[k] + stats[k] for k in acc}
+            return jax.lax.fori_loop(0, n_updates, body, (states, sums))
+
+        temperature = cfg.eval.temperature
+
+        def evaluate(actor_params, hp, eval_roots, update):
+            def one(params, h, root):
+                t = algo.policy_temperature(h) if temperature is None else jnp.float32(temperature)
+                return algo.evaluate(params, h, jax.random.fold_in(root, update), cfg.eval.episodes,
+                                     cfg.eval.greedy, t)
+            return jax.vmap(one)(actor_params, hp, eval_roots)
+
+        shard = self._shard
+        states = jax.jit(jax.vmap(algo.init), out_shardings=self.sharding)(shard(self._init_keys),
+                                                                           shard(self._start))
+        hp = shard(self.hyper)
+        t0 = time.perf_counter()
+        self._chunk_fn = jax.jit(chunk, donate_argnums=0).lower(states, hp, np.int32(1)).compile()
+        self._eval_fn = jax.jit(evaluate).lower(states.params["actor"], hp, shard(self._eval_roots),
+                                                np.int32(0)).compile()
+        self.compile_time = time.perf_counter() - t0
+        self._fresh_states = states
+
+    def _shard(self, tree):
+        return jax.device_put(tree, self.sharding)
+
+    _place = _shard
+
+    # ---- the PopulationTrainer's pieces --------------------------------------------------------------------
+    def _advance(self, states, hp, update: int, n_updates: int):
+        states, sums = self._chunk_fn(states, hp, np.int32(n_updates))
+        yield states, n_updates, jax.device_get(sums), jax.device_get(states.episodes)
+
+    def _evaluate(self, states, hp, eval_roots, update: int) -> np.ndarray:
+        returns = np.asarray(self._eval_fn(states.params["actor"], hp, eval_roots, np.int32(update)))
+        return returns[: self.n_runs]
+
+    def _describe(self) -> str:
+        return f"{self.n_runs} runs on {self.mesh.devices.size} {self.mesh.devices.flat[0].platform} device(s)"
 
 
 def load_checkpoint(run_dir: str | Path, update: int | None = None) -> tuple[int, dict]:
@@ -460,21 +567,12 @@ def load_checkpoint(run_dir: str | Path, update: int | None = None) -> tuple[int
         paths = [p for p in paths if p.name == f"update-{update:09d}.npz"]
     if not paths:
         raise CheckpointError(f"{folder}: no checkpoint{'' if update is None else f' at update {update}'}")
-    with np.load(paths[-1], allow_pickle=False) as data:
-        arrays = {k: data[k] for k in data.files if k != "__meta__"}
-    state: dict = {}
-    for key, value in arrays.items():
-        node = state
-        *parents, leaf = key.split("/")
-        for part in parents:
-            node = node.setdefault(part, {})
-        node[leaf] = value
-    return int(paths[-1].stem.split("-")[1]), state
+    return int(paths[-1].stem.split("-")[1]), read_tree(paths[-1])[0]
 
 
 def default_out_dir(cfg: TrainConfig) -> Path:
     return Path(cfg.out_dir) / cfg.name / time.strftime("%Y%m%d-%H%M%S")
 
 
-__all__ = ["TrainConfig", "EvalConfig", "CheckpointConfig", "LogConfig", "Trainer", "load_config", "population",
-           "to_dict"]
+__all__ = ["TrainConfig", "EvalConfig", "CheckpointConfig", "LogConfig", "PopulationTrainer", "Trainer", "load_config",
+           "population", "to_dict"]

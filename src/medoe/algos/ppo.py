@@ -42,6 +42,7 @@ import jax.numpy as jnp
 import optax
 
 from ..config import ConfigError, param
+from ..envs.base import episode_returns
 from ..nets import Net, NetConfig, inverse
 from ..optim import adam
 
@@ -294,6 +295,15 @@ class PPO:
         if doe == "table" and not self.actor.tabular:
             raise ConfigError("DoE classifiers as tables need tabular actors; use the 'mlp' form")
         self.doe_net = Net(NetConfig(kind="mlp", hidden=list(doe_hidden)), env.obs_dim, 1) if doe == "mlp" else None
+        # the Trainer's interface (shared with QMIX)
+        self.Hyper, self.hyper_paths = Hyper, HYPER_PATHS
+        self.matmul_free = self.actor.tabular and self.critic.tabular
+
+    def hyper_default(self, name: str) -> float:
+        return hyper_default(self.cfg, name)
+
+    def default_hyper(self) -> Hyper:
+        return Hyper.from_config(self.cfg)
 
     # ---- networks over agents ---------------------------------------------------------------------------
     # Inputs here are *prepared* (``Net.prepare``: a state index for a table); agents are the axis before
@@ -643,22 +653,9 @@ class PPO:
     def evaluate(self, actor_params, hp: Hyper, key: jax.Array, n_episodes: int, greedy: bool,
                  temperature: jax.Array):
         """Returns of ``n_episodes`` episodes run side by side: ``[n_episodes, n_agents]``."""
-        env = self.env
-        k_reset, k_run = jax.random.split(key)
-        obs, env_state = jax.vmap(env.reset)(jax.random.split(k_reset, n_episodes))
-
-        def one_step(carry, step_key):
-            env_state, obs, alive, returns = carry
-            keys = jax.random.split(step_key, 1 + n_episodes)
+        def policy(obs, key):
             log_pi = self.log_policy(actor_params, self.actor.prepare(obs), temperature)
             if greedy:
-                action = jnp.argmax(log_pi, axis=-1).astype(jnp.int32)
-            else:
-                action, _ = sample_actions(keys[0], log_pi)
-            obs, env_state, reward, done, _ = jax.vmap(env.step)(keys[1:], env_state, action)
-            returns = returns + reward * alive[:, None]
-            return (env_state, obs, alive & ~done, returns), None
-
-        init = (env_state, obs, jnp.ones((n_episodes,), bool), jnp.zeros((n_episodes, self.n_agents)))
-        (_, _, _, returns), _ = jax.lax.scan(one_step, init, jax.random.split(k_run, env.max_steps))
-        return returns
+                return jnp.argmax(log_pi, axis=-1).astype(jnp.int32)
+            return sample_actions(key, log_pi)[0]
+        return episode_returns(self.env, key, n_episodes, policy)

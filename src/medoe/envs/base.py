@@ -115,3 +115,22 @@ class PaddedObs(JaxEnv):
 
     def describe(self):
         return {**self.inner.describe(), "observation padding": f"{self.padded_from} -> {self.obs_dim} (zeros)"}
+
+
+def episode_returns(env: JaxEnv, key: jax.Array, n_episodes: int, policy) -> jax.Array:
+    """Returns [n_episodes, n_agents] of ``n_episodes`` episodes of ``env`` run side by side, each counted
+    until it first ends; ``policy(obs [n_episodes, n, obs_dim], key) -> actions [n_episodes, n]``."""
+    k_reset, k_run = jax.random.split(key)
+    obs, env_state = jax.vmap(env.reset)(jax.random.split(k_reset, n_episodes))
+
+    def one_step(carry, step_key):
+        env_state, obs, alive, returns = carry
+        keys = jax.random.split(step_key, 1 + n_episodes)
+        action = policy(obs, keys[0])
+        obs, env_state, reward, done, _ = jax.vmap(env.step)(keys[1:], env_state, action)
+        returns = returns + reward * alive[:, None]
+        return (env_state, obs, alive & ~done, returns), None
+
+    init = (env_state, obs, jnp.ones((n_episodes,), bool), jnp.zeros((n_episodes, env.n_agents)))
+    (_, _, _, returns), _ = jax.lax.scan(one_step, init, jax.random.split(k_run, env.max_steps))
+    return returns

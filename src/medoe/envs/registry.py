@@ -70,3 +70,6 @@ def make_env(cfg: EnvConfig):
 
 def _load_builtin() -> None:
     from . import chainball  # noqa: F401  (registers its presets)
+    from . import overcooked  # noqa: F401
+    from . import matrix  # noqa: F401
+    from . import football  # noqa: F401  (config only; torch and vmas load when an env is made)

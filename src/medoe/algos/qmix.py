@@ -1,0 +1,456 @@
+"""QMIX (Rashid et al. 2018) for cooperative multi-agent tasks, for one run.
+
+Read top to bottom: config -> networks (agent utilities, monotonic mixer) -> episode buffer -> rollout ->
+loss -> update -> evaluation. As in ``ppo.py`` everything here describes *one* run and the runner ``vmap``s it
+over a population, so every run has its own networks, target networks, replay buffer, epsilon schedule and
+PRNG key, all on the device, and the whole update (rollout, buffer writes, sampling, gradient steps) is one
+compiled program.
+
+* Agents: one Q-network per agent on its own observation (MLP, [256, 256]), or with ``share_params`` one
+  network for all on (observation, one-hot agent id).
+* Mixer: Q_tot(s, q) = w_2(s) . elu(W_1(s) q + b_1(s)) + V(s), where |W_1| and |w_2| come from hypernetworks of
+  the global state s, so dQ_tot / dq_i >= 0 for every agent (monotonic).
+* Targets: y = r + gamma (1 - terminated) Q_tot^-(s', q^-(o', a')) with a' = argmax q(o') of the online
+  networks (double Q; plain max without ``double_q``). Episodes cut by the time limit bootstrap from their
+  final observation. Target networks follow the online ones softly (tau each gradient step) or are copied
+  every ``hard_update_every`` gradient steps.
+* Exploration: epsilon-greedy, epsilon annealed linearly over the run's env steps; evaluation acts at
+  ``eval_epsilon`` (0: greedy).
+* Replay: a ring of ``buffer_episodes`` whole episodes, [N, T + 1, ...] with T the episode limit. Each of the
+  ``n_envs`` environments writes its current episode into a staging row; when the episode ends the row is
+  committed to the ring. A batch is ``batch_episodes`` distinct committed episodes; the loss is the mean
+  squared TD error over their filled steps. The ring is the big piece of a run's state: about
+  ``buffer_episodes * (T + 1) * (n * obs_dim + state_dim)`` stored floats (one-hot inputs are stored as
+  indices); with ``buffer_dtype: float16`` observations and states are stored in half precision (half the
+  memory) and read back as float32.
+* Rewards: the team reward is the sum of the agents' rewards (what EPyMARL trains on); with
+  ``standardise_rewards`` it is standardised by a running mean and variance of the sampled rewards.
+
+Per update: ``n_steps`` steps of ``n_envs`` environments, then ``train_steps`` gradient steps once the ring
+holds a batch. With one-hot observations (Chainball) an MLP sees only ``obs_dim`` distinct inputs per agent,
+so Q-values are computed once per distinct input -- a table [n, obs_dim, A] -- and gathered per sample; the
+mixer's hypernetworks likewise on a one-hot state. This is the same network and the same loss (only the
+order of summation in the gradient differs), at a small fraction of the arithmetic.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Literal, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from ..config import ConfigError, param
+from ..envs.base import episode_returns
+from ..nets import Net, NetConfig, inverse, one_hot_index
+from ..optim import adam
+from .ppo import EpisodeStats
+
+
+@dataclasses.dataclass
+class QMIXConfig:
+    name: Literal["qmix"] = param("qmix", doc="qmix: per-agent Q-networks and a monotonic mixer")
+    agent: NetConfig = param(default_factory=lambda: NetConfig(kind="mlp", hidden=[256, 256], init="torch"),
+                             doc="each agent's Q-network (mlp; torch's default init, as in EPyMARL)")
+    share_params: bool = param(False, doc="one Q-network for all agents, with a one-hot agent id as input")
+    mixer_embed: int = param(64, ge=1, doc="width of the mixing network")
+    hypernet_embed: int = param(64, ge=1, doc="hidden width of the hypernetworks")
+    n_envs: int = param(8, ge=1, doc="parallel environments per run")
+    n_steps: int | None = param(None, ge=1, doc="env steps of each environment per update (null = the "
+                                                "environment's episode limit)")
+    train_steps: int = param(1, ge=1, doc="gradient steps per update")
+    batch_episodes: int = param(32, ge=1, doc="episodes per gradient step")
+    buffer_episodes: int = param(5000, ge=1, doc="episodes the replay ring holds")
+    buffer_dtype: Literal["float32", "float16"] = param(
+        "float32", doc="storage of vector observations and states in the ring (float16 halves its memory; "
+                       "read back as float32)")
+    lr: float = param(5e-4, gt=0, doc="Adam learning rate")
+    adam_eps: float = param(1e-5, gt=0, doc="Adam epsilon")
+    gamma: float = param(0.99, ge=0, le=1, doc="discount")
+    epsilon_start: float = param(1.0, ge=0, le=1, doc="exploration epsilon at the start")
+    epsilon_finish: float = param(0.05, ge=0, le=1, doc="exploration epsilon after the anneal")
+    epsilon_anneal_steps: int = param(50_000, ge=0, doc="env steps over which epsilon falls linearly")
+    eval_epsilon: float = param(0.0, ge=0, le=1, doc="epsilon when evaluating (0 = greedy)")
+    target_update: Literal["soft", "hard"] = param("soft", doc="soft: Polyak averaging; hard: periodic copies")
+    tau: float = param(0.01, gt=0, le=1, doc="soft target update rate per gradient step")
+    hard_update_every: int = param(200, ge=1, doc="hard target updates: copy every this many gradient steps")
+    double_q: bool = param(True, doc="target actions from the online networks (double Q-learning)")
+    standardise_rewards: bool = param(True, doc="standardise rewards by their running mean and std")
+    max_grad_norm: float | None = param(10.0, gt=0, doc="clip the global gradient norm (null = off)")
+
+    def validate(self, path: str) -> None:
+        if self.agent.kind != "mlp":
+            raise ConfigError(f"{path}.agent.kind: got {self.agent.kind!r}; expected 'mlp' (QMIX's agent "
+                              f"networks are MLPs; one-hot observations are handled exactly and cheaply)")
+        if self.buffer_episodes < self.batch_episodes:
+            raise ConfigError(f"{path}.buffer_episodes: got {self.buffer_episodes}; expected at least "
+                              f"batch_episodes = {self.batch_episodes}")
+
+
+#: Hyperparameters that may differ between the runs of one population: name -> field of QMIXConfig.
+HYPER_PATHS = {name: name for name in ("lr", "gamma", "tau", "epsilon_start", "epsilon_finish",
+                                       "epsilon_anneal_steps")}
+HYPER_FIELDS = tuple(HYPER_PATHS)
+
+
+class Hyper(NamedTuple):
+    lr: jax.Array
+    gamma: jax.Array
+    tau: jax.Array
+    epsilon_start: jax.Array
+    epsilon_finish: jax.Array
+    epsilon_anneal_steps: jax.Array
+
+    @classmethod
+    def from_config(cls, cfg: QMIXConfig, **overrides) -> "Hyper":
+        return cls(**{k: jnp.float32(overrides.get(k, getattr(cfg, k))) for k in HYPER_FIELDS})
+
+
+# ---- replay -------------------------------------------------------------------------------------------------
+class Episodes(NamedTuple):
+    """Whole episodes, [rows, T + 1, ...]: the ring ([N, ...]) and the staging rows ([n_envs, ...]) alike.
+    Position t holds the observation and state before step t; position T + 1 of a step's row is never read
+    beyond the episode's end (``filled`` masks it)."""
+    obs: jax.Array          # [rows, T + 1, n, obs_dim] float, or [rows, T + 1, n] indices for one-hot obs
+    state: jax.Array        # [rows, T + 1, state_dim] float, or [rows, T + 1] indices for a one-hot state
+    action: jax.Array       # [rows, T, n]
+    reward: jax.Array       # [rows, T] team reward
+    terminated: jax.Array   # [rows, T] the episode ended in a terminal state (not by the time limit)
+    filled: jax.Array       # [rows, T] the step happened
+
+
+class RewardStats(NamedTuple):
+    mean: jax.Array
+    var: jax.Array
+    count: jax.Array
+
+
+class QMIXState(NamedTuple):
+    params: dict            # {"actor": the agents' Q-networks (what acts), "mixer": the mixing hypernetworks}
+    target: dict            # target copies of params
+    opt_state: Any
+    env_state: Any          # batched over n_envs
+    obs: jax.Array          # [E, n, obs_dim]
+    key: jax.Array
+    update: jax.Array       # updates done
+    episodes: EpisodeStats
+    ring: Episodes          # [N, ...]
+    ring_count: jax.Array   # [] episodes committed so far
+    staging: Episodes       # [E, ...] the episodes being played
+    staging_t: jax.Array    # [E] the step each environment is at in its episode
+    reward_stats: RewardStats
+    grad_steps: jax.Array   # [] gradient steps done
+
+
+def _index_dtype(size: int):
+    return jnp.uint8 if size <= 256 else jnp.int32
+
+
+def _sample_without_replacement(key, n_valid, capacity: int, k: int):
+    """``k`` distinct indices, uniform among ``range(n_valid)`` (Gumbel top-k over the filled slots)."""
+    scores = jax.random.gumbel(key, (capacity,))
+    scores = jnp.where(jnp.arange(capacity) < n_valid, scores, -jnp.inf)
+    return jax.lax.top_k(scores, k)[1]
+
+
+# ---- networks -----------------------------------------------------------------------------------------------
+class Mixer:
+    """The monotonic mixing network; its weights are functions of the global state (hypernetworks)."""
+
+    def __init__(self, n_agents: int, state_dim: int, embed: int, hyper_embed: int):
+        def mlp(hidden, out):
+            return Net(NetConfig(kind="mlp", hidden=hidden, init="torch"), state_dim, out)
+        self.n_agents, self.embed = n_agents, embed
+        self.nets = {"w1": mlp([hyper_embed], n_agents * embed), "b1": mlp([], embed),
+                     "w2": mlp([hyper_embed], embed), "v": mlp([embed], 1)}
+
+    def init(self, key: jax.Array) -> dict:
+        keys = jax.random.split(key, len(self.nets))
+        return {name: net.init(k) for (name, net), k in zip(self.nets.items(), keys)}
+
+    def weights(self, params: dict, state: jax.Array) -> dict:
+        """The mixing weights for global states [..., state_dim]: w1 [..., n, embed] and w2 [..., embed] >= 0."""
+        lead = state.shape[:-1]
+        return {"w1": jnp.abs(self.nets["w1"].apply(params["w1"], state)).reshape(lead + (self.n_agents, self.embed)),
+                "b1": self.nets["b1"].apply(params["b1"], state),
+                "w2": jnp.abs(self.nets["w2"].apply(params["w2"], state)),
+                "v": self.nets["v"].apply(params["v"], state)[..., 0]}
+
+    @staticmethod
+    def mix(weights: dict, q: jax.Array) -> jax.Array:
+        """Q_tot [...] of the agents' chosen Q-values ``q`` [..., n]."""
+        # a sum of n products, not a batched [1, n] x [n, embed] matrix product (XLA's CPU loops over those)
+        hidden = jax.nn.elu(jnp.sum(q[..., :, None] * weights["w1"], axis=-2) + weights["b1"])
+        return jnp.sum(hidden * weights["w2"], axis=-1) + weights["v"]
+
+
+class QMIX:
+    """QMIX for one run of ``env``; all methods are pure and jit-able."""
+
+    def __init__(self, cfg: QMIXConfig, env):
+        self.cfg, self.env = cfg, env
+        self.n_agents, self.n_actions = env.n_agents, env.n_actions
+        in_dim = env.obs_dim + (env.n_agents if cfg.share_params else 0)
+        self.agent = Net(cfg.agent, in_dim, env.n_actions)
+        self.mixer = Mixer(env.n_agents, env.state_dim, cfg.mixer_embed, cfg.hypernet_embed)
+        self.one_hot_obs, self.one_hot_state = env.one_hot_obs, env.one_hot_state
+        self.episode_limit = env.max_steps
+        self.n_steps = cfg.n_steps or env.max_steps
+        self.steps_per_update = cfg.n_envs * self.n_steps
+        self.optimizer = adam(eps=cfg.adam_eps)
+        # the Trainer's interface (shared with PPO)
+        self.Hyper, self.hyper_paths = Hyper, HYPER_PATHS
+        self.matmul_free = False
+
+    # ---- the Trainer's interface --------------------------------------------------------------------------
+    def hyper_default(self, name: str) -> float:
+        return float(getattr(self.cfg, HYPER_PATHS[name]))
+
+    def default_hyper(self) -> Hyper:
+        return Hyper.from_config(self.cfg)
+
+    def policy_temperature(self, hp: Hyper):
+        return jnp.float32(1.0)     # no softmax policy; evaluation acts at eval_epsilon
+
+    # ---- inputs as stored: an index per agent for one-hot observations, else the vector -------------------
+    def store_obs(self, obs):
+        return one_hot_index(obs).astype(_index_dtype(self.env.obs_dim)) if self.one_hot_obs else obs
+
+    def store_state(self, state):
+        return one_hot_index(state).astype(_index_dtype(self.env.state_dim)) if self.one_hot_state else state
+
+    # ---- agent Q-values --------------------------------------------------------------------------------------
+    def _agent_inputs(self, obs):
+        """Network inputs [..., n, in_dim] for observation vectors [..., n, obs_dim]."""
+        if not self.cfg.share_params:
+            return obs
+        ids = jnp.broadcast_to(jnp.eye(self.n_agents, dtype=obs.dtype), obs.shape[:-1] + (self.n_agents,))
+        return jnp.concatenate([obs, ids], axis=-1)
+
+    def _apply_agents(self, actor_params, x):
+        """Q-values [..., n, A] of inputs [..., n, in_dim]."""
+        if self.cfg.share_params:
+            return self.agent.apply(actor_params, x)
+        out = jax.vmap(self.agent.apply)(actor_params, jnp.moveaxis(x, -2, 0))
+        return jnp.moveaxis(out, 0, -2)
+
+    def q_table(self, actor_params):
+        """One-hot observations: every agent's Q-values for every observation, [n, obs_dim, A]."""
+        eye = jnp.broadcast_to(jnp.eye(self.env.obs_dim, dtype=jnp.float32),
+                               (self.n_agents, self.env.obs_dim, self.env.obs_dim))
+        x = self._agent_inputs(jnp.moveaxis(eye, 0, 1))        # [obs_dim, n, in_dim]
+        return jnp.moveaxis(self._apply_agents(actor_params, x), 0, 1)
+
+    def q_values(self, actor_params, obs_in, table=None):
+        """Q-values [..., n, A] of stored observations [..., n(, obs_dim)]; ``table`` = ``q_table`` if known."""
+        if self.one_hot_obs:
+            table = self.q_table(actor_params) if table is None else table              # [n, obs_dim, A]
+            return table[jnp.arange(self.n_agents), obs_in.astype(jnp.int32)]
+        return self._apply_agents(actor_params, self._agent_inputs(obs_in))
+
+    def mixer_weights(self, mixer_params, state_in):
+        if self.one_hot_state:
+            table = self.mixer.weights(mixer_params, jnp.eye(self.env.state_dim, dtype=jnp.float32))
+            return jax.tree_util.tree_map(lambda t: t[state_in.astype(jnp.int32)], table)
+        return self.mixer.weights(mixer_params, state_in)
+
+    def q_total(self, mixer_params, q_chosen, state_in):
+        return self.mixer.mix(self.mixer_weights(mixer_params, state_in), q_chosen)
+
+    # ---- state -----------------------------------------------------------------------------------------------
+    def _empty_episodes(self, rows: int) -> Episodes:
+        T, n, env = self.episode_limit, self.n_agents, self.env
+        stored = jnp.dtype(self.cfg.buffer_dtype)
+        obs = (jnp.zeros((rows, T + 1, n), _index_dtype(env.obs_dim)) if self.one_hot_obs else
+               jnp.zeros((rows, T + 1, n, env.obs_dim), stored))
+        state = (jnp.zeros((rows, T + 1), _index_dtype(env.state_dim)) if self.one_hot_state else
+                 jnp.zeros((rows, T + 1, env.state_dim), stored))
+        return Episodes(obs, state, jnp.zeros((rows, T, n), _index_dtype(self.n_actions)),
+                        jnp.zeros((rows, T), jnp.float32), jnp.zeros((rows, T), bool), jnp.zeros((rows, T), bool))
+
+    def init(self, key: jax.Array, start: dict | None = None) -> QMIXState:
+        if start is not None:
+            raise ConfigError("algo.name: got 'qmix' for fine-tuning; QMIX is a from-scratch baseline")
+        k_agent, k_mixer, k_env, k_train = jax.random.split(key, 4)
+        if self.cfg.share_params:
+            actor = self.agent.init(k_agent)
+        else:
+            actor = jax.vmap(self.agent.init)(jax.random.split(k_agent, self.n_agents))
+        params = {"actor": actor, "mixer": self.mixer.init(k_mixer)}
+        if getattr(self.env, "host", False):     # stepped from Python: the trainer holds the environments
+            obs = env_state = None
+        else:
+            obs, env_state = jax.vmap(self.env.reset)(jax.random.split(k_env, self.cfg.n_envs))
+        E = self.cfg.n_envs
+        return QMIXState(params, params, self.optimizer.init(params), env_state, obs, k_train, jnp.int32(0),
+                         EpisodeStats.zeros(E, self.n_agents), self._empty_episodes(self.cfg.buffer_episodes),
+                         jnp.int32(0), self._empty_episodes(E), jnp.zeros((E,), jnp.int32),
+                         RewardStats(jnp.float32(0.0), jnp.float32(1.0), jnp.float32(1e-4)), jnp.int32(0))
+
+    # ---- acting ----------------------------------------------------------------------------------------------
+    def epsilon(self, hp: Hyper, env_steps):
+        frac = jnp.clip(env_steps * inverse(jnp.maximum(hp.epsilon_anneal_steps, 1.0)), 0.0, 1.0)
+        return hp.epsilon_start + frac * (hp.epsilon_finish - hp.epsilon_start)
+
+    def act(self, key, q, epsilon):
+        """Epsilon-greedy actions [...] from Q-values [..., A]."""
+        k_explore, k_random = jax.random.split(key)
+        greedy = jnp.argmax(q, axis=-1).astype(jnp.int32)
+        random = jax.random.randint(k_random, greedy.shape, 0, self.n_actions, jnp.int32)
+        return jnp.where(jax.random.uniform(k_explore, greedy.shape) < epsilon, random, greedy)
+
+    # ---- rollout into the replay ring ----------------------------------------------------------------------
+    def store_step(self, ring: Episodes, count, staging: Episodes, t, obs_in, state_in, action, reward, done,
+                   terminated, final_obs_in, final_state_in):
+        """Write one step of the ``n_envs`` environments into their staging rows (inputs in stored form); an
+        episode that ended gets its final observation after its last step, is committed to the next ring slot
+        and its row cleared for the environment's next episode. Returns (ring, count, staging, t)."""
+        rows, T = jnp.arange(self.cfg.n_envs), self.episode_limit
+        obs_dt, state_dt = staging.obs.dtype, staging.state.dtype
+        staging = Episodes(
+            staging.obs.at[rows, t].set(obs_in.astype(obs_dt)),
+            staging.state.at[rows, t].set(state_in.astype(state_dt)),
+            staging.action.at[rows, t].set(action.astype(staging.action.dtype)),
+            staging.reward.at[rows, t].set(reward.sum(axis=-1)),
+            staging.terminated.at[rows, t].set(terminated), staging.filled.at[rows, t].set(True))
+        end_t = jnp.where(done, t + 1, T + 1)                    # T + 1 is out of range: not written
+        staging = staging._replace(obs=staging.obs.at[rows, end_t].set(final_obs_in.astype(obs_dt), mode="drop"),
+                                   state=staging.state.at[rows, end_t].set(final_state_in.astype(state_dt),
+                                                                           mode="drop"))
+        n = ring.reward.shape[0]
+        slot = jnp.where(done, (count + jnp.cumsum(done) - 1) % n, n)          # n is out of range: not written
+        ring = jax.tree_util.tree_map(lambda r, st: r.at[slot].set(st, mode="drop"), ring, staging)
+        staging = staging._replace(filled=jnp.where(done[:, None], False, staging.filled))
+        return ring, count + jnp.sum(done).astype(jnp.int32), staging, jnp.where(done, 0, t + 1)
+
+    def rollout(self, state: QMIXState, hp: Hyper, key: jax.Array):
+        env, E = self.env, self.cfg.n_envs
+        table = self.q_table(state.params["actor"]) if self.one_hot_obs else None   # fixed during a rollout
+        first_step = state.update * self.steps_per_update
+
+        def one_step(carry, xs):
+            step_key, i = xs
+            env_state, obs, episodes, ring, count, staging, t = carry
+            keys = jax.random.split(step_key, 1 + E)
+            obs_in = self.store_obs(obs)
+            q = self.q_values(state.params["actor"], obs_in, table)
+            action = self.act(keys[0], q, self.epsilon(hp, (first_step + i * E).astype(jnp.float32)))
+            state_in = self.store_state(jax.vmap(env.global_state)(env_state))
+            next_obs, env_state, reward, done, info = jax.vmap(env.step)(keys[1:], env_state, action)
+            ring, count, staging, t = self.store_step(
+                ring, count, staging, t, obs_in, state_in, action, reward, done, info.terminated,
+                self.store_obs(info.final_obs), self.store_state(info.final_global_state))
+            return (env_state, next_obs, episodes.record(reward, done), ring, count, staging, t), None
+
+        carry = (state.env_state, state.obs, state.episodes, state.ring, state.ring_count, state.staging,
+                 state.staging_t)
+        carry, _ = jax.lax.scan(one_step, carry, (jax.random.split(key, self.n_steps), jnp.arange(self.n_steps)))
+        return carry
+
+    # ---- loss -------------------------------------------------------------------------------------------------
+    def loss(self, params, target, batch: Episodes, reward, hp: Hyper):
+        """Mean squared TD error over the filled steps of ``batch`` [B, ...] with team rewards ``reward``."""
+        q = self.q_values(params["actor"], batch.obs)                                    # [B, T+1, n, A]
+        action = batch.action.astype(jnp.int32)
+        q_taken = jnp.take_along_axis(q[:, :-1], action[..., None], axis=-1)[..., 0]     # [B, T, n]
+        q_next_target = self.q_values(target["actor"], batch.obs[:, 1:])                 # [B, T, n, A]
+        if self.cfg.double_q:
+            next_action = jnp.argmax(jax.lax.stop_gradient(q[:, 1:]), axis=-1)
+            q_next = jnp.take_along_axis(q_next_target, next_action[..., None], axis=-1)[..., 0]
+        else:
+            q_next = q_next_target.max(axis=-1)
+        q_tot = self.q_total(params["mixer"], q_taken, batch.state[:, :-1])              # [B, T]
+        q_tot_next = self.q_total(target["mixer"], q_next, batch.state[:, 1:])
+        y = reward + hp.gamma * (1.0 - batch.terminated.astype(jnp.float32)) * q_tot_next
+        mask = batch.filled.astype(jnp.float32)
+        td = (q_tot - jax.lax.stop_gradient(y)) * mask
+        n_filled = jnp.maximum(mask.sum(), 1.0)
+        loss = jnp.sum(td * td) * inverse(n_filled)
+        return loss, {"loss": loss, "q_taken": jnp.sum(q_tot * mask) * inverse(n_filled),
+                      "td_abs": jnp.sum(jnp.abs(td)) * inverse(n_filled)}
+
+    # ---- update -----------------------------------------------------------------------------------------------
+    def standardise(self, stats: RewardStats, reward, mask):
+        """Update the running reward statistics with a batch and return the batch standardised."""
+        if not self.cfg.standardise_rewards:
+            return stats, reward
+        n = mask.sum()
+        batch_mean = jnp.sum(reward * mask) * inverse(jnp.maximum(n, 1.0))
+        batch_var = jnp.sum(mask * (reward - batch_mean) ** 2) * inverse(jnp.maximum(n, 1.0))
+        total = stats.count + n
+        delta = batch_mean - stats.mean
+        mean = stats.mean + delta * n * inverse(total)
+        m2 = stats.var * stats.count + batch_var * n + delta * delta * stats.count * n * inverse(total)
+        stats = RewardStats(mean, m2 * inverse(total), total)
+        return stats, (reward - stats.mean) * inverse(jnp.sqrt(stats.var) + 1e-8)
+
+    def update_target(self, target, params, grad_steps, hp: Hyper):
+        """The target networks after gradient step number ``grad_steps``: Polyak-averaged towards ``params``
+        (soft), or ``params`` themselves every ``hard_update_every`` steps (hard)."""
+        if self.cfg.target_update == "soft":
+            return jax.tree_util.tree_map(lambda t, p: t + hp.tau * (p - t), target, params)
+        copy = grad_steps % self.cfg.hard_update_every == 0
+        return jax.tree_util.tree_map(lambda t, p: jnp.where(copy, p, t), target, params)
+
+    def learn(self, state: QMIXState, hp: Hyper, key: jax.Array):
+        """``train_steps`` gradient steps on batches from the ring (none until it holds a batch)."""
+        cfg = self.cfg
+        n_valid = jnp.minimum(state.ring_count, cfg.buffer_episodes)
+        can_learn = n_valid >= cfg.batch_episodes
+        grad_fn = jax.grad(lambda p, *a: self.loss(p, *a), has_aux=True)
+
+        def one(carry, step_key):
+            params, target, opt_state, reward_stats, grad_steps = carry
+            idx = _sample_without_replacement(step_key, n_valid, cfg.buffer_episodes, cfg.batch_episodes)
+            batch = jax.tree_util.tree_map(lambda x: x[idx], state.ring)
+            if not self.one_hot_obs:
+                batch = batch._replace(obs=batch.obs.astype(jnp.float32))
+            if not self.one_hot_state:
+                batch = batch._replace(state=batch.state.astype(jnp.float32))
+            new_stats, reward = self.standardise(reward_stats, batch.reward, batch.filled.astype(jnp.float32))
+            grads, stats = grad_fn(params, target, batch, reward, hp)
+            grad_norm = jnp.sqrt(sum(jnp.sum(g * g) for g in jax.tree_util.tree_leaves(grads)))
+            if cfg.max_grad_norm is not None:
+                scale = jnp.minimum(1.0, cfg.max_grad_norm * inverse(grad_norm + 1e-6))
+                grads = jax.tree_util.tree_map(lambda g: g * scale, grads)
+            steps, new_opt = self.optimizer.update(grads, opt_state)
+            new_params = jax.tree_util.tree_map(lambda p, s: p - hp.lr * s, params, steps)
+            new = (new_params, self.update_target(target, new_params, grad_steps + 1, hp), new_opt, new_stats,
+                   grad_steps + 1)
+            carry = jax.tree_util.tree_map(lambda a, b: jnp.where(can_learn, a, b), new, carry)
+            return carry, {**stats, "grad_norm": grad_norm}
+
+        carry = (state.params, state.target, state.opt_state, state.reward_stats, state.grad_steps)
+        carry, stats = jax.lax.scan(one, carry, jax.random.split(key, cfg.train_steps))
+        stats = {k: jnp.where(can_learn, v.mean(), 0.0) for k, v in stats.items()}
+        return carry, {**stats, "trained": can_learn.astype(jnp.float32)}
+
+    def train_step(self, state: QMIXState, hp: Hyper):
+        """One rollout into the ring and the update's gradient steps, for one run."""
+        key, k_roll, k_learn = jax.random.split(state.key, 3)
+        env_state, obs, episodes, ring, count, staging, t = self.rollout(state, hp, k_roll)
+        state = state._replace(env_state=env_state, obs=obs, episodes=episodes, ring=ring, ring_count=count,
+                               staging=staging, staging_t=t)
+        return self.finish_update(state, hp, key, k_learn)
+
+    def finish_update(self, state: QMIXState, hp: Hyper, next_key: jax.Array, k_learn: jax.Array):
+        """The second half of ``train_step``, after the update's steps are in the ring: the gradient steps,
+        the update's statistics and the next key. (A trainer stepping host environments calls it directly.)"""
+        (params, target, opt_state, reward_stats, grad_steps), stats = self.learn(state, hp, k_learn)
+        epsilon = self.epsilon(hp, ((state.update + 1) * self.steps_per_update).astype(jnp.float32))
+        stats = {**stats, "epsilon": epsilon,
+                 "buffer_episodes": jnp.minimum(state.ring_count, self.cfg.buffer_episodes)}
+        return state._replace(params=params, target=target, opt_state=opt_state, reward_stats=reward_stats,
+                              grad_steps=grad_steps, key=next_key, update=state.update + 1), stats
+
+    # ---- evaluation -------------------------------------------------------------------------------------------
+    def evaluate(self, actor_params, hp: Hyper, key: jax.Array, n_episodes: int, greedy: bool,
+                 temperature: jax.Array):
+        """Returns of ``n_episodes`` episodes at ``eval_epsilon`` (greedy: epsilon 0): [n_episodes, n_agents]."""
+        del temperature
+        epsilon = jnp.float32(0.0 if greedy else self.cfg.eval_epsilon)
+        table = self.q_table(actor_params) if self.one_hot_obs else None
+        return episode_returns(self.env, key, n_episodes,
+                               lambda obs, k: self.act(k, self.q_values(actor_params, self.store_obs(obs), table),
+                                                       epsilon))

@@ -1,0 +1,250 @@
+"""VMAS football (paper section 6 and appendix E; reference spec part B): the 4v4 target and its drills.
+
+Blue is ours: learning agents named by role (``LB``, ``RB``, ``LF``, ``RF``) on a 2 x 1 pitch, attacking
++x, against red agents played by vmas's own heuristic AI, no goalkeepers. The reward is sparse and shared by
+the team: ``score_reward`` (+1) for a goal, ``concede_reward`` (-1) for conceding; an episode ends on a goal
+or after ``max_steps`` (1024) steps. Five discrete actions: 0 no-op, 1 -x, 2 +x, 3 -y, 4 +y.
+
+The drills (spec section B.2, inferred: the authors' env configs were never published):
+
+* ``football-attack``: LF and RF against two AI defenders (RedLB, RedRB) in red's half, the ball at a blue
+  agent's feet; the episode ends with 0 reward when the ball enters blue's half (``restrict_half: red``).
+* ``football-defence``: LB and RB against two AI attackers (RedLF, RedRF) spawned in blue's half, the ball at
+  a red agent's feet; the episode ends with 0 reward once the ball is cleared past halfway
+  (``restrict_half: blue``).
+
+Spawn boxes are the fork's ``[x, y, l, w]`` in half-pitch units: a uniform draw over
+``[x, x + l] * L/2`` by ``[y, y + w] * W/2``; red boxes are written in red's own frame and mirrored through
+the centre of the pitch.
+
+Observations keep one size and meaning across the drills and the target. Per agent, with ``p`` position and
+``v`` velocity: ``[p_ego, v_ego]`` then, for each slot, ``[p - p_ego, v - v_ego]``: ``len(blue_roles) - 1``
+teammate slots, ``len(red_roles)`` opponent slots and the ball; 36 features for 4 + 4 roles. Where a slot
+is empty its four features are 0. ``obs_layout``:
+
+* ``roles`` (default): a slot per role, in ``blue_roles`` (self skipped) and ``red_roles`` order, zeros
+  where the role is absent, so LF's teammate RF is in the same slot in the attack drill and the target;
+* ``padded``: the authors' fork (spec B.4): present teammates (world order, self skipped) then zeros, present
+  opponents then zeros, so slot meanings shift between drill and target.
+
+The global state (MAPPO's critic) is ``[p, v]`` absolute of every role in ``blue_roles`` then ``red_roles``
+order, then the ball: 36 features, zeros for absent roles, in both layouts.
+
+This module holds the config and the environment's description; the simulator itself (torch and vmas, the
+``football`` extra) is imported only when environments are made (``football_vmas``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Literal
+
+import numpy as np
+
+from ..config import ConfigError, param
+from .registry import EnvConfig, register
+
+BLUE_ROLES = ["LB", "RB", "LF", "RF"]
+RED_ROLES = ["RedLB", "RedRB", "RedLF", "RedRF"]
+#: The target's boxes (the fork's EPyMARL registration, spec B.2); red boxes in red's own frame.
+TARGET_SPAWN = {"LB": [-0.7, 0.2, 0.1, 0.5], "RB": [-0.7, -0.2, 0.1, -0.5],
+                "LF": [-0.3, 0.2, 0.1, 0.3], "RF": [-0.3, -0.2, 0.1, -0.3],
+                "RedLB": [-0.7, 0.2, 0.1, 0.5], "RedRB": [-0.7, -0.2, 0.1, -0.5],
+                "RedLF": [-0.3, 0.2, 0.1, 0.3], "RedRF": [-0.3, -0.2, 0.1, -0.3]}
+#: Forwards pushed up into the opponents' half (the fork's interactive attack-drill block, spec B.2).
+DRILL_FORWARD_SPAWN = {"LF": [0.2, 0.2, 0.4, 0.3], "RF": [0.2, -0.2, 0.4, -0.3]}
+N_ACTIONS = 5
+ACTION_NAMES = ("no-op", "-x", "+x", "-y", "+y")
+
+
+@dataclasses.dataclass
+class FootballConfig(EnvConfig):
+    id: str = "football"
+    agents: list[str] = param(list(BLUE_ROLES), doc="learning (blue) agents, by role; their order is the agent order")
+    opponents: list[str] = param(list(RED_ROLES), doc="red agents played by vmas's heuristic AI, by role")
+    blue_roles: list[str] = param(list(BLUE_ROLES), doc="every blue role of the target: one observation slot each")
+    red_roles: list[str] = param(list(RED_ROLES), doc="every red role of the target: one observation slot each")
+    spawn: dict[str, list[float]] = param(
+        dict(TARGET_SPAWN), doc="role -> spawn box [x, y, l, w] in half-pitch units (red: in red's frame, mirrored)")
+    ball_at_feet: str = param("centre", doc="ball spawn: centre, blue / red (at a random agent's feet of that "
+                                            "team, drawn per environment), or an agent's role name")
+    ball_rotation: float = param(math.pi / 4, ge=0, le=math.pi,
+                                 doc="ball at feet: angle drawn from U(-r, r) about +x (blue) or -x (red)")
+    restrict_half: Literal["none", "blue", "red"] = param(
+        "none", doc="play is restricted to this half: the episode ends with 0 reward when the ball leaves it")
+    obs_layout: Literal["roles", "padded"] = param(
+        "roles", doc="roles: a slot per role, zeros where absent; padded: the fork's layout (zeros appended)")
+    max_steps: int = param(1024, ge=1, doc="episode length limit (truncation)")
+    score_reward: float = param(1.0, doc="reward to every blue agent when blue scores")
+    concede_reward: float = param(-1.0, doc="reward to every blue agent when red scores")
+    pitch_length: float = param(2.0, gt=0, doc="L")
+    pitch_width: float = param(1.0, gt=0, doc="W")
+    goal_size: float = param(0.35, gt=0, doc="goal mouth width")
+    goal_depth: float = param(0.1, gt=0, doc="goal depth")
+    agent_size: float = param(0.025, gt=0, doc="agent radius")
+    ball_size: float = param(0.02, gt=0, doc="ball radius")
+    ball_mass: float = param(0.1, gt=0, doc="ball mass (fork / vmas 1.2.11: 0.1; vmas 1.5.2's default is 0.25)")
+    u_multiplier: float = param(0.1, gt=0, doc="force per unit action")
+    max_speed: float = param(0.15, gt=0, doc="agent speed limit")
+    ball_max_speed: float = param(0.3, gt=0, doc="ball speed limit")
+    substeps: int = param(1, ge=1, doc="physics substeps per step (fork / vmas 1.2.11: 1; vmas 1.5.2: 2)")
+    ai_strength: float = param(1.0, ge=0, le=1, doc="vmas AI speed strength")
+    ai_decision_strength: float = param(1.0, ge=0, le=1, doc="vmas AI decision strength")
+    ai_precision_strength: float = param(1.0, ge=0, le=1, doc="vmas AI precision strength")
+    torch_threads: int | None = param(1, ge=1, doc="torch.set_num_threads when an environment is made "
+                                                   "(null = leave torch's setting)")
+
+    @property
+    def n_agents(self) -> int:
+        return len(self.agents)
+
+    def validate(self, path: str) -> None:
+        p = f"{path}." if path else ""
+        for name, roles in (("blue_roles", self.blue_roles), ("red_roles", self.red_roles)):
+            if not roles or len(set(roles)) != len(roles):
+                raise ConfigError(f"{p}{name}: got {roles!r}; expected at least one role, all distinct")
+        if set(self.blue_roles) & set(self.red_roles):
+            raise ConfigError(f"{p}red_roles: {sorted(set(self.blue_roles) & set(self.red_roles))} are blue roles "
+                              f"too; expected names distinct from blue_roles")
+        for name, team, roles in (("agents", self.agents, self.blue_roles),
+                                  ("opponents", self.opponents, self.red_roles)):
+            if not team or len(set(team)) != len(team) or any(a not in roles for a in team):
+                raise ConfigError(f"{p}{name}: got {team!r}; expected at least one distinct role from "
+                                  f"{', '.join(roles)}")
+        for role in [*self.agents, *self.opponents]:
+            box = self.spawn.get(role)
+            if box is None:
+                raise ConfigError(f"{p}spawn: no box for {role!r}; expected a box [x, y, l, w] for every one of "
+                                  f"{', '.join([*self.agents, *self.opponents])}")
+            if len(box) != 4:
+                raise ConfigError(f"{p}spawn.{role}: got {box!r}; expected 4 numbers [x, y, l, w]")
+        allowed = ["centre", "blue", "red", *self.agents, *self.opponents]
+        if self.ball_at_feet not in allowed:
+            raise ConfigError(f"{p}ball_at_feet: got {self.ball_at_feet!r}; expected one of {', '.join(allowed)}")
+
+
+class FootballTask:
+    """What a trainer needs to know of a football config (agents, spaces, layouts), without the simulator.
+
+    ``make_vec(num_envs, device, seed)`` makes the batched simulator (``football_vmas.FootballVecEnv``).
+    Observations are zero-padded at the end to ``obs_pad_to`` features when it is given.
+    """
+
+    host = True                 # stepped from Python (the runner's "Host" environment kind)
+    one_hot_obs = one_hot_state = False
+    obs_low, obs_high = -math.inf, math.inf
+
+    def __init__(self, cfg: FootballConfig, obs_pad_to: int | None = None):
+        self.cfg = cfg
+        self.name = cfg.id
+        self.agents = tuple(cfg.agents)
+        self.n_actions = N_ACTIONS
+        self.max_steps = cfg.max_steps
+        nb, nr = len(cfg.agents), len(cfg.opponents)
+        self.n_blue, self.n_red = nb, nr
+        self.n_entities = nb + nr + 1                      # world order: blue agents, red agents, ball
+        ball = nb + nr
+        world = {a: i for i, a in enumerate(cfg.agents)} | {a: nb + i for i, a in enumerate(cfg.opponents)}
+        index, mask = [], []
+        for ego in cfg.agents:
+            if cfg.obs_layout == "roles":
+                slots = [world.get(r, -1) for r in cfg.blue_roles if r != ego]
+                slots += [world.get(r, -1) for r in cfg.red_roles]
+            else:   # the fork: present agents in world order, zeros appended per team block
+                mates = [world[a] for a in cfg.agents if a != ego]
+                slots = mates + [-1] * (len(cfg.blue_roles) - 1 - len(mates))
+                reds = [world[a] for a in cfg.opponents]
+                slots += reds + [-1] * (len(cfg.red_roles) - len(reds))
+            slots.append(ball)
+            index.append([max(s, 0) for s in slots])
+            mask.append([float(s >= 0) for s in slots])
+        #: per agent: the world index of each observation slot, and 0 where the slot is empty
+        self.obs_index = np.asarray(index, np.int64)
+        self.obs_mask = np.asarray(mask, np.float32)
+        state_slots = [world.get(r, -1) for r in [*cfg.blue_roles, *cfg.red_roles]] + [ball]
+        self.state_index = np.asarray([max(s, 0) for s in state_slots], np.int64)
+        self.state_mask = np.asarray([float(s >= 0) for s in state_slots], np.float32)
+        self.raw_obs_dim = 4 + 4 * self.obs_index.shape[1]
+        if obs_pad_to is not None and obs_pad_to < self.raw_obs_dim:
+            raise ConfigError(f"obs_pad_to: got {obs_pad_to}; {cfg.id}'s observation has {self.raw_obs_dim} "
+                              f"features already; expected at least that")
+        self.obs_dim = obs_pad_to or self.raw_obs_dim
+        self.state_dim = 4 * len(state_slots)
+        # spawn boxes of the world's agents: pos = sign * (U * scale + offset)
+        half = np.array([cfg.pitch_length / 2, cfg.pitch_width / 2])
+        boxes = np.asarray([cfg.spawn[a] for a in [*cfg.agents, *cfg.opponents]], np.float64)
+        self.spawn_offset = (boxes[:, :2] * half).astype(np.float32)
+        self.spawn_scale = (boxes[:, 2:] * half).astype(np.float32)
+        self.spawn_sign = np.array([1.0] * nb + [-1.0] * nr, np.float32)
+
+    @property
+    def n_agents(self) -> int:
+        return len(self.agents)
+
+    def spawn_bounds(self, role: str) -> tuple[tuple[float, float], tuple[float, float]]:
+        """((x_lo, x_hi), (y_lo, y_hi)) of a role's spawn box in world coordinates."""
+        k = [*self.cfg.agents, *self.cfg.opponents].index(role)
+        a = self.spawn_sign[k] * self.spawn_offset[k]
+        b = self.spawn_sign[k] * (self.spawn_offset[k] + self.spawn_scale[k])
+        lo, hi = np.minimum(a, b), np.maximum(a, b)
+        return (float(lo[0]), float(hi[0])), (float(lo[1]), float(hi[1]))
+
+    def return_bounds(self) -> tuple[float, float]:
+        """(worst, best) team return (sum over agents): the reward range, not a computed optimum. A drill
+        restricted to red's half cannot concede, one restricted to blue's half cannot score."""
+        n, cfg = self.n_agents, self.cfg
+        best = 0.0 if cfg.restrict_half == "blue" else n * cfg.score_reward
+        worst = 0.0 if cfg.restrict_half == "red" else n * cfg.concede_reward
+        return min(worst, best), max(worst, best)
+
+    def slot_names(self, agent: str) -> list[str]:
+        """What each observation slot of ``agent`` holds (``-`` = always zero)."""
+        cfg = self.cfg
+        world = [*cfg.agents, *cfg.opponents, "ball"]
+        i = cfg.agents.index(agent)
+        return [world[j] if m else "-" for j, m in zip(self.obs_index[i], self.obs_mask[i])]
+
+    def describe(self) -> dict:
+        cfg = self.cfg
+        lines = []
+        for role in [*cfg.agents, *cfg.opponents]:
+            (x0, x1), (y0, y1) = self.spawn_bounds(role)
+            lines.append(f"{role}: x [{x0:.3f}, {x1:.3f}], y [{y0:.3f}, {y1:.3f}]")
+        return {
+            "opponents (vmas heuristic AI)": ", ".join(cfg.opponents),
+            "actions": ", ".join(f"{i} {n}" for i, n in enumerate(ACTION_NAMES)),
+            "reward": f"{cfg.score_reward:+g} scoring, {cfg.concede_reward:+g} conceding (shared by the team)",
+            "ball spawn": cfg.ball_at_feet if cfg.ball_at_feet == "centre" else f"at the feet of {cfg.ball_at_feet}",
+            "play restricted to half": cfg.restrict_half,
+            "observation layout": cfg.obs_layout,
+            "observation slots (after [p, v] of self), per agent": [
+                f"{a}: {', '.join(self.slot_names(a))}" for a in cfg.agents],
+            "global state": ", ".join([*cfg.blue_roles, *cfg.red_roles, "ball"]) + " ([p, v] absolute; absent = 0)",
+            "return bounds (team sum)": list(self.return_bounds()),
+            "spawn boxes (world coordinates)": lines,
+        }
+
+    def make_vec(self, num_envs: int, device: str = "cpu", seed: int = 0):
+        """The batched simulator: ``num_envs`` environments in one vmas world (see ``football_vmas``)."""
+        from .football_vmas import FootballVecEnv
+        return FootballVecEnv(self, num_envs, device=device, seed=seed)
+
+
+def is_host_env(env_cfg) -> bool:
+    return isinstance(env_cfg, FootballConfig)
+
+
+_COMMON = dict(blue_roles=list(BLUE_ROLES), red_roles=list(RED_ROLES))
+_ATTACK = dict(_COMMON, agents=["LF", "RF"], opponents=["RedLB", "RedRB"], ball_at_feet="blue", restrict_half="red",
+               spawn={**DRILL_FORWARD_SPAWN, "RedLB": TARGET_SPAWN["RedLB"], "RedRB": TARGET_SPAWN["RedRB"]})
+_DEFENCE = dict(_COMMON, agents=["LB", "RB"], opponents=["RedLF", "RedRF"], ball_at_feet="red", restrict_half="blue",
+                spawn={"LB": TARGET_SPAWN["LB"], "RB": TARGET_SPAWN["RB"],
+                       "RedLF": DRILL_FORWARD_SPAWN["LF"], "RedRF": DRILL_FORWARD_SPAWN["RF"]})
+
+register("football", FootballConfig, FootballTask, {},
+         "VMAS football target: LB, RB, LF, RF vs 4 vmas AI, 2x1 pitch, +-1 per goal, 1024 steps")
+register("football-attack", FootballConfig, FootballTask, _ATTACK,
+         "VMAS football attack drill: LF, RF vs 2 AI defenders, ball at blue's feet, ends when it enters blue's half")
+register("football-defence", FootballConfig, FootballTask, _DEFENCE,
+         "VMAS football defence drill: LB, RB vs 2 AI attackers in blue's half, ends when the ball is cleared")

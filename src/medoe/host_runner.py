@@ -1,0 +1,462 @@
+"""Train a population on a host-stepped environment (VMAS football): ``HostTrainer`` (PPO: IPPO / MAPPO),
+``HostQMIXTrainer`` (QMIX), and ``make_trainer``.
+
+``medoe train`` picks these loops when the config's environment is a host environment (``make_trainer``).
+The population's P runs x E environments are **one** vmas world of P * E environments, and JAX's side of
+every step is one jit-compiled program ``jax.vmap``-ed over the runs. Actions go to torch and observations
+come back through DLPack (no copies where torch and JAX share a device: CPU, or one GPU). Per update:
+
+* PPO: ``n_steps`` host steps in which the policy of every run samples actions, then one jit-compiled PPO
+  update of every run on its window (GAE, epochs, Adam), with the same losses, hyperparameters (per-run
+  sweeps included) and fine-tuning pieces (behaviour prior, DoE modulation, experience buffers) as the
+  JAX-native ``runner.Trainer``;
+* QMIX: ``n_steps`` host steps in which every run acts epsilon-greedily on its agents' Q-values and each
+  step's observations, global states, actions, rewards, ends and final observations are written into the
+  run's episode ring on the device (``QMIX.store_step``: staging rows, committed when an episode ends;
+  the ring is updated in place), then ``QMIX.finish_update``: the update's ``train_steps`` gradient steps
+  on episodes sampled from the ring, target updates and the epsilon schedule, as in ``QMIX.train_step``.
+
+Outputs, resume and the loop are ``runner.PopulationTrainer``'s: ``config.yaml``, ``population.json``,
+``run-XXX/metrics.jsonl`` with the same metric names, ``tensorboard/``, ``checkpoints/update-*.npz``
+(parameters, optimiser, PRNG keys, QMIX's replay ring, running sums), ``snapshots/`` and ``summary.json``,
+with a progress display. Evaluation runs ``eval.episodes`` episodes per run side by side in a second vmas
+world (to the episode limit or until all have ended); QMIX evaluates at epsilon 0 with ``eval.greedy``,
+else at ``algo.eval_epsilon``.
+
+Differences from the JAX-native runner, by construction:
+
+* the environments' randomness (spawns, the AI's samples) is one stream for the whole batch, seeded from
+  the population's seeds, so a run's results depend on the population it is trained in (the same config
+  and seed on the same machine still give identical results);
+* a checkpoint does not hold the simulator: on ``resume`` every environment is reset (episodes in
+  progress at the checkpoint are dropped, QMIX's partly written staging rows included; the simulator is
+  reseeded from the seeds and the update), so a resumed run continues from the checkpoint's networks,
+  optimiser, replay ring and keys but is not bit-identical to an uninterrupted one;
+* the population is not split across devices: JAX runs it on the first device of ``device``.
+"""
+
+from __future__ import annotations
+
+import time
+import zlib
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .algos import make_algo
+from .algos.ppo import PPO, EpisodeStats, Experience, PPOConfig, Transition, reservoir_add, sample_actions
+from .config import ConfigError
+from .runner import PopulationTrainer, RunSpec, TrainConfig, select_devices
+from .runtime import setup_jax
+
+
+class HostRunState(NamedTuple):
+    """One run's PPO learner (the environments live on the host, outside this state)."""
+    params: dict            # {"actor": stacked over agents, "critic": stacked over critics}
+    opt_state: Any
+    key: jax.Array
+    update: jax.Array
+    episodes: EpisodeStats  # running returns of the run's environments, and the last update's finished episodes
+    frozen: dict            # fine-tuning only: {"prior": source actors, "doe": expertise classifiers}
+    experience: Any         # Experience, or None
+
+
+def is_host_config(cfg: TrainConfig) -> bool:
+    from .envs.football import is_host_env
+    return is_host_env(cfg.env)
+
+
+def make_trainer(cfg: TrainConfig, out, **kwargs):
+    """The trainer for ``cfg``: on a host environment (VMAS football) ``HostQMIXTrainer`` for QMIX and
+    ``HostTrainer`` otherwise, else the JAX-native ``runner.Trainer``. Keyword arguments are the Trainer's
+    (``resume``, ``progress``, ``runs``, ``start``, ...)."""
+    if is_host_config(cfg):
+        cls = HostQMIXTrainer if cfg.algo.name == "qmix" else HostTrainer
+        return cls(cfg, out, **kwargs)
+    from .runner import Trainer
+    return Trainer(cfg, out, **kwargs)
+
+
+def _seed_of(*parts: int) -> int:
+    return zlib.crc32(",".join(str(int(p)) for p in parts).encode()) & 0x7FFFFFFF
+
+
+class HostTrainer(PopulationTrainer):
+    """One population of one PPO config (ippo, mappo) on a host environment, writing to ``out``; the
+    constructor takes the same arguments as ``runner.Trainer`` (``runs`` and ``start`` for fine-tuning from
+    the zoo). Subclasses for other algorithms replace ``_make_algo``, ``_build`` and ``_rollout_and_update``."""
+
+    checkpoint_meta = {"kind": "host"}
+    resume_note = "; environments reset"
+
+    def __init__(self, cfg: TrainConfig, out: str | Path, resume: bool = False, progress: str | None = None,
+                 runs: list[RunSpec] | None = None, start: dict | None = None, doe: str | None = None,
+                 keep_experience: bool = False, doe_hidden: tuple[int, ...] = (128,)):
+        setup_jax()
+        self._setup(cfg, out, resume, progress, runs)
+        from .envs.football import FootballTask
+        self.task = self.env = FootballTask(cfg.env, cfg.obs_pad_to)
+        self.algo = self._make_algo(start, doe, doe_hidden, keep_experience)
+        self.padded = self.n_runs
+        self.bounds = self.task.return_bounds()
+        self._schedule()
+
+        self.device = select_devices(cfg)[0]
+        self.devices = [self.device]
+        from .envs.football_vmas import torch_device
+        if cfg.device == "auto" and self.device.platform == "cpu":
+            self.torch_device = torch_device("cpu")
+        else:
+            self.torch_device = torch_device(cfg.device)
+        import torch
+        self._torch = torch
+        self._population_tables(self.runs, start)
+        self._seeds = [r.seed for r in self.runs]
+        self.timing = {"rollout_s": 0.0, "update_s": 0.0, "eval_s": 0.0}
+        self._train_env = self._eval_env = None
+        self._build()
+
+    def _make_algo(self, start, doe, doe_hidden, keep_experience):
+        cfg = self.cfg
+        if not isinstance(cfg.algo, PPOConfig):
+            raise ConfigError(f"algo.name: got {cfg.algo.name!r}; HostTrainer trains 'ippo' or 'mappo' on "
+                              f"{cfg.env.id} (make_trainer picks the host loop of each algorithm)")
+        prior = start is not None and "prior" in start.get("frozen", {})
+        algo = self.algo = PPO(self._algo_config(cfg, keep_experience), self.task, prior=prior, doe=doe,
+                               doe_hidden=doe_hidden)
+        self._check_fine_tuning_pieces(prior, doe)
+        return algo
+
+    # ---- compiled programs ----------------------------------------------------------------------------------
+    def _put(self, tree):
+        return jax.device_put(tree, self.device)
+
+    _place = _put
+
+    def _f32(self, *shape):
+        return jax.ShapeDtypeStruct(shape, jnp.float32)
+
+    def _build(self) -> None:
+        algo, cfg, task = self.algo, self.cfg, self.task
+        P, E, T, n = self.n_runs, cfg.algo.n_envs, cfg.algo.n_steps, task.n_agents
+        D, S = task.obs_dim, task.state_dim
+        central, bootstrap = algo.central, cfg.algo.bootstrap_truncation
+        self._central, self._bootstrap = central, bootstrap
+
+        def init_one(key, start):
+            k_actor, k_critic, _, k_train = jax.random.split(key, 4)      # PPO.init's key use
+            if start is None:
+                params = {"actor": jax.vmap(algo.actor.init)(jax.random.split(k_actor, n)),
+                          "critic": jax.vmap(algo.critic.init)(jax.random.split(k_critic, algo.n_critics))}
+                frozen = {}
+            else:
+                params, frozen = start["params"], start.get("frozen", {})
+            exp_cfg = algo.cfg.experience
+            experience = None
+            if exp_cfg.size:
+                experience = Experience(jnp.zeros((exp_cfg.size, n, D), jnp.float32), jnp.int32(0))
+            return HostRunState(params, algo.optimizer.init(params), k_train, jnp.int32(0),
+                                EpisodeStats.zeros(E, n), frozen, experience)
+
+        def act_one(actor_params, frozen, h, obs, k_roll, t):
+            actor_in = algo.actor.prepare(obs)
+            if algo.doe is None:
+                temperature = None
+                log_pi = algo.log_policy(actor_params, actor_in, h.temperature)
+            else:
+                temperature = algo.acting_temperature(h, algo.expertise(frozen["doe"], actor_in))
+                log_pi = algo.log_policy_each(actor_params, actor_in, temperature)
+            action, logp = sample_actions(jax.random.fold_in(k_roll, t), log_pi)
+            return action, logp, temperature
+
+        def roll_key(key):
+            return jax.random.split(key, 3)[0]
+
+        def update_one(state, h, obs, gs, action, logp, temp, flags, fobs, fgs, last_obs, last_gs):
+            _, k_update, next_key = jax.random.split(state.key, 3)
+            reward = jnp.broadcast_to(flags[0][..., None], action.shape)
+            done, term = flags[1] > 0.5, flags[2] > 0.5
+            actor_in = algo.actor.prepare(obs)
+            final = algo.critic_input(fobs, fgs) if bootstrap else None
+            traj = Transition(actor_in, algo.critic_input(obs, gs), action, logp, reward, done, term, final, temp)
+            params, opt_state, stats = algo.update(state.params, state.opt_state, state.frozen, traj, last_obs,
+                                                   last_gs, h, k_update)
+
+            def record(ep, x):
+                return ep.record(*x), None
+            episodes, _ = jax.lax.scan(record, state.episodes.cleared(), (reward, done))
+            experience = state.experience
+            if experience is not None:
+                items = actor_in.reshape((algo.batch_size,) + actor_in.shape[2:])
+                experience = reservoir_add(experience, items, jax.random.fold_in(k_update, 7),
+                                           algo.cfg.experience.mode)
+            return HostRunState(params, opt_state, next_key, state.update + 1, episodes, state.frozen,
+                                experience), stats
+
+        def update_all(states, hp, obs, gs, action, logp, temp, flags, fobs, fgs, last_obs, last_gs):
+            def stack(xs):
+                return None if xs is None else jnp.stack(xs, axis=1)         # [P, T, ...]
+            flags = jnp.moveaxis(flags, 2, 0)                                # [P, 3, T, E]
+            return jax.vmap(update_one)(states, hp, stack(obs), stack(gs), stack(action), stack(logp),
+                                        stack(temp), flags, stack(fobs), stack(fgs), last_obs, last_gs)
+
+        temperature = cfg.eval.temperature
+        greedy = cfg.eval.greedy
+
+        def eval_act_one(actor_params, h, obs, key, t):
+            temp = algo.policy_temperature(h) if temperature is None else jnp.float32(temperature)
+            log_pi = algo.log_policy(actor_params, algo.actor.prepare(obs), temp)
+            if greedy:
+                return jnp.argmax(log_pi, axis=-1).astype(jnp.int32)
+            return sample_actions(jax.random.fold_in(key, t), log_pi)[0]
+
+        t0 = time.perf_counter()
+        start = None if self._start is None else self._put(self._start)
+        states = jax.jit(jax.vmap(init_one))(self._put(self._init_keys), start)
+        hp = self._put(self.hyper)
+        obs = self._f32(P, E, n, D)
+        gs = self._f32(P, E, S) if central else None
+        acts = jax.ShapeDtypeStruct((P, E, n), jnp.int32)
+        t_scalar = np.int32(0)
+        self._act = jax.jit(jax.vmap(act_one, in_axes=(0, 0, 0, 0, 0, None))).lower(
+            states.params["actor"], states.frozen, hp, obs, states.key, t_scalar).compile()
+        self._roll_key = jax.jit(jax.vmap(roll_key)).lower(states.key).compile()
+        window = (hp, (obs,) * T, (gs,) * T if central else None, (acts,) * T, (self._f32(P, E, n),) * T,
+                  (self._f32(P, E, n),) * T if algo.doe is not None else None, self._f32(3, T, P, E),
+                  (obs,) * T if bootstrap else None, (gs,) * T if bootstrap and central else None, obs, gs)
+        self._update = jax.jit(update_all, donate_argnums=0).lower(states, *window).compile()
+        self._compile_eval_act(eval_act_one, states.params["actor"], hp)
+        self.stat_names = sorted(jax.eval_shape(update_all, states, *window)[1])
+        self.compile_time = time.perf_counter() - t0
+        self._fresh_states = states
+
+    def _compile_eval_act(self, eval_act_one, actor_params, hp) -> None:
+        """``self._eval_act(actor_params, hp, obs [P, episodes, n, D], keys, t)``: the evaluation's actions."""
+        P, k, n, D = self.n_runs, self.cfg.eval.episodes, self.task.n_agents, self.task.obs_dim
+        self._eval_act = jax.jit(jax.vmap(eval_act_one, in_axes=(0, 0, 0, 0, None))).lower(
+            actor_params, hp, self._f32(P, k, n, D), self._put(self._eval_roots), np.int32(0)).compile()
+
+    # ---- host <-> JAX ---------------------------------------------------------------------------------------
+    def _jax(self, tensor, shape):
+        from .envs.football_vmas import to_jax
+        return to_jax(tensor.reshape(shape), self.device)
+
+    def _torch_actions(self, action):
+        from .envs.football_vmas import to_torch
+        return to_torch(action, self.torch_device).reshape(-1, self.task.n_agents)
+
+    def _make_env(self, num_envs: int, seed: int):
+        return self.task.make_vec(num_envs, device=self.torch_device, seed=seed)
+
+    # ---- the PopulationTrainer's pieces --------------------------------------------------------------------
+    def _restore(self, state):
+        # the simulator is not checkpointed: every environment starts a fresh episode
+        state = state._replace(episodes=state.episodes._replace(
+            running_return=np.zeros_like(state.episodes.running_return),
+            running_length=np.zeros_like(state.episodes.running_length)))
+        return self._put(state)
+
+    def _population_info(self) -> dict:
+        return {**super()._population_info(), "simulator_device": str(self.torch_device),
+                "environments": self.n_runs * self.cfg.algo.n_envs}
+
+    def _describe(self) -> str:
+        return (f"{self.n_runs} runs x {self.cfg.algo.n_envs} envs in one vmas world on {self.torch_device}, "
+                f"JAX on {self.device}")
+
+    def _timing(self, steps_done: int) -> dict:
+        train_s = self.timing["rollout_s"] + self.timing["update_s"]
+        return {"training_env_steps_per_s": steps_done * self.n_runs / train_s if train_s > 0 else None,
+                **self.timing}
+
+    def _advance(self, states, hp, update: int, n_updates: int):
+        if self._train_env is None:
+            self._train_env = self._make_env(self.n_runs * self.cfg.algo.n_envs, _seed_of(*self._seeds, update))
+            self._obs, self._gs = self._train_env.reset(), self._train_env.state()
+        for _ in range(n_updates):
+            states, stats, self._obs, self._gs = self._rollout_and_update(states, hp, self._train_env, self._obs,
+                                                                          self._gs)
+            yield states, 1, stats, jax.device_get(states.episodes)
+
+    def _evaluate(self, states, hp, eval_roots, update: int) -> np.ndarray:
+        return self.evaluate(states.params["actor"], update)
+
+    # ---- evaluation ----------------------------------------------------------------------------------------
+    def evaluate(self, actor_params, update: int) -> np.ndarray:
+        """Returns ``[P, episodes, n_agents]`` of ``eval.episodes`` episodes per run, run side by side."""
+        torch = self._torch
+        t0 = time.perf_counter()
+        P, k, n = self.n_runs, self.cfg.eval.episodes, self.task.n_agents
+        seed = _seed_of(*self._seeds, update, 1)
+        if self._eval_env is None:
+            self._eval_env = self._make_env(P * k, seed)
+        else:
+            self._eval_env.seed(seed)
+        env = self._eval_env
+        obs = env.reset()
+        hp = self._put(self.hyper)
+        keys = self._put(np.asarray(jax.vmap(jax.random.fold_in, in_axes=(0, None))(self._eval_roots, update)))
+        alive = torch.ones(P * k, dtype=torch.bool, device=self.torch_device)
+        returns = torch.zeros(P * k, device=self.torch_device)
+        shape = (P, k, n, self.task.obs_dim)
+        for t in range(self.task.max_steps):
+            action = self._eval_act(actor_params, hp, self._jax(obs, shape), keys, np.int32(t))
+            out = env.step(self._torch_actions(action), auto_reset=False)
+            returns += out.reward * alive
+            alive &= ~out.done
+            if not bool(alive.any()):
+                break
+            obs = out.obs
+        self.timing["eval_s"] += time.perf_counter() - t0
+        team = returns.reshape(P, k).cpu().numpy().astype(np.float64)
+        return np.repeat(team[:, :, None], n, axis=2)     # every agent gets the team reward
+
+    # ---- one update ----------------------------------------------------------------------------------------
+    def _rollout_and_update(self, states, hp, env, obs, gs):
+        """One update of every run: n_steps host steps, then the compiled PPO update."""
+        torch = self._torch
+        t0 = time.perf_counter()
+        P, E, T, n = self.n_runs, self.cfg.algo.n_envs, self.cfg.algo.n_steps, self.task.n_agents
+        D, S = self.task.obs_dim, self.task.state_dim
+        k_roll = self._roll_key(states.key)
+        seq = {"obs": [], "gs": [], "action": [], "logp": [], "temp": [], "fobs": [], "fgs": []}
+        flags = []
+        obs_j = self._jax(obs, (P, E, n, D))
+        gs_j = self._jax(gs, (P, E, S)) if self._central else None
+        actor, frozen = states.params["actor"], states.frozen
+        for t in range(T):
+            action, logp, temp = self._act(actor, frozen, hp, obs_j, k_roll, np.int32(t))
+            out = env.step(self._torch_actions(action))
+            seq["obs"].append(obs_j)
+            seq["gs"].append(gs_j)
+            seq["action"].append(action)
+            seq["logp"].append(logp)
+            seq["temp"].append(temp)
+            flags.append(torch.stack([out.reward, out.done.float(), out.terminated.float()]))
+            if self._bootstrap:
+                seq["fobs"].append(self._jax(out.final_obs, (P, E, n, D)))
+                if self._central:
+                    seq["fgs"].append(self._jax(out.final_state, (P, E, S)))
+            obs, gs = out.obs, out.state
+            obs_j = self._jax(obs, (P, E, n, D))
+            gs_j = self._jax(gs, (P, E, S)) if self._central else None
+        flags_j = self._jax(torch.stack(flags, dim=1), (3, T, P, E))
+        t1 = time.perf_counter()
+        states, stats = self._update(
+            states, hp, tuple(seq["obs"]), tuple(seq["gs"]) if self._central else None, tuple(seq["action"]),
+            tuple(seq["logp"]), tuple(seq["temp"]) if self.algo.doe is not None else None, flags_j,
+            tuple(seq["fobs"]) if self._bootstrap else None,
+            tuple(seq["fgs"]) if self._bootstrap and self._central else None, obs_j, gs_j)
+        stats = jax.device_get(stats)
+        self.timing["rollout_s"] += t1 - t0
+        self.timing["update_s"] += time.perf_counter() - t1
+        return states, stats, obs, gs
+
+
+class HostQMIXTrainer(HostTrainer):
+    """One population of one QMIX config on a host environment (``make_trainer`` picks it for
+    ``algo.name: qmix``). Every run's state is ``QMIX.init``'s (networks, targets, optimiser, the episode ring
+    and staging rows on the device), without environments. Per update: ``n_steps`` host steps, each one
+    compiled call that acts and one that stores the step in every run's ring (the ring donated, so written in
+    place), then one compiled call of ``QMIX.finish_update`` for every run."""
+
+    def _make_algo(self, start, doe, doe_hidden, keep_experience):
+        if start is not None:
+            raise ConfigError("algo.name: got 'qmix' for fine-tuning; QMIX is a from-scratch baseline")
+        return make_algo(self.cfg.algo, self.task, doe=doe)
+
+    def _build(self) -> None:
+        algo, cfg, task = self.algo, self.cfg, self.task
+        P, E, n = self.n_runs, cfg.algo.n_envs, task.n_agents
+        D, S = task.obs_dim, task.state_dim
+        spu = algo.steps_per_update
+
+        def begin_one(key, episodes):
+            return jax.random.split(key, 3)[1], episodes.cleared()        # train_step's rollout key
+
+        def act_one(actor_params, h, update, obs, k_roll, t):
+            q = algo.q_values(actor_params, algo.store_obs(obs))
+            epsilon = algo.epsilon(h, (update * spu + t * E).astype(jnp.float32))
+            return algo.act(jax.random.fold_in(k_roll, t), q, epsilon)
+
+        def store_one(buf, obs, gs, action, flags, fobs, fgs):
+            ring, count, staging, t, episodes = buf
+            reward = jnp.broadcast_to(flags[0][:, None], action.shape)   # every agent gets the team reward
+            done, term = flags[1] > 0.5, flags[2] > 0.5
+            ring, count, staging, t = algo.store_step(
+                ring, count, staging, t, algo.store_obs(obs), algo.store_state(gs), action, reward, done, term,
+                algo.store_obs(fobs), algo.store_state(fgs))
+            return ring, count, staging, t, episodes.record(reward, done)
+
+        def store_all(buf, obs, gs, action, flags, fobs, fgs):
+            return jax.vmap(store_one)(buf, obs, gs, action, jnp.moveaxis(flags, 1, 0), fobs, fgs)
+
+        def learn_one(state, h):
+            key, _, k_learn = jax.random.split(state.key, 3)              # train_step's key use
+            return algo.finish_update(state, h, key, k_learn)
+
+        epsilon = jnp.float32(0.0 if cfg.eval.greedy else cfg.algo.eval_epsilon)
+
+        def eval_act_one(actor_params, h, obs, key, t):
+            return algo.act(jax.random.fold_in(key, t), algo.q_values(actor_params, algo.store_obs(obs)), epsilon)
+
+        t0 = time.perf_counter()
+        states = jax.jit(jax.vmap(algo.init))(self._put(self._init_keys))
+        hp = self._put(self.hyper)
+        obs, gs = self._f32(P, E, n, D), self._f32(P, E, S)
+        acts = jax.ShapeDtypeStruct((P, E, n), jnp.int32)
+        self._begin = jax.jit(jax.vmap(begin_one)).lower(states.key, states.episodes).compile()
+        self._act = jax.jit(jax.vmap(act_one, in_axes=(0, 0, 0, 0, 0, None))).lower(
+            states.params["actor"], hp, states.update, obs, states.key, np.int32(0)).compile()
+        buf = (states.ring, states.ring_count, states.staging, states.staging_t, states.episodes)
+        self._store = jax.jit(store_all, donate_argnums=0).lower(buf, obs, gs, acts, self._f32(3, P, E), obs,
+                                                                 gs).compile()
+        self._learn = jax.jit(jax.vmap(learn_one), donate_argnums=0).lower(states, hp).compile()
+        self._compile_eval_act(eval_act_one, states.params["actor"], hp)
+        self.stat_names = sorted(jax.eval_shape(jax.vmap(learn_one), states, hp)[1])
+        self.compile_time = time.perf_counter() - t0
+        self._fresh_states = states
+
+    def _restore(self, state):
+        # episodes in progress are dropped with the simulator: their staging rows start again
+        state = state._replace(staging=state.staging._replace(filled=np.zeros_like(state.staging.filled)),
+                               staging_t=np.zeros_like(state.staging_t))
+        return super()._restore(state)
+
+    def _describe(self) -> str:
+        ring = sum(x.nbytes for x in jax.tree_util.tree_leaves(self._fresh_states.ring)) / self.n_runs
+        return f"{super()._describe()}; replay ring {ring / 2 ** 30:.2f} GiB per run"
+
+    def _rollout_and_update(self, states, hp, env, obs, gs):
+        """One update of every run: n_steps host steps stored in the rings, then the compiled gradient steps."""
+        torch = self._torch
+        t0 = time.perf_counter()
+        P, E, T, n = self.n_runs, self.cfg.algo.n_envs, self.algo.n_steps, self.task.n_agents
+        D, S = self.task.obs_dim, self.task.state_dim
+        k_roll, episodes = self._begin(states.key, states.episodes)
+        buf = (states.ring, states.ring_count, states.staging, states.staging_t, episodes)
+        actor = states.params["actor"]
+        obs_j, gs_j = self._jax(obs, (P, E, n, D)), self._jax(gs, (P, E, S))
+        for t in range(T):
+            action = self._act(actor, hp, states.update, obs_j, k_roll, np.int32(t))
+            out = env.step(self._torch_actions(action))
+            flags = torch.stack([out.reward, out.done.float(), out.terminated.float()])
+            buf = self._store(buf, obs_j, gs_j, action, self._jax(flags, (3, P, E)),
+                              self._jax(out.final_obs, (P, E, n, D)), self._jax(out.final_state, (P, E, S)))
+            obs, gs = out.obs, out.state
+            obs_j, gs_j = self._jax(obs, (P, E, n, D)), self._jax(gs, (P, E, S))
+        ring, count, staging, staging_t, episodes = buf
+        states = states._replace(ring=ring, ring_count=count, staging=staging, staging_t=staging_t,
+                                 episodes=episodes)
+        t1 = time.perf_counter()
+        states, stats = self._learn(states, hp)
+        stats = jax.device_get(stats)
+        self.timing["rollout_s"] += t1 - t0
+        self.timing["update_s"] += time.perf_counter() - t1
+        return states, stats, obs, gs
+
+
+__all__ = ["HostTrainer", "HostQMIXTrainer", "HostRunState", "make_trainer", "is_host_config"]

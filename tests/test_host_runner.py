@@ -1,0 +1,192 @@
+"""The host-stepped training loop on VMAS football: outputs, determinism, kill-and-resume, MAPPO, starting
+from given parameters (the curriculum's fine-tuning path), and ``medoe train`` choosing it."""
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("torch")
+pytest.importorskip("vmas")
+
+from helpers import kill_at_first_file  # noqa: E402
+
+from medoe.host_runner import HostTrainer, make_trainer  # noqa: E402
+from medoe.io import read_jsonl  # noqa: E402
+from medoe.runner import load_checkpoint, load_config  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+# 2 runs x 4 envs x 8 steps = 32 steps per run per update; small networks, short episodes
+TINY = ["seeds=2", "algo.n_envs=4", "algo.n_steps=8", "algo.actor.hidden=[32]", "algo.critic.hidden=[32]",
+        "env.max_steps=40", "eval.episodes=2", "log.progress=off"]
+
+
+def tiny(*overrides, config="configs/football/attack.yaml"):
+    return load_config(ROOT / config, [*TINY, "total_steps=64", "eval.period=32", "checkpoint.period=32",
+                                       *overrides])
+
+
+def run_and_check_outputs(cfg, out, cls):
+    """make_trainer's choice (``cls``) trains ``cfg`` into ``out`` and writes the Trainer's outputs."""
+    trainer = make_trainer(cfg, out)
+    assert isinstance(trainer, cls)
+    summary = trainer.run()
+    for name in ("config.yaml", "population.json", "summary.json"):
+        assert (out / name).is_file()
+    assert load_config(out / "config.yaml") == cfg
+    assert list((out / "tensorboard").iterdir())
+    assert summary["runs"] == 2 and summary["algo"] == cfg.algo.name and summary["env"] == cfg.env.id
+    assert summary["timing"]["training_env_steps_per_s"] > 0
+    return trainer, summary
+
+
+def test_a_tiny_run_writes_the_trainers_outputs(tmp_path):
+    out = tmp_path / "a"
+    run_and_check_outputs(tiny(), out, HostTrainer)
+    rows = read_jsonl(out / "run-001" / "metrics.jsonl")
+    assert [r["step"] for r in rows] == [0, 32, 64]
+    for key in ("eval/team_return", "eval/normalised_return", "eval/return/LF", "eval/return/RF"):
+        assert key in rows[0]
+    for key in ("train/actor_loss", "train/critic_loss", "train/entropy", "train/approx_kl", "train/clip_frac",
+                "train/episodes"):
+        assert key in rows[1]
+    assert 0.0 <= rows[-1]["eval/normalised_return"] <= 1.0
+    assert [p.name for p in sorted((out / "checkpoints").glob("*.npz"))] == ["update-000000001.npz",
+                                                                          "update-000000002.npz"]
+    update, state = load_checkpoint(out)
+    assert update == 2 and state["state"]["params"]["actor"]["layers"]["0"]["w"].shape == (2, 2, 36, 32)
+    pop = json.loads((out / "population.json").read_text())
+    assert pop["environments"] == 8 and pop["simulator_device"] == "cpu"
+
+
+def test_same_config_and_seed_give_identical_results(tmp_path):
+    a = make_trainer(tiny(), tmp_path / "a")
+    a.run()
+    b = make_trainer(tiny(), tmp_path / "b")
+    b.run()
+    for run in ("run-000", "run-001"):
+        assert (tmp_path / "a" / run / "metrics.jsonl").read_bytes() == \
+            (tmp_path / "b" / run / "metrics.jsonl").read_bytes()
+    _, sa = load_checkpoint(tmp_path / "a")
+    _, sb = load_checkpoint(tmp_path / "b")
+    wa, wb = sa["state"]["params"]["critic"]["layers"]["1"]["w"], sb["state"]["params"]["critic"]["layers"]["1"]["w"]
+    assert np.array_equal(wa, wb)
+    assert not np.array_equal(wa[0], wa[1])         # runs differ by seed
+
+
+def test_a_killed_run_resumes_from_its_checkpoint(tmp_path):
+    overrides = [*TINY, "total_steps=192", "eval.period=64", "checkpoint.period=64", "log.progress=lines"]
+    config = str(ROOT / "configs/football/attack.yaml")
+    ref = tmp_path / "ref"
+    make_trainer(load_config(config, [*overrides, "log.progress=off"]), ref).run()
+
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "medoe.cli", "train", config, *overrides, "--out", str(out)]
+    kill_at_first_file(cmd, out, "checkpoints/update-*.npz", timeout=300)
+    kept = sorted((out / "checkpoints").glob("update-*.npz"))
+    assert kept, "no checkpoint was written before the kill"
+    assert not (out / "summary.json").exists(), "the run finished before it could be killed"
+    at_kill = load_checkpoint(out)[0] * 32
+
+    from medoe.cli import main
+    assert main(["train", "--resume", str(out), "--progress", "off"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["steps_per_run"] == 192
+    for run in ("run-000", "run-001"):
+        rows, ref_rows = read_jsonl(out / run / "metrics.jsonl"), read_jsonl(ref / run / "metrics.jsonl")
+        assert [r["step"] for r in rows] == [0, 64, 128, 192]
+        # up to the checkpoint the run is the uninterrupted one; after it, environments were reset
+        assert [r for r in rows if r["step"] <= at_kill] == [r for r in ref_rows if r["step"] <= at_kill]
+    assert load_checkpoint(out)[0] == 6
+
+
+def test_mappo_and_a_given_start(tmp_path):
+    cfg = tiny("total_steps=32", "eval.at_start=false", config="configs/football/mappo.yaml")
+    first = make_trainer(cfg, tmp_path / "m")
+    summary = first.run()
+    assert summary["algo"] == "mappo" and summary["env"] == "football"
+    critic = first.final_states.params["critic"]["layers"][0]["w"]
+    assert critic.shape == (2, 1, 36, 32)               # one centralised critic on the 36-feature state
+    # fine-tuning path: runs start from given parameters
+    start = {"params": jax_tree_numpy(first.final_states.params)}
+    second = make_trainer(cfg, tmp_path / "ft", start=start)
+    np.testing.assert_array_equal(np.asarray(second._fresh_states.params["actor"]["layers"][0]["w"]),
+                                  np.asarray(first.final_states.params["actor"]["layers"][0]["w"]))
+
+
+def jax_tree_numpy(tree):
+    import jax
+    return jax.tree_util.tree_map(np.asarray, tree)
+
+
+def test_make_trainer_keeps_the_jax_runner_for_jax_envs(tmp_path):
+    from medoe.host_runner import is_host_config
+    cfg = load_config(ROOT / "configs/chainball/ippo.yaml", ["seeds=1", "total_steps=64", "log.progress=off"])
+    assert not is_host_config(cfg) and is_host_config(tiny())
+    from medoe.config import ConfigError
+    with pytest.raises(ConfigError, match="HostTrainer trains 'ippo' or 'mappo'"):
+        HostTrainer(qmix_tiny(), tmp_path / "q")
+
+
+# QMIX: 2 runs x 2 envs x 16 steps = 32 steps per run per update, 12-step episodes, a ring of 8 episodes
+QMIX_TINY = ["seeds=2", "algo.agent.hidden=[16]", "algo.hypernet_embed=8", "algo.mixer_embed=8", "algo.n_envs=2",
+             "algo.n_steps=16", "algo.train_steps=1", "algo.batch_episodes=2", "algo.buffer_episodes=8",
+             "env.max_steps=12", "eval.episodes=2", "log.progress=off", "total_steps=64", "eval.period=32",
+             "checkpoint.period=32"]
+
+
+def qmix_tiny(*overrides):
+    return load_config(ROOT / "configs/football/qmix.yaml", [*QMIX_TINY, *overrides])
+
+
+def test_qmix_on_football_writes_the_outputs_and_is_deterministic(tmp_path):
+    from medoe.host_runner import HostQMIXTrainer
+    out = tmp_path / "a"
+    trainer, _ = run_and_check_outputs(qmix_tiny(), out, HostQMIXTrainer)
+    for run in ("run-000", "run-001"):
+        rows = read_jsonl(out / run / "metrics.jsonl")
+        assert [r["step"] for r in rows] == [0, 32, 64]
+        for key in ("eval/team_return", "eval/normalised_return", "eval/return/LB", "eval/return/RF"):
+            assert key in rows[0]
+        for key in ("train/loss", "train/td_abs", "train/epsilon", "train/buffer_episodes", "train/trained",
+                    "train/episodes", "train/episode_length"):
+            assert key in rows[1]
+        assert rows[2]["train/trained"] == 1.0 and rows[1]["train/epsilon"] > rows[2]["train/epsilon"]
+    # every completed episode went into the run's ring (8 slots: none has wrapped yet)
+    done = [sum(r.get("train/episodes", 0) for r in read_jsonl(out / run / "metrics.jsonl"))
+            for run in ("run-000", "run-001")]
+    assert done == [4, 4] and np.asarray(trainer.final_states.ring_count).tolist() == done
+    assert np.asarray(trainer.final_states.ring.filled).sum(axis=(1, 2)).tolist() == [4 * 12] * 2
+    update, state = load_checkpoint(out)
+    assert update == 2 and state["state"]["ring"]["obs"].shape == (2, 8, 13, 4, 36)
+    assert state["state"]["ring"]["obs"].dtype == np.float32
+
+    make_trainer(qmix_tiny(), tmp_path / "b").run()
+    for run in ("run-000", "run-001"):
+        assert (out / run / "metrics.jsonl").read_bytes() == (tmp_path / "b" / run / "metrics.jsonl").read_bytes()
+    wb = load_checkpoint(tmp_path / "b")[1]["state"]["params"]["mixer"]["w1"]["layers"]["0"]["w"]
+    wa = state["state"]["params"]["mixer"]["w1"]["layers"]["0"]["w"]
+    assert np.array_equal(wa, wb) and not np.array_equal(wa[0], wa[1])        # runs differ by seed
+
+
+def test_qmix_on_football_resumes_with_a_half_precision_ring(tmp_path):
+    cfg = qmix_tiny("algo.buffer_dtype=float16")
+    out = tmp_path / "q"
+    make_trainer(cfg, out).run()
+    ref = {run: read_jsonl(out / run / "metrics.jsonl") for run in ("run-000", "run-001")}
+    _, state = load_checkpoint(out)
+    assert state["state"]["ring"]["obs"].dtype == np.float16 and state["state"]["ring"]["state"].dtype == np.float16
+    # as if killed after the first checkpoint
+    (out / "checkpoints" / "update-000000002.npz").unlink()
+    (out / "summary.json").unlink()
+    resumed = make_trainer(load_config(out / "config.yaml"), out, resume=True, progress="off")
+    summary = resumed.run()
+    assert summary["steps_per_run"] == 64 and load_checkpoint(out)[0] == 2
+    for run, ref_rows in ref.items():
+        rows = read_jsonl(out / run / "metrics.jsonl")
+        assert [r["step"] for r in rows] == [0, 32, 64]
+        assert rows[:2] == ref_rows[:2]
+    # the ring kept the checkpoint's 2 episodes per run; the second update added 2 more
+    assert np.asarray(resumed.final_states.ring_count).tolist() == [4, 4]
