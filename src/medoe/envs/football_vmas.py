@@ -30,6 +30,7 @@ from vmas.scenarios.football import Scenario as VmasFootball
 from vmas.simulator.environment.environment import Environment, local_seed
 
 from .football import FootballConfig, FootballTask
+from .pettingzoo import finish_step, joint_action
 
 #: Our action a -> vmas's flat discrete index: 1.5.2 flattens (x, y) choices in {stay, -, +} as 3 * x + y.
 VMAS_ACTION = (0, 3, 6, 1, 2)
@@ -396,21 +397,11 @@ class FootballParallelEnv(_parallel_env_base()):
         return self._obs_dict(obs), {a: {} for a in self.agents}
 
     def step(self, actions: dict):
-        if not self.agents:
-            raise RuntimeError("step() called on a finished episode; call reset() first")
-        missing = [a for a in self.agents if a not in actions]
-        if missing:
-            raise ValueError(f"step(): no action for {missing}; every live agent acts every step")
-        joint = torch.tensor([[int(actions[a]) for a in self.possible_agents]], dtype=torch.int64)
+        joint = torch.tensor([joint_action(self, actions)], dtype=torch.int64)
         out = self._vec.step(joint, auto_reset=False)
         reward = float(out.reward[0])
-        term, trunc = bool(out.terminated[0]), bool(out.truncated[0])
-        agents = self.agents
-        result = (self._obs_dict(out.obs), {a: reward for a in agents}, {a: term for a in agents},
-                  {a: trunc for a in agents}, {a: {} for a in agents})
-        if term or trunc:
-            self.agents = []
-        return result
+        return finish_step(self, self._obs_dict(out.obs), {a: reward for a in self.agents},
+                           bool(out.terminated[0]), bool(out.truncated[0]))
 
     def state(self) -> np.ndarray:
         return self._vec.state()[0].cpu().numpy().astype(np.float32)

@@ -63,21 +63,11 @@ class PettingZooEnv(ParallelEnv):
         return self._obs_dict(obs), {a: {} for a in self.agents}
 
     def step(self, actions: dict):
-        if not self.agents:
-            raise RuntimeError("step() called on a finished episode; call reset() first")
-        missing = [a for a in self.agents if a not in actions]
-        if missing:
-            raise ValueError(f"step(): no action for {missing}; every live agent acts every step")
-        joint = np.array([int(actions[a]) for a in self.possible_agents], np.int32)
+        joint = np.array(joint_action(self, actions), np.int32)
         obs, self._state, reward, terminated, truncated = self._step(self._next_key(), self._state, joint)
         reward = np.asarray(reward)
-        term, trunc = bool(terminated), bool(truncated)
-        agents = self.agents
-        out = (self._obs_dict(obs), {a: float(reward[i]) for i, a in enumerate(self.possible_agents)},
-               {a: term for a in agents}, {a: trunc for a in agents}, {a: {} for a in agents})
-        if term or trunc:
-            self.agents = []
-        return out
+        return finish_step(self, self._obs_dict(obs), {a: float(reward[i]) for i, a in enumerate(self.possible_agents)},
+                           bool(terminated), bool(truncated))
 
     def state(self) -> np.ndarray:
         return np.asarray(self._global_state(self._state))
@@ -89,3 +79,23 @@ class PettingZooEnv(ParallelEnv):
 
     def close(self):
         pass
+
+
+def joint_action(env: ParallelEnv, actions: dict) -> list[int]:
+    """The actions of a step in ``possible_agents`` order; refuses a finished episode or a missing action."""
+    if not env.agents:
+        raise RuntimeError("step() called on a finished episode; call reset() first")
+    missing = [a for a in env.agents if a not in actions]
+    if missing:
+        raise ValueError(f"step(): no action for {missing}; every live agent acts every step")
+    return [int(actions[a]) for a in env.possible_agents]
+
+
+def finish_step(env: ParallelEnv, obs: dict, rewards: dict, term: bool, trunc: bool):
+    """A step's (observations, rewards, terminations, truncations, infos); every agent is done when the
+    episode ends, and ``env.agents`` becomes empty."""
+    agents = env.agents
+    out = (obs, rewards, {a: term for a in agents}, {a: trunc for a in agents}, {a: {} for a in agents})
+    if term or trunc:
+        env.agents = []
+    return out
