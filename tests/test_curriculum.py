@@ -165,6 +165,7 @@ def test_a_role_with_other_spaces_is_refused():
     assert "obs (13,) one-hot" in str(err.value) and "obs (21,)" in str(err.value) and "carol" in str(err.value)
 
 
+@pytest.mark.slow      # 75 s: three stages of compiles; -m slow runs it
 def test_depth_two_curriculum(tmp_path):
     leaf = {"name": "att0", "task": str(CB / "att.yaml"), "team": ["alice", "bob"], "seeds": 1, "overrides": SOURCE}
     nested = {"name": "att", "task": str(CB / "att.yaml"), "team": ["carol", "dave"], "seeds": 1, "arm": "bp",

@@ -71,11 +71,11 @@ def test_same_config_and_seed_give_identical_metrics(tmp_path):
     assert (a / "run-000" / "metrics.jsonl").read_bytes() != (c / "run-000" / "metrics.jsonl").read_bytes()
 
 
-@pytest.mark.parametrize("config,extra", [("configs/chainball/ippo.yaml", []),
-                                          ("configs/chainball/mappo.yaml", ["algo.actor.kind=mlp",
-                                                                            "algo.critic.kind=mlp",
-                                                                            "algo.actor.hidden=[64, 64]",
-                                                                            "algo.critic.hidden=[64, 64]"])])
+@pytest.mark.parametrize("config,extra", [
+    ("configs/chainball/ippo.yaml", []),
+    pytest.param("configs/chainball/mappo.yaml", ["algo.actor.kind=mlp", "algo.critic.kind=mlp",
+                                                  "algo.actor.hidden=[64, 64]", "algo.critic.hidden=[64, 64]"],
+                 marks=pytest.mark.slow)])   # the MLP variant compiles for a minute; -m slow runs it
 def test_a_run_does_not_depend_on_its_population(tmp_path, config, extra):
     alone, _ = train(tmp_path, "alone", "seed=3", "seeds=1", *extra, config=config)
     crowd, _ = train(tmp_path, "crowd", "seed=0", "seeds=5", *extra, config=config)   # 5 runs, padded to 6

@@ -5,7 +5,7 @@
 #   medoe curriculum run configs/overcooked/curriculum.yaml
 #   medoe forgetting runs/overcooked/overcooked-finetune-<hash> --env spawn=fixed
 # Observations are 21 features in every task, so no padding. The budgets are the paper's; on a laptop CPU
-# they take days: `medoe bench overcooked-learning` runs a scaled-down version (see benchmarks/README.md).
+# they take days: `medoe bench overcooked-curriculum --quick` runs a scaled-down version (see benchmarks/README.md).
 name: overcooked
 profile: paper
 agents: [alice, bob]

@@ -201,20 +201,38 @@ def chainball_curriculum(out: str | None = None, quick: bool = False, ablation: 
 def overcooked_curriculum(out: str | None = None, quick: bool = False, scale: int = 30) -> list[dict]:
     """The paper's Overcooked study from ``configs/overcooked/curriculum.yaml`` with every budget divided by
     ``scale`` (30: zoo 100k, fine-tuning 333k, from scratch 1M steps): 8 source teams, 16 target teams x
-    Naive STC / STC + BP / MEDoE, IPPO and MAPPO from scratch (16 seeds each)."""
-    zoo, ft, scratch = 3_000_000 // scale, 10_000_000 // scale, 30_000_000 // scale
-    seeds = {"sources": 2, "scratch": 4} if quick else {"sources": 4, "scratch": 16}
+    Naive STC / STC + BP / MEDoE, IPPO and MAPPO from scratch (16 seeds each).
+
+    ``quick`` is the preset that runs on a 2-core laptop CPU in under an hour: 2 Left source runs of 1M steps
+    (Left, the chop-and-plate drill, is the slow one to learn: nothing at 200k), 2 Right runs of 300k, the
+    4 target teams x 3 arms fine-tuned for 300k, IPPO and MAPPO from scratch 2 seeds x 1.6M (the
+    curriculum's total, sub-task steps included)."""
+    if quick:
+        zoo, ft, scratch, seeds = (1_000_000, 300_000), 300_000, 1_600_000, {"sources": 2, "scratch": 2}
+    else:
+        zoo, ft, scratch = (3_000_000 // scale,) * 2, 10_000_000 // scale, 30_000_000 // scale
+        seeds = {"sources": 4, "scratch": 16}
 
     def periods(total):
         return [f"total_steps={total}", f"eval.period={max(total // 20, 512)}", f"checkpoint.period={total // 4}"]
     overrides = [f"sources.{i}.seeds={seeds['sources']}" for i in range(2)]
-    overrides += [f"sources.{i}.overrides=[{','.join(periods(zoo))}]" for i in range(2)]
+    overrides += [f"sources.{i}.overrides=[{','.join(periods(zoo[i]))}]" for i in range(2)]
     overrides += [f"finetune.overrides=[{','.join(periods(ft))}]"]
     overrides += ["baselines=[{name: ippo, task: ippo.yaml, seeds: %d, overrides: [%s]}, "
                   "{name: mappo, task: mappo.yaml, seeds: %d, overrides: [%s]}]"
                   % (seeds["scratch"], ",".join(periods(scratch)), seeds["scratch"], ",".join(periods(scratch)))]
-    return curriculum_study("overcooked/curriculum.yaml", overrides, out, f"Overcooked (budgets / {scale})",
-                            level=0.9)
+    title = ("Overcooked (quick: Left 1M, Right 300k, fine-tuning 300k, scratch 1.6M)" if quick
+             else f"Overcooked (budgets / {scale})")
+    return curriculum_study("overcooked/curriculum.yaml", overrides, out, title, level=0.9)
+
+
+def football_curriculum(out: str | None = None, quick: bool = False) -> list[dict]:
+    """The paper's VMAS football study from ``configs/football/curriculum.yaml``: with ``quick`` its
+    ``budget: quick`` (small networks, 2 teams per drill, 4 target teams x 3 arms, IPPO and MAPPO from scratch
+    2 seeds each; under an hour on a 2-core CPU), else the paper's budgets (GPU-months)."""
+    overrides = ["budget=quick"] if quick else []
+    title = "VMAS football (quick budget)" if quick else "VMAS football (paper budgets)"
+    return curriculum_study("football/curriculum.yaml", overrides, out, title, level=0.75)
 
 
 def curriculum_study(config: str, overrides: list[str], out: str | None, title: str,

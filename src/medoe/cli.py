@@ -9,7 +9,8 @@
     medoe zoo ls | show TEAM | verify [TEAM] | rm TEAM   the agent zoo (--zoo DIR, default ./zoo)
     medoe doe show TEAM                                  D(o) per state and agent of a target team's classifiers
     medoe forgetting RUN_DIR ... [--env KEY=VALUE ...]  fine-tuned agents back in their source tasks (Figure 4)
-    medoe bench chainball | chainball-learning | chainball-curriculum | qmix | football | overcooked
+    medoe bench chainball | chainball-learning | chainball-curriculum | qmix | football | overcooked |
+                overcooked-curriculum | football-curriculum      speed and learning benchmarks
 """
 
 from __future__ import annotations
@@ -216,6 +217,8 @@ def cmd_bench(args) -> int:
         bench.chainball_curriculum(out=args.out, quick=args.quick, ablation=args.ablation)
     elif args.which == "overcooked-curriculum":
         bench.overcooked_curriculum(out=args.out, quick=args.quick, scale=args.scale)
+    elif args.which == "football-curriculum":
+        bench.football_curriculum(out=args.out, quick=args.quick)
     elif args.which == "qmix":
         bench.qmix_learning(args.env or "chainball", out=args.out, quick=args.quick)
     elif args.which == "football":
@@ -316,9 +319,11 @@ def build_parser() -> argparse.ArgumentParser:
         "QMIX from scratch on a target (--env), final normalised return and env-steps/s; football: VMAS football "
         "env-steps/s of our layer against raw vmas at 32/256/1024 envs, and host-loop PPO training env-steps/s; "
         "overcooked: raw env-steps/s at 1/32/1024/4096/8192 envs (--envs) and MLP IPPO training env-steps/s at "
-        "P = 1, 4, 16 runs (--populations, --steps per run)."))
+        "P = 1, 4, 16 runs (--populations, --steps per run); overcooked-curriculum, football-curriculum: the "
+        "paper's Overcooked / VMAS football study, per arm the normalised return over training (--quick: the "
+        "presets that run on a laptop CPU in about an hour)."))
     p.add_argument("which", choices=["chainball", "chainball-learning", "chainball-curriculum", "qmix", "football",
-                                     "overcooked", "overcooked-curriculum"])
+                                     "overcooked", "overcooked-curriculum", "football-curriculum"])
     p.add_argument("--scale", type=int, default=30, help="overcooked-curriculum: divide the paper's budgets by this")
     p.add_argument("--env", default=None, help="qmix: the environment's configs (chainball, overcooked)")
     p.add_argument("--envs", default=None, help="football: numbers of environments (default 32,256,1024); "
@@ -329,7 +334,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "overcooked: default 1,4,16")
     p.add_argument("--steps", type=int, default=None, help="chainball: env steps per run (default: by size); "
                    "overcooked: default 20480 (40 updates)")
-    p.add_argument("--quick", action="store_true", help="chainball-learning: fewer seeds and steps")
+    p.add_argument("--quick", action="store_true", help="chainball-learning: fewer seeds and steps; "
+                   "overcooked-curriculum, football-curriculum: the preset that runs on a laptop CPU in an hour")
     p.add_argument("--out", default=None, help="where the benchmark's runs go (default: a temporary folder)")
     p.set_defaults(func=cmd_bench)
     return parser

@@ -15,8 +15,12 @@ from-scratch baselines::
     finetune: {task: finetune.yaml, arms: [naive, bp, medoe], seeds: 3}
     baselines:
       - {name: ippo, task: ippo.yaml, seeds: 16}
+    task_overrides: [device=cpu]    # KEY=VALUE for every stage's task config
+    budgets:                        # named sets of curriculum values, chosen with budget=quick
+      quick: {sources.0.seeds: 2, finetune.overrides: [total_steps=200000]}
 
-``run`` does every stage in order. Every stage's work is named by a hash of what determines it (task
+Stages train with the loop ``host_runner.make_trainer`` picks for their environment (JAX-native, or
+host-stepped for VMAS football). ``run`` does every stage in order. Every stage's work is named by a hash of what determines it (task
 config, profile, seeds, and for fine-tuning the source teams, arms and classifier settings): a stage whose
 zoo entries or results already exist for that hash is skipped, and one that was interrupted resumes from
 its last checkpoint, so a curriculum can be killed and rerun at any moment.
@@ -43,7 +47,8 @@ from .algos import doe as doe_lib
 from .algos.ppo import BOOSTS
 from .config import ConfigError, apply_overrides, config_hash, from_dict, load_yaml, param, to_dict
 from .io import read_jsonl, write_json
-from .runner import RunSpec, Trainer, TrainConfig, load_config
+from .host_runner import make_trainer
+from .runner import PopulationTrainer, RunSpec, TrainConfig, load_config
 from .stats import mean_ci95
 from . import zoo as zoo_lib
 
@@ -120,6 +125,12 @@ class BaselineConfig:
 class CurriculumConfig:
     name: str = param("curriculum")
     profile: Literal["paper", "reference"] = param("paper", doc="paper semantics, or the authors' code's")
+    budget: str = param("paper", doc="paper (the file as written), or a name in budgets: that set's values "
+                                     "replace the file's before the command line's overrides")
+    budgets: dict[str, dict[str, Any]] = param({}, doc="named budget sets, each a mapping of dotted curriculum "
+                                                       "keys to values, e.g. quick: {sources.0.seeds: 2}")
+    task_overrides: list[str] = param([], doc="KEY=VALUE overrides of every stage's task config (sources, "
+                                              "fine-tuning, baselines), before each stage's own")
     zoo: str = param("zoo", doc="zoo folder (relative to the working directory)")
     out_dir: str = param("runs", doc="results folder (relative to the working directory)")
     agents: list[str] = param(doc="the target task's agents")
@@ -143,6 +154,16 @@ REFERENCE_MEDOE_CLIP = 1.0
 def load_curriculum(path: str | Path, overrides=()) -> tuple[CurriculumConfig, Path]:
     path = Path(path)
     data = apply_overrides(load_yaml(path), overrides)
+    budget = data.get("budget", "paper")
+    if budget != "paper":
+        sets = data.get("budgets") or {}
+        if budget not in sets:
+            raise ConfigError(f"budget: got {budget!r}; expected paper or one of this file's budgets: "
+                              f"{', '.join(sets) or '(none)'}")
+        if not isinstance(sets[budget], dict):
+            raise ConfigError(f"budgets.{budget}: expected a mapping of dotted keys to values")
+        chosen = [f"{k}={json.dumps(v)}" for k, v in sets[budget].items()]
+        data = apply_overrides(apply_overrides(load_yaml(path), chosen), overrides)
     data.setdefault("name", path.stem)
     cfg = from_dict(CurriculumConfig, data)
     if cfg.profile == "reference":
@@ -199,7 +220,7 @@ class Curriculum:
         path = (self.base / task) if not Path(task).is_absolute() else Path(task)
         if not path.is_file():
             raise ConfigError(f"{where}.task: {str(path)!r} does not exist")
-        extra = [*PROFILE_OVERRIDES[self.cfg.profile], *overrides, f"name={name}"]
+        extra = [*PROFILE_OVERRIDES[self.cfg.profile], *self.cfg.task_overrides, *overrides, f"name={name}"]
         return load_config(path, extra)
 
     # ---- stages ---------------------------------------------------------------------------------------------
@@ -266,7 +287,7 @@ class Curriculum:
         else:
             self.log(f"[{stage.name}] training {stage.seeds} teams of {cfg.env.id}, {cfg.total_steps:,} steps each")
             train_cfg = dataclasses.replace(cfg, seed=stage.seed, seeds=stage.seeds, sweep={})
-            trainer = Trainer(train_cfg, out, resume=True, progress=self.progress, keep_experience=True)
+            trainer = make_trainer(train_cfg, out, resume=True, progress=self.progress, keep_experience=True)
             summary = trainer.run()
             save_population(trainer, summary, self.zoo, names, {"stage": stage.name, "run_dir": str(out)})
         self.record["stages"].append({"stage": stage.name, "teams": [f"{task_dir}/{n}" for n in names],
@@ -369,7 +390,7 @@ class Curriculum:
                                         "team_mappings": [[{"ref": t.ref, "mapping": t.mapping} for t in c]
                                                           for c in combos], "seeds": seeds,
                                         "classifiers": doe_reports, "profile": self.cfg.profile})
-        trainer = Trainer(cfg, out, resume=True, progress=self.progress, runs=runs, start=start, doe=doe_form,
+        trainer = make_trainer(cfg, out, resume=True, progress=self.progress, runs=runs, start=start, doe=doe_form,
                           doe_hidden=tuple(clf_cfg.hidden), keep_experience=save_to_zoo)
         summary = trainer.run()
         result["summary"] = summary
@@ -415,11 +436,11 @@ class Curriculum:
             summary = json.loads((out / "summary.json").read_text())
         else:
             self.log(f"[{b.name}] {b.seeds} runs from scratch, {cfg.total_steps:,} steps each")
-            summary = Trainer(cfg, out, resume=True, progress=self.progress).run()
+            summary = make_trainer(cfg, out, resume=True, progress=self.progress).run()
         return {"label": b.name, "dir": str(out), "summary": summary}
 
 
-def save_population(trainer: Trainer, summary: dict, root: Path, names: list[str], provenance: dict,
+def save_population(trainer: PopulationTrainer, summary: dict, root: Path, names: list[str], provenance: dict,
                     sources: dict | None = None) -> None:
     """One zoo team per run of a finished population."""
     states = jax.device_get(trainer.final_states)
