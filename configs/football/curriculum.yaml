@@ -7,7 +7,7 @@
 # 100M, from scratch 200M: thousands of GPU hours at the paper's settings.
 #   medoe curriculum run configs/football/curriculum.yaml                 # the paper's budgets
 #   medoe curriculum run configs/football/curriculum.yaml budget=quick    # under an hour on a laptop CPU
-#   medoe curriculum run configs/football/curriculum.yaml 'task_overrides=[device=cuda]'
+#   medoe curriculum run configs/football/curriculum.yaml 'task_overrides=[device=gpu]'
 # Observations use the role-aligned layout (env.obs_layout: roles): a slot per role, zeros where a role is
 # absent, so drill and target observations have the same size (36) and meaning; no padding is declared.
 name: football
