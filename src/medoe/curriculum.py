@@ -20,10 +20,10 @@ from-scratch baselines::
       quick: {sources.0.seeds: 2, finetune.overrides: [total_steps=200000]}
 
 Stages train with the loop ``host_runner.make_trainer`` picks for their environment (JAX-native, or
-host-stepped for VMAS football). ``run`` does every stage in order. Every stage's work is named by a hash of what determines it (task
-config, profile, seeds, and for fine-tuning the source teams, arms and classifier settings): a stage whose
-zoo entries or results already exist for that hash is skipped, and one that was interrupted resumes from
-its last checkpoint, so a curriculum can be killed and rerun at any moment.
+host-stepped for VMAS football). ``run`` does every stage in order. Every stage's work is named by a hash
+of what determines it (task config, profile, seeds, and for fine-tuning the source teams, arms and
+classifier settings): a stage whose zoo entries or results already exist for that hash is skipped, and one
+that was interrupted resumes from its last checkpoint, so a curriculum can be killed and rerun at any moment.
 
 Arms: ``naive`` (IPPO fine-tuning of the zoo agents), ``bp`` (plus kappa KL(pi || pi_BP)), ``medoe``
 (modulated T, alpha, kappa with boosts 4, 36, 36), and the ablation cells ``medoe-<T|-><a|-><k|->``, e.g.
@@ -153,7 +153,8 @@ REFERENCE_MEDOE_CLIP = 1.0
 
 def load_curriculum(path: str | Path, overrides=()) -> tuple[CurriculumConfig, Path]:
     path = Path(path)
-    data = apply_overrides(load_yaml(path), overrides)
+    written = load_yaml(path)
+    data = apply_overrides(written, overrides)
     budget = data.get("budget", "paper")
     if budget != "paper":
         sets = data.get("budgets") or {}
@@ -163,7 +164,7 @@ def load_curriculum(path: str | Path, overrides=()) -> tuple[CurriculumConfig, P
         if not isinstance(sets[budget], dict):
             raise ConfigError(f"budgets.{budget}: expected a mapping of dotted keys to values")
         chosen = [f"{k}={json.dumps(v)}" for k, v in sets[budget].items()]
-        data = apply_overrides(apply_overrides(load_yaml(path), chosen), overrides)
+        data = apply_overrides(apply_overrides(written, chosen), overrides)
     data.setdefault("name", path.stem)
     cfg = from_dict(CurriculumConfig, data)
     if cfg.profile == "reference":
@@ -390,8 +391,8 @@ class Curriculum:
                                         "team_mappings": [[{"ref": t.ref, "mapping": t.mapping} for t in c]
                                                           for c in combos], "seeds": seeds,
                                         "classifiers": doe_reports, "profile": self.cfg.profile})
-        trainer = make_trainer(cfg, out, resume=True, progress=self.progress, runs=runs, start=start, doe=doe_form,
-                          doe_hidden=tuple(clf_cfg.hidden), keep_experience=save_to_zoo)
+        trainer = make_trainer(cfg, out, resume=True, progress=self.progress, runs=runs, start=start,
+                               doe=doe_form, doe_hidden=tuple(clf_cfg.hidden), keep_experience=save_to_zoo)
         summary = trainer.run()
         result["summary"] = summary
         if save_to_zoo:
