@@ -229,3 +229,56 @@ def test_pettingzoo_is_seeded():
         return out
     assert play(5) == play(5)
     assert len(play(5)) == 90
+
+
+@pytest.mark.parametrize("env_id,greedy", [("chainball-11", False), ("chainball-11", True),
+                                           ("chainball-11-att", False), ("chainball-11-def", False)])
+def test_exact_policy_return_matches_monte_carlo(env_id, greedy):
+    """policy_values on a product policy (random logits) equals the mean return of sampled episodes."""
+    from medoe.envs.base import episode_returns
+    from medoe.envs.chainball import joint_action_forward, policy_values, product_forward
+    from medoe.equilibrium import most_likely_actions, softmax_probs
+    env = make_env(env_config(env_id))
+    logits = np.random.default_rng(3).normal(0.0, 1.5, (env.n_agents, env.n_actions, env.n_locations))
+    temperature = 0.7
+    if greedy:
+        exact = policy_values(env.cfg, joint_action_forward(env.table, most_likely_actions(logits)))
+    else:
+        exact = policy_values(env.cfg, product_forward(env.table, softmax_probs(logits, temperature)))
+    table = jnp.asarray(np.moveaxis(logits, 1, 2), jnp.float32)              # [n, L, A]
+
+    def policy(obs, key):
+        loc = jnp.argmax(obs[:, 0], axis=-1)
+        z = jnp.moveaxis(table[:, loc], 0, 1)                               # [episodes, n, A]
+        if greedy:
+            return jnp.argmax(z, axis=-1).astype(jnp.int32)
+        return jax.random.categorical(key, z / temperature).astype(jnp.int32)
+    n = 20_000
+    returns = np.asarray(jax.jit(lambda k: episode_returns(env, k, n, policy))(jax.random.PRNGKey(11)))[:, 0]
+    sem = returns.std() / np.sqrt(n)
+    assert abs(returns.mean() - exact) < 4 * sem + 1e-3
+    # the optimal joint action everywhere gives the DP optimum
+    best = env.table.reshape(env.n_locations, -1).max(axis=1)
+    assert policy_values(env.cfg, best) == pytest.approx(env.dp.best, abs=1e-9)
+
+
+def test_drill_readings_outside_the_overlap():
+    """outside_overlap: differ (never the target's action), share (always), independent (either)."""
+    _, x = chainball_tables(target())
+    live = {"chainball-11-att": (6, 7), "chainball-11-def": (5, 6)}
+    roles = {"chainball-11-att": (2, 3), "chainball-11-def": (0, 1)}
+    for env_id in live:
+        tables = {r: chainball_tables(env_config(env_id, {"outside_overlap": r}))[1]
+                  for r in ("differ", "share", "independent")}
+        for s in live[env_id]:
+            for k, role in enumerate(roles[env_id]):
+                if x[s][role] >= 0:
+                    assert tables["differ"][s][k] != x[s][role]
+                    assert tables["share"][s][k] == x[s][role]
+        for r in tables:            # the overlap states are shared in every reading
+            overlap = env_config(env_id).overlap_states
+            assert all(list(tables[r][s]) == list(x[s][list(roles[env_id])]) for s in overlap)
+    # over many seeds, independent coincides with the target's action about 1 time in 4
+    same = [chainball_tables(env_config("chainball-11-att", {"outside_overlap": "independent", "table_seed": t}))[1][6][1]
+            == chainball_tables(target(table_seed=t))[1][6][3] for t in range(400)]
+    assert 0.18 < np.mean(same) < 0.32

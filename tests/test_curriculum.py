@@ -13,7 +13,8 @@ from helpers import kill_at_first_file
 from medoe import zoo as zoo_lib
 from medoe.cli import main
 from medoe.config import ConfigError
-from medoe.curriculum import ABLATION_CELLS, Curriculum, arm_hyper, arm_preset, load_curriculum
+from medoe.curriculum import (ABLATION_CELLS, REFERENCE_SWITCHES, Curriculum, arm_hyper, arm_preset,
+                              load_curriculum)
 from medoe.runner import load_checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -198,11 +199,11 @@ def test_killed_curriculum_resumes_to_the_same_result(done, tmp_path):
 
 
 def test_arms_and_reference_profile(tmp_path):
-    assert arm_hyper(arm_preset("naive"), 0.005, "paper") == {"kl_coef": 0.0, "temp_boost": 1.0, "ent_boost": 1.0,
-                                                                "kl_boost": 1.0, "clip_boost": 1.0}
-    assert arm_hyper(arm_preset("medoe"), 0.005, "reference")["clip_eps"] == 1.0          # reference C7
-    assert "clip_eps" not in arm_hyper(arm_preset("medoe"), 0.005, "paper")
-    assert arm_hyper(arm_preset("medoe-T--"), 0.005, "paper")["ent_boost"] == 1.0
+    assert arm_hyper(arm_preset("naive"), 0.005) == {"kl_coef": 0.0, "temp_boost": 1.0, "ent_boost": 1.0,
+                                                       "kl_boost": 1.0, "clip_boost": 1.0}
+    assert arm_hyper(arm_preset("medoe"), 0.005, list(REFERENCE_SWITCHES))["clip_eps"] == 1.0          # reference C7
+    assert "clip_eps" not in arm_hyper(arm_preset("medoe"), 0.005)
+    assert arm_hyper(arm_preset("medoe-T--"), 0.005)["ent_boost"] == 1.0
     assert len(set(ABLATION_CELLS)) == 8
     with pytest.raises(ConfigError, match="unknown arm 'medeo'"):
         arm_preset("medeo")
@@ -213,6 +214,19 @@ def test_arms_and_reference_profile(tmp_path):
     task = Curriculum(cfg, base).task_config(str(CB / "finetune.yaml"), [], "finetune", "x")
     assert task.algo.reference_gae_leak and task.algo.experience.mode == "first"
     assert task.algo.medoe.behaviour_temperature == "reference_linear" and task.algo.medoe.policy_temperature == "one"
+    scratch = Curriculum(cfg, base).task_config(str(CB / "ippo.yaml"), [], "baselines[0]", "x", scratch=True)
+    assert (scratch.algo.n_epochs, scratch.algo.gae_lambda) == (1, 1.0)                    # reference C1
+    qmix = Curriculum(cfg, base).task_config(str(CB / "qmix.yaml"), [], "baselines[1]", "x", scratch=True)
+    assert qmix.algo.name == "qmix"                                 # PPO switches leave other algorithms alone
+    # one switch at a time
+    one = write_curriculum(tmp_path, switches=["gae_leak"], classifier={"batch_size": 256})
+    cfg, base = load_curriculum(one)
+    assert cfg.classifier.split != "reference"
+    task = Curriculum(cfg, base).task_config(str(CB / "finetune.yaml"), [], "finetune", "x")
+    assert task.algo.reference_gae_leak and task.algo.experience.mode == "reservoir"
+    assert task.algo.medoe.policy_temperature == "base"
+    with pytest.raises(ConfigError, match="switches: unknown switch 'gae'; expected any of clip_eps_1"):
+        load_curriculum(write_curriculum(tmp_path, switches=["gae"]))
 
 
 def test_reference_classifier_trains_on_the_small_split():

@@ -19,4 +19,4 @@ algo:
   gae_lambda: 0.95
 total_steps: 1_000_000
 eval: {period: 20_000, episodes: 100}
-checkpoint: {period: 100_000}
+checkpoint: {period: 100_000, snapshots: 50}   # snapshots: exact curves (medoe analyse equilibrium)

@@ -182,18 +182,146 @@ def qmix_learning(env: str = "chainball", out: str | None = None, quick: bool = 
     return rows
 
 
-def chainball_curriculum(out: str | None = None, quick: bool = False, ablation: bool = False) -> list[dict]:
+def chainball_curriculum(out: str | None = None, quick: bool = False, ablation: bool = False,
+                         table_seeds: list[int] | None = None, overrides=()) -> list[dict] | dict:
     """The paper's Chainball study from ``configs/chainball/curriculum.yaml``: zoo, Naive STC, STC + BP and
-    MEDoE (48 runs each), IPPO, MAPPO and QMIX from scratch (16 each)."""
+    MEDoE (48 runs each), IPPO, MAPPO and QMIX from scratch (16 each). With ``table_seeds``, once per table seed
+    (``chainball_study``: per seed and pooled, with exact returns at a common temperature)."""
     from .curriculum import ABLATION_CELLS
-    overrides = []
+    overrides = list(overrides)
     if quick:
         overrides += ["sources.0.seeds=2", "sources.1.seeds=2", "finetune.seeds=1",
                       "finetune.overrides=[total_steps=200000]"]
         overrides += [f"baselines.{i}.{k}" for i in range(3) for k in ("seeds=4", "overrides=[total_steps=200000]")]
     if ablation:   # the paper's ablation: 8 cells x 16 pairings x 1 seed
         overrides += [f"finetune.arms=[naive,bp,{','.join(ABLATION_CELLS)}]", "finetune.seeds=1"]
+    if table_seeds:
+        return chainball_study(out, table_seeds, overrides)
     return curriculum_study("chainball/curriculum.yaml", overrides, out, "Chainball-11")
+
+
+def chainball_study(out: str | None, table_seeds: list[int], overrides=(), config: str = "chainball/curriculum.yaml",
+                    title: str = "Chainball-11") -> dict:
+    """The Chainball curriculum once per table seed (``task_overrides: [env.table_seed=K]``), then per arm, per
+    seed and pooled over the seeds: the final Monte-Carlo evaluation (each arm at its own evaluation
+    temperature), the exact expected return of the final policies (``medoe.equilibrium``) at the arm's own
+    temperature, at T = 1 for every arm (like for like) and greedily, and the N_tot steps at which the mean
+    curve first reaches 0.9 (Monte-Carlo curve, and exact curve at T = 1 from snapshots). Writes
+    ``study.json`` and ``study.md`` in the output folder."""
+    from .curriculum import Curriculum, curves, load_curriculum
+    from .equilibrium import LEVEL, analyse_any
+    from .io import write_json, write_text
+    setup_jax()
+    root = Path(out) if out else Path(tempfile.mkdtemp(prefix="medoe-bench-study-"))
+    t0 = time.perf_counter()
+    per_seed, records = {}, {}
+    for ts in table_seeds:
+        cfg, base = load_curriculum(_config_path(config), [*overrides, f"name=chainball-t{ts}"])
+        cfg.task_overrides = [*cfg.task_overrides, f"env.table_seed={ts}"]
+        cfg.zoo, cfg.out_dir = str(root / "zoo"), str(root / "runs")
+        t_seed = time.perf_counter()
+        record = Curriculum(cfg, base, progress="lines").run()
+        records[ts] = record
+        exact = {}
+        for a in analyse_any(root / "runs" / cfg.name):
+            for arm, e in a["arms"].items():
+                exact[arm] = e
+        rows = {}
+        ft = record["finetune"]
+        groups = [(arm, ft["dir"], [r for r in ft["summary"]["per_run"] if r.get("arm") == arm], ft["offset_steps"],
+                   arm) for arm in ft["arms"]]
+        groups += [(b["label"], b["dir"], b["summary"]["per_run"], 0, f"{cfg.name}-{b['label']}")
+                   for b in record["baselines"]]
+        for label, run_dir, runs, offset, exact_key in groups:
+            steps, values = curves(run_dir, runs)
+            e = exact.get(exact_key)
+            row = {"runs": len(runs), "offset": offset, "mc_final": [r["eval/normalised_return"] for r in runs],
+                   "mc_steps": [int(x) + offset for x in steps], "mc_curve": values.mean(axis=0).tolist()}
+            if e is not None:
+                row.update({f"exact_{k}": e["exact_per_run"][k] for k in ("own", "t1", "greedy")})
+                row["eval_temperature"] = e["eval_temperature"]
+                if "exact_curve" in e:
+                    row["exact_steps"] = [int(x) + offset for x in e["exact_curve"]["steps"]]
+                    row["exact_curve_t1"] = e["exact_curve"]["t1"]
+                    row["exact_curve_own"] = e["exact_curve"]["own"]
+            rows[label] = row
+        per_seed[ts] = {"arms": rows, "wall_s": time.perf_counter() - t_seed}
+    result = {"table_seeds": list(table_seeds), "overrides": list(overrides), "per_seed": per_seed,
+              "pooled": _pool(per_seed, LEVEL), "wall_s": time.perf_counter() - t0,
+              "switches": records[table_seeds[0]].get("switches", []),
+              "source_steps": records[table_seeds[0]]["source_steps"]}
+    write_json(root / "study.json", result)
+    text = study_markdown(result, title, LEVEL)
+    write_text(root / "study.md", text)
+    print(text)
+    return result
+
+
+def _reach(steps, curve, level):
+    hit = [s for s, v in zip(steps, curve) if v >= level]
+    return hit[0] if hit else None
+
+
+def _pool(per_seed: dict, level: float) -> dict:
+    """Per arm, over every seed's runs: mean ± 95% CI of each final measure, and steps to ``level`` of the
+    mean of the seeds' mean curves (every seed has the same runs per arm and evaluation steps)."""
+    arms = dict.fromkeys(label for s in per_seed.values() for label in s["arms"])
+    out = {}
+    for arm in arms:
+        rows = [s["arms"][arm] for s in per_seed.values() if arm in s["arms"]]
+        entry = {"runs": sum(r["runs"] for r in rows), "seeds": len(rows)}
+        for key in ("mc_final", "exact_own", "exact_t1", "exact_greedy"):
+            if all(key in r for r in rows):
+                m, ci = mean_ci95([v for r in rows for v in r[key]])
+                entry[key] = {"mean": float(m), "ci95": float(ci)}
+        for steps_key, curve_key, name in (("mc_steps", "mc_curve", "mc"), ("exact_steps", "exact_curve_t1", "exact_t1")):
+            if all(curve_key in r for r in rows):
+                n = min(len(r[curve_key]) for r in rows)
+                curve = np.mean([r[curve_key][:n] for r in rows], axis=0)
+                entry[f"steps_to_level_{name}"] = _reach(rows[0][steps_key][:n], curve, level)
+                entry[f"per_seed_steps_to_level_{name}"] = [_reach(r[steps_key], r[curve_key], level) for r in rows]
+        out[arm] = entry
+    return out
+
+
+def study_markdown(result: dict, title: str, level: float) -> str:
+    def cell(e, key):
+        return f"{e[key]['mean']:.3f} ± {e[key]['ci95']:.3f}" if key in e else "-"
+
+    def steps(v):
+        return "never" if v is None else f"{v:,}"
+    seeds = result["table_seeds"]
+    lines = [f"# {title}: the study over table seeds {', '.join(map(str, seeds))}", "",
+             f"Switches of the reference profile on: {', '.join(result['switches']) or 'none (paper profile)'}. "
+             f"Normalised return, mean ± 95% CI over runs. MC: the final 100-episode evaluation, each arm at its own "
+             f"evaluation temperature. Exact: expected return of the final policies (no sampling) at the arm's own "
+             f"temperature, at T = 1 for every arm, and greedily. Steps to {level}: N_tot (curriculum arms include "
+             f"the {result['source_steps']:,} sub-task steps) at which the mean curve first reaches {level}: MC "
+             f"curve, and exact T = 1 curve from snapshots.", "",
+             "## Pooled over table seeds", "",
+             f"| arm | runs | MC final | exact (own T) | exact (T = 1) | exact (greedy) | steps to {level} (MC) | "
+             f"steps to {level} (exact, T = 1) |", "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    for arm, e in result["pooled"].items():
+        lines.append(f"| {arm} | {e['runs']} | {cell(e, 'mc_final')} | {cell(e, 'exact_own')} | {cell(e, 'exact_t1')} | "
+                     f"{cell(e, 'exact_greedy')} | {steps(e.get('steps_to_level_mc'))} | "
+                     f"{steps(e.get('steps_to_level_exact_t1'))} |")
+    lines += ["", "## Per table seed", "", "| arm | " + " | ".join(f"seed {s}: MC final / exact T = 1" for s in seeds)
+              + " |", "|---|" + "---:|" * len(seeds)]
+    for arm in result["pooled"]:
+        cells = []
+        for s in seeds:
+            r = result["per_seed"][s]["arms"].get(arm) if s in result["per_seed"] else \
+                result["per_seed"][str(s)]["arms"].get(arm)
+            if r is None:
+                cells.append("-")
+                continue
+            m, ci = mean_ci95(r["mc_final"])
+            ex = f" / {np.mean(r['exact_t1']):.3f}" if "exact_t1" in r else ""
+            cells.append(f"{m:.3f} ± {ci:.3f}{ex}")
+        lines.append(f"| {arm} | " + " | ".join(cells) + " |")
+    lines += ["", f"Wall time: {result['wall_s']:.0f} s "
+              "(" + ", ".join(f"seed {s}: {v['wall_s']:.0f} s" for s, v in result["per_seed"].items()) + ").", ""]
+    return "\n".join(lines)
 
 
 #: ``medoe bench overcooked-curriculum``: the paper's Overcooked budgets (zoo 3M, fine-tuning 10M, from scratch
@@ -268,3 +396,26 @@ def curriculum_study(config: str, overrides: list[str], out: str | None, title: 
         print(f"  {b['label']}: {b['summary']['runs']} runs, {t['train_s'] + t['compile_s']:.0f} s")
     print(f"curves: {Path(cfg.out_dir) / cfg.name / 'curves.png'}")
     return rows
+
+
+def chainball_identify(out: str | None = None, overrides=(), quick: bool = False) -> dict:
+    """``medoe bench chainball-identify``: the identification study of ``configs/chainball/identify.yaml``
+    (``medoe.identify``); ``quick`` shrinks it to a smoke run of a few minutes."""
+    from .identify import identify
+    setup_jax()
+    extra = list(QUICK_IDENTIFY if quick else []) + list(overrides)
+    root = Path(out) if out else Path(tempfile.mkdtemp(prefix="medoe-identify-"))
+    result = identify(_config_path("chainball/identify.yaml"), extra, root, progress="off")
+    print((root / "identify.md").read_text())
+    return result
+
+
+#: ``--quick``: two candidates, one table seed, the paper profile, tiny budgets.
+QUICK_IDENTIFY = ["table_seeds=[1]", "profiles=[paper]", "source_seeds=3", "pairs=2",
+                  "factors.reading={differ: [env.outside_overlap=differ], share: [env.outside_overlap=share]}",
+                  "factors.terminals={appendix: {att: ['env.terminal_states=[0, 1, 2, 3, 4, 5]'], "
+                  "def: ['env.terminal_states=[7, 8, 9, 10, 11, 12]']}}",
+                  "factors.spawns={9-3: {att: [env.spawn=9], def: [env.spawn=3]}}",
+                  "factors.training={code: [algo.n_epochs=1, algo.gae_lambda=1.0]}",
+                  "curriculum_overrides=['task_overrides=[total_steps=8000, eval.period=4000, eval.episodes=10, "
+                  "checkpoint.period=4000, checkpoint.snapshots=2]']"]

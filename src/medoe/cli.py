@@ -9,8 +9,9 @@
     medoe zoo ls | show TEAM | verify [TEAM] | rm TEAM   the agent zoo (--zoo DIR, default ./zoo)
     medoe doe show TEAM                                  D(o) per state and agent of a target team's classifiers
     medoe forgetting RUN_DIR ... [--env KEY=VALUE ...]  fine-tuned agents back in their source tasks (Figure 4)
-    medoe bench chainball | chainball-learning | chainball-curriculum | qmix | football | overcooked |
-                overcooked-curriculum | football-curriculum      speed and learning benchmarks
+    medoe analyse equilibrium RUN_DIR [--eps 0.05]       Chainball: Table 1 and exact returns of the final policies
+    medoe bench chainball | chainball-learning | chainball-curriculum | chainball-identify | qmix | football |
+                overcooked | overcooked-curriculum | football-curriculum      speed and learning benchmarks
 """
 
 from __future__ import annotations
@@ -208,13 +209,28 @@ def cmd_doe_show(args) -> int:
     return 0
 
 
+def cmd_analyse_equilibrium(args) -> int:
+    from .equilibrium import analyse_any
+    for result in analyse_any(args.run_dir, eps=args.eps):
+        print((Path(result["run_dir"]) / "equilibrium.md").read_text())
+        print(f"written: {Path(result['run_dir']) / 'equilibrium.json'}, {Path(result['run_dir']) / 'equilibrium.md'}\n")
+    return 0
+
+
 def cmd_bench(args) -> int:
     from . import bench
-    if args.which == "chainball":
+    if args.overrides and args.which not in ("chainball-identify", "chainball-curriculum"):
+        raise ConfigError(f"bench {args.which}: takes no KEY=VALUE overrides (got {args.overrides[0]!r}); only "
+                          f"chainball-identify and chainball-curriculum do")
+    if args.which == "chainball-identify":
+        bench.chainball_identify(out=args.out, overrides=args.overrides, quick=args.quick)
+    elif args.which == "chainball":
         pops = [int(p) for p in (args.populations or "1,16,48,256").split(",")]
         bench.chainball_speed(pops, steps_per_run=args.steps, out=args.out)
     elif args.which == "chainball-curriculum":
-        bench.chainball_curriculum(out=args.out, quick=args.quick, ablation=args.ablation)
+        seeds = [int(t) for t in args.table_seeds.split(",")] if args.table_seeds else None
+        bench.chainball_curriculum(out=args.out, quick=args.quick, ablation=args.ablation, table_seeds=seeds,
+                                   overrides=args.overrides)
     elif args.which == "overcooked-curriculum":
         bench.overcooked_curriculum(out=args.out, quick=args.quick, scale=args.scale)
     elif args.which == "football-curriculum":
@@ -312,18 +328,36 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="where forgetting.json/.png go (default: the first RUN_DIR)")
     p.set_defaults(func=cmd_forgetting)
 
+    p = sub.add_parser("analyse", help="analyses of finished runs", description="Analyses of finished runs.")
+    asub = p.add_subparsers(dest="analyse_command", metavar="SUBCOMMAND", required=True)
+    q = asub.add_parser("equilibrium", help="Chainball: the paper's equilibrium table and exact returns", description=(
+        "For a Chainball population with tabular actors (a fine-tuning stage, a from-scratch run, or every such "
+        "population of a curriculum's results folder): per arm and state, the % of runs whose most likely joint "
+        "action is sub-optimal and of those the % that are (eps-)Nash equilibria of the state's stage game (paper "
+        "Table 1, beside the paper's rows), and each run's exact expected return at its evaluation temperature, "
+        "at T = 1 and greedily (and over training, from snapshots). Writes equilibrium.json and equilibrium.md."))
+    q.add_argument("run_dir", help="a run directory (population.json) or a curriculum's results (curriculum.json)")
+    q.add_argument("--eps", type=float, default=0.05, help="epsilon of the eps-Nash row, in forward probability")
+    q.set_defaults(func=cmd_analyse_equilibrium)
+
     p = sub.add_parser("bench", help="speed and learning benchmarks", description=(
         "chainball: env-steps/s of tabular IPPO populations; chainball-learning: IPPO on the Att/Def drills "
         "and IPPO/MAPPO from scratch on the target, with final normalised returns; chainball-curriculum: the "
-        "paper's Chainball study (zoo, Naive STC, STC + BP, MEDoE, IPPO, MAPPO and QMIX from scratch); qmix: "
+        "paper's Chainball study (zoo, Naive STC, STC + BP, MEDoE, IPPO, MAPPO and QMIX from scratch); "
+        "chainball-identify: the identification of the unpublished drill tables (configs/chainball/identify.yaml; "
+        "KEY=VALUE overrides of that file, --quick a smoke run); qmix: "
         "QMIX from scratch on a target (--env), final normalised return and env-steps/s; football: VMAS football "
         "env-steps/s of our layer against raw vmas at 32/256/1024 envs, and host-loop PPO training env-steps/s; "
         "overcooked: raw env-steps/s at 1/32/1024/4096/8192 envs (--envs) and MLP IPPO training env-steps/s at "
         "P = 1, 4, 16 runs (--populations, --steps per run); overcooked-curriculum, football-curriculum: the "
         "paper's Overcooked / VMAS football study, per arm the normalised return over training (--quick: the "
         "presets that run on a laptop CPU in about an hour)."))
-    p.add_argument("which", choices=["chainball", "chainball-learning", "chainball-curriculum", "qmix", "football",
-                                     "overcooked", "overcooked-curriculum", "football-curriculum"])
+    p.add_argument("which", choices=["chainball", "chainball-learning", "chainball-curriculum", "chainball-identify",
+                                     "qmix", "football", "overcooked", "overcooked-curriculum", "football-curriculum"])
+    p.add_argument("overrides", nargs="*", metavar="KEY=VALUE", help="chainball-identify: overrides of identify.yaml; "
+                   "chainball-curriculum: overrides of configs/chainball/curriculum.yaml (e.g. profile=reference)")
+    p.add_argument("--table-seeds", default=None, help="chainball-curriculum: run the study once per table seed "
+                   "(e.g. 1,2,3,4), with per-seed and pooled tables and exact returns at a common temperature")
     p.add_argument("--scale", type=int, default=30, help="overcooked-curriculum: divide the paper's budgets by this")
     p.add_argument("--env", default=None, help="qmix: the environment's configs (chainball, overcooked)")
     p.add_argument("--envs", default=None, help="football: numbers of environments (default 32,256,1024); "
@@ -335,6 +369,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=int, default=None, help="chainball: env steps per run (default: by size); "
                    "overcooked: default 20480 (40 updates)")
     p.add_argument("--quick", action="store_true", help="chainball-learning: fewer seeds and steps; "
+                   "chainball-identify: two candidates, one table seed, tiny budgets; "
                    "overcooked-curriculum, football-curriculum: the preset that runs on a laptop CPU in an hour")
     p.add_argument("--out", default=None, help="where the benchmark's runs go (default: a temporary folder)")
     p.set_defaults(func=cmd_bench)
@@ -343,7 +378,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra:      # bench's KEY=VALUE overrides may follow its options
+        if getattr(args, "command", None) != "bench" or any("=" not in e or e.startswith("-") for e in extra):
+            parser.parse_args(argv)          # reports the unrecognised arguments and exits
+        args.overrides = [*args.overrides, *extra]
     try:
         return args.func(args)
     except ConfigError as err:

@@ -44,7 +44,7 @@ import jax
 import numpy as np
 
 from .algos import doe as doe_lib
-from .algos.ppo import BOOSTS
+from .algos.ppo import BOOSTS, PPOConfig
 from .config import ConfigError, apply_overrides, config_hash, from_dict, load_yaml, param, to_dict
 from .io import read_jsonl, write_json
 from .host_runner import make_trainer
@@ -124,7 +124,10 @@ class BaselineConfig:
 @dataclasses.dataclass(kw_only=True)
 class CurriculumConfig:
     name: str = param("curriculum")
-    profile: Literal["paper", "reference"] = param("paper", doc="paper semantics, or the authors' code's")
+    profile: Literal["paper", "reference"] = param("paper", doc="paper semantics, or the authors' code's (every "
+                                                                 "switch of REFERENCE_SWITCHES on)")
+    switches: list[str] | None = param(None, doc="the reference switches to turn on, by name (null: those of the "
+                                                 "profile: none for paper, all for reference)")
     budget: str = param("paper", doc="paper (the file as written), or a name in budgets: that set's values "
                                      "replace the file's before the command line's overrides")
     budgets: dict[str, dict[str, Any]] = param({}, doc="named budget sets, each a mapping of dotted curriculum "
@@ -141,14 +144,35 @@ class CurriculumConfig:
     baselines: list[BaselineConfig] = param([], doc="from-scratch runs on the target")
 
 
-#: What each profile sets in every stage's task config (each a named switch of its own).
-PROFILE_OVERRIDES = {
-    "paper": [],
-    "reference": ["algo.reference_gae_leak=true", "algo.experience.mode=first",
-                  "algo.medoe.behaviour_temperature=reference_linear", "algo.medoe.policy_temperature=one"],
+#: The authors' code's behaviour (reference spec §9-§10), one named switch at a time. ``profile: reference``
+#: turns every one on; ``switches: [...]`` names the ones to turn on (e.g. one at a time, to attribute a
+#: difference between the profiles).
+REFERENCE_SWITCHES = {
+    "clip_eps_1": "MEDoE arms clip the PPO ratio at eps = 1 (C7)",
+    "policy_t1": "MEDoE arms learn and are evaluated at T = 1 rather than T_base (C9, P10)",
+    "linear_behaviour_t": "importance weights against the linear update temperature T_base (b - (b - 1) D) (C5)",
+    "first_n_buffer": "experience buffers keep the first N observations rather than a reservoir sample (C2)",
+    "gae_leak": "GAE without episode masks, in every PPO stage (C6)",
+    "classifier_split": "DoE classifiers trained one pass on a 10% split (C3, C4)",
+    "scratch_ippo_c1": "tabular IPPO from scratch trains with 1 epoch and lambda 1 (C1)",
 }
+#: What a switch sets in the task config of every PPO stage.
+SWITCH_TASK_OVERRIDES = {
+    "gae_leak": ["algo.reference_gae_leak=true"],
+    "first_n_buffer": ["algo.experience.mode=first"],
+    "linear_behaviour_t": ["algo.medoe.behaviour_temperature=reference_linear"],
+    "policy_t1": ["algo.medoe.policy_temperature=one"],
+}
+SCRATCH_IPPO_C1 = ["algo.n_epochs=1", "algo.gae_lambda=1.0"]
 REFERENCE_CLASSIFIER = {"split": "reference", "validation_fraction": 0.1, "max_epochs": 1}
 REFERENCE_MEDOE_CLIP = 1.0
+
+
+def active_switches(cfg: CurriculumConfig) -> list[str]:
+    """The reference switches in effect, in REFERENCE_SWITCHES order."""
+    if cfg.switches is None:
+        return list(REFERENCE_SWITCHES) if cfg.profile == "reference" else []
+    return [s for s in REFERENCE_SWITCHES if s in cfg.switches]
 
 
 def load_curriculum(path: str | Path, overrides=()) -> tuple[CurriculumConfig, Path]:
@@ -167,7 +191,10 @@ def load_curriculum(path: str | Path, overrides=()) -> tuple[CurriculumConfig, P
         data = apply_overrides(apply_overrides(written, chosen), overrides)
     data.setdefault("name", path.stem)
     cfg = from_dict(CurriculumConfig, data)
-    if cfg.profile == "reference":
+    for name in cfg.switches or []:
+        if name not in REFERENCE_SWITCHES:
+            raise ConfigError(f"switches: unknown switch {name!r}; expected any of {', '.join(REFERENCE_SWITCHES)}")
+    if "classifier_split" in active_switches(cfg):
         given = data.get("classifier") or {}
         cfg.classifier = dataclasses.replace(cfg.classifier, **{k: v for k, v in REFERENCE_CLASSIFIER.items()
                                                                  if k not in given})
@@ -185,10 +212,10 @@ def _arms(cfg: CurriculumConfig) -> list[ArmConfig]:
     return arms
 
 
-def arm_hyper(arm: ArmConfig, kl_default: float, profile: str) -> dict:
+def arm_hyper(arm: ArmConfig, kl_default: float, switches=()) -> dict:
     hyper = {"kl_coef": arm.kl_coef if arm.kl_coef is not None else (kl_default if arm.prior else 0.0)}
     hyper.update({b: float(getattr(arm, b)) for b in BOOSTS})
-    clip = arm.clip_eps if arm.clip_eps is not None else (REFERENCE_MEDOE_CLIP if profile == "reference" and arm.doe
+    clip = arm.clip_eps if arm.clip_eps is not None else (REFERENCE_MEDOE_CLIP if "clip_eps_1" in switches and arm.doe
                                                           else None)
     if clip is not None:
         hyper["clip_eps"] = float(clip)
@@ -214,15 +241,24 @@ class Curriculum:
         self.cfg, self.base, self.progress, self.log = cfg, base, progress, log
         self.zoo = Path(cfg.zoo)
         self.out = Path(cfg.out_dir) / cfg.name
-        self.record: dict = {"name": cfg.name, "profile": cfg.profile, "stages": []}
+        self.switches = active_switches(cfg)
+        self.record: dict = {"name": cfg.name, "profile": cfg.profile, "switches": self.switches, "stages": []}
 
     # ---- configs --------------------------------------------------------------------------------------------
-    def task_config(self, task: str, overrides: list[str], where: str, name: str) -> TrainConfig:
+    def task_config(self, task: str, overrides: list[str], where: str, name: str, scratch: bool = False) -> TrainConfig:
+        """A stage's task config: the file, the reference switches (PPO stages), the curriculum's task_overrides,
+        the stage's own overrides. ``scratch``: a from-scratch baseline (where scratch_ippo_c1 applies)."""
         path = (self.base / task) if not Path(task).is_absolute() else Path(task)
         if not path.is_file():
             raise ConfigError(f"{where}.task: {str(path)!r} does not exist")
-        extra = [*PROFILE_OVERRIDES[self.cfg.profile], *self.cfg.task_overrides, *overrides, f"name={name}"]
-        return load_config(path, extra)
+        extra = [*self.cfg.task_overrides, *overrides, f"name={name}"]
+        cfg = load_config(path, extra)
+        if not isinstance(cfg.algo, PPOConfig) or not self.switches:
+            return cfg
+        switched = [o for s in self.switches for o in SWITCH_TASK_OVERRIDES.get(s, [])]
+        if scratch and "scratch_ippo_c1" in self.switches and cfg.algo.name == "ippo" and cfg.algo.actor.kind == "tabular":
+            switched += SCRATCH_IPPO_C1
+        return load_config(path, [*switched, *extra])
 
     # ---- stages ---------------------------------------------------------------------------------------------
     def run(self) -> dict:
@@ -285,6 +321,10 @@ class Curriculum:
         out = self.out / f"{stage.name}-{h}"
         if all(present):
             self.log(f"[{stage.name}] {len(names)} zoo teams present; skipped")
+            # the teams may have been trained by another curriculum: its run directory is in their provenance
+            trained_in = zoo_lib.read_manifest(self.zoo / task_dir / names[0]).get("provenance", {}).get("run_dir")
+            if trained_in and Path(trained_in).is_dir():
+                out = Path(trained_in)
         else:
             self.log(f"[{stage.name}] training {stage.seeds} teams of {cfg.env.id}, {cfg.total_steps:,} steps each")
             train_cfg = dataclasses.replace(cfg, seed=stage.seed, seeds=stage.seeds, sweep={})
@@ -327,7 +367,7 @@ class Curriculum:
         team_names = ["+".join(t.ref.rsplit("/", 1)[-1] for t in c) for c in combos]
         stage_hash = config_hash({"task": task_hash(cfg), "teams": [[t.ref for t in c] for c in combos],
                                   "arms": [to_dict(a) for a in arms], "seeds": seeds, "seed": seed,
-                                  "kl": kl_default, "profile": self.cfg.profile,
+                                  "kl": kl_default, "switches": self.switches,
                                   "classifier": to_dict(clf_cfg) if use_doe else None})[:8]
         out = self.out / f"{label}-{stage_hash}"
         result = {"label": label, "dir": str(out), "arms": [a.name for a in arms], "teams": team_names}
@@ -373,7 +413,7 @@ class Curriculum:
 
         runs, starts = [], []
         for arm in arms:
-            hyper = arm_hyper(arm, kl_default, self.cfg.profile)
+            hyper = arm_hyper(arm, kl_default, self.switches)
             for k, combo_name in enumerate(team_names):
                 for s in range(seeds):
                     i = len(runs)
@@ -390,7 +430,8 @@ class Curriculum:
                                         "team_members": [[t.ref for t in c] for c in combos],
                                         "team_mappings": [[{"ref": t.ref, "mapping": t.mapping} for t in c]
                                                           for c in combos], "seeds": seeds,
-                                        "classifiers": doe_reports, "profile": self.cfg.profile})
+                                        "classifiers": doe_reports, "profile": self.cfg.profile,
+                                        "switches": self.switches})
         trainer = make_trainer(cfg, out, resume=True, progress=self.progress, runs=runs, start=start,
                                doe=doe_form, doe_hidden=tuple(clf_cfg.hidden), keep_experience=save_to_zoo)
         summary = trainer.run()
@@ -428,7 +469,7 @@ class Curriculum:
 
     # ---- baselines ------------------------------------------------------------------------------------------
     def baseline(self, b: BaselineConfig, i: int) -> dict:
-        cfg = self.task_config(b.task, b.overrides, f"baselines[{i}]", f"{self.cfg.name}-{b.name}")
+        cfg = self.task_config(b.task, b.overrides, f"baselines[{i}]", f"{self.cfg.name}-{b.name}", scratch=True)
         cfg = dataclasses.replace(cfg, seeds=b.seeds, seed=b.seed)
         h = config_hash({"task": task_hash(cfg), "seeds": b.seeds, "seed": b.seed, "sweep": cfg.sweep})[:8]
         out = self.out / f"baseline-{b.name}-{h}"

@@ -12,14 +12,18 @@ agents.
 The forward table is generated from ``table_seed`` by the paper's procedure: U(0, noise_max) noise and one
 ``optimal_prob`` (0.8) joint action per state. The target's optimal joint actions are drawn first; a
 source task (``roles`` set: which target agents its agents are) copies the target's optimal actions of
-its roles on ``overlap_states`` and draws actions different from them on every other state. In the target,
-the states in ``simplified_states`` depend only on the named pair of agents:
+its roles on ``overlap_states``; on every other state ``outside_overlap`` says what its optimum is (the
+paper's appendix C is ambiguous here): ``differ`` draws actions different from the target's,
+``independent`` draws them without regard to the target's, ``share`` copies the target's there too. In the
+target, the states in ``simplified_states`` depend only on the named pair of agents:
 
 * ``simplification: paper`` -- the whole table of that state depends only on the pair;
 * ``simplification: reference`` -- only the optimal entries are wildcarded (the authors' code);
 * ``simplification: none``.
 
-``chainball_dp`` solves any config exactly (finite-horizon dynamic programming over location and time).
+``chainball_dp`` solves any config exactly (finite-horizon dynamic programming over location and time);
+``policy_values`` evaluates stationary policies exactly the same way, and ``product_forward`` gives the
+forward probability of each state under independent (product) policies.
 """
 
 from __future__ import annotations
@@ -61,6 +65,9 @@ class ChainballConfig(EnvConfig):
     roles: list[int] | None = param(None, doc="source task: the target agent index of each agent; null = target")
     target_agents: int | None = param(None, ge=1, doc="source task: agents in the target team (null = n_agents)")
     overlap_states: list[int] = param([], doc="source task: states whose optimum equals the target's")
+    outside_overlap: Literal["differ", "independent", "share"] = param(
+        "differ", doc="source task, states not in overlap_states: its optimum differs from the target's, is "
+                      "drawn independently of it, or equals it")
     simplified_states: dict[int, list[int]] = param({5: [0, 2], 7: [1, 3]},
                                                     doc="target states that depend only on a pair of agents")
     simplification: Literal["paper", "reference", "none"] = param(
@@ -139,9 +146,9 @@ def chainball_tables(cfg: ChainballConfig) -> tuple[np.ndarray, np.ndarray]:
             for k, role in enumerate(roles):
                 want = int(target_opt[s, role])
                 draw = int(rng.integers(0, A))          # one draw per entry keeps the streams aligned
-                if want < 0:                            # the target lets this agent do anything here
-                    optimal[s, k] = draw
-                elif s in overlap:
+                if want < 0 or (s not in overlap and cfg.outside_overlap == "independent"):
+                    optimal[s, k] = draw                # the target lets this agent do anything here
+                elif s in overlap or cfg.outside_overlap == "share":
                     optimal[s, k] = want
                 else:                                   # must learn something new in the target
                     optimal[s, k] = [a for a in range(A) if a != want][draw % (A - 1)]
@@ -183,13 +190,13 @@ class DPResult(NamedTuple):
         return self.worst * self.n_agents
 
 
-def chainball_dp(cfg: ChainballConfig, table: np.ndarray | None = None) -> DPResult:
-    """Exact optimal and worst expected return from the spawn state (backward induction over time)."""
-    if table is None:
-        table, _ = chainball_tables(cfg)
+def _backward_induction(cfg: ChainballConfig, q_of) -> np.ndarray:
+    """Value-to-go at the kick-off after ``max_steps`` steps of backward induction, ``[...]``.
+
+    ``q_of(forward, backward)`` gives the value of each chain state 1..N (``[..., N]``) from the values of
+    landing forward (on s + 1) and of moving backward (the mean over r < s), both ``[..., N]``.
+    """
     big_n, locs = cfg.chain_length, cfg.chain_length + 2
-    flat = table.reshape(locs, -1)
-    f_hi, f_lo = flat.max(axis=1), flat.min(axis=1)
     back = back_probabilities(big_n, cfg.back_coef)
     terminal = np.zeros(locs, dtype=bool)
     terminal[list(cfg.terminal_states)] = True
@@ -198,28 +205,60 @@ def chainball_dp(cfg: ChainballConfig, table: np.ndarray | None = None) -> DPRes
     reward = np.zeros(locs)
     reward[big_n + 1], reward[0] = cfg.score_reward, cfg.concede_reward
     reward[terminal] = 0.0
+    ends = terminal | (goal & cfg.goal_ends_episode)
     chain = np.arange(1, big_n + 1)
+    value = np.zeros(locs)      # value-to-go of being at each location with the remaining steps
+    for _ in range(cfg.max_steps):
+        # value of landing on x: its reward plus what follows (nothing if the episode ends there)
+        follow = value.copy()
+        if not cfg.dead_step:
+            follow[..., goal] = value[..., cfg.spawn:cfg.spawn + 1]
+        landing = reward + np.where(ends, 0.0, follow)
+        q = q_of(landing[..., chain + 1], landing @ back[chain].T)
+        new = np.zeros(q.shape[:-1] + (locs,))
+        new[..., chain] = q
+        new[..., goal] = value[..., cfg.spawn:cfg.spawn + 1]      # the dead kick-off step
+        value = new
+    return value[..., cfg.spawn]
 
-    def solve(pick) -> float:
-        value = np.zeros(locs)          # value-to-go of being at each location with the remaining steps
-        for _ in range(cfg.max_steps):
-            # value of landing on x: its reward plus what follows (nothing if the episode ends there)
-            ends = terminal | (goal & cfg.goal_ends_episode)
-            follow = value.copy()
-            if not cfg.dead_step:
-                follow[goal] = value[cfg.spawn]
-            landing = reward + np.where(ends, 0.0, follow)
-            forward = landing[chain + 1]
-            backward = back[chain] @ landing
-            q_hi = f_hi[chain] * forward + (1 - f_hi[chain]) * backward
-            q_lo = f_lo[chain] * forward + (1 - f_lo[chain]) * backward
-            new = np.zeros(locs)
-            new[chain] = pick(q_hi, q_lo)
-            new[goal] = value[cfg.spawn]      # the dead kick-off step
-            value = new
-        return float(value[cfg.spawn])
 
-    return DPResult(solve(np.maximum), solve(np.minimum), cfg.n_agents)
+def chainball_dp(cfg: ChainballConfig, table: np.ndarray | None = None) -> DPResult:
+    """Exact optimal and worst expected return from the spawn state (backward induction over time)."""
+    if table is None:
+        table, _ = chainball_tables(cfg)
+    chain = np.arange(1, cfg.chain_length + 1)
+    flat = table.reshape(cfg.chain_length + 2, -1)
+    f_hi, f_lo = flat.max(axis=1)[chain], flat.min(axis=1)[chain]
+
+    def q(pick):
+        return lambda fw, bw: pick(f_hi * fw + (1 - f_hi) * bw, f_lo * fw + (1 - f_lo) * bw)
+    return DPResult(float(_backward_induction(cfg, q(np.maximum))), float(_backward_induction(cfg, q(np.minimum))),
+                    cfg.n_agents)
+
+
+def policy_values(cfg: ChainballConfig, forward: np.ndarray) -> np.ndarray:
+    """Exact expected return of one agent (every agent gets the common reward) of stationary policies whose
+    probability of moving forward from each location is ``forward`` ``[..., N+2]`` (entries of goal
+    locations unused): finite-horizon policy evaluation, no sampling. Returns ``[...]``."""
+    f = np.asarray(forward, np.float64)[..., 1:cfg.chain_length + 1]
+    return _backward_induction(cfg, lambda fw, bw: f * fw + (1 - f) * bw)
+
+
+def product_forward(table: np.ndarray, probs: np.ndarray) -> np.ndarray:
+    """Forward probability of every location under independent policies: ``probs`` ``[..., n, A, L]`` (agent
+    i's probability of each action at each location) against the table ``[L, A, ..., A]`` -> ``[..., L]``."""
+    n = table.ndim - 1
+    letters = "abcdefghij"[:n]
+    spec = ",".join(f"...{a}z" for a in letters) + f",z{letters}->...z"
+    return np.einsum(spec, *[probs[..., i, :, :] for i in range(n)], table, optimize=True)
+
+
+def joint_action_forward(table: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """Forward probability of one joint action per location: ``actions`` ``[..., n, L]`` -> ``[..., L]``."""
+    locs = np.arange(table.shape[0])
+    index = (np.broadcast_to(locs, actions.shape[:-2] + (table.shape[0],)),) + tuple(
+        actions[..., i, :] for i in range(table.ndim - 1))
+    return table[index]
 
 
 class ChainballState(NamedTuple):

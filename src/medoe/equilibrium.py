@@ -1,0 +1,284 @@
+"""Chainball policy analysis: the paper's equilibrium table (Table 1) and exact returns of tabular policies.
+
+``medoe analyse equilibrium RUN_DIR [--eps 0.05]``. A Chainball state is a stage game whose common payoff is
+the forward probability ``F[s, a1..an]`` (reference spec §8.2). For each run of a population and each chain
+state, the run's *most likely joint action* takes every agent's most likely action (the first on a tie, as
+``argmax`` does: a state an agent never saw keeps equal logits and so reads as action 0). It is
+
+* **sub-optimal** when its forward probability is below the state's maximum;
+* a **Nash equilibrium** when no agent can raise the forward probability by changing its own action alone,
+  and an **epsilon-Nash equilibrium** when none can raise it by more than ``eps`` (in forward probability).
+
+A sub-optimal equilibrium of a common-payoff game is Pareto-dominated by the optimal joint action (itself an
+equilibrium), so these are the paper's "PD NE" and "PD eps-NE" rows: the percentages of the *sub-optimal*
+runs whose joint action is an (eps-)equilibrium ("-" where no run is sub-optimal).
+
+Beside it, every run's **exact** expected return: the finite-horizon policy evaluation of its final policy on
+the table (``chainball.policy_values``), no sampling, at its own evaluation temperature, at one common
+temperature for every arm (T = 1 on the logits, the authors' evaluation), and greedily; normalised by the
+task's exact optimum and worst case. Where the run directory holds snapshots (``checkpoint.snapshots``), the
+same exact returns over training, and the steps at which each arm's mean reaches 0.9.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .config import ConfigError
+from .io import read_tree, write_json, write_text
+from .stats import mean_ci95
+
+#: Paper Table 1 (Naive STC, 48 runs): % of runs whose most likely joint action is sub-optimal, per state 1..11,
+#: and of those the % that are Pareto-dominated (eps-)Nash equilibria (None: no sub-optimal run).
+PAPER_TABLE1 = {
+    "suboptimal": [90, 63, 54, 38, 2, 0, 2, 6, 4, 23, 54],
+    "pd_ne": [7, 3, 38, 27, 0, None, 0, 0, 50, 91, 58],
+    "pd_eps_ne": [23, 3, 38, 56, 0, None, 0, 67, 50, 91, 81],
+}
+ROW_TITLES = {"suboptimal": "Sub-optimal", "pd_ne": "PD NE", "pd_eps_ne": "PD eps-NE"}
+LEVEL = 0.9
+
+
+def softmax_probs(logits: np.ndarray, temperature) -> np.ndarray:
+    """Action probabilities of tabular logits ``[..., A, L]`` at ``temperature`` (scalar or ``[...]``)."""
+    t = np.asarray(temperature, np.float64)
+    z = np.asarray(logits, np.float64) / t.reshape(t.shape + (1, 1))
+    z = z - z.max(axis=-2, keepdims=True)
+    e = np.exp(z)
+    return e / e.sum(axis=-2, keepdims=True)
+
+
+def most_likely_actions(logits: np.ndarray) -> np.ndarray:
+    """Each agent's most likely action per location, ``[..., n, A, L]`` -> ``[..., n, L]`` (first on ties)."""
+    return np.argmax(logits, axis=-2)
+
+
+def stage_game(table: np.ndarray, joint: np.ndarray, eps: float, tol: float = 1e-9) -> dict:
+    """Per run and location (``joint`` ``[R, n, L]``): sub-optimal, Nash, eps-Nash (bool ``[R, L]``) and the
+    best unilateral gain in forward probability (``[R, L]``)."""
+    from .envs.chainball import joint_action_forward
+    n = joint.shape[-2]
+    value = joint_action_forward(table, joint)                          # [R, L]
+    best = table.reshape(table.shape[0], -1).max(axis=1)                 # [L]
+    gain = np.zeros_like(value)
+    for i in range(n):
+        for a in range(table.shape[1]):
+            other = joint.copy()
+            other[..., i, :] = a
+            gain = np.maximum(gain, joint_action_forward(table, other) - value)
+    return {"suboptimal": value < best - tol, "nash": gain <= tol, "eps_nash": gain <= eps + tol, "gain": gain,
+            "forward": value}
+
+
+def table1_rows(game: dict, runs: np.ndarray, states: range) -> dict:
+    """The three Table 1 rows (percentages per state) over the runs selected by the boolean mask ``runs``."""
+    sub = game["suboptimal"][runs]
+    rows = {"suboptimal": [], "pd_ne": [], "pd_eps_ne": [], "n_suboptimal": []}
+    for s in states:
+        k = int(sub[:, s].sum())
+        rows["n_suboptimal"].append(k)
+        rows["suboptimal"].append(100.0 * k / max(int(runs.sum()), 1))
+        for key, flag in (("pd_ne", "nash"), ("pd_eps_ne", "eps_nash")):
+            rows[key].append(None if k == 0 else 100.0 * int((sub[:, s] & game[flag][runs][:, s]).sum()) / k)
+    return rows
+
+
+def row_distance(ours: list, paper: list) -> float | None:
+    """Mean absolute difference in percentage points over the states where both rows have a value."""
+    pairs = [(a, b) for a, b in zip(ours, paper) if a is not None and b is not None]
+    return float(np.mean([abs(a - b) for a, b in pairs])) if pairs else None
+
+
+def noise_floor(percent: list, n_runs: int, n_paper: int = 48, draws: int = 4000, seed: int = 0) -> float:
+    """Expected ``row_distance`` between two independent samples of ``n_runs`` and ``n_paper`` runs drawn from
+    the same per-state probabilities ``percent``: the distance a perfect reconstruction would still show."""
+    rng = np.random.default_rng(seed)
+    p = np.clip(np.asarray(percent, np.float64) / 100.0, 0.0, 1.0)
+    a = rng.binomial(n_runs, p, size=(draws, p.size)) / n_runs
+    b = rng.binomial(n_paper, p, size=(draws, p.size)) / n_paper
+    return float(100.0 * np.abs(a - b).mean())
+
+
+# ---- a population on disk --------------------------------------------------------------------------------------
+class TabularPopulation:
+    """A Chainball population's runs read back from its run directory: its config, environment, labels and
+    evaluation temperatures, and its actor logits at the final checkpoint or at any snapshot."""
+
+    def __init__(self, run_dir: str | Path):
+        from .envs.chainball import Chainball
+        from .runner import build_env, load_config
+        self.dir = Path(run_dir)
+        if not (self.dir / "population.json").is_file():
+            raise ConfigError(f"{self.dir}: no population.json; expected a run directory written by 'medoe train' "
+                              f"or a curriculum stage")
+        self.cfg = load_config(self.dir / "config.yaml")
+        self.env = build_env(self.cfg)
+        if not isinstance(self.env, Chainball):
+            raise ConfigError(f"{self.dir}: env {self.cfg.env.id!r} is not a Chainball task; the equilibrium "
+                              f"analysis needs Chainball's forward table")
+        if getattr(self.cfg.algo, "actor", None) is None or self.cfg.algo.actor.kind != "tabular":
+            raise ConfigError(f"{self.dir}: algo {self.cfg.algo.name!r} has no tabular actor; the analysis reads "
+                              f"actor tables")
+        info = json.loads((self.dir / "population.json").read_text())
+        self.runs = info["runs"]
+        self.steps_per_update = info["steps_per_update"]
+        self.labels = [r.get("labels", {}).get("arm", self.cfg.name) for r in self.runs]
+        self.update, state = self._final_state()
+        self.modulated = "doe" in state.get("frozen", {})
+        self.final_logits = state["params"]["actor"]["w"][:len(self.runs)]
+        self.eval_temperature = self._eval_temperatures()
+        lo, hi = self.env.return_bounds()
+        self.bounds = (lo, hi)
+
+    def _final_state(self):
+        from .runner import load_checkpoint
+        update, tree = load_checkpoint(self.dir)
+        return update, tree["state"]
+
+    def _eval_temperatures(self) -> np.ndarray:
+        """Each run's evaluation temperature, as the runner evaluates it (nan: greedy)."""
+        from .algos.ppo import PPO, Hyper
+        if self.cfg.eval.greedy:
+            return np.full(len(self.runs), np.nan)
+        if self.cfg.eval.temperature is not None:
+            return np.full(len(self.runs), float(self.cfg.eval.temperature))
+        algo = PPO(self.cfg.algo, self.env, doe="table" if self.modulated else None)
+        return np.array([float(algo.policy_temperature(Hyper.from_config(self.cfg.algo, **r["hyper"])))
+                         for r in self.runs])
+
+    def snapshots(self) -> list[tuple[int, np.ndarray]]:
+        """(step, actor logits ``[R, n, A, L]``) of every snapshot, in step order."""
+        out = []
+        for path in sorted((self.dir / "snapshots").glob("update-*.npz")):
+            tree, meta = read_tree(path)
+            out.append((int(meta["step"]), tree["actor"]["w"][:len(self.runs)]))
+        return out
+
+    def normalise(self, team_return):
+        lo, hi = self.bounds
+        return (np.asarray(team_return) - lo) / (hi - lo)
+
+    def exact_returns(self, logits: np.ndarray) -> dict:
+        """Normalised exact expected returns ``[R]`` of the runs' policies with these logits: at each run's
+        evaluation temperature (``own``), at T = 1 (``t1``), and greedily (``greedy``)."""
+        from .envs.chainball import joint_action_forward, policy_values, product_forward
+        env, n = self.env, self.env.n_agents
+        team = lambda forward: n * policy_values(env.cfg, forward)
+        greedy = self.normalise(team(joint_action_forward(env.table, most_likely_actions(logits))))
+        t1 = self.normalise(team(product_forward(env.table, softmax_probs(logits, 1.0))))
+        own_t = np.where(np.isnan(self.eval_temperature), 1.0, self.eval_temperature)
+        own = self.normalise(team(product_forward(env.table, softmax_probs(logits, own_t[:, None]))))
+        own = np.where(np.isnan(self.eval_temperature), greedy, own)
+        return {"own": own, "t1": t1, "greedy": greedy}
+
+
+def _summarise(values: np.ndarray) -> dict:
+    m, ci = mean_ci95(values)
+    return {"mean": float(m), "ci95": float(ci)}
+
+
+def analyse(run_dir: str | Path, eps: float = 0.05) -> dict:
+    """The equilibrium table and exact returns, per arm, of one Chainball population; writes
+    ``equilibrium.json`` and ``equilibrium.md`` into the run directory and returns the JSON's content."""
+    pop = TabularPopulation(run_dir)
+    chain = pop.env.cfg.chain_length
+    states = range(1, chain + 1)
+    game = stage_game(pop.env.table, most_likely_actions(pop.final_logits), eps)
+    exact = pop.exact_returns(pop.final_logits)
+    labels = np.array(pop.labels)
+    # the paper's rows are of the 4-agent Chainball-11 target
+    paper = PAPER_TABLE1 if pop.env.cfg.roles is None and chain == len(PAPER_TABLE1["suboptimal"]) else None
+    snaps = pop.snapshots()
+    curves = [(step, pop.exact_returns(logits)) for step, logits in snaps]
+    arms = {}
+    for arm in dict.fromkeys(pop.labels):
+        mask = labels == arm
+        rows = table1_rows(game, mask, states)
+        entry = {"runs": int(mask.sum()), "table1": rows,
+                 "eval_temperature": sorted({("greedy" if math.isnan(t) else float(t))
+                                             for t in pop.eval_temperature[mask]}, key=str),
+                 "exact": {k: _summarise(v[mask]) for k, v in exact.items()},
+                 "exact_per_run": {k: [float(x) for x in v[mask]] for k, v in exact.items()},
+                 "distance_to_paper": ({k: row_distance(rows[k], paper[k]) for k in paper} if paper else None)}
+        if curves:
+            steps = [s for s, _ in curves]
+            entry["exact_curve"] = {"steps": steps}
+            for k in ("own", "t1", "greedy"):
+                mean = [float(c[k][mask].mean()) for _, c in curves]
+                hit = [s for s, m in zip(steps, mean) if m >= LEVEL]
+                entry["exact_curve"][k] = mean
+                entry["exact_curve"][f"steps_to_{LEVEL}_{k}"] = hit[0] if hit else None
+        arms[arm] = entry
+    result = {"run_dir": str(pop.dir), "env": pop.cfg.env.id, "table_seed": getattr(pop.env.cfg, "table_seed", None),
+              "eps": eps, "update": pop.update, "step": pop.update * pop.steps_per_update,
+              "states": list(states), "paper": paper, "arms": arms,
+              "per_run": [{"name": r["name"], "arm": a, "most_likely": most_likely_actions(pop.final_logits)[i].T[
+                  1:chain + 1].tolist(), **{f"exact_{k}": float(v[i]) for k, v in exact.items()}}
+                          for i, (r, a) in enumerate(zip(pop.runs, pop.labels))]}
+    write_json(pop.dir / "equilibrium.json", result)
+    write_text(pop.dir / "equilibrium.md", markdown(result))
+    return result
+
+
+def _cell(v) -> str:
+    return "-" if v is None else f"{v:.0f}"
+
+
+def markdown(result: dict) -> str:
+    """The analysis as Markdown: per arm the three Table 1 rows beside the paper's, and the exact returns."""
+    states, paper = result["states"], result["paper"]
+    head = ("| row | " + " | ".join(str(s) for s in states) + (" | distance |" if paper else " |") + "\n|---|"
+            + "---:|" * (len(states) + bool(paper)))
+    lines = [f"# Chainball equilibrium analysis: {result['env']} (table seed {result['table_seed']})", "",
+             f"{result['run_dir']}, final policies at step {result['step']:,}; eps = {result['eps']} (forward "
+             f"probability). Percent of runs whose most likely joint action is sub-optimal, and of those the percent "
+             f"that are Pareto-dominated Nash / eps-Nash equilibria."
+             + (" Distance: mean absolute difference to the paper's row (Naive STC, 48 runs) in percentage points."
+                if paper else ""), ""]
+    for arm, e in result["arms"].items():
+        lines += [f"## {arm} ({e['runs']} runs; evaluated at T = "
+                  f"{', '.join(str(t) for t in e['eval_temperature'])})", "", head]
+        for key, title in ROW_TITLES.items():
+            ours = " | ".join(_cell(v) for v in e["table1"][key])
+            if not paper:
+                lines.append(f"| {title} | {ours} |")
+                continue
+            lines.append(f"| {title} (ours) | {ours} | {_cell(e['distance_to_paper'][key])} |")
+            lines.append(f"| {title} (paper) | " + " | ".join(_cell(v) for v in paper[key]) + " | |")
+        ex = e["exact"]
+        lines += ["", "Exact expected normalised return of the final policies (mean ± 95% CI over runs): "
+                  f"at the arm's evaluation temperature {ex['own']['mean']:.3f} ± {ex['own']['ci95']:.3f}; "
+                  f"at T = 1 {ex['t1']['mean']:.3f} ± {ex['t1']['ci95']:.3f}; "
+                  f"greedy {ex['greedy']['mean']:.3f} ± {ex['greedy']['ci95']:.3f}."]
+        if "exact_curve" in e:
+            c = e["exact_curve"]
+            reach = lambda k: f"{c[f'steps_to_{LEVEL}_{k}']:,}" if c[f"steps_to_{LEVEL}_{k}"] is not None else "never"
+            lines.append(f"Steps at which the exact mean first reaches {LEVEL} (fine-tuning steps, from snapshots): "
+                         f"own temperature {reach('own')}, T = 1 {reach('t1')}, greedy {reach('greedy')}.")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def analyse_any(path: str | Path, eps: float = 0.05) -> list[dict]:
+    """``analyse`` a population directory, or every tabular Chainball population of a curriculum's results
+    directory (the one holding ``curriculum.json``)."""
+    path = Path(path)
+    if (path / "population.json").is_file():
+        return [analyse(path, eps)]
+    record = path / "curriculum.json"
+    if not record.is_file():
+        raise ConfigError(f"{path}: neither a run directory (population.json) nor a curriculum's results "
+                          f"(curriculum.json)")
+    rec = json.loads(record.read_text())
+    dirs = [rec["finetune"]["dir"]] + [b["dir"] for b in rec.get("baselines", [])]
+    out = []
+    for d in dirs:
+        try:
+            out.append(analyse(d, eps))
+        except ConfigError as err:      # e.g. QMIX baselines: no actor tables
+            print(f"skipped {d}: {err}")
+    return out
