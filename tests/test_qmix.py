@@ -168,3 +168,30 @@ def test_qmix_populations_are_deterministic_and_resumable(tmp_path):
     assert [r["eval/normalised_return"] for r in resumed["per_run"]] == \
         [r["eval/normalised_return"] for r in sa["per_run"]]
     assert (a / "run-003" / "metrics.jsonl").read_bytes() == (b / "run-003" / "metrics.jsonl").read_bytes()
+
+
+def test_joint_table_loss_equals_the_per_sample_loss():
+    """On Chainball (every agent observes the state) Q_tot per (state, joint action) gives the per-sample loss
+    and gradients, on a real ring after a few updates."""
+    env = make_env(env_config("chainball-11"))
+    cfgs = [small_qmix(n_envs=4, batch_episodes=8, buffer_episodes=40, joint_table=j) for j in (True, False)]
+    fast, slow = QMIX(cfgs[0], env), QMIX(cfgs[1], env)
+    assert fast.joint_cells and not slow.joint_cells
+    hp = Hyper.from_config(cfgs[0])
+    state = fast.init(jax.random.PRNGKey(3))
+    step = jax.jit(fast.train_step)
+    for _ in range(4):
+        state, _ = step(state, hp)
+    target = jax.tree_util.tree_map(lambda x: x * 0.9, state.params)      # targets that differ from the online nets
+    idx = _sample_without_replacement(jax.random.PRNGKey(5), state.ring_count, 40, 8)
+    batch = jax.tree_util.tree_map(lambda x: x[idx], state.ring)
+    reward = batch.reward - 0.1
+    for double_q in (True, False):
+        f, s = (QMIX(QMIXConfig(**{**c.__dict__, "double_q": double_q}), env) for c in cfgs)
+        (lf, sf), gf = jax.value_and_grad(f.loss, has_aux=True)(state.params, target, batch, reward, hp)
+        (ls, ss), gs = jax.value_and_grad(s.loss, has_aux=True)(state.params, target, batch, reward, hp)
+        np.testing.assert_allclose(lf, ls, rtol=1e-5)
+        for k in sf:
+            np.testing.assert_allclose(sf[k], ss[k], rtol=1e-5, atol=1e-6)
+        for a, b in zip(jax.tree_util.tree_leaves(gf), jax.tree_util.tree_leaves(gs)):
+            np.testing.assert_allclose(a, b, rtol=2e-4, atol=1e-6)

@@ -29,8 +29,12 @@ compiled program.
 Per update: ``n_steps`` steps of ``n_envs`` environments, then ``train_steps`` gradient steps once the ring
 holds a batch. With one-hot observations (Chainball) an MLP sees only ``obs_dim`` distinct inputs per agent,
 so Q-values are computed once per distinct input -- a table [n, obs_dim, A] -- and gathered per sample; the
-mixer's hypernetworks likewise on a one-hot state. This is the same network and the same loss (only the
-order of summation in the gradient differs), at a small fraction of the arithmetic.
+mixer's hypernetworks likewise on a one-hot state. Where moreover every agent observes the state itself
+(``env.obs_is_state``, Chainball: 13 locations) the chosen Q-values, and so Q_tot, depend only on (state, joint
+action): the loss computes Q_tot once for each of the S x A^n pairs (``joint_table``; 13 x 256 on Chainball)
+and the targets once per state, and gathers one number per sample, instead of mixing every sample of the
+batch. Both are the same network and the same loss (only the order of summation in the gradient differs),
+at a small fraction of the arithmetic; ``joint_table: false`` keeps the per-sample form (a test compares).
 """
 
 from __future__ import annotations
@@ -78,6 +82,8 @@ class QMIXConfig:
     double_q: bool = param(True, doc="target actions from the online networks (double Q-learning)")
     standardise_rewards: bool = param(True, doc="standardise rewards by their running mean and std")
     max_grad_norm: float | None = param(10.0, gt=0, doc="clip the global gradient norm (null = off)")
+    joint_table: bool = param(True, doc="where every agent observes the one-hot state, compute Q_tot once per "
+                                        "(state, joint action) rather than per sample (the same loss)")
 
     def validate(self, path: str) -> None:
         if self.agent.kind != "mlp":
@@ -143,6 +149,10 @@ class QMIXState(NamedTuple):
     grad_steps: jax.Array   # [] gradient steps done
 
 
+#: above this many (state, joint action) cells the per-sample loss is used
+_MAX_JOINT_CELLS = 1 << 16
+
+
 def _index_dtype(size: int):
     return jnp.uint8 if size <= 256 else jnp.int32
 
@@ -178,6 +188,24 @@ class Mixer:
                 "v": self.nets["v"].apply(params["v"], state)[..., 0]}
 
     @staticmethod
+    def mix_joint(weights: dict, q: jax.Array) -> jax.Array:
+        """Q_tot [S, A^n] of every joint action in every state, from per-state weights (``weights`` leaves
+        [S, ...]) and every agent's Q-values in every state ``q`` [n, S, A]. The first layer's input of a joint
+        action is a sum of one term per agent, so it is a broadcast sum of [S, A, e] tables, one per agent:
+        no gather of per-cell Q-values and no matrix product with an inner dimension of n."""
+        n, S, A = q.shape
+        per_agent = q[..., None] * jnp.moveaxis(weights["w1"], 1, 0)[:, :, None, :]      # [n, S, A, embed]
+        embed = per_agent.shape[-1]
+        hidden = weights["b1"].reshape((S,) + (1,) * n + (embed,))
+        for i in range(n):
+            shape = [S] + [1] * n + [embed]
+            shape[1 + i] = A
+            hidden = hidden + per_agent[i].reshape(shape)
+        hidden = jax.nn.elu(hidden)                                                        # [S, A, ..., A, embed]
+        out = jnp.sum(hidden * weights["w2"].reshape((S,) + (1,) * n + (embed,)), axis=-1)
+        return (out + weights["v"].reshape((S,) + (1,) * n)).reshape(S, A ** n)
+
+    @staticmethod
     def mix(weights: dict, q: jax.Array) -> jax.Array:
         """Q_tot [...] of the agents' chosen Q-values ``q`` [..., n]."""
         # a sum of n products, not a batched [1, n] x [n, embed] matrix product (XLA's CPU loops over those)
@@ -199,6 +227,9 @@ class QMIX:
         self.n_steps = cfg.n_steps or env.max_steps
         self.steps_per_update = cfg.n_envs * self.n_steps
         self.optimizer = adam(eps=cfg.adam_eps)
+        #: Q_tot as a table over (state, joint action), see the module's docstring
+        self.joint_cells = (cfg.joint_table and env.one_hot_obs and env.one_hot_state and env.obs_is_state and
+                            env.state_dim * env.n_actions ** env.n_agents <= _MAX_JOINT_CELLS)
         # the Trainer's interface (shared with PPO)
         self.Hyper, self.hyper_paths = Hyper, HYPER_PATHS
         self.matmul_free = False
@@ -351,6 +382,39 @@ class QMIX:
     # ---- loss -------------------------------------------------------------------------------------------------
     def loss(self, params, target, batch: Episodes, reward, hp: Hyper):
         """Mean squared TD error over the filled steps of ``batch`` [B, ...] with team rewards ``reward``."""
+        if self.joint_cells:
+            q_tot, q_tot_next = self._joint_q_tot(params, target, batch)
+        else:
+            q_tot, q_tot_next = self._sample_q_tot(params, target, batch)
+        y = reward + hp.gamma * (1.0 - batch.terminated.astype(jnp.float32)) * q_tot_next
+        mask = batch.filled.astype(jnp.float32)
+        td = (q_tot - jax.lax.stop_gradient(y)) * mask
+        n_filled = jnp.maximum(mask.sum(), 1.0)
+        loss = jnp.sum(td * td) * inverse(n_filled)
+        return loss, {"loss": loss, "q_taken": jnp.sum(q_tot * mask) * inverse(n_filled),
+                      "td_abs": jnp.sum(jnp.abs(td)) * inverse(n_filled)}
+
+    def _joint_q_tot(self, params, target, batch: Episodes):
+        """(Q_tot of the taken joint actions [B, T], target Q_tot of the next states [B, T]) where every agent
+        observes the one-hot state: Q_tot over every (state, joint action) and the target per state, gathered."""
+        n, A, S = self.n_agents, self.n_actions, self.env.state_dim
+        eye = jnp.eye(S, dtype=jnp.float32)
+        q = self.q_table(params["actor"])                                                # [n, S, A]
+        q_tot_table = self.mixer.mix_joint(self.mixer.weights(params["mixer"], eye), q)  # [S, A^n]
+        q_target = self.q_table(target["actor"])                                         # [n, S, A]
+        if self.cfg.double_q:
+            next_action = jnp.argmax(jax.lax.stop_gradient(q), axis=-1)                  # [n, S]
+            q_next = jnp.take_along_axis(q_target, next_action[..., None], axis=-1)[..., 0]
+        else:
+            q_next = q_target.max(axis=-1)
+        next_table = self.mixer.mix(self.mixer.weights(target["mixer"], eye), q_next.T)  # [S]
+        strides = A ** jnp.arange(n - 1, -1, -1, dtype=jnp.int32)
+        cell = jnp.sum(batch.action.astype(jnp.int32) * strides, axis=-1)                # [B, T]
+        state = batch.state.astype(jnp.int32)
+        return q_tot_table[state[:, :-1], cell], next_table[state[:, 1:]]
+
+    def _sample_q_tot(self, params, target, batch: Episodes):
+        """The same two quantities, mixing every sample of the batch."""
         q = self.q_values(params["actor"], batch.obs)                                    # [B, T+1, n, A]
         action = batch.action.astype(jnp.int32)
         q_taken = jnp.take_along_axis(q[:, :-1], action[..., None], axis=-1)[..., 0]     # [B, T, n]
@@ -361,14 +425,7 @@ class QMIX:
         else:
             q_next = q_next_target.max(axis=-1)
         q_tot = self.q_total(params["mixer"], q_taken, batch.state[:, :-1])              # [B, T]
-        q_tot_next = self.q_total(target["mixer"], q_next, batch.state[:, 1:])
-        y = reward + hp.gamma * (1.0 - batch.terminated.astype(jnp.float32)) * q_tot_next
-        mask = batch.filled.astype(jnp.float32)
-        td = (q_tot - jax.lax.stop_gradient(y)) * mask
-        n_filled = jnp.maximum(mask.sum(), 1.0)
-        loss = jnp.sum(td * td) * inverse(n_filled)
-        return loss, {"loss": loss, "q_taken": jnp.sum(q_tot * mask) * inverse(n_filled),
-                      "td_abs": jnp.sum(jnp.abs(td)) * inverse(n_filled)}
+        return q_tot, self.q_total(target["mixer"], q_next, batch.state[:, 1:])
 
     # ---- update -----------------------------------------------------------------------------------------------
     def standardise(self, stats: RewardStats, reward, mask):

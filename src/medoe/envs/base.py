@@ -44,6 +44,8 @@ class JaxEnv:
     one_hot_obs: bool = False
     #: the global state is a one-hot vector (so a tabular centralised critic applies)
     one_hot_state: bool = False
+    #: every agent observes exactly the global state (one-hot: the same index), e.g. Chainball
+    obs_is_state: bool = False
     #: reset draws random numbers (if not, auto-reset needs no key of its own)
     random_reset: bool = True
     obs_low: float = -jnp.inf

@@ -267,7 +267,7 @@ class ChainballState(NamedTuple):
 
 
 class Chainball(JaxEnv):
-    one_hot_obs = one_hot_state = True
+    one_hot_obs = one_hot_state = obs_is_state = True
     random_reset = False
     obs_low, obs_high = 0.0, 1.0
 
