@@ -75,6 +75,26 @@ def test_curriculum_runs_every_stage(done):
     assert [r["hyper"]["kl_coef"] for r in pop["runs"] if r["labels"]["arm"] == "naive"] == [0.0] * 4
 
 
+def test_equilibrium_analysis_of_a_curriculum(done, capsys):
+    """`medoe analyse equilibrium` on a curriculum's results: every tabular population, per arm, with the
+    evaluation temperature each arm is evaluated at and exact curves from the snapshots."""
+    folder, _, record = done
+    assert main(["analyse", "equilibrium", str(folder / "runs" / "tiny")]) == 0
+    out = capsys.readouterr().out
+    assert "## medoe (4 runs; evaluated at T = 0.5)" in out and "## naive (4 runs; evaluated at T = 1.0)" in out
+    assert "Sub-optimal (paper) | 90 | 63" in out
+    eq = json.loads((Path(record["finetune"]["dir"]) / "equilibrium.json").read_text())
+    for arm, e in eq["arms"].items():
+        assert e["runs"] == 4 and len(e["table1"]["suboptimal"]) == 11
+        assert all(0.0 <= v <= 1.0 for v in e["exact_per_run"]["t1"])
+        assert e["exact_curve"]["steps"] == [0, 12000, 24000, 36000, 48000]
+    # MEDoE learns and is evaluated at T_base = 0.5: its own-temperature return differs from its T = 1 one
+    assert eq["arms"]["medoe"]["exact"]["own"] != eq["arms"]["medoe"]["exact"]["t1"]
+    assert eq["arms"]["naive"]["exact"]["own"] == eq["arms"]["naive"]["exact"]["t1"]
+    baseline = Path(record["baselines"][0]["dir"]) / "equilibrium.json"
+    assert json.loads(baseline.read_text())["arms"]["tiny-ippo"]["runs"] == 2
+
+
 def test_rerun_skips_every_stage(done):
     folder, path, record = done
     lines = []
@@ -212,11 +232,19 @@ def test_arms_and_reference_profile(tmp_path):
     assert (cfg.classifier.split, cfg.classifier.max_epochs, cfg.classifier.validation_fraction) == \
         ("reference", 1, 0.1)
     task = Curriculum(cfg, base).task_config(str(CB / "finetune.yaml"), [], "finetune", "x")
-    assert task.algo.reference_gae_leak and task.algo.experience.mode == "first"
+    assert task.algo.reference_gae_leak
     assert task.algo.medoe.behaviour_temperature == "reference_linear" and task.algo.medoe.policy_temperature == "one"
-    scratch = Curriculum(cfg, base).task_config(str(CB / "ippo.yaml"), [], "baselines[0]", "x", scratch=True)
+    task = Curriculum(cfg, base).task_config(str(CB / "finetune.yaml"), [], "finetune", "x")
+    assert task.algo.experience.mode == "reservoir"                # buffers are filled by the source stages
+    source = Curriculum(cfg, base).task_config(str(CB / "att.yaml"), [], "sources[1]", "x", ("source",))
+    assert source.algo.experience.mode == "first" and source.algo.reference_gae_leak
+    assert source.algo.medoe.policy_temperature == "base"          # MEDoE's switches concern fine-tuning
+    cur = Curriculum(cfg, base)
+    scratch = cur.task_config(str(CB / "ippo.yaml"), [], "baselines[0]", "x", ("scratch",))
     assert (scratch.algo.n_epochs, scratch.algo.gae_lambda) == (1, 1.0)                    # reference C1
-    qmix = Curriculum(cfg, base).task_config(str(CB / "qmix.yaml"), [], "baselines[1]", "x", scratch=True)
+    mappo = cur.task_config(str(CB / "mappo.yaml"), [], "baselines[1]", "x", ("scratch",))
+    assert mappo.algo.n_epochs == 32 and mappo.algo.reference_gae_leak
+    qmix = cur.task_config(str(CB / "qmix.yaml"), [], "baselines[2]", "x", ("scratch",))
     assert qmix.algo.name == "qmix"                                 # PPO switches leave other algorithms alone
     # one switch at a time
     one = write_curriculum(tmp_path, switches=["gae_leak"], classifier={"batch_size": 256})

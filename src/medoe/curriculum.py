@@ -156,14 +156,15 @@ REFERENCE_SWITCHES = {
     "classifier_split": "DoE classifiers trained one pass on a 10% split (C3, C4)",
     "scratch_ippo_c1": "tabular IPPO from scratch trains with 1 epoch and lambda 1 (C1)",
 }
-#: What a switch sets in the task config of every PPO stage.
+#: What a switch sets in the task configs of the PPO stages it concerns: stages that train source teams (and
+#: fill their experience buffers), fine-tuning stages, from-scratch baselines (tabular IPPO only for C1).
 SWITCH_TASK_OVERRIDES = {
-    "gae_leak": ["algo.reference_gae_leak=true"],
-    "first_n_buffer": ["algo.experience.mode=first"],
-    "linear_behaviour_t": ["algo.medoe.behaviour_temperature=reference_linear"],
-    "policy_t1": ["algo.medoe.policy_temperature=one"],
+    "gae_leak": ({"source", "finetune", "scratch"}, ["algo.reference_gae_leak=true"]),
+    "first_n_buffer": ({"source"}, ["algo.experience.mode=first"]),
+    "linear_behaviour_t": ({"finetune"}, ["algo.medoe.behaviour_temperature=reference_linear"]),
+    "policy_t1": ({"finetune"}, ["algo.medoe.policy_temperature=one"]),
+    "scratch_ippo_c1": ({"scratch-tabular-ippo"}, ["algo.n_epochs=1", "algo.gae_lambda=1.0"]),
 }
-SCRATCH_IPPO_C1 = ["algo.n_epochs=1", "algo.gae_lambda=1.0"]
 REFERENCE_CLASSIFIER = {"split": "reference", "validation_fraction": 0.1, "max_epochs": 1}
 REFERENCE_MEDOE_CLIP = 1.0
 
@@ -245,9 +246,9 @@ class Curriculum:
         self.record: dict = {"name": cfg.name, "profile": cfg.profile, "switches": self.switches, "stages": []}
 
     # ---- configs --------------------------------------------------------------------------------------------
-    def task_config(self, task: str, overrides: list[str], where: str, name: str, scratch: bool = False) -> TrainConfig:
-        """A stage's task config: the file, the reference switches (PPO stages), the curriculum's task_overrides,
-        the stage's own overrides. ``scratch``: a from-scratch baseline (where scratch_ippo_c1 applies)."""
+    def task_config(self, task: str, overrides: list[str], where: str, name: str, kinds=("finetune",)) -> TrainConfig:
+        """A stage's task config: the file, the reference switches that concern the stage's ``kinds`` (source,
+        finetune, scratch; PPO stages only), the curriculum's task_overrides, the stage's own overrides."""
         path = (self.base / task) if not Path(task).is_absolute() else Path(task)
         if not path.is_file():
             raise ConfigError(f"{where}.task: {str(path)!r} does not exist")
@@ -255,9 +256,11 @@ class Curriculum:
         cfg = load_config(path, extra)
         if not isinstance(cfg.algo, PPOConfig) or not self.switches:
             return cfg
-        switched = [o for s in self.switches for o in SWITCH_TASK_OVERRIDES.get(s, [])]
-        if scratch and "scratch_ippo_c1" in self.switches and cfg.algo.name == "ippo" and cfg.algo.actor.kind == "tabular":
-            switched += SCRATCH_IPPO_C1
+        kinds = set(kinds)
+        if "scratch" in kinds and cfg.algo.name == "ippo" and cfg.algo.actor.kind == "tabular":
+            kinds.add("scratch-tabular-ippo")
+        switched = [o for s in self.switches if s in SWITCH_TASK_OVERRIDES and SWITCH_TASK_OVERRIDES[s][0] & kinds
+                    for o in SWITCH_TASK_OVERRIDES[s][1]]
         return load_config(path, [*switched, *extra])
 
     # ---- stages ---------------------------------------------------------------------------------------------
@@ -288,7 +291,8 @@ class Curriculum:
 
     def stage(self, stage: StageConfig, where: str, parent_agents: list[str]) -> tuple[list[TeamRef], int]:
         """Train (or find) a source stage's teams. Returns (teams, N_tot of one team)."""
-        cfg = self.task_config(stage.task, stage.overrides, where, stage.name)
+        kinds = ("source", "finetune") if stage.sources else ("source",)
+        cfg = self.task_config(stage.task, stage.overrides, where, stage.name, kinds)
         from .runner import build_env
         env = build_env(cfg)
         used = [a for a in stage.team if a is not None]
@@ -469,7 +473,7 @@ class Curriculum:
 
     # ---- baselines ------------------------------------------------------------------------------------------
     def baseline(self, b: BaselineConfig, i: int) -> dict:
-        cfg = self.task_config(b.task, b.overrides, f"baselines[{i}]", f"{self.cfg.name}-{b.name}", scratch=True)
+        cfg = self.task_config(b.task, b.overrides, f"baselines[{i}]", f"{self.cfg.name}-{b.name}", ("scratch",))
         cfg = dataclasses.replace(cfg, seeds=b.seeds, seed=b.seed)
         h = config_hash({"task": task_hash(cfg), "seeds": b.seeds, "seed": b.seed, "sweep": cfg.sweep})[:8]
         out = self.out / f"baseline-{b.name}-{h}"

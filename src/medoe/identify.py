@@ -290,6 +290,10 @@ def _ci(values) -> dict:
     return {"mean": float(m), "ci95": float(ci), "n": len(values)}
 
 
+def _num(v) -> str:
+    return "-" if v is None else f"{v:.0f}"
+
+
 def markdown(result: dict) -> str:
     spec = result["spec"]
     rec = spec["recorded_zoo_returns"]
@@ -299,7 +303,8 @@ def markdown(result: dict) -> str:
              f"{spec['finetune_seeds']} seed(s) per arm. (a): exact final drill team returns, Welch's t against the "
              f"recorded (Att mean {np.mean(rec['att']):.2f}, Def mean {np.mean(rec['def']):.2f}); (b): Table 1 "
              f"sub-optimal row, mean |ours - paper| in points over states 1-11 (noise floor: what two samples of the "
-             f"same policies differ by); (c): the fitting arm's exact final normalised return against the best "
+             f"same policies differ by; the PD NE / eps-NE rows' distances are shown for the fitting arm, not ranked "
+             f"on: they are percentages of the few sub-optimal runs of a state); (c): the fitting arm's exact final normalised return against the best "
              f"from-scratch baseline and {spec['short_of']}. Ranked: (a) and (c) consistent first, then by (b).", ""]
     for profile, r in result["ranking"].items():
         sc = ", ".join(f"{k} {v['mean']:.3f} ± {v['ci95']:.3f}" for k, v in r["scratch"].items())
@@ -307,7 +312,7 @@ def markdown(result: dict) -> str:
                   f"row fits better: " + ", ".join(f"{k} in {v} candidates" for k, v in r["fit_arm_votes"].items())
                   + ".", "",
                   "| rank | candidate | Att return (t) | Def return (t) | (a) | (b) naive | (b) bp | floor | fit | "
-                  "(c) final | (c) |", "|---:|---|---:|---:|:-:|---:|---:|---:|---|---:|:-:|"]
+                  "NE / eps-NE rows | (c) final | (c) |", "|---:|---|---:|---:|:-:|---:|---:|---:|---|---:|---:|:-:|"]
         for e in r["candidates"]:
             a, b, c = e["a"], e["b"], e["c"]
             bd = lambda arm: f"{b[arm]['distance']['suboptimal']:.1f}" if arm in b else "-"
@@ -315,6 +320,7 @@ def markdown(result: dict) -> str:
                 f"| {e['rank']} | {e['candidate']} | {a['att']['mean']:.2f} ({a['att']['t']:+.1f}) | "
                 f"{a['def']['mean']:.2f} ({a['def']['t']:+.1f}) | {'yes' if e['a_consistent'] else 'no'} | "
                 f"{bd('naive')} | {bd('bp')} | {b[e['fit_arm']]['noise_floor']:.1f} | {e['fit_arm']} | "
+                f"{_num(b[e['fit_arm']]['distance']['pd_ne'])} / {_num(b[e['fit_arm']]['distance']['pd_eps_ne'])} | "
                 f"{c['final']:.3f} ± {b[e['fit_arm']]['final']['ci95']:.3f} | {'yes' if c['consistent'] else 'no'} |")
         top = r["candidates"][0] if r["candidates"] else None
         if top:
