@@ -209,7 +209,7 @@ def chainball_study(out: str | None, table_seeds: list[int], overrides=(), confi
     curve first reaches 0.9 (Monte-Carlo curve, and exact curve at T = 1 from snapshots). Writes
     ``study.json`` and ``study.md`` in the output folder."""
     from .curriculum import Curriculum, curves, load_curriculum
-    from .equilibrium import LEVEL, analyse_any
+    from .equilibrium import LEVEL, analyse_any, pool_table1
     from .io import write_json, write_text
     setup_jax()
     root = Path(out) if out else Path(tempfile.mkdtemp(prefix="medoe-bench-study-"))
@@ -222,10 +222,12 @@ def chainball_study(out: str | None, table_seeds: list[int], overrides=(), confi
         t_seed = time.perf_counter()
         record = Curriculum(cfg, base, progress="lines").run()
         records[ts] = record
-        exact = {}
+        exact, finetune_analysis = {}, None
         for a in analyse_any(root / "runs" / cfg.name):
             for arm, e in a["arms"].items():
                 exact[arm] = e
+            if a["run_dir"] == record["finetune"]["dir"]:
+                finetune_analysis = a
         rows = {}
         ft = record["finetune"]
         groups = [(arm, ft["dir"], [r for r in ft["summary"]["per_run"] if r.get("arm") == arm], ft["offset_steps"],
@@ -245,9 +247,14 @@ def chainball_study(out: str | None, table_seeds: list[int], overrides=(), confi
                     row["exact_curve_t1"] = e["exact_curve"]["t1"]
                     row["exact_curve_own"] = e["exact_curve"]["own"]
             rows[label] = row
-        per_seed[ts] = {"arms": rows, "wall_s": time.perf_counter() - t_seed}
+        per_seed[ts] = {"arms": rows, "wall_s": time.perf_counter() - t_seed, "analysis": finetune_analysis}
+    analyses = [s["analysis"] for s in per_seed.values() if s["analysis"] is not None]
+    table1 = {arm: pool_table1(analyses, arm) for arm in records[table_seeds[0]]["finetune"]["arms"]} \
+        if analyses else {}
+    for s in per_seed.values():
+        s.pop("analysis")
     result = {"table_seeds": list(table_seeds), "overrides": list(overrides), "per_seed": per_seed,
-              "pooled": _pool(per_seed, LEVEL), "wall_s": time.perf_counter() - t0,
+              "pooled": _pool(per_seed, LEVEL), "table1": table1, "wall_s": time.perf_counter() - t0,
               "switches": records[table_seeds[0]].get("switches", []),
               "source_steps": records[table_seeds[0]]["source_steps"]}
     write_json(root / "study.json", result)
@@ -319,6 +326,18 @@ def study_markdown(result: dict, title: str, level: float) -> str:
             ex = f" / {np.mean(r['exact_t1']):.3f}" if "exact_t1" in r else ""
             cells.append(f"{m:.3f} ± {ci:.3f}{ex}")
         lines.append(f"| {arm} | " + " | ".join(cells) + " |")
+    if result.get("table1"):
+        from .equilibrium import PAPER_TABLE1, ROW_TITLES, row_distance
+        lines += ["", "## Table 1 (equilibrium analysis of the final policies), pooled, beside the paper's Naive STC",
+                  "", "| arm | row | " + " | ".join(str(s) for s in range(1, 12)) + " | distance |",
+                  "|---|---|" + "---:|" * 12]
+        num = lambda v: "-" if v is None else f"{v:.0f}"
+        for key, title in ROW_TITLES.items():
+            lines.append(f"| paper (48) | {title} | " + " | ".join(num(v) for v in PAPER_TABLE1[key]) + " | |")
+        for arm, rows in result["table1"].items():
+            for key, title in ROW_TITLES.items():
+                lines.append(f"| {arm} ({rows['runs']}) | {title} | " + " | ".join(num(v) for v in rows[key]) +
+                             f" | {num(row_distance(rows[key], PAPER_TABLE1[key]))} |")
     lines += ["", f"Wall time: {result['wall_s']:.0f} s "
               "(" + ", ".join(f"seed {s}: {v['wall_s']:.0f} s" for s, v in result["per_seed"].items()) + ").", ""]
     return "\n".join(lines)

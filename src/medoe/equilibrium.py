@@ -87,6 +87,21 @@ def table1_rows(game: dict, runs: np.ndarray, states: range) -> dict:
     return rows
 
 
+def pool_table1(analyses: list[dict], arm: str) -> dict:
+    """Table 1 rows of ``arm`` pooled over several populations' analyses (counts re-weighted by runs)."""
+    runs = [a["arms"][arm]["runs"] for a in analyses]
+    n = sum(runs)
+    pooled = {"suboptimal": [], "pd_ne": [], "pd_eps_ne": []}
+    for s in range(len(analyses[0]["states"])):
+        sub = [a["arms"][arm]["table1"]["n_suboptimal"][s] for a in analyses]
+        pooled["suboptimal"].append(100.0 * sum(sub) / n)
+        for key in ("pd_ne", "pd_eps_ne"):
+            k = sum(sub)
+            hits = sum(a["arms"][arm]["table1"][key][s] * c / 100.0 for a, c in zip(analyses, sub) if c)
+            pooled[key].append(None if k == 0 else 100.0 * hits / k)
+    return {"runs": n, **pooled}
+
+
 def row_distance(ours: list, paper: list) -> float | None:
     """Mean absolute difference in percentage points over the states where both rows have a value."""
     pairs = [(a, b) for a, b in zip(ours, paper) if a is not None and b is not None]

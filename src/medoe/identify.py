@@ -36,7 +36,7 @@ from typing import Any, Literal
 import numpy as np
 
 from .config import ConfigError, apply_overrides, from_dict, load_yaml, param
-from .equilibrium import PAPER_TABLE1, TabularPopulation, analyse, noise_floor, row_distance
+from .equilibrium import PAPER_TABLE1, TabularPopulation, analyse, noise_floor, pool_table1, row_distance
 from .io import write_json, write_text
 from .stats import mean_ci95, t_quantile_975
 
@@ -144,21 +144,6 @@ def welch(ours: list[float], recorded: list[float]) -> dict:
             "consistent": bool(abs(t) < crit)}
 
 
-def _pooled_rows(analyses: list[dict], arm: str) -> dict:
-    """Table 1 rows of ``arm`` pooled over several populations' analyses (counts re-weighted by runs)."""
-    runs = [a["arms"][arm]["runs"] for a in analyses]
-    n = sum(runs)
-    pooled = {"suboptimal": [], "pd_ne": [], "pd_eps_ne": []}
-    for s in range(len(analyses[0]["states"])):
-        sub = [a["arms"][arm]["table1"]["n_suboptimal"][s] for a in analyses]
-        pooled["suboptimal"].append(100.0 * sum(sub) / n)
-        for key in ("pd_ne", "pd_eps_ne"):
-            k = sum(sub)
-            hits = sum(a["arms"][arm]["table1"][key][s] * c / 100.0 for a, c in zip(analyses, sub) if c)
-            pooled[key].append(None if k == 0 else 100.0 * hits / k)
-    return {"runs": n, **pooled}
-
-
 class Identification:
     def __init__(self, spec: IdentifyConfig, base: Path, out: Path, progress: str | None = "lines", log=print):
         self.spec, self.base, self.out, self.progress, self.log = spec, base, Path(out), progress, log
@@ -260,7 +245,7 @@ def rank(spec: IdentifyConfig, cands: list[Candidate], rows: list[dict], scratch
             a_score = math.sqrt(np.mean([a[d]["t"] ** 2 for d in DRILLS]))
             b = {}
             for arm in spec.finetune_arms:
-                pooled = _pooled_rows([g["analysis"] for g in group], arm)
+                pooled = pool_table1([g["analysis"] for g in group], arm)
                 b[arm] = {"rows": pooled,
                           "distance": {k: row_distance(pooled[k], PAPER_TABLE1[k]) for k in PAPER_TABLE1},
                           "noise_floor": noise_floor(pooled["suboptimal"], pooled["runs"]),
