@@ -57,8 +57,8 @@ def test_simplified_states_paper_and_reference_readings():
 
 def test_source_optimal_actions_overlap_with_the_target_and_differ_elsewhere():
     _, x = chainball_tables(target())
-    _, att = chainball_tables(env_config("chainball-11-att"))
-    _, dfn = chainball_tables(env_config("chainball-11-def"))
+    _, att = chainball_tables(env_config("chainball-11-att-differ"))
+    _, dfn = chainball_tables(env_config("chainball-11-def-differ"))
     for s in (1, 2, 3, 4):
         assert list(dfn[s]) == list(x[s][[0, 1]])
     for s in (8, 9, 10, 11):
@@ -71,6 +71,11 @@ def test_source_optimal_actions_overlap_with_the_target_and_differ_elsewhere():
         for k, role in enumerate((2, 3)):
             if x[s][role] >= 0:
                 assert att[s][k] != x[s][role]
+    # the identified default shares the target's optimum on every live state
+    _, att_default = chainball_tables(env_config("chainball-11-att"))
+    _, def_default = chainball_tables(env_config("chainball-11-def"))
+    assert all(att_default[s][k] == x[s][r] for s in range(6, 12) for k, r in enumerate((2, 3)) if x[s][r] >= 0)
+    assert all(def_default[s][k] == x[s][r] for s in range(1, 7) for k, r in enumerate((0, 1)) if x[s][r] >= 0)
     # a different table seed moves the target and its sources together
     _, x2 = chainball_tables(target(table_seed=9))
     _, att2 = chainball_tables(env_config("chainball-11-att", {"table_seed": 9}))
@@ -88,7 +93,8 @@ def test_dp_target_optimum_is_16_41_whatever_the_noise(seed, simplification):
 
 def test_dp_source_optima_match_the_reconstruction():
     assert chainball_dp(env_config("chainball-11-att")).best_team == pytest.approx(1.54, abs=0.005)
-    assert chainball_dp(env_config("chainball-11-def")).best_team == pytest.approx(-0.44, abs=0.005)
+    assert chainball_dp(env_config("chainball-11-def-differ")).best_team == pytest.approx(-0.44, abs=0.005)  # spawn 3
+    assert chainball_dp(env_config("chainball-11-def")).best_team == pytest.approx(-0.31, abs=0.005)         # spawn 4
 
 
 def test_dp_worst_case_with_near_zero_forward_probability_matches_spec():
@@ -267,6 +273,7 @@ def test_drill_readings_outside_the_overlap():
     _, x = chainball_tables(target())
     live = {"chainball-11-att": (6, 7), "chainball-11-def": (5, 6)}
     roles = {"chainball-11-att": (2, 3), "chainball-11-def": (0, 1)}
+    assert env_config("chainball-11-att").outside_overlap == "share"
     for env_id in live:
         tables = {r: chainball_tables(env_config(env_id, {"outside_overlap": r}))[1]
                   for r in ("differ", "share", "independent")}

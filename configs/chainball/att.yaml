@@ -3,7 +3,9 @@
 # One epoch and lambda = 1 are what the authors' code actually trained its source teams with: its tabular
 # IPPO drops the configured 16 epochs and lambda 0.95 (reference spec C1, §3.6). With the paper's stated
 # 16 epochs the drills learn markedly worse in 100k steps (see `medoe bench chainball-learning`); set
-# algo.n_epochs=16 algo.gae_lambda=0.95 to train them as the paper's text says.
+# algo.n_epochs=16 algo.gae_lambda=0.95 to train them as the paper's text says. The identification of the drills
+# (docs/chainball.md) supports the code's training: with 16 epochs the zoo returns fall far below the authors'
+# recorded ones. The drill itself is the identified reading (`medoe env describe chainball-11-att`).
 name: chainball-att
 env: {id: chainball-11-att}
 algo:

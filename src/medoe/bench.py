@@ -183,7 +183,7 @@ def qmix_learning(env: str = "chainball", out: str | None = None, quick: bool = 
 
 
 def chainball_curriculum(out: str | None = None, quick: bool = False, ablation: bool = False,
-                         table_seeds: list[int] | None = None, overrides=()) -> list[dict] | dict:
+                         table_seeds: list[int] | None = None, overrides=(), label: str = "") -> list[dict] | dict:
     """The paper's Chainball study from ``configs/chainball/curriculum.yaml``: zoo, Naive STC, STC + BP and
     MEDoE (48 runs each), IPPO, MAPPO and QMIX from scratch (16 each). With ``table_seeds``, once per table seed
     (``chainball_study``: per seed and pooled, with exact returns at a common temperature)."""
@@ -196,12 +196,12 @@ def chainball_curriculum(out: str | None = None, quick: bool = False, ablation: 
     if ablation:   # the paper's ablation: 8 cells x 16 pairings x 1 seed
         overrides += [f"finetune.arms=[naive,bp,{','.join(ABLATION_CELLS)}]", "finetune.seeds=1"]
     if table_seeds:
-        return chainball_study(out, table_seeds, overrides)
+        return chainball_study(out, table_seeds, overrides, label=label)
     return curriculum_study("chainball/curriculum.yaml", overrides, out, "Chainball-11")
 
 
 def chainball_study(out: str | None, table_seeds: list[int], overrides=(), config: str = "chainball/curriculum.yaml",
-                    title: str = "Chainball-11") -> dict:
+                    title: str = "Chainball-11", label: str = "") -> dict:
     """The Chainball curriculum once per table seed (``task_overrides: [env.table_seed=K]``), then per arm, per
     seed and pooled over the seeds: the final Monte-Carlo evaluation (each arm at its own evaluation
     temperature), the exact expected return of the final policies (``medoe.equilibrium``) at the arm's own
@@ -257,9 +257,10 @@ def chainball_study(out: str | None, table_seeds: list[int], overrides=(), confi
               "pooled": _pool(per_seed, LEVEL), "table1": table1, "wall_s": time.perf_counter() - t0,
               "switches": records[table_seeds[0]].get("switches", []),
               "source_steps": records[table_seeds[0]]["source_steps"]}
-    write_json(root / "study.json", result)
-    text = study_markdown(result, title, LEVEL)
-    write_text(root / "study.md", text)
+    stem = f"study-{label}" if label else "study"
+    write_json(root / f"{stem}.json", result)
+    text = study_markdown(result, f"{title} ({label})" if label else title, LEVEL)
+    write_text(root / f"{stem}.md", text)
     print(text)
     return result
 

@@ -83,7 +83,7 @@ def cmd_config_show(args) -> int:
 def cmd_env_list(args) -> int:
     from .envs import env_ids
     for env_id, doc in env_ids().items():
-        print(f"{env_id:20s} {doc}")
+        print(f"{env_id:24s} {doc}")
     return 0
 
 
@@ -230,7 +230,7 @@ def cmd_bench(args) -> int:
     elif args.which == "chainball-curriculum":
         seeds = [int(t) for t in args.table_seeds.split(",")] if args.table_seeds else None
         bench.chainball_curriculum(out=args.out, quick=args.quick, ablation=args.ablation, table_seeds=seeds,
-                                   overrides=args.overrides)
+                                   overrides=args.overrides, label=args.label)
     elif args.which == "overcooked-curriculum":
         bench.overcooked_curriculum(out=args.out, quick=args.quick, scale=args.scale)
     elif args.which == "football-curriculum":
@@ -356,6 +356,8 @@ def build_parser() -> argparse.ArgumentParser:
                                      "qmix", "football", "overcooked", "overcooked-curriculum", "football-curriculum"])
     p.add_argument("overrides", nargs="*", metavar="KEY=VALUE", help="chainball-identify: overrides of identify.yaml; "
                    "chainball-curriculum: overrides of configs/chainball/curriculum.yaml (e.g. profile=reference)")
+    p.add_argument("--label", default="", help="chainball-curriculum --table-seeds: name of this study's "
+                   "study-LABEL.json/.md (studies in one --out folder share their stages)")
     p.add_argument("--table-seeds", default=None, help="chainball-curriculum: run the study once per table seed "
                    "(e.g. 1,2,3,4), with per-seed and pooled tables and exact returns at a common temperature")
     p.add_argument("--scale", type=int, default=30, help="overcooked-curriculum: divide the paper's budgets by this")

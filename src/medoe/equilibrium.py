@@ -118,6 +118,15 @@ def noise_floor(percent: list, n_runs: int, n_paper: int = 48, draws: int = 4000
     return float(100.0 * np.abs(a - b).mean())
 
 
+def distance_spread(percent: list, n_runs: int, paper: list, draws: int = 4000, seed: int = 0) -> float:
+    """Standard deviation of ``row_distance`` to ``paper`` over resamples of ``n_runs`` runs from our per-state
+    percentages (a parametric bootstrap): how much of a difference between two candidates' distances is noise."""
+    rng = np.random.default_rng(seed)
+    p = np.clip(np.asarray(percent, np.float64) / 100.0, 0.0, 1.0)
+    sample = 100.0 * rng.binomial(n_runs, p, size=(draws, p.size)) / n_runs
+    return float(np.abs(sample - np.asarray(paper, np.float64)).mean(axis=1).std())
+
+
 # ---- a population on disk --------------------------------------------------------------------------------------
 class TabularPopulation:
     """A Chainball population's runs read back from its run directory: its config, environment, labels and

@@ -36,7 +36,8 @@ from typing import Any, Literal
 import numpy as np
 
 from .config import ConfigError, apply_overrides, from_dict, load_yaml, param
-from .equilibrium import PAPER_TABLE1, TabularPopulation, analyse, noise_floor, pool_table1, row_distance
+from .equilibrium import (PAPER_TABLE1, TabularPopulation, analyse, distance_spread, noise_floor, pool_table1,
+                          row_distance)
 from .io import write_json, write_text
 from .stats import mean_ci95, t_quantile_975
 
@@ -249,6 +250,7 @@ def rank(spec: IdentifyConfig, cands: list[Candidate], rows: list[dict], scratch
                 b[arm] = {"rows": pooled,
                           "distance": {k: row_distance(pooled[k], PAPER_TABLE1[k]) for k in PAPER_TABLE1},
                           "noise_floor": noise_floor(pooled["suboptimal"], pooled["runs"]),
+                          "distance_sd": distance_spread(pooled["suboptimal"], pooled["runs"], PAPER_TABLE1["suboptimal"]),
                           "final": _ci([v for g in group for v in g["arms"][arm]["exact"]]),
                           "final_per_seed": {g["table_seed"]: float(np.mean(g["arms"][arm]["exact"])) for g in group}}
             fit = min(b, key=lambda arm: b[arm]["distance"]["suboptimal"])
@@ -287,8 +289,8 @@ def markdown(result: dict) -> str:
              f"table seed {spec['source_seeds']} teams per drill and {spec['pairs'] ** 2} target teams x "
              f"{spec['finetune_seeds']} seed(s) per arm. (a): exact final drill team returns, Welch's t against the "
              f"recorded (Att mean {np.mean(rec['att']):.2f}, Def mean {np.mean(rec['def']):.2f}); (b): Table 1 "
-             f"sub-optimal row, mean |ours - paper| in points over states 1-11 (noise floor: what two samples of the "
-             f"same policies differ by; the PD NE / eps-NE rows' distances are shown for the fitting arm, not ranked "
+             f"sub-optimal row, mean |ours - paper| in points over states 1-11, ± its bootstrap standard deviation "
+             f"(noise floor: what two samples of the same policies differ by; the PD NE / eps-NE rows' distances are shown for the fitting arm, not ranked "
              f"on: they are percentages of the few sub-optimal runs of a state); (c): the fitting arm's exact final normalised return against the best "
              f"from-scratch baseline and {spec['short_of']}. Ranked: (a) and (c) consistent first, then by (b).", ""]
     for profile, r in result["ranking"].items():
@@ -300,7 +302,8 @@ def markdown(result: dict) -> str:
                   "NE / eps-NE rows | (c) final | (c) |", "|---:|---|---:|---:|:-:|---:|---:|---:|---|---:|---:|:-:|"]
         for e in r["candidates"]:
             a, b, c = e["a"], e["b"], e["c"]
-            bd = lambda arm: f"{b[arm]['distance']['suboptimal']:.1f}" if arm in b else "-"
+            bd = lambda arm: (f"{b[arm]['distance']['suboptimal']:.1f} ± {b[arm]['distance_sd']:.1f}" if arm in b
+                              else "-")
             lines.append(
                 f"| {e['rank']} | {e['candidate']} | {a['att']['mean']:.2f} ({a['att']['t']:+.1f}) | "
                 f"{a['def']['mean']:.2f} ({a['def']['t']:+.1f}) | {'yes' if e['a_consistent'] else 'no'} | "

@@ -66,7 +66,7 @@ class ChainballConfig(EnvConfig):
     target_agents: int | None = param(None, ge=1, doc="source task: agents in the target team (null = n_agents)")
     overlap_states: list[int] = param([], doc="source task: states whose optimum equals the target's")
     outside_overlap: Literal["differ", "independent", "share"] = param(
-        "differ", doc="source task, states not in overlap_states: its optimum differs from the target's, is "
+        "share", doc="source task, states not in overlap_states: its optimum differs from the target's, is "
                       "drawn independently of it, or equals it")
     simplified_states: dict[int, list[int]] = param({5: [0, 2], 7: [1, 3]},
                                                     doc="target states that depend only on a pair of agents")
@@ -354,14 +354,25 @@ class Chainball(JaxEnv):
         }
 
 
+# The drills as identified from the paper's own numbers (docs/chainball.md, `medoe bench chainball-identify`):
+# the target's optimum on every live drill state, the appendix's terminal states (s_att = s_def = 6), Att
+# kick-off 9, Def kick-off 4, a goal ends the episode. The zoo teams train as the authors' code trained them
+# (configs/chainball/att.yaml, def.yaml). The previous reading (optimum different from the target's on the
+# live states outside the stated overlap, Def kick-off 3) stays as chainball-11-att-differ / -def-differ.
 _ATT = dict(agents=["alice", "bob"], spawn=9, goal_ends_episode=True, terminal_states=[0, 1, 2, 3, 4, 5],
-            roles=[2, 3], target_agents=4, overlap_states=[8, 9, 10, 11])
-_DEF = dict(agents=["alice", "bob"], spawn=3, goal_ends_episode=True, terminal_states=[7, 8, 9, 10, 11, 12],
-            roles=[0, 1], target_agents=4, overlap_states=[1, 2, 3, 4])
+            roles=[2, 3], target_agents=4, overlap_states=[8, 9, 10, 11], outside_overlap="share")
+_DEF = dict(agents=["alice", "bob"], spawn=4, goal_ends_episode=True, terminal_states=[7, 8, 9, 10, 11, 12],
+            roles=[0, 1], target_agents=4, overlap_states=[1, 2, 3, 4], outside_overlap="share")
 
 register("chainball-11", ChainballConfig, Chainball, {},
          "Chainball-11 target: 4 agents, 90 fixed steps, spawn 6")
 register("chainball-11-att", ChainballConfig, Chainball, _ATT,
-         "Chainball-11-Att drill: target agents 3,4; spawn 9; states < 6 terminal; a goal ends the episode")
+         "Chainball-11-Att drill: target agents 3,4; spawn 9; states < 6 terminal; a goal ends the episode; "
+         "the target's optimum on every live state (identified)")
 register("chainball-11-def", ChainballConfig, Chainball, _DEF,
-         "Chainball-11-Def drill: target agents 1,2; spawn 3; states > 6 terminal; a goal ends the episode")
+         "Chainball-11-Def drill: target agents 1,2; spawn 4; states > 6 terminal; a goal ends the episode; "
+         "the target's optimum on every live state (identified)")
+register("chainball-11-att-differ", ChainballConfig, Chainball, {**_ATT, "outside_overlap": "differ"},
+         "Chainball-11-Att, the previous reading: optimum different from the target's on states 6, 7")
+register("chainball-11-def-differ", ChainballConfig, Chainball, {**_DEF, "outside_overlap": "differ", "spawn": 3},
+         "Chainball-11-Def, the previous reading: spawn 3; optimum different from the target's on states 5, 6")
