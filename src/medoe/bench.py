@@ -234,7 +234,7 @@ def chainball_study(out: str | None, table_seeds: list[int], overrides=(), confi
                    arm) for arm in ft["arms"]]
         groups += [(b["label"], b["dir"], b["summary"]["per_run"], 0, f"{cfg.name}-{b['label']}")
                    for b in record["baselines"]]
-        for label, run_dir, runs, offset, exact_key in groups:
+        for arm_label, run_dir, runs, offset, exact_key in groups:
             steps, values = curves(run_dir, runs)
             e = exact.get(exact_key)
             row = {"runs": len(runs), "offset": offset, "mc_final": [r["eval/normalised_return"] for r in runs],
@@ -246,7 +246,7 @@ def chainball_study(out: str | None, table_seeds: list[int], overrides=(), confi
                     row["exact_steps"] = [int(x) + offset for x in e["exact_curve"]["steps"]]
                     row["exact_curve_t1"] = e["exact_curve"]["t1"]
                     row["exact_curve_own"] = e["exact_curve"]["own"]
-            rows[label] = row
+            rows[arm_label] = row
         per_seed[ts] = {"arms": rows, "wall_s": time.perf_counter() - t_seed, "analysis": finetune_analysis}
     analyses = [s["analysis"] for s in per_seed.values() if s["analysis"] is not None]
     table1 = {arm: pool_table1(analyses, arm) for arm in records[table_seeds[0]]["finetune"]["arms"]} \
@@ -254,7 +254,8 @@ def chainball_study(out: str | None, table_seeds: list[int], overrides=(), confi
     for s in per_seed.values():
         s.pop("analysis")
     result = {"table_seeds": list(table_seeds), "overrides": list(overrides), "per_seed": per_seed,
-              "pooled": _pool(per_seed, LEVEL), "table1": table1, "wall_s": time.perf_counter() - t0,
+              "pooled": _pool(per_seed, LEVEL), "paired": _paired(per_seed, records[table_seeds[0]]["finetune"]["arms"]),
+              "table1": table1, "wall_s": time.perf_counter() - t0,
               "switches": records[table_seeds[0]].get("switches", []),
               "source_steps": records[table_seeds[0]]["source_steps"]}
     stem = f"study-{label}" if label else "study"
@@ -292,6 +293,25 @@ def _pool(per_seed: dict, level: float) -> dict:
     return out
 
 
+def _paired(per_seed: dict, arms: list[str]) -> dict:
+    """Per pair of curriculum arms: the mean ± 95% CI of the difference between their runs that share a target
+    team, a fine-tuning seed and a table seed (every arm lists its runs in the same team-and-seed order)."""
+    out = {}
+    for i, a in enumerate(arms):
+        for b in arms[i + 1:]:
+            entry = {}
+            for key in ("exact_own", "exact_t1", "exact_greedy", "mc_final"):
+                diffs = [x - y for s in per_seed.values() if a in s["arms"] and b in s["arms"]
+                         and key in s["arms"][a] and key in s["arms"][b]
+                         for x, y in zip(s["arms"][b][key], s["arms"][a][key])]
+                if diffs:
+                    m, ci = mean_ci95(diffs)
+                    entry[key] = {"mean": float(m), "ci95": float(ci), "pairs": len(diffs),
+                                  "wins": int(np.sum(np.asarray(diffs) > 0))}
+            out[f"{b} - {a}"] = entry
+    return out
+
+
 def study_markdown(result: dict, title: str, level: float) -> str:
     def cell(e, key):
         return f"{e[key]['mean']:.3f} ± {e[key]['ci95']:.3f}" if key in e else "-"
@@ -313,6 +333,16 @@ def study_markdown(result: dict, title: str, level: float) -> str:
         lines.append(f"| {arm} | {e['runs']} | {cell(e, 'mc_final')} | {cell(e, 'exact_own')} | {cell(e, 'exact_t1')} | "
                      f"{cell(e, 'exact_greedy')} | {steps(e.get('steps_to_level_mc'))} | "
                      f"{steps(e.get('steps_to_level_exact_t1'))} |")
+    if result.get("paired"):
+        lines += ["", "Paired differences (runs that share a target team, a fine-tuning seed and a table seed; "
+                  "mean ± 95% CI, and how many of the pairs the first arm wins):", "",
+                  "| difference | pairs | exact (own T) | exact (T = 1) | exact (greedy) | MC final |",
+                  "|---|---:|---:|---:|---:|---:|"]
+        for name, e in result["paired"].items():
+            cell = lambda k: (f"{e[k]['mean']:+.3f} ± {e[k]['ci95']:.3f} ({e[k]['wins']})" if k in e else "-")
+            pairs = next((v["pairs"] for v in e.values()), 0)
+            lines.append(f"| {name} | {pairs} | {cell('exact_own')} | {cell('exact_t1')} | {cell('exact_greedy')} | "
+                         f"{cell('mc_final')} |")
     lines += ["", "## Per table seed", "", "| arm | " + " | ".join(f"seed {s}: MC final / exact T = 1" for s in seeds)
               + " |", "|---|" + "---:|" * len(seeds)]
     for arm in result["pooled"]:
