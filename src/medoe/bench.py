@@ -266,6 +266,69 @@ def chainball_study(out: str | None, table_seeds: list[int], overrides=(), confi
     return result
 
 
+#: ``medoe bench chainball-switches``: per reference switch, what the cell with that switch alone runs (the arms
+#: and baselines the switch concerns; every cell shares the study folder, so unchanged stages are reused).
+_SCRATCH = "baselines=[{name: ippo, task: ippo.yaml, seeds: 16}, {name: mappo, task: mappo.yaml, seeds: 16}]"
+SWITCH_CELLS = {
+    "clip_eps_1": ["finetune.arms=[medoe]", "baselines=[]"],
+    "policy_t1": ["finetune.arms=[medoe]", "baselines=[]"],
+    "linear_behaviour_t": ["finetune.arms=[medoe]", "baselines=[]"],
+    "first_n_buffer": ["finetune.arms=[medoe]", "baselines=[]"],
+    "classifier_split": ["finetune.arms=[medoe]", "baselines=[]"],
+    "gae_leak": [_SCRATCH],
+    "scratch_ippo_c1": ["finetune.arms=[naive]", "finetune.seeds=1",
+                        "baselines=[{name: ippo, task: ippo.yaml, seeds: 16}]"],
+}
+
+
+def chainball_switches(out: str | None, table_seeds: list[int], overrides=()) -> dict:
+    """Attribute the difference between the paper and the reference profile switch by switch: the study in
+    the paper profile, in the reference profile, and with each reference switch alone (``SWITCH_CELLS``), all
+    in one folder; then per switch and arm the paired difference to the paper profile (same target team,
+    fine-tuning seed and table seed). QMIX is left out (no switch concerns it)."""
+    from .curriculum import REFERENCE_SWITCHES
+    from .io import write_json, write_text
+    root = Path(out) if out else Path(tempfile.mkdtemp(prefix="medoe-bench-switches-"))
+    extra = list(overrides)
+    paper = chainball_study(root, table_seeds, [*extra, _SCRATCH], label="paper-noqmix")
+    cells = {"reference (all)": chainball_study(root, table_seeds, [*extra, "profile=reference", _SCRATCH],
+                                                label="reference")}
+    for sw in REFERENCE_SWITCHES:
+        cells[sw] = chainball_study(root, table_seeds, [*extra, f"switches=[{sw}]", *SWITCH_CELLS[sw]],
+                                    label=f"switch-{sw}")
+    rows = []
+    for name, cell in cells.items():
+        for arm in cell["pooled"]:
+            for key in ("exact_own", "exact_t1"):
+                diffs = [x - y for ts in table_seeds
+                         for x, y in zip(_seed_arm(cell, ts, arm).get(key, []), _seed_arm(paper, ts, arm).get(key, []))]
+                if not diffs:
+                    continue
+                m, ci = mean_ci95(diffs)
+                rows.append({"switch": name, "arm": arm, "measure": key, "paper": paper["pooled"][arm][key]["mean"],
+                             "cell": cell["pooled"][arm][key]["mean"], "diff": float(m), "ci95": float(ci),
+                             "pairs": len(diffs)})
+    lines = [f"# Chainball: the reference profile switch by switch (table seeds {', '.join(map(str, table_seeds))})", "",
+             "Exact final normalised return (own evaluation temperature; T = 1), paper profile against the cell with "
+             "the switch (or all of them); difference: paired over runs that share a target team, fine-tuning seed "
+             "and table seed, mean ± 95% CI.", "",
+             "| cell | arm | measure | paper | cell | difference | pairs |", "|---|---|---|---:|---:|---:|---:|"]
+    for r in rows:
+        lines.append(f"| {r['switch']} | {r['arm']} | {r['measure'].replace('exact_', '')} | {r['paper']:.3f} | "
+                     f"{r['cell']:.3f} | {r['diff']:+.3f} ± {r['ci95']:.3f} | {r['pairs']} |")
+    text = "\n".join(lines) + "\n"
+    write_json(root / "switches.json", rows)
+    write_text(root / "switches.md", text)
+    print(text)
+    return {"rows": rows}
+
+
+def _seed_arm(study: dict, ts: int, arm: str) -> dict:
+    seeds = study["per_seed"]
+    entry = seeds.get(ts) or seeds.get(str(ts)) or {"arms": {}}
+    return entry["arms"].get(arm, {})
+
+
 def _reach(steps, curve, level):
     hit = [s for s, v in zip(steps, curve) if v >= level]
     return hit[0] if hit else None

@@ -219,11 +219,14 @@ def cmd_analyse_equilibrium(args) -> int:
 
 def cmd_bench(args) -> int:
     from . import bench
-    if args.overrides and args.which not in ("chainball-identify", "chainball-curriculum"):
+    if args.overrides and args.which not in ("chainball-identify", "chainball-curriculum", "chainball-switches"):
         raise ConfigError(f"bench {args.which}: takes no KEY=VALUE overrides (got {args.overrides[0]!r}); only "
                           f"chainball-identify and chainball-curriculum do")
     if args.which == "chainball-identify":
         bench.chainball_identify(out=args.out, overrides=args.overrides, quick=args.quick)
+    elif args.which == "chainball-switches":
+        seeds = [int(t) for t in (args.table_seeds or "1,2,3,4").split(",")]
+        bench.chainball_switches(args.out, seeds, args.overrides)
     elif args.which == "chainball":
         pops = [int(p) for p in (args.populations or "1,16,48,256").split(",")]
         bench.chainball_speed(pops, steps_per_run=args.steps, out=args.out)
@@ -345,7 +348,9 @@ def build_parser() -> argparse.ArgumentParser:
         "and IPPO/MAPPO from scratch on the target, with final normalised returns; chainball-curriculum: the "
         "paper's Chainball study (zoo, Naive STC, STC + BP, MEDoE, IPPO, MAPPO and QMIX from scratch); "
         "chainball-identify: the identification of the unpublished drill tables (configs/chainball/identify.yaml; "
-        "KEY=VALUE overrides of that file, --quick a smoke run); qmix: "
+        "KEY=VALUE overrides of that file, --quick a smoke run); chainball-switches: the study in the paper "
+        "and the reference profile and with each reference switch alone (--table-seeds), the paired difference per "
+        "switch and arm; qmix: "
         "QMIX from scratch on a target (--env), final normalised return and env-steps/s; football: VMAS football "
         "env-steps/s of our layer against raw vmas at 32/256/1024 envs, and host-loop PPO training env-steps/s; "
         "overcooked: raw env-steps/s at 1/32/1024/4096/8192 envs (--envs) and MLP IPPO training env-steps/s at "
@@ -353,6 +358,7 @@ def build_parser() -> argparse.ArgumentParser:
         "paper's Overcooked / VMAS football study, per arm the normalised return over training (--quick: the "
         "presets that run on a laptop CPU in about an hour)."))
     p.add_argument("which", choices=["chainball", "chainball-learning", "chainball-curriculum", "chainball-identify",
+                                     "chainball-switches",
                                      "qmix", "football", "overcooked", "overcooked-curriculum", "football-curriculum"])
     p.add_argument("overrides", nargs="*", metavar="KEY=VALUE", help="chainball-identify: overrides of identify.yaml; "
                    "chainball-curriculum: overrides of configs/chainball/curriculum.yaml (e.g. profile=reference)")
