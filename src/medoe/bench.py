@@ -280,6 +280,11 @@ SWITCH_CELLS = {
                         "baselines=[{name: ippo, task: ippo.yaml, seeds: 16}]"],
 }
 
+#: The arms whose runs a switch's cell pairs with the paper profile's (the others in a cell are context, e.g. the
+#: one-seed Naive STC of the scratch_ippo_c1 cell, whose runs are not the paper profile's first ones).
+SWITCH_ARMS = {**{sw: ["medoe"] for sw in ("clip_eps_1", "policy_t1", "linear_behaviour_t", "first_n_buffer",
+                                            "classifier_split")}, "scratch_ippo_c1": ["ippo"]}
+
 
 def chainball_switches(out: str | None, table_seeds: list[int], overrides=()) -> dict:
     """Attribute the difference between the paper and the reference profile switch by switch: the study in
@@ -298,7 +303,7 @@ def chainball_switches(out: str | None, table_seeds: list[int], overrides=()) ->
                                     label=f"switch-{sw}")
     rows = []
     for name, cell in cells.items():
-        for arm in cell["pooled"]:
+        for arm in SWITCH_ARMS.get(name, cell["pooled"]):
             for key in ("exact_own", "exact_t1"):
                 diffs = [x - y for ts in table_seeds
                          for x, y in zip(_seed_arm(cell, ts, arm).get(key, []), _seed_arm(paper, ts, arm).get(key, []))]
