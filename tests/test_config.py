@@ -13,9 +13,14 @@ IPPO = ROOT / "configs/chainball/ippo.yaml"
 
 def test_every_shipped_config_loads():
     from medoe.curriculum import load_curriculum
+    from medoe.identify import candidates, load_spec
     for path in sorted((ROOT / "configs").rglob("*.yaml")):
         if "curriculum" in path.stem:
             cfg, _ = load_curriculum(path)
+        elif path.stem == "identify":
+            spec, base = load_spec(path)
+            assert candidates(spec) and (base / spec.curriculum).is_file()
+            continue
         else:
             cfg = load_config(path)
         assert cfg.name

@@ -13,7 +13,8 @@ pytest.importorskip("vmas")
 
 from helpers import kill_at_first_file  # noqa: E402
 
-from medoe.host_runner import HostTrainer, make_trainer  # noqa: E402
+from medoe.host_runner import HostTrainer  # noqa: E402
+from medoe.trainers import make_trainer  # noqa: E402
 from medoe.io import read_jsonl  # noqa: E402
 from medoe.runner import load_checkpoint, load_config  # noqa: E402
 
@@ -122,7 +123,7 @@ def jax_tree_numpy(tree):
 
 
 def test_make_trainer_keeps_the_jax_runner_for_jax_envs(tmp_path):
-    from medoe.host_runner import is_host_config
+    from medoe.trainers import is_host_config
     cfg = load_config(ROOT / "configs/chainball/ippo.yaml", ["seeds=1", "total_steps=64", "log.progress=off"])
     assert not is_host_config(cfg) and is_host_config(tiny())
     from medoe.config import ConfigError
@@ -190,3 +191,57 @@ def test_qmix_on_football_resumes_with_a_half_precision_ring(tmp_path):
         assert rows[:2] == ref_rows[:2]
     # the ring kept the checkpoint's 2 episodes per run; the second update added 2 more
     assert np.asarray(resumed.final_states.ring_count).tolist() == [4, 4]
+
+
+def test_the_host_loop_makes_the_compiled_loops_medoe_update(tmp_path):
+    """One MEDoE update (behaviour prior, DoE-modulated T, alpha and kappa, importance weights, experience
+    buffer) through the host-stepped loop's compiled update equals the algorithm's own ``learn`` -- what the
+    JAX-native loop's ``train_step`` runs after its rollout -- on the same window and keys."""
+    import jax
+    import jax.numpy as jnp
+    from medoe.algos.ppo import Transition
+    from medoe.nets import Net, NetConfig
+    from medoe.runner import RunSpec
+
+    cfg = tiny("algo.experience.size=64")
+    medoe = {"temp_boost": 4.0, "ent_boost": 36.0, "kl_boost": 36.0, "kl_coef": 0.005}
+    runs = [RunSpec(i, f"run-{i:03d}", i, medoe) for i in range(2)]
+    probe = HostTrainer(cfg, tmp_path / "probe")
+    params = jax_tree_numpy(probe._fresh_states.params)
+    doe_net = Net(NetConfig(kind="mlp", hidden=[16]), probe.task.obs_dim, 1)
+    doe = jax.vmap(jax.vmap(doe_net.init))(jax.random.split(jax.random.PRNGKey(3), 4).reshape(2, 2, 2))
+    start = {"params": params, "frozen": {"prior": params["actor"], "doe": {"mlp": jax_tree_numpy(doe)}}}
+    trainer = HostTrainer(cfg, tmp_path / "h", runs=runs, start=start, doe="mlp", keep_experience=True,
+                          doe_hidden=(16,))
+    algo, states, hp = trainer.algo, trainer._fresh_states, trainer._put(trainer.hyper)
+    P, E, T, n, D = 2, cfg.algo.n_envs, cfg.algo.n_steps, 2, trainer.task.obs_dim
+    rng = np.random.default_rng(0)
+    obs = [jnp.asarray(rng.normal(size=(P, E, n, D)), jnp.float32) for _ in range(T + 1)]
+    k_roll = trainer._roll_key(states.key)
+    acted = [trainer._act(states.params["actor"], states.frozen, hp, obs[t], k_roll, np.int32(t)) for t in range(T)]
+    done = rng.random((T, P, E)) < 0.2
+    flags = np.stack([rng.choice([-1.0, 0.0, 1.0], size=(T, P, E)), done, done & (rng.random((T, P, E)) < 0.5)])
+    flags = jnp.asarray(flags, jnp.float32)
+    host_states, host_stats = trainer._update(
+        jax.tree_util.tree_map(jnp.copy, states), hp, tuple(obs[:T]), None, tuple(a for a, _, _ in acted),
+        tuple(lp for _, lp, _ in acted), tuple(t for _, _, t in acted), flags, None, None, obs[T], None)
+
+    def compiled_loop(state, h, window_obs, action, logp, temp, f, last_obs):
+        """What PPO.train_step does after its rollout, on the same window."""
+        next_key, _, k_update = jax.random.split(state.key, 3)
+        reward = jnp.broadcast_to(f[0][..., None], action.shape)
+        traj = Transition(algo.actor.prepare(window_obs), algo.critic_input(window_obs, None), action, logp, reward,
+                          f[1] > 0.5, f[2] > 0.5, None, temp)
+        episodes = state.episodes.cleared()
+        for t in range(T):
+            episodes = episodes.record(reward[t], traj.done[t])
+        return algo.learn(state._replace(episodes=episodes), traj, last_obs, None, h, next_key, k_update)
+    stack = lambda xs: jnp.stack(xs, axis=1)
+    ref_states, ref_stats = jax.jit(jax.vmap(compiled_loop))(
+        states, hp, stack(obs[:T]), stack([a for a, _, _ in acted]), stack([lp for _, lp, _ in acted]),
+        stack([t for _, _, t in acted]), jnp.moveaxis(flags, 2, 0), obs[T])
+    assert float(np.asarray(ref_stats["imp_weight_min"]).min()) < 0.999      # the weights are not all 1
+    for a, b in zip(jax.tree_util.tree_leaves(host_states), jax.tree_util.tree_leaves(ref_states)):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-5, atol=1e-6)
+    for k in ref_stats:
+        np.testing.assert_allclose(np.asarray(host_stats[k]), np.asarray(ref_stats[k]), rtol=1e-5, atol=1e-6)

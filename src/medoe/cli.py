@@ -30,7 +30,7 @@ def _split_config_and_overrides(items: list[str]) -> tuple[str | None, list[str]
 
 
 def cmd_train(args) -> int:
-    from .host_runner import make_trainer
+    from .trainers import make_trainer
     from .runner import default_out_dir, load_config
     config_path, overrides = _split_config_and_overrides(args.items)
     if args.resume:

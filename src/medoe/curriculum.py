@@ -19,7 +19,7 @@ from-scratch baselines::
     budgets:                        # named sets of curriculum values, chosen with budget=quick
       quick: {sources.0.seeds: 2, finetune.overrides: [total_steps=200000]}
 
-Stages train with the loop ``host_runner.make_trainer`` picks for their environment (JAX-native, or
+Stages train with the loop ``trainers.make_trainer`` picks for their environment (JAX-native, or
 host-stepped for VMAS football). ``run`` does every stage in order. Every stage's work is named by a hash
 of what determines it (task config, profile, seeds, and for fine-tuning the source teams, arms and
 classifier settings): a stage whose zoo entries or results already exist for that hash is skipped, and one
@@ -47,7 +47,7 @@ from .algos import doe as doe_lib
 from .algos.ppo import BOOSTS, PPOConfig
 from .config import ConfigError, apply_overrides, config_hash, from_dict, load_yaml, param, to_dict
 from .io import read_jsonl, write_json
-from .host_runner import make_trainer
+from .trainers import make_trainer
 from .runner import PopulationTrainer, RunSpec, TrainConfig, load_config
 from .stats import mean_ci95
 from . import zoo as zoo_lib

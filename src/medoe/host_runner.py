@@ -1,7 +1,7 @@
 """Train a population on a host-stepped environment (VMAS football): ``HostTrainer`` (PPO: IPPO / MAPPO),
-``HostQMIXTrainer`` (QMIX), and ``make_trainer``.
+``HostQMIXTrainer`` (QMIX).
 
-``medoe train`` picks these loops when the config's environment is a host environment (``make_trainer``).
+``medoe train`` picks these loops when the config's environment is a host environment (``trainers.make_trainer``).
 The population's P runs x E environments are **one** vmas world of P * E environments, and JAX's side of
 every step is one jit-compiled program ``jax.vmap``-ed over the runs. Actions go to torch and observations
 come back through DLPack (no copies where torch and JAX share a device: CPU, or one GPU). Per update:
@@ -47,7 +47,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .algos import make_algo
-from .algos.ppo import PPO, EpisodeStats, Experience, PPOConfig, Transition, reservoir_add, sample_actions
+from .algos.ppo import PPO, EpisodeStats, Experience, PPOConfig, Transition
 from .config import ConfigError
 from .runner import PopulationTrainer, RunSpec, TrainConfig, select_devices
 from .runtime import setup_jax
@@ -62,22 +62,6 @@ class HostRunState(NamedTuple):
     episodes: EpisodeStats  # running returns of the run's environments, and the last update's finished episodes
     frozen: dict            # fine-tuning only: {"prior": source actors, "doe": expertise classifiers}
     experience: Any         # Experience, or None
-
-
-def is_host_config(cfg: TrainConfig) -> bool:
-    from .envs.football import is_host_env
-    return is_host_env(cfg.env)
-
-
-def make_trainer(cfg: TrainConfig, out, **kwargs):
-    """The trainer for ``cfg``: on a host environment (VMAS football) ``HostQMIXTrainer`` for QMIX and
-    ``HostTrainer`` otherwise, else the JAX-native ``runner.Trainer``. Keyword arguments are the Trainer's
-    (``resume``, ``progress``, ``runs``, ``start``, ...)."""
-    if is_host_config(cfg):
-        cls = HostQMIXTrainer if cfg.algo.name == "qmix" else HostTrainer
-        return cls(cfg, out, **kwargs)
-    from .runner import Trainer
-    return Trainer(cfg, out, **kwargs)
 
 
 def _seed_of(*parts: int) -> int:
@@ -162,39 +146,24 @@ class HostTrainer(PopulationTrainer):
                                 EpisodeStats.zeros(E, n), frozen, experience)
 
         def act_one(actor_params, frozen, h, obs, k_roll, t):
-            actor_in = algo.actor.prepare(obs)
-            if algo.doe is None:
-                temperature = None
-                log_pi = algo.log_policy(actor_params, actor_in, h.temperature)
-            else:
-                temperature = algo.acting_temperature(h, algo.expertise(frozen["doe"], actor_in))
-                log_pi = algo.log_policy_each(actor_params, actor_in, temperature)
-            action, logp = sample_actions(jax.random.fold_in(k_roll, t), log_pi)
+            _, action, logp, temperature = algo.act(actor_params, frozen, h, obs, jax.random.fold_in(k_roll, t))
             return action, logp, temperature
 
         def roll_key(key):
-            return jax.random.split(key, 3)[0]
+            return jax.random.split(key, 3)[1]                            # train_step's rollout key
 
         def update_one(state, h, obs, gs, action, logp, temp, flags, fobs, fgs, last_obs, last_gs):
-            _, k_update, next_key = jax.random.split(state.key, 3)
+            next_key, _, k_update = jax.random.split(state.key, 3)        # train_step's key use
             reward = jnp.broadcast_to(flags[0][..., None], action.shape)
             done, term = flags[1] > 0.5, flags[2] > 0.5
-            actor_in = algo.actor.prepare(obs)
             final = algo.critic_input(fobs, fgs) if bootstrap else None
-            traj = Transition(actor_in, algo.critic_input(obs, gs), action, logp, reward, done, term, final, temp)
-            params, opt_state, stats = algo.update(state.params, state.opt_state, state.frozen, traj, last_obs,
-                                                   last_gs, h, k_update)
+            traj = Transition(algo.actor.prepare(obs), algo.critic_input(obs, gs), action, logp, reward, done, term,
+                              final, temp)
 
             def record(ep, x):
                 return ep.record(*x), None
             episodes, _ = jax.lax.scan(record, state.episodes.cleared(), (reward, done))
-            experience = state.experience
-            if experience is not None:
-                items = actor_in.reshape((algo.batch_size,) + actor_in.shape[2:])
-                experience = reservoir_add(experience, items, jax.random.fold_in(k_update, 7),
-                                           algo.cfg.experience.mode)
-            return HostRunState(params, opt_state, next_key, state.update + 1, episodes, state.frozen,
-                                experience), stats
+            return algo.learn(state._replace(episodes=episodes), traj, last_obs, last_gs, h, next_key, k_update)
 
         def update_all(states, hp, obs, gs, action, logp, temp, flags, fobs, fgs, last_obs, last_gs):
             def stack(xs):
@@ -203,15 +172,9 @@ class HostTrainer(PopulationTrainer):
             return jax.vmap(update_one)(states, hp, stack(obs), stack(gs), stack(action), stack(logp),
                                         stack(temp), flags, stack(fobs), stack(fgs), last_obs, last_gs)
 
-        temperature = cfg.eval.temperature
-        greedy = cfg.eval.greedy
-
         def eval_act_one(actor_params, h, obs, key, t):
-            temp = algo.policy_temperature(h) if temperature is None else jnp.float32(temperature)
-            log_pi = algo.log_policy(actor_params, algo.actor.prepare(obs), temp)
-            if greedy:
-                return jnp.argmax(log_pi, axis=-1).astype(jnp.int32)
-            return sample_actions(jax.random.fold_in(key, t), log_pi)[0]
+            return algo.eval_action(actor_params, obs, jax.random.fold_in(key, t), cfg.eval.greedy,
+                                    self.eval_temperature(h))
 
         t0 = time.perf_counter()
         start = None if self._start is None else self._put(self._start)
@@ -378,9 +341,7 @@ class HostQMIXTrainer(HostTrainer):
             return jax.random.split(key, 3)[1], episodes.cleared()        # train_step's rollout key
 
         def act_one(actor_params, h, update, obs, k_roll, t):
-            q = algo.q_values(actor_params, algo.store_obs(obs))
-            epsilon = algo.epsilon(h, (update * spu + t * E).astype(jnp.float32))
-            return algo.act(jax.random.fold_in(k_roll, t), q, epsilon)
+            return algo.act_step(actor_params, h, obs, jax.random.fold_in(k_roll, t), update * spu + t * E)
 
         def store_one(buf, obs, gs, action, flags, fobs, fgs):
             ring, count, staging, t, episodes = buf
@@ -398,10 +359,8 @@ class HostQMIXTrainer(HostTrainer):
             key, _, k_learn = jax.random.split(state.key, 3)              # train_step's key use
             return algo.finish_update(state, h, key, k_learn)
 
-        epsilon = jnp.float32(0.0 if cfg.eval.greedy else cfg.algo.eval_epsilon)
-
         def eval_act_one(actor_params, h, obs, key, t):
-            return algo.act(jax.random.fold_in(key, t), algo.q_values(actor_params, algo.store_obs(obs)), epsilon)
+            return algo.eval_action(actor_params, obs, jax.random.fold_in(key, t), cfg.eval.greedy)
 
         t0 = time.perf_counter()
         states = jax.jit(jax.vmap(algo.init))(self._put(self._init_keys))
@@ -459,4 +418,4 @@ class HostQMIXTrainer(HostTrainer):
         return states, stats, obs, gs
 
 
-__all__ = ["HostTrainer", "HostQMIXTrainer", "HostRunState", "make_trainer", "is_host_config"]
+__all__ = ["HostTrainer", "HostQMIXTrainer", "HostRunState"]

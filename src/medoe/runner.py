@@ -265,6 +265,11 @@ class PopulationTrainer:
         """Extra fields of summary.json's timing."""
         return {}
 
+    def eval_temperature(self, h):
+        """The sampling temperature of evaluation: ``eval.temperature``, else the algorithm's learned policy's."""
+        t = self.cfg.eval.temperature
+        return self.algo.policy_temperature(h) if t is None else jnp.float32(t)
+
     # ---- checkpoints ---------------------------------------------------------------------------------------
     def _zero_acc(self) -> dict:
         n = self.env.n_agents
@@ -520,13 +525,10 @@ class Trainer(PopulationTrainer):
                 return s, {k: acc[k] + stats[k] for k in acc}
             return jax.lax.fori_loop(0, n_updates, body, (states, sums))
 
-        temperature = cfg.eval.temperature
-
         def evaluate(actor_params, hp, eval_roots, update):
             def one(params, h, root):
-                t = algo.policy_temperature(h) if temperature is None else jnp.float32(temperature)
                 return algo.evaluate(params, h, jax.random.fold_in(root, update), cfg.eval.episodes,
-                                     cfg.eval.greedy, t)
+                                     cfg.eval.greedy, self.eval_temperature(h))
             return jax.vmap(one)(actor_params, hp, eval_roots)
 
         shard = self._shard

@@ -392,6 +392,37 @@ class PPO:
         return RunState(params, self.optimizer.init(params), env_state, obs, k_train, jnp.int32(0),
                         EpisodeStats.zeros(self.cfg.n_envs, self.n_agents), frozen, experience)
 
+    # ---- acting -------------------------------------------------------------------------------------------
+    # The one acting path: the compiled rollout below and the host-stepped loop (host_runner) both call these.
+    def act(self, actor_params, frozen, hp: Hyper, obs, key):
+        """Sample actions for observations ``obs`` [..., n, obs_dim]: ``(actor_in, action, logp, temperature)``,
+        the actors' prepared inputs, the actions [..., n], their log-probabilities under the acting policy and
+        (modulated runs) the acting temperature T_i = T_base * b_T^(1 - D(o)) of each agent, else None."""
+        actor_in = self.actor.prepare(obs)
+        if self.doe is None:
+            temperature = None
+            log_pi = self.log_policy(actor_params, actor_in, hp.temperature)
+        else:
+            temperature = self.acting_temperature(hp, self.expertise(frozen["doe"], actor_in))
+            log_pi = self.log_policy_each(actor_params, actor_in, temperature)
+        action, logp = sample_actions(key, log_pi)
+        return actor_in, action, logp, temperature
+
+    def eval_action(self, actor_params, obs, key, greedy: bool, temperature):
+        """Evaluation actions [..., n] for observations [..., n, obs_dim]: greedy, or sampled at ``temperature``
+        (the runners pass ``policy_temperature``, or the config's ``eval.temperature``)."""
+        log_pi = self.log_policy(actor_params, self.actor.prepare(obs), temperature)
+        if greedy:
+            return jnp.argmax(log_pi, axis=-1).astype(jnp.int32)
+        return sample_actions(key, log_pi)[0]
+
+    def record_experience(self, experience, actor_in, key):
+        """Offer one update's prepared actor inputs ``[T, E, n, ...]`` to the experience buffer (or None)."""
+        if experience is None:
+            return None
+        items = actor_in.reshape((self.batch_size,) + actor_in.shape[2:])
+        return reservoir_add(experience, items, jax.random.fold_in(key, 7), self.cfg.experience.mode)
+
     # ---- rollout ------------------------------------------------------------------------------------------
     def rollout(self, state: RunState, hp: Hyper, key: jax.Array):
         env = self.env
@@ -399,14 +430,7 @@ class PPO:
         def one_step(carry, step_key):
             env_state, obs, episodes = carry
             keys = jax.random.split(step_key, 1 + self.cfg.n_envs)
-            actor_in = self.actor.prepare(obs)
-            if self.doe is None:
-                temperature = None
-                log_pi = self.log_policy(state.params["actor"], actor_in, hp.temperature)
-            else:
-                temperature = self.acting_temperature(hp, self.expertise(state.frozen["doe"], actor_in))
-                log_pi = self.log_policy_each(state.params["actor"], actor_in, temperature)
-            action, logp = sample_actions(keys[0], log_pi)
+            actor_in, action, logp, temperature = self.act(state.params["actor"], state.frozen, hp, obs, keys[0])
             critic_in = self.critic_input(obs, jax.vmap(env.global_state)(env_state))
             next_obs, env_state, reward, done, info = jax.vmap(env.step)(keys[1:], env_state, action)
             final = (self.critic_input(info.final_obs, info.final_global_state) if self.cfg.bootstrap_truncation
@@ -639,23 +663,22 @@ class PPO:
         """One rollout and one PPO update of one run."""
         key, k_roll, k_update = jax.random.split(state.key, 3)
         env_state, obs, episodes, traj = self.rollout(state, hp, k_roll)
-        last_global_state = jax.vmap(self.env.global_state)(env_state)
-        params, opt_state, stats = self.update(state.params, state.opt_state, state.frozen, traj, obs,
+        state = state._replace(env_state=env_state, obs=obs, episodes=episodes)
+        return self.learn(state, traj, obs, jax.vmap(self.env.global_state)(env_state), hp, key, k_update)
+
+    def learn(self, state, traj: Transition, last_obs, last_global_state, hp: Hyper, next_key, k_update):
+        """The update half of ``train_step``, once ``traj`` holds the update's window: the PPO update, the
+        experience buffer and the next key. (The host-stepped loop calls it directly.) ``state`` is any
+        NamedTuple with ``params``, ``opt_state``, ``frozen``, ``experience``, ``key`` and ``update``."""
+        params, opt_state, stats = self.update(state.params, state.opt_state, state.frozen, traj, last_obs,
                                                last_global_state, hp, k_update)
-        experience = state.experience
-        if experience is not None:
-            items = traj.actor_in.reshape((self.batch_size,) + traj.actor_in.shape[2:])
-            experience = reservoir_add(experience, items, jax.random.fold_in(k_update, 7), self.cfg.experience.mode)
-        return RunState(params, opt_state, env_state, obs, key, state.update + 1, episodes, state.frozen,
-                        experience), stats
+        experience = self.record_experience(state.experience, traj.actor_in, k_update)
+        return state._replace(params=params, opt_state=opt_state, key=next_key, update=state.update + 1,
+                              experience=experience), stats
 
     # ---- evaluation ---------------------------------------------------------------------------------------
     def evaluate(self, actor_params, hp: Hyper, key: jax.Array, n_episodes: int, greedy: bool,
                  temperature: jax.Array):
         """Returns of ``n_episodes`` episodes run side by side: ``[n_episodes, n_agents]``."""
-        def policy(obs, key):
-            log_pi = self.log_policy(actor_params, self.actor.prepare(obs), temperature)
-            if greedy:
-                return jnp.argmax(log_pi, axis=-1).astype(jnp.int32)
-            return sample_actions(key, log_pi)[0]
-        return episode_returns(self.env, key, n_episodes, policy)
+        return episode_returns(self.env, key, n_episodes,
+                               lambda obs, k: self.eval_action(actor_params, obs, k, greedy, temperature))

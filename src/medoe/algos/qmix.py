@@ -331,6 +331,18 @@ class QMIX:
         random = jax.random.randint(k_random, greedy.shape, 0, self.n_actions, jnp.int32)
         return jnp.where(jax.random.uniform(k_explore, greedy.shape) < epsilon, random, greedy)
 
+    def act_step(self, actor_params, hp: Hyper, obs, key, env_steps, table=None):
+        """Epsilon-greedy actions [..., n] for observations [..., n, obs_dim] at ``env_steps`` env steps into the
+        run (the epsilon schedule); ``table``: the one-hot Q-table if already computed. The compiled rollout
+        and the host-stepped loop both act through this."""
+        q = self.q_values(actor_params, self.store_obs(obs), table)
+        return self.act(key, q, self.epsilon(hp, env_steps.astype(jnp.float32)))
+
+    def eval_action(self, actor_params, obs, key, greedy: bool, table=None):
+        """Evaluation actions at ``eval_epsilon`` (greedy: epsilon 0)."""
+        epsilon = jnp.float32(0.0 if greedy else self.cfg.eval_epsilon)
+        return self.act(key, self.q_values(actor_params, self.store_obs(obs), table), epsilon)
+
     # ---- rollout into the replay ring ----------------------------------------------------------------------
     def store_step(self, ring: Episodes, count, staging: Episodes, t, obs_in, state_in, action, reward, done,
                    terminated, final_obs_in, final_state_in):
@@ -365,8 +377,7 @@ class QMIX:
             env_state, obs, episodes, ring, count, staging, t = carry
             keys = jax.random.split(step_key, 1 + E)
             obs_in = self.store_obs(obs)
-            q = self.q_values(state.params["actor"], obs_in, table)
-            action = self.act(keys[0], q, self.epsilon(hp, (first_step + i * E).astype(jnp.float32)))
+            action = self.act_step(state.params["actor"], hp, obs, keys[0], first_step + i * E, table)
             state_in = self.store_state(jax.vmap(env.global_state)(env_state))
             next_obs, env_state, reward, done, info = jax.vmap(env.step)(keys[1:], env_state, action)
             ring, count, staging, t = self.store_step(
@@ -506,8 +517,6 @@ class QMIX:
                  temperature: jax.Array):
         """Returns of ``n_episodes`` episodes at ``eval_epsilon`` (greedy: epsilon 0): [n_episodes, n_agents]."""
         del temperature
-        epsilon = jnp.float32(0.0 if greedy else self.cfg.eval_epsilon)
         table = self.q_table(actor_params) if self.one_hot_obs else None
         return episode_returns(self.env, key, n_episodes,
-                               lambda obs, k: self.act(k, self.q_values(actor_params, self.store_obs(obs), table),
-                                                       epsilon))
+                               lambda obs, k: self.eval_action(actor_params, obs, k, greedy, table))
