@@ -232,6 +232,61 @@ def _bcast(mask, like):
     return jnp.reshape(mask, mask.shape + (1,) * (like.ndim - mask.ndim))
 
 
+def sample_actor_loss(log_pi, action, adv, logp_old, eps, alpha, kappa=None, prior_log_pi=None, weight=None,
+                      modulated: bool = False) -> dict:
+    """One agent's actor loss over a batch of samples, the paper's Eq. (5) averaged over the batch:
+
+        L(theta) = mean[ w * PPOClip(A, pi_theta(a|o), eps) ] - mean[ alpha * H(pi_theta(.|o)) ]
+                   + mean[ kappa * KL(pi_theta(.|o) || pi_BP(.|o)) ]
+
+    ``log_pi`` [B, A]: log pi_theta(.|o) at the learned policy's temperature; ``action``, ``adv`` (normalised
+    advantages), ``logp_old`` (log pi_old(a|o), the ratio's denominator) [B]; ``eps``, ``alpha``, ``kappa``:
+    constants, or per sample [B] under MEDoE (``modulated``: alpha_i = alpha_base b_alpha^(1 - D), kappa_i =
+    kappa_base b_kappa^D, eps_i likewise); ``weight`` [B]: MEDoE's importance weights pi(a|o; T_base) /
+    pi(a|o; T_i), else None (w = 1); ``prior_log_pi`` [B, A]: the frozen behaviour prior, or None (no KL term).
+    Returns the three terms (``surrogate`` = -mean w PPOClip, ``ent_bonus``, ``kl_penalty``) and diagnostics."""
+    logp = jnp.take_along_axis(log_pi, action[..., None], axis=-1)[..., 0]
+    entropy = -jnp.sum(jnp.exp(log_pi) * log_pi, axis=-1)
+    log_ratio = logp - logp_old
+    ratio = jnp.exp(log_ratio)
+    surrogate = jnp.minimum(ratio * adv, jnp.clip(ratio, 1 - eps, 1 + eps) * adv)
+    if weight is not None:
+        surrogate = weight * surrogate
+    terms = {"surrogate": -surrogate.mean(), "entropy": entropy.mean(), "approx_kl": jnp.mean(ratio - 1 - log_ratio),
+             "clip_frac": jnp.mean((jnp.abs(ratio - 1) > eps).astype(jnp.float32))}
+    terms["ent_bonus"] = jnp.mean(alpha * entropy) if modulated else alpha * terms["entropy"]
+    if prior_log_pi is not None:
+        kl = jnp.sum(jnp.exp(log_pi) * (log_pi - prior_log_pi), axis=-1)
+        terms["prior_kl"] = kl.mean()
+        terms["kl_penalty"] = jnp.mean(kappa * kl) if modulated else kappa * terms["prior_kl"]
+    return terms
+
+
+def cell_actor_loss(log_table, cells: dict, eps, alpha, kappa=None, modulated: bool = False, batch_size=1) -> dict:
+    """``sample_actor_loss`` for a tabular actor, from per-cell sums of the batch (exactly equal; an
+    optimisation): all samples of one (state, action) cell share their probability ratio r, and the clipped
+    surrogate is linear in the advantage once its sign is fixed, min(r A, clip(r) A) = A min(r, 1 + eps) for
+    A >= 0 and A max(r, 1 - eps) for A < 0; entropy and KL depend on the state alone. ``log_table`` [A, D]:
+    log pi_theta(a|s) of every cell; ``cells``: ``adv_pos`` / ``adv_neg`` (summed positive / negative weighted
+    advantages), ``count`` [A, D], ``old_log_pi`` [A, D], and ``prior_log_pi`` [A, D] with a behaviour prior;
+    ``alpha``, ``kappa``, ``eps``: constants, or per state [D] under MEDoE (D(o) is a function of the state)."""
+    log_ratio = jnp.where(cells["count"] > 0, log_table - cells["old_log_pi"], 0.0)
+    ratio = jnp.exp(log_ratio)
+    surrogate = jnp.minimum(ratio, 1 + eps) * cells["adv_pos"] + jnp.maximum(ratio, 1 - eps) * cells["adv_neg"]
+    visits = cells["count"].sum(axis=0)                                                  # [D]
+    entropy = -jnp.sum(jnp.exp(log_table) * log_table, axis=0)                           # [D]
+    terms = {"surrogate": -jnp.sum(surrogate) / batch_size, "entropy": jnp.sum(visits * entropy) / batch_size,
+             "approx_kl": jnp.sum(cells["count"] * (ratio - 1 - log_ratio)) / batch_size,
+             "clip_frac": jnp.sum(cells["count"] * (jnp.abs(ratio - 1) > eps)) / batch_size}
+    terms["ent_bonus"] = (jnp.sum(visits * alpha * entropy) / batch_size if modulated
+                          else alpha * terms["entropy"])
+    if kappa is not None:
+        kl = jnp.sum(jnp.exp(log_table) * (log_table - cells["prior_log_pi"]), axis=0)   # [D]
+        terms["prior_kl"] = jnp.sum(visits * kl) / batch_size
+        terms["kl_penalty"] = jnp.sum(visits * kappa * kl) / batch_size if modulated else kappa * terms["prior_kl"]
+    return terms
+
+
 def sample_actions(key: jax.Array, logp_all: jax.Array) -> tuple[jax.Array, jax.Array]:
     """Sample from log-probabilities [..., A] by inverting the CDF with one uniform per draw."""
     cdf = jnp.cumsum(jnp.exp(logp_all), axis=-1)
@@ -532,52 +587,26 @@ class PPO:
 
     def actor_loss(self, actor_params, data, hp: Hyper, batch_size):
         """Per agent, each [n]: the loss terms (surrogate, entropy bonus, KL penalty) and diagnostics
-        (mean entropy, mean KL to the prior, approx KL to the old policy, clip fraction)."""
+        (mean entropy, mean KL to the prior, approx KL to the old policy, clip fraction): ``sample_actor_loss``
+        on each agent's samples, or for tabular actors ``cell_actor_loss`` on its per-cell sums (equal)."""
         temp = self.policy_temperature(hp)
+        modulated = self.doe is not None
+
+        def coefficients(d):
+            return self.coefficients(hp, d["doe"] if modulated else None)
+
         if self.actor_cells:
             def per_agent(params, d):
-                log_table = self.actor.table_log_policy(params, temp)                            # [A, D]
-                alpha, kappa, eps = self.coefficients(hp, d["doe"] if self.doe is not None else None)
-                log_ratio = jnp.where(d["count"] > 0, log_table - d["old_log_pi"], 0.0)
-                ratio = jnp.exp(log_ratio)
-                surrogate = jnp.minimum(ratio, 1 + eps) * d["adv_pos"] + jnp.maximum(ratio, 1 - eps) * d["adv_neg"]
-                visits = d["count"].sum(axis=0)                                                 # [D]
-                entropy = -jnp.sum(jnp.exp(log_table) * log_table, axis=0)                      # [D]
-                terms = {"surrogate": -jnp.sum(surrogate) / batch_size,
-                         "entropy": jnp.sum(visits * entropy) / batch_size,
-                         "approx_kl": jnp.sum(d["count"] * (ratio - 1 - log_ratio)) / batch_size,
-                         "clip_frac": jnp.sum(d["count"] * (jnp.abs(ratio - 1) > eps)) / batch_size}
-                terms["ent_bonus"] = (hp.ent_coef * terms["entropy"] if self.doe is None
-                                      else jnp.sum(visits * alpha * entropy) / batch_size)
-                if self.prior:
-                    kl = jnp.sum(jnp.exp(log_table) * (log_table - d["prior_log_pi"]), axis=0)  # [D]
-                    terms["prior_kl"] = jnp.sum(visits * kl) / batch_size
-                    terms["kl_penalty"] = (hp.kl_coef * terms["prior_kl"] if self.doe is None
-                                           else jnp.sum(visits * kappa * kl) / batch_size)
-                return terms
+                alpha, kappa, eps = coefficients(d)
+                return cell_actor_loss(self.actor.table_log_policy(params, temp), d, eps, alpha,
+                                       kappa if self.prior else None, modulated, batch_size)
             return jax.vmap(per_agent)(actor_params, data)
 
         def per_agent(params, d):
-            d_exp = d.get("doe")
-            alpha, kappa, eps = self.coefficients(hp, d_exp)
-            log_all = self.actor.log_policy(params, d["actor_in"], temp)
-            logp = jnp.take_along_axis(log_all, d["action"][..., None], axis=-1)[..., 0]
-            entropy = -jnp.sum(jnp.exp(log_all) * log_all, axis=-1)
-            log_ratio = logp - d["logp"]
-            ratio = jnp.exp(log_ratio)
-            adv = d["adv"]
-            surrogate = jnp.minimum(ratio * adv, jnp.clip(ratio, 1 - eps, 1 + eps) * adv)
-            if "weight" in d:
-                surrogate = d["weight"] * surrogate
-            terms = {"surrogate": -surrogate.mean(), "entropy": entropy.mean(),
-                     "approx_kl": jnp.mean(ratio - 1 - log_ratio),
-                     "clip_frac": jnp.mean((jnp.abs(ratio - 1) > eps).astype(jnp.float32))}
-            terms["ent_bonus"] = hp.ent_coef * terms["entropy"] if d_exp is None else jnp.mean(alpha * entropy)
-            if self.prior:
-                kl = jnp.sum(jnp.exp(log_all) * (log_all - d["prior_log_pi"]), axis=-1)
-                terms["prior_kl"] = kl.mean()
-                terms["kl_penalty"] = hp.kl_coef * terms["prior_kl"] if d_exp is None else jnp.mean(kappa * kl)
-            return terms
+            alpha, kappa, eps = coefficients(d)
+            return sample_actor_loss(self.actor.log_policy(params, d["actor_in"], temp), d["action"], d["adv"],
+                                     d["logp"], eps, alpha, kappa if self.prior else None, d.get("prior_log_pi"),
+                                     d.get("weight"), modulated)
         return jax.vmap(per_agent, in_axes=(0, 1))(actor_params, data)
 
     def critic_loss(self, critic_params, data, batch_size):
