@@ -486,11 +486,13 @@ class QMIX:
             new_params = jax.tree_util.tree_map(lambda p, s: p - hp.lr * s, params, steps)
             new = (new_params, self.update_target(target, new_params, grad_steps + 1, hp), new_opt, new_stats,
                    grad_steps + 1)
-            carry = jax.tree_util.tree_map(lambda a, b: jnp.where(can_learn, a, b), new, carry)
-            return carry, {**stats, "grad_norm": grad_norm}
+            return new, {**stats, "grad_norm": grad_norm}
 
-        carry = (state.params, state.target, state.opt_state, state.reward_stats, state.grad_steps)
-        carry, stats = jax.lax.scan(one, carry, jax.random.split(key, cfg.train_steps))
+        # Whether the ring holds a batch is fixed for the whole update, so the steps run unconditionally and the
+        # update is kept or dropped once at the end (rather than selected at every step).
+        before = (state.params, state.target, state.opt_state, state.reward_stats, state.grad_steps)
+        after, stats = jax.lax.scan(one, before, jax.random.split(key, cfg.train_steps))
+        carry = jax.tree_util.tree_map(lambda a, b: jnp.where(can_learn, a, b), after, before)
         stats = {k: jnp.where(can_learn, v.mean(), 0.0) for k, v in stats.items()}
         return carry, {**stats, "trained": can_learn.astype(jnp.float32)}
 
