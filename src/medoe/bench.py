@@ -234,7 +234,7 @@ def chainball_study(out: str | None, table_seeds: list[int], overrides=(), confi
                    arm) for arm in ft["arms"]]
         groups += [(b["label"], b["dir"], b["summary"]["per_run"], 0, f"{cfg.name}-{b['label']}")
                    for b in record["baselines"]]
-        for label, run_dir, runs, offset, exact_key in groups:
+        for arm_label, run_dir, runs, offset, exact_key in groups:
             steps, values = curves(run_dir, runs)
             e = exact.get(exact_key)
             row = {"runs": len(runs), "offset": offset, "mc_final": [r["eval/normalised_return"] for r in runs],
@@ -246,7 +246,7 @@ def chainball_study(out: str | None, table_seeds: list[int], overrides=(), confi
                     row["exact_steps"] = [int(x) + offset for x in e["exact_curve"]["steps"]]
                     row["exact_curve_t1"] = e["exact_curve"]["t1"]
                     row["exact_curve_own"] = e["exact_curve"]["own"]
-            rows[label] = row
+            rows[arm_label] = row
         per_seed[ts] = {"arms": rows, "wall_s": time.perf_counter() - t_seed, "analysis": finetune_analysis}
     analyses = [s["analysis"] for s in per_seed.values() if s["analysis"] is not None]
     table1 = {arm: pool_table1(analyses, arm) for arm in records[table_seeds[0]]["finetune"]["arms"]} \
@@ -254,7 +254,8 @@ def chainball_study(out: str | None, table_seeds: list[int], overrides=(), confi
     for s in per_seed.values():
         s.pop("analysis")
     result = {"table_seeds": list(table_seeds), "overrides": list(overrides), "per_seed": per_seed,
-              "pooled": _pool(per_seed, LEVEL), "table1": table1, "wall_s": time.perf_counter() - t0,
+              "pooled": _pool(per_seed, LEVEL), "paired": _paired(per_seed, records[table_seeds[0]]["finetune"]["arms"]),
+              "table1": table1, "wall_s": time.perf_counter() - t0,
               "switches": records[table_seeds[0]].get("switches", []),
               "source_steps": records[table_seeds[0]]["source_steps"]}
     stem = f"study-{label}" if label else "study"
@@ -263,6 +264,69 @@ def chainball_study(out: str | None, table_seeds: list[int], overrides=(), confi
     write_text(root / f"{stem}.md", text)
     print(text)
     return result
+
+
+#: ``medoe bench chainball-switches``: per reference switch, what the cell with that switch alone runs (the arms
+#: and baselines the switch concerns; every cell shares the study folder, so unchanged stages are reused).
+_SCRATCH = "baselines=[{name: ippo, task: ippo.yaml, seeds: 16}, {name: mappo, task: mappo.yaml, seeds: 16}]"
+SWITCH_CELLS = {
+    "clip_eps_1": ["finetune.arms=[medoe]", "baselines=[]"],
+    "policy_t1": ["finetune.arms=[medoe]", "baselines=[]"],
+    "linear_behaviour_t": ["finetune.arms=[medoe]", "baselines=[]"],
+    "first_n_buffer": ["finetune.arms=[medoe]", "baselines=[]"],
+    "classifier_split": ["finetune.arms=[medoe]", "baselines=[]"],
+    "gae_leak": [_SCRATCH],
+    "scratch_ippo_c1": ["finetune.arms=[naive]", "finetune.seeds=1",
+                        "baselines=[{name: ippo, task: ippo.yaml, seeds: 16}]"],
+}
+
+
+def chainball_switches(out: str | None, table_seeds: list[int], overrides=()) -> dict:
+    """Attribute the difference between the paper and the reference profile switch by switch: the study in
+    the paper profile, in the reference profile, and with each reference switch alone (``SWITCH_CELLS``), all
+    in one folder; then per switch and arm the paired difference to the paper profile (same target team,
+    fine-tuning seed and table seed). QMIX is left out (no switch concerns it)."""
+    from .curriculum import REFERENCE_SWITCHES
+    from .io import write_json, write_text
+    root = Path(out) if out else Path(tempfile.mkdtemp(prefix="medoe-bench-switches-"))
+    extra = list(overrides)
+    paper = chainball_study(root, table_seeds, [*extra, _SCRATCH], label="paper-noqmix")
+    cells = {"reference (all)": chainball_study(root, table_seeds, [*extra, "profile=reference", _SCRATCH],
+                                                label="reference")}
+    for sw in REFERENCE_SWITCHES:
+        cells[sw] = chainball_study(root, table_seeds, [*extra, f"switches=[{sw}]", *SWITCH_CELLS[sw]],
+                                    label=f"switch-{sw}")
+    rows = []
+    for name, cell in cells.items():
+        for arm in cell["pooled"]:
+            for key in ("exact_own", "exact_t1"):
+                diffs = [x - y for ts in table_seeds
+                         for x, y in zip(_seed_arm(cell, ts, arm).get(key, []), _seed_arm(paper, ts, arm).get(key, []))]
+                if not diffs:
+                    continue
+                m, ci = mean_ci95(diffs)
+                rows.append({"switch": name, "arm": arm, "measure": key, "paper": paper["pooled"][arm][key]["mean"],
+                             "cell": cell["pooled"][arm][key]["mean"], "diff": float(m), "ci95": float(ci),
+                             "pairs": len(diffs)})
+    lines = [f"# Chainball: the reference profile switch by switch (table seeds {', '.join(map(str, table_seeds))})", "",
+             "Exact final normalised return (own evaluation temperature; T = 1), paper profile against the cell with "
+             "the switch (or all of them); difference: paired over runs that share a target team, fine-tuning seed "
+             "and table seed, mean ± 95% CI.", "",
+             "| cell | arm | measure | paper | cell | difference | pairs |", "|---|---|---|---:|---:|---:|---:|"]
+    for r in rows:
+        lines.append(f"| {r['switch']} | {r['arm']} | {r['measure'].replace('exact_', '')} | {r['paper']:.3f} | "
+                     f"{r['cell']:.3f} | {r['diff']:+.3f} ± {r['ci95']:.3f} | {r['pairs']} |")
+    text = "\n".join(lines) + "\n"
+    write_json(root / "switches.json", rows)
+    write_text(root / "switches.md", text)
+    print(text)
+    return {"rows": rows}
+
+
+def _seed_arm(study: dict, ts: int, arm: str) -> dict:
+    seeds = study["per_seed"]
+    entry = seeds.get(ts) or seeds.get(str(ts)) or {"arms": {}}
+    return entry["arms"].get(arm, {})
 
 
 def _reach(steps, curve, level):
@@ -292,6 +356,25 @@ def _pool(per_seed: dict, level: float) -> dict:
     return out
 
 
+def _paired(per_seed: dict, arms: list[str]) -> dict:
+    """Per pair of curriculum arms: the mean ± 95% CI of the difference between their runs that share a target
+    team, a fine-tuning seed and a table seed (every arm lists its runs in the same team-and-seed order)."""
+    out = {}
+    for i, a in enumerate(arms):
+        for b in arms[i + 1:]:
+            entry = {}
+            for key in ("exact_own", "exact_t1", "exact_greedy", "mc_final"):
+                diffs = [x - y for s in per_seed.values() if a in s["arms"] and b in s["arms"]
+                         and key in s["arms"][a] and key in s["arms"][b]
+                         for x, y in zip(s["arms"][b][key], s["arms"][a][key])]
+                if diffs:
+                    m, ci = mean_ci95(diffs)
+                    entry[key] = {"mean": float(m), "ci95": float(ci), "pairs": len(diffs),
+                                  "wins": int(np.sum(np.asarray(diffs) > 0))}
+            out[f"{b} - {a}"] = entry
+    return out
+
+
 def study_markdown(result: dict, title: str, level: float) -> str:
     def cell(e, key):
         return f"{e[key]['mean']:.3f} ± {e[key]['ci95']:.3f}" if key in e else "-"
@@ -313,6 +396,16 @@ def study_markdown(result: dict, title: str, level: float) -> str:
         lines.append(f"| {arm} | {e['runs']} | {cell(e, 'mc_final')} | {cell(e, 'exact_own')} | {cell(e, 'exact_t1')} | "
                      f"{cell(e, 'exact_greedy')} | {steps(e.get('steps_to_level_mc'))} | "
                      f"{steps(e.get('steps_to_level_exact_t1'))} |")
+    if result.get("paired"):
+        lines += ["", "Paired differences (runs that share a target team, a fine-tuning seed and a table seed; "
+                  "mean ± 95% CI, and how many of the pairs the first arm wins):", "",
+                  "| difference | pairs | exact (own T) | exact (T = 1) | exact (greedy) | MC final |",
+                  "|---|---:|---:|---:|---:|---:|"]
+        for name, e in result["paired"].items():
+            cell = lambda k: (f"{e[k]['mean']:+.3f} ± {e[k]['ci95']:.3f} ({e[k]['wins']})" if k in e else "-")
+            pairs = next((v["pairs"] for v in e.values()), 0)
+            lines.append(f"| {name} | {pairs} | {cell('exact_own')} | {cell('exact_t1')} | {cell('exact_greedy')} | "
+                         f"{cell('mc_final')} |")
     lines += ["", "## Per table seed", "", "| arm | " + " | ".join(f"seed {s}: MC final / exact T = 1" for s in seeds)
               + " |", "|---|" + "---:|" * len(seeds)]
     for arm in result["pooled"]:
