@@ -141,11 +141,23 @@ def training_speed(runs: int = 4, envs: int = 256, updates: int = 2, env_id: str
     row = {"task": env_id, "runs": runs, "envs_per_run": envs, "env_steps": steps, "compile_s": t["compile_s"],
            "rollout_s": t["rollout_s"], "update_s": t["update_s"], "env_steps_per_s": t["training_env_steps_per_s"],
            "rollout_env_steps_per_s": steps / t["rollout_s"], "overrides": list(overrides)}
+    row["update_flop_per_s"] = update_flop_rate(trainer.cfg.algo, trainer.env, summary["steps_per_run"], runs,
+                                                t["update_s"])
     print(f"{env_id:<18} P={runs:<3} E={envs:<5} {steps:>9,} steps  rollout {t['rollout_s']:6.1f}s  update "
           f"{t['update_s']:6.1f}s  -> {row['env_steps_per_s']:>8,.0f} env-steps/s training "
           f"({row['rollout_env_steps_per_s']:,.0f} rollout only; compile {t['compile_s']:.0f}s) "
           f"{' '.join(overrides)}", flush=True)
     return row
+
+
+def update_flop_rate(algo_cfg, env, steps_per_run: int, runs: int, update_s: float) -> float:
+    """Useful dense-layer FLOP/s of the PPO updates alone (``flops.ppo_flops_per_update`` less the rollout's
+    forward passes, which run in the rollout phase)."""
+    from .flops import ppo_flops_per_update
+    work = ppo_flops_per_update(algo_cfg, env)["flop_per_update"]
+    update_work = work * 3 * algo_cfg.n_epochs / (1 + 3 * algo_cfg.n_epochs)
+    updates = steps_per_run / (algo_cfg.n_envs * algo_cfg.n_steps)
+    return update_work * updates * runs / update_s
 
 
 def football(sizes=(32, 256, 1024), training: bool = True, out: str | None = None, quick: bool = False):
@@ -157,4 +169,11 @@ def football(sizes=(32, 256, 1024), training: bool = True, out: str | None = Non
                             training_speed(4, 256, 1 if quick else 2, out=out,
                                            overrides=("algo.actor.hidden=[64, 64]", "algo.critic.hidden=[64, 64]",
                                                       "algo.n_epochs=1"))]
+        from .flops import matmul_rate
+        large = matmul_rate(2048, 2048, 2048, inner=2)
+        for row in rows["training"]:
+            row["large_flop_per_s"] = large
+            print(f"update phase, {' '.join(row['overrides']) or 'paper settings'}: "
+                  f"{row['update_flop_per_s'] / 1e9:.1f} GFLOP/s useful = {row['update_flop_per_s'] / large:.1%} "
+                  f"of this CPU's large-matmul rate ({large / 1e9:.0f} GFLOP/s, float32 2048^3, measured now)")
     return rows

@@ -109,6 +109,25 @@ def overcooked(env_counts=(1, 32, 1024, 4096, 8192), populations=(1, 4, 16), ste
         print(f"{p:>4} {steps:>10,} {trainer.compile_time:>10.1f} {summary['timing']['train_s']:>8.1f} "
               f"{rate:>12,.0f} {rate / p:>9,.0f}", flush=True)
     print(f"(runs written to {root})")
+    rows["flops"] = flop_fractions(cfg.algo, env, rows["training"])
+    return rows
+
+
+def flop_fractions(algo_cfg, env, training_rows) -> list[dict]:
+    """Per population size, the learner's useful dense-layer FLOP/s (``flops.ppo_flops_per_update``) as a
+    fraction of this CPU's float32 matmul rate at 2048^3 and at the learner's own layer shapes (one product per
+    agent and run, batched), both measured now, in the same process."""
+    from .flops import flop_line, machine_limits, matmul_rate, ppo_flops_per_update
+    work = ppo_flops_per_update(algo_cfg, env)
+    large = matmul_rate(2048, 2048, 2048, inner=2)
+    print(f"\nUseful arithmetic: {work['flop_per_update'] / 1e9:.2f} GFLOP per update per run "
+          f"(dense layers, actor {work['actor']}, critic {work['critic']}, {algo_cfg.n_epochs} epochs)")
+    out = []
+    for row in training_rows:
+        limits = machine_limits(work["layer_shapes"], batch=env.n_agents * row["P"], large=large)
+        print(flop_line(f"P = {row['P']:>3}", row["env_steps_per_s"], work["flop_per_env_step"], limits), flush=True)
+        out.append({"P": row["P"], "useful_flop_per_s": row["env_steps_per_s"] * work["flop_per_env_step"], **limits})
+    return out
     return rows
 
 
