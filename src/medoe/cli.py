@@ -10,6 +10,7 @@
     medoe doe show TEAM                                  D(o) per state and agent of a target team's classifiers
     medoe forgetting RUN_DIR ... [--env KEY=VALUE ...]  fine-tuned agents back in their source tasks (Figure 4)
     medoe analyse equilibrium RUN_DIR [--eps 0.05]       Chainball: Table 1 and exact returns of the final policies
+    medoe tune CONFIG [KEY=VALUE ...] [--samples N]      random search over one population, best re-evaluated
     medoe bench chainball | chainball-learning | chainball-curriculum | chainball-identify | qmix | football |
                 overcooked | overcooked-curriculum | football-curriculum      speed and learning benchmarks
 """
@@ -217,6 +218,16 @@ def cmd_analyse_equilibrium(args) -> int:
     return 0
 
 
+def cmd_tune(args) -> int:
+    from .tune import tune
+    config_path, overrides = _split_config_and_overrides(args.items)
+    if config_path is None:
+        raise ConfigError("tune: expected a config file with a sweep, e.g. medoe tune configs/chainball/tune-att.yaml")
+    tune(config_path, overrides, out=args.out, samples=args.samples, metric=args.metric, k=args.last_k,
+         seeds=args.seeds, top=args.top, progress=args.progress)
+    return 0
+
+
 def cmd_bench(args) -> int:
     from . import bench
     if args.overrides and args.which not in ("chainball-identify", "chainball-curriculum", "chainball-switches"):
@@ -342,6 +353,24 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("run_dir", help="a run directory (population.json) or a curriculum's results (curriculum.json)")
     q.add_argument("--eps", type=float, default=0.05, help="epsilon of the eps-Nash row, in forward probability")
     q.set_defaults(func=cmd_analyse_equilibrium)
+
+    p = sub.add_parser("tune", help="random search over one population (the paper's tuning protocol)", description=(
+        "Random search as the paper tuned: the config's sweep (loguniform(lo, hi), uniform(lo, hi), choice([...]), "
+        "ties such as '2 * algo.lr_actor', or grid lists) gives the points, one run each; fields that change the "
+        "compiled program (PPO epochs, network sizes) get one population per value. The best --top points run "
+        "again on --seeds fresh seeds; the winner is the best mean. Writes tune.json, tune.md, best.yaml (a "
+        "config fragment) and tune-<field>.png per dimension. Resumable: a rerun skips finished populations."))
+    p.add_argument("items", nargs="+", metavar="CONFIG [KEY=VALUE ...]", help="config file with a sweep, then "
+                   "overrides")
+    p.add_argument("--samples", type=int, default=None, help="points to draw (default: the config's samples)")
+    p.add_argument("--metric", default="last-k", choices=["final", "auc", "last-k"],
+                   help="score of a run: last evaluation, mean over all evaluations, or mean of the last --last-k")
+    p.add_argument("--last-k", type=int, default=5, help="evaluations averaged by --metric last-k (default 5)")
+    p.add_argument("--seeds", type=int, default=3, help="fresh seeds per re-evaluated point (default 3)")
+    p.add_argument("--top", type=int, default=5, help="points re-evaluated (default 5)")
+    p.add_argument("--out", default=None, help="output folder (default out_dir/tune-NAME)")
+    p.add_argument("--progress", choices=["auto", "bar", "lines", "off"], help="progress display")
+    p.set_defaults(func=cmd_tune)
 
     p = sub.add_parser("bench", help="speed and learning benchmarks", description=(
         "chainball: env-steps/s of tabular IPPO populations; chainball-learning: IPPO on the Att/Def drills "

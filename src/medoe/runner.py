@@ -20,7 +20,6 @@ Output directory::
 from __future__ import annotations
 
 import dataclasses
-import itertools
 import math
 import time
 from pathlib import Path
@@ -33,6 +32,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from . import __version__
 from .algos import AlgoConfig, config_class, hyper_paths, make_algo
+from .search import Grid, Tie, parse_dimension, points
 from .algos.ppo import BOOSTS, PPOConfig
 from .config import ConfigError, config_hash, convert, dump_yaml, field_info, from_dict, param, to_dict
 from .envs import EnvConfig, env_config, make_env
@@ -76,7 +76,14 @@ class TrainConfig:
                                                             "fields")
     seed: int = param(0, ge=0, doc="seed of the first run; run k of each sweep point has seed + k")
     seeds: int = param(1, ge=1, doc="runs per sweep point")
-    sweep: dict[str, list[Any]] = param({}, doc="algo.<hyperparameter> -> values, crossed with the seeds")
+    sweep: dict[str, Any] = param({}, doc="algo.<field> -> a list of values (grid), loguniform(lo, hi), "
+                                          "uniform(lo, hi), choice([...]) or a tie ('2 * algo.lr_actor'); each "
+                                          "point is crossed with the seeds (medoe.search)")
+    samples: int | None = param(None, ge=1, doc="points drawn from a sweep with sampled dimensions")
+    sample_seed: int = param(0, ge=0, doc="seed of the sampled sweep's points (independent of the runs' seeds)")
+    sweep_points: list[dict[str, Any]] = param([], doc="explicit points (algo.<hyperparameter> -> value), each "
+                                                       "crossed with the seeds; written by medoe tune; replaces "
+                                                       "sweep")
     total_steps: int = param(1_000_000, ge=1, doc="env steps per run")
     eval: EvalConfig = param(default_factory=EvalConfig)
     checkpoint: CheckpointConfig = param(default_factory=CheckpointConfig)
@@ -88,14 +95,74 @@ class TrainConfig:
                                                    "fill roles of a target with larger observations)")
 
     def validate(self, path: str) -> None:
-        allowed = [f"algo.{p}" for p in hyper_paths(self.algo.name).values()]
-        for key, values in self.sweep.items():
-            if key not in allowed:
-                raise ConfigError(f"sweep.{key}: unknown hyperparameter; allowed: {', '.join(allowed)}")
-            if not values:
-                raise ConfigError(f"sweep.{key}: got an empty list; expected at least one value")
-            tp, meta = field_info(config_class(self.algo.name), key.split(".", 1)[1])
-            self.sweep[key] = [convert(tp, v, f"sweep.{key}[{i}]", meta) for i, v in enumerate(values)]
+        dims = sweep_dimensions(self)
+        for key, dim in dims.items():
+            if isinstance(dim, Grid):
+                self.sweep[key] = list(dim.values)
+        if self.sweep_points and self.sweep:
+            raise ConfigError("sweep_points: given together with sweep; expected one of them")
+        per_run = per_run_keys(self.algo.name)
+        for i, point in enumerate(self.sweep_points):
+            for key, value in point.items():
+                if key not in per_run:
+                    raise ConfigError(f"sweep_points[{i}].{key}: not a per-run hyperparameter; allowed: "
+                                      f"{', '.join(per_run)}")
+                tp, meta = field_info(config_class(self.algo.name), key.split(".", 1)[1])
+                point[key] = convert(tp, value, f"sweep_points[{i}].{key}", meta)
+        if not dims and self.samples is not None:
+            raise ConfigError(f"samples: got {self.samples} without a sweep; expected sampled sweep dimensions")
+
+
+def per_run_keys(algo_name: str) -> list[str]:
+    """The sweep keys one population varies run by run (the rest change the compiled program)."""
+    return [f"algo.{p}" for p in hyper_paths(algo_name).values()]
+
+
+def sweep_dimensions(cfg: "TrainConfig") -> dict:
+    """``cfg.sweep`` parsed (``medoe.search``), every key checked to be an ``algo.<field>`` and every value
+    against the field's type and range."""
+    dims = {}
+    cls = config_class(cfg.algo.name)
+    for key, spec in cfg.sweep.items():
+        try:
+            if not key.startswith("algo."):
+                raise KeyError(key)
+            tp, meta = field_info(cls, key.split(".", 1)[1])
+        except KeyError:
+            raise ConfigError(f"sweep.{key}: unknown field; allowed: the per-run hyperparameters "
+                              f"{', '.join(per_run_keys(cfg.algo.name))}, or (medoe tune only) any other "
+                              f"algo.<field>") from None
+        dims[key] = parse_dimension(key, spec, lambda v, where, tp=tp, meta=meta: convert(tp, v, where, meta))
+    for key, dim in dims.items():
+        if isinstance(dim, Tie):
+            for ref in dim.refs:
+                try:
+                    if not ref.startswith("algo."):
+                        raise KeyError(ref)
+                    field_info(cls, ref.split(".", 1)[1])
+                except KeyError:
+                    raise ConfigError(f"sweep.{key}: the tie {dim.expr!r} reads {ref}, not an algo.<field>") from None
+    return dims
+
+
+def static_keys(cfg: "TrainConfig") -> list[str]:
+    """The sweep's keys that change the compiled program (one population per value: ``medoe tune``)."""
+    per_run = per_run_keys(cfg.algo.name)
+    return [k for k in cfg.sweep if k not in per_run]
+
+
+def config_value(cfg: "TrainConfig", key: str):
+    value = cfg
+    for part in key.split("."):
+        value = getattr(value, part)
+    return value
+
+
+def sweep_points(cfg: "TrainConfig") -> list[dict]:
+    """The config's sweep points: ``sweep_points`` as given, else the grid or the ``samples`` drawn points."""
+    if cfg.sweep_points:
+        return [dict(p) for p in cfg.sweep_points]
+    return points(sweep_dimensions(cfg), cfg.samples, cfg.sample_seed, lambda k: config_value(cfg, k))
 
 
 def build_env(cfg: "TrainConfig"):
@@ -128,11 +195,14 @@ class RunSpec:
 
 
 def population(cfg: TrainConfig) -> list[RunSpec]:
-    keys = list(cfg.sweep)
-    grid = list(itertools.product(*(cfg.sweep[k] for k in keys))) or [()]
+    static = static_keys(cfg)
+    if static:
+        raise ConfigError(f"sweep.{static[0]}: changes the compiled program, so one population cannot vary it; "
+                          f"`medoe tune` runs one population per value; a population sweeps: "
+                          f"{', '.join(per_run_keys(cfg.algo.name))}")
     runs = []
-    for point in grid:
-        hyper = {k.rsplit(".", 1)[1]: float(v) for k, v in zip(keys, point)}
+    for point in sweep_points(cfg):
+        hyper = {k.rsplit(".", 1)[1]: float(v) for k, v in point.items()}
         for s in range(cfg.seeds):
             i = len(runs)
             runs.append(RunSpec(i, f"run-{i:03d}", cfg.seed + s, hyper))
