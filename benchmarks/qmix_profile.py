@@ -1,0 +1,102 @@
+"""Where QMIX's time goes: one population update of P runs, split into its pieces, per loss form.
+
+    python benchmarks/qmix_profile.py [--config configs/chainball/qmix.yaml] [--runs 16] [KEY=VALUE ...]
+
+For each loss form (``algo.joint_table=false``: Q_tot per sampled (state, joint action), the form before the
+joint table; ``true``: Q_tot once per (state, joint action) cell, where the env allows it), the wall time of
+each piece of ``QMIX.train_step`` jitted alone and ``vmap``-ped over P runs (best of 5 after a warm-up, on a
+state 6 updates in): the rollout (90-step episodes into the ring), the whole ``learn`` (``train_steps`` gradient
+steps), and per gradient step the batch sampling, loss + gradient, Adam and the target update; then the
+whole train_step and the env-steps/s it gives. The pieces do not add up exactly to the whole (XLA fuses across
+them inside ``learn``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import jax
+import jax.numpy as jnp
+
+
+def best_time(fn, *args, repeats: int = 5) -> float:
+    fn = jax.jit(fn)
+    jax.block_until_ready(fn(*args))
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn(*args))
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def profile(config: str, runs: int, overrides: list[str]) -> list[dict]:
+    from medoe.algos.qmix import QMIX, Hyper, _sample_without_replacement
+    from medoe.runner import build_env, load_config
+    from medoe.runtime import setup_jax
+    setup_jax()
+    rows = []
+    for joint in (False, True):
+        cfg = load_config(config, [*overrides, f"algo.joint_table={str(joint).lower()}"])
+        env = build_env(cfg)
+        algo = QMIX(cfg.algo, env)
+        if joint and not algo.joint_cells:
+            print(f"{cfg.env.id}: the joint table does not apply (observations are not the one-hot state)")
+            continue
+        hp = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (runs,)), Hyper.from_config(cfg.algo))
+        states = jax.jit(jax.vmap(algo.init))(jax.random.split(jax.random.PRNGKey(0), runs))
+        step = jax.jit(jax.vmap(algo.train_step))
+        for _ in range(6):
+            states, _ = step(states, hp)
+        jax.block_until_ready(states)
+        c = cfg.algo
+
+        def sample(st):
+            idx = _sample_without_replacement(st.key, jnp.minimum(st.ring_count, c.buffer_episodes),
+                                              c.buffer_episodes, c.batch_episodes)
+            batch = jax.tree_util.tree_map(lambda x: x[idx], st.ring)
+            if not algo.one_hot_obs:
+                batch = batch._replace(obs=batch.obs.astype(jnp.float32))
+            if not algo.one_hot_state:
+                batch = batch._replace(state=batch.state.astype(jnp.float32))
+            return batch
+        batch = jax.jit(jax.vmap(sample))(states)
+
+        def grad(st, b, h):
+            return jax.grad(lambda p: algo.loss(p, st.target, b, b.reward, h)[0])(st.params)
+        grads = jax.jit(jax.vmap(grad))(states, batch, hp)
+        t = {
+            "rollout": best_time(jax.vmap(lambda s, h: algo.rollout(s, h, s.key)), states, hp),
+            "learn": best_time(jax.vmap(lambda s, h: algo.learn(s, h, s.key)), states, hp),
+            "sample": best_time(jax.vmap(sample), states),
+            "loss+grad": best_time(jax.vmap(grad), states, batch, hp),
+            "adam": best_time(jax.vmap(lambda s, g: algo.optimizer.update(g, s.opt_state)), states, grads),
+            "target": best_time(jax.vmap(lambda s, h: algo.update_target(s.target, s.params, 1, h)), states, hp),
+            "train_step": best_time(jax.vmap(algo.train_step), states, hp),
+        }
+        env_steps = runs * algo.steps_per_update
+        row = {"env": cfg.env.id, "joint_table": joint, "runs": runs, "train_steps": c.train_steps,
+               "env_steps_per_update": env_steps, **{k + "_ms": v * 1e3 for k, v in t.items()},
+               "env_steps_per_s": env_steps / t["train_step"]}
+        rows.append(row)
+        print(f"{cfg.env.id}, joint_table {joint}, P = {runs}: per population update ({env_steps:,} env steps, "
+              f"{c.train_steps} gradient steps of {c.batch_episodes} episodes)")
+        print(f"  rollout {t['rollout'] * 1e3:8.1f} ms | learn {t['learn'] * 1e3:8.1f} ms | whole train_step "
+              f"{t['train_step'] * 1e3:8.1f} ms -> {row['env_steps_per_s']:>9,.0f} env-steps/s")
+        print(f"  per gradient step: sample {t['sample'] * 1e3:6.2f} ms, loss + gradient {t['loss+grad'] * 1e3:6.2f} "
+              f"ms, Adam {t['adam'] * 1e3:6.2f} ms, target update {t['target'] * 1e3:6.2f} ms", flush=True)
+    return rows
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--config", default="configs/chainball/qmix.yaml")
+    parser.add_argument("--runs", type=int, default=16)
+    parser.add_argument("overrides", nargs="*")
+    args = parser.parse_args(argv)
+    profile(args.config, args.runs, args.overrides)
+
+
+if __name__ == "__main__":
+    main()
