@@ -1,3 +1,4 @@
+import json
 """The command line: help at every level, errors before any work, env describe and table export."""
 
 import subprocess
@@ -77,5 +78,8 @@ def test_train_and_resume_from_the_command_line(tmp_path, capsys):
     assert main(args) == 0
     text = capsys.readouterr().out
     assert "final normalised return" in text and str(out) in text
+    assert (out / "curves.png").stat().st_size > 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["return_bounds"].keys() == {"worst", "best"}
     assert main(["train", "--resume", str(out), "--progress", "off"]) == 0
     assert main(["train", "--resume", str(tmp_path / "nothing")]) == 2

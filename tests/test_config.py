@@ -54,7 +54,7 @@ def test_resolved_config_round_trips():
     ("algo.n_minibatches=3", r"algo.n_minibatches: got 3; expected a divisor of n_envs \* n_steps = 32"),
     ("env.id=starcraft", r"env.id: got 'starcraft'; expected one of chainball-11"),
     ("env.terminal_states=[6]", r"env.spawn: 6 is listed in terminal_states"),
-    ("sweep={algo.n_epochs: [1, 2]}", r"sweep.algo.n_epochs: unknown hyperparameter; allowed: algo.lr_actor"),
+    ("sweep={algo.bogus: [1, 2]}", r"sweep.algo.bogus: unknown field; allowed: the per-run hyperparameters algo.lr_actor"),
     ("sweep={algo.lr_actor: [0.1, -2]}", r"sweep.algo.lr_actor\[1\]: got -2; expected a number > 0"),
     ("algo.actor.hidden=[0]", r"algo.actor.hidden: got \[0\]; expected positive layer sizes"),
     ("eval=3", r"eval: got 3; expected a mapping"),

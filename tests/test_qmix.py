@@ -133,7 +133,7 @@ def test_config_errors_name_the_field():
         load_config(ROOT / "configs/chainball/qmix.yaml", ["algo.agent.kind=tabular"])
     with pytest.raises(ConfigError, match=r"algo\.lr_actor: unknown key"):
         load_config(ROOT / "configs/chainball/qmix.yaml", ["algo.lr_actor=0.1"])
-    with pytest.raises(ConfigError, match=r"sweep\.algo\.ent_coef: unknown hyperparameter; allowed: algo\.lr"):
+    with pytest.raises(ConfigError, match=r"sweep\.algo\.ent_coef: unknown field; allowed: the per-run hyperparameters algo\.lr"):
         load_config(ROOT / "configs/chainball/qmix.yaml", ["sweep={algo.ent_coef: [0.1]}"])
 
 

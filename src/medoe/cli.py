@@ -58,18 +58,25 @@ def cmd_train(args) -> int:
     except KeyboardInterrupt:
         print(f"\ninterrupted; continue with: medoe train --resume {out}", file=sys.stderr)
         return 130
+    from .curriculum import plot_population
+    plot_population(out, summary)
     final = summary["final"]
     label = "normalised return" if final["metric"] == "eval/normalised_return" else "team return"
     rate = summary["timing"]["env_steps_per_s"]
+    spread = (f"{final['mean']:.3f} ± {final['ci95']:.3f} (95% CI over runs)" if summary["runs"] > 1
+              else f"{final['mean']:.3f} (one run: no confidence interval)")
     print(f"\n{summary['runs']} run(s) of {summary['algo']} on {summary['env']}, "
-          f"{summary['steps_per_run']:,} steps each: final {label} {final['mean']:.3f} ± {final['ci95']:.3f} "
-          f"(95% CI over runs)")
+          f"{summary['steps_per_run']:,} steps each: final {label} {spread}")
     if rate:
         print(f"{rate:,.0f} env-steps/s in total (compile {summary['timing']['compile_s']:.1f}s)")
+    import importlib.util
+    board = (f"tensorboard --logdir {out}/tensorboard" if importlib.util.find_spec("tensorboard")
+             else "TensorBoard event files (pip install tensorboard to view them)")
     print(f"results: {out}/\n  summary.json           final evaluation of every run\n"
           f"  run-*/metrics.jsonl    evaluations and training statistics over time\n"
+          f"  curves.png             the normalised (or team) return over training, mean and 95% band\n"
           f"  config.yaml            the resolved config\n"
-          f"  tensorboard/           tensorboard --logdir {out}/tensorboard")
+          + (f"  tensorboard/           {board}" if cfg.log.tensorboard else ""))
     return 0
 
 
@@ -147,7 +154,7 @@ def cmd_zoo(args) -> int:
     if args.zoo_command == "ls":
         teams = zoo_lib.list_teams(root)
         if not teams:
-            print(f"zoo {root}: empty")
+            print(f"no zoo teams in {root}/ (a curriculum run fills it; another folder: --zoo DIR)")
         for t in teams:
             m = t["manifest"]
             ev = m.get("evaluation", {})
@@ -165,8 +172,12 @@ def cmd_zoo(args) -> int:
             problems = zoo_lib.verify(path)
             bad += bool(problems)
             print(f"{path.relative_to(root)}: " + ("ok" if not problems else "DAMAGED\n  " + "\n  ".join(problems)))
-        print(f"{len(paths)} entries, {bad} damaged")
-        return 1 if bad else 0
+        unfinished = [] if args.team else zoo_lib.unfinished_entries(root)
+        for path in unfinished:
+            print(f"{path.relative_to(root)}: INCOMPLETE (files but no {zoo_lib.MANIFEST}, which is written last: "
+                  f"the entry was never finished; remove it or rerun the stage that writes it)")
+        print(f"{len(paths)} entries, {bad} damaged" + (f", {len(unfinished)} incomplete" if unfinished else ""))
+        return 1 if bad or unfinished else 0
     if args.zoo_command == "rm":
         print(f"removed {zoo_lib.remove(root, args.team)}")
         return 0
@@ -311,14 +322,18 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("zoo", help="list, show, verify and remove zoo teams", description="The agent zoo.")
     p.add_argument("--zoo", default="zoo", help="zoo folder (default ./zoo)")
     zsub = p.add_subparsers(dest="zoo_command", metavar="SUBCOMMAND", required=True)
-    zsub.add_parser("ls", help="every entry").set_defaults(func=cmd_zoo)
-    q = zsub.add_parser("show", help="one entry's manifest")
+    # --zoo works before or after the subcommand (SUPPRESS keeps the subcommand from resetting it)
+    zoo_flag = argparse.ArgumentParser(add_help=False)
+    zoo_flag.add_argument("--zoo", default=argparse.SUPPRESS, help="zoo folder (default ./zoo)")
+    zsub.add_parser("ls", help="every entry", parents=[zoo_flag]).set_defaults(func=cmd_zoo)
+    q = zsub.add_parser("show", help="one entry's manifest", parents=[zoo_flag])
     q.add_argument("team", help="task/name or name")
     q.set_defaults(func=cmd_zoo)
-    q = zsub.add_parser("verify", help="check files against the manifests' checksums")
+    q = zsub.add_parser("verify", help="check files against the manifests' checksums; report unfinished entries",
+                        parents=[zoo_flag])
     q.add_argument("team", nargs="?", help="one entry (default: all)")
     q.set_defaults(func=cmd_zoo)
-    q = zsub.add_parser("rm", help="remove one entry")
+    q = zsub.add_parser("rm", help="remove one entry", parents=[zoo_flag])
     q.add_argument("team")
     q.set_defaults(func=cmd_zoo)
 

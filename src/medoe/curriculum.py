@@ -580,6 +580,40 @@ def arm_curves(record: dict) -> dict:
     return out
 
 
+def plot_population(run_dir: str | Path, summary: dict) -> Path:
+    """``medoe train``'s ``curves.png``: the evaluation curve of a population, mean and 95% band over seeds,
+    one line per sweep point (the runs' hyperparameters)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .io import save_figure
+    metric = summary["final"]["metric"]
+    groups: dict[str, list[dict]] = {}
+    for r in summary["per_run"]:
+        label = ", ".join(f"{k} {v:.4g}" for k, v in sorted(r.get("hyper", {}).items())) or summary["name"]
+        groups.setdefault(label, []).append(r)
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for label, runs in list(groups.items())[:12]:
+        steps, values = curves(run_dir, runs, metric)
+        if not values.size:
+            continue
+        stats = [mean_ci95(values[:, j]) for j in range(values.shape[1])]
+        m, ci = np.array([a for a, _ in stats]), np.array([b for _, b in stats])
+        ax.plot(steps, m, label=f"{label} ({len(runs)} runs)")
+        if len(runs) > 1:
+            ax.fill_between(steps, m - ci, m + ci, alpha=0.2)
+    ax.set_xlabel("env steps per run")
+    ax.set_ylabel(metric.split("/", 1)[1].replace("_", " "))
+    ax.set_title(f"{summary['name']}: {summary['algo']} on {summary['env']}", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    path = Path(run_dir) / "curves.png"
+    save_figure(fig, path)
+    return path
+
+
 def plot_arm_curves(record: dict, path: str | Path, title: str = "") -> dict:
     """Learning curves of every arm and baseline with 95% confidence bands, curriculum arms shifted right by
     their sub-task steps, as a PNG at ``path``; returns the curves."""

@@ -180,6 +180,9 @@ def build_env(cfg: "TrainConfig"):
 def load_config(path: str | Path | None, overrides=()) -> TrainConfig:
     from .config import apply_overrides, load_yaml
     data = load_yaml(path) if path is not None else {}
+    if path is not None and not data:
+        raise ConfigError(f"{path}: empty; expected a config with at least env and algo (e.g. "
+                          f"configs/chainball/ippo.yaml, or `medoe config show` on one)")
     if path is not None and "name" not in data:
         data["name"] = Path(path).stem
     return from_dict(TrainConfig, apply_overrides(data, overrides))
@@ -227,6 +230,35 @@ def select_devices(cfg: TrainConfig) -> list:
 
 def _next_multiple(u: int, period: int) -> int:
     return (u // period + 1) * period
+
+
+class StopRequest:
+    """Ctrl-C (SIGINT) during training: the first asks the loop to stop at the next consistent point and save a
+    checkpoint there (``requested``); a second stops at once. Installed only in the main thread (signal
+    handlers cannot be set elsewhere); restores the previous handler on exit."""
+
+    def __init__(self, on_first=None):
+        self.requested, self._on_first, self._previous = False, on_first, None
+
+    def _handle(self, signum, frame):
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+        if self._on_first:
+            self._on_first()
+
+    def __enter__(self):
+        import signal
+        import threading
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def __exit__(self, *exc):
+        import signal
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+        return False
 
 
 class PopulationTrainer:
@@ -425,6 +457,7 @@ class PopulationTrainer:
         spu = self.steps_per_update
         out.mkdir(parents=True, exist_ok=True)
         start, loaded = (0, None)
+        had_run = (out / "config.yaml").exists()
         if self.resume:
             saved = out / "config.yaml"
             if saved.exists() and saved.read_text() != dump_yaml(cfg):
@@ -449,6 +482,9 @@ class PopulationTrainer:
         if loaded is not None:
             progress.message(f"resuming from update {start:,} (step {start * spu:,}){self.resume_note}"
                              + ("; already complete" if start == self.total_updates else ""))
+        elif self.resume and had_run:
+            progress.message(f"resume: {out} has no readable checkpoint (none was written before it stopped); "
+                             f"starting from step 0")
         progress.message(f"compiled in {self.compile_time:.1f}s; {self._describe()}")
         final_eval: list[dict] = [{} for _ in self.runs]
         t_start = time.perf_counter()
@@ -467,7 +503,7 @@ class PopulationTrainer:
             for tb in tboards:
                 tb.flush()
 
-        def evaluate(update: int):
+        def evaluate(update: int, states):
             return self._eval_rows(self._evaluate(states, hp, eval_roots, update))
 
         def summary_text(rows):
@@ -477,12 +513,44 @@ class PopulationTrainer:
 
         update = start
         if update == 0 and cfg.eval.at_start and loaded is None:
-            rows = evaluate(0)
+            rows = evaluate(0, states)
             emit(0, rows, None)
             progress.message(f"[step 0] {summary_text(rows)}")
         if update == 0 and self.snapshot_every:
             self._save_snapshot(0, states)
         progress.restart_clock()
+        stop = StopRequest(lambda: progress.message("interrupt: stopping at the next chunk boundary to save a "
+                                                    "checkpoint (Ctrl-C again to stop at once)"))
+        with stop:
+            update = self._train_loop(update, states, acc, hp, progress, stop, evaluate, emit, summary_text)
+        states, acc, final_eval = self._loop_out
+        if stop.requested:
+            self._save_checkpoint(update, states, acc)
+            progress.message(f"interrupted: checkpoint saved at update {update:,} (step {update * spu:,}); "
+                             f"resume continues from there")
+            progress.close()
+            for w in writers:
+                w.close()
+            for tb in tboards:
+                tb.close()
+            raise KeyboardInterrupt
+        progress.close()
+        self.final_states = states
+        wall = time.perf_counter() - t_start
+        for w in writers:
+            w.close()
+        for tb in tboards:
+            tb.close()
+        if not any(final_eval) and loaded is not None:      # resumed an already finished run
+            final_eval = evaluate(update, states)
+        return self._write_summary(final_eval, wall, (update - start) * spu)
+
+    def _train_loop(self, update, states, acc, hp, progress, stop, evaluate, emit, summary_text) -> int:
+        """Chunks of updates with evaluation, logging, snapshots and checkpoints at their periods, until the
+        budget is spent or a stop is requested (then at a consistent point: the last finished sub-chunk);
+        leaves (states, acc, last evaluation rows) in ``_loop_out`` and returns the update reached."""
+        cfg, spu = self.cfg, self.steps_per_update
+        final_eval: list[dict] = [{} for _ in self.runs]
         while update < self.total_updates:
             target = min(self.total_updates, update + cfg.log.max_chunk_updates,
                          _next_multiple(update, self.eval_every), _next_multiple(update, self.ckpt_every),
@@ -493,12 +561,16 @@ class PopulationTrainer:
                 update += n_done
                 if update < target and progress.mode == "bar":
                     progress.update(update * spu)
+                if stop.requested:
+                    break
+            if stop.requested and update < target:
+                break
             done = update == self.total_updates
             train_rows = eval_rows = None
             if update % self.log_every == 0 or done:
                 train_rows, acc = self._train_rows(acc), self._zero_acc()
             if update % self.eval_every == 0 or done:
-                eval_rows = evaluate(update)
+                eval_rows = evaluate(update, states)
             if train_rows or eval_rows:
                 emit(update, eval_rows, train_rows)
             if self.snapshot_every and (update % self.snapshot_every == 0 or done):
@@ -508,16 +580,10 @@ class PopulationTrainer:
             progress.update(update * spu, summary_text(eval_rows) if eval_rows else "")
             if eval_rows:
                 final_eval = eval_rows
-        progress.close()
-        self.final_states = states
-        wall = time.perf_counter() - t_start
-        for w in writers:
-            w.close()
-        for tb in tboards:
-            tb.close()
-        if not any(final_eval) and loaded is not None:      # resumed an already finished run
-            final_eval = evaluate(update)
-        return self._write_summary(final_eval, wall, (update - start) * spu)
+            if stop.requested and not done:
+                break
+        self._loop_out = (states, acc, final_eval)
+        return update
 
     def _write_summary(self, final_eval: list[dict], wall: float, steps_done: int) -> dict:
         key = "eval/normalised_return" if self.bounds is not None else "eval/team_return"
@@ -526,7 +592,8 @@ class PopulationTrainer:
         summary = {
             "name": self.cfg.name, "env": self.cfg.env.id, "algo": self.cfg.algo.name,
             "steps_per_run": self.total_updates * self.steps_per_update, "runs": self.n_runs,
-            "return_bounds": list(self.bounds) if self.bounds is not None else None,
+            "return_bounds": ({"worst": float(self.bounds[0]), "best": float(self.bounds[1])}
+                              if self.bounds is not None else None),
             "final": {"metric": key, "mean": float(m), "ci95": float(ci)},
             "timing": {"compile_s": self.compile_time, "train_s": wall,
                        "env_steps_per_s": steps_done * self.n_runs / wall if wall > 0 else None,

@@ -189,6 +189,18 @@ def verify(path: str | Path) -> list[str]:
     return problems
 
 
+def unfinished_entries(root: str | Path) -> list[Path]:
+    """Entry folders that hold files but no manifest (which is written last): a write that never finished."""
+    root = Path(root)
+    out = []
+    for path in sorted(root.glob("*/*/")) + sorted(root.glob("*/combined/*/")):
+        if path.name == "combined" or path.name.startswith(".") or (path / MANIFEST).exists():
+            continue
+        if any(f.is_file() for f in path.iterdir()):
+            out.append(path)
+    return out
+
+
 def list_teams(root: str | Path) -> list[dict]:
     root = Path(root)
     out = []

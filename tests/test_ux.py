@@ -1,0 +1,56 @@
+"""What a new user runs into: empty configs, the zoo command's flags and unfinished entries, Ctrl-C."""
+
+import os
+import signal
+from pathlib import Path
+
+import pytest
+
+from medoe.cli import main
+from medoe.config import ConfigError
+from medoe.runner import Trainer, load_config
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_an_empty_config_file_is_refused(tmp_path):
+    (tmp_path / "empty.yaml").write_text("# nothing yet\n")
+    with pytest.raises(ConfigError, match=r"empty.yaml: empty; expected a config with at least env and algo"):
+        load_config(tmp_path / "empty.yaml")
+
+
+def test_zoo_flag_after_the_subcommand_and_unfinished_entries(tmp_path, capsys):
+    zoo = tmp_path / "zoo"
+    assert main(["zoo", "ls", "--zoo", str(zoo)]) == 0
+    assert f"no zoo teams in {zoo}/" in capsys.readouterr().out
+    half = zoo / "chainball-11-att" / "team-s0"
+    half.mkdir(parents=True)
+    (half / "actor-carol.safetensors").write_bytes(b"partial")
+    assert main(["zoo", "verify", "--zoo", str(zoo)]) == 1
+    text = capsys.readouterr().out
+    assert "chainball-11-att/team-s0: INCOMPLETE" in text and "1 incomplete" in text
+
+
+def test_ctrl_c_saves_a_checkpoint_and_resume_ends_where_an_uninterrupted_run_does(tmp_path):
+    overrides = ["seeds=2", "total_steps=3200", "eval.period=1600", "eval.episodes=10", "checkpoint.period=0",
+                 "log.max_chunk_updates=10", "log.tensorboard=false"]
+    cfg = load_config(ROOT / "configs/chainball/quickstart.yaml", overrides)
+    whole = Trainer(cfg, tmp_path / "whole", progress="off").run()
+
+    trainer = Trainer(cfg, tmp_path / "cut", progress="off")
+    advance, calls = trainer._advance, []
+
+    def advance_then_interrupt(*args):
+        for item in advance(*args):
+            yield item
+            calls.append(1)
+            if len(calls) == 3:
+                os.kill(os.getpid(), signal.SIGINT)          # as Ctrl-C in a terminal
+    trainer._advance = advance_then_interrupt
+    with pytest.raises(KeyboardInterrupt):
+        trainer.run()
+    saved = sorted((tmp_path / "cut" / "checkpoints").glob("update-*.npz"))
+    assert [p.name for p in saved] == ["update-000000030.npz"]       # 3 chunks of 10 updates
+    resumed = Trainer(cfg, tmp_path / "cut", resume=True, progress="off").run()
+    assert [r["eval/normalised_return"] for r in resumed["per_run"]] == \
+        [r["eval/normalised_return"] for r in whole["per_run"]]
