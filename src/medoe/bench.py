@@ -439,15 +439,8 @@ def study_markdown(result: dict, title: str, level: float) -> str:
 
 #: ``medoe bench overcooked-curriculum``: the paper's Overcooked budgets (zoo 3M, fine-tuning 10M, from scratch
 #: 30M) divided by ``scale``; QMIX from scratch is left out here (``medoe bench qmix --env overcooked``).
-def overcooked_curriculum(out: str | None = None, quick: bool = False, scale: int = 30) -> list[dict]:
-    """The paper's Overcooked study from ``configs/overcooked/curriculum.yaml`` with every budget divided by
-    ``scale`` (30: zoo 100k, fine-tuning 333k, from scratch 1M steps): 8 source teams, 16 target teams x
-    Naive STC / STC + BP / MEDoE, IPPO and MAPPO from scratch (16 seeds each).
-
-    ``quick`` is the preset that runs on a 2-core laptop CPU in under an hour: 2 Left source runs of 1M steps
-    (Left, the chop-and-plate drill, is the slow one to learn: nothing at 200k), 2 Right runs of 300k, the
-    4 target teams x 3 arms fine-tuned for 300k, IPPO and MAPPO from scratch 2 seeds x 1.6M (the
-    curriculum's total, sub-task steps included)."""
+def overcooked_overrides(quick: bool = False, scale: int = 30) -> list[str]:
+    """The curriculum overrides of ``medoe bench overcooked-curriculum`` (see ``overcooked_curriculum``)."""
     if quick:
         zoo, ft, scratch, seeds = (1_000_000, 300_000), 300_000, 1_600_000, {"sources": 2, "scratch": 2}
     else:
@@ -462,9 +455,21 @@ def overcooked_curriculum(out: str | None = None, quick: bool = False, scale: in
     overrides += ["baselines=[{name: ippo, task: ippo.yaml, seeds: %d, overrides: [%s]}, "
                   "{name: mappo, task: mappo.yaml, seeds: %d, overrides: [%s]}]"
                   % (seeds["scratch"], ",".join(periods(scratch)), seeds["scratch"], ",".join(periods(scratch)))]
+    return overrides
+
+
+def overcooked_curriculum(out: str | None = None, quick: bool = False, scale: int = 30) -> list[dict]:
+    """The paper's Overcooked study from ``configs/overcooked/curriculum.yaml`` with every budget divided by
+    ``scale`` (30: zoo 100k, fine-tuning 333k, from scratch 1M steps): 8 source teams, 16 target teams x
+    Naive STC / STC + BP / MEDoE, IPPO and MAPPO from scratch (16 seeds each).
+
+    ``quick`` is the preset that runs on a 2-core laptop CPU in under an hour: 2 Left source runs of 1M steps
+    (Left, the chop-and-plate drill, is the slow one to learn: nothing at 200k), 2 Right runs of 300k, the
+    4 target teams x 3 arms fine-tuned for 300k, IPPO and MAPPO from scratch 2 seeds x 1.6M (the
+    curriculum's total, sub-task steps included)."""
     title = ("Overcooked (quick: Left 1M, Right 300k, fine-tuning 300k, scratch 1.6M)" if quick
              else f"Overcooked (budgets / {scale})")
-    return curriculum_study("overcooked/curriculum.yaml", overrides, out, title, level=0.9)
+    return curriculum_study("overcooked/curriculum.yaml", overcooked_overrides(quick, scale), out, title, level=0.9)
 
 
 def football_curriculum(out: str | None = None, quick: bool = False) -> list[dict]:

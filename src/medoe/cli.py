@@ -11,6 +11,8 @@
     medoe forgetting RUN_DIR ... [--env KEY=VALUE ...]  fine-tuned agents back in their source tasks (Figure 4)
     medoe analyse equilibrium RUN_DIR [--eps 0.05]       Chainball: Table 1 and exact returns of the final policies
     medoe tune CONFIG [KEY=VALUE ...] [--samples N]      random search over one population, best re-evaluated
+    medoe reproduce ENV [--budget paper|quick] [--out DIR] everything the paper shows for ENV, then the report
+    medoe report DIR                                     figures, tables and the claims ledger from results on disk
     medoe bench chainball | chainball-learning | chainball-curriculum | chainball-identify | qmix | football |
                 overcooked | overcooked-curriculum | football-curriculum      speed and learning benchmarks
 """
@@ -229,6 +231,23 @@ def cmd_analyse_equilibrium(args) -> int:
     return 0
 
 
+def cmd_reproduce(args) -> int:
+    from .reproduce import reproduce
+    reproduce(args.env, budget=args.budget, out=args.out, progress=args.progress)
+    return 0
+
+
+def cmd_report(args) -> int:
+    from .report import report
+    result = report(args.dir)
+    counts = {}
+    for e in result["ledger"]:
+        counts[e["verdict"]] = counts.get(e["verdict"], 0) + 1
+    print(f"{Path(args.dir) / 'report.md'}: {result['rows']:,} evaluations; claims: "
+          + ", ".join(f"{n} {v}" for v, n in counts.items()))
+    return 0
+
+
 def cmd_tune(args) -> int:
     from .tune import tune
     config_path, overrides = _split_config_and_overrides(args.items)
@@ -368,6 +387,26 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("run_dir", help="a run directory (population.json) or a curriculum's results (curriculum.json)")
     q.add_argument("--eps", type=float, default=0.05, help="epsilon of the eps-Nash row, in forward probability")
     q.set_defaults(func=cmd_analyse_equilibrium)
+
+    p = sub.add_parser("reproduce", help="run everything the paper shows for one environment, then the report",
+                       description=(
+        "Runs, from the shipped files, the curriculum (sources, classifiers, every arm over every pairing and "
+        "seed, the from-scratch baselines), the ablation grid (8 cells), the forgetting study (overcooked) and "
+        "the report (with Table 1 on chainball) into --out. Resumable: finished stages are skipped. --budget "
+        "quick: a preset for a 2-core laptop CPU; paper: the files as written; another NAME: a budgets: entry."))
+    p.add_argument("env", choices=["chainball", "overcooked", "football"])
+    p.add_argument("--budget", default="paper", help="paper (default), quick, or a budgets: name of the curriculum")
+    p.add_argument("--out", default=None, help="output folder (default reproduce/ENV-BUDGET)")
+    p.add_argument("--progress", choices=["auto", "bar", "lines", "off"], help="progress display")
+    p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser("report", help="figures, tables and the claims ledger from results on disk", description=(
+        "From every curriculum.json under DIR: results.csv (one row per run x evaluation), report.md with "
+        "figure3.png (learning curves), figure5-ENV.png (ablations), figure4.png (forgetting), Table 1 "
+        "(chainball), per-arm summaries (final, AUC, steps to the level, wall time), the IQM over environments "
+        "(rliable, the report extra) and the claims ledger (medoe/data/paper.yaml) with a verdict per claim."))
+    p.add_argument("dir", help="a results folder (e.g. OUT/runs of medoe reproduce, or a curriculum's out_dir)")
+    p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("tune", help="random search over one population (the paper's tuning protocol)", description=(
         "Random search as the paper tuned: the config's sweep (loguniform(lo, hi), uniform(lo, hi), choice([...]), "

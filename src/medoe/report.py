@@ -1,0 +1,479 @@
+"""``medoe report DIR``: the paper's figures, tables and claims from the results on disk, ours beside the paper's.
+
+Everything comes from files: every ``curriculum.json`` under DIR (a curriculum's record: its fine-tuning
+population with each run's arm and team, its from-scratch baselines, the sub-task steps), each run's
+``metrics.jsonl`` and, where present, ``forgetting.json`` (``medoe forgetting``). Written beside them:
+
+* ``results.csv``: the tidy table, one row per run x evaluation (study, env, arm, kind, team, seed, sub-task
+  steps, steps, N_tot = sub-task + own steps, team return, normalised return);
+* ``report.md`` with ``figure3.png`` (per environment every arm's mean and 95% band over runs, curriculum arms
+  shifted right by their sub-task steps, a dashed line at the shift), ``figure5-ENV.png`` (the ablation cells,
+  labelled as the paper: ``T-α-κ``, ``T--``, ...), ``figure4.png`` (forgetting), Table 1 (Chainball, ours
+  beside the paper's), a summary table per environment and arm (final return mean ± 95% CI, steps to the
+  level, area under the curve, wall time), the interquartile mean with stratified-bootstrap CIs over
+  environments (``rliable``, the optional ``report`` extra), and the claims ledger: each claim of the paper's
+  results sections (``medoe/data/paper.yaml``) with our numbers and a verdict.
+
+Definitions. A run's *final* return is its last evaluation; its *AUC* is the mean of its evaluations (the area
+under its curve divided by the span, evaluations being evenly spaced); *steps to level* is the first N_tot at
+which the arm's mean curve reaches the environment's level (0.9; 0.75 on football, as our football study);
+95% CIs are Student-t intervals over runs (``stats.mean_ci95``).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from .config import ConfigError
+from .io import atomic_write, read_jsonl, save_figure, write_text
+from .stats import mean_ci95
+
+COLUMNS = ["study", "env", "arm", "kind", "team", "seed", "subtask_steps", "step", "n_tot", "team_return",
+           "normalised_return"]
+PAPER_ARM_NAMES = {"naive": "Naive STC", "bp": "STC + BP", "medoe": "MEDoE", "ippo": "IPPO", "mappo": "MAPPO",
+                   "qmix": "QMIX"}
+
+
+def paper_data() -> dict:
+    return yaml.safe_load((Path(__file__).parent / "data" / "paper.yaml").read_text())
+
+
+def env_family(env_id: str) -> str:
+    return env_id.split("-")[0]
+
+
+def ablation_label(arm: str) -> str:
+    """``medoe-Ta-`` -> ``T-α-`` (the paper's legend: a letter where the coefficient is modulated)."""
+    slots = arm.split("-", 1)[1]
+    names = {"T": "T", "a": "α", "k": "κ"}
+    return "-".join(names.get(c, "") for c in slots)
+
+
+# ---- the tidy table -----------------------------------------------------------------------------------------
+def _runs_of(record: dict):
+    """(kind, arm, run dir, per-run summary, sub-task steps, stage wall s) of every run of a curriculum record."""
+    ft = record.get("finetune")
+    if ft:
+        wall = ft["summary"].get("timing", {}).get("train_s")
+        for r in ft["summary"]["per_run"]:
+            yield "curriculum", r.get("arm", "?"), Path(ft["dir"]) / r["name"], r, ft["offset_steps"], wall
+    for b in record.get("baselines", []):
+        wall = b["summary"].get("timing", {}).get("train_s")
+        for r in b["summary"]["per_run"]:
+            yield "from scratch", b["label"], Path(b["dir"]) / r["name"], r, 0, wall
+
+
+def tidy_rows(results: str | Path) -> tuple[list[dict], dict]:
+    """The tidy rows of every curriculum under ``results``, and per (env, arm) the stage wall times."""
+    rows, walls = [], defaultdict(set)
+    records = sorted(Path(results).rglob("curriculum.json"))
+    if not records:
+        raise ConfigError(f"{results}: no curriculum.json under it; expected the results folder of "
+                          f"`medoe curriculum run` or `medoe reproduce`")
+    for path in records:
+        record = json.loads(path.read_text())
+        ft = record.get("finetune") or (record.get("baselines") or [{}])[0]
+        env = env_family(ft.get("summary", {}).get("env", "unknown"))
+        for kind, arm, run_dir, run, offset, wall in _runs_of(record):
+            if wall is not None:
+                walls[(env, arm)].add(round(float(wall), 1))
+            for m in read_jsonl(run_dir / "metrics.jsonl"):
+                if "eval/team_return" not in m:
+                    continue
+                rows.append({"study": record["name"], "env": env, "arm": arm, "kind": kind,
+                             "team": run.get("team", ""), "seed": run.get("seed", ""), "subtask_steps": offset,
+                             "step": m["step"], "n_tot": m["step"] + offset, "team_return": m["eval/team_return"],
+                             "normalised_return": m.get("eval/normalised_return", float("nan"))})
+    return rows, {k: sum(v) for k, v in walls.items()}
+
+
+def write_csv(rows: list[dict], path: str | Path) -> None:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=COLUMNS)
+    w.writeheader()
+    w.writerows(rows)
+    atomic_write(path, buf.getvalue().encode())
+
+
+def read_csv(path: str | Path) -> list[dict]:
+    with open(path, newline="") as f:
+        out = []
+        for r in csv.DictReader(f):
+            for k in ("subtask_steps", "step", "n_tot"):
+                r[k] = int(r[k])
+            for k in ("team_return", "normalised_return"):
+                r[k] = float(r[k])
+            out.append(r)
+        return out
+
+
+# ---- per arm -----------------------------------------------------------------------------------------------
+def arm_runs(rows: list[dict]) -> dict:
+    """(env, arm) -> {"kind", "subtask_steps", "runs": {run key: [(n_tot, normalised return), ...]}}."""
+    out: dict = {}
+    for r in rows:
+        entry = out.setdefault((r["env"], r["arm"]), {"kind": r["kind"], "subtask_steps": r["subtask_steps"],
+                                                      "runs": defaultdict(list)})
+        entry["runs"][(r["study"], r["team"], r["seed"])].append((r["n_tot"], r["normalised_return"]))
+    for entry in out.values():
+        for key in entry["runs"]:
+            entry["runs"][key].sort()
+    return out
+
+
+def mean_curve(runs: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(N_tot, mean, 95% CI half-width) over runs at the evaluation points they share."""
+    n = min(len(v) for v in runs.values())
+    steps = np.array([s for s, _ in next(iter(runs.values()))[:n]])
+    values = np.array([[x for _, x in v[:n]] for v in runs.values()])
+    stats = [mean_ci95(values[:, j]) for j in range(n)]
+    return steps, np.array([m for m, _ in stats]), np.array([c for _, c in stats])
+
+
+def summarise(rows: list[dict], walls: dict | None = None, levels: dict | None = None) -> dict:
+    """(env, arm) -> runs, final mean ± CI, the finals, AUC mean ± CI, steps to the level, wall s."""
+    levels = levels or paper_data()["levels"]
+    out = {}
+    for (env, arm), entry in arm_runs(rows).items():
+        finals = [v[-1][1] for v in entry["runs"].values()]
+        aucs = [float(np.mean([x for _, x in v])) for v in entry["runs"].values()]
+        m, ci = mean_ci95(finals)
+        am, aci = mean_ci95(aucs)
+        steps, curve, _ = mean_curve(entry["runs"])
+        level = levels.get(env, 0.9)
+        hit = np.nonzero(curve >= level)[0]
+        out[(env, arm)] = {"env": env, "arm": arm, "kind": entry["kind"], "runs": len(finals),
+                           "final": float(m), "final_ci95": float(ci), "finals": finals, "auc": float(am),
+                           "auc_ci95": float(aci), "level": level,
+                           "steps_to_level": int(steps[hit[0]]) if hit.size else None,
+                           "subtask_steps": entry["subtask_steps"],
+                           "wall_s": (walls or {}).get((env, arm))}
+    return out
+
+
+# ---- the claims ledger -------------------------------------------------------------------------------------
+def welch_ci(a: list[float], b: list[float]) -> tuple[float, float]:
+    """Mean difference a - b and its Welch 95% CI half-width."""
+    from scipy import stats
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    va, vb = (a.var(ddof=1) / a.size if a.size > 1 else 0.0), (b.var(ddof=1) / b.size if b.size > 1 else 0.0)
+    diff, se = float(a.mean() - b.mean()), math.sqrt(va + vb)
+    if se == 0:
+        return diff, 0.0
+    dof = (va + vb) ** 2 / ((va ** 2 / (a.size - 1) if a.size > 1 else 0) + (vb ** 2 / (b.size - 1) if b.size > 1 else 0)
+                            or 1e-300)
+    return diff, float(stats.t.ppf(0.975, dof) * se)
+
+
+def _fmt_arm(s: dict) -> str:
+    return f"{s['arm']} {s['final']:.3f} ± {s['final_ci95']:.3f} ({s['runs']})"
+
+
+def verdict(claim: dict, summary: dict, forgetting: dict | None = None) -> tuple[str, str]:
+    """(verdict, our numbers) of one claim on the per-arm summary: reproduced / not reproduced / not run at
+    this budget."""
+    c, env = claim["check"], claim["env"]
+
+    def get(arm):
+        return summary.get((env, arm))
+    kind = c["kind"]
+    if kind in ("above", "not_above"):
+        a, b = get(c["arm"]), get(c["other"])
+        if a is None or b is None:
+            return "not run at this budget", f"missing: {', '.join(x for x, s in ((c['arm'], a), (c['other'], b)) if s is None)}"
+        d, h = welch_ci(a["finals"], b["finals"])
+        ok = d - h > 0 if kind == "above" else not d - h > 0
+        return ("reproduced" if ok else "not reproduced"), f"{_fmt_arm(a)} vs {_fmt_arm(b)}: {d:+.3f} ± {h:.3f}"
+    if kind == "above_all":
+        a = get(c["arm"])
+        others = [(o, get(o)) for o in c["others"]]
+        present = [(o, s) for o, s in others if s is not None]
+        if a is None or not present:
+            return "not run at this budget", f"missing: {c['arm'] if a is None else ', '.join(c['others'])}"
+        diffs = [(o, *welch_ci(a["finals"], s["finals"])) for o, s in present]
+        ok = all(d - h > 0 for _, d, h in diffs)
+        text = f"{_fmt_arm(a)}; " + ", ".join(f"{o} {d:+.3f} ± {h:.3f}" for o, d, h in diffs)
+        missing = [o for o, s in others if s is None]
+        return ("reproduced" if ok else "not reproduced"), text + (f" (not run: {', '.join(missing)})" if missing else "")
+    if kind in ("below", "at_least"):
+        a = get(c["arm"])
+        if a is None:
+            return "not run at this budget", f"missing: {c['arm']}"
+        ok = a["final"] + a["final_ci95"] < c["level"] if kind == "below" else a["final"] >= c["level"]
+        return ("reproduced" if ok else "not reproduced"), f"{_fmt_arm(a)} (level {c['level']})"
+    if kind == "never":
+        got = [(o, get(o)) for o in c["arms"]]
+        if any(s is None for _, s in got):
+            return "not run at this budget", "missing: " + ", ".join(o for o, s in got if s is None)
+        best = {o: max(s["finals"]) for o, s in got}
+        ok = all(v <= c["level"] for v in best.values())
+        return ("reproduced" if ok else "not reproduced"), ", ".join(f"{o}: best run {v:.3f}" for o, v in best.items())
+    if kind == "faster":
+        a = get(c["arm"])
+        present = [(o, get(o)) for o in c["others"] if get(o) is not None]
+        if a is None or not present:
+            return "not run at this budget", "missing arms"
+        inf = float("inf")
+        mine = a["steps_to_level"] if a["steps_to_level"] is not None else inf
+        ok = mine < inf and all(mine < (s["steps_to_level"] if s["steps_to_level"] is not None else inf)
+                                for _, s in present)
+        show = lambda s: f"{s['steps_to_level']:,}" if s["steps_to_level"] is not None else "never"  # noqa: E731
+        return ("reproduced" if ok else "not reproduced"), \
+            f"{c['arm']} {show(a)}; " + ", ".join(f"{o} {show(s)}" for o, s in present) + f" (level {a['level']})"
+    if kind in ("forgets", "forgets_less"):
+        if not forgetting:
+            return "not run at this budget", "no forgetting study (medoe forgetting)"
+        curves = forgetting.get(c["arm"])
+        if curves is None or (kind == "forgets_less" and forgetting.get(c["other"]) is None):
+            return "not run at this budget", "arm missing from the forgetting study"
+        if kind == "forgets":
+            ok = curves[-1] < curves[0]
+            return ("reproduced" if ok else "not reproduced"), f"{c['arm']}: {curves[0]:.3f} -> {curves[-1]:.3f}"
+        other = forgetting[c["other"]]
+        ok = curves[-1] > other[-1]
+        return ("reproduced" if ok else "not reproduced"), \
+            f"last snapshot {c['arm']} {curves[-1]:.3f} vs {c['other']} {other[-1]:.3f}"
+    raise ConfigError(f"claims: check kind {kind!r} unknown")
+
+
+def ledger(summary: dict, claims: list[dict] | None = None, forgetting: dict | None = None) -> list[dict]:
+    claims = claims if claims is not None else paper_data()["claims"]
+    out = []
+    for claim in claims:
+        v, numbers = verdict(claim, summary, (forgetting or {}).get(claim["env"]))
+        out.append({"id": claim["id"], "env": claim["env"], "claim": claim["claim"], "section": claim["section"],
+                    "verdict": v, "ours": numbers})
+    return out
+
+
+# ---- forgetting --------------------------------------------------------------------------------------------
+def forgetting_curves(results: Path) -> dict:
+    """env -> arm -> mean source-task normalised return per snapshot, averaged over the source tasks (from every
+    ``forgetting.json`` found; the env is that of the fine-tuning stage it sits in)."""
+    out: dict = {}
+    for path in sorted(results.rglob("forgetting.json")):
+        data = json.loads(path.read_text())
+        env = "overcooked"
+        if (path.parent / "config.yaml").exists():
+            env = env_family((yaml.safe_load((path.parent / "config.yaml").read_text()) or {})
+                             .get("env", {}).get("id", env))
+        per_arm = defaultdict(list)
+        for arms in data.get("curves", {}).values():
+            for arm, entry in arms.items():
+                per_arm[arm].append(entry["mean"])
+        for arm, curves in per_arm.items():
+            n = min(len(c) for c in curves)
+            out.setdefault(env, {})[arm] = [float(np.mean([c[i] for c in curves])) for i in range(n)]
+    return out
+
+
+# ---- figures -----------------------------------------------------------------------------------------------
+def figure3(rows: list[dict], path: Path, levels: dict) -> dict:
+    """One panel per environment; every main arm's mean and 95% band; returns env -> the arms drawn."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    per = arm_runs(rows)
+    envs = sorted({env for env, _ in per})
+    fig, axes = plt.subplots(1, len(envs), figsize=(5.2 * len(envs), 3.8), squeeze=False)
+    drawn = {}
+    for ax, env in zip(axes[0], envs):
+        drawn[env] = []
+        shift = 0
+        for (e, arm), entry in sorted(per.items()):
+            if e != env or arm.startswith("medoe-"):
+                continue
+            steps, m, ci = mean_curve(entry["runs"])
+            line, = ax.plot(steps, m, label=f"{PAPER_ARM_NAMES.get(arm, arm)} ({len(entry['runs'])})")
+            ax.fill_between(steps, m - ci, m + ci, alpha=0.2, color=line.get_color())
+            drawn[env].append(arm)
+            shift = max(shift, entry["subtask_steps"])
+        if shift:
+            ax.axvline(shift, color="grey", lw=0.8, ls="--")
+        ax.axhline(levels.get(env, 0.9), color="grey", lw=0.5, ls=":")
+        ax.set_title(env)
+        ax.set_xlabel("N_tot (curriculum arms include the sub-task steps)")
+        ax.set_ylabel("normalised return")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    save_figure(fig, path)
+    return drawn
+
+
+def figure5(rows: list[dict], env: str, path: Path) -> list[str] | None:
+    """The ablation cells of ``env`` (arms ``medoe-XYZ``), one line each; None when it has none."""
+    per = {arm: e for (en, arm), e in arm_runs(rows).items() if en == env and arm.startswith("medoe-")}
+    if not per:
+        return None
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(6, 3.8))
+    for arm, entry in sorted(per.items()):
+        steps, m, _ = mean_curve(entry["runs"])
+        ax.plot(steps, m, label=f"{ablation_label(arm)} ({len(entry['runs'])})")
+    ax.set_title(f"{env}: MEDoE ablation (no error bars, as the paper)")
+    ax.set_xlabel("N_tot")
+    ax.set_ylabel("normalised return")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    save_figure(fig, path)
+    return sorted(per)
+
+
+def figure4(forgetting: dict, path: Path) -> bool:
+    if not forgetting:
+        return False
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(1, len(forgetting), figsize=(5.2 * len(forgetting), 3.6), squeeze=False)
+    for ax, (env, arms) in zip(axes[0], sorted(forgetting.items())):
+        for arm, values in arms.items():
+            ax.plot(range(len(values)), values, label=PAPER_ARM_NAMES.get(arm, arm))
+        ax.set_title(f"{env}: source-task return during fine-tuning")
+        ax.set_xlabel("snapshot")
+        ax.set_ylabel("normalised return in the source task")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    save_figure(fig, path)
+    return True
+
+
+# ---- aggregate ---------------------------------------------------------------------------------------------
+def aggregate_iqm(summary: dict, reps: int = 2000, seed: int = 0) -> dict | str:
+    """Per main arm: interquartile mean of the final normalised returns over environments (one task each),
+    with rliable's stratified-bootstrap 95% CI; a message when rliable is not installed."""
+    try:
+        from rliable import library, metrics
+    except ImportError:
+        return "rliable is not installed (pip install -e '.[report]'); the aggregate is left out"
+    envs = sorted({env for env, _ in summary})
+    arms = sorted({arm for _, arm in summary if not arm.startswith("medoe-")})
+    scores = {}
+    for arm in arms:
+        cols = [summary[(env, arm)]["finals"] for env in envs if (env, arm) in summary]
+        if len(cols) != len(envs):
+            continue
+        n = min(len(c) for c in cols)
+        scores[arm] = np.array([c[:n] for c in cols]).T          # [runs, tasks]
+    if not scores:
+        return "no arm was run in every environment"
+    np.random.seed(seed)
+    point, interval = library.get_interval_estimates(
+        scores, lambda x: np.array([metrics.aggregate_iqm(x)]), reps=reps)
+    return {arm: {"iqm": float(point[arm][0]), "lo": float(interval[arm][0][0]), "hi": float(interval[arm][1][0]),
+                  "runs": int(scores[arm].shape[0]), "envs": envs} for arm in scores}
+
+
+# ---- Table 1 -----------------------------------------------------------------------------------------------
+def table1(results: Path) -> str | None:
+    """Table 1 of every Chainball fine-tuning population under ``results``, pooled per arm, beside the paper's."""
+    from .equilibrium import ROW_TITLES, analyse, pool_table1
+    analyses = []
+    for path in sorted(results.rglob("curriculum.json")):
+        record = json.loads(path.read_text())
+        ft = record.get("finetune")
+        if ft and env_family(ft["summary"]["env"]) == "chainball":
+            try:
+                analyses.append(analyse(ft["dir"]))
+            except (ConfigError, OSError, KeyError):      # not a tabular population, or files missing
+                continue
+    if not analyses:
+        return None
+    paper = paper_data()["table1"]
+    arms = list(dict.fromkeys(a for an in analyses for a in an["arms"]))
+    n = len(paper["suboptimal"])
+    lines = ["| arm | row | " + " | ".join(str(i) for i in range(1, n + 1)) + " |",
+             "|---|---|" + "---:|" * n]
+
+    def cell(v):
+        return "-" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.0f}"
+    for key, title in ROW_TITLES.items():
+        lines.append(f"| paper, Naive STC (48) | {title} | " + " | ".join(cell(v) for v in paper[key]) + " |")
+    for arm in arms:
+        pooled = pool_table1([an for an in analyses if arm in an["arms"]], arm)
+        for key, title in ROW_TITLES.items():
+            lines.append(f"| {arm} ({pooled['runs']}) | {title} | " + " | ".join(cell(v) for v in pooled[key]) + " |")
+    return "\n".join(lines)
+
+
+# ---- the report --------------------------------------------------------------------------------------------
+def report(results: str | Path) -> dict:
+    results = Path(results)
+    rows, walls = tidy_rows(results)
+    write_csv(rows, results / "results.csv")
+    data = paper_data()
+    summary = summarise(rows, walls, data["levels"])
+    forgetting = forgetting_curves(results)
+    drawn = figure3(rows, results / "figure3.png", data["levels"])
+    ablations = {env: figure5(rows, env, results / f"figure5-{env}.png") for env in drawn}
+    has_fig4 = figure4(forgetting, results / "figure4.png")
+    entries = ledger(summary, data["claims"], forgetting)
+    iqm = aggregate_iqm(summary)
+    t1 = table1(results) if "chainball" in drawn else None
+
+    lines = [f"# Reproduction report: {results}", "",
+             f"From {len(rows):,} evaluations of {sum(s['runs'] for s in summary.values())} runs "
+             f"(`results.csv`). Final = a run's last evaluation; AUC = the mean of its evaluations; 95% CIs "
+             f"over runs (Student t); steps to the level: the first N_tot at which the arm's mean curve reaches "
+             f"it (curriculum arms include their sub-task steps).", "",
+             "## Claims ledger", "", "| claim | section | ours | verdict |", "|---|---|---|---|"]
+    for e in entries:
+        lines.append(f"| {e['claim']} | {e['section']} | {e['ours']} | **{e['verdict']}** |")
+    counts = {v: sum(e["verdict"] == v for e in entries) for v in ("reproduced", "not reproduced",
+                                                                   "not run at this budget")}
+    lines += ["", ", ".join(f"{n} {v}" for v, n in counts.items()) + ".", "",
+              "## Figure 3: learning curves", "", "![figure 3](figure3.png)", ""]
+    for env in sorted(drawn):
+        lines += [f"## {env}: per arm", "",
+                  f"| arm | kind | runs | final (mean ± 95% CI) | AUC | steps to {data['levels'].get(env, 0.9):.2f} "
+                  f"| wall s (stage) |", "|---|---|---:|---:|---:|---:|---:|"]
+        order = list(PAPER_ARM_NAMES)
+        for (e, arm), s in sorted(summary.items(), key=lambda kv: (kv[0][1].startswith("medoe-"),
+                                                                   order.index(kv[0][1]) if kv[0][1] in order
+                                                                   else len(order), kv[0][1])):
+            if e != env:
+                continue
+            reach = f"{s['steps_to_level']:,}" if s["steps_to_level"] is not None else "never"
+            wall = f"{s['wall_s']:.0f}" if s["wall_s"] else "-"
+            name = ablation_label(arm) if arm.startswith("medoe-") else PAPER_ARM_NAMES.get(arm, arm)
+            lines.append(f"| {name} | {s['kind']} | {s['runs']} | {s['final']:.3f} ± {s['final_ci95']:.3f} | "
+                         f"{s['auc']:.3f} ± {s['auc_ci95']:.3f} | {reach} | {wall} |")
+        if ablations.get(env):
+            lines += ["", f"Figure 5 ({env}): ![ablation](figure5-{env}.png)"]
+        lines.append("")
+    if t1:
+        lines += ["## Table 1: equilibrium analysis (Chainball), ours beside the paper's", "",
+                  "% of runs whose most likely joint action is sub-optimal, and of those the % that are (ε-)Nash "
+                  "equilibria of the state's stage game (ε = 0.05). The paper's rows are its Naive STC.", "", t1, ""]
+    if has_fig4:
+        lines += ["## Figure 4: forgetting", "", "![figure 4](figure4.png)", ""]
+    lines += ["## Aggregate over environments", ""]
+    if isinstance(iqm, str):
+        lines.append(iqm + ".")
+    else:
+        lines += ["Interquartile mean of the final normalised return, stratified bootstrap 95% CI (rliable), "
+                  f"over {', '.join(next(iter(iqm.values()))['envs'])}:", "", "| arm | runs per env | IQM | 95% CI |",
+                  "|---|---:|---:|---:|"]
+        for arm, v in iqm.items():
+            lines.append(f"| {PAPER_ARM_NAMES.get(arm, arm)} | {v['runs']} | {v['iqm']:.3f} | "
+                         f"[{v['lo']:.3f}, {v['hi']:.3f}] |")
+    text = "\n".join(lines) + "\n"
+    write_text(results / "report.md", text)
+    out = {"rows": len(rows), "summary": {f"{e}/{a}": {k: v for k, v in s.items() if k != "finals"}
+                                         for (e, a), s in summary.items()},
+           "ledger": entries, "iqm": iqm, "figures": drawn}
+    atomic_write(results / "report.json", (json.dumps(out, indent=1, default=str) + "\n").encode())
+    return out
