@@ -293,6 +293,11 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def _out_and_progress(p, out_help: str) -> None:
+    p.add_argument("--out", default=None, help=out_help)
+    p.add_argument("--progress", choices=["auto", "bar", "lines", "off"], help="progress display")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="medoe", description="Sub-task curricula and MEDoE for cooperative "
                                      "multi-agent RL (Fosong et al., AAMAS 2024), in JAX.")
@@ -396,8 +401,7 @@ def build_parser() -> argparse.ArgumentParser:
         "quick: a preset for a 2-core laptop CPU; paper: the files as written; another NAME: a budgets: entry."))
     p.add_argument("env", choices=["chainball", "overcooked", "football"])
     p.add_argument("--budget", default="paper", help="paper (default), quick, or a budgets: name of the curriculum")
-    p.add_argument("--out", default=None, help="output folder (default reproduce/ENV-BUDGET)")
-    p.add_argument("--progress", choices=["auto", "bar", "lines", "off"], help="progress display")
+    _out_and_progress(p, "output folder (default reproduce/ENV-BUDGET)")
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("report", help="figures, tables and the claims ledger from results on disk", description=(
@@ -422,8 +426,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--last-k", type=int, default=5, help="evaluations averaged by --metric last-k (default 5)")
     p.add_argument("--seeds", type=int, default=3, help="fresh seeds per re-evaluated point (default 3)")
     p.add_argument("--top", type=int, default=5, help="points re-evaluated (default 5)")
-    p.add_argument("--out", default=None, help="output folder (default out_dir/tune-NAME)")
-    p.add_argument("--progress", choices=["auto", "bar", "lines", "off"], help="progress display")
+    _out_and_progress(p, "output folder (default out_dir/tune-NAME)")
     p.set_defaults(func=cmd_tune)
 
     p = sub.add_parser("bench", help="speed and learning benchmarks", description=(

@@ -299,14 +299,18 @@ def figure3(rows: list[dict], path: Path, levels: dict) -> dict:
         if shift:
             ax.axvline(shift, color="grey", lw=0.8, ls="--")
         ax.axhline(levels.get(env, 0.9), color="grey", lw=0.5, ls=":")
-        ax.set_title(env)
-        ax.set_xlabel("N_tot (curriculum arms include the sub-task steps)")
-        ax.set_ylabel("normalised return")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
+        _dress(ax, env, "N_tot (curriculum arms include the sub-task steps)", "normalised return")
     fig.tight_layout()
     save_figure(fig, path)
     return drawn
+
+
+def _dress(ax, title: str, xlabel: str, ylabel: str, **legend) -> None:
+    ax.set_title(title, fontsize=10)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, **legend)
 
 
 def figure5(rows: list[dict], env: str, path: Path) -> list[str] | None:
@@ -321,11 +325,7 @@ def figure5(rows: list[dict], env: str, path: Path) -> list[str] | None:
     for arm, entry in sorted(per.items()):
         steps, m, _ = mean_curve(entry["runs"])
         ax.plot(steps, m, label=f"{ablation_label(arm)} ({len(entry['runs'])})")
-    ax.set_title(f"{env}: MEDoE ablation (no error bars, as the paper)")
-    ax.set_xlabel("N_tot")
-    ax.set_ylabel("normalised return")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
+    _dress(ax, f"{env}: MEDoE ablation (no error bars, as the paper)", "N_tot", "normalised return", ncol=2)
     fig.tight_layout()
     save_figure(fig, path)
     return sorted(per)
@@ -341,11 +341,7 @@ def figure4(forgetting: dict, path: Path) -> bool:
     for ax, (env, arms) in zip(axes[0], sorted(forgetting.items())):
         for arm, values in arms.items():
             ax.plot(range(len(values)), values, label=PAPER_ARM_NAMES.get(arm, arm))
-        ax.set_title(f"{env}: source-task return during fine-tuning")
-        ax.set_xlabel("snapshot")
-        ax.set_ylabel("normalised return in the source task")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
+        _dress(ax, f"{env}: source-task return during fine-tuning", "snapshot", "normalised return in the source task")
     fig.tight_layout()
     save_figure(fig, path)
     return True
