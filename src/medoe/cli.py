@@ -10,6 +10,9 @@
     medoe doe show TEAM                                  D(o) per state and agent of a target team's classifiers
     medoe forgetting RUN_DIR ... [--env KEY=VALUE ...]  fine-tuned agents back in their source tasks (Figure 4)
     medoe analyse equilibrium RUN_DIR [--eps 0.05]       Chainball: Table 1 and exact returns of the final policies
+    medoe tune CONFIG [KEY=VALUE ...] [--samples N]      random search over one population, best re-evaluated
+    medoe reproduce ENV [--budget paper|quick] [--out DIR] everything the paper shows for ENV, then the report
+    medoe report DIR                                     figures, tables and the claims ledger from results on disk
     medoe bench chainball | chainball-learning | chainball-curriculum | chainball-identify | qmix | football |
                 overcooked | overcooked-curriculum | football-curriculum      speed and learning benchmarks
 """
@@ -30,7 +33,7 @@ def _split_config_and_overrides(items: list[str]) -> tuple[str | None, list[str]
 
 
 def cmd_train(args) -> int:
-    from .host_runner import make_trainer
+    from .trainers import make_trainer
     from .runner import default_out_dir, load_config
     config_path, overrides = _split_config_and_overrides(args.items)
     if args.resume:
@@ -57,18 +60,25 @@ def cmd_train(args) -> int:
     except KeyboardInterrupt:
         print(f"\ninterrupted; continue with: medoe train --resume {out}", file=sys.stderr)
         return 130
+    from .curriculum import plot_population
+    plot_population(out, summary)
     final = summary["final"]
     label = "normalised return" if final["metric"] == "eval/normalised_return" else "team return"
     rate = summary["timing"]["env_steps_per_s"]
+    spread = (f"{final['mean']:.3f} ± {final['ci95']:.3f} (95% CI over runs)" if summary["runs"] > 1
+              else f"{final['mean']:.3f} (one run: no confidence interval)")
     print(f"\n{summary['runs']} run(s) of {summary['algo']} on {summary['env']}, "
-          f"{summary['steps_per_run']:,} steps each: final {label} {final['mean']:.3f} ± {final['ci95']:.3f} "
-          f"(95% CI over runs)")
+          f"{summary['steps_per_run']:,} steps each: final {label} {spread}")
     if rate:
         print(f"{rate:,.0f} env-steps/s in total (compile {summary['timing']['compile_s']:.1f}s)")
+    import importlib.util
+    board = (f"tensorboard --logdir {out}/tensorboard" if importlib.util.find_spec("tensorboard")
+             else "TensorBoard event files (pip install tensorboard to view them)")
     print(f"results: {out}/\n  summary.json           final evaluation of every run\n"
           f"  run-*/metrics.jsonl    evaluations and training statistics over time\n"
+          f"  curves.png             the normalised (or team) return over training, mean and 95% band\n"
           f"  config.yaml            the resolved config\n"
-          f"  tensorboard/           tensorboard --logdir {out}/tensorboard")
+          + (f"  tensorboard/           {board}" if cfg.log.tensorboard else ""))
     return 0
 
 
@@ -146,7 +156,7 @@ def cmd_zoo(args) -> int:
     if args.zoo_command == "ls":
         teams = zoo_lib.list_teams(root)
         if not teams:
-            print(f"zoo {root}: empty")
+            print(f"no zoo teams in {root}/ (a curriculum run fills it; another folder: --zoo DIR)")
         for t in teams:
             m = t["manifest"]
             ev = m.get("evaluation", {})
@@ -164,8 +174,12 @@ def cmd_zoo(args) -> int:
             problems = zoo_lib.verify(path)
             bad += bool(problems)
             print(f"{path.relative_to(root)}: " + ("ok" if not problems else "DAMAGED\n  " + "\n  ".join(problems)))
-        print(f"{len(paths)} entries, {bad} damaged")
-        return 1 if bad else 0
+        unfinished = [] if args.team else zoo_lib.unfinished_entries(root)
+        for path in unfinished:
+            print(f"{path.relative_to(root)}: INCOMPLETE (files but no {zoo_lib.MANIFEST}, which is written last: "
+                  f"the entry was never finished; remove it or rerun the stage that writes it)")
+        print(f"{len(paths)} entries, {bad} damaged" + (f", {len(unfinished)} incomplete" if unfinished else ""))
+        return 1 if bad or unfinished else 0
     if args.zoo_command == "rm":
         print(f"removed {zoo_lib.remove(root, args.team)}")
         return 0
@@ -217,6 +231,33 @@ def cmd_analyse_equilibrium(args) -> int:
     return 0
 
 
+def cmd_reproduce(args) -> int:
+    from .reproduce import reproduce
+    reproduce(args.env, budget=args.budget, out=args.out, progress=args.progress)
+    return 0
+
+
+def cmd_report(args) -> int:
+    from .report import report
+    result = report(args.dir)
+    counts = {}
+    for e in result["ledger"]:
+        counts[e["verdict"]] = counts.get(e["verdict"], 0) + 1
+    print(f"{Path(args.dir) / 'report.md'}: {result['rows']:,} evaluations; claims: "
+          + ", ".join(f"{n} {v}" for v, n in counts.items()))
+    return 0
+
+
+def cmd_tune(args) -> int:
+    from .tune import tune
+    config_path, overrides = _split_config_and_overrides(args.items)
+    if config_path is None:
+        raise ConfigError("tune: expected a config file with a sweep, e.g. medoe tune configs/chainball/tune-att.yaml")
+    tune(config_path, overrides, out=args.out, samples=args.samples, metric=args.metric, k=args.last_k,
+         seeds=args.seeds, top=args.top, progress=args.progress)
+    return 0
+
+
 def cmd_bench(args) -> int:
     from . import bench
     if args.overrides and args.which not in ("chainball-identify", "chainball-curriculum", "chainball-switches"):
@@ -250,6 +291,11 @@ def cmd_bench(args) -> int:
     else:
         bench.chainball_learning(out=args.out, quick=args.quick)
     return 0
+
+
+def _out_and_progress(p, out_help: str) -> None:
+    p.add_argument("--out", default=None, help=out_help)
+    p.add_argument("--progress", choices=["auto", "bar", "lines", "off"], help="progress display")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -300,14 +346,18 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("zoo", help="list, show, verify and remove zoo teams", description="The agent zoo.")
     p.add_argument("--zoo", default="zoo", help="zoo folder (default ./zoo)")
     zsub = p.add_subparsers(dest="zoo_command", metavar="SUBCOMMAND", required=True)
-    zsub.add_parser("ls", help="every entry").set_defaults(func=cmd_zoo)
-    q = zsub.add_parser("show", help="one entry's manifest")
+    # --zoo works before or after the subcommand (SUPPRESS keeps the subcommand from resetting it)
+    zoo_flag = argparse.ArgumentParser(add_help=False)
+    zoo_flag.add_argument("--zoo", default=argparse.SUPPRESS, help="zoo folder (default ./zoo)")
+    zsub.add_parser("ls", help="every entry", parents=[zoo_flag]).set_defaults(func=cmd_zoo)
+    q = zsub.add_parser("show", help="one entry's manifest", parents=[zoo_flag])
     q.add_argument("team", help="task/name or name")
     q.set_defaults(func=cmd_zoo)
-    q = zsub.add_parser("verify", help="check files against the manifests' checksums")
+    q = zsub.add_parser("verify", help="check files against the manifests' checksums; report unfinished entries",
+                        parents=[zoo_flag])
     q.add_argument("team", nargs="?", help="one entry (default: all)")
     q.set_defaults(func=cmd_zoo)
-    q = zsub.add_parser("rm", help="remove one entry")
+    q = zsub.add_parser("rm", help="remove one entry", parents=[zoo_flag])
     q.add_argument("team")
     q.set_defaults(func=cmd_zoo)
 
@@ -342,6 +392,42 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("run_dir", help="a run directory (population.json) or a curriculum's results (curriculum.json)")
     q.add_argument("--eps", type=float, default=0.05, help="epsilon of the eps-Nash row, in forward probability")
     q.set_defaults(func=cmd_analyse_equilibrium)
+
+    p = sub.add_parser("reproduce", help="run everything the paper shows for one environment, then the report",
+                       description=(
+        "Runs, from the shipped files, the curriculum (sources, classifiers, every arm over every pairing and "
+        "seed, the from-scratch baselines), the ablation grid (8 cells), the forgetting study (overcooked) and "
+        "the report (with Table 1 on chainball) into --out. Resumable: finished stages are skipped. --budget "
+        "quick: a preset for a 2-core laptop CPU; paper: the files as written; another NAME: a budgets: entry."))
+    p.add_argument("env", choices=["chainball", "overcooked", "football"])
+    p.add_argument("--budget", default="paper", help="paper (default), quick, or a budgets: name of the curriculum")
+    _out_and_progress(p, "output folder (default reproduce/ENV-BUDGET)")
+    p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser("report", help="figures, tables and the claims ledger from results on disk", description=(
+        "From every curriculum.json under DIR: results.csv (one row per run x evaluation), report.md with "
+        "figure3.png (learning curves), figure5-ENV.png (ablations), figure4.png (forgetting), Table 1 "
+        "(chainball), per-arm summaries (final, AUC, steps to the level, wall time), the IQM over environments "
+        "(rliable, the report extra) and the claims ledger (medoe/data/paper.yaml) with a verdict per claim."))
+    p.add_argument("dir", help="a results folder (e.g. OUT/runs of medoe reproduce, or a curriculum's out_dir)")
+    p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser("tune", help="random search over one population (the paper's tuning protocol)", description=(
+        "Random search as the paper tuned: the config's sweep (loguniform(lo, hi), uniform(lo, hi), choice([...]), "
+        "ties such as '2 * algo.lr_actor', or grid lists) gives the points, one run each; fields that change the "
+        "compiled program (PPO epochs, network sizes) get one population per value. The best --top points run "
+        "again on --seeds fresh seeds; the winner is the best mean. Writes tune.json, tune.md, best.yaml (a "
+        "config fragment) and tune-<field>.png per dimension. Resumable: a rerun skips finished populations."))
+    p.add_argument("items", nargs="+", metavar="CONFIG [KEY=VALUE ...]", help="config file with a sweep, then "
+                   "overrides")
+    p.add_argument("--samples", type=int, default=None, help="points to draw (default: the config's samples)")
+    p.add_argument("--metric", default="last-k", choices=["final", "auc", "last-k"],
+                   help="score of a run: last evaluation, mean over all evaluations, or mean of the last --last-k")
+    p.add_argument("--last-k", type=int, default=5, help="evaluations averaged by --metric last-k (default 5)")
+    p.add_argument("--seeds", type=int, default=3, help="fresh seeds per re-evaluated point (default 3)")
+    p.add_argument("--top", type=int, default=5, help="points re-evaluated (default 5)")
+    _out_and_progress(p, "output folder (default out_dir/tune-NAME)")
+    p.set_defaults(func=cmd_tune)
 
     p = sub.add_parser("bench", help="speed and learning benchmarks", description=(
         "chainball: env-steps/s of tabular IPPO populations; chainball-learning: IPPO on the Att/Def drills "

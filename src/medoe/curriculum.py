@@ -19,7 +19,7 @@ from-scratch baselines::
     budgets:                        # named sets of curriculum values, chosen with budget=quick
       quick: {sources.0.seeds: 2, finetune.overrides: [total_steps=200000]}
 
-Stages train with the loop ``host_runner.make_trainer`` picks for their environment (JAX-native, or
+Stages train with the loop ``trainers.make_trainer`` picks for their environment (JAX-native, or
 host-stepped for VMAS football). ``run`` does every stage in order. Every stage's work is named by a hash
 of what determines it (task config, profile, seeds, and for fine-tuning the source teams, arms and
 classifier settings): a stage whose zoo entries or results already exist for that hash is skipped, and one
@@ -47,7 +47,7 @@ from .algos import doe as doe_lib
 from .algos.ppo import BOOSTS, PPOConfig
 from .config import ConfigError, apply_overrides, config_hash, from_dict, load_yaml, param, to_dict
 from .io import read_jsonl, write_json
-from .host_runner import make_trainer
+from .trainers import make_trainer
 from .runner import PopulationTrainer, RunSpec, TrainConfig, load_config
 from .stats import mean_ci95
 from . import zoo as zoo_lib
@@ -578,6 +578,40 @@ def arm_curves(record: dict) -> dict:
         out[label] = {"steps": [int(s) + offset for s in steps], "mean": [float(m) for m, _ in stats],
                       "ci95": [float(c) for _, c in stats], "runs": len(runs), "metric": metric}
     return out
+
+
+def plot_population(run_dir: str | Path, summary: dict) -> Path:
+    """``medoe train``'s ``curves.png``: the evaluation curve of a population, mean and 95% band over seeds,
+    one line per sweep point (the runs' hyperparameters)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .io import save_figure
+    metric = summary["final"]["metric"]
+    groups: dict[str, list[dict]] = {}
+    for r in summary["per_run"]:
+        label = ", ".join(f"{k} {v:.4g}" for k, v in sorted(r.get("hyper", {}).items())) or summary["name"]
+        groups.setdefault(label, []).append(r)
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for label, runs in list(groups.items())[:12]:
+        steps, values = curves(run_dir, runs, metric)
+        if not values.size:
+            continue
+        stats = [mean_ci95(values[:, j]) for j in range(values.shape[1])]
+        m, ci = np.array([a for a, _ in stats]), np.array([b for _, b in stats])
+        ax.plot(steps, m, label=f"{label} ({len(runs)} runs)")
+        if len(runs) > 1:
+            ax.fill_between(steps, m - ci, m + ci, alpha=0.2)
+    ax.set_xlabel("env steps per run")
+    ax.set_ylabel(metric.split("/", 1)[1].replace("_", " "))
+    ax.set_title(f"{summary['name']}: {summary['algo']} on {summary['env']}", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    path = Path(run_dir) / "curves.png"
+    save_figure(fig, path)
+    return path
 
 
 def plot_arm_curves(record: dict, path: str | Path, title: str = "") -> dict:

@@ -20,7 +20,6 @@ Output directory::
 from __future__ import annotations
 
 import dataclasses
-import itertools
 import math
 import time
 from pathlib import Path
@@ -33,6 +32,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from . import __version__
 from .algos import AlgoConfig, config_class, hyper_paths, make_algo
+from .search import Grid, Tie, parse_dimension, points
 from .algos.ppo import BOOSTS, PPOConfig
 from .config import ConfigError, config_hash, convert, dump_yaml, field_info, from_dict, param, to_dict
 from .envs import EnvConfig, env_config, make_env
@@ -76,7 +76,14 @@ class TrainConfig:
                                                             "fields")
     seed: int = param(0, ge=0, doc="seed of the first run; run k of each sweep point has seed + k")
     seeds: int = param(1, ge=1, doc="runs per sweep point")
-    sweep: dict[str, list[Any]] = param({}, doc="algo.<hyperparameter> -> values, crossed with the seeds")
+    sweep: dict[str, Any] = param({}, doc="algo.<field> -> a list of values (grid), loguniform(lo, hi), "
+                                          "uniform(lo, hi), choice([...]) or a tie ('2 * algo.lr_actor'); each "
+                                          "point is crossed with the seeds (medoe.search)")
+    samples: int | None = param(None, ge=1, doc="points drawn from a sweep with sampled dimensions")
+    sample_seed: int = param(0, ge=0, doc="seed of the sampled sweep's points (independent of the runs' seeds)")
+    sweep_points: list[dict[str, Any]] = param([], doc="explicit points (algo.<hyperparameter> -> value), each "
+                                                       "crossed with the seeds; written by medoe tune; replaces "
+                                                       "sweep")
     total_steps: int = param(1_000_000, ge=1, doc="env steps per run")
     eval: EvalConfig = param(default_factory=EvalConfig)
     checkpoint: CheckpointConfig = param(default_factory=CheckpointConfig)
@@ -88,14 +95,74 @@ class TrainConfig:
                                                    "fill roles of a target with larger observations)")
 
     def validate(self, path: str) -> None:
-        allowed = [f"algo.{p}" for p in hyper_paths(self.algo.name).values()]
-        for key, values in self.sweep.items():
-            if key not in allowed:
-                raise ConfigError(f"sweep.{key}: unknown hyperparameter; allowed: {', '.join(allowed)}")
-            if not values:
-                raise ConfigError(f"sweep.{key}: got an empty list; expected at least one value")
-            tp, meta = field_info(config_class(self.algo.name), key.split(".", 1)[1])
-            self.sweep[key] = [convert(tp, v, f"sweep.{key}[{i}]", meta) for i, v in enumerate(values)]
+        dims = sweep_dimensions(self)
+        for key, dim in dims.items():
+            if isinstance(dim, Grid):
+                self.sweep[key] = list(dim.values)
+        if self.sweep_points and self.sweep:
+            raise ConfigError("sweep_points: given together with sweep; expected one of them")
+        per_run = per_run_keys(self.algo.name)
+        for i, point in enumerate(self.sweep_points):
+            for key, value in point.items():
+                if key not in per_run:
+                    raise ConfigError(f"sweep_points[{i}].{key}: not a per-run hyperparameter; allowed: "
+                                      f"{', '.join(per_run)}")
+                tp, meta = field_info(config_class(self.algo.name), key.split(".", 1)[1])
+                point[key] = convert(tp, value, f"sweep_points[{i}].{key}", meta)
+        if not dims and self.samples is not None:
+            raise ConfigError(f"samples: got {self.samples} without a sweep; expected sampled sweep dimensions")
+
+
+def per_run_keys(algo_name: str) -> list[str]:
+    """The sweep keys one population varies run by run (the rest change the compiled program)."""
+    return [f"algo.{p}" for p in hyper_paths(algo_name).values()]
+
+
+def sweep_dimensions(cfg: "TrainConfig") -> dict:
+    """``cfg.sweep`` parsed (``medoe.search``), every key checked to be an ``algo.<field>`` and every value
+    against the field's type and range."""
+    dims = {}
+    cls = config_class(cfg.algo.name)
+    for key, spec in cfg.sweep.items():
+        try:
+            if not key.startswith("algo."):
+                raise KeyError(key)
+            tp, meta = field_info(cls, key.split(".", 1)[1])
+        except KeyError:
+            raise ConfigError(f"sweep.{key}: unknown field; allowed: the per-run hyperparameters "
+                              f"{', '.join(per_run_keys(cfg.algo.name))}, or (medoe tune only) any other "
+                              f"algo.<field>") from None
+        dims[key] = parse_dimension(key, spec, lambda v, where, tp=tp, meta=meta: convert(tp, v, where, meta))
+    for key, dim in dims.items():
+        if isinstance(dim, Tie):
+            for ref in dim.refs:
+                try:
+                    if not ref.startswith("algo."):
+                        raise KeyError(ref)
+                    field_info(cls, ref.split(".", 1)[1])
+                except KeyError:
+                    raise ConfigError(f"sweep.{key}: the tie {dim.expr!r} reads {ref}, not an algo.<field>") from None
+    return dims
+
+
+def static_keys(cfg: "TrainConfig") -> list[str]:
+    """The sweep's keys that change the compiled program (one population per value: ``medoe tune``)."""
+    per_run = per_run_keys(cfg.algo.name)
+    return [k for k in cfg.sweep if k not in per_run]
+
+
+def config_value(cfg: "TrainConfig", key: str):
+    value = cfg
+    for part in key.split("."):
+        value = getattr(value, part)
+    return value
+
+
+def sweep_points(cfg: "TrainConfig") -> list[dict]:
+    """The config's sweep points: ``sweep_points`` as given, else the grid or the ``samples`` drawn points."""
+    if cfg.sweep_points:
+        return [dict(p) for p in cfg.sweep_points]
+    return points(sweep_dimensions(cfg), cfg.samples, cfg.sample_seed, lambda k: config_value(cfg, k))
 
 
 def build_env(cfg: "TrainConfig"):
@@ -113,6 +180,9 @@ def build_env(cfg: "TrainConfig"):
 def load_config(path: str | Path | None, overrides=()) -> TrainConfig:
     from .config import apply_overrides, load_yaml
     data = load_yaml(path) if path is not None else {}
+    if path is not None and not data:
+        raise ConfigError(f"{path}: empty; expected a config with at least env and algo (e.g. "
+                          f"configs/chainball/ippo.yaml, or `medoe config show` on one)")
     if path is not None and "name" not in data:
         data["name"] = Path(path).stem
     return from_dict(TrainConfig, apply_overrides(data, overrides))
@@ -128,11 +198,14 @@ class RunSpec:
 
 
 def population(cfg: TrainConfig) -> list[RunSpec]:
-    keys = list(cfg.sweep)
-    grid = list(itertools.product(*(cfg.sweep[k] for k in keys))) or [()]
+    static = static_keys(cfg)
+    if static:
+        raise ConfigError(f"sweep.{static[0]}: changes the compiled program, so one population cannot vary it; "
+                          f"`medoe tune` runs one population per value; a population sweeps: "
+                          f"{', '.join(per_run_keys(cfg.algo.name))}")
     runs = []
-    for point in grid:
-        hyper = {k.rsplit(".", 1)[1]: float(v) for k, v in zip(keys, point)}
+    for point in sweep_points(cfg):
+        hyper = {k.rsplit(".", 1)[1]: float(v) for k, v in point.items()}
         for s in range(cfg.seeds):
             i = len(runs)
             runs.append(RunSpec(i, f"run-{i:03d}", cfg.seed + s, hyper))
@@ -157,6 +230,35 @@ def select_devices(cfg: TrainConfig) -> list:
 
 def _next_multiple(u: int, period: int) -> int:
     return (u // period + 1) * period
+
+
+class StopRequest:
+    """Ctrl-C (SIGINT) during training: the first asks the loop to stop at the next consistent point and save a
+    checkpoint there (``requested``); a second stops at once. Installed only in the main thread (signal
+    handlers cannot be set elsewhere); restores the previous handler on exit."""
+
+    def __init__(self, on_first=None):
+        self.requested, self._on_first, self._previous = False, on_first, None
+
+    def _handle(self, signum, frame):
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+        if self._on_first:
+            self._on_first()
+
+    def __enter__(self):
+        import signal
+        import threading
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def __exit__(self, *exc):
+        import signal
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+        return False
 
 
 class PopulationTrainer:
@@ -265,6 +367,11 @@ class PopulationTrainer:
         """Extra fields of summary.json's timing."""
         return {}
 
+    def eval_temperature(self, h):
+        """The sampling temperature of evaluation: ``eval.temperature``, else the algorithm's learned policy's."""
+        t = self.cfg.eval.temperature
+        return self.algo.policy_temperature(h) if t is None else jnp.float32(t)
+
     # ---- checkpoints ---------------------------------------------------------------------------------------
     def _zero_acc(self) -> dict:
         n = self.env.n_agents
@@ -350,6 +457,7 @@ class PopulationTrainer:
         spu = self.steps_per_update
         out.mkdir(parents=True, exist_ok=True)
         start, loaded = (0, None)
+        had_run = (out / "config.yaml").exists()
         if self.resume:
             saved = out / "config.yaml"
             if saved.exists() and saved.read_text() != dump_yaml(cfg):
@@ -374,6 +482,9 @@ class PopulationTrainer:
         if loaded is not None:
             progress.message(f"resuming from update {start:,} (step {start * spu:,}){self.resume_note}"
                              + ("; already complete" if start == self.total_updates else ""))
+        elif self.resume and had_run:
+            progress.message(f"resume: {out} has no readable checkpoint (none was written before it stopped); "
+                             f"starting from step 0")
         progress.message(f"compiled in {self.compile_time:.1f}s; {self._describe()}")
         final_eval: list[dict] = [{} for _ in self.runs]
         t_start = time.perf_counter()
@@ -392,7 +503,7 @@ class PopulationTrainer:
             for tb in tboards:
                 tb.flush()
 
-        def evaluate(update: int):
+        def evaluate(update: int, states):
             return self._eval_rows(self._evaluate(states, hp, eval_roots, update))
 
         def summary_text(rows):
@@ -402,12 +513,44 @@ class PopulationTrainer:
 
         update = start
         if update == 0 and cfg.eval.at_start and loaded is None:
-            rows = evaluate(0)
+            rows = evaluate(0, states)
             emit(0, rows, None)
             progress.message(f"[step 0] {summary_text(rows)}")
         if update == 0 and self.snapshot_every:
             self._save_snapshot(0, states)
         progress.restart_clock()
+        stop = StopRequest(lambda: progress.message("interrupt: stopping at the next chunk boundary to save a "
+                                                    "checkpoint (Ctrl-C again to stop at once)"))
+        with stop:
+            update = self._train_loop(update, states, acc, hp, progress, stop, evaluate, emit, summary_text)
+        states, acc, final_eval = self._loop_out
+        if stop.requested:
+            self._save_checkpoint(update, states, acc)
+            progress.message(f"interrupted: checkpoint saved at update {update:,} (step {update * spu:,}); "
+                             f"resume continues from there")
+            progress.close()
+            for w in writers:
+                w.close()
+            for tb in tboards:
+                tb.close()
+            raise KeyboardInterrupt
+        progress.close()
+        self.final_states = states
+        wall = time.perf_counter() - t_start
+        for w in writers:
+            w.close()
+        for tb in tboards:
+            tb.close()
+        if not any(final_eval) and loaded is not None:      # resumed an already finished run
+            final_eval = evaluate(update, states)
+        return self._write_summary(final_eval, wall, (update - start) * spu)
+
+    def _train_loop(self, update, states, acc, hp, progress, stop, evaluate, emit, summary_text) -> int:
+        """Chunks of updates with evaluation, logging, snapshots and checkpoints at their periods, until the
+        budget is spent or a stop is requested (then at a consistent point: the last finished sub-chunk);
+        leaves (states, acc, last evaluation rows) in ``_loop_out`` and returns the update reached."""
+        cfg, spu = self.cfg, self.steps_per_update
+        final_eval: list[dict] = [{} for _ in self.runs]
         while update < self.total_updates:
             target = min(self.total_updates, update + cfg.log.max_chunk_updates,
                          _next_multiple(update, self.eval_every), _next_multiple(update, self.ckpt_every),
@@ -418,12 +561,16 @@ class PopulationTrainer:
                 update += n_done
                 if update < target and progress.mode == "bar":
                     progress.update(update * spu)
+                if stop.requested:
+                    break
+            if stop.requested and update < target:
+                break
             done = update == self.total_updates
             train_rows = eval_rows = None
             if update % self.log_every == 0 or done:
                 train_rows, acc = self._train_rows(acc), self._zero_acc()
             if update % self.eval_every == 0 or done:
-                eval_rows = evaluate(update)
+                eval_rows = evaluate(update, states)
             if train_rows or eval_rows:
                 emit(update, eval_rows, train_rows)
             if self.snapshot_every and (update % self.snapshot_every == 0 or done):
@@ -433,16 +580,10 @@ class PopulationTrainer:
             progress.update(update * spu, summary_text(eval_rows) if eval_rows else "")
             if eval_rows:
                 final_eval = eval_rows
-        progress.close()
-        self.final_states = states
-        wall = time.perf_counter() - t_start
-        for w in writers:
-            w.close()
-        for tb in tboards:
-            tb.close()
-        if not any(final_eval) and loaded is not None:      # resumed an already finished run
-            final_eval = evaluate(update)
-        return self._write_summary(final_eval, wall, (update - start) * spu)
+            if stop.requested and not done:
+                break
+        self._loop_out = (states, acc, final_eval)
+        return update
 
     def _write_summary(self, final_eval: list[dict], wall: float, steps_done: int) -> dict:
         key = "eval/normalised_return" if self.bounds is not None else "eval/team_return"
@@ -451,7 +592,8 @@ class PopulationTrainer:
         summary = {
             "name": self.cfg.name, "env": self.cfg.env.id, "algo": self.cfg.algo.name,
             "steps_per_run": self.total_updates * self.steps_per_update, "runs": self.n_runs,
-            "return_bounds": list(self.bounds) if self.bounds is not None else None,
+            "return_bounds": ({"worst": float(self.bounds[0]), "best": float(self.bounds[1])}
+                              if self.bounds is not None else None),
             "final": {"metric": key, "mean": float(m), "ci95": float(ci)},
             "timing": {"compile_s": self.compile_time, "train_s": wall,
                        "env_steps_per_s": steps_done * self.n_runs / wall if wall > 0 else None,
@@ -520,13 +662,10 @@ class Trainer(PopulationTrainer):
                 return s, {k: acc[k] + stats[k] for k in acc}
             return jax.lax.fori_loop(0, n_updates, body, (states, sums))
 
-        temperature = cfg.eval.temperature
-
         def evaluate(actor_params, hp, eval_roots, update):
             def one(params, h, root):
-                t = algo.policy_temperature(h) if temperature is None else jnp.float32(temperature)
                 return algo.evaluate(params, h, jax.random.fold_in(root, update), cfg.eval.episodes,
-                                     cfg.eval.greedy, t)
+                                     cfg.eval.greedy, self.eval_temperature(h))
             return jax.vmap(one)(actor_params, hp, eval_roots)
 
         shard = self._shard

@@ -232,6 +232,61 @@ def _bcast(mask, like):
     return jnp.reshape(mask, mask.shape + (1,) * (like.ndim - mask.ndim))
 
 
+def sample_actor_loss(log_pi, action, adv, logp_old, eps, alpha, kappa=None, prior_log_pi=None, weight=None,
+                      modulated: bool = False) -> dict:
+    """One agent's actor loss over a batch of samples, the paper's Eq. (5) averaged over the batch:
+
+        L(theta) = mean[ w * PPOClip(A, pi_theta(a|o), eps) ] - mean[ alpha * H(pi_theta(.|o)) ]
+                   + mean[ kappa * KL(pi_theta(.|o) || pi_BP(.|o)) ]
+
+    ``log_pi`` [B, A]: log pi_theta(.|o) at the learned policy's temperature; ``action``, ``adv`` (normalised
+    advantages), ``logp_old`` (log pi_old(a|o), the ratio's denominator) [B]; ``eps``, ``alpha``, ``kappa``:
+    constants, or per sample [B] under MEDoE (``modulated``: alpha_i = alpha_base b_alpha^(1 - D), kappa_i =
+    kappa_base b_kappa^D, eps_i likewise); ``weight`` [B]: MEDoE's importance weights pi(a|o; T_base) /
+    pi(a|o; T_i), else None (w = 1); ``prior_log_pi`` [B, A]: the frozen behaviour prior, or None (no KL term).
+    Returns the three terms (``surrogate`` = -mean w PPOClip, ``ent_bonus``, ``kl_penalty``) and diagnostics."""
+    logp = jnp.take_along_axis(log_pi, action[..., None], axis=-1)[..., 0]
+    entropy = -jnp.sum(jnp.exp(log_pi) * log_pi, axis=-1)
+    log_ratio = logp - logp_old
+    ratio = jnp.exp(log_ratio)
+    surrogate = jnp.minimum(ratio * adv, jnp.clip(ratio, 1 - eps, 1 + eps) * adv)
+    if weight is not None:
+        surrogate = weight * surrogate
+    terms = {"surrogate": -surrogate.mean(), "entropy": entropy.mean(), "approx_kl": jnp.mean(ratio - 1 - log_ratio),
+             "clip_frac": jnp.mean((jnp.abs(ratio - 1) > eps).astype(jnp.float32))}
+    terms["ent_bonus"] = jnp.mean(alpha * entropy) if modulated else alpha * terms["entropy"]
+    if prior_log_pi is not None:
+        kl = jnp.sum(jnp.exp(log_pi) * (log_pi - prior_log_pi), axis=-1)
+        terms["prior_kl"] = kl.mean()
+        terms["kl_penalty"] = jnp.mean(kappa * kl) if modulated else kappa * terms["prior_kl"]
+    return terms
+
+
+def cell_actor_loss(log_table, cells: dict, eps, alpha, kappa=None, modulated: bool = False, batch_size=1) -> dict:
+    """``sample_actor_loss`` for a tabular actor, from per-cell sums of the batch (exactly equal; an
+    optimisation): all samples of one (state, action) cell share their probability ratio r, and the clipped
+    surrogate is linear in the advantage once its sign is fixed, min(r A, clip(r) A) = A min(r, 1 + eps) for
+    A >= 0 and A max(r, 1 - eps) for A < 0; entropy and KL depend on the state alone. ``log_table`` [A, D]:
+    log pi_theta(a|s) of every cell; ``cells``: ``adv_pos`` / ``adv_neg`` (summed positive / negative weighted
+    advantages), ``count`` [A, D], ``old_log_pi`` [A, D], and ``prior_log_pi`` [A, D] with a behaviour prior;
+    ``alpha``, ``kappa``, ``eps``: constants, or per state [D] under MEDoE (D(o) is a function of the state)."""
+    log_ratio = jnp.where(cells["count"] > 0, log_table - cells["old_log_pi"], 0.0)
+    ratio = jnp.exp(log_ratio)
+    surrogate = jnp.minimum(ratio, 1 + eps) * cells["adv_pos"] + jnp.maximum(ratio, 1 - eps) * cells["adv_neg"]
+    visits = cells["count"].sum(axis=0)                                                  # [D]
+    entropy = -jnp.sum(jnp.exp(log_table) * log_table, axis=0)                           # [D]
+    terms = {"surrogate": -jnp.sum(surrogate) / batch_size, "entropy": jnp.sum(visits * entropy) / batch_size,
+             "approx_kl": jnp.sum(cells["count"] * (ratio - 1 - log_ratio)) / batch_size,
+             "clip_frac": jnp.sum(cells["count"] * (jnp.abs(ratio - 1) > eps)) / batch_size}
+    terms["ent_bonus"] = (jnp.sum(visits * alpha * entropy) / batch_size if modulated
+                          else alpha * terms["entropy"])
+    if kappa is not None:
+        kl = jnp.sum(jnp.exp(log_table) * (log_table - cells["prior_log_pi"]), axis=0)   # [D]
+        terms["prior_kl"] = jnp.sum(visits * kl) / batch_size
+        terms["kl_penalty"] = jnp.sum(visits * kappa * kl) / batch_size if modulated else kappa * terms["prior_kl"]
+    return terms
+
+
 def sample_actions(key: jax.Array, logp_all: jax.Array) -> tuple[jax.Array, jax.Array]:
     """Sample from log-probabilities [..., A] by inverting the CDF with one uniform per draw."""
     cdf = jnp.cumsum(jnp.exp(logp_all), axis=-1)
@@ -392,6 +447,37 @@ class PPO:
         return RunState(params, self.optimizer.init(params), env_state, obs, k_train, jnp.int32(0),
                         EpisodeStats.zeros(self.cfg.n_envs, self.n_agents), frozen, experience)
 
+    # ---- acting -------------------------------------------------------------------------------------------
+    # The one acting path: the compiled rollout below and the host-stepped loop (host_runner) both call these.
+    def act(self, actor_params, frozen, hp: Hyper, obs, key):
+        """Sample actions for observations ``obs`` [..., n, obs_dim]: ``(actor_in, action, logp, temperature)``,
+        the actors' prepared inputs, the actions [..., n], their log-probabilities under the acting policy and
+        (modulated runs) the acting temperature T_i = T_base * b_T^(1 - D(o)) of each agent, else None."""
+        actor_in = self.actor.prepare(obs)
+        if self.doe is None:
+            temperature = None
+            log_pi = self.log_policy(actor_params, actor_in, hp.temperature)
+        else:
+            temperature = self.acting_temperature(hp, self.expertise(frozen["doe"], actor_in))
+            log_pi = self.log_policy_each(actor_params, actor_in, temperature)
+        action, logp = sample_actions(key, log_pi)
+        return actor_in, action, logp, temperature
+
+    def eval_action(self, actor_params, obs, key, greedy: bool, temperature):
+        """Evaluation actions [..., n] for observations [..., n, obs_dim]: greedy, or sampled at ``temperature``
+        (the runners pass ``policy_temperature``, or the config's ``eval.temperature``)."""
+        log_pi = self.log_policy(actor_params, self.actor.prepare(obs), temperature)
+        if greedy:
+            return jnp.argmax(log_pi, axis=-1).astype(jnp.int32)
+        return sample_actions(key, log_pi)[0]
+
+    def record_experience(self, experience, actor_in, key):
+        """Offer one update's prepared actor inputs ``[T, E, n, ...]`` to the experience buffer (or None)."""
+        if experience is None:
+            return None
+        items = actor_in.reshape((self.batch_size,) + actor_in.shape[2:])
+        return reservoir_add(experience, items, jax.random.fold_in(key, 7), self.cfg.experience.mode)
+
     # ---- rollout ------------------------------------------------------------------------------------------
     def rollout(self, state: RunState, hp: Hyper, key: jax.Array):
         env = self.env
@@ -399,14 +485,7 @@ class PPO:
         def one_step(carry, step_key):
             env_state, obs, episodes = carry
             keys = jax.random.split(step_key, 1 + self.cfg.n_envs)
-            actor_in = self.actor.prepare(obs)
-            if self.doe is None:
-                temperature = None
-                log_pi = self.log_policy(state.params["actor"], actor_in, hp.temperature)
-            else:
-                temperature = self.acting_temperature(hp, self.expertise(state.frozen["doe"], actor_in))
-                log_pi = self.log_policy_each(state.params["actor"], actor_in, temperature)
-            action, logp = sample_actions(keys[0], log_pi)
+            actor_in, action, logp, temperature = self.act(state.params["actor"], state.frozen, hp, obs, keys[0])
             critic_in = self.critic_input(obs, jax.vmap(env.global_state)(env_state))
             next_obs, env_state, reward, done, info = jax.vmap(env.step)(keys[1:], env_state, action)
             final = (self.critic_input(info.final_obs, info.final_global_state) if self.cfg.bootstrap_truncation
@@ -508,52 +587,26 @@ class PPO:
 
     def actor_loss(self, actor_params, data, hp: Hyper, batch_size):
         """Per agent, each [n]: the loss terms (surrogate, entropy bonus, KL penalty) and diagnostics
-        (mean entropy, mean KL to the prior, approx KL to the old policy, clip fraction)."""
+        (mean entropy, mean KL to the prior, approx KL to the old policy, clip fraction): ``sample_actor_loss``
+        on each agent's samples, or for tabular actors ``cell_actor_loss`` on its per-cell sums (equal)."""
         temp = self.policy_temperature(hp)
+        modulated = self.doe is not None
+
+        def coefficients(d):
+            return self.coefficients(hp, d["doe"] if modulated else None)
+
         if self.actor_cells:
             def per_agent(params, d):
-                log_table = self.actor.table_log_policy(params, temp)                            # [A, D]
-                alpha, kappa, eps = self.coefficients(hp, d["doe"] if self.doe is not None else None)
-                log_ratio = jnp.where(d["count"] > 0, log_table - d["old_log_pi"], 0.0)
-                ratio = jnp.exp(log_ratio)
-                surrogate = jnp.minimum(ratio, 1 + eps) * d["adv_pos"] + jnp.maximum(ratio, 1 - eps) * d["adv_neg"]
-                visits = d["count"].sum(axis=0)                                                 # [D]
-                entropy = -jnp.sum(jnp.exp(log_table) * log_table, axis=0)                      # [D]
-                terms = {"surrogate": -jnp.sum(surrogate) / batch_size,
-                         "entropy": jnp.sum(visits * entropy) / batch_size,
-                         "approx_kl": jnp.sum(d["count"] * (ratio - 1 - log_ratio)) / batch_size,
-                         "clip_frac": jnp.sum(d["count"] * (jnp.abs(ratio - 1) > eps)) / batch_size}
-                terms["ent_bonus"] = (hp.ent_coef * terms["entropy"] if self.doe is None
-                                      else jnp.sum(visits * alpha * entropy) / batch_size)
-                if self.prior:
-                    kl = jnp.sum(jnp.exp(log_table) * (log_table - d["prior_log_pi"]), axis=0)  # [D]
-                    terms["prior_kl"] = jnp.sum(visits * kl) / batch_size
-                    terms["kl_penalty"] = (hp.kl_coef * terms["prior_kl"] if self.doe is None
-                                           else jnp.sum(visits * kappa * kl) / batch_size)
-                return terms
+                alpha, kappa, eps = coefficients(d)
+                return cell_actor_loss(self.actor.table_log_policy(params, temp), d, eps, alpha,
+                                       kappa if self.prior else None, modulated, batch_size)
             return jax.vmap(per_agent)(actor_params, data)
 
         def per_agent(params, d):
-            d_exp = d.get("doe")
-            alpha, kappa, eps = self.coefficients(hp, d_exp)
-            log_all = self.actor.log_policy(params, d["actor_in"], temp)
-            logp = jnp.take_along_axis(log_all, d["action"][..., None], axis=-1)[..., 0]
-            entropy = -jnp.sum(jnp.exp(log_all) * log_all, axis=-1)
-            log_ratio = logp - d["logp"]
-            ratio = jnp.exp(log_ratio)
-            adv = d["adv"]
-            surrogate = jnp.minimum(ratio * adv, jnp.clip(ratio, 1 - eps, 1 + eps) * adv)
-            if "weight" in d:
-                surrogate = d["weight"] * surrogate
-            terms = {"surrogate": -surrogate.mean(), "entropy": entropy.mean(),
-                     "approx_kl": jnp.mean(ratio - 1 - log_ratio),
-                     "clip_frac": jnp.mean((jnp.abs(ratio - 1) > eps).astype(jnp.float32))}
-            terms["ent_bonus"] = hp.ent_coef * terms["entropy"] if d_exp is None else jnp.mean(alpha * entropy)
-            if self.prior:
-                kl = jnp.sum(jnp.exp(log_all) * (log_all - d["prior_log_pi"]), axis=-1)
-                terms["prior_kl"] = kl.mean()
-                terms["kl_penalty"] = hp.kl_coef * terms["prior_kl"] if d_exp is None else jnp.mean(kappa * kl)
-            return terms
+            alpha, kappa, eps = coefficients(d)
+            return sample_actor_loss(self.actor.log_policy(params, d["actor_in"], temp), d["action"], d["adv"],
+                                     d["logp"], eps, alpha, kappa if self.prior else None, d.get("prior_log_pi"),
+                                     d.get("weight"), modulated)
         return jax.vmap(per_agent, in_axes=(0, 1))(actor_params, data)
 
     def critic_loss(self, critic_params, data, batch_size):
@@ -639,23 +692,22 @@ class PPO:
         """One rollout and one PPO update of one run."""
         key, k_roll, k_update = jax.random.split(state.key, 3)
         env_state, obs, episodes, traj = self.rollout(state, hp, k_roll)
-        last_global_state = jax.vmap(self.env.global_state)(env_state)
-        params, opt_state, stats = self.update(state.params, state.opt_state, state.frozen, traj, obs,
+        state = state._replace(env_state=env_state, obs=obs, episodes=episodes)
+        return self.learn(state, traj, obs, jax.vmap(self.env.global_state)(env_state), hp, key, k_update)
+
+    def learn(self, state, traj: Transition, last_obs, last_global_state, hp: Hyper, next_key, k_update):
+        """The update half of ``train_step``, once ``traj`` holds the update's window: the PPO update, the
+        experience buffer and the next key. (The host-stepped loop calls it directly.) ``state`` is any
+        NamedTuple with ``params``, ``opt_state``, ``frozen``, ``experience``, ``key`` and ``update``."""
+        params, opt_state, stats = self.update(state.params, state.opt_state, state.frozen, traj, last_obs,
                                                last_global_state, hp, k_update)
-        experience = state.experience
-        if experience is not None:
-            items = traj.actor_in.reshape((self.batch_size,) + traj.actor_in.shape[2:])
-            experience = reservoir_add(experience, items, jax.random.fold_in(k_update, 7), self.cfg.experience.mode)
-        return RunState(params, opt_state, env_state, obs, key, state.update + 1, episodes, state.frozen,
-                        experience), stats
+        experience = self.record_experience(state.experience, traj.actor_in, k_update)
+        return state._replace(params=params, opt_state=opt_state, key=next_key, update=state.update + 1,
+                              experience=experience), stats
 
     # ---- evaluation ---------------------------------------------------------------------------------------
     def evaluate(self, actor_params, hp: Hyper, key: jax.Array, n_episodes: int, greedy: bool,
                  temperature: jax.Array):
         """Returns of ``n_episodes`` episodes run side by side: ``[n_episodes, n_agents]``."""
-        def policy(obs, key):
-            log_pi = self.log_policy(actor_params, self.actor.prepare(obs), temperature)
-            if greedy:
-                return jnp.argmax(log_pi, axis=-1).astype(jnp.int32)
-            return sample_actions(key, log_pi)[0]
-        return episode_returns(self.env, key, n_episodes, policy)
+        return episode_returns(self.env, key, n_episodes,
+                               lambda obs, k: self.eval_action(actor_params, obs, k, greedy, temperature))
