@@ -305,7 +305,14 @@ def figure3(rows: list[dict], path: Path, levels: dict) -> dict:
     return drawn
 
 
-def _dress(ax, title: str, xlabel: str, ylabel: str, **legend) -> None:
+def _steps_label(x, _pos=None) -> str:
+    return f"{x / 1e6:g}M" if abs(x) >= 1e6 else f"{x / 1e3:g}k" if abs(x) >= 1e3 else f"{x:g}"
+
+
+def _dress(ax, title: str, xlabel: str, ylabel: str, steps_axis: bool = True, **legend) -> None:
+    from matplotlib.ticker import FuncFormatter
+    if steps_axis:
+        ax.xaxis.set_major_formatter(FuncFormatter(_steps_label))
     ax.set_title(title, fontsize=10)
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
@@ -341,7 +348,8 @@ def figure4(forgetting: dict, path: Path) -> bool:
     for ax, (env, arms) in zip(axes[0], sorted(forgetting.items())):
         for arm, values in arms.items():
             ax.plot(range(len(values)), values, label=PAPER_ARM_NAMES.get(arm, arm))
-        _dress(ax, f"{env}: source-task return during fine-tuning", "snapshot", "normalised return in the source task")
+        _dress(ax, f"{env}: source-task return during fine-tuning", "snapshot", "normalised return in the source task",
+               steps_axis=False)
     fig.tight_layout()
     save_figure(fig, path)
     return True
