@@ -134,3 +134,5 @@ def test_reproduce_plans_the_curriculum_and_its_ablation():
     text, runs, env_steps = describe(cfg, base)
     assert "fine-tuning: 4 target teams x 8 arms x 1 seed(s) = 32 runs x 200,000 steps" in text
     assert runs == 2 + 2 + 32 and env_steps == 4 * 100_000 + 32 * 200_000
+    text, runs, env_steps = describe(cfg, base, sources_reused=True)      # the ablation reuses the zoo teams
+    assert "reused" in text and runs == 32 and env_steps == 32 * 200_000

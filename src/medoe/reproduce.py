@@ -52,8 +52,9 @@ def plan(env: str, budget: str) -> list[tuple[str, list[str]]]:
     return [(env, main), (f"{env}-ablation", ablation)]
 
 
-def describe(cfg, base) -> tuple[str, int, int]:
-    """A curriculum's work: (text, runs, env steps); nested source stages counted with their own sources."""
+def describe(cfg, base, sources_reused: bool = False) -> tuple[str, int, int]:
+    """A curriculum's work: (text, runs, env steps); nested source stages counted with their own sources;
+    ``sources_reused``: they come from an earlier curriculum's zoo, so they are listed but not counted."""
     from .curriculum import Curriculum
     cur = Curriculum(cfg, base)
     lines: list[str] = []
@@ -70,7 +71,10 @@ def describe(cfg, base) -> tuple[str, int, int]:
     runs = steps = 0
     for i, src in enumerate(cfg.sources):
         r, s = stage_work(src, f"sources[{i}]")
-        runs, steps = runs + r, steps + s
+        if sources_reused:
+            lines[-1] += " (the zoo teams above, reused)"
+        else:
+            runs, steps = runs + r, steps + s
     teams = 1
     if cfg.combine == "all-pairs":
         for src in cfg.sources:
@@ -98,10 +102,10 @@ def reproduce(env: str, budget: str = "paper", out: str | Path | None = None, pr
     root = Path(out) if out else Path("reproduce") / f"{env}-{budget}"
     steps_all, cfgs = 0, []
     print(f"medoe reproduce {env} --budget {budget}: results in {root}/")
-    for name, overrides in plan(env, budget):
+    for i, (name, overrides) in enumerate(plan(env, budget)):
         cfg, base = load_curriculum(_config_path(f"{env}/curriculum.yaml"), overrides)
         cfg.zoo, cfg.out_dir = str(root / "zoo"), str(root / "runs")
-        text, runs, steps = describe(cfg, base)
+        text, runs, steps = describe(cfg, base, sources_reused=i > 0)
         print(f"{name}: {runs} runs, {steps:,} env steps\n{text}")
         steps_all += steps
         cfgs.append((name, cfg, base))
