@@ -53,6 +53,8 @@ def test_ledger_verdicts_can_come_out_each_way():
     got = {e["id"]: e["verdict"] for e in ledger(close, claims)}
     assert got == {"a": "not reproduced", "b": "not reproduced", "c": "not reproduced",
                    "d": "not run at this budget", "e": "not reproduced"}
+    one_run = _summary("chainball", {"medoe": ([0.99], None), "bp": ([0.8, 0.82], None)})
+    assert ledger(one_run, claims[:1])[0]["verdict"] == "not run at this budget"      # no CI from one run
     learns = _summary("overcooked", {"ippo": ([0.0, 0.0, 0.3], None)})
     assert ledger(learns, claims[3:4])[0]["verdict"] == "not reproduced"
     assert ledger(_summary("overcooked", {"ippo": ([0.0, 0.01], None)}), claims[3:4])[0]["verdict"] == "reproduced"

@@ -43,6 +43,18 @@ def test_sampled_dimensions_follow_their_distributions_and_ties_hold():
     assert [p["lr_actor"] for p in other] != [p["lr_actor"] for p in _points({"algo.lr_actor": "loguniform(1e-4, 1)"}, 5)]
 
 
+def test_drawn_values_take_their_fields_type_and_choices_read_yaml_numbers():
+    cfg = load_config(ROOT / "configs" / "chainball" / "qmix.yaml",
+                      ['sweep={algo.epsilon_anneal_steps: "loguniform(1e4, 1e6)", algo.lr: "choice([1e-3, 3e-4])"}',
+                       "samples=20", "seeds=1"])
+    from medoe.runner import sweep_points
+    pts = sweep_points(cfg)
+    assert all(isinstance(p["algo.epsilon_anneal_steps"], int) for p in pts)
+    assert {p["algo.lr"] for p in pts} == {1e-3, 3e-4}
+    with pytest.raises(ConfigError, match=r"sweep.algo.gamma: the tie '1 / \(algo.lr_actor - algo.lr_actor\)'"):
+        _points({"algo.gamma": "1 / (algo.lr_actor - algo.lr_actor)"})
+
+
 def test_a_tie_reads_the_config_value_of_a_field_the_sweep_does_not_set():
     pts = _points({"algo.ent_coef": [0.001, 0.002], "algo.lr_critic": "3 * algo.lr_actor"})
     assert [p["ent_coef"] for p in pts] == [0.001, 0.002]

@@ -36,7 +36,7 @@ from .config import ConfigError
 from .io import atomic_write, read_jsonl, save_figure, write_text
 from .stats import mean_ci95
 
-COLUMNS = ["study", "env", "arm", "kind", "team", "seed", "subtask_steps", "step", "n_tot", "team_return",
+COLUMNS = ["study", "env", "arm", "kind", "team", "seed", "run", "subtask_steps", "step", "n_tot", "team_return",
            "normalised_return"]
 PAPER_ARM_NAMES = {"naive": "Naive STC", "bp": "STC + BP", "medoe": "MEDoE", "ippo": "IPPO", "mappo": "MAPPO",
                    "qmix": "QMIX"}
@@ -58,23 +58,32 @@ def ablation_label(arm: str) -> str:
 
 
 # ---- the tidy table -----------------------------------------------------------------------------------------
-def _runs_of(record: dict):
+def _stage_dir(stored: str, record_path: Path) -> Path:
+    """A stage directory named in a record: as stored (relative to where the curriculum ran), else beside the
+    record (a results folder moved, or reported from another working directory)."""
+    path = Path(stored)
+    return path if path.exists() else record_path.parent / path.name
+
+
+def _runs_of(record: dict, record_path: Path):
     """(kind, arm, run dir, per-run summary, sub-task steps, stage wall s) of every run of a curriculum record."""
     ft = record.get("finetune")
     if ft:
         wall = ft["summary"].get("timing", {}).get("train_s")
         for r in ft["summary"]["per_run"]:
-            yield "curriculum", r.get("arm", "?"), Path(ft["dir"]) / r["name"], r, ft["offset_steps"], wall
+            yield ("curriculum", r.get("arm", "?"), _stage_dir(ft["dir"], record_path) / r["name"], r,
+                   ft["offset_steps"], wall)
     for b in record.get("baselines", []):
         wall = b["summary"].get("timing", {}).get("train_s")
         for r in b["summary"]["per_run"]:
-            yield "from scratch", b["label"], Path(b["dir"]) / r["name"], r, 0, wall
+            yield "from scratch", b["label"], _stage_dir(b["dir"], record_path) / r["name"], r, 0, wall
 
 
 def tidy_rows(results: str | Path) -> tuple[list[dict], dict]:
     """The tidy rows of every curriculum under ``results``, and per (env, arm) the stage wall times."""
     rows, walls = [], defaultdict(set)
-    records = sorted(Path(results).rglob("curriculum.json"))
+    results = Path(results)
+    records = sorted(results.rglob("curriculum.json"))
     if not records:
         raise ConfigError(f"{results}: no curriculum.json under it; expected the results folder of "
                           f"`medoe curriculum run` or `medoe reproduce`")
@@ -82,14 +91,16 @@ def tidy_rows(results: str | Path) -> tuple[list[dict], dict]:
         record = json.loads(path.read_text())
         ft = record.get("finetune") or (record.get("baselines") or [{}])[0]
         env = env_family(ft.get("summary", {}).get("env", "unknown"))
-        for kind, arm, run_dir, run, offset, wall in _runs_of(record):
+        for kind, arm, run_dir, run, offset, wall in _runs_of(record, path):
             if wall is not None:
                 walls[(env, arm)].add(round(float(wall), 1))
             for m in read_jsonl(run_dir / "metrics.jsonl"):
                 if "eval/team_return" not in m:
                     continue
                 rows.append({"study": record["name"], "env": env, "arm": arm, "kind": kind,
-                             "team": run.get("team", ""), "seed": run.get("seed", ""), "subtask_steps": offset,
+                             "team": run.get("team", ""), "seed": run.get("seed", ""),
+                             "run": str(run_dir.relative_to(results)) if run_dir.is_relative_to(results)
+                             else str(run_dir), "subtask_steps": offset,
                              "step": m["step"], "n_tot": m["step"] + offset, "team_return": m["eval/team_return"],
                              "normalised_return": m.get("eval/normalised_return", float("nan"))})
     return rows, {k: sum(v) for k, v in walls.items()}
@@ -122,7 +133,7 @@ def arm_runs(rows: list[dict]) -> dict:
     for r in rows:
         entry = out.setdefault((r["env"], r["arm"]), {"kind": r["kind"], "subtask_steps": r["subtask_steps"],
                                                       "runs": defaultdict(list)})
-        entry["runs"][(r["study"], r["team"], r["seed"])].append((r["n_tot"], r["normalised_return"]))
+        entry["runs"][r["run"]].append((r["n_tot"], r["normalised_return"]))
     for entry in out.values():
         for key in entry["runs"]:
             entry["runs"][key].sort()
@@ -185,6 +196,10 @@ def verdict(claim: dict, summary: dict, forgetting: dict | None = None) -> tuple
     def get(arm):
         return summary.get((env, arm))
     kind = c["kind"]
+    named = [c[k] for k in ("arm", "other") if k in c] + list(c.get("others", [])) + list(c.get("arms", []))
+    thin = [a for a in named if get(a) is not None and get(a)["runs"] < 2]
+    if thin and kind in ("above", "not_above", "above_all", "below"):
+        return "not run at this budget", f"fewer than 2 runs: {', '.join(thin)} (no confidence interval)"
     if kind in ("above", "not_above"):
         a, b = get(c["arm"]), get(c["other"])
         if a is None or b is None:
@@ -384,6 +399,7 @@ def aggregate_iqm(summary: dict, reps: int = 2000, seed: int = 0) -> dict | str:
 # ---- Table 1 -----------------------------------------------------------------------------------------------
 def table1(results: Path) -> str | None:
     """Table 1 of every Chainball fine-tuning population under ``results``, pooled per arm, beside the paper's."""
+    results = Path(results)
     from .equilibrium import ROW_TITLES, analyse, pool_table1
     analyses = []
     for path in sorted(results.rglob("curriculum.json")):
@@ -391,7 +407,7 @@ def table1(results: Path) -> str | None:
         ft = record.get("finetune")
         if ft and env_family(ft["summary"]["env"]) == "chainball":
             try:
-                analyses.append(analyse(ft["dir"]))
+                analyses.append(analyse(_stage_dir(ft["dir"], path)))
             except (ConfigError, OSError, KeyError):      # not a tabular population, or files missing
                 continue
     if not analyses:

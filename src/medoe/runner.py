@@ -162,7 +162,14 @@ def sweep_points(cfg: "TrainConfig") -> list[dict]:
     """The config's sweep points: ``sweep_points`` as given, else the grid or the ``samples`` drawn points."""
     if cfg.sweep_points:
         return [dict(p) for p in cfg.sweep_points]
-    return points(sweep_dimensions(cfg), cfg.samples, cfg.sample_seed, lambda k: config_value(cfg, k))
+    cls = config_class(cfg.algo.name)
+
+    def check(key, value):
+        tp, meta = field_info(cls, key.split(".", 1)[1])
+        if tp is int and isinstance(value, float):
+            value = round(value)
+        return convert(tp, value, f"sweep.{key} (a drawn or tied value)", meta)
+    return points(sweep_dimensions(cfg), cfg.samples, cfg.sample_seed, lambda k: config_value(cfg, k), check)
 
 
 def build_env(cfg: "TrainConfig"):
@@ -524,7 +531,7 @@ class PopulationTrainer:
         with stop:
             update = self._train_loop(update, states, acc, hp, progress, stop, evaluate, emit, summary_text)
         states, acc, final_eval = self._loop_out
-        if stop.requested:
+        if stop.requested and update < self.total_updates:      # (a stop in the last chunk just finishes)
             self._save_checkpoint(update, states, acc)
             progress.message(f"interrupted: checkpoint saved at update {update:,} (step {update * spu:,}); "
                              f"resume continues from there")

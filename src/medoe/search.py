@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .config import ConfigError
+from .config import ConfigError, yaml_load
 
 FORMS = "a list (grid), 'loguniform(lo, hi)', 'uniform(lo, hi)', 'choice([v1, v2, ...])' or a tie such as " \
         "'2 * algo.lr_actor'"
@@ -144,7 +144,7 @@ def parse_dimension(key: str, spec: Any, convert_value) -> Dimension:
     m = _CHOICE.match(spec)
     if m:
         try:
-            values = yaml.safe_load(m.group(1))
+            values = yaml_load(m.group(1))
         except yaml.YAMLError:
             values = None
         if not isinstance(values, list) or not values:
@@ -172,9 +172,11 @@ def is_sampled(dims: dict[str, Dimension]) -> bool:
     return any(isinstance(d, (Range, Choice)) for d in dims.values())
 
 
-def points(dims: dict[str, Dimension], samples: int | None, seed: int, default) -> list[dict]:
+def points(dims: dict[str, Dimension], samples: int | None, seed: int, default, convert=None) -> list[dict]:
     """The sweep's points (dicts ``algo.<field> -> value``), ties filled in; ``default(key)`` gives a field's
-    config value where a tie reads a field the sweep does not set."""
+    config value where a tie reads a field the sweep does not set; ``convert(key, value)`` checks a drawn or
+    tied value against its field (type and range; integer fields get the nearest integer)."""
+    convert = convert or (lambda k, v: v)
     ties = {k: d for k, d in dims.items() if isinstance(d, Tie)}
     for k, t in ties.items():
         chained = [r for r in t.refs if r in ties]
@@ -191,7 +193,8 @@ def points(dims: dict[str, Dimension], samples: int | None, seed: int, default) 
         rng = np.random.default_rng(seed)
         out = []
         for _ in range(samples):
-            out.append({k: free[k].draw(rng) for k in sorted(free)})
+            drawn = {k: free[k].draw(rng) for k in sorted(free)}
+            out.append({k: convert(k, v) if isinstance(free[k], Range) else v for k, v in drawn.items()})
     else:
         if samples:
             raise ConfigError(f"samples: got {samples}, but the sweep has no sampled dimension; expected "
@@ -200,5 +203,8 @@ def points(dims: dict[str, Dimension], samples: int | None, seed: int, default) 
         out = [dict(zip(keys, combo)) for combo in itertools.product(*(free[k].values for k in keys))] or [{}]
     for p in out:
         for k, t in ties.items():
-            p[k] = t.value(p, default)
+            value = t.value(p, default)
+            if not math.isfinite(value):
+                raise ConfigError(f"sweep.{k}: the tie {t.expr!r} gives {value} at {p}; expected a finite number")
+            p[k] = convert(k, value)
     return [{k: p[k] for k in dims if k in p} for p in out]

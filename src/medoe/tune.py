@@ -89,7 +89,12 @@ def _groups(cfg: TrainConfig, points: list[dict]) -> list[tuple[dict, list[int]]
 
 
 def _train(cfg: TrainConfig, out: Path, progress: str | None) -> dict:
+    from .config import dump_yaml
     from .trainers import make_trainer
+    saved = out / "config.yaml"
+    if saved.exists() and saved.read_text() != dump_yaml(cfg):
+        raise ConfigError(f"--out: {out} holds a population of another search (its config.yaml differs: other "
+                          f"points, budget or settings); use another --out, or remove it")
     if (out / "summary.json").exists():
         return json.loads((out / "summary.json").read_text())
     return make_trainer(cfg, out, resume=True, progress=progress).run()
@@ -98,16 +103,21 @@ def _train(cfg: TrainConfig, out: Path, progress: str | None) -> dict:
 def _populations(cfg: TrainConfig, points: list[dict], seeds: int, seed: int, root: Path, progress,
                  label: str) -> list[list[Path]]:
     """Train every point on ``seeds`` seeds from ``seed``: per point, its run directories."""
+    from .config import from_dict, to_dict
     dirs: list[list[Path]] = [[] for _ in points]
     per_run = [k for k in sweep_dimensions(cfg) if k not in static_keys(cfg)]
     groups = _groups(cfg, points)
-    for g, (static, idx) in enumerate(groups, 1):
-        name = _group_label(static)
+    configs = []
+    for static, idx in groups:          # every group's config built and validated before any trains
+        if not per_run and len(idx) > 1:
+            raise ConfigError(f"samples: {len(idx)} points share every value ({static}); a sweep of fields that "
+                              f"change the compiled program has few distinct points: lower samples or write a grid")
         gcfg = dataclasses.replace(_with_static(cfg, static), sweep={}, samples=None, seeds=seeds, seed=seed,
                                    sweep_points=[{k: points[i][k] for k in per_run} for i in idx] if per_run else [],
-                                   name=f"{cfg.name}-{label}-{name}")
-        if not per_run and len(idx) > 1:
-            raise ConfigError("sweep: two points share every value; nothing distinguishes them")
+                                   name=f"{cfg.name}-{label}-{_group_label(static)}")
+        configs.append(from_dict(TrainConfig, to_dict(gcfg)))
+    for g, ((static, idx), gcfg) in enumerate(zip(groups, configs), 1):
+        name = _group_label(static)
         print(f"[{label} {g}/{len(groups)}] {name}: {len(idx)} point(s) x {seeds} seed(s)", flush=True)
         summary = _train(gcfg, root / label / name, progress)
         names = [r["name"] for r in summary["per_run"]]
@@ -120,6 +130,9 @@ def tune(config: str | Path, overrides=(), out: str | Path | None = None, sample
          metric: str = "last-k", k: int = 5, seeds: int = 3, top: int = 5, progress: str | None = None) -> dict:
     if metric not in METRICS:
         raise ConfigError(f"--metric: got {metric!r}; allowed: {', '.join(METRICS)}")
+    for flag, value in (("--seeds", seeds), ("--top", top), ("--last-k", k)):
+        if value < 1:
+            raise ConfigError(f"{flag}: got {value}; expected an integer >= 1")
     extra = [*overrides, *([f"samples={samples}"] if samples else [])]
     cfg = load_config(config, extra)
     if not cfg.sweep:
