@@ -24,7 +24,6 @@ import numpy as np
 
 from .config import ConfigError
 from .envs import make_env
-from .io import read_jsonl
 from .runner import Trainer, load_config
 from .runtime import setup_jax
 from .stats import mean_ci95
@@ -112,8 +111,8 @@ def overcooked_speed(env_counts=(1, 32, 1024, 4096, 8192), populations=(1, 4, 16
 
 def last_evaluations(out: Path, run_names, k: int = 5) -> list[float]:
     """Each run's mean normalised return over its last ``k`` evaluations (less noisy than the last alone)."""
-    return [float(np.mean([row["eval/normalised_return"] for row in read_jsonl(Path(out) / name / "metrics.jsonl")
-                           if "eval/normalised_return" in row][-k:])) for name in run_names]
+    from .tune import run_metric
+    return [run_metric(Path(out) / name, "last-k", k) for name in run_names]
 
 
 def _arm(label: str, config: str, overrides: list[str], root: Path) -> dict:
