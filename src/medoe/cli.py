@@ -140,6 +140,10 @@ def cmd_curriculum_run(args) -> int:
         cfg.zoo = args.zoo
     if args.out_dir:
         cfg.out_dir = args.out_dir
+    if args.executor:
+        cfg.executor.kind = args.executor
+    if args.address:
+        cfg.executor.address = args.address
     record = Curriculum(cfg, base, progress=args.progress).run()
     print(f"\ncurriculum {cfg.name}: results in {cfg.out_dir}/{cfg.name}/ (curriculum.json)")
     print(f"{'arm':14s} {'runs':>5s} {'final (95% CI)':>18s} {'steps to 0.9':>14s}")
@@ -233,7 +237,8 @@ def cmd_analyse_equilibrium(args) -> int:
 
 def cmd_reproduce(args) -> int:
     from .reproduce import reproduce
-    reproduce(args.env, budget=args.budget, out=args.out, progress=args.progress)
+    reproduce(args.env, budget=args.budget, out=args.out, progress=args.progress, estimate=args.estimate,
+              plan_only=args.plan, executor=args.executor, address=args.address)
     return 0
 
 
@@ -340,6 +345,9 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("overrides", nargs="*", metavar="KEY=VALUE", help="e.g. finetune.seeds=1")
     q.add_argument("--zoo", help="zoo folder (default: the file's zoo:, ./zoo)")
     q.add_argument("--out-dir", help="results folder (default: the file's out_dir:, ./runs)")
+    q.add_argument("--executor", choices=["local", "ray"], help="where the tasks run (default: the file's "
+                   "executor.kind, local); ray: pip install 'medoe[ray]'")
+    q.add_argument("--address", help="ray: the cluster's address (default: RAY_ADDRESS, else a Ray started here)")
     q.add_argument("--progress", choices=["auto", "bar", "lines", "off"])
     q.set_defaults(func=cmd_curriculum_run)
 
@@ -402,6 +410,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("env", choices=["chainball", "overcooked", "football"])
     p.add_argument("--budget", default="paper", help="paper (default), quick, or a budgets: name of the curriculum")
     _out_and_progress(p, "output folder (default reproduce/ENV-BUDGET)")
+    p.add_argument("--plan", action="store_true", help="print the work and its estimated time, then stop")
+    p.add_argument("--executor", choices=["local", "ray"], help="where the tasks run (default local); ray: pip "
+                   "install 'medoe[ray]'")
+    p.add_argument("--address", help="ray: the cluster's address (default: RAY_ADDRESS, else a Ray started here)")
+    p.add_argument("--no-estimate", dest="estimate", action="store_false",
+                   help="skip the start's calibration (a few seconds to minutes; kept for reruns)")
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("report", help="figures, tables and the claims ledger from results on disk", description=(

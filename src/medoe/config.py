@@ -230,6 +230,9 @@ def build_dataclass(cls, data: Any, path: str = ""):
 def to_dict(obj: Any) -> Any:
     """Plain-data form of a config tree (what YAML and JSON can hold)."""
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        hook = getattr(obj, "_config_to_dict", None)          # a section written in its own form
+        if hook is not None:
+            return to_dict(hook())
         return {f.name: to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
     if isinstance(obj, (list, tuple)):
         return [to_dict(v) for v in obj]

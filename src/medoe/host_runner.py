@@ -81,8 +81,8 @@ class HostTrainer(PopulationTrainer):
                  keep_experience: bool = False, doe_hidden: tuple[int, ...] = (128,)):
         setup_jax()
         self._setup(cfg, out, resume, progress, runs)
-        from .envs.football import FootballTask
-        self.task = self.env = FootballTask(cfg.env, cfg.obs_pad_to)
+        from .envs.host import host_task
+        self.task = self.env = host_task(cfg)
         self.algo = self._make_algo(start, doe, doe_hidden, keep_experience)
         self.padded = self.n_runs
         self.bounds = self.task.return_bounds()
@@ -90,13 +90,10 @@ class HostTrainer(PopulationTrainer):
 
         self.device = select_devices(cfg)[0]
         self.devices = [self.device]
-        from .envs.football_vmas import torch_device
-        if cfg.device == "auto" and self.device.platform == "cpu":
-            self.torch_device = torch_device("cpu")
-        else:
-            self.torch_device = torch_device(cfg.device)
-        import torch
-        self._torch = torch
+        # the simulator's array library and device (torch on the CPU or a GPU for vmas; numpy for PettingZoo)
+        self.arrays = self.task.arrays("cpu" if cfg.device == "auto" and self.device.platform == "cpu"
+                                       else cfg.device)
+        self.sim_device = self.arrays.device
         self._population_tables(self.runs, start)
         self._seeds = [r.seed for r in self.runs]
         self.timing = {"rollout_s": 0.0, "update_s": 0.0, "eval_s": 0.0}
@@ -204,15 +201,13 @@ class HostTrainer(PopulationTrainer):
 
     # ---- host <-> JAX ---------------------------------------------------------------------------------------
     def _jax(self, tensor, shape):
-        from .envs.football_vmas import to_jax
-        return to_jax(tensor.reshape(shape), self.device)
+        return self.arrays.to_jax(tensor, shape, self.device)
 
-    def _torch_actions(self, action):
-        from .envs.football_vmas import to_torch
-        return to_torch(action, self.torch_device).reshape(-1, self.task.n_agents)
+    def _host_actions(self, action):
+        return self.arrays.from_jax(action, self.task.n_agents)
 
     def _make_env(self, num_envs: int, seed: int):
-        return self.task.make_vec(num_envs, device=self.torch_device, seed=seed)
+        return self.task.make_vec(num_envs, device=self.sim_device, seed=seed)
 
     # ---- the PopulationTrainer's pieces --------------------------------------------------------------------
     def _restore(self, state):
@@ -223,11 +218,11 @@ class HostTrainer(PopulationTrainer):
         return self._put(state)
 
     def _population_info(self) -> dict:
-        return {**super()._population_info(), "simulator_device": str(self.torch_device),
+        return {**super()._population_info(), "simulator_device": str(self.sim_device),
                 "environments": self.n_runs * self.cfg.algo.n_envs}
 
     def _describe(self) -> str:
-        return (f"{self.n_runs} runs x {self.cfg.algo.n_envs} envs in one vmas world on {self.torch_device}, "
+        return (f"{self.n_runs} runs x {self.cfg.algo.n_envs} envs in {self.task.batch_name} on {self.sim_device}, "
                 f"JAX on {self.device}")
 
     def _timing(self, steps_done: int) -> dict:
@@ -250,7 +245,7 @@ class HostTrainer(PopulationTrainer):
     # ---- evaluation ----------------------------------------------------------------------------------------
     def evaluate(self, actor_params, update: int) -> np.ndarray:
         """Returns ``[P, episodes, n_agents]`` of ``eval.episodes`` episodes per run, run side by side."""
-        torch = self._torch
+        xs = self.arrays
         t0 = time.perf_counter()
         P, k, n = self.n_runs, self.cfg.eval.episodes, self.task.n_agents
         seed = _seed_of(*self._seeds, update, 1)
@@ -262,25 +257,25 @@ class HostTrainer(PopulationTrainer):
         obs = env.reset()
         hp = self._put(self.hyper)
         keys = self._put(np.asarray(jax.vmap(jax.random.fold_in, in_axes=(0, None))(self._eval_roots, update)))
-        alive = torch.ones(P * k, dtype=torch.bool, device=self.torch_device)
-        returns = torch.zeros(P * k, device=self.torch_device)
+        alive = xs.ones_bool(P * k)
+        returns = xs.zeros(P * k)
         shape = (P, k, n, self.task.obs_dim)
         for t in range(self.task.max_steps):
             action = self._eval_act(actor_params, hp, self._jax(obs, shape), keys, np.int32(t))
-            out = env.step(self._torch_actions(action), auto_reset=False)
+            out = env.step(self._host_actions(action), auto_reset=False)
             returns += out.reward * alive
             alive &= ~out.done
             if not bool(alive.any()):
                 break
             obs = out.obs
         self.timing["eval_s"] += time.perf_counter() - t0
-        team = returns.reshape(P, k).cpu().numpy().astype(np.float64)
+        team = xs.numpy(returns).reshape(P, k).astype(np.float64)
         return np.repeat(team[:, :, None], n, axis=2)     # every agent gets the team reward
 
     # ---- one update ----------------------------------------------------------------------------------------
     def _rollout_and_update(self, states, hp, env, obs, gs):
         """One update of every run: n_steps host steps, then the compiled PPO update."""
-        torch = self._torch
+        xs = self.arrays
         t0 = time.perf_counter()
         P, E, T, n = self.n_runs, self.cfg.algo.n_envs, self.cfg.algo.n_steps, self.task.n_agents
         D, S = self.task.obs_dim, self.task.state_dim
@@ -292,13 +287,13 @@ class HostTrainer(PopulationTrainer):
         actor, frozen = states.params["actor"], states.frozen
         for t in range(T):
             action, logp, temp = self._act(actor, frozen, hp, obs_j, k_roll, np.int32(t))
-            out = env.step(self._torch_actions(action))
+            out = env.step(self._host_actions(action))
             seq["obs"].append(obs_j)
             seq["gs"].append(gs_j)
             seq["action"].append(action)
             seq["logp"].append(logp)
             seq["temp"].append(temp)
-            flags.append(torch.stack([out.reward, out.done.float(), out.terminated.float()]))
+            flags.append(xs.stack([out.reward, xs.f32(out.done), xs.f32(out.terminated)]))
             if self._bootstrap:
                 seq["fobs"].append(self._jax(out.final_obs, (P, E, n, D)))
                 if self._central:
@@ -306,7 +301,7 @@ class HostTrainer(PopulationTrainer):
             obs, gs = out.obs, out.state
             obs_j = self._jax(obs, (P, E, n, D))
             gs_j = self._jax(gs, (P, E, S)) if self._central else None
-        flags_j = self._jax(torch.stack(flags, dim=1), (3, T, P, E))
+        flags_j = self._jax(xs.stack(flags, axis=1), (3, T, P, E))
         t1 = time.perf_counter()
         states, stats = self._update(
             states, hp, tuple(seq["obs"]), tuple(seq["gs"]) if self._central else None, tuple(seq["action"]),
@@ -391,7 +386,7 @@ class HostQMIXTrainer(HostTrainer):
 
     def _rollout_and_update(self, states, hp, env, obs, gs):
         """One update of every run: n_steps host steps stored in the rings, then the compiled gradient steps."""
-        torch = self._torch
+        xs = self.arrays
         t0 = time.perf_counter()
         P, E, T, n = self.n_runs, self.cfg.algo.n_envs, self.algo.n_steps, self.task.n_agents
         D, S = self.task.obs_dim, self.task.state_dim
@@ -401,8 +396,8 @@ class HostQMIXTrainer(HostTrainer):
         obs_j, gs_j = self._jax(obs, (P, E, n, D)), self._jax(gs, (P, E, S))
         for t in range(T):
             action = self._act(actor, hp, states.update, obs_j, k_roll, np.int32(t))
-            out = env.step(self._torch_actions(action))
-            flags = torch.stack([out.reward, out.done.float(), out.terminated.float()])
+            out = env.step(self._host_actions(action))
+            flags = xs.stack([out.reward, xs.f32(out.done), xs.f32(out.terminated)])
             buf = self._store(buf, obs_j, gs_j, action, self._jax(flags, (3, P, E)),
                               self._jax(out.final_obs, (P, E, n, D)), self._jax(out.final_state, (P, E, S)))
             obs, gs = out.obs, out.state

@@ -15,7 +15,8 @@ Each step is a curriculum or an analysis whose stages are hashed and skipped whe
 the start it prints the work: per curriculum its stages, runs and env steps. ``--budget paper`` is the files as
 written; ``quick`` the preset that runs on a 2-core laptop CPU (Chainball: 2 source seeds, 1 fine-tuning seed
 over 4 pairings, 200k fine-tuning and from-scratch steps; Overcooked and football: the quick presets of their
-``medoe bench *-curriculum --quick``); any other NAME is a ``budgets:`` entry of the curriculum file.
+``medoe bench *-curriculum --quick``; football's quick ablation: 2 of the 4 pairings, 262,144 steps each); any
+other NAME is a ``budgets:`` entry of the curriculum file.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import time
 from pathlib import Path
 
 from .config import ConfigError
+from .estimate import fmt_duration
 
 ENVS = ("chainball", "overcooked", "football")
 
@@ -49,12 +51,16 @@ def plan(env: str, budget: str) -> list[tuple[str, list[str]]]:
     main = budget_overrides(env, budget)
     ablation = [*main, f"name={env}-ablation", f"finetune.arms=[{','.join(ABLATION_CELLS)}]", "finetune.seeds=1",
                 "baselines=[]"]
+    if env == "football" and budget == "quick":     # 2 of the 4 pairings x 16 updates: the hour holds
+        ablation += ["combine=[[0, 0], [1, 1]]", "finetune.overrides=[total_steps=262144, eval.period=131072]"]
     return [(env, main), (f"{env}-ablation", ablation)]
 
 
-def describe(cfg, base, sources_reused: bool = False) -> tuple[str, int, int]:
+def describe(cfg, base, sources_reused: bool = False, items: list | None = None) -> tuple[str, int, int]:
     """A curriculum's work: (text, runs, env steps); nested source stages counted with their own sources;
-    ``sources_reused``: they come from an earlier curriculum's zoo, so they are listed but not counted."""
+    ``sources_reused``: they come from an earlier curriculum's zoo, so they are listed but not counted.
+    ``items``, when given, receives one (line index, task config, runs) per population it counts."""
+    items = [] if items is None else items
     from .curriculum import Curriculum
     cur = Curriculum(cfg, base)
     lines: list[str] = []
@@ -66,6 +72,8 @@ def describe(cfg, base, sources_reused: bool = False) -> tuple[str, int, int]:
             runs, steps = runs + r, steps + s
         t = cur.task_config(stage.task, stage.overrides, where, stage.name, kinds=("source",))
         lines.append(f"{indent}source {stage.name}: {stage.seeds} runs x {t.total_steps:,} steps")
+        if not sources_reused:
+            items.append((len(lines) - 1, t, stage.seeds))
         return runs + stage.seeds, steps + stage.seeds * t.total_steps
 
     runs = steps = 0
@@ -85,37 +93,67 @@ def describe(cfg, base, sources_reused: bool = False) -> tuple[str, int, int]:
     n = teams * len(cfg.finetune.arms) * cfg.finetune.seeds
     lines.append(f"  fine-tuning: {teams} target teams x {len(cfg.finetune.arms)} arms x {cfg.finetune.seeds} "
                  f"seed(s) = {n} runs x {ft.total_steps:,} steps")
+    items.append((len(lines) - 1, ft, n))
     runs, steps = runs + n, steps + n * ft.total_steps
     for i, b in enumerate(cfg.baselines):
         t = cur.task_config(b.task, b.overrides, f"baselines[{i}]", b.name, kinds=("scratch",))
         lines.append(f"  from scratch {b.name}: {b.seeds} runs x {t.total_steps:,} steps")
+        items.append((len(lines) - 1, t, b.seeds))
         runs, steps = runs + b.seeds, steps + b.seeds * t.total_steps
     return "\n".join(lines), runs, steps
 
 
-def reproduce(env: str, budget: str = "paper", out: str | Path | None = None, progress: str | None = None) -> dict:
+def reproduce(env: str, budget: str = "paper", out: str | Path | None = None, progress: str | None = None,
+              estimate: bool = True, plan_only: bool = False, executor: str | None = None,
+              address: str | None = None) -> dict:
     if env not in ENVS:
         raise ConfigError(f"reproduce: env got {env!r}; allowed: {', '.join(ENVS)}")
     from .bench import _config_path
-    from .curriculum import Curriculum, load_curriculum
-    from .report import report
+    from .curriculum import load_curriculum
     root = Path(out) if out else Path("reproduce") / f"{env}-{budget}"
-    steps_all, cfgs = 0, []
+    steps_all, cfgs, eta = 0, [], {}
     print(f"medoe reproduce {env} --budget {budget}: results in {root}/")
+    if estimate:
+        print("calibrating: a short timing of every population on this machine (kept for reruns)", flush=True)
     for i, (name, overrides) in enumerate(plan(env, budget)):
         cfg, base = load_curriculum(_config_path(f"{env}/curriculum.yaml"), overrides)
         cfg.zoo, cfg.out_dir = str(root / "zoo"), str(root / "runs")
-        text, runs, steps = describe(cfg, base, sources_reused=i > 0)
-        print(f"{name}: {runs} runs, {steps:,} env steps\n{text}")
+        if executor:
+            cfg.executor.kind = executor
+        if address:
+            cfg.executor.address = address
+        items: list = []
+        text, runs, steps = describe(cfg, base, sources_reused=i > 0, items=items)
+        if estimate:
+            text, eta[name] = _with_estimates(text, items)
+        print(f"{name}: {runs} runs, {steps:,} env steps" + (f", about {fmt_duration(eta[name])}" if estimate
+                                                               else "") + f"\n{text}")
         steps_all += steps
         cfgs.append((name, cfg, base))
-    print(f"in all {steps_all:,} env steps (stages already done are skipped)", flush=True)
+    print(f"in all {steps_all:,} env steps (stages already done are skipped)"
+          + (f"; estimated {fmt_duration(sum(eta.values()))} on this machine, before the report"
+             + (" and the forgetting study" if env == "overcooked" else "") if estimate else ""), flush=True)
+    if plan_only:
+        return {"estimates": eta, "walls": {}}
+    if executor == "ray":                    # one Ray session for every curriculum of the study
+        from .curriculum.execute import ray_session
+        with ray_session(cfgs[0][1].executor):
+            return _run(env, root, cfgs, eta, progress)
+    return _run(env, root, cfgs, eta, progress)
+
+
+def _run(env, root, cfgs, eta, progress) -> dict:
+    from .curriculum import Curriculum
+    from .report import report
     t0, walls, records = time.perf_counter(), {}, {}
     for i, (name, cfg, base) in enumerate(cfgs, 1):
         t = time.perf_counter()
         print(f"\n[{i}/{len(cfgs) + (env == 'overcooked') + 1}] curriculum {name}", flush=True)
         records[name] = Curriculum(cfg, base, progress=progress or "lines").run()
         walls[name] = time.perf_counter() - t
+        if name in eta:
+            print(f"curriculum {name}: {fmt_duration(walls[name])} (estimated {fmt_duration(eta[name])})",
+                  flush=True)
     if env == "overcooked":
         from .forgetting import forgetting
         t = time.perf_counter()
@@ -127,4 +165,15 @@ def reproduce(env: str, budget: str = "paper", out: str | Path | None = None, pr
     result = report(root / "runs")
     walls["all"] = time.perf_counter() - t0
     print(f"report: {root / 'runs' / 'report.md'}; wall " + ", ".join(f"{k} {v:.0f} s" for k, v in walls.items()))
-    return {"report": result, "walls": walls}
+    return {"report": result, "walls": walls, "estimates": eta}
+
+
+def _with_estimates(text: str, items: list) -> tuple[str, float]:
+    """The plan's lines with each population's estimated time appended; and their sum."""
+    from .estimate import estimate
+    lines, total = text.split("\n"), 0.0
+    for index, cfg, runs in items:
+        seconds = estimate(cfg, runs)
+        lines[index] += f"  (~{fmt_duration(seconds)})"
+        total += seconds
+    return "\n".join(lines), total

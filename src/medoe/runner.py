@@ -173,7 +173,12 @@ def sweep_points(cfg: "TrainConfig") -> list[dict]:
 
 
 def build_env(cfg: "TrainConfig"):
-    """The config's environment, zero-padded where ``obs_pad_to`` declares it."""
+    """The config's environment, zero-padded where ``obs_pad_to`` declares it (a host environment -- VMAS
+    football, PettingZoo -- pads its own observations)."""
+    from .trainers import is_host_config
+    if is_host_config(cfg):
+        from .envs.host import host_task
+        return host_task(cfg)
     env = make_env(cfg.env)
     if cfg.obs_pad_to is not None:
         from .envs.base import PaddedObs

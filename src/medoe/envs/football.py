@@ -230,9 +230,21 @@ class FootballTask:
         from .football_vmas import FootballVecEnv
         return FootballVecEnv(self, num_envs, device=device, seed=seed)
 
+    batch_name = "one vmas world"
+
+    def arrays(self, device: str):
+        """torch tensors on ``device`` (cpu, gpu, auto), the simulator's arrays (``envs.host``)."""
+        from .football_vmas import torch_device
+        from .host import TorchArrays
+        return TorchArrays(torch_device(device))
+
 
 def is_host_env(env_cfg) -> bool:
-    return isinstance(env_cfg, FootballConfig)
+    """Stepped from Python: VMAS football, and a PettingZoo environment by import path."""
+    if isinstance(env_cfg, FootballConfig):
+        return True
+    from .imported import ImportedEnvConfig, returns_parallel_env
+    return isinstance(env_cfg, ImportedEnvConfig) and returns_parallel_env(env_cfg)
 
 
 _COMMON = dict(blue_roles=list(BLUE_ROLES), red_roles=list(RED_ROLES))

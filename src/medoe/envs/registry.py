@@ -3,6 +3,7 @@
 An environment section in a config names a preset ``id`` and overrides any of its fields::
 
     env: {id: chainball-11-att, spawn: 8}
+    env: {id: "mypkg.tasks:make_target", n_agents: 4}     # any importable callable (envs/imported.py)
 
 Each environment module registers its presets with ``register``; ``EnvConfig`` is the base class of every
 environment's config dataclass and resolves the section to the right one.
@@ -35,8 +36,13 @@ class EnvConfig:
         if not isinstance(data, Mapping):
             raise ConfigError(f"{path}: got {data!r}; expected a mapping with an environment id")
         env_id = data.get("id", cls.id if cls is not EnvConfig else EnvConfig.id)
+        if isinstance(env_id, str) and ":" in env_id:          # module:callable (envs/imported.py)
+            from .imported import config_from
+            return config_from(dict(data), path)
         if env_id not in _PRESETS:
-            raise ConfigError(f"{path}.id: got {env_id!r}; expected one of {', '.join(sorted(_PRESETS))}")
+            raise ConfigError(f"{path}.id: got {env_id!r}; expected one of "
+                              f"{', '.join(sorted(k for k in _PRESETS if ':' not in k))}, or an import path "
+                              f"'module:callable'")
         preset_cls, preset, _ = _PRESETS[env_id]
         merged = {**preset, **dict(data), "id": env_id}
         return build_dataclass(preset_cls, merged, path)
@@ -73,3 +79,4 @@ def _load_builtin() -> None:
     from . import overcooked  # noqa: F401
     from . import matrix  # noqa: F401
     from . import football  # noqa: F401  (config only; torch and vmas load when an env is made)
+    from . import imported  # noqa: F401  (module:callable ids)

@@ -1,0 +1,20 @@
+# The 4-agent, 4-landmark spread target (JaxMARL's SimpleSpreadMPE (a JAX MultiAgentEnv, trained inside the compiled loop)): fine-tuning from the drills' teams.
+name: mpe-finetune
+env: {id: "medoe.examples.mpe_spread:jaxmarl_spread", num_agents: 4, num_landmarks: 4}
+algo:
+  name: ippo
+  actor: {kind: mlp, hidden: [64, 64]}
+  critic: {kind: mlp, hidden: [64, 64]}
+  n_envs: 64
+  n_steps: 25
+  n_epochs: 4
+  n_minibatches: 2
+  lr_actor: 0.0005
+  lr_critic: 0.001
+  ent_coef: 0.01
+  clip_eps: 0.2
+  gamma: 0.99
+  gae_lambda: 0.95
+total_steps: 1_000_000
+eval: {period: 100_000, episodes: 64}
+checkpoint: {period: 500_000}

@@ -1,0 +1,21 @@
+# MAPPO from scratch on the 4-agent spread target, for the curriculum's N_tot (2 x 1M drill + 1M).
+name: mpe-mappo
+env: {id: "medoe.examples.mpe_spread:jaxmarl_spread", num_agents: 4, num_landmarks: 4}
+algo:
+  name: mappo
+  actor: {kind: mlp, hidden: [64, 64]}
+  critic: {kind: mlp, hidden: [64, 64]}
+  n_envs: 64
+  n_steps: 25
+  n_epochs: 4
+  n_minibatches: 2
+  lr_actor: 0.0005
+  lr_critic: 0.001
+  ent_coef: 0.01
+  clip_eps: 0.2
+  gamma: 0.99
+  gae_lambda: 0.95
+seeds: 3
+total_steps: 3_000_000
+eval: {period: 250_000, episodes: 64}
+checkpoint: {period: 1_000_000}

@@ -1,0 +1,403 @@
+"""The tasks a curriculum's plan is made of, and what each does when it runs.
+
+Every task is a plain, picklable dataclass that names its inputs and outputs on disk and the tasks it waits
+for (``deps``); ``run`` does the work in the current process and returns a small JSON-able result, and does
+nothing when its outputs are already there, so any executor may run a task again after a failure:
+
+* ``PopulationTask`` -- one population (or a shard of one: a contiguous range of its runs) of a source
+  stage, a fine-tuning stage or a baseline. A source stage saves one zoo team per run; a fine-tuning stage
+  builds its runs' start parameters, behaviour priors and DoE classifiers from the zoo; a nested source
+  stage is a fine-tuning stage that saves its runs to the zoo. Training resumes from the population's last
+  checkpoint, so a task that is run again after its worker died continues where it stopped.
+* ``ClassifierTask`` -- the DoE classifiers of one target team, trained from its members' experience
+  buffers and stored beside them in the zoo.
+* ``MergeTask`` -- the shards of a population put together in the layout of an unsplit one: the runs'
+  folders, ``population.json``, ``snapshots/`` (runs concatenated), ``summary.json`` last.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+from pathlib import Path
+from typing import Any, Callable
+
+import jax
+import numpy as np
+
+from .. import zoo as zoo_lib
+from ..algos import doe as doe_lib
+from ..config import config_hash, to_dict
+from ..io import save_pytree, write_json, write_text
+from ..runner import PopulationTrainer, RunSpec, TrainConfig, population
+from ..stats import mean_ci95
+from ..trainers import make_trainer
+from .config import ArmConfig, TeamRef, arm_hyper
+
+
+@dataclasses.dataclass
+class Context:
+    """What a task needs from whoever runs it: the progress display and where its messages go."""
+    progress: str | None = None
+    log: Callable[[str], None] = print
+
+
+@dataclasses.dataclass
+class Task:
+    key: str                         # unique within a plan, e.g. "source:def-1a2b3c4d"
+    kind: str                        # source | classifier | finetune | baseline | merge
+    deps: list[str]                  # keys of the tasks whose outputs this one reads
+
+    def run(self, ctx: Context) -> dict:
+        raise NotImplementedError
+
+
+@dataclasses.dataclass
+class FinetuneSpec:
+    """How a fine-tuning population's runs start: target teams from the zoo, arms, seeds, classifiers."""
+    combos: list[list[TeamRef]]      # per target team, one zoo team per source
+    team_names: list[str]
+    agents: list[str]                # the stage's agents, in its task's order
+    arms: list[ArmConfig]
+    seeds: int
+    seed: int
+    kl_default: float
+    switches: list[str]
+    classifier: doe_lib.ClassifierConfig | None     # None: no arm uses the DoE classifiers
+    curriculum_agents: list[str]
+    profile: str
+
+    def runs(self) -> list[RunSpec]:
+        runs = []
+        for arm in self.arms:
+            hyper = arm_hyper(arm, self.kl_default, self.switches)
+            for combo_name in self.team_names:
+                for s in range(self.seeds):
+                    i = len(runs)
+                    runs.append(RunSpec(i, f"run-{i:03d}", self.seed + s, hyper,
+                                        {"arm": arm.name, "team": combo_name, "finetune_seed": self.seed + s}))
+        return runs
+
+
+@dataclasses.dataclass
+class PopulationTask(Task):
+    label: str                       # log label: the stage or baseline name
+    cfg: TrainConfig                 # the population's task config (seed and seeds set for sources/baselines)
+    out: str                         # the population's folder (a shard: the stage's folder)
+    zoo: str
+    shard: tuple[int, int] | None = None           # runs [a, b) of the population; None: all of them
+    zoo_names: list[str] | None = None             # per run of the population: the zoo team it becomes
+    zoo_sources: dict[str, list[str]] | None = None  # per zoo name: the teams it was fine-tuned from
+    provenance: dict = dataclasses.field(default_factory=dict)
+    finetune: FinetuneSpec | None = None
+    note: str = ""                   # said when training starts
+
+    # ---- where things go ----------------------------------------------------------------------------------
+    @property
+    def dir(self) -> Path:
+        if self.shard is None:
+            return Path(self.out)
+        return shard_dir(Path(self.out), self.shard)
+
+    def all_runs(self) -> list[RunSpec]:
+        if self.finetune is not None:
+            return self.finetune.runs()
+        return population(self.cfg)
+
+    def my_runs(self) -> tuple[list[RunSpec] | None, list[int]]:
+        """(the runs to give the trainer, None = the config's own population; their indices in the whole)."""
+        every = self.all_runs()
+        if self.shard is None:
+            return (every if self.finetune is not None else None), list(range(len(every)))
+        a, b = self.shard
+        return [dataclasses.replace(r, index=j) for j, r in enumerate(every[a:b])], list(range(a, b))
+
+    def done(self) -> bool:
+        folder = self.dir
+        if self.kind == "source" and self.shard is None and self.zoo_names and self.finetune is None:
+            return all(not zoo_lib.verify(Path(self.zoo) / self.cfg.env.id / n) for n in self.zoo_names)
+        if not (folder / "summary.json").exists():
+            return False
+        return not self.zoo_names or (folder / "zoo_teams.json").exists()
+
+    # ---- the work -----------------------------------------------------------------------------------------
+    def run(self, ctx: Context) -> dict:
+        folder = self.dir
+        if self.done():
+            return self._skipped(ctx, folder)
+        runs, indices = self.my_runs()
+        start, doe_form, doe_hidden = None, None, (128,)
+        if self.finetune is not None:
+            start, doe_form, doe_hidden = self._finetune_start(indices, folder)
+        ctx.log(self.note)
+        trainer = make_trainer(self.cfg, folder, resume=True, progress=ctx.progress, runs=runs, start=start,
+                               doe=doe_form, doe_hidden=doe_hidden, keep_experience=bool(self.zoo_names))
+        summary = trainer.run()
+        result = {"dir": str(folder), "summary": summary}
+        if self.zoo_names:
+            names = [self.zoo_names[i] for i in indices]
+            save_population(trainer, summary, Path(self.zoo), names,
+                            {**self.provenance, "run_dir": str(Path(self.out))},
+                            sources=None if self.zoo_sources is None else {n: self.zoo_sources[n] for n in names})
+            if self.finetune is not None or self.shard is not None:
+                write_json(folder / "zoo_teams.json", [f"{self.cfg.env.id}/{n}" for n in names])
+        return result
+
+    def _skipped(self, ctx: Context, folder: Path) -> dict:
+        if self.kind == "source" and self.shard is None and self.finetune is None:
+            ctx.log(f"[{self.label}] {len(self.zoo_names)} zoo teams present; skipped")
+            # the teams may have been trained by another curriculum: its run directory is in their provenance
+            entry = Path(self.zoo) / self.cfg.env.id / self.zoo_names[0]
+            trained_in = zoo_lib.read_manifest(entry).get("provenance", {}).get("run_dir")
+            return {"dir": trained_in if trained_in and Path(trained_in).is_dir() else str(folder)}
+        if self.shard is None:
+            ctx.log(f"[{self.label}] results present in {folder}; skipped")
+        return {"dir": str(folder), "summary": json.loads((folder / "summary.json").read_text())}
+
+    def _finetune_start(self, indices: list[int], folder: Path):
+        """Start parameters and frozen pieces (prior, classifiers) of the given runs, from the zoo; writes
+        the stage's ``stage.json``."""
+        spec, cfg, zoo = self.finetune, self.cfg, Path(self.zoo)
+        from ..algos.ppo import PPO
+        from ..runner import build_env
+        env = build_env(cfg)
+        probe = PPO(cfg.algo, env)
+        need = zoo_lib.signature(env, cfg.algo.actor, cfg.algo.critic)
+        doe_form = None if spec.classifier is None else ("table" if probe.actor.tabular else "mlp")
+        template = {"actor": probe.actor.init(jax.random.PRNGKey(0)), "critic": probe.critic.init(jax.random.PRNGKey(0))}
+        team_start, team_doe, doe_reports = [], [], []
+        loaded_teams = {}      # each zoo team is read and verified once, however many pairings use it
+        for c, combo_name in zip(spec.combos, spec.team_names):
+            members, buffers, groups = {}, {}, {}
+            for g, t in enumerate(c):
+                if t.ref not in loaded_teams:
+                    loaded_teams[t.ref] = load_member(zoo, t, (template["actor"], template["critic"]), need)
+                for src_agent, dst_agent in t.mapping.items():
+                    entry = loaded_teams[t.ref]["agents"][src_agent]
+                    zoo_lib.check_fits(src_agent, t.ref, entry["signature"], need, dst_agent)
+                    members[dst_agent] = entry
+                    buffers[dst_agent], groups[dst_agent] = entry.get("experience"), g
+            stack = lambda key: jax.tree_util.tree_map(lambda *xs: np.stack(xs), *[members[a][key] for a in spec.agents])
+            team_start.append({"actor": stack("actor"), "critic": stack("critic")})
+            if spec.classifier is not None:
+                entry = classifier_path(zoo, cfg.env.id, combo_name, c, [groups[a] for a in spec.agents],
+                                        spec.classifier)
+                if zoo_lib.verify(entry):
+                    raise zoo_lib.ZooError(f"{entry}: the DoE classifiers of {combo_name} are missing or damaged; "
+                                           f"the curriculum's classifier task trains them")
+                params = doe_lib.from_bytes((entry / "doe.safetensors").read_bytes())
+                report = zoo_lib.read_manifest(entry)["report"]
+                doe_reports.append({"team": combo_name, **{k: report[k] for k in ("validation_accuracy",
+                                                                                 "validation_loss", "epochs_run")}})
+                if doe_form == "table":
+                    team_doe.append({"table": doe_lib.predict(params, spec.classifier.hidden, np.eye(env.obs_dim))})
+                else:
+                    team_doe.append({"mlp": params})
+        every = spec.runs()
+        starts = []
+        for i in indices:
+            k = spec.team_names.index(every[i].labels["team"])
+            frozen = {"prior": team_start[k]["actor"]}
+            if spec.classifier is not None:
+                frozen["doe"] = team_doe[k]
+            starts.append({"params": team_start[k], "frozen": frozen})
+        start = jax.tree_util.tree_map(lambda *xs: np.stack(xs), *starts)
+        write_json(folder / "stage.json", {
+            "label": self.label, "arms": [to_dict(a) for a in spec.arms], "teams": spec.team_names,
+            "team_members": [[t.ref for t in c] for c in spec.combos],
+            "team_mappings": [[{"ref": t.ref, "mapping": t.mapping} for t in c] for c in spec.combos],
+            "seeds": spec.seeds, "classifiers": doe_reports, "profile": spec.profile, "switches": spec.switches})
+        hidden = tuple(spec.classifier.hidden) if spec.classifier is not None else (128,)
+        return start, doe_form, hidden
+
+
+def shard_dir(out: Path, shard: tuple[int, int]) -> Path:
+    return out / "shards" / f"runs-{shard[0]:03d}-{shard[1]:03d}"
+
+
+@dataclasses.dataclass
+class ClassifierTask(Task):
+    """Train (or find) the DoE classifiers of one target team; stored in the zoo beside its members."""
+    cfg: TrainConfig                 # the fine-tuning task (its networks read the members' weights)
+    zoo: str
+    combo_name: str
+    combo: list[TeamRef]
+    agents: list[str]                # the target's agents, in its task's order
+    classifier: doe_lib.ClassifierConfig
+    curriculum_agents: list[str]
+
+    def run(self, ctx: Context) -> dict:
+        zoo = Path(self.zoo)
+        groups_of = {dst: g for g, t in enumerate(self.combo) for dst in t.mapping.values()}
+        groups = [groups_of[a] for a in self.agents]
+        path = classifier_path(zoo, self.cfg.env.id, self.combo_name, self.combo, groups, self.classifier)
+        if not zoo_lib.verify(path):          # present and intact: reuse
+            return {"entry": str(path)}
+        from ..algos.ppo import PPO
+        from ..runner import build_env
+        env = build_env(self.cfg)
+        probe = PPO(self.cfg.algo, env)
+        template = (probe.actor.init(jax.random.PRNGKey(0)), probe.critic.init(jax.random.PRNGKey(0)))
+        need = zoo_lib.signature(env, self.cfg.algo.actor, self.cfg.algo.critic)
+        buffers = {}
+        for t in self.combo:
+            team = load_member(zoo, t, template, need)
+            for src_agent, dst_agent in t.mapping.items():
+                buffers[dst_agent] = team["agents"][src_agent].get("experience")
+        missing = [a for a in self.agents if buffers[a] is None or len(buffers[a]) == 0]
+        if missing:
+            raise zoo_lib.ZooError(f"{self.combo_name}: no experience buffer for {missing}; MEDoE arms need the "
+                                   f"source teams' buffers (algo.experience.size > 0)")
+        params, report = doe_lib.train([buffers[a] for a in self.agents], groups, self.classifier)
+        manifest = {"kind": "doe", "members": [t.ref for t in self.combo], "agent_groups": groups,
+                    "classifier": to_dict(self.classifier),
+                    "report": {k: v for k, v in report.items() if k != "history"},
+                    "agents": self.curriculum_agents if len(groups) == len(self.curriculum_agents) else None}
+        zoo_lib.save_entry(zoo, f"{self.cfg.env.id}/combined", path.name,
+                           {"doe.safetensors": doe_lib.to_bytes(params),
+                            "history.json": json.dumps(report["history"]).encode()}, manifest, overwrite=True)
+        acc = ", ".join(f"{a:.3f}" for a in report["validation_accuracy"])
+        ctx.log(f"  DoE classifiers for {self.combo_name}: validation accuracy {acc} after {report['epochs_run']} "
+                f"epochs")
+        return {"entry": str(path)}
+
+
+def load_member(zoo: Path, team: TeamRef, template: tuple, need: dict) -> dict:
+    """A zoo team whose agents fill roles of a stage: each agent's spaces checked against its role first (a
+    mismatch names both signatures), then the team loaded and verified."""
+    agents_of = zoo_lib.read_manifest(zoo_lib.team_dir(zoo, team.ref)).get("agents", {})
+    for src_agent, dst_agent in team.mapping.items():
+        if src_agent in agents_of:
+            zoo_lib.check_fits(src_agent, team.ref, agents_of[src_agent]["signature"], need, dst_agent)
+    return zoo_lib.load_team(zoo, team.ref, {a: template for a in team.mapping})
+
+
+def classifier_path(zoo: Path, task: str, combo_name: str, combo: list[TeamRef], groups: list[int],
+                    clf_cfg: doe_lib.ClassifierConfig) -> Path:
+    """Where a target team's classifiers live: named by a hash of their settings and inputs (the members'
+    files, as their manifests record them)."""
+    inputs = [zoo_lib.read_manifest(zoo_lib.team_dir(zoo, t.ref))["files"] for t in combo]
+    h = config_hash({"classifier": to_dict(clf_cfg), "inputs": inputs, "groups": groups,
+                     "members": [t.ref for t in combo]})[:8]
+    return zoo / task / "combined" / f"{combo_name}.doe-{h}"
+
+
+@dataclasses.dataclass
+class MergeTask(Task):
+    """The shards of one population, put together as if it had run unsplit."""
+    label: str
+    out: str
+    shards: list[tuple[int, int]]
+    zoo_teams: bool = False          # the population saved zoo teams (write zoo_teams.json)
+
+    def run(self, ctx: Context) -> dict:
+        out = Path(self.out)
+        if (out / "summary.json").exists() and (not self.zoo_teams or (out / "zoo_teams.json").exists()):
+            ctx.log(f"[{self.label}] results present in {out}; skipped")
+            return {"dir": str(out), "summary": json.loads((out / "summary.json").read_text())}
+        parts = [shard_dir(out, s) for s in self.shards]
+        summaries = [json.loads((p / "summary.json").read_text()) for p in parts]
+        runs, per_run = [], []
+        for part, summary in zip(parts, summaries):
+            info = json.loads((part / "population.json").read_text())
+            runs += info["runs"]
+            per_run += summary["per_run"]
+            for r in info["runs"]:
+                _copy_tree(part / r["name"], out / r["name"])
+                if (part / "tensorboard" / r["name"]).is_dir():
+                    _copy_tree(part / "tensorboard" / r["name"], out / "tensorboard" / r["name"])
+        for i, r in enumerate(runs):
+            r["index"] = i
+        first = json.loads((parts[0] / "population.json").read_text())
+        write_text(out / "config.yaml", (parts[0] / "config.yaml").read_text())
+        write_json(out / "population.json", {**first, "runs": runs, "padded_to": len(runs),
+                                             "shards": [str(p.relative_to(out)) for p in parts]})
+        if (parts[0] / "stage.json").exists():
+            write_text(out / "stage.json", (parts[0] / "stage.json").read_text())
+        _merge_snapshots(parts, [len(s["per_run"]) for s in summaries], out / "snapshots")
+        if self.zoo_teams:
+            write_json(out / "zoo_teams.json", [t for p in parts for t in json.loads((p / "zoo_teams.json").read_text())])
+        metric = summaries[0]["final"]["metric"]
+        m, ci = mean_ci95([r.get(metric, float("nan")) for r in per_run])
+        walls = [s["timing"]["train_s"] for s in summaries]
+        summary = {**summaries[0], "runs": len(per_run), "final": {"metric": metric, "mean": float(m), "ci95": float(ci)},
+                   "timing": {"compile_s": max(s["timing"]["compile_s"] for s in summaries),
+                              "train_s": max(walls), "train_s_per_shard": walls,
+                              "env_steps_per_s": sum(s["timing"]["env_steps_per_s"] or 0 for s in summaries)},
+                   "per_run": per_run}
+        write_json(out / "summary.json", summary)
+        return {"dir": str(out), "summary": summary}
+
+
+def _copy_tree(src: Path, dst: Path) -> None:
+    if dst.exists():
+        shutil.rmtree(dst)
+    tmp = dst.parent / f".{dst.name}.tmp"
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    shutil.copytree(src, tmp)
+    tmp.replace(dst)
+
+
+def _merge_snapshots(parts: list[Path], real_runs: list[int], into: Path) -> None:
+    names = sorted(p.name for p in (parts[0] / "snapshots").glob("update-*.npz")) if (parts[0] / "snapshots").is_dir() else []
+    for name in names:
+        arrays, meta = {}, None
+        for part, n in zip(parts, real_runs):
+            with np.load(part / "snapshots" / name, allow_pickle=False) as data:
+                for k in data.files:
+                    if k == "__meta__":
+                        meta = meta if meta is not None else json.loads(bytes(data[k]).decode())
+                    else:
+                        arrays.setdefault(k, []).append(data[k][:n])
+        tree = {k: np.concatenate(v) for k, v in arrays.items()}
+        save_pytree(into / name, _unflatten(tree), meta)
+
+
+def _unflatten(flat: dict[str, Any]) -> dict:
+    tree: dict = {}
+    for key, value in flat.items():
+        node = tree
+        *parents, leaf = key.split("/")
+        for part in parents:
+            node = node.setdefault(part, {})
+        node[leaf] = value
+    return tree
+
+
+def save_population(trainer: PopulationTrainer, summary: dict, root: Path, names: list[str], provenance: dict,
+                    sources: dict | None = None) -> None:
+    """One zoo team per run of a finished population."""
+    states = jax.device_get(trainer.final_states)
+    cfg, env, algo = trainer.cfg, trainer.env, trainer.algo
+    sig = zoo_lib.signature(env, cfg.algo.actor, cfg.algo.critic, cfg.obs_pad_to)
+    for i, (run, name) in enumerate(zip(trainer.runs, names)):
+        agents = {}
+        exp = states.experience
+        for a, agent in enumerate(env.agents):
+            experience = None
+            if exp is not None:
+                n_kept = int(min(exp.seen[i], exp.data.shape[1]))
+                rows = np.asarray(exp.data[i, :n_kept, a])
+                experience = np.eye(env.obs_dim, dtype=np.float32)[rows] if algo.actor.tabular else rows
+            agents[agent] = {"actor": jax.tree_util.tree_map(lambda x: x[i, a], states.params["actor"]),
+                             "critic": jax.tree_util.tree_map(lambda x: x[i, a], states.params["critic"]),
+                             "experience": experience, "signature": sig}
+        hyper = to_dict(cfg.algo)
+        hyper.update(run.hyper)
+        evaluation = {k: v for k, v in summary["per_run"][i].items() if k.startswith("eval/")}
+        manifest = {"task": {"config": to_dict(cfg.env), "hash": config_hash(cfg.env)},
+                    "config_hash": config_hash(cfg), "train_config": to_dict(cfg), "algorithm": cfg.algo.name,
+                    "hyperparameters": hyper, "seed": run.seed, "steps": summary["steps_per_run"],
+                    "evaluation": evaluation, "labels": run.labels,
+                    "experience": {"size": cfg.algo.experience.size, "mode": cfg.algo.experience.mode,
+                                   "seen": int(exp.seen[i]) if exp is not None else 0},
+                    "provenance": {**provenance, "run": run.name}}
+        if sources is not None:
+            manifest["sources"] = sources[name]
+        zoo_lib.save_team(root, cfg.env.id, name, agents, manifest, overwrite=True)
+
+
+__all__ = ["Context", "Task", "PopulationTask", "FinetuneSpec", "ClassifierTask", "MergeTask", "save_population",
+           "classifier_path", "shard_dir"]

@@ -1,0 +1,265 @@
+"""Environments by import path: ``env: {id: "mypkg.tasks:make_target", n_agents: 4}``.
+
+The id is ``module:callable`` (any importable callable that returns an environment); every other key of the
+section is a keyword argument of the callable, checked against its signature (unknown and missing
+arguments, and values that do not fit an ``int`` / ``float`` / ``bool`` / ``str`` annotation, are refused
+naming ``env.<argument>``). The config records the id and the arguments as written, so zoo manifests and
+``config.yaml`` rebuild the same environment.
+
+What the callable returns is recognised by its interface:
+
+1. **our contract** (``medoe.envs.base.JaxEnv``: ``agents``, ``n_actions``, ``obs_dim``, ``state_dim``,
+   ``max_steps``, ``reset(key)``, ``step_env(key, state, actions)``, ``global_state(state)``): used as it is,
+   trained by the JAX-native loop (``vmap``-ped over environments and runs, compiled);
+2. **a JaxMARL ``MultiAgentEnv``** (``reset(key) -> (obs dict, state)``, ``step_env(key, state, actions dict)
+   -> (obs, state, rewards, dones, infos)``, ``observation_space(agent)``, ``action_space(agent)``): wrapped
+   by ``JaxMarlEnv`` into our contract with no host round trip, so it trains inside the compiled loop too;
+3. **a PettingZoo ``ParallelEnv``**: the callable is then a factory of copies, stepped on the host like VMAS
+   football (``envs/pettingzoo_host.py``; ``trainers.is_host_config`` picks the host loop).
+
+Anything else is refused with what was expected.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import inspect
+from typing import Any, Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..config import ConfigError, config_hash, convert, param
+from .base import JaxEnv
+from .registry import EnvConfig, register
+
+_SIMPLE = (int, float, bool, str)
+
+
+@dataclasses.dataclass
+class ImportedEnvConfig(EnvConfig):
+    """An environment made by an importable callable: ``id`` is ``module:callable``, ``kwargs`` its keyword
+    arguments (written beside ``id`` in the config)."""
+    id: str = "module:callable"
+    kwargs: dict[str, Any] = param({}, doc="keyword arguments of the callable")
+
+    def _config_to_dict(self) -> dict:
+        return {"id": self.id, **self.kwargs}
+
+
+def is_import_path(env_id: str) -> bool:
+    return ":" in env_id
+
+
+def resolve(env_id: str, path: str = "env") -> Callable:
+    module_name, _, attr = env_id.partition(":")
+    if not module_name or not attr:
+        raise ConfigError(f"{path}.id: got {env_id!r}; expected 'module:callable', e.g. 'mypkg.tasks:make_target'")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as err:
+        raise ConfigError(f"{path}.id: cannot import module {module_name!r} ({err}); is it installed, or on "
+                          f"PYTHONPATH?") from None
+    target = module
+    for part in attr.split("."):
+        if not hasattr(target, part):
+            names = ", ".join(n for n in dir(module) if not n.startswith("_"))
+            raise ConfigError(f"{path}.id: module {module_name!r} has no {attr!r}; it has: {names}")
+        target = getattr(target, part)
+    if not callable(target):
+        raise ConfigError(f"{path}.id: {env_id!r} is not callable; expected a function or class that returns an "
+                          f"environment")
+    return target
+
+
+def config_from(data: dict, path: str) -> ImportedEnvConfig:
+    """The config of an import-path section, its arguments checked against the callable's signature."""
+    env_id = data["id"]
+    kwargs = {k: v for k, v in data.items() if k != "id"}
+    if set(kwargs) == {"kwargs"} and isinstance(kwargs["kwargs"], dict):
+        kwargs = dict(kwargs["kwargs"])              # the dataclass's own form
+    fn = resolve(env_id, path)
+    try:
+        sig = inspect.signature(fn)
+    except (TypeError, ValueError):
+        return ImportedEnvConfig(id=env_id, kwargs=kwargs)
+    params = sig.parameters
+    takes_any = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
+    named = {n: p for n, p in params.items() if p.kind in (inspect.Parameter.POSITIONAL_OR_KEYWORD,
+                                                            inspect.Parameter.KEYWORD_ONLY)}
+    for key in kwargs:
+        if key not in named and not takes_any:
+            raise ConfigError(f"{path}.{key}: not an argument of {env_id}; it takes: "
+                              f"{', '.join(named) or '(no arguments)'}")
+    for name, p in named.items():
+        if p.default is inspect.Parameter.empty and name not in kwargs:
+            raise ConfigError(f"{path}.{name}: missing; {env_id} requires it")
+    hints = {}
+    try:
+        hints = inspect.get_annotations(fn, eval_str=True) if not inspect.isclass(fn) else \
+            inspect.get_annotations(fn.__init__, eval_str=True)
+    except Exception:              # noqa: BLE001 - annotations we cannot evaluate are not checked
+        hints = {}
+    checked = {}
+    for key, value in kwargs.items():
+        tp = hints.get(key)
+        checked[key] = convert(tp, value, f"{path}.{key}") if tp in _SIMPLE else value
+    return ImportedEnvConfig(id=env_id, kwargs=checked)
+
+
+def make(cfg: ImportedEnvConfig):
+    obj = resolve(cfg.id)(**cfg.kwargs)
+    if _is_parallel_env(obj):
+        from .pettingzoo_host import PettingZooTask
+        close = getattr(obj, "close", None)
+        if close is not None:
+            close()
+        return PettingZooTask(cfg)
+    return adapt(obj, cfg.id)
+
+
+def _is_parallel_env(obj) -> bool:
+    try:
+        from pettingzoo.utils.env import ParallelEnv
+    except ImportError:
+        return False
+    return isinstance(obj, ParallelEnv)
+
+
+_KINDS: dict[str, bool] = {}
+
+
+def returns_parallel_env(cfg: ImportedEnvConfig) -> bool:
+    """Whether ``cfg``'s callable makes a PettingZoo ParallelEnv (then the host loop trains it); asked once
+    per id and arguments."""
+    key = config_hash(cfg)
+    if key not in _KINDS:
+        obj = resolve(cfg.id)(**cfg.kwargs)
+        _KINDS[key] = _is_parallel_env(obj)
+        if _KINDS[key] and hasattr(obj, "close"):
+            obj.close()
+    return _KINDS[key]
+
+
+_CONTRACT = ("agents", "n_actions", "obs_dim", "state_dim", "max_steps", "reset", "step_env", "global_state")
+
+
+def adapt(obj: Any, name: str) -> JaxEnv:
+    """Our contract for ``obj``: itself, or a wrapper (JaxMARL); else a ConfigError saying what was expected."""
+    if isinstance(obj, JaxEnv):
+        return obj
+    if all(hasattr(obj, a) for a in _CONTRACT):
+        return ContractEnv(obj, name)
+    if all(hasattr(obj, a) for a in ("agents", "reset", "step_env", "observation_space", "action_space")):
+        return JaxMarlEnv(obj, name)
+    kind = type(obj).__module__ + "." + type(obj).__qualname__
+    raise ConfigError(f"env.id: {name} returned a {kind}; expected an environment with medoe's contract "
+                      f"({', '.join(_CONTRACT)}), a JaxMARL MultiAgentEnv or a PettingZoo ParallelEnv")
+
+
+class ContractEnv(JaxEnv):
+    """An object with our contract that does not subclass ``JaxEnv``: ``step`` (auto-reset) comes from here."""
+
+    def __init__(self, inner, name: str):
+        self.inner = inner
+        self.name = getattr(inner, "name", name)
+        for attr in ("agents", "n_actions", "obs_dim", "state_dim", "max_steps"):
+            setattr(self, attr, getattr(inner, attr))
+        self.agents = tuple(self.agents)
+        for attr in ("one_hot_obs", "one_hot_state", "obs_is_state", "random_reset", "obs_low", "obs_high"):
+            if hasattr(inner, attr):
+                setattr(self, attr, getattr(inner, attr))
+
+    def reset(self, key):
+        return self.inner.reset(key)
+
+    def step_env(self, key, state, actions):
+        return self.inner.step_env(key, state, actions)
+
+    def global_state(self, state):
+        return self.inner.global_state(state)
+
+    def return_bounds(self):
+        fn = getattr(self.inner, "return_bounds", None)
+        return fn() if fn is not None else None
+
+
+def _flat_size(space) -> int:
+    shape = getattr(space, "shape", None)
+    if shape is None:
+        raise ConfigError(f"observation space {space!r} has no shape; expected a Box")
+    return int(np.prod(shape)) if len(shape) else 1
+
+
+class JaxMarlEnv(JaxEnv):
+    """A JaxMARL ``MultiAgentEnv`` in our contract, every step a pure JAX function (no host round trip).
+
+    * agents: the env's ``agents``, in order; actions ``[n]`` int32 go to it as ``{agent: action}``;
+    * observations: each agent's, flattened, zero-padded at the end to the largest agent's size
+      (``padded_obs`` names the agents that are padded);
+    * the global state (MAPPO's critic, QMIX's mixer): the agents' observations, concatenated;
+    * rewards: per agent (the team return is their sum, as for our environments);
+    * episode end: the wrapper counts steps itself and ends an episode after ``max_steps`` (the env's) as a time
+      limit (truncated); ``dones["__all__"]`` before that is a termination. (JaxMARL's MPE itself steps
+      ``max_steps + 1`` times per episode: here the last of those is not taken.)
+    """
+
+    def __init__(self, inner, name: str, max_steps: int | None = None):
+        self.inner = inner
+        self.name = getattr(inner, "name", name)
+        self.agents = tuple(inner.agents)
+        sizes = [_flat_size(inner.observation_space(a)) for a in self.agents]
+        n_actions = []
+        for a in self.agents:
+            space = inner.action_space(a)
+            if not hasattr(space, "n"):
+                raise ConfigError(f"env.id: {name}: agent {a}'s action space is {space!r}; medoe's learners act "
+                                  f"in discrete spaces (Discrete(n))")
+            n_actions.append(int(space.n))
+        if len(set(n_actions)) != 1:
+            raise ConfigError(f"env.id: {name}: the agents' action spaces differ "
+                              f"({dict(zip(self.agents, n_actions))}); medoe needs one Discrete(n) for all")
+        self.n_actions = n_actions[0]
+        self.obs_dim = max(sizes)
+        self._sizes = sizes
+        self.padded_obs = [a for a, s in zip(self.agents, sizes) if s < self.obs_dim]
+        self.state_dim = self.obs_dim * len(self.agents)
+        steps = max_steps or getattr(inner, "max_steps", None) or getattr(inner, "max_cycles", None)
+        if steps is None:
+            raise ConfigError(f"env.id: {name} has no max_steps; medoe needs an episode limit")
+        self.max_steps = int(steps)
+
+    def _stack(self, obs: dict) -> jax.Array:
+        rows = [jnp.pad(jnp.ravel(obs[a]).astype(jnp.float32), (0, self.obs_dim - s))
+                for a, s in zip(self.agents, self._sizes)]
+        return jnp.stack(rows)
+
+    def reset(self, key):
+        obs, state = self.inner.reset(key)
+        stacked = self._stack(obs)
+        return stacked, (state, stacked, jnp.int32(0))
+
+    def step_env(self, key, state, actions):
+        inner_state, _, t = state
+        acts = {a: actions[i] for i, a in enumerate(self.agents)}
+        obs, new_state, rewards, dones, _ = self.inner.step_env(key, inner_state, acts)
+        stacked = self._stack(obs)
+        reward = jnp.stack([jnp.asarray(rewards[a], jnp.float32) for a in self.agents])
+        truncated = t + 1 >= self.max_steps
+        terminated = jnp.asarray(dones["__all__"], bool) & ~truncated
+        return stacked, (new_state, stacked, t + 1), reward, terminated, truncated
+
+    def global_state(self, state):
+        return state[1].reshape(-1)
+
+    def describe(self) -> dict:
+        facts = {"wrapped": f"JaxMARL {type(self.inner).__name__}", "observation sizes": dict(zip(self.agents, self._sizes))}
+        if self.padded_obs:
+            facts["zero-padded observations"] = ", ".join(self.padded_obs)
+        return facts
+
+
+register("module:callable", ImportedEnvConfig, make, {}, "any importable callable returning an environment "
+         "(our contract, a JaxMARL MultiAgentEnv, a PettingZoo ParallelEnv): env: {id: 'mypkg.tasks:make', ...}")

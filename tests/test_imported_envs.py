@@ -1,0 +1,133 @@
+"""Environments by import path (``env: {id: "module:callable", ...}``): our contract, duck-typed objects and
+JaxMARL's ``MultiAgentEnv`` (against the real jaxmarl package), trained inside the compiled loop."""
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import jax
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+from medoe.config import ConfigError, to_dict  # noqa: E402
+from medoe.runner import Trainer, build_env, load_config  # noqa: E402
+
+TINY_MLP = ["algo.name=ippo", "algo.actor={kind: mlp, hidden: [16]}", "algo.critic={kind: mlp, hidden: [16]}",
+            "algo.n_envs=8", "algo.n_steps=25", "algo.n_epochs=1", "seeds=2", "eval.episodes=4",
+            "eval.period=0", "log.tensorboard=false", "checkpoint.period=0"]
+
+
+def test_import_path_arguments_are_checked_against_the_signature():
+    cfg = load_config(None, ["env={id: 'byo_envs:chainball', spawn: 3}"])
+    assert to_dict(cfg.env) == {"id": "byo_envs:chainball", "spawn": 3}     # recorded as written
+    assert build_env(cfg).obs_dim == 13
+    again = load_config(None, [f"env={to_dict(cfg.env)}"])
+    assert to_dict(again.env) == to_dict(cfg.env)
+    for section, message in [("{id: 'byo_envs:chainball', spwn: 3}", r"env\.spwn: not an argument of .*spawn, "
+                                                                     r"n_locations"),
+                             ("{id: 'byo_envs:chainball', spawn: many}", r"env\.spawn: got 'many'; expected an "
+                                                                         r"integer"),
+                             ("{id: 'no_such_module:make'}", r"env\.id: cannot import module 'no_such_module'"),
+                             ("{id: 'byo_envs:chainbal'}", r"env\.id: module 'byo_envs' has no 'chainbal'"),
+                             ("{id: 'chainball-12'}", r"module:callable")]:
+        with pytest.raises(ConfigError, match=message):
+            load_config(None, [f"env={section}"])
+    with pytest.raises(ConfigError, match=r"returned a builtins\.object; expected an environment"):
+        build_env(load_config(None, ["env={id: 'byo_envs:not_an_env'}"]))
+
+
+def test_a_duck_typed_env_trains_in_the_compiled_loop(tmp_path):
+    cfg = load_config(None, ["env={id: 'byo_envs:Duck'}", "algo.name=ippo", "algo.actor={kind: mlp, hidden: [8]}",
+                             "algo.critic={kind: mlp, hidden: [8]}", "total_steps=2000", "seeds=2",
+                             "eval.episodes=4", "eval.period=0", "log.tensorboard=false"])
+    summary = Trainer(cfg, tmp_path / "duck", progress="off").run()
+    assert summary["env"] == "byo_envs:Duck" and len(summary["per_run"]) == 2
+
+
+needs_jaxmarl = pytest.mark.skipif(importlib.util.find_spec("jaxmarl") is None, reason="pip install -e '.[jaxmarl]'")
+
+
+@needs_jaxmarl
+def test_a_jaxmarl_env_is_wrapped_into_the_contract():
+    cfg = load_config(None, ["env={id: 'jaxmarl:make', env_id: MPE_simple_spread_v3, num_agents: 3}"])
+    env = build_env(cfg)
+    assert env.agents == ("agent_0", "agent_1", "agent_2") and env.obs_dim == 18 and env.n_actions == 5
+    assert env.max_steps == 25 and env.state_dim == 54
+    obs, state = jax.jit(env.reset)(jax.random.PRNGKey(0))
+    assert obs.shape == (3, 18)
+    inner_obs, _ = env.inner.reset(jax.random.PRNGKey(0))
+    np.testing.assert_array_equal(obs[1], inner_obs["agent_1"])
+    step = jax.jit(env.step_env)
+    ends = []
+    for t in range(25):
+        obs, state, reward, terminated, truncated = step(jax.random.PRNGKey(t), state, np.zeros(3, np.int32))
+        ends.append((bool(terminated), bool(truncated)))
+    assert reward.shape == (3,) and ends[-1] == (False, True) and not any(any(e) for e in ends[:-1])
+    assert env.inner.max_steps == 25          # (JaxMARL's MPE alone would step a 26th time)
+
+
+def write(folder: Path, name: str, env: str, steps: int, extra=()) -> str:
+    lines = [f"env: {env}", "algo:", "  name: ippo", "  actor: {kind: mlp, hidden: [16]}",
+             "  critic: {kind: mlp, hidden: [16]}", "  n_envs: 4", "  n_steps: 25", "  n_epochs: 1",
+             "  experience: {size: 200}", f"total_steps: {steps}", "eval: {period: 0, episodes: 4}",
+             "checkpoint: {period: 0}", "log: {tensorboard: false}", *extra]
+    (folder / f"{name}.yaml").write_text("\n".join(lines) + "\n")
+    return f"{name}.yaml"
+
+
+def tiny_curriculum(folder: Path, target: str, drill: str, pad: bool = True, arms=("naive", "medoe"),
+                    baselines: bool = True):
+    """Two one-agent drills (each agent of a two-agent target learns alone), Naive STC and MEDoE, IPPO."""
+    import yaml
+    folder.mkdir(parents=True, exist_ok=True)
+    pad_line = ["obs_pad_to: 12"] if pad else []
+    spec = {"name": "byo", "zoo": str(folder / "zoo"), "out_dir": str(folder / "runs"),
+            "agents": ["agent_0", "agent_1"],
+            "sources": [{"name": "left", "task": write(folder, "drill", drill, 400, pad_line), "team": ["agent_0"],
+                         "seeds": 1},
+                        {"name": "right", "task": "drill.yaml", "team": ["agent_1"], "seeds": 1}],
+            "classifier": {"max_epochs": 2, "batch_size": 64},
+            "finetune": {"task": write(folder, "target", target, 400), "arms": list(arms), "seeds": 1},
+            "baselines": [{"name": "ippo", "task": "target.yaml", "seeds": 1}] if baselines else []}
+    (folder / "curriculum.yaml").write_text(yaml.safe_dump(spec))
+    from medoe.curriculum import Curriculum, load_curriculum
+    cfg, base = load_curriculum(folder / "curriculum.yaml")
+    return Curriculum(cfg, base, progress="off", log=lambda *_: None).run()
+
+
+JAXMARL_TARGET = "{id: 'jaxmarl:make', env_id: MPE_simple_spread_v3, num_agents: 2, num_landmarks: 2}"
+JAXMARL_DRILL = "{id: 'jaxmarl:make', env_id: MPE_simple_v3}"
+
+
+@needs_jaxmarl
+def test_a_curriculum_on_jaxmarl_environments(tmp_path):
+    """Sources, zoo, classifiers, Naive STC and MEDoE, all inside the compiled loop; then a target whose
+    observation is larger than the drill agents' (padded) one is refused, naming both signatures."""
+    record = tiny_curriculum(tmp_path, JAXMARL_TARGET, JAXMARL_DRILL, baselines=False)
+    assert [r["arm"] for r in record["finetune"]["summary"]["per_run"]] == ["naive", "medoe"]
+    assert np.isfinite(record["finetune"]["summary"]["final"]["mean"])
+    manifest = next((tmp_path / "zoo").glob("jaxmarl:make/left-*/team.json")).read_text()
+    assert '"env_id": "MPE_simple_v3"' in manifest           # the zoo records the import path and arguments
+    assert "env_id: MPE_simple_spread_v3" in (Path(record["finetune"]["dir"]) / "config.yaml").read_text()
+    from medoe import zoo as zoo_lib
+    wider = JAXMARL_TARGET.replace("num_landmarks: 2", "num_landmarks: 3")          # observation 14, not 12
+    with pytest.raises(zoo_lib.ZooError, match=r"cannot fill role 'agent_0': the agent has \[obs \(12,\).*the "
+                                               r"role needs \[obs \(14,\)"):
+        tiny_curriculum(tmp_path, wider, JAXMARL_DRILL, baselines=False)
+
+
+PZ_TARGET = "{id: 'mpe2.simple_spread_v4:parallel_env', N: 2, max_cycles: 25}"
+PZ_DRILL = "{id: 'mpe2.simple_v3:parallel_env', max_cycles: 25}"
+
+
+def test_a_pettingzoo_env_trains_on_the_host_in_a_curriculum(tmp_path):
+    pytest.importorskip("mpe2")
+    from medoe.trainers import is_host_config
+    cfg = load_config(None, [f"env={PZ_TARGET}", "total_steps=400", *TINY_MLP])
+    assert is_host_config(cfg)
+    env = build_env(cfg)
+    assert env.agents == ("agent_0", "agent_1") and env.obs_dim == 12 and env.max_steps == 25
+    record = tiny_curriculum(tmp_path / "curriculum", PZ_TARGET, PZ_DRILL)
+    assert len(record["finetune"]["summary"]["per_run"]) == 2 and record["baselines"][0]["summary"]["runs"] == 1
