@@ -58,6 +58,10 @@ def test_ledger_verdicts_can_come_out_each_way():
     learns = _summary("overcooked", {"ippo": ([0.0, 0.0, 0.3], None)})
     assert ledger(learns, claims[3:4])[0]["verdict"] == "not reproduced"
     assert ledger(_summary("overcooked", {"ippo": ([0.0, 0.01], None)}), claims[3:4])[0]["verdict"] == "reproduced"
+    flat = _summary("chainball", {"medoe": ([0.01, 0.05, 0.0], None), "bp": ([0.0, 0.0, 0.02], None)})
+    entry = ledger(flat, claims[:1])[0]               # no arm learned: a comparison is no evidence
+    assert entry["verdict"] == "not run at this budget" and "nothing learned" in entry["ours"]
+    assert ledger(flat, claims[4:5])[0]["verdict"] == "not run at this budget"      # nobody reaches the level
 
 
 def test_the_ablation_cells_get_the_papers_labels():

@@ -18,6 +18,6 @@ algo:
   gae_lambda: 0.95
   experience: {size: 20000}
 seeds: 2
-total_steps: 200_000
-eval: {period: 40_000, episodes: 32}
-checkpoint: {period: 100_000}
+total_steps: 100_000
+eval: {period: 20_000, episodes: 32}
+checkpoint: {period: 50_000}

@@ -15,6 +15,6 @@ algo:
   clip_eps: 0.2
   gamma: 0.99
   gae_lambda: 0.95
-total_steps: 200_000
-eval: {period: 40_000, episodes: 32}
-checkpoint: {period: 100_000}
+total_steps: 100_000
+eval: {period: 20_000, episodes: 32}
+checkpoint: {period: 50_000}

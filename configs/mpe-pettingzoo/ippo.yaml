@@ -1,4 +1,4 @@
-# IPPO from scratch on the 4-agent spread target, for the curriculum's N_tot (2 x 200k drill + 200k).
+# IPPO from scratch on the 4-agent spread target, for the curriculum's N_tot (2 x 100k drill + 100k).
 name: mpe-pettingzoo-ippo
 env: {id: "medoe.examples.mpe_spread:pettingzoo_spread", N: 4}
 algo:
@@ -15,7 +15,7 @@ algo:
   clip_eps: 0.2
   gamma: 0.99
   gae_lambda: 0.95
-seeds: 3
-total_steps: 600_000
-eval: {period: 100_000, episodes: 32}
-checkpoint: {period: 200_000}
+seeds: 2
+total_steps: 300_000
+eval: {period: 50_000, episodes: 32}
+checkpoint: {period: 100_000}

@@ -188,6 +188,10 @@ def _fmt_arm(s: dict) -> str:
     return f"{s['arm']} {s['final']:.3f} ± {s['final_ci95']:.3f} ({s['runs']})"
 
 
+#: a comparison of arms whose every run ends below this normalised return is not evidence either way
+NOTHING_LEARNED = 0.1
+
+
 def verdict(claim: dict, summary: dict, forgetting: dict | None = None) -> tuple[str, str]:
     """(verdict, our numbers) of one claim on the per-arm summary: reproduced / not reproduced / not run at
     this budget."""
@@ -200,6 +204,13 @@ def verdict(claim: dict, summary: dict, forgetting: dict | None = None) -> tuple
     thin = [a for a in named if get(a) is not None and get(a)["runs"] < 2]
     if thin and kind in ("above", "not_above", "above_all", "below"):
         return "not run at this budget", f"fewer than 2 runs: {', '.join(thin)} (no confidence interval)"
+    present = [get(a) for a in named if get(a) is not None]
+    if kind in ("above", "not_above", "above_all") and present and \
+            all(max(s["finals"]) < NOTHING_LEARNED for s in present):
+        # comparing arms none of which learned says nothing about the claim
+        return "not run at this budget", (f"nothing learned at this budget: every run of "
+                                          f"{', '.join(a for a in named if get(a) is not None)} ends below "
+                                          f"{NOTHING_LEARNED} normalised return")
     if kind in ("above", "not_above"):
         a, b = get(c["arm"]), get(c["other"])
         if a is None or b is None:
@@ -237,6 +248,9 @@ def verdict(claim: dict, summary: dict, forgetting: dict | None = None) -> tuple
         if a is None or not present:
             return "not run at this budget", "missing arms"
         inf = float("inf")
+        if a["steps_to_level"] is None and all(s["steps_to_level"] is None for _, s in present):
+            return "not run at this budget", (f"no arm reaches the level {a['level']} at this budget ("
+                                              f"{', '.join([c['arm']] + [o for o, _ in present])})")
         mine = a["steps_to_level"] if a["steps_to_level"] is not None else inf
         ok = mine < inf and all(mine < (s["steps_to_level"] if s["steps_to_level"] is not None else inf)
                                 for _, s in present)
