@@ -144,19 +144,25 @@ def write_rows(path: str | Path, rows: Iterable[dict]) -> None:
     write_text(path, "".join(json.dumps(r) + "\n" for r in rows))
 
 
+def unflatten(flat: dict[str, Any]) -> dict:
+    """Nested dicts from keys joined by "/" (``flatten_named``'s inverse, list indices as string keys)."""
+    tree: dict = {}
+    for key, value in flat.items():
+        node = tree
+        *parents, leaf = key.split("/")
+        for part in parents:
+            node = node.setdefault(part, {})
+        node[leaf] = value
+    return tree
+
+
 def read_tree(path: str | Path) -> tuple[dict, dict]:
     """(nested dict of arrays, meta) of a file written by ``save_pytree``, without a template: keys split at
     "/" into nested dicts (list indices stay string keys)."""
     with np.load(path, allow_pickle=False) as data:
         arrays = {k: data[k] for k in data.files}
     meta = json.loads(bytes(arrays.pop("__meta__")).decode()) if "__meta__" in arrays else {}
-    tree: dict = {}
-    for key, value in arrays.items():
-        node = tree
-        *parents, leaf = key.split("/")
-        for part in parents:
-            node = node.setdefault(part, {})
-        node[leaf] = value
+    tree = unflatten(arrays)
     return tree, meta
 
 

@@ -21,7 +21,7 @@ import dataclasses
 import json
 import shutil
 from pathlib import Path
-from typing import Any, Callable
+from typing import Callable
 
 import jax
 import numpy as np
@@ -29,7 +29,7 @@ import numpy as np
 from .. import zoo as zoo_lib
 from ..algos import doe as doe_lib
 from ..config import config_hash, to_dict
-from ..io import save_pytree, write_json, write_text
+from ..io import save_pytree, unflatten, write_json, write_text
 from ..runner import PopulationTrainer, RunSpec, TrainConfig, population
 from ..stats import mean_ci95
 from ..trainers import make_trainer
@@ -352,18 +352,7 @@ def _merge_snapshots(parts: list[Path], real_runs: list[int], into: Path) -> Non
                     else:
                         arrays.setdefault(k, []).append(data[k][:n])
         tree = {k: np.concatenate(v) for k, v in arrays.items()}
-        save_pytree(into / name, _unflatten(tree), meta)
-
-
-def _unflatten(flat: dict[str, Any]) -> dict:
-    tree: dict = {}
-    for key, value in flat.items():
-        node = tree
-        *parents, leaf = key.split("/")
-        for part in parents:
-            node = node.setdefault(part, {})
-        node[leaf] = value
-    return tree
+        save_pytree(into / name, unflatten(tree), meta)
 
 
 def save_population(trainer: PopulationTrainer, summary: dict, root: Path, names: list[str], provenance: dict,

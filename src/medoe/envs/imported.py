@@ -189,8 +189,25 @@ class ContractEnv(JaxEnv):
 def _flat_size(space) -> int:
     shape = getattr(space, "shape", None)
     if shape is None:
-        raise ConfigError(f"observation space {space!r} has no shape; expected a Box")
+        raise ConfigError(f"env.id: observation space {space!r} has no shape; expected a Box")
     return int(np.prod(shape)) if len(shape) else 1
+
+
+def agent_spaces(env, agents, name: str) -> tuple[list[int], int]:
+    """(each agent's flattened observation size, the one action count) of an env with PettingZoo-style
+    ``observation_space(agent)`` / ``action_space(agent)``; refuses non-discrete or differing action spaces."""
+    sizes = [_flat_size(env.observation_space(a)) for a in agents]
+    n_actions = []
+    for a in agents:
+        space = env.action_space(a)
+        if not hasattr(space, "n"):
+            raise ConfigError(f"env.id: {name}: agent {a}'s action space is {space!r}; medoe's learners act "
+                              f"in discrete spaces (Discrete(n))")
+        n_actions.append(int(space.n))
+    if len(set(n_actions)) != 1:
+        raise ConfigError(f"env.id: {name}: the agents' action spaces differ "
+                          f"({dict(zip(agents, n_actions))}); medoe needs one Discrete(n) for all")
+    return sizes, n_actions[0]
 
 
 class JaxMarlEnv(JaxEnv):
@@ -210,18 +227,7 @@ class JaxMarlEnv(JaxEnv):
         self.inner = inner
         self.name = getattr(inner, "name", name)
         self.agents = tuple(inner.agents)
-        sizes = [_flat_size(inner.observation_space(a)) for a in self.agents]
-        n_actions = []
-        for a in self.agents:
-            space = inner.action_space(a)
-            if not hasattr(space, "n"):
-                raise ConfigError(f"env.id: {name}: agent {a}'s action space is {space!r}; medoe's learners act "
-                                  f"in discrete spaces (Discrete(n))")
-            n_actions.append(int(space.n))
-        if len(set(n_actions)) != 1:
-            raise ConfigError(f"env.id: {name}: the agents' action spaces differ "
-                              f"({dict(zip(self.agents, n_actions))}); medoe needs one Discrete(n) for all")
-        self.n_actions = n_actions[0]
+        sizes, self.n_actions = agent_spaces(inner, self.agents, name)
         self.obs_dim = max(sizes)
         self._sizes = sizes
         self.padded_obs = [a for a, s in zip(self.agents, sizes) if s < self.obs_dim]

@@ -44,13 +44,6 @@ class PettingZooStep(NamedTuple):
     final_state: np.ndarray
 
 
-def _flat(space) -> int:
-    shape = getattr(space, "shape", None)
-    if shape is None:
-        raise ConfigError(f"env.id: observation space {space!r} has no shape; expected a Box")
-    return int(np.prod(shape)) if len(shape) else 1
-
-
 class PettingZooTask:
     """What the host loop needs of a PettingZoo factory (agents, spaces, episode limit), and ``make_vec``."""
 
@@ -60,23 +53,12 @@ class PettingZooTask:
     batch_name = "PettingZoo copies stepped in turn"
 
     def __init__(self, cfg, obs_pad_to: int | None = None):
-        from .imported import resolve
+        from .imported import agent_spaces, resolve
         self.cfg, self.factory = cfg, resolve(cfg.id)
         probe = self.factory(**cfg.kwargs)
         self.name = cfg.id
         self.agents = tuple(probe.possible_agents)
-        sizes = [_flat(probe.observation_space(a)) for a in self.agents]
-        n_actions = []
-        for a in self.agents:
-            space = probe.action_space(a)
-            if not hasattr(space, "n"):
-                raise ConfigError(f"env.id: {cfg.id}: agent {a}'s action space is {space!r}; medoe's learners act "
-                                  f"in discrete spaces (Discrete(n))")
-            n_actions.append(int(space.n))
-        if len(set(n_actions)) != 1:
-            raise ConfigError(f"env.id: {cfg.id}: the agents' action spaces differ "
-                              f"({dict(zip(self.agents, n_actions))}); medoe needs one Discrete(n) for all")
-        self.n_actions = n_actions[0]
+        sizes, self.n_actions = agent_spaces(probe, self.agents, cfg.id)
         self._sizes = sizes
         self.raw_obs_dim = max(sizes)
         if obs_pad_to is not None and obs_pad_to < self.raw_obs_dim:
