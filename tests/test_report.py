@@ -142,3 +142,14 @@ def test_reproduce_plans_the_curriculum_and_its_ablation():
     assert runs == 2 + 2 + 32 and env_steps == 4 * 100_000 + 32 * 200_000
     text, runs, env_steps = describe(cfg, base, sources_reused=True)      # the ablation reuses the zoo teams
     assert "reused" in text and runs == 32 and env_steps == 32 * 200_000
+
+
+def test_an_environment_without_return_bounds_is_summarised_by_its_team_return():
+    from medoe.report import aggregate_iqm, summarise
+    rows = [{"env": "mypkg:make", "arm": arm, "kind": "curriculum", "subtask_steps": 0, "run": f"{arm}{k}",
+             "n_tot": step, "team_return": -10.0 + k + step / 1000, "normalised_return": float("nan")}
+            for arm in ("naive", "medoe") for k in range(3) for step in (0, 1000)]
+    summary = summarise(rows, levels={})
+    assert summary[("mypkg:make", "naive")]["metric"] == "team_return"
+    assert summary[("mypkg:make", "naive")]["final"] == -8.0           # mean of -9, -8, -7
+    assert "no environment here has a normalised return" in aggregate_iqm(summary)

@@ -127,13 +127,27 @@ def read_csv(path: str | Path) -> list[dict]:
 
 
 # ---- per arm -----------------------------------------------------------------------------------------------
+def env_metrics(rows: list[dict]) -> dict[str, str]:
+    """env -> the return the report reads: ``normalised_return`` where the env defines its return bounds
+    (ours), else ``team_return`` (e.g. a user's environment)."""
+    out = {}
+    for r in rows:
+        if r["normalised_return"] == r["normalised_return"]:          # not NaN
+            out[r["env"]] = "normalised_return"
+        else:
+            out.setdefault(r["env"], "team_return")
+    return out
+
+
 def arm_runs(rows: list[dict]) -> dict:
-    """(env, arm) -> {"kind", "subtask_steps", "runs": {run key: [(n_tot, normalised return), ...]}}."""
+    """(env, arm) -> {"kind", "subtask_steps", "runs": {run key: [(n_tot, return), ...]}}, the return being
+    ``env_metrics``' choice for the env."""
     out: dict = {}
+    metric = env_metrics(rows)
     for r in rows:
         entry = out.setdefault((r["env"], r["arm"]), {"kind": r["kind"], "subtask_steps": r["subtask_steps"],
                                                       "runs": defaultdict(list)})
-        entry["runs"][r["run"]].append((r["n_tot"], r["normalised_return"]))
+        entry["runs"][r["run"]].append((r["n_tot"], r[metric[r["env"]]]))
     for entry in out.values():
         for key in entry["runs"]:
             entry["runs"][key].sort()
@@ -152,7 +166,7 @@ def mean_curve(runs: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def summarise(rows: list[dict], walls: dict | None = None, levels: dict | None = None) -> dict:
     """(env, arm) -> runs, final mean ± CI, the finals, AUC mean ± CI, steps to the level, wall s."""
     levels = levels or paper_data()["levels"]
-    out = {}
+    out, metric = {}, env_metrics(rows)
     for (env, arm), entry in arm_runs(rows).items():
         finals = [v[-1][1] for v in entry["runs"].values()]
         aucs = [float(np.mean([x for _, x in v])) for v in entry["runs"].values()]
@@ -161,7 +175,7 @@ def summarise(rows: list[dict], walls: dict | None = None, levels: dict | None =
         steps, curve, _ = mean_curve(entry["runs"])
         level = levels.get(env, 0.9)
         hit = np.nonzero(curve >= level)[0]
-        out[(env, arm)] = {"env": env, "arm": arm, "kind": entry["kind"], "runs": len(finals),
+        out[(env, arm)] = {"env": env, "arm": arm, "kind": entry["kind"], "runs": len(finals), "metric": metric[env],
                            "final": float(m), "final_ci95": float(ci), "finals": finals, "auc": float(am),
                            "auc_ci95": float(aci), "level": level,
                            "steps_to_level": int(steps[hit[0]]) if hit.size else None,
@@ -328,7 +342,8 @@ def figure3(rows: list[dict], path: Path, levels: dict) -> dict:
         if shift:
             ax.axvline(shift, color="grey", lw=0.8, ls="--")
         ax.axhline(levels.get(env, 0.9), color="grey", lw=0.5, ls=":")
-        _dress(ax, env, "N_tot (curriculum arms include the sub-task steps)", "normalised return")
+        _dress(ax, env, "N_tot (curriculum arms include the sub-task steps)",
+               env_metrics(rows)[env].replace("_", " "))
     fig.tight_layout()
     save_figure(fig, path)
     return drawn
@@ -385,6 +400,10 @@ def figure4(forgetting: dict, path: Path) -> bool:
 
 
 # ---- aggregate ---------------------------------------------------------------------------------------------
+def summary_is_raw(summary: dict, env: str) -> bool:
+    return any(s["metric"] == "team_return" for (e, _), s in summary.items() if e == env)
+
+
 def aggregate_iqm(summary: dict, reps: int = 2000, seed: int = 0) -> dict | str:
     """Per main arm: interquartile mean of the final normalised returns over environments (one task each),
     with rliable's stratified-bootstrap 95% CI; a message when rliable is not installed."""
@@ -392,8 +411,10 @@ def aggregate_iqm(summary: dict, reps: int = 2000, seed: int = 0) -> dict | str:
         from rliable import library, metrics
     except ImportError:
         return "rliable is not installed (pip install -e '.[report]'); the aggregate is left out"
-    envs = sorted({env for env, _ in summary})
-    arms = sorted({arm for _, arm in summary if not arm.startswith("medoe-")})
+    envs = sorted({env for env, _ in summary if not summary_is_raw(summary, env)})
+    if not envs:
+        return "no environment here has a normalised return (its return bounds), so there is no aggregate"
+    arms = sorted({arm for e, arm in summary if not arm.startswith("medoe-") and e in envs})
     scores = {}
     for arm in arms:
         cols = [summary[(env, arm)]["finals"] for env in envs if (env, arm) in summary]
@@ -463,24 +484,35 @@ def report(results: str | Path) -> dict:
              f"(`results.csv`). Final = a run's last evaluation; AUC = the mean of its evaluations; 95% CIs "
              f"over runs (Student t); steps to the level: the first N_tot at which the arm's mean curve reaches "
              f"it (curriculum arms include their sub-task steps).", "",
-             "## Claims ledger", "", "| claim | section | ours | verdict |", "|---|---|---|---|"]
-    for e in entries:
-        lines.append(f"| {e['claim']} | {e['section']} | {e['ours']} | **{e['verdict']}** |")
+             "## Claims ledger", ""]
+    paper_envs = {c["env"] for c in data["claims"]}
     counts = {v: sum(e["verdict"] == v for e in entries) for v in ("reproduced", "not reproduced",
                                                                    "not run at this budget")}
-    lines += ["", ", ".join(f"{n} {v}" for v, n in counts.items()) + ".", "",
-              "## Figure 3: learning curves", "", "![figure 3](figure3.png)", ""]
+    if paper_envs & {env for env, _ in summary}:
+        lines += ["| claim | section | ours | verdict |", "|---|---|---|---|"]
+        for e in entries:
+            lines.append(f"| {e['claim']} | {e['section']} | {e['ours']} | **{e['verdict']}** |")
+        lines += ["", ", ".join(f"{n} {v}" for v, n in counts.items()) + "."]
+    else:
+        lines.append(f"The paper's claims concern {', '.join(sorted(paper_envs))}; none of them is in these "
+                     f"results, so there is no ledger.")
+    lines += ["", "## Figure 3: learning curves", "", "![figure 3](figure3.png)", ""]
     for env in sorted(drawn):
-        lines += [f"## {env}: per arm", "",
-                  f"| arm | kind | runs | final (mean ± 95% CI) | AUC | steps to {data['levels'].get(env, 0.9):.2f} "
-                  f"| wall s (stage) |", "|---|---|---:|---:|---:|---:|---:|"]
+        raw = summary_is_raw(summary, env)
+        reach_col = "steps to a level" if raw else f"steps to {data['levels'].get(env, 0.9):.2f}"
+        lines += [f"## {env}: per arm", ""]
+        if raw:
+            lines += ["This environment has no return bounds: the table is of the team return (the sum of the "
+                      "agents' returns), not normalised.", ""]
+        lines += [f"| arm | kind | runs | final (mean ± 95% CI) | AUC | {reach_col} | wall s (stage) |",
+                  "|---|---|---:|---:|---:|---:|---:|"]
         order = list(PAPER_ARM_NAMES)
         for (e, arm), s in sorted(summary.items(), key=lambda kv: (kv[0][1].startswith("medoe-"),
                                                                    order.index(kv[0][1]) if kv[0][1] in order
                                                                    else len(order), kv[0][1])):
             if e != env:
                 continue
-            reach = f"{s['steps_to_level']:,}" if s["steps_to_level"] is not None else "never"
+            reach = ("-" if raw else f"{s['steps_to_level']:,}" if s["steps_to_level"] is not None else "never")
             wall = f"{s['wall_s']:.0f}" if s["wall_s"] else "-"
             name = ablation_label(arm) if arm.startswith("medoe-") else PAPER_ARM_NAMES.get(arm, arm)
             lines.append(f"| {name} | {s['kind']} | {s['runs']} | {s['final']:.3f} ± {s['final_ci95']:.3f} | "

@@ -23,6 +23,7 @@ import io
 import json
 import os
 import shutil
+import socket
 import time
 from pathlib import Path
 from typing import Any
@@ -100,7 +101,8 @@ def save_entry(root: str | Path, task: str, name: str, blobs: dict[str, bytes], 
     final = Path(root) / task / name
     if final.exists() and not overwrite:
         raise ZooError(f"{final} exists already")
-    tmp = final.parent / f".{final.name}.tmp-{os.getpid()}"
+    writer = f"{socket.gethostname()}-{os.getpid()}"      # unique on a file system that nodes share
+    tmp = final.parent / f".{final.name}.tmp-{writer}"
     if tmp.exists():
         shutil.rmtree(tmp)
     tmp.mkdir(parents=True)
@@ -113,7 +115,7 @@ def save_entry(root: str | Path, task: str, name: str, blobs: dict[str, bytes], 
                 "package_version": __version__, "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
         atomic_write(tmp / MANIFEST, (json.dumps(body, indent=2) + "\n").encode())
         if final.exists():
-            old = final.parent / f".{final.name}.old-{os.getpid()}"
+            old = final.parent / f".{final.name}.old-{writer}"
             os.replace(final, old)
             os.replace(tmp, final)
             shutil.rmtree(old, ignore_errors=True)
