@@ -131,3 +131,19 @@ def test_a_pettingzoo_env_trains_on_the_host_in_a_curriculum(tmp_path):
     assert env.agents == ("agent_0", "agent_1") and env.obs_dim == 12 and env.max_steps == 25
     record = tiny_curriculum(tmp_path / "curriculum", PZ_TARGET, PZ_DRILL)
     assert len(record["finetune"]["summary"]["per_run"]) == 2 and record["baselines"][0]["summary"]["runs"] == 1
+
+
+@needs_jaxmarl
+def test_the_worked_examples_glue_lays_drill_observations_out_in_the_targets_slots():
+    pytest.importorskip("mpe2")
+    from medoe.examples.mpe_spread import _layout, jaxmarl_spread, pettingzoo_spread
+    index = _layout(2, 2, 4, 4)
+    # own 4, landmarks 2 of 4 slots, the other agent 1 of 3 slots, its message 1 of 3 slots
+    assert index.tolist() == [0, 1, 2, 3, 4, 5, 6, 7, -1, -1, -1, -1, 8, 9, -1, -1, -1, -1, 10, 11, -1, -1, -1, -1]
+    drill = jaxmarl_spread(2, 2)
+    raw, _ = drill.__class__.__mro__[1].get_obs(drill, drill.reset(jax.random.PRNGKey(0))[1]), None
+    obs, _ = drill.reset(jax.random.PRNGKey(0))
+    np.testing.assert_array_equal(obs["agent_0"][index >= 0], raw["agent_0"])
+    assert np.all(obs["agent_0"][index < 0] == 0) and jaxmarl_spread(4, 4).observation_space("agent_0").shape == (24,)
+    pz_obs, _ = pettingzoo_spread(N=2).reset(seed=0)
+    assert pz_obs["agent_1"].shape == (24,) and np.all(pz_obs["agent_1"][index < 0] == 0)

@@ -2,7 +2,7 @@
 # Target: 4 agents cover 4 landmarks. Decomposition: two sub-teams of 2 agents, each trained on the 2-agent,
 # 2-landmark spread (split up, each to a landmark, no collisions: what every pair of the target must do);
 # agents 0, 1 of the target come from a team of the first drill stage, 2, 3 from a team of the second.
-#   medoe curriculum run configs/mpe-pettingzoo/curriculum.yaml                 # host-stepped (~2k env-steps/s here): a tenth of the JaxMARL budgets, 2 seeds per baseline
+#   medoe curriculum run configs/mpe-pettingzoo/curriculum.yaml                 # host-stepped (~1.7k env-steps/s here): a tenth of the JaxMARL budgets, 2 seeds per baseline; 27 minutes
 #   medoe report runs/mpe-pettingzoo
 name: mpe-pettingzoo
 agents: [agent_0, agent_1, agent_2, agent_3]

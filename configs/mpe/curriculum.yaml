@@ -2,7 +2,7 @@
 # Target: 4 agents cover 4 landmarks. Decomposition: two sub-teams of 2 agents, each trained on the 2-agent,
 # 2-landmark spread (split up, each to a landmark, no collisions: what every pair of the target must do);
 # agents 0, 1 of the target come from a team of the first drill stage, 2, 3 from a team of the second.
-#   medoe curriculum run configs/mpe/curriculum.yaml                 # about 20 minutes on a 2-core CPU
+#   medoe curriculum run configs/mpe/curriculum.yaml                 # 10 minutes on a 2-core CPU
 #   medoe report runs/mpe
 name: mpe
 agents: [agent_0, agent_1, agent_2, agent_3]

@@ -1,5 +1,6 @@
-"""Train a population on a host-stepped environment (VMAS football): ``HostTrainer`` (PPO: IPPO / MAPPO),
-``HostQMIXTrainer`` (QMIX).
+"""Train a population on a host-stepped environment (VMAS football, a PettingZoo ParallelEnv): ``HostTrainer``
+(PPO: IPPO / MAPPO), ``HostQMIXTrainer`` (QMIX). The environment's side is its task (``envs.host``): for VMAS
+one vmas world and torch tensors, for PettingZoo copies stepped in turn and numpy arrays.
 
 ``medoe train`` picks these loops when the config's environment is a host environment (``trainers.make_trainer``).
 The population's P runs x E environments are **one** vmas world of P * E environments, and JAX's side of
