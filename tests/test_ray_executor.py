@@ -12,39 +12,21 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 
 ray = pytest.importorskip("ray")
 
 from medoe import zoo as zoo_lib  # noqa: E402
 from medoe.curriculum import Curriculum, load_curriculum  # noqa: E402
+from test_curriculum import CB, write_curriculum as write_tiny  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
-CB = ROOT / "configs" / "chainball"
-SOURCE = ["total_steps=4000", "eval.period=2000", "eval.episodes=10", "checkpoint.period=2000",
-          "algo.experience.size=1000"]
-
-
-def write_curriculum(folder: Path, finetune_steps: int = 16000, **changes) -> Path:
-    spec = {
-        "name": "tiny", "zoo": str(folder / "zoo"), "out_dir": str(folder / "runs"),
-        "agents": ["alice", "bob", "carol", "dave"],
-        "sources": [{"name": "def", "task": str(CB / "def.yaml"), "team": ["alice", "bob"], "seeds": 2,
-                     "overrides": SOURCE},
-                    {"name": "att", "task": str(CB / "att.yaml"), "team": ["carol", "dave"], "seeds": 2,
-                     "overrides": SOURCE}],
-        "combine": [[0, 0], [1, 1]],
-        "classifier": {"max_epochs": 2, "batch_size": 256},
-        "finetune": {"task": str(CB / "finetune.yaml"), "arms": ["naive", "medoe"], "seeds": 1,
-                     "overrides": [f"total_steps={finetune_steps}", "eval.period=4000", "eval.episodes=10",
-                                   "checkpoint.period=4000", "log.tensorboard=false"]},
-        "baselines": [{"name": "ippo", "task": str(CB / "ippo.yaml"), "seeds": 3,
-                       "overrides": ["total_steps=4000", "eval.period=2000", "eval.episodes=10"]}],
-    }
-    spec.update(changes)
-    path = folder / "curriculum.yaml"
-    path.write_text(yaml.safe_dump(spec))
-    return path
+def write_curriculum(folder: Path, finetune_steps: int = 16000) -> Path:
+    """test_curriculum's tiny curriculum: 2 pairings, Naive STC and MEDoE, 3 IPPO runs."""
+    return write_tiny(folder, combine=[[0, 0], [1, 1]], classifier={"max_epochs": 2, "batch_size": 256},
+                      finetune={"task": str(CB / "finetune.yaml"), "arms": ["naive", "medoe"], "seeds": 1,
+                                "overrides": [f"total_steps={finetune_steps}", "eval.period=4000", "eval.episodes=10",
+                                              "checkpoint.period=4000", "log.tensorboard=false"]},
+                      baselines=[{"name": "ippo", "task": str(CB / "ippo.yaml"), "seeds": 3,
+                                  "overrides": ["total_steps=4000", "eval.period=2000", "eval.episodes=10"]}])
 
 
 def run(path: Path, *overrides: str) -> dict:
