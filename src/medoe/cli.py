@@ -298,6 +298,12 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def _executor_args(p, default: str) -> None:
+    p.add_argument("--executor", choices=["local", "ray"], help=f"where the tasks run (default: {default}); ray: "
+                   f"pip install 'medoe[ray]' (docs/cluster.md)")
+    p.add_argument("--address", help="ray: the cluster's address (default: RAY_ADDRESS, else a Ray started here)")
+
+
 def _out_and_progress(p, out_help: str) -> None:
     p.add_argument("--out", default=None, help=out_help)
     p.add_argument("--progress", choices=["auto", "bar", "lines", "off"], help="progress display")
@@ -345,9 +351,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("overrides", nargs="*", metavar="KEY=VALUE", help="e.g. finetune.seeds=1")
     q.add_argument("--zoo", help="zoo folder (default: the file's zoo:, ./zoo)")
     q.add_argument("--out-dir", help="results folder (default: the file's out_dir:, ./runs)")
-    q.add_argument("--executor", choices=["local", "ray"], help="where the tasks run (default: the file's "
-                   "executor.kind, local); ray: pip install 'medoe[ray]'")
-    q.add_argument("--address", help="ray: the cluster's address (default: RAY_ADDRESS, else a Ray started here)")
+    _executor_args(q, "the file's executor.kind, local")
     q.add_argument("--progress", choices=["auto", "bar", "lines", "off"])
     q.set_defaults(func=cmd_curriculum_run)
 
@@ -411,9 +415,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--budget", default="paper", help="paper (default), quick, or a budgets: name of the curriculum")
     _out_and_progress(p, "output folder (default reproduce/ENV-BUDGET)")
     p.add_argument("--plan", action="store_true", help="print the work and its estimated time, then stop")
-    p.add_argument("--executor", choices=["local", "ray"], help="where the tasks run (default local); ray: pip "
-                   "install 'medoe[ray]'")
-    p.add_argument("--address", help="ray: the cluster's address (default: RAY_ADDRESS, else a Ray started here)")
+    _executor_args(p, "local")
     p.add_argument("--no-estimate", dest="estimate", action="store_false",
                    help="skip the start's calibration (a few seconds to minutes; kept for reruns)")
     p.set_defaults(func=cmd_reproduce)

@@ -57,7 +57,6 @@ class Curriculum:
 
     def __init__(self, cfg: CurriculumConfig, base: Path, progress: str | None = None, log=print):
         self.cfg, self.base, self.progress, self.log = cfg, base, progress, log
-        self.zoo = Path(cfg.zoo)
         self.out = Path(cfg.out_dir) / cfg.name
         self.switches = active_switches(cfg)
         self.planner = Planner(cfg, base)

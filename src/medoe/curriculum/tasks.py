@@ -113,9 +113,14 @@ class PopulationTask(Task):
         a, b = self.shard
         return [dataclasses.replace(r, index=j) for j, r in enumerate(every[a:b])], list(range(a, b))
 
+    @property
+    def whole_source(self) -> bool:
+        """An unsplit source population: done when its zoo teams are, wherever they were trained."""
+        return self.kind == "source" and self.shard is None
+
     def done(self) -> bool:
         folder = self.dir
-        if self.kind == "source" and self.shard is None and self.zoo_names and self.finetune is None:
+        if self.whole_source:
             return all(not zoo_lib.verify(Path(self.zoo) / self.cfg.env.id / n) for n in self.zoo_names)
         if not (folder / "summary.json").exists():
             return False
@@ -145,7 +150,7 @@ class PopulationTask(Task):
         return result
 
     def _skipped(self, ctx: Context, folder: Path) -> dict:
-        if self.kind == "source" and self.shard is None and self.finetune is None:
+        if self.whole_source:
             ctx.log(f"[{self.label}] {len(self.zoo_names)} zoo teams present; skipped")
             # the teams may have been trained by another curriculum: its run directory is in their provenance
             entry = Path(self.zoo) / self.cfg.env.id / self.zoo_names[0]

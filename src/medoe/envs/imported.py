@@ -223,7 +223,7 @@ class JaxMarlEnv(JaxEnv):
       ``max_steps + 1`` times per episode: here the last of those is not taken.)
     """
 
-    def __init__(self, inner, name: str, max_steps: int | None = None):
+    def __init__(self, inner, name: str):
         self.inner = inner
         self.name = getattr(inner, "name", name)
         self.agents = tuple(inner.agents)
@@ -232,7 +232,7 @@ class JaxMarlEnv(JaxEnv):
         self._sizes = sizes
         self.padded_obs = [a for a, s in zip(self.agents, sizes) if s < self.obs_dim]
         self.state_dim = self.obs_dim * len(self.agents)
-        steps = max_steps or getattr(inner, "max_steps", None) or getattr(inner, "max_cycles", None)
+        steps = getattr(inner, "max_steps", None) or getattr(inner, "max_cycles", None)
         if steps is None:
             raise ConfigError(f"env.id: {name} has no max_steps; medoe needs an episode limit")
         self.max_steps = int(steps)
