@@ -4,8 +4,9 @@
 
 For each loss form (``algo.joint_table=false``: Q_tot per sampled (state, joint action), the form before the
 joint table; ``true``: Q_tot once per (state, joint action) cell, where the env allows it), the wall time of
-each piece of ``QMIX.train_step`` jitted alone and ``vmap``-ped over P runs (best of 5 after a warm-up, on a
-state 6 updates in): the rollout (90-step episodes into the ring), the whole ``learn`` (``train_steps`` gradient
+each piece of ``QMIX.train_step`` jitted alone over P runs split over the CPU devices as the trainer splits
+them, batched (``batching: vmap``) or one run after another on each device (``loop``, the default for
+networks on a CPU) (best of 5 after a warm-up, on a state 6 updates in): the rollout (90-step episodes into the ring), the whole ``learn`` (``train_steps`` gradient
 steps), and per gradient step the batch sampling, loss + gradient, Adam and the target update; then the
 whole train_step and the env-steps/s it gives. The pieces do not add up exactly to the whole (XLA fuses across
 them inside ``learn``).
@@ -14,10 +15,12 @@ them inside ``learn``).
 from __future__ import annotations
 
 import argparse
+import functools
 import time
 
 import jax
 import jax.numpy as jnp
+from jax.sharding import NamedSharding, PartitionSpec
 
 
 def best_time(fn, *args, repeats: int = 5) -> float:
@@ -31,13 +34,34 @@ def best_time(fn, *args, repeats: int = 5) -> float:
     return best
 
 
-def profile(config: str, runs: int, overrides: list[str]) -> list[dict]:
+def population_mesh(runs: int):
+    """The trainer's split: the runs over every CPU device (one per core) that divides them evenly."""
+    from jax.sharding import Mesh
+    devices = jax.devices()
+    n = max(d for d in range(1, len(devices) + 1) if runs % d == 0)
+    return Mesh(devices[:n], ("pop",))
+
+
+def over_runs(fn, batching: str, mesh):
+    """``fn`` of one run over the population split along ``mesh`` as the trainer splits it: batched (vmap)
+    or one run after another on each device (``batching: loop``), by the runner's own ``map_runs``."""
+    from medoe.runner import map_runs
+    mapped = map_runs(fn, batching, mesh, in_axes=(0,) * fn.__code__.co_argcount)
+
+    def call(*args):
+        runs = jax.tree_util.tree_leaves(args[0])[0].shape[0]
+        n_dev = mesh.devices.size
+        return mapped(*args, jnp.full((n_dev,), runs // n_dev, jnp.int32))
+    return call
+
+
+def profile(config: str, runs: int, overrides: list[str], batchings=("vmap", "loop")) -> list[dict]:
     from medoe.algos.qmix import QMIX, Hyper, _sample_without_replacement
     from medoe.runner import build_env, load_config
     from medoe.runtime import setup_jax
     setup_jax()
     rows = []
-    for joint in (False, True):
+    for joint, batching in [(j, b) for j in (False, True) for b in batchings]:
         cfg = load_config(config, [*overrides, f"algo.joint_table={str(joint).lower()}"])
         env = build_env(cfg)
         algo = QMIX(cfg.algo, env)
@@ -66,21 +90,25 @@ def profile(config: str, runs: int, overrides: list[str]) -> list[dict]:
         def grad(st, b, h):
             return jax.grad(lambda p: algo.loss(p, st.target, b, b.reward, h)[0])(st.params)
         grads = jax.jit(jax.vmap(grad))(states, batch, hp)
+        mesh = population_mesh(runs)
+        put = functools.partial(jax.device_put, device=NamedSharding(mesh, PartitionSpec("pop")))
+        states, batch, grads, hp = put(states), put(batch), put(grads), put(hp)
+        pop = functools.partial(over_runs, batching=batching, mesh=mesh)
         t = {
-            "rollout": best_time(jax.vmap(lambda s, h: algo.rollout(s, h, s.key)), states, hp),
-            "learn": best_time(jax.vmap(lambda s, h: algo.learn(s, h, s.key)), states, hp),
-            "sample": best_time(jax.vmap(sample), states),
-            "loss+grad": best_time(jax.vmap(grad), states, batch, hp),
-            "adam": best_time(jax.vmap(lambda s, g: algo.optimizer.update(g, s.opt_state)), states, grads),
-            "target": best_time(jax.vmap(lambda s, h: algo.update_target(s.target, s.params, 1, h)), states, hp),
-            "train_step": best_time(jax.vmap(algo.train_step), states, hp),
+            "rollout": best_time(pop(lambda s, h: algo.rollout(s, h, s.key)), states, hp),
+            "learn": best_time(pop(lambda s, h: algo.learn(s, h, s.key)), states, hp),
+            "sample": best_time(pop(lambda s: sample(s)), states),
+            "loss+grad": best_time(pop(lambda s, b, h: grad(s, b, h)), states, batch, hp),
+            "adam": best_time(pop(lambda s, g: algo.optimizer.update(g, s.opt_state)), states, grads),
+            "target": best_time(pop(lambda s, h: algo.update_target(s.target, s.params, 1, h)), states, hp),
+            "train_step": best_time(pop(lambda s, h: algo.train_step(s, h)), states, hp),
         }
         env_steps = runs * algo.steps_per_update
-        row = {"env": cfg.env.id, "joint_table": joint, "runs": runs, "train_steps": c.train_steps,
+        row = {"env": cfg.env.id, "joint_table": joint, "batching": batching, "runs": runs, "train_steps": c.train_steps,
                "env_steps_per_update": env_steps, **{k + "_ms": v * 1e3 for k, v in t.items()},
                "env_steps_per_s": env_steps / t["train_step"]}
         rows.append(row)
-        print(f"{cfg.env.id}, joint_table {joint}, P = {runs}: per population update ({env_steps:,} env steps, "
+        print(f"{cfg.env.id}, joint_table {joint}, {batching}, P = {runs}: per population update ({env_steps:,} env steps, "
               f"{c.train_steps} gradient steps of {c.batch_episodes} episodes)")
         print(f"  rollout {t['rollout'] * 1e3:8.1f} ms | learn {t['learn'] * 1e3:8.1f} ms | whole train_step "
               f"{t['train_step'] * 1e3:8.1f} ms -> {row['env_steps_per_s']:>9,.0f} env-steps/s")

@@ -2,13 +2,18 @@
 
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 from helpers import kill_at_first_file
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from medoe.io import read_jsonl
-from medoe.runner import Trainer, load_checkpoint, load_config
+from medoe.config import ConfigError
+from medoe.runner import Trainer, load_checkpoint, load_config, map_runs, resolve_batching
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ["total_steps=3200", "eval.period=1600", "eval.episodes=10", "checkpoint.period=1600",
@@ -24,7 +29,7 @@ def train(tmp_path, name, *overrides, config="configs/chainball/ippo.yaml"):
     trainer = Trainer(small(*overrides, config=config), out)
     # no library calls (LAPACK and the like) inside the programs: on the CPU they share the intra-op thread
     # pool and can deadlock when the population is split across host devices
-    assert "custom-call" not in trainer._chunk_fn.as_text() + trainer._eval_fn.as_text()
+    assert all("custom-call" not in program.as_text() for program in trainer._programs)
     return out, trainer.run()
 
 
@@ -73,6 +78,7 @@ def test_same_config_and_seed_give_identical_metrics(tmp_path):
 
 @pytest.mark.parametrize("config,extra", [
     ("configs/chainball/ippo.yaml", []),
+    ("configs/overcooked/ippo.yaml", ["total_steps=1024", "eval.period=512", "checkpoint.period=512"]),  # loop
     pytest.param("configs/chainball/mappo.yaml", ["algo.actor.kind=mlp", "algo.critic.kind=mlp",
                                                   "algo.actor.hidden=[64, 64]", "algo.critic.hidden=[64, 64]"],
                  marks=pytest.mark.slow)])   # the MLP variant compiles for a minute; -m slow runs it
@@ -82,6 +88,37 @@ def test_a_run_does_not_depend_on_its_population(tmp_path, config, extra):
     assert (alone / "run-000" / "metrics.jsonl").read_bytes() == (crowd / "run-003" / "metrics.jsonl").read_bytes()
     pa, pc = params_of(alone, 0), params_of(crowd, 3)
     assert all(np.array_equal(pa[k], pc[k]) for k in pa)
+
+
+def test_map_runs_loop_computes_every_real_run_alone_and_leaves_padding_untouched():
+    mesh = Mesh(np.array(jax.devices()[:2]), ("pop",))
+    n_dev = mesh.devices.size
+
+    def one(x, w, scale):
+        return {"y": jnp.tanh(x @ w) * scale}
+    x = jnp.arange(4 * 3 * 5, dtype=jnp.float32).reshape(4, 3, 5) / 50
+    w = jnp.ones((4, 5, 2)) / 7
+    sharding = NamedSharding(mesh, PartitionSpec("pop"))
+    x, w = jax.device_put(x, sharding), jax.device_put(w, sharding)
+    every = jax.device_put(np.full(n_dev, 4 // n_dev, np.int32), sharding)
+    batched = jax.jit(map_runs(one, "vmap", mesh, (0, 0, None)))(x, w, 2.0, every)
+    looped = jax.jit(map_runs(one, "loop", mesh, (0, 0, None)))(x, w, 2.0, every)
+    np.testing.assert_allclose(looped["y"], batched["y"], rtol=1e-6)
+    alone = jax.jit(lambda a, b: one(a, b, 2.0))(x[1], w[1])["y"]
+    assert np.array_equal(looped["y"][1], alone)         # a run computed as if it were the only one
+    fewer = jax.device_put(np.array([4 // n_dev] * (n_dev - 1) + [4 // n_dev - 1], np.int32), sharding)
+    skipped = jax.jit(map_runs(one, "loop", mesh, (0, 0, None)))(x, w, 2.0, fewer)
+    assert np.array_equal(skipped["y"][:3], looped["y"][:3]) and not np.any(skipped["y"][3])   # padding: zeros
+
+
+def test_batching_is_validated_and_auto_picks_loop_for_networks_on_a_cpu():
+    with pytest.raises(ConfigError, match="batching"):
+        small("batching=scan")
+    cfg = small("algo.actor.kind=mlp")
+    assert resolve_batching(cfg, SimpleNamespace(matmul_free=False), "cpu") == "loop"
+    assert resolve_batching(cfg, SimpleNamespace(matmul_free=True), "cpu") == "vmap"
+    assert resolve_batching(cfg, SimpleNamespace(matmul_free=False), "gpu") == "vmap"
+    assert resolve_batching(small("batching=vmap"), SimpleNamespace(matmul_free=False), "cpu") == "vmap"
 
 
 def test_sweep_gives_each_run_its_hyperparameters(tmp_path):

@@ -49,7 +49,8 @@ def _machine() -> str:
 def speed_key(cfg: TrainConfig, runs: int) -> str:
     """What decides a population's speed: its environment, algorithm, evaluation protocol, device, size."""
     parts = {"env": to_dict(cfg.env), "algo": to_dict(cfg.algo), "device": cfg.device, "runs": runs,
-             "greedy": cfg.eval.greedy, "obs_pad_to": cfg.obs_pad_to, "machine": _machine()}
+             "greedy": cfg.eval.greedy, "obs_pad_to": cfg.obs_pad_to, "batching": cfg.batching,
+             "machine": _machine()}
     return config_hash(parts)[:16]
 
 

@@ -1,10 +1,11 @@
 """Train a population of runs together: ``medoe train``.
 
 A population is every (sweep point, seed) pair of one config. Its runs share one compiled program: the
-runner ``vmap``s the algorithm's ``train_step`` over the runs, loops over updates inside ``jit``, and
-splits the population across the CPU cores (one XLA host device per core) or runs it on a GPU. Every run
-has its own PRNG key derived from its seed alone, so its results do not depend on which other runs share
-the population or on how it is split across devices.
+runner maps the algorithm's ``train_step`` over the runs (``map_runs``: ``vmap``-ped for tables and on a
+GPU, one run after another on each CPU core for networks, ``batching``), loops over updates inside ``jit``,
+and splits the population across the CPU cores (one XLA host device per core) or runs it on a GPU. Every
+run has its own PRNG key derived from its seed alone, so its results do not depend on which other runs
+share the population or on how it is split across devices.
 
 Between compiled chunks of updates the host evaluates, logs and checkpoints at the configured periods.
 A checkpoint holds the whole population state (parameters, optimiser, environments, PRNG keys) and the
@@ -20,6 +21,7 @@ Output directory::
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import time
 from pathlib import Path
@@ -91,6 +93,10 @@ class TrainConfig:
     out_dir: str = param("runs", doc="root folder of results")
     device: Literal["cpu", "gpu", "auto"] = param("cpu", doc="where to run; auto = JAX's default backend")
     cpu_devices: int | None = param(None, ge=1, doc="CPU cores to split the population over (null = all)")
+    batching: Literal["auto", "vmap", "loop"] = param(
+        "auto", doc="how a device computes its runs: vmap (one program batched over them: tables, GPUs), loop "
+                    "(one run after another: on a CPU the networks' matrix products keep their full size); "
+                    "auto = vmap for tabular learners or on a GPU, else loop")
     obs_pad_to: int | None = param(None, ge=1, doc="zero-pad observations to this size (a sub-task whose agents "
                                                    "fill roles of a target with larger observations)")
 
@@ -238,6 +244,52 @@ def select_devices(cfg: TrainConfig) -> list:
     if devices[0].platform == "cpu" and cfg.cpu_devices is not None:
         devices = devices[:cfg.cpu_devices]
     return devices
+
+
+def resolve_batching(cfg: TrainConfig, algo, platform: str) -> str:
+    """``cfg.batching`` with ``auto`` decided: vmap for learners without matrix products or off the CPU, else
+    loop (measured in benchmarks/README.md: on this CPU loop trains MLP populations 1.2-1.9x faster, tables
+    1.4x slower)."""
+    if cfg.batching != "auto":
+        return cfg.batching
+    return "vmap" if algo.matmul_free or platform != "cpu" else "loop"
+
+
+def map_runs(fn, batching: str, mesh: Mesh, in_axes: tuple, initial=None):
+    """``fn`` (one run's arguments -> one run's outputs) over a population sharded along ``mesh``'s "pop"
+    axis; arguments with ``in_axes`` 0 carry the run axis, ``None`` ones are shared. Returns ``g(*args,
+    n_local)``: ``n_local`` [devices] says how many of each device's runs are real (see ``Trainer``).
+
+    * ``vmap``: one program batched over the runs (``n_local`` unused).
+    * ``loop``: on each device, ``fn`` on one run after another, up to its ``n_local``; the outputs start
+      as ``initial(*args)`` (default zeros), which padding copies keep. Every run is computed by the same
+      unbatched program whatever the population, so a run's numbers cannot depend on it; and the trip
+      count is a runtime value, so XLA never inlines a one-run loop into a differently fused program.
+    """
+    if batching == "vmap":
+        batched = jax.vmap(fn, in_axes=in_axes)
+        return lambda *args_and_n: batched(*args_and_n[:-1])
+
+    def local(*args_and_n):
+        *args, n_local = args_and_n
+        size = jax.tree_util.tree_leaves([a for a, ax in zip(args, in_axes) if ax == 0])[0].shape[0]
+
+        def one(i):
+            return fn(*[jax.tree_util.tree_map(lambda x: x[i], a) if ax == 0 else a
+                        for a, ax in zip(args, in_axes)])
+        if initial is None:
+            outs = jax.tree_util.tree_map(lambda sd: jnp.zeros((size,) + sd.shape, sd.dtype),
+                                          jax.eval_shape(one, 0))
+        else:
+            outs = initial(*args)
+
+        def body(i, outs):
+            return jax.tree_util.tree_map(lambda o, r: o.at[i].set(r), outs, one(i))
+        return jax.lax.fori_loop(0, n_local[0], body, outs)
+
+    pop, shared = PartitionSpec("pop"), PartitionSpec()
+    return jax.shard_map(local, mesh=mesh, in_specs=tuple(pop if ax == 0 else shared for ax in in_axes) + (pop,),
+                         out_specs=pop, check_vma=False)
 
 
 def _next_multiple(u: int, period: int) -> int:
@@ -640,17 +692,23 @@ class Trainer(PopulationTrainer):
         self.bounds = self.env.return_bounds()
         self._schedule()
 
-        # Split the population over the devices, padding it with copies of its last run. XLA computes a
-        # matrix product batched over one run by another routine than over several, which rounds
-        # differently, so with MLPs every device holds at least two runs: then a run's numbers never depend
-        # on the population it is part of. (Tables involve no matrix products.)
+        # Split the population over the devices, padding it with copies of its last run to equal shares. A
+        # run's numbers must never depend on the population it is part of. Looped (``map_runs``) every run is
+        # computed alone, so that holds by construction and padding copies are skipped. Batched (vmap), XLA
+        # computes a program batched over one run differently from one over several (a degenerate batch
+        # axis is dropped, and reductions and products are fused and ordered otherwise), so with networks
+        # every device then holds at least two runs. (Tables involve no matrix products.)
         devices = select_devices(cfg)
-        min_share = 1 if self.algo.matmul_free else 2
+        self.batching = resolve_batching(cfg, self.algo, devices[0].platform)
+        min_share = 1 if self.algo.matmul_free or self.batching == "loop" else 2
         n_dev = min(len(devices), math.ceil(self.n_runs / min_share))
-        self.padded = max(math.ceil(self.n_runs / n_dev), min_share) * n_dev
+        share = max(math.ceil(self.n_runs / n_dev), min_share)
+        self.padded = share * n_dev
         self.mesh = Mesh(np.array(devices[:n_dev]), ("pop",))
         self.devices = list(self.mesh.devices.flat)
         self.sharding = NamedSharding(self.mesh, PartitionSpec("pop"))
+        real = [min(share, max(0, self.n_runs - d * share)) for d in range(n_dev)]
+        self._n_local = jax.device_put(np.array(real, np.int32), self.sharding)
         self._population_tables(self.runs + [self.runs[-1]] * (self.padded - self.n_runs), start)
         self._build()
 
@@ -664,30 +722,40 @@ class Trainer(PopulationTrainer):
             first_start)
         self.stat_names = sorted(stat_shapes)
 
-        def chunk(states, hp, n_updates):
-            states = states._replace(episodes=states.episodes.cleared())
-            sums = {k: jnp.zeros((self.padded,)) for k in self.stat_names}
-
+        def run_chunk(state, h, n_updates):
+            """``n_updates`` updates of one run, with its statistics summed."""
             def body(_, carry):
                 s, acc = carry
-                s, stats = jax.vmap(algo.train_step)(s, hp)
+                s, stats = algo.train_step(s, h)
                 return s, {k: acc[k] + stats[k] for k in acc}
-            return jax.lax.fori_loop(0, n_updates, body, (states, sums))
+            state = state._replace(episodes=state.episodes.cleared())
+            return jax.lax.fori_loop(0, n_updates, body, (state, {k: jnp.zeros(()) for k in self.stat_names}))
 
-        def evaluate(actor_params, hp, eval_roots, update):
-            def one(params, h, root):
-                return algo.evaluate(params, h, jax.random.fold_in(root, update), cfg.eval.episodes,
-                                     cfg.eval.greedy, self.eval_temperature(h))
-            return jax.vmap(one)(actor_params, hp, eval_roots)
+        def evaluate_run(params, h, root, update):
+            return algo.evaluate(params, h, jax.random.fold_in(root, update), cfg.eval.episodes,
+                                 cfg.eval.greedy, self.eval_temperature(h))
 
-        shard = self._shard
-        states = jax.jit(jax.vmap(algo.init), out_shardings=self.sharding)(shard(self._init_keys),
-                                                                           shard(self._start))
+        def init_run(key, start):
+            return algo.init(key, start)
+
+        def unchanged_with_zero_sums(states, hp, n_updates):
+            return states, {k: jnp.zeros(jax.tree_util.tree_leaves(hp)[0].shape) for k in self.stat_names}
+
+        runs = functools.partial(map_runs, batching=self.batching, mesh=self.mesh)
+        chunk = runs(run_chunk, in_axes=(0, 0, None), initial=unchanged_with_zero_sums)
+        evaluate = runs(evaluate_run, in_axes=(0, 0, 0, None))
+        init = runs(init_run, in_axes=(0, 0 if self._start is not None else None))
+
+        shard, n_local = self._shard, self._n_local
+        states = jax.jit(init, out_shardings=self.sharding)(shard(self._init_keys), shard(self._start), n_local)
         hp = shard(self.hyper)
         t0 = time.perf_counter()
-        self._chunk_fn = jax.jit(chunk, donate_argnums=0).lower(states, hp, np.int32(1)).compile()
-        self._eval_fn = jax.jit(evaluate).lower(states.params["actor"], hp, shard(self._eval_roots),
-                                                np.int32(0)).compile()
+        chunk_fn = jax.jit(chunk, donate_argnums=0).lower(states, hp, np.int32(1), n_local).compile()
+        eval_fn = jax.jit(evaluate).lower(states.params["actor"], hp, shard(self._eval_roots), np.int32(0),
+                                          n_local).compile()
+        self._chunk_fn = lambda states, hp, n_updates: chunk_fn(states, hp, n_updates, n_local)
+        self._eval_fn = lambda params, hp, roots, update: eval_fn(params, hp, roots, update, n_local)
+        self._programs = (chunk_fn, eval_fn)         # the compiled programs themselves (their text: tests)
         self.compile_time = time.perf_counter() - t0
         self._fresh_states = states
 

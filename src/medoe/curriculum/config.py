@@ -224,6 +224,8 @@ def task_hash(cfg: TrainConfig) -> str:
     parts = {"env": cfg.env, "algo": cfg.algo, "total_steps": cfg.total_steps, "eval": cfg.eval}
     if cfg.obs_pad_to is not None:
         parts["obs_pad_to"] = cfg.obs_pad_to
+    if cfg.batching != "auto":       # vmap and loop round networks' arithmetic differently
+        parts["batching"] = cfg.batching
     return config_hash(parts)[:8]
 
 
