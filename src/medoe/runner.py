@@ -735,16 +735,13 @@ class Trainer(PopulationTrainer):
             return algo.evaluate(params, h, jax.random.fold_in(root, update), cfg.eval.episodes,
                                  cfg.eval.greedy, self.eval_temperature(h))
 
-        def init_run(key, start):
-            return algo.init(key, start)
-
         def unchanged_with_zero_sums(states, hp, n_updates):
             return states, {k: jnp.zeros(jax.tree_util.tree_leaves(hp)[0].shape) for k in self.stat_names}
 
         runs = functools.partial(map_runs, batching=self.batching, mesh=self.mesh)
         chunk = runs(run_chunk, in_axes=(0, 0, None), initial=unchanged_with_zero_sums)
         evaluate = runs(evaluate_run, in_axes=(0, 0, 0, None))
-        init = runs(init_run, in_axes=(0, 0 if self._start is not None else None))
+        init = runs(algo.init, in_axes=(0, 0 if self._start is not None else None))
 
         shard, n_local = self._shard, self._n_local
         states = jax.jit(init, out_shardings=self.sharding)(shard(self._init_keys), shard(self._start), n_local)
