@@ -29,3 +29,52 @@ class Duck:
 
 def not_an_env():
     return object()
+
+
+def countdown(length: int = 6):
+    """A PettingZoo ParallelEnv that ends its episodes by truncation after ``length`` steps but keeps that
+    length under a name medoe does not read (so ``env.episode_limit`` must give it). Two agents; each sees
+    the steps left and its last action; the team is rewarded when the two actions agree."""
+    import numpy as np
+    from gymnasium import spaces
+    from pettingzoo import ParallelEnv
+
+    class Countdown(ParallelEnv):
+        metadata = {"name": "countdown_v0"}
+
+        def __init__(self):
+            self.length = length
+            self.possible_agents = ["a", "b"]
+            self.agents = []
+            self._rng = np.random.default_rng(0)
+
+        def observation_space(self, agent):
+            return spaces.Box(-1.0, float(length), (2,), np.float32)
+
+        def action_space(self, agent):
+            return spaces.Discrete(2)
+
+        def _obs(self, last):
+            left = float(self.length - self.t)
+            return {a: np.array([left, last.get(a, -1)], np.float32) for a in self.agents}
+
+        def reset(self, seed=None, options=None):
+            if seed is not None:
+                self._rng = np.random.default_rng(seed)
+            self.agents, self.t = list(self.possible_agents), 0
+            return self._obs({}), {a: {} for a in self.agents}
+
+        def step(self, actions):
+            self.t += 1
+            agree = float(len(set(actions.values())) == 1) + 0.01 * self._rng.random()
+            obs = self._obs(actions)
+            over = self.t >= self.length
+            rewards = {a: agree for a in self.agents}
+            terms = {a: False for a in self.agents}
+            truncs = {a: over for a in self.agents}
+            infos = {a: {} for a in self.agents}
+            if over:
+                self.agents = []
+            return obs, rewards, terms, truncs, infos
+
+    return Countdown()

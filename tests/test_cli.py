@@ -44,6 +44,34 @@ def test_out_dir_holding_a_run_is_not_overwritten(tmp_path, capsys):
     assert (out / "checkpoints" / "update-000000001.npz").read_bytes() == b"x"
 
 
+@pytest.mark.parametrize("argv", [["train", "configs/chainball/ippo.yaml"], ["tune", "configs/chainball/tune-att.yaml"],
+                                  ["reproduce", "chainball"], ["bench", "chainball"], ["forgetting", "RUN_DIR"],
+                                  ["curriculum", "run", "configs/chainball/curriculum.yaml", "--out-dir"]])
+def test_out_naming_an_existing_file_is_refused_at_once(tmp_path, capsys, argv):
+    file = tmp_path / "results.txt"
+    file.write_text("keep me\n")
+    flag = argv[-1] if argv[-1].startswith("--") else "--out"
+    argv = [str(ROOT / a) if a.endswith(".yaml") else a for a in argv if not a.startswith("--")]
+    assert main([*argv, flag, str(file)]) == 2
+    assert capsys.readouterr().err == (f"medoe: error: {flag} {file}: an existing file, not a folder; expected a "
+                                       f"folder (a new one, or one medoe wrote)\n")
+    assert main([*argv, flag, str(file / "sub")]) == 2
+    assert f"{flag} {file / 'sub'}: {file} is a file, not a folder" in capsys.readouterr().err
+    assert file.read_text() == "keep me\n"
+
+
+def test_out_naming_a_file_fails_fast_from_the_shell(tmp_path):
+    import time
+    file = tmp_path / "results.txt"
+    file.write_text("keep me\n")
+    t0 = time.perf_counter()
+    done = subprocess.run([Path(sys.executable).parent / "medoe", "train", str(ROOT / "configs/chainball/ippo.yaml"),
+                           "--out", str(file)], capture_output=True, text=True)
+    assert done.returncode == 2 and time.perf_counter() - t0 < 10          # no JAX start, no compile
+    assert done.stderr.splitlines() == [f"medoe: error: --out {file}: an existing file, not a folder; expected a "
+                                        f"folder (a new one, or one medoe wrote)"]
+
+
 def test_env_describe_prints_the_optimum_and_exports_the_table(tmp_path, capsys):
     path = tmp_path / "table.npy"
     assert main(["env", "describe", "chainball-11", "--export-table", str(path)]) == 0
@@ -83,3 +111,121 @@ def test_train_and_resume_from_the_command_line(tmp_path, capsys):
     assert summary["return_bounds"].keys() == {"worst", "best"}
     assert main(["train", "--resume", str(out), "--progress", "off"]) == 0
     assert main(["train", "--resume", str(tmp_path / "nothing")]) == 2
+
+
+# ---- overrides anywhere, budgets from the curriculum files, the plan (issue 23, the first hour's warts) ----------
+
+@pytest.mark.parametrize("argv, field, expected", [
+    (["train", "c.yaml", "--out", "X", "seeds=1"], "items", ["c.yaml", "seeds=1"]),
+    (["train", "--out", "X", "c.yaml", "--progress", "off", "seeds=1", "a.b=2"], "items", ["c.yaml", "seeds=1", "a.b=2"]),
+    (["train", "--resume", "R", "--progress", "off", "seeds=2"], "items", ["seeds=2"]),
+    (["tune", "t.yaml", "--samples", "3", "x=1", "--top", "2", "y=2"], "items", ["t.yaml", "x=1", "y=2"]),
+    (["config", "show", "c.yaml", "seeds=4"], "items", ["c.yaml", "seeds=4"]),
+    (["curriculum", "run", "f.yaml", "--zoo", "z", "budget=quick", "--plan", "finetune.seeds=1"], "overrides",
+     ["budget=quick", "finetune.seeds=1"]),
+    (["env", "describe", "chainball-11", "--export-table", "t.npy", "spawn=8"], "overrides", ["spawn=8"]),
+    (["bench", "chainball-identify", "--quick", "pairs=1"], "overrides", ["pairs=1"]),
+    (["forgetting", "a", "--episodes", "3", "b"], "run_dirs", ["a", "b"]),
+])
+def test_overrides_are_accepted_before_and_after_options(argv, field, expected):
+    from medoe.cli import _parse, build_parser
+    assert getattr(_parse(build_parser(), argv), field) == expected
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["train", "configs/chainball/ippo.yaml", "--out", "X", "--bogus", "seeds=1"],
+     "train: unknown option '--bogus'; its options: --out, --progress, --resume"),
+    (["curriculum", "run", "configs/chainball/curriculum.yaml", "--budget=quick"],
+     "curriculum run: unknown option '--budget'; its options: --address, --executor, --no-estimate, --out-dir, "
+     "--plan"),
+    (["reproduce", "chainball", "budget=quick"],
+     "reproduce: takes no KEY=VALUE overrides (got 'budget=quick') (did you mean --budget quick?); its options: "
+     "--address, --budget"),
+    (["train", "configs/chainball/ippo.yaml", "--out", "X", "other.yaml"],
+     "train: unexpected argument 'other.yaml'; expected KEY=VALUE overrides (e.g. seeds=4)"),
+    (["reproduce", "chainball", "--budget", "nonsense", "--plan"],
+     "reproduce --budget: got 'nonsense'; allowed for chainball: paper, quick"),
+    (["curriculum", "run", "configs/chainball/curriculum.yaml", "budget=fast", "--plan"],
+     "budget: got 'fast'; expected paper or one of this file's budgets: quick"),
+])
+def test_refusals_are_one_line_before_any_work(tmp_path, monkeypatch, capsys, argv, message):
+    monkeypatch.chdir(tmp_path)
+    argv = [str(ROOT / a) if a.endswith(".yaml") and a.startswith("configs/") else a for a in argv]
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    (line,) = captured.err.splitlines()                     # one line (option lists may grow)
+    assert line.startswith(f"medoe: error: {message}")
+    assert captured.out == "" and not list(tmp_path.iterdir())          # no calibration, nothing written
+
+
+def test_curriculum_run_budget_quick_plans_what_reproduce_plans(tmp_path, capsys):
+    # the quick preset lives in the curriculum file: `curriculum run FILE budget=quick` and `reproduce --budget
+    # quick` resolve to the same stages (same hashes); --plan prints the work and trains nothing
+    from medoe.bench import _config_path
+    from medoe.curriculum import load_curriculum
+    from medoe.curriculum.plan import Planner
+    from medoe.reproduce import plan
+    path = _config_path("chainball/curriculum.yaml")
+    ours, base = load_curriculum(path, ["budget=quick"])
+    theirs, _ = load_curriculum(path, plan("chainball", "quick")[0][1])
+    assert [t.key for t in Planner(ours, base).plan().tasks] == [t.key for t in Planner(theirs, base).plan().tasks]
+    assert plan("chainball", "quick")[0][1] == ["budget=quick"]
+    assert main(["curriculum", "run", str(path), "budget=quick", "--plan", "--no-estimate", "--zoo",
+                 str(tmp_path / "zoo"), "--out-dir", str(tmp_path / "runs")]) == 0
+    out = capsys.readouterr().out
+    assert "chainball: 28 runs, 5,200,000 env steps" in out
+    assert "fine-tuning: 4 target teams x 3 arms x 1 seed(s) = 12 runs x 200,000 steps" in out
+    assert not list(tmp_path.iterdir())
+
+
+def test_the_plan_skips_what_is_done_and_estimates_only_the_rest(tmp_path, monkeypatch):
+    # a rerun: a population whose results are on disk is listed as done and left out of the estimate; the
+    # calibration is capped (here 0 s: cached timings only) and the plan says what it could not estimate
+    import json
+    from medoe.bench import _config_path
+    from medoe.curriculum import load_curriculum
+    from medoe.curriculum.plan import Planner
+    from medoe.reproduce import print_plan
+    monkeypatch.setenv("MEDOE_CALIBRATION_S", "0")
+    monkeypatch.setattr("medoe.estimate._cache_file", lambda: tmp_path / "calibration.json")
+    cfg, base = load_curriculum(_config_path("chainball/curriculum.yaml"),
+                                ["budget=quick", f"zoo={tmp_path / 'zoo'}", f"out_dir={tmp_path / 'runs'}"])
+    ippo = next(t for t in Planner(cfg, base).plan().tasks if t.key.startswith("baseline:ippo"))
+    Path(ippo.out).mkdir(parents=True)
+    (Path(ippo.out) / "summary.json").write_text(json.dumps({"runs": 4}))
+    lines = []
+    assert print_plan([("chainball", cfg, base, False)], estimate=True, log=lines.append) == {}     # none timed
+    text = "\n".join(lines)
+    assert "from scratch ippo: 4 runs x 200,000 steps  (done: skipped)" in text
+    assert "1 of 6 populations done (skipped), 4,400,000 env steps to run" in text
+    assert "from scratch mappo: 4 runs x 200,000 steps  (not estimated)" in text
+    assert "no estimate (5 population(s) to run, none timed)" in text
+    assert "5 left out (MEDOE_CALIBRATION_S=0: cached timings only)" in text
+
+
+def test_calibration_is_capped_and_the_rest_extrapolated(tmp_path, monkeypatch):
+    # one population per (environment, algorithm), the heaviest first, while the budget lasts; the others
+    # are extrapolated from a timing of the same algorithm (scaled by the runs) or left unestimated
+    from medoe import estimate as est
+    from medoe.runner import load_config
+    clock, timed = [0.0], []
+
+    def fake_calibrate(cfg, runs):
+        clock[0] += 20.0                                   # every calibration "takes" 20 s
+        timed.append((cfg.algo.name, runs))
+        return {"compile": 10.0, "update": 0.01 * runs, "eval": 0.1 * runs, "steps_per_update": 32}
+    monkeypatch.setattr(est, "calibrate", fake_calibrate)
+    monkeypatch.setattr(est.time, "perf_counter", lambda: clock[0])
+    monkeypatch.setattr(est, "_cache_file", lambda: tmp_path / "calibration.json")
+    monkeypatch.setattr(est.os, "cpu_count", lambda: 2)     # runs beyond one per CPU scale the times
+    ippo = load_config(ROOT / "configs/chainball/ippo.yaml", ["total_steps=3200", "eval.period=1600"])
+    mappo = load_config(ROOT / "configs/chainball/mappo.yaml", ["total_steps=3200", "eval.period=1600"])
+    estimator = est.Estimator(budget_s=30)
+    got = estimator.estimate_all([(ippo, 4), (ippo, 32), (mappo, 4)])
+    assert timed == [("ippo", 32)] and estimator.spent == 20.0          # a second 20 s one would not fit in 30 s
+    assert got[1].how == "measured" and got[1].seconds == pytest.approx(10 + 100 * 0.32 + 3 * 3.2)
+    assert got[0].how == "extrapolated" and got[0].note == "extrapolated from 32 runs"
+    assert got[0].seconds == pytest.approx(10 + (100 * 0.32 + 3 * 3.2) * 4 / 32)
+    assert got[2].how == "none" and got[2].seconds is None
+    again = est.Estimator(budget_s=30).estimate_all([(ippo, 32), (mappo, 4)])       # a rerun: cached, then more
+    assert [e.how for e in again] == ["cached", "measured"] and timed[-1] == ("mappo", 4)

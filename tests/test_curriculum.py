@@ -69,6 +69,9 @@ def test_curriculum_runs_every_stage(done):
     assert kinds == ["doe"] * 4 + ["team"] * 4
     stage = json.loads((Path(ft["dir"]) / "stage.json").read_text())
     assert len(stage["classifiers"]) == 4
+    warned = {(w["team"], w["validation_accuracy"]) for w in ft["classifier_warnings"]}   # equal sources: < 0.6
+    assert warned == {(c["team"], a) for c in stage["classifiers"] for a in c["validation_accuracy"] if a < 0.6}
+    assert ft["classifier_warnings"] == stage["classifier_warnings"]
     pop = json.loads((Path(ft["dir"]) / "population.json").read_text())
     medoe_hyper = [r["hyper"] for r in pop["runs"] if r["labels"]["arm"] == "medoe"][0]
     assert medoe_hyper["temp_boost"] == 4 and medoe_hyper["kl_boost"] == 36 and medoe_hyper["kl_coef"] == 0.005
@@ -177,6 +180,25 @@ def test_zoo_cli_and_doe_show(done, capsys):
     assert not (tmp / record["stages"][0]["teams"][0]).exists()
 
 
+def test_a_zoo_stage_trained_elsewhere_is_refused(tmp_path, capsys):
+    from medoe.io import FolderBusy
+    path = write_curriculum(tmp_path)
+    cfg, base = load_curriculum(path)
+    curriculum = Curriculum(cfg, base, progress="off", log=lambda *_: None)
+    source = curriculum.plan().tasks[0]                            # the def stage: its teams go to the zoo
+    assert source.key.startswith("source:def-") and source.zoo_names
+    stage = source.key.split(":", 1)[1]
+    with source._zoo_stage_lock():             # another curriculum (another results folder) is training it
+        assert (tmp_path / "zoo" / "chainball-11-def" / f".{stage}.lock").is_file()
+        with pytest.raises(FolderBusy, match=f"zoo stage {stage} in {tmp_path / 'zoo' / 'chainball-11-def'} is in "
+                                             f"use by another medoe process"):
+            curriculum.run()
+        assert main(["zoo", "verify", "--zoo", str(tmp_path / "zoo")]) == 0      # the lock is no entry
+        assert "0 entries, 0 damaged" in capsys.readouterr().out
+    assert not (tmp_path / "runs").exists()                        # nothing trained, nothing written
+    assert [p.relative_to(tmp_path / "zoo") for p in (tmp_path / "zoo").rglob("*")] == [Path("chainball-11-def")]
+
+
 def test_a_role_with_other_spaces_is_refused():
     have = {"obs": {"shape": [13], "one_hot": True}, "actions": {"n": 4}, "actor": {"kind": "tabular", "hidden": []},
             "critic": {"kind": "tabular", "hidden": []}}
@@ -266,6 +288,26 @@ def test_reference_classifier_trains_on_the_small_split():
                                                     batch_size=64))
     assert proper["train_rows"] == 800 and ref["train_rows"] == 100 and ref["epochs_run"] == 1
     assert min(proper["validation_accuracy"]) > 0.95
+
+
+def test_classifiers_at_chance_are_warned_naming_the_team_agent_and_accuracy():
+    """Sources whose observations look alike train classifiers at chance (~0.5): warned below chance + 0.2 x
+    (1 - chance), 0.6 for two equal sources; a clear pair of sources is not warned."""
+    from medoe.algos.doe import ClassifierConfig, chance_accuracy, chance_warnings, train
+    rng = np.random.default_rng(0)
+    same = [rng.normal(0, 1, (300, 3)) for _ in range(2)]
+    _, report = train(same, [0, 1], ClassifierConfig(max_epochs=3, batch_size=64))
+    chance = chance_accuracy([300, 300], [0, 1])
+    assert chance == [0.5, 0.5]
+    warned = chance_warnings("def+att", ["alice", "carol"], report["validation_accuracy"], chance)
+    assert [(w["team"], w["agent"]) for w in warned] == [("def+att", "alice"), ("def+att", "carol")]
+    acc = report["validation_accuracy"][0]
+    assert warned[0]["threshold"] == pytest.approx(0.6) and warned[0]["validation_accuracy"] == acc
+    assert "team def+att, agent alice is at chance: validation accuracy " + f"{acc:.3f}" in warned[0]["message"]
+    assert chance_warnings("t", ["a", "b"], [0.59, 0.61]) == chance_warnings("t", ["a"], [0.59])
+    assert chance_accuracy([100, 100, 100], [0, 1, 2]) == pytest.approx([2 / 3] * 3)
+    assert [w["agent"] for w in chance_warnings("t", ["a", "b"], [0.72, 0.74], [2 / 3] * 2)] == ["a"]
+    assert chance_warnings("t", ["a"], [float("nan")])           # no accuracy at all is at chance too
 
 
 def test_bad_curriculum_input_names_the_field(tmp_path):

@@ -24,6 +24,7 @@ TINY = ["task_overrides=[algo.n_envs=4, algo.n_steps=8, 'algo.actor.hidden=[16]'
         "finetune.overrides=[total_steps=64, eval.period=32, checkpoint.period=32]", "baselines=[]"]
 
 
+@pytest.mark.slow     # ~40 s; the host loop: test_host_runner.py; curricula: test_curriculum.py
 def test_football_curriculum_runs_on_the_host_loop(tmp_path):
     cfg, base = load_curriculum(CURRICULUM, TINY)
     cfg.zoo, cfg.out_dir = str(tmp_path / "zoo"), str(tmp_path / "runs")

@@ -102,6 +102,7 @@ JAXMARL_DRILL = "{id: 'jaxmarl:make', env_id: MPE_simple_v3}"
 
 
 @needs_jaxmarl
+@pytest.mark.slow     # ~50 s; the wrapping itself: test_a_jaxmarl_env_is_wrapped_into_the_contract
 def test_a_curriculum_on_jaxmarl_environments(tmp_path):
     """Sources, zoo, classifiers, Naive STC and MEDoE, all inside the compiled loop; then a target whose
     observation is larger than the drill agents' (padded) one is refused, naming both signatures."""
@@ -122,15 +123,49 @@ PZ_TARGET = "{id: 'mpe2.simple_spread_v4:parallel_env', N: 2, max_cycles: 25}"
 PZ_DRILL = "{id: 'mpe2.simple_v3:parallel_env', max_cycles: 25}"
 
 
-def test_a_pettingzoo_env_trains_on_the_host_in_a_curriculum(tmp_path):
+def test_a_pettingzoo_env_is_taken_onto_the_host_loop():
     pytest.importorskip("mpe2")
     from medoe.trainers import is_host_config
     cfg = load_config(None, [f"env={PZ_TARGET}", "total_steps=400", *TINY_MLP])
     assert is_host_config(cfg)
     env = build_env(cfg)
     assert env.agents == ("agent_0", "agent_1") and env.obs_dim == 12 and env.max_steps == 25
+
+
+@pytest.mark.slow     # ~45 s; host-loop training of a PettingZoo env: the episode_limit test below
+def test_a_pettingzoo_env_trains_on_the_host_in_a_curriculum(tmp_path):
+    pytest.importorskip("mpe2")
     record = tiny_curriculum(tmp_path / "curriculum", PZ_TARGET, PZ_DRILL)
     assert len(record["finetune"]["summary"]["per_run"]) == 2 and record["baselines"][0]["summary"]["runs"] == 1
+
+
+def test_a_pettingzoo_env_with_its_length_under_another_name_takes_env_episode_limit(tmp_path):
+    """``env.episode_limit`` is medoe's key (not passed to the callable), validated and recorded; a resumed
+    host-loop run says it is not bit-identical."""
+    from medoe.trainers import make_trainer
+    with pytest.raises(ConfigError, match=r"^env\.episode_limit: missing; byo_envs:countdown has no episode "
+                                          r"limit .*episode_limit: N"):
+        build_env(load_config(None, ["env={id: 'byo_envs:countdown'}"]))
+    for bad in ("0", "-3", "2.5", "true", "long"):
+        with pytest.raises(ConfigError, match=r"^env\.episode_limit: got .*; expected a positive integer"):
+            load_config(None, [f"env={{id: 'byo_envs:countdown', episode_limit: {bad}}}"])
+    with pytest.raises(ConfigError, match=r"^env\.episode_limit: got 5; byo_envs:chainball declares max_steps 90"):
+        build_env(load_config(None, ["env={id: 'byo_envs:chainball', episode_limit: 5}"]))
+    cfg = load_config(None, ["env={id: 'byo_envs:countdown', length: 4, episode_limit: 4}", "total_steps=64",
+                             *TINY_MLP, "algo.n_envs=2", "algo.n_steps=8", "seeds=1", "checkpoint.period=32"])
+    assert cfg.env.kwargs == {"length": 4} and cfg.env.episode_limit == 4        # the callable never gets it
+    assert to_dict(cfg.env) == {"id": "byo_envs:countdown", "length": 4, "episode_limit": 4}
+    assert build_env(load_config(None, ["env.id=byo_envs:countdown", "env.episode_limit=7"])).max_steps == 7
+    env = build_env(cfg)
+    assert env.max_steps == 4 and env.agents == ("a", "b")
+    out = tmp_path / "countdown"
+    trainer = make_trainer(cfg, out, progress="off")
+    summary = trainer.run()                         # (one compile: the host loop's resume message is below)
+    assert np.isfinite(summary["final"]["mean"])
+    assert "episode_limit: 4" in (out / "config.yaml").read_text()
+    assert load_config(out / "config.yaml").env == cfg.env
+    # what "resuming from update N" says on the host loop (a ParallelEnv cannot be restored: it is reset)
+    assert trainer.resume_note.startswith("; environments reset (") and "not bit-identical" in trainer.resume_note
 
 
 @needs_jaxmarl

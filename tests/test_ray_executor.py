@@ -92,6 +92,7 @@ def test_ray_executor_with_shards_gives_the_local_results(local_cluster, referen
     assert again["finetune"]["summary"]["per_run"] == record["finetune"]["summary"]["per_run"]
 
 
+@pytest.mark.slow     # ~45 s; a killed local run and curriculum resume: test_runner.py, test_curriculum.py
 def test_a_killed_worker_is_replaced_and_its_task_resumes(local_cluster, tmp_path):
     path = write_curriculum(tmp_path, finetune_steps=400000)
     reference_dir = tmp_path / "local"

@@ -1,6 +1,12 @@
 """The population runner: determinism, population independence, sweeps, kill-and-resume."""
 
+import json
+import re
+import signal
+import socket
+import subprocess
 import sys
+import time
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -8,10 +14,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import kill_at_first_file
+from helpers import kill_at_first_file, signal_at_first_file
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from medoe.io import read_jsonl
+from medoe.cli import main
+from medoe.io import FolderBusy, read_jsonl
 from medoe.config import ConfigError
 from medoe.runner import Trainer, load_checkpoint, load_config, map_runs, resolve_batching
 
@@ -84,10 +91,46 @@ def test_same_config_and_seed_give_identical_metrics(tmp_path):
                  marks=pytest.mark.slow)])   # the MLP variant compiles for a minute; -m slow runs it
 def test_a_run_does_not_depend_on_its_population(tmp_path, config, extra):
     alone, _ = train(tmp_path, "alone", "seed=3", "seeds=1", *extra, config=config)
-    crowd, _ = train(tmp_path, "crowd", "seed=0", "seeds=5", *extra, config=config)   # 5 runs, padded to 6
+    crowd, _ = train(tmp_path, "crowd", "seed=0", "seeds=5", *extra, config=config)   # 5 runs, padded
     assert (alone / "run-000" / "metrics.jsonl").read_bytes() == (crowd / "run-003" / "metrics.jsonl").read_bytes()
     pa, pc = params_of(alone, 0), params_of(crowd, 3)
     assert all(np.array_equal(pa[k], pc[k]) for k in pa)
+
+
+def test_a_tabular_run_does_not_depend_on_its_block_or_its_place_in_it(tmp_path):
+    # blocks of 8 (the tables' default): alone, the run is first in a block of padding copies; in 20 runs
+    # (2 devices x 2 blocks of 8) run 12 is the 5th of the second block of the first device
+    alone, _ = train(tmp_path, "alone", "seed=12", "seeds=1")
+    crowd, summary = train(tmp_path, "crowd", "seed=0", "seeds=20")
+    assert summary["machine"]["batching"] == "blocks" and summary["machine"]["block"] == 8
+    assert (alone / "run-000" / "metrics.jsonl").read_bytes() == (crowd / "run-012" / "metrics.jsonl").read_bytes()
+    pa, pc = params_of(alone, 0), params_of(crowd, 12)
+    assert all(np.array_equal(pa[k], pc[k]) for k in pa)
+
+
+def test_map_runs_blocks_compute_a_run_alike_at_every_place_of_a_block():
+    # odd sizes, reductions, transcendentals: a run's numbers must not depend on which lane of its block it
+    # fills, nor on which block it is in, nor on the other runs of its block
+    mesh = Mesh(np.array(jax.devices()[:1]), ("pop",))
+
+    def one(x, w):
+        h = jnp.tanh(x @ w)
+        logp = jax.nn.log_softmax(h * 3.0, axis=-1)
+        return {"y": logp, "s": jnp.sum(jnp.exp(logp) * h) + jnp.log1p(jnp.mean(x ** 2))}
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(12, 7, 5)).astype(np.float32)
+    w = rng.normal(size=(12, 5, 3)).astype(np.float32)
+    n = jnp.array([12], np.int32)
+    blocks = jax.jit(map_runs(one, "blocks", mesh, (0, 0), block=4))
+    every = blocks(x, w, n)
+    for place in range(4):
+        for i in range(12):           # run i moved to each lane of the first block, among other runs
+            order = np.roll(np.arange(12), place - i)
+            moved = blocks(x[order], w[order], n)
+            assert all(np.array_equal(moved[k][place], every[k][i]) for k in every)
+    skipped = blocks(x, w, jnp.array([5], np.int32))      # 5 real runs: two blocks; the third is untouched
+    assert all(np.array_equal(skipped[k][:8], every[k][:8]) for k in every)
+    assert not np.any(skipped["y"][8:])
 
 
 def test_map_runs_loop_computes_every_real_run_alone_and_leaves_padding_untouched():
@@ -111,20 +154,35 @@ def test_map_runs_loop_computes_every_real_run_alone_and_leaves_padding_untouche
     assert np.array_equal(skipped["y"][:3], looped["y"][:3]) and not np.any(skipped["y"][3])   # padding: zeros
 
 
-def test_batching_is_validated_and_auto_picks_loop_for_networks_on_a_cpu():
+def test_batching_is_validated_and_auto_picks_loop_for_networks_and_blocks_for_tables_on_a_cpu():
     with pytest.raises(ConfigError, match="batching"):
         small("batching=scan")
     cfg = small("algo.actor.kind=mlp")
     assert resolve_batching(cfg, SimpleNamespace(matmul_free=False), "cpu") == "loop"
-    assert resolve_batching(cfg, SimpleNamespace(matmul_free=True), "cpu") == "vmap"
+    assert resolve_batching(cfg, SimpleNamespace(matmul_free=True), "cpu") == "blocks"
     assert resolve_batching(cfg, SimpleNamespace(matmul_free=False), "gpu") == "vmap"
     assert resolve_batching(small("batching=vmap"), SimpleNamespace(matmul_free=False), "cpu") == "vmap"
 
 
-def test_sweep_gives_each_run_its_hyperparameters(tmp_path):
-    out, summary = train(tmp_path, "sweep", "seeds=2", "sweep={algo.lr_actor: [0.01, 0.05]}")
+def test_sweep_gives_each_run_its_hyperparameters(tmp_path, capsys):
+    out, summary = train(tmp_path, "sweep", "seeds=2", "sweep={algo.lr_actor: [0.01, 0.05]}", "log.progress=lines")
     assert [r["hyper"] for r in summary["per_run"]] == [{"lr_actor": 0.01}] * 2 + [{"lr_actor": 0.05}] * 2
     assert [r["seed"] for r in summary["per_run"]] == [0, 1, 0, 1]
+    import json
+    from medoe.stats import mean_ci95
+    finals = [r["eval/normalised_return"] for r in summary["per_run"]]
+    points = summary["per_point"]                   # a row per sweep point; "final" still pools them
+    assert [(p["hyper"], p["runs"], p["names"], p["seeds"]) for p in points] == [
+        ({"lr_actor": 0.01}, 2, ["run-000", "run-001"], [0, 1]),
+        ({"lr_actor": 0.05}, 2, ["run-002", "run-003"], [0, 1])]
+    for p, vals in zip(points, (finals[:2], finals[2:])):
+        m, ci = mean_ci95(vals)
+        assert p["mean"] == pytest.approx(float(m)) and p["ci95"] == pytest.approx(float(ci))
+    assert summary["final"]["mean"] == pytest.approx(float(np.mean(finals)))
+    assert json.loads((out / "summary.json").read_text())["per_point"] == points
+    last = capsys.readouterr().err.strip().splitlines()[-1]          # the console's line: a row per point
+    assert last.endswith(f"normalised return lr_actor=0.01: {points[0]['mean']:.3f} ± {points[0]['ci95']:.3f}; "
+                         f"lr_actor=0.05: {points[1]['mean']:.3f} ± {points[1]['ci95']:.3f}"), last
     single, _ = train(tmp_path, "single", "seeds=1", "seed=1", "algo.lr_actor=0.05")
     assert (out / "run-003" / "metrics.jsonl").read_bytes() == (single / "run-000" / "metrics.jsonl").read_bytes()
 
@@ -159,11 +217,104 @@ def test_killed_run_resumes_to_the_same_result(tmp_path):
     assert all(np.array_equal(fa[k], fb[k]) for k in fa)      # keys, optimiser and environments too
 
 
+def test_sigterm_saves_a_checkpoint_and_resume_ends_where_an_uninterrupted_run_does(tmp_path):
+    # what SLURM and Kubernetes send before a kill: treated as Ctrl-C (checkpoint at the next chunk, exit 130)
+    overrides = ["seeds=2", "total_steps=32000", "eval.period=8000", "eval.episodes=10", "checkpoint.period=8000",
+                 "log.tensorboard=false"]
+    out, log = tmp_path / "term", tmp_path / "term.log"
+    cmd = [sys.executable, "-m", "medoe.cli", "train", str(ROOT / "configs/chainball/ippo.yaml"), *overrides,
+           "log.progress=lines", "--out", str(out)]
+    code = signal_at_first_file(cmd, out, "checkpoints/update-*.npz", signal.SIGTERM, log, timeout=240)
+    text = log.read_text()
+    stopped = re.search(r"interrupted: checkpoint saved at update ([\d,]+)", text)
+    assert code == 130 and stopped and "SIGTERM: stopping at the next chunk boundary" in text, text
+    update = int(stopped.group(1).replace(",", ""))
+    assert (out / "checkpoints" / f"update-{update:09d}.npz").is_file()       # the stop point's checkpoint
+    assert not (out / "summary.json").exists() and not (out / ".lock").exists()
+
+    ref = tmp_path / "ref"
+    Trainer(load_config(ROOT / "configs/chainball/ippo.yaml", [*overrides, "log.progress=off"]), ref).run()
+    assert main(["train", "--resume", str(out), "--progress", "off"]) == 0
+    assert _metrics(out, 2) == _metrics(ref, 2)
+
+
+def _lock_of(pid: int) -> str:
+    """A run folder's lock as another medoe process on this host writes it."""
+    return json.dumps({"host": socket.gethostname(), "pid": pid, "started": time.time(), "what": "run folder",
+                       "token": "theirs"})
+
+
+def test_a_second_writer_of_a_run_folder_is_refused_naming_the_holder(tmp_path, capsys):
+    out = tmp_path / "busy"
+    early = Trainer(small("seeds=1"), out)                          # set up before the other writer started
+    holder = subprocess.Popen(["sleep", "120"])                   # a live process of this host holds the folder
+    try:
+        out.mkdir()
+        (out / ".lock").write_text(_lock_of(holder.pid))
+        line = (f"run folder {out} is in use by another medoe process (host {socket.gethostname()}, pid "
+                f"{holder.pid}, since ")
+        assert main(["train", str(ROOT / "configs/chainball/ippo.yaml"), *SMALL, "--out", str(out)]) == 2
+        errors = [e for e in capsys.readouterr().err.splitlines() if e.startswith("medoe:")]
+        assert len(errors) == 1 and errors[0].startswith(f"medoe: error: {line}") and str(out / ".lock") in errors[0]
+        with pytest.raises(FolderBusy, match=re.escape(line)):
+            Trainer(small(), out, resume=True)                      # refused before compiling
+        with pytest.raises(FolderBusy, match=re.escape(line)):
+            early.run()
+    finally:
+        holder.kill()
+        holder.wait()
+    assert [p.name for p in out.iterdir()] == [".lock"]            # nothing written, the holder's lock kept
+    assert json.loads((out / ".lock").read_text())["token"] == "theirs"
+
+
+def test_a_lock_left_by_a_dead_process_on_this_host_is_taken_over(tmp_path, capsys):
+    out = tmp_path / "stale"
+    out.mkdir()
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])      # killed -9 while it held the folder, say
+    dead.wait()
+    (out / ".lock").write_text(_lock_of(dead.pid))
+    summary = Trainer(small("seeds=1"), out).run()
+    assert summary["runs"] == 1 and (out / "summary.json").is_file()
+    assert (f"medoe: run folder {out}: taking over the lock left by pid {dead.pid} on {socket.gethostname()} "
+            f"(that process is gone)") in capsys.readouterr().err
+    assert not (out / ".lock").exists()                            # released when the run ended
+
+
 def test_resume_of_a_finished_run_changes_nothing(tmp_path):
     out, _ = train(tmp_path, "done")
     before = _metrics(out, 1)
     Trainer(load_config(out / "config.yaml"), out, resume=True, progress="off").run()
     assert _metrics(out, 1) == before
+
+
+def _npz_quoting_its_bytes(path):
+    """A damaged checkpoint whose member's header length field is off: numpy then quotes ~9 KB of raw bytes."""
+    import io
+    buf = io.BytesIO()
+    np.savez(buf, big=np.zeros(100_000, np.float32))
+    data = bytearray(buf.getvalue())
+    i = data.find(b"\x93NUMPY")
+    data[i + 8:i + 10] = (9000).to_bytes(2, "little")
+    path.write_bytes(bytes(data))
+
+
+def test_unreadable_checkpoints_are_named_in_one_short_line_each(tmp_path, capsys):
+    out, _ = train(tmp_path, "x", "total_steps=640", "eval.period=320", "checkpoint.period=320")
+    first, last = sorted((out / "checkpoints").glob("update-*.npz"))
+    _npz_quoting_its_bytes(last)
+    first.write_bytes(first.read_bytes()[:100])                  # torn
+    capsys.readouterr()
+    Trainer(load_config(out / "config.yaml"), out, resume=True, progress="lines").run()
+    captured = capsys.readouterr()
+    lines = (captured.out + captured.err).splitlines()
+    skipped = [ln for ln in lines if ln.startswith("skipping unreadable checkpoint")]
+    assert len(skipped) == 2 and all(len(ln) < 320 for ln in skipped), skipped
+    assert str(last) in skipped[0] and "ValueError: Cannot parse header" in skipped[0]
+    assert str(first) in skipped[1] and "BadZipFile" in skipped[1]
+    said = [ln for ln in lines if ln.startswith("resume:")]
+    assert said == [f"resume: none of {out}'s 2 checkpoint(s) is readable ({last.name}, {first.name}); "
+                    f"starting from step 0"]
+    assert (out / "summary.json").is_file()
 
 
 def test_resume_refuses_a_different_config(tmp_path):

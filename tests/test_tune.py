@@ -120,3 +120,15 @@ def test_a_tiny_search_runs_end_to_end_and_its_winner_is_the_best_reevaluated(tm
 def test_the_papers_searches_are_shipped_with_their_sample_counts(name, points):
     from medoe.runner import sweep_points
     assert len(sweep_points(load_config(ROOT / "configs" / name))) == points
+
+
+def test_a_tune_folder_in_use_is_refused(tmp_path):
+    import os
+    import socket
+    from medoe.io import FolderBusy, folder_lock
+    out = tmp_path / "tune"
+    with folder_lock(out, "tune folder"):                          # another search writes it
+        with pytest.raises(FolderBusy, match=f"tune folder {out} is in use by another medoe process \\(host "
+                                             f"{socket.gethostname()}, pid {os.getpid()}, since "):
+            tune(ATT, ["sweep={algo.lr_actor: [0.1, 0.2]}", "total_steps=400"], out=out, progress="off")
+    assert [p.name for p in out.iterdir()] == []                   # nothing written; the lock released

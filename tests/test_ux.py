@@ -54,3 +54,53 @@ def test_ctrl_c_saves_a_checkpoint_and_resume_ends_where_an_uninterrupted_run_do
     resumed = Trainer(cfg, tmp_path / "cut", resume=True, progress="off").run()
     assert [r["eval/normalised_return"] for r in resumed["per_run"]] == \
         [r["eval/normalised_return"] for r in whole["per_run"]]
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o027], ids=["umask-022", "umask-027"])
+def test_written_files_honour_the_umask(tmp_path, umask):
+    # a zoo or results folder on a shared file system is readable as the user's umask says (not 0600)
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+    from medoe import zoo as zoo_lib
+    from medoe.io import save_figure, save_pytree, write_json, write_text
+    previous = os.umask(umask)
+    try:
+        write_text(tmp_path / "config.yaml", "name: x\n")
+        write_json(tmp_path / "summary.json", {"runs": 1})
+        save_pytree(tmp_path / "checkpoints" / "update-000000001.npz", {"w": np.zeros(3)})
+        fig, _ = plt.subplots()
+        save_figure(fig, tmp_path / "curves.png")
+        entry = zoo_lib.save_entry(tmp_path / "zoo", "task", "team", {"alice.safetensors": b"weights"},
+                                   {"kind": "team"})
+    finally:
+        os.umask(previous)
+    files = [tmp_path / "config.yaml", tmp_path / "summary.json", tmp_path / "checkpoints" / "update-000000001.npz",
+             tmp_path / "curves.png", entry / "alice.safetensors", entry / "team.json"]
+    assert {f.name: oct(f.stat().st_mode & 0o777) for f in files} == {f.name: oct(0o666 & ~umask) for f in files}
+    assert oct(entry.stat().st_mode & 0o777) == oct(0o777 & ~umask)
+    assert not [p for p in tmp_path.rglob("*.tmp")]            # no temporary file left behind
+
+
+@pytest.mark.parametrize("command", ["tune", "curriculum"])
+def test_sigterm_between_trainings_stops_tune_and_curricula_as_ctrl_c_does(monkeypatch, capsys, command):
+    # inside a training StopRequest checkpoints first (test_runner's SIGTERM test); elsewhere it unwinds
+    import time
+    import medoe.curriculum
+    import medoe.tune
+
+    def terminated(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(10)
+        raise AssertionError("SIGTERM did not stop the command")
+    before = signal.getsignal(signal.SIGTERM)
+    if command == "tune":
+        monkeypatch.setattr(medoe.tune, "tune", terminated)
+        argv = ["tune", str(ROOT / "configs/chainball/tune-att.yaml")]
+    else:
+        monkeypatch.setattr(medoe.curriculum.Curriculum, "run", terminated)
+        argv = ["curriculum", "run", str(ROOT / "configs/chainball/curriculum.yaml")]
+    assert main(argv) == 130
+    assert "medoe: interrupted; finished work is kept: run the same command again" in capsys.readouterr().err
+    assert signal.getsignal(signal.SIGTERM) == before                 # the handler is main()'s only

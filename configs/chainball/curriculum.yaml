@@ -22,3 +22,20 @@ baselines:
   - {name: ippo, task: ippo.yaml, seeds: 16}
   - {name: mappo, task: mappo.yaml, seeds: 16}
   - {name: qmix, task: qmix.yaml, seeds: 16}
+
+# budget=quick (`medoe curriculum run configs/chainball/curriculum.yaml budget=quick`, `medoe reproduce chainball
+# --budget quick`, `medoe bench chainball-curriculum --quick`): the study on a 2-core laptop CPU in about a
+# minute: 2 teams per drill (2 x 2 = 4 target teams), 1 fine-tuning seed of 200k steps per arm and team,
+# IPPO, MAPPO and QMIX from scratch with 4 seeds of 200k steps.
+budgets:
+  quick:
+    sources.0.seeds: 2
+    sources.1.seeds: 2
+    finetune.seeds: 1
+    finetune.overrides: [total_steps=200000]
+    baselines.0.seeds: 4
+    baselines.0.overrides: [total_steps=200000]
+    baselines.1.seeds: 4
+    baselines.1.overrides: [total_steps=200000]
+    baselines.2.seeds: 4
+    baselines.2.overrides: [total_steps=200000]

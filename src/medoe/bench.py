@@ -187,11 +187,7 @@ def chainball_curriculum(out: str | None = None, quick: bool = False, ablation: 
     MEDoE (48 runs each), IPPO, MAPPO and QMIX from scratch (16 each). With ``table_seeds``, once per table seed
     (``chainball_study``: per seed and pooled, with exact returns at a common temperature)."""
     from .curriculum import ABLATION_CELLS
-    overrides = list(overrides)
-    if quick:
-        overrides += ["sources.0.seeds=2", "sources.1.seeds=2", "finetune.seeds=1",
-                      "finetune.overrides=[total_steps=200000]"]
-        overrides += [f"baselines.{i}.{k}" for i in range(3) for k in ("seeds=4", "overrides=[total_steps=200000]")]
+    overrides = ["budget=quick", *overrides] if quick else list(overrides)    # the file's budgets: quick
     if ablation:   # the paper's ablation: 8 cells x 16 pairings x 1 seed
         overrides += [f"finetune.arms=[naive,bp,{','.join(ABLATION_CELLS)}]", "finetune.seeds=1"]
     if table_seeds:
@@ -444,12 +440,12 @@ def study_markdown(result: dict, title: str, level: float) -> str:
 #: ``medoe bench overcooked-curriculum``: the paper's Overcooked budgets (zoo 3M, fine-tuning 10M, from scratch
 #: 30M) divided by ``scale``; QMIX from scratch is left out here (``medoe bench qmix --env overcooked``).
 def overcooked_overrides(quick: bool = False, scale: int = 30) -> list[str]:
-    """The curriculum overrides of ``medoe bench overcooked-curriculum`` (see ``overcooked_curriculum``)."""
+    """The curriculum overrides of ``medoe bench overcooked-curriculum`` (see ``overcooked_curriculum``);
+    ``quick``: the curriculum file's ``budgets: quick``."""
     if quick:
-        zoo, ft, scratch, seeds = (1_000_000, 300_000), 300_000, 1_600_000, {"sources": 2, "scratch": 2}
-    else:
-        zoo, ft, scratch = (3_000_000 // scale,) * 2, 10_000_000 // scale, 30_000_000 // scale
-        seeds = {"sources": 4, "scratch": 16}
+        return ["budget=quick"]
+    zoo, ft, scratch = (3_000_000 // scale,) * 2, 10_000_000 // scale, 30_000_000 // scale
+    seeds = {"sources": 4, "scratch": 16}
 
     def periods(total):
         return [f"total_steps={total}", f"eval.period={max(total // 20, 512)}", f"checkpoint.period={total // 4}"]

@@ -5,7 +5,7 @@
     medoe config show CONFIG [KEY=VALUE ...]            print the fully resolved config
     medoe env list                                      environment ids
     medoe env describe NAME [KEY=VALUE ...]             agents, spaces, optimum and worst case
-    medoe curriculum run FILE [KEY=VALUE ...]           sources -> zoo -> DoE -> fine-tune arms -> baselines
+    medoe curriculum run FILE [KEY=VALUE ...] [--plan]  sources -> zoo -> DoE -> fine-tune arms -> baselines
     medoe zoo ls | show TEAM | verify [TEAM] | rm TEAM   the agent zoo (--zoo DIR, default ./zoo)
     medoe doe show TEAM                                  D(o) per state and agent of a target team's classifiers
     medoe forgetting RUN_DIR ... [--env KEY=VALUE ...]  fine-tuned agents back in their source tasks (Figure 4)
@@ -69,6 +69,12 @@ def cmd_train(args) -> int:
               else f"{final['mean']:.3f} (one run: no confidence interval)")
     print(f"\n{summary['runs']} run(s) of {summary['algo']} on {summary['env']}, "
           f"{summary['steps_per_run']:,} steps each: final {label} {spread}")
+    from .runner import point_label
+    if summary.get("per_point"):                     # a sweep: that pools its points; each point's own row
+        print(f"per sweep point ({len(summary['per_point'])} points; summary.json per_point):")
+    for point in summary.get("per_point", []):
+        print(f"  {point_label(point['hyper'])}: {point['mean']:.3f} ± {point['ci95']:.3f} "
+              f"({point['runs']} run(s): {', '.join(point['names'])})")
     if rate:
         print(f"{rate:,.0f} env-steps/s in total (compile {summary['timing']['compile_s']:.1f}s)")
     import importlib.util
@@ -144,6 +150,10 @@ def cmd_curriculum_run(args) -> int:
         cfg.executor.kind = args.executor
     if args.address:
         cfg.executor.address = args.address
+    if args.plan:
+        from .reproduce import print_plan
+        print_plan([(cfg.name, cfg, base, False)], estimate=args.estimate)
+        return 0
     record = Curriculum(cfg, base, progress=args.progress).run()
     print(f"\ncurriculum {cfg.name}: results in {cfg.out_dir}/{cfg.name}/ (curriculum.json)")
     print(f"{'arm':14s} {'runs':>5s} {'final (95% CI)':>18s} {'steps to 0.9':>14s}")
@@ -316,7 +326,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("train", help="train a population of runs", description=(
         "Train every (sweep point, seed) run of CONFIG together. Overrides are dotted KEY=VALUE pairs, "
-        "e.g. algo.lr_actor=0.01 seeds=16. Results go to out_dir/name/<date-time> unless --out is given."))
+        "e.g. algo.lr_actor=0.01 seeds=16, before or after the options. Results go to out_dir/name/<date-time> "
+        "unless --out is given."))
     p.add_argument("items", nargs="*", metavar="CONFIG [KEY=VALUE ...]", help="config file, then overrides")
     p.add_argument("--out", help="output directory (default: out_dir/name/<date-time>)")
     p.add_argument("--resume", metavar="RUN_DIR", help="continue the run in RUN_DIR from its last checkpoint")
@@ -353,6 +364,10 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--out-dir", help="results folder (default: the file's out_dir:, ./runs)")
     _executor_args(q, "the file's executor.kind, local")
     q.add_argument("--progress", choices=["auto", "bar", "lines", "off"])
+    q.add_argument("--plan", action="store_true", help="print the stages, runs, env steps and estimated time "
+                   "(stages already done: skipped), then stop")
+    q.add_argument("--no-estimate", dest="estimate", action="store_false",
+                   help="--plan without the calibration (which takes up to MEDOE_CALIBRATION_S, 30 s)")
     q.set_defaults(func=cmd_curriculum_run)
 
     p = sub.add_parser("zoo", help="list, show, verify and remove zoo teams", description="The agent zoo.")
@@ -410,14 +425,17 @@ def build_parser() -> argparse.ArgumentParser:
         "Runs, from the shipped files, the curriculum (sources, classifiers, every arm over every pairing and "
         "seed, the from-scratch baselines), the ablation grid (8 cells), the forgetting study (overcooked) and "
         "the report (with Table 1 on chainball) into --out. Resumable: finished stages are skipped. --budget "
-        "quick: a preset for a 2-core laptop CPU; paper: the files as written; another NAME: a budgets: entry."))
+        "paper: the files as written; another NAME: a budgets: entry of configs/ENV/curriculum.yaml (each has "
+        "quick, a preset for a 2-core laptop CPU)."))
     p.add_argument("env", choices=["chainball", "overcooked", "football"])
-    p.add_argument("--budget", default="paper", help="paper (default), quick, or a budgets: name of the curriculum")
+    p.add_argument("--budget", default="paper", help="paper (default), or a budgets: name of the curriculum file "
+                   "(quick in every shipped one); checked before any work")
     _out_and_progress(p, "output folder (default reproduce/ENV-BUDGET)")
-    p.add_argument("--plan", action="store_true", help="print the work and its estimated time, then stop")
+    p.add_argument("--plan", action="store_true", help="print the work and its estimated time (stages already "
+                   "done: skipped), then stop")
     _executor_args(p, "local")
     p.add_argument("--no-estimate", dest="estimate", action="store_false",
-                   help="skip the start's calibration (a few seconds to minutes; kept for reruns)")
+                   help="skip the start's calibration (at most about MEDOE_CALIBRATION_S, 30 s; kept for reruns)")
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("report", help="figures, tables and the claims ledger from results on disk", description=(
@@ -486,14 +504,90 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _leaf(parser: argparse.ArgumentParser, args) -> tuple[argparse.ArgumentParser, str]:
+    """The (sub)parser of the command ``args`` names, and that command's words (e.g. ``curriculum run``)."""
+    words = []
+    while True:
+        sub = next((a for a in parser._actions if isinstance(a, argparse._SubParsersAction)), None)
+        name = getattr(args, sub.dest, None) if sub is not None else None
+        if name is None:
+            return parser, " ".join(words)
+        words.append(name)
+        parser = sub.choices[name]
+
+
+def _parse(parser: argparse.ArgumentParser, argv: list[str] | None):
+    """Parse ``argv``; KEY=VALUE overrides may come before, between and after a subcommand's options
+    (argparse fills a positional list once, from the first run of positionals: the rest come back unparsed and
+    join it here). An unknown option, or an extra word that is not KEY=VALUE, is refused in one line."""
+    args, extra = parser.parse_known_args(argv)
+    if not extra:
+        return args
+    leaf, command = _leaf(parser, args)
+    options = sorted({o for a in leaf._actions for o in a.option_strings if o.startswith("--") and o != "--help"})
+    lists = [a for a in leaf._actions if not a.option_strings and a.nargs in ("*", "+")]
+    kv = next((a for a in lists if "KEY=VALUE" in str(a.metavar or "")), None)      # overrides (CONFIG first)
+    plain = next((a for a in lists if a is not kv), None)                           # e.g. forgetting's RUN_DIRs
+    for word in extra:
+        if word.startswith("-"):
+            raise ConfigError(f"{command}: unknown option {word.split('=', 1)[0]!r}; its options: "
+                              f"{', '.join(options) or '(none)'}" + (", and KEY=VALUE overrides" if kv else ""))
+    items = getattr(args, kv.dest) if kv else None
+    for word in extra:
+        if items is not None and "=" in word:
+            items.append(word)
+        elif items is not None and not items and str(kv.metavar).startswith("CONFIG"):
+            items.append(word)                   # the config file itself, after the options
+        elif plain is not None and "=" not in word:
+            getattr(args, plain.dest).append(word)
+        elif items is None:
+            key, _, value = word.partition("=")
+            hint = f" (did you mean --{key} {value}?)" if f"--{key}" in options else ""
+            raise ConfigError(f"{command}: takes no KEY=VALUE overrides (got {word!r}){hint}; its options: "
+                              f"{', '.join(options) or '(none)'}")
+        else:
+            raise ConfigError(f"{command}: unexpected argument {word!r}; expected KEY=VALUE overrides "
+                              f"(e.g. seeds=4)")
+    return args
+
+
+def _refuse_files_as_folders(args) -> None:
+    """--out / --out-dir naming an existing file (or a path inside one) is refused before any work starts."""
+    for flag in ("out", "out_dir"):
+        value = getattr(args, flag, None)
+        if not value:
+            continue
+        path = Path(value)
+        for part in (path, *path.parents):
+            if part.exists():
+                if not part.is_dir():
+                    what = "an existing file" if part == path else f"{part} is a file"
+                    raise ConfigError(f"--{flag.replace('_', '-')} {value}: {what}, not a folder; expected a folder "
+                                      f"(a new one, or one medoe wrote)")
+                break
+
+
+def _sigterm_as_ctrl_c():
+    """SIGTERM (what SLURM and Kubernetes send before a kill) acts as Ctrl-C: training stops at its next
+    consistent point with a checkpoint (``runner.StopRequest``), elsewhere a KeyboardInterrupt unwinds (no
+    half-written file or stale lock). Returns the previous handler (None: nothing installed)."""
+    import signal
+    import threading
+    if threading.current_thread() is not threading.main_thread():
+        return None
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    return signal.SIG_DFL if previous is None else previous
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args, extra = parser.parse_known_args(argv)
-    if extra:      # bench's KEY=VALUE overrides may follow its options
-        if getattr(args, "command", None) != "bench" or any("=" not in e or e.startswith("-") for e in extra):
-            parser.parse_args(argv)          # reports the unrecognised arguments and exits
-        args.overrides = [*args.overrides, *extra]
+    previous_sigterm = _sigterm_as_ctrl_c()
     try:
+        args = _parse(parser, argv)
+        _refuse_files_as_folders(args)
         return args.func(args)
     except ConfigError as err:
         print(f"medoe: error: {err}", file=sys.stderr)
@@ -505,8 +599,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"medoe: zoo error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("medoe: interrupted; continue with --resume RUN_DIR", file=sys.stderr)
+        print("medoe: interrupted; finished work is kept: run the same command again to continue (a run: medoe "
+              "train --resume RUN_DIR)", file=sys.stderr)
         return 130
+    finally:
+        if previous_sigterm is not None:
+            import signal
+            signal.signal(signal.SIGTERM, previous_sigterm)
 
 
 if __name__ == "__main__":

@@ -1,8 +1,8 @@
 """How long a population will take on this machine, from a short calibration.
 
 ``calibrate(cfg, runs)`` builds the population's trainer (``runs`` runs of ``cfg`` from fresh networks),
-times two updates and one evaluation with at most 8 episodes, and keeps the compile time. ``estimate(cfg,
-runs)`` turns that into seconds for the whole budget::
+times two updates and an evaluation with at most 32 episodes (scaled to the config's; a second one when the
+first took 0.5 to 5 s, so that its compile counts once), and keeps the compile time. ``estimate(cfg, runs)`` turns that into seconds for the whole budget::
 
     compile + updates x (seconds per update) + evaluations x (seconds per evaluation)
 
@@ -10,6 +10,14 @@ Calibrations are kept in ``~/.cache/medoe/calibration.json`` (beside the compila
 ``MEDOE_CACHE_DIR`` set, in that folder), keyed by the machine (host name, CPU count, JAX backend) and by everything of
 the config that decides the speed (environment, algorithm, population size), not by the budget: a rerun, or a
 second curriculum with the same stages at another budget, costs nothing to estimate.
+
+A plan of many populations is estimated by ``Estimator`` under one calibration budget (``MEDOE_CALIBRATION_S``,
+default 30 s; each calibration is mostly the trainer's compile, tens of seconds on a 2-core CPU): one population
+per (environment, algorithm) first, the heaviest first, then the rest while time is left; a population left
+uncalibrated is extrapolated from a calibrated one of the same algorithm (same environment if there is one;
+times per update and per evaluation scaled to the runs, ``scales``), or left unestimated, and the plan says which.
+Host-stepped populations (VMAS football), whose updates cost seconds per run, are timed at one run per CPU and
+scaled by ``HOST_EXPONENTS`` (measured: one simulator batch costs less per environment the larger it is).
 
 Fine-tuning populations are calibrated as the same population from scratch: the behaviour prior and the DoE
 classifiers are left out (they add one forward pass of a frozen actor and of a classifier per sample), so
@@ -31,7 +39,11 @@ from .config import config_hash, to_dict
 from .io import write_json
 from .runner import TrainConfig
 
-EVAL_EPISODES = 8          # episodes of the calibration's evaluation (scaled to the config's)
+EVAL_EPISODES = 32         # at most this many episodes in the calibration's evaluation (scaled to the
+                           # config's): evaluation episodes run side by side, so fewer would mostly
+                           # time the per-step overhead and, scaled, overstate the evaluation
+CALIBRATION_S = 30.0       # a plan's calibration budget (MEDOE_CALIBRATION_S)
+CALIBRATION_VERSION = 4    # in the cache key: entries measured another way are not reused
 
 
 def _cache_file() -> Path | None:
@@ -49,14 +61,36 @@ def _machine() -> str:
 def speed_key(cfg: TrainConfig, runs: int) -> str:
     """What decides a population's speed: its environment, algorithm, evaluation protocol, device, size."""
     parts = {"env": to_dict(cfg.env), "algo": to_dict(cfg.algo), "device": cfg.device, "runs": runs,
-             "greedy": cfg.eval.greedy, "obs_pad_to": cfg.obs_pad_to, "batching": cfg.batching,
-             "machine": _machine()}
+             "greedy": cfg.eval.greedy, "obs_pad_to": cfg.obs_pad_to, "batching": cfg.batching, "block_size": cfg.block_size,
+             "machine": _machine(), "calibration": CALIBRATION_VERSION}
     return config_hash(parts)[:16]
 
 
+def _kin(cfg: TrainConfig) -> dict:
+    """What an extrapolation may borrow from: the machine and algorithm; ``env`` for the closer match."""
+    return {"machine": _machine(), "algo": cfg.algo.name, "device": cfg.device, "env": cfg.env.id}
+
+
+def calibration_budget() -> float:
+    """Seconds a plan may spend calibrating: ``MEDOE_CALIBRATION_S`` (default 30; 0: only cached timings)."""
+    from .config import ConfigError
+    raw = os.environ.get("MEDOE_CALIBRATION_S", "")
+    if not raw:
+        return CALIBRATION_S
+    try:
+        value = float(raw)
+    except ValueError:
+        value = -1.0
+    if not value >= 0:
+        raise ConfigError(f"MEDOE_CALIBRATION_S: got {raw!r}; expected seconds, a number >= 0 (default "
+                          f"{CALIBRATION_S:g})")
+    return value
+
+
 def calibrate(cfg: TrainConfig, runs: int) -> dict:
-    """Seconds: ``compile`` (the trainer's build plus the first update's extra), ``update`` (one update of the
-    whole population), ``eval`` (one evaluation of ``cfg.eval.episodes`` episodes); ``steps_per_update``."""
+    """Seconds: ``compile`` (the trainer's build plus the first update's and evaluation's extra), ``update``
+    (one update of the whole population), ``eval`` (one evaluation of ``cfg.eval.episodes`` episodes);
+    ``steps_per_update``."""
     import jax
 
     from .trainers import make_trainer
@@ -77,40 +111,169 @@ def calibrate(cfg: TrainConfig, runs: int) -> dict:
         states, first = one_update(states)
         states, second = one_update(states)
         roots = trainer._place(trainer._eval_roots)
-        t = time.perf_counter()
-        trainer._evaluate(states, hp, roots, 0)
-        evaluation = (time.perf_counter() - t) * cfg.eval.episodes / episodes
+
+        def one_evaluation():
+            t = time.perf_counter()
+            trainer._evaluate(states, hp, roots, 0)
+            return time.perf_counter() - t
+        first_eval = second_eval = one_evaluation()
+        if 0.5 < first_eval < 5.0:   # its compile counted once; a long one (a host loop's 1,024 steps) is mostly
+            second_eval = min(one_evaluation(), first_eval)         # stepping, and a second would double it
+        evaluation = second_eval * cfg.eval.episodes / episodes
         spu = trainer.steps_per_update
-    return {"compile": build + max(first - second, 0.0), "update": second, "eval": evaluation,
-            "steps_per_update": spu}
+    return {"compile": build + max(first - second, 0.0) + first_eval - second_eval, "update": second,
+            "eval": evaluation, "steps_per_update": spu}
+
+
+def _read_cache() -> dict:
+    path = _cache_file()
+    if path is not None and path.exists():
+        try:
+            cache = json.loads(path.read_text())
+            return cache if isinstance(cache, dict) else {}
+        except (OSError, ValueError):
+            return {}
+    return {}
+
+
+def _write_cache(cache: dict) -> None:
+    path = _cache_file()
+    if path is not None:
+        try:
+            write_json(path, cache)
+        except OSError:
+            pass
+
+
+def _measure(cfg: TrainConfig, runs: int) -> dict:
+    """``calibrate`` with what the cache keeps beside it (when, the load, what it can stand in for)."""
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
+    t = time.perf_counter()
+    c = calibrate(cfg, runs)
+    return {**c, "measured": time.strftime("%Y-%m-%d %H:%M"), "wall": time.perf_counter() - t, "load": load,
+            "cpus": os.cpu_count(), "runs": runs, "kin": _kin(cfg)}
 
 
 def calibration(cfg: TrainConfig, runs: int) -> dict:
     """``calibrate``'s result for this machine, from the cache when there."""
-    path, key = _cache_file(), speed_key(cfg, runs)
-    cache = {}
-    if path is not None and path.exists():
-        try:
-            cache = json.loads(path.read_text())
-        except (OSError, ValueError):
-            cache = {}
+    cache, key = _read_cache(), speed_key(cfg, runs)
     if key not in cache:
-        cache[key] = {**calibrate(cfg, runs), "measured": time.strftime("%Y-%m-%d %H:%M")}
-        if path is not None:
-            try:
-                write_json(path, cache)
-            except OSError:
-                pass
+        cache[key] = _measure(cfg, runs)
+        _write_cache(cache)
     return cache[key]
+
+
+#: Host-stepped populations (VMAS football): how update and evaluation times grow with the runs, as
+#: (runs / timed runs) ** exponent. One simulator steps every run's environments in one batch, which costs less
+#: per environment the more there are: on the idle 2-core machine 12 target runs trained at 17.0k env-steps/s
+#: with 36 s per evaluation, 2 runs at 10.0k with 24 s (benchmarks/README.md, football quick): 0.7 and 0.25.
+HOST_EXPONENTS = (0.7, 0.25)
+
+
+def scales(cfg: TrainConfig, runs: int, timed: int, cpus: int) -> tuple[float, float]:
+    """Factors on a calibration of ``timed`` runs' update and evaluation times for ``runs`` runs of ``cfg``:
+    host-stepped loops by ``HOST_EXPONENTS``; JAX-native ones in proportion to the runs beyond one per CPU
+    (each core trains its share of the runs one after another)."""
+    from .trainers import is_host_config
+    if is_host_config(cfg):
+        return tuple((runs / timed) ** e for e in HOST_EXPONENTS)
+    s = max(runs, cpus) / max(timed, cpus)
+    return s, s
+
+
+def seconds(c: dict, cfg: TrainConfig, scale: tuple[float, float] = (1.0, 1.0)) -> float:
+    """Seconds of ``cfg``'s whole budget from calibration ``c``; ``scale``: the update and evaluation times'
+    factors (an extrapolation to another population size, ``scales``)."""
+    updates = math.ceil(cfg.total_steps / c["steps_per_update"])
+    every = updates if not cfg.eval.period else max(1, math.ceil(cfg.eval.period / c["steps_per_update"]))
+    evaluations = math.ceil(updates / every) + int(cfg.eval.at_start)
+    return c["compile"] + scale[0] * updates * c["update"] + scale[1] * evaluations * c["eval"]
 
 
 def estimate(cfg: TrainConfig, runs: int) -> float:
     """Estimated seconds for ``runs`` runs of ``cfg``'s whole budget on this machine."""
-    c = calibration(cfg, runs)
-    updates = math.ceil(cfg.total_steps / c["steps_per_update"])
-    every = updates if not cfg.eval.period else max(1, math.ceil(cfg.eval.period / c["steps_per_update"]))
-    evaluations = math.ceil(updates / every) + int(cfg.eval.at_start)
-    return c["compile"] + updates * c["update"] + evaluations * c["eval"]
+    return seconds(calibration(cfg, runs), cfg)
+
+
+@dataclasses.dataclass
+class Estimate:
+    seconds: float | None            # None: not estimated
+    how: str                         # cached | measured | extrapolated | none
+    note: str = ""                   # what an extrapolation borrowed from, or why there is none
+
+
+class Estimator:
+    """Estimates of many populations under one calibration budget of ``budget_s`` seconds (default
+    ``calibration_budget()``): cached timings are free; then one population per (environment, algorithm), the
+    heaviest (runs x steps) first, then the others, each calibrated while the budget lasts (one is started when
+    the longest so far would still fit; the first always is, unless the budget is 0); the rest are extrapolated
+    or left unestimated. ``spent``: seconds calibrating; ``loads``: the load averages (and CPU count) the
+    calibrations ran under; ``measured``, ``cached``: how many populations."""
+
+    def __init__(self, budget_s: float | None = None, log=None):
+        self.budget = calibration_budget() if budget_s is None else budget_s
+        self.log = log
+        self.spent = 0.0
+        self.measured = self.cached = 0
+        self.longest = 0.0               # the longest calibration so far: the next is started if one more fits
+        self.loads: list[tuple[float, int]] = []
+
+    def estimate_all(self, pops: list[tuple[TrainConfig, int]]) -> list[Estimate]:
+        from .trainers import is_host_config
+        cache = _read_cache()
+        cpus = os.cpu_count() or 1
+        # host-stepped populations (VMAS football) are timed at one run per CPU and scaled: their updates cost
+        # seconds per run, so a whole population's two updates would take minutes
+        timed = [runs if speed_key(cfg, runs) in cache or not is_host_config(cfg) else min(runs, cpus)
+                 for cfg, runs in pops]
+        keys = [speed_key(cfg, r) for (cfg, _), r in zip(pops, timed)]
+        weight = [runs * cfg.total_steps for cfg, runs in pops]
+        by_kin: dict[tuple, list[int]] = {}
+        for i, (cfg, _) in enumerate(pops):
+            by_kin.setdefault((cfg.env.id, cfg.algo.name), []).append(i)
+        heads = sorted((max(g, key=lambda i: weight[i]) for g in by_kin.values()), key=lambda i: -weight[i])
+        order = heads + sorted((i for i in range(len(pops)) if i not in heads), key=lambda i: -weight[i])
+        out: list[Estimate | None] = [None] * len(pops)
+        for i in order:
+            cfg, runs = pops[i]
+            scale = scales(cfg, runs, timed[i], cpus)
+            note = f"timed at {timed[i]} of the {runs} runs, scaled" if timed[i] < runs else ""
+            if keys[i] in cache:
+                out[i] = Estimate(seconds(cache[keys[i]], cfg, scale), "cached", note)
+                self.cached += 1
+            elif self.spent < self.budget and self.spent + self.longest <= self.budget:   # the next one fits
+                if self.log:
+                    if not self.measured:
+                        self.log(f"calibrating, at most about {self.budget:g} s (MEDOE_CALIBRATION_S); the timings "
+                                 f"are kept for reruns:")
+                    self.log(f"  {cfg.name}: {timed[i]} runs of {cfg.env.id}, {cfg.algo.name}")
+                cache[keys[i]] = c = _measure(cfg, timed[i])
+                self.spent += c["wall"]
+                self.longest = max(self.longest, c["wall"])
+                self.measured += 1
+                if c.get("load") is not None:
+                    self.loads.append((c["load"], c["cpus"]))
+                _write_cache(cache)
+                out[i] = Estimate(seconds(c, cfg, scale), "measured", note)
+        for i in range(len(pops)):
+            if out[i] is None:
+                out[i] = self._extrapolate(pops[i][0], pops[i][1], cache)
+        return out
+
+    def _extrapolate(self, cfg: TrainConfig, runs: int, cache: dict) -> Estimate:
+        """From a calibration of this machine and algorithm (this environment's, when there is one), with
+        update and evaluation times scaled to the runs (``scales``); the nearest population size wins."""
+        kin = _kin(cfg)
+        peers = [c for c in cache.values() if isinstance(c, dict) and isinstance(c.get("kin"), dict)
+                 and all(c["kin"].get(k) == kin[k] for k in ("machine", "algo", "device"))]
+        if not peers:
+            return Estimate(None, "none", f"not calibrated (calibration budget of {self.budget:g} s spent; "
+                                          f"MEDOE_CALIBRATION_S) and no {cfg.algo.name} timing to extrapolate from")
+        best = min(peers, key=lambda c: (c["kin"].get("env") != kin["env"], abs(math.log(c["runs"] / runs))))
+        same_env = best["kin"].get("env") == kin["env"]
+        where = "" if same_env else f" on {best['kin'].get('env')}"
+        scale = scales(cfg, runs, best["runs"], best.get("cpus") or os.cpu_count() or 1)
+        return Estimate(seconds(best, cfg, scale), "extrapolated", f"extrapolated from {best['runs']} runs{where}")
 
 
 def fmt_duration(seconds: float) -> str:

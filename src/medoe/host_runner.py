@@ -75,7 +75,10 @@ class HostTrainer(PopulationTrainer):
     the zoo). Subclasses for other algorithms replace ``_make_algo``, ``_build`` and ``_rollout_and_update``."""
 
     checkpoint_meta = {"kind": "host"}
-    resume_note = "; environments reset"
+    # a host simulator (vmas, any PettingZoo ParallelEnv) has no general snapshot-and-restore, and pickling a
+    # user's env objects into checkpoints would make loading one run code: so it is not checkpointed
+    resume_note = ("; environments reset (a host-stepped simulator is not checkpointed: episodes in progress "
+                   "are dropped, so the resumed run is not bit-identical to an uninterrupted one)")
 
     def __init__(self, cfg: TrainConfig, out: str | Path, resume: bool = False, progress: str | None = None,
                  runs: list[RunSpec] | None = None, start: dict | None = None, doe: str | None = None,

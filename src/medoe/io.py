@@ -4,26 +4,52 @@
 * ``save_pytree`` / ``load_pytree``: a pytree of arrays as one ``.npz`` keyed by tree path, with a JSON
   metadata record; loading checks the saved structure, shapes and dtypes against a template.
 * ``JsonlWriter``: an append-only metrics log that, on resume, drops the rows after a given step and
-  any torn last line.
+  any torn last line;
+* ``folder_lock``: one writer per folder (a run folder, a zoo stage, a tune folder), by a lock file naming
+  the holder's host and pid; a lock left by a dead process on this host is taken over.
+
+Files come out as ``open`` makes them: mode 0o666 less the umask (0644 under umask 022, 0640 under 027), or
+as the folder's default ACL says, so a zoo or results folder on a shared file system is readable by whoever
+the user's umask lets read it.
 """
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import os
-import tempfile
+import secrets
+import socket
+import sys
+import time
 from pathlib import Path
 from typing import Any, Iterable
 
 import jax
 import numpy as np
 
+from .config import ConfigError
+
+
+def _create_temp(path: Path) -> tuple[int, str]:
+    """A new, uniquely named file beside ``path``, open for writing. Created with mode 0o666 for the kernel
+    to apply the umask (or the folder's default ACL) to, as ``open`` does: ``tempfile.mkstemp`` would give
+    0600, which the rename into place keeps."""
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0) | getattr(os, "O_CLOEXEC", 0)
+    for _ in range(100):
+        tmp = path.parent / f".{path.name}.{secrets.token_hex(4)}.tmp"
+        try:
+            return os.open(tmp, flags, 0o666), str(tmp)
+        except FileExistsError:
+            continue
+    raise FileExistsError(f"{path.parent}: no free temporary name for {path.name}")
+
 
 def atomic_write(path: str | Path, data: bytes) -> None:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    fd, tmp = _create_temp(path)
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
@@ -173,3 +199,202 @@ def save_figure(fig, path: str | Path, dpi: int = 110) -> None:
     fig.savefig(buf, format="png", dpi=dpi)
     plt.close(fig)
     atomic_write(path, buf.getvalue())
+
+
+# ---- one writer per folder ------------------------------------------------------------------------------------
+LOCK_FILE = ".lock"
+_lock_owner: str | None = None
+
+
+class FolderBusy(ConfigError):
+    """Another process writes the folder (its lock file names the host and pid)."""
+
+
+def set_lock_owner(token: str | None) -> None:
+    """Name the job this process works for (a Ray task's id): a lock left by the same job on another node
+    (a retry after its worker died) is taken over, as a dead pid's on this host is."""
+    global _lock_owner
+    _lock_owner = token
+
+
+def _process_start(pid: int) -> str | None:
+    """The process's start time (Linux: /proc/PID/stat), telling a live holder from a reused pid; None where
+    unknown. A zombie (killed, not yet reaped) counts as gone."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return None
+    return "zombie" if fields[0] == "Z" else fields[19]
+
+
+def _holder_gone(info: dict) -> bool:
+    """True when the lock's holder certainly no longer runs: a dead (or reused) pid on this host, or a retry of
+    the same job."""
+    if _lock_owner is not None and info.get("owner") == _lock_owner:
+        return True
+    if info.get("host") != socket.gethostname() or not isinstance(info.get("pid"), int):
+        return False
+    pid = info["pid"]
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    except PermissionError:          # alive, another user's
+        pass
+    start = _process_start(pid)
+    return start == "zombie" or (start is not None and info.get("pid_start") not in (None, start))
+
+
+def _parse_lock(text: str) -> dict:
+    try:
+        info = json.loads(text)
+    except ValueError:
+        return {}
+    return info if isinstance(info, dict) else {}
+
+
+def _read_lock(lock: Path) -> dict:
+    """The lock's record ({} if unreadable); FileNotFoundError if there is none."""
+    try:
+        return _parse_lock(lock.read_text())
+    except FileNotFoundError:
+        raise
+    except (OSError, UnicodeDecodeError):
+        return {}
+
+
+def _busy(folder: Path, what: str, lock: Path, info: dict) -> FolderBusy:
+    if not info.get("host"):
+        who = "an unknown process (its lock file is unreadable)"
+    else:
+        since = info.get("started")
+        since = (time.strftime(", since %Y-%m-%d %H:%M:%S", time.localtime(since))
+                 if isinstance(since, (int, float)) else "")
+        who = f"another medoe process (host {info['host']}, pid {info.get('pid')}{since})"
+    return FolderBusy(f"{what} {folder} is in use by {who}; wait for it to end, or if that process is gone, remove "
+                      f"{lock}")
+
+
+def check_folder_free(folder: str | Path, what: str = "run folder", name: str = LOCK_FILE) -> None:
+    """Raise ``FolderBusy`` now when a live process holds ``folder``'s lock (before hours of set-up and
+    compiling); acquiring it (``folder_lock``) is what guards the writes."""
+    lock = Path(folder) / name
+    try:
+        info = _read_lock(lock) if lock.is_file() else None
+    except FileNotFoundError:
+        info = None
+    if info is None:
+        return
+    if not _holder_gone(info):
+        raise _busy(Path(folder), what, lock, info)
+
+
+class FolderLock:
+    """The lock file ``folder/name`` (JSON: host, pid, its start time, when, what, a token), made atomically
+    (written aside, then hard-linked into place, which fails if one exists; O_EXCL where links are not
+    supported) and removed on ``release`` if it is still this one."""
+
+    def __init__(self, folder: str | Path, what: str = "run folder", name: str = LOCK_FILE):
+        self.folder, self.what = Path(folder), what
+        self.path = self.folder / name
+        self.token = secrets.token_hex(8)
+        self.held = False
+
+    def _create(self, body: bytes) -> bool:
+        aside = self.path.with_name(f"{self.path.name}.{self.token}.new")
+        fd = os.open(aside, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+        try:
+            with os.fdopen(fd, "wb") as f:
+                f.write(body)
+                f.flush()
+                os.fsync(f.fileno())
+            try:
+                os.link(aside, self.path)
+                return True
+            except FileExistsError:
+                return False
+            except OSError:          # no hard links here: O_EXCL (a reader may briefly see it empty)
+                pass
+            try:
+                fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+            except FileExistsError:
+                return False
+            with os.fdopen(fd, "wb") as f:
+                f.write(body)
+                f.flush()
+                os.fsync(f.fileno())
+            return True
+        finally:
+            aside.unlink(missing_ok=True)
+
+    def _set_aside(self, text: str) -> None:
+        """Remove a stale lock whose content was ``text``, unless it changed meanwhile (then put it back)."""
+        aside = self.path.with_name(f"{self.path.name}.{self.token}.stale")
+        try:
+            os.rename(self.path, aside)
+        except FileNotFoundError:
+            return
+        try:
+            if aside.read_text() != text:
+                try:
+                    os.link(aside, self.path)
+                except OSError:
+                    pass
+        finally:
+            aside.unlink(missing_ok=True)
+
+    def acquire(self) -> "FolderLock":
+        self.folder.mkdir(parents=True, exist_ok=True)
+        body = json.dumps({"host": socket.gethostname(), "pid": os.getpid(), "pid_start": _process_start(os.getpid()),
+                           "started": time.time(), "what": self.what, "owner": _lock_owner,
+                           "token": self.token}).encode()
+        for _ in range(5):
+            if self._create(body):
+                self.held = True
+                return self
+            try:
+                text = self.path.read_text()
+            except FileNotFoundError:        # released meanwhile: try again
+                continue
+            except (OSError, UnicodeDecodeError):
+                text = ""
+            info = _parse_lock(text)
+            if not _holder_gone(info):
+                raise _busy(self.folder, self.what, self.path, info)
+            retried = _lock_owner is not None and info.get("owner") == _lock_owner
+            how = f"a retry of the same job, {_lock_owner}" if retried else "that process is gone"
+            print(f"medoe: {self.what} {self.folder}: taking over the lock left by pid {info.get('pid')} on "
+                  f"{info.get('host')} ({how})", file=sys.stderr, flush=True)
+            self._set_aside(text)
+        try:
+            info = _read_lock(self.path)
+        except FileNotFoundError:
+            info = {}
+        raise _busy(self.folder, self.what, self.path, info)
+
+    def release(self) -> None:
+        if not self.held:
+            return
+        self.held = False
+        try:
+            info = json.loads(self.path.read_text())
+        except (OSError, ValueError):
+            return
+        if isinstance(info, dict) and info.get("token") == self.token:
+            self.path.unlink(missing_ok=True)
+
+    def __enter__(self) -> "FolderLock":
+        return self.acquire()
+
+    def __exit__(self, *exc) -> bool:
+        self.release()
+        return False
+
+
+def folder_lock(folder: str | Path, what: str = "run folder", name: str = LOCK_FILE) -> FolderLock:
+    """``with folder_lock(folder, what):`` -- the block is the folder's only writer: a second process is
+    refused with one line naming the folder and the holder's host and pid (``FolderBusy``, a ``ConfigError``);
+    a lock left by a process that is gone (a dead pid on this host) is taken over, saying so on stderr. The
+    lock is released when the block ends, by an exception or Ctrl-C too (a kill -9 leaves it for the next
+    writer to take over)."""
+    return FolderLock(folder, what, name)

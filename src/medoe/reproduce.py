@@ -12,11 +12,14 @@ For ENV in chainball, overcooked, football it runs, in OUT (zoo in ``OUT/zoo``, 
 4. the report (``medoe report OUT/runs``; on Chainball with Table 1).
 
 Each step is a curriculum or an analysis whose stages are hashed and skipped when done, so a rerun resumes. At
-the start it prints the work: per curriculum its stages, runs and env steps. ``--budget paper`` is the files as
-written; ``quick`` the preset that runs on a 2-core laptop CPU (Chainball: 2 source seeds, 1 fine-tuning seed
-over 4 pairings, 200k fine-tuning and from-scratch steps; Overcooked and football: the quick presets of their
-``medoe bench *-curriculum --quick``; football's quick ablation: 2 of the 4 pairings, 262,144 steps each); any
-other NAME is a ``budgets:`` entry of the curriculum file.
+the start it prints the work (``print_plan``): per curriculum its stages, runs and env steps, which populations
+are already done (skipped), and the estimated time of the rest from a calibration capped at
+``MEDOE_CALIBRATION_S`` (``estimate.Estimator``). ``--budget paper`` is the files as written; any other NAME is a
+``budgets:`` entry of ``configs/ENV/curriculum.yaml``, checked before anything else. Every shipped file has
+``quick``, the preset that runs on a 2-core laptop CPU (Chainball: 2 source seeds, 1 fine-tuning seed over 4
+pairings, 200k fine-tuning and from-scratch steps; Overcooked and football: see the files), the same one
+``medoe curriculum run FILE budget=quick`` and ``medoe bench *-curriculum --quick`` use; football's quick
+ablation takes 2 of the 4 pairings, 262,144 steps each.
 """
 
 from __future__ import annotations
@@ -31,18 +34,24 @@ ENVS = ("chainball", "overcooked", "football")
 
 
 def budget_overrides(env: str, budget: str) -> list[str]:
-    """The curriculum overrides of ``budget`` for ``env``'s main curriculum."""
-    if budget == "paper":
-        return []
-    if budget != "quick":
-        return [f"budget={budget}"]
-    if env == "chainball":
-        return (["sources.0.seeds=2", "sources.1.seeds=2", "finetune.seeds=1", "finetune.overrides=[total_steps=200000]"]
-                + [f"baselines.{i}.{k}" for i in range(3) for k in ("seeds=4", "overrides=[total_steps=200000]")])
-    if env == "overcooked":
-        from .bench import overcooked_overrides
-        return overcooked_overrides(quick=True)
-    return ["budget=quick"]
+    """The curriculum overrides of ``budget`` for ``env``'s main curriculum: none for paper, else the file's
+    ``budgets:`` entry (``quick`` and any other name live in ``configs/ENV/curriculum.yaml``)."""
+    return [] if budget == "paper" else [f"budget={budget}"]
+
+
+def budgets(env: str) -> list[str]:
+    """The budgets ``env``'s curriculum file offers: paper, then its ``budgets:`` names."""
+    from .bench import _config_path
+    from .config import load_yaml
+    sets = load_yaml(_config_path(f"{env}/curriculum.yaml")).get("budgets") or {}
+    return ["paper", *sets]
+
+
+def check_budget(env: str, budget: str) -> None:
+    """Refuse a budget the curriculum file does not offer, naming those it does (before any work)."""
+    allowed = budgets(env)
+    if budget not in allowed:
+        raise ConfigError(f"reproduce --budget: got {budget!r}; allowed for {env}: {', '.join(allowed)}")
 
 
 def plan(env: str, budget: str) -> list[tuple[str, list[str]]]:
@@ -59,7 +68,8 @@ def plan(env: str, budget: str) -> list[tuple[str, list[str]]]:
 def describe(cfg, base, sources_reused: bool = False, items: list | None = None) -> tuple[str, int, int]:
     """A curriculum's work: (text, runs, env steps); nested source stages counted with their own sources;
     ``sources_reused``: they come from an earlier curriculum's zoo, so they are listed but not counted.
-    ``items``, when given, receives one (line index, task config, runs) per population it counts."""
+    ``items``, when given, receives one (line index, task config, runs, population) per population it counts;
+    population: ("stage", stage name) or ("baseline", baseline name), as ``done_runs`` keys them."""
     items = [] if items is None else items
     from .curriculum import Curriculum
     cur = Curriculum(cfg, base)
@@ -73,7 +83,7 @@ def describe(cfg, base, sources_reused: bool = False, items: list | None = None)
         t = cur.task_config(stage.task, stage.overrides, where, stage.name, kinds=("source",))
         lines.append(f"{indent}source {stage.name}: {stage.seeds} runs x {t.total_steps:,} steps")
         if not sources_reused:
-            items.append((len(lines) - 1, t, stage.seeds))
+            items.append((len(lines) - 1, t, stage.seeds, ("stage", stage.name)))
         return runs + stage.seeds, steps + stage.seeds * t.total_steps
 
     runs = steps = 0
@@ -93,14 +103,127 @@ def describe(cfg, base, sources_reused: bool = False, items: list | None = None)
     n = teams * len(cfg.finetune.arms) * cfg.finetune.seeds
     lines.append(f"  fine-tuning: {teams} target teams x {len(cfg.finetune.arms)} arms x {cfg.finetune.seeds} "
                  f"seed(s) = {n} runs x {ft.total_steps:,} steps")
-    items.append((len(lines) - 1, ft, n))
+    items.append((len(lines) - 1, ft, n, ("stage", f"{cfg.name}-finetune")))
     runs, steps = runs + n, steps + n * ft.total_steps
     for i, b in enumerate(cfg.baselines):
         t = cur.task_config(b.task, b.overrides, f"baselines[{i}]", b.name, kinds=("scratch",))
         lines.append(f"  from scratch {b.name}: {b.seeds} runs x {t.total_steps:,} steps")
-        items.append((len(lines) - 1, t, b.seeds))
+        items.append((len(lines) - 1, t, b.seeds, ("baseline", b.name)))
         runs, steps = runs + b.seeds, steps + b.seeds * t.total_steps
     return "\n".join(lines), runs, steps
+
+
+def done_runs(cfg, base) -> dict[tuple[str, str], tuple[int, int]]:
+    """Per population of the curriculum (``("stage", label)`` or ``("baseline", label)``): (runs whose
+    results are already on disk, runs), by the same test the run uses to skip a stage."""
+    from .curriculum.plan import Planner
+    from .curriculum.tasks import MergeTask, PopulationTask
+    tasks = Planner(cfg, base).plan().tasks
+    merged = {t.key for t in tasks if isinstance(t, MergeTask) and (Path(t.out) / "summary.json").exists()
+              and (not t.zoo_teams or (Path(t.out) / "zoo_teams.json").exists())}
+    out: dict[tuple[str, str], tuple[int, int]] = {}
+    for t in tasks:
+        if not isinstance(t, PopulationTask):
+            continue
+        n = (t.shard[1] - t.shard[0]) if t.shard else len(t.all_runs())
+        finished = t.key.split("#", 1)[0] in merged or t.done()
+        key = ("baseline" if t.kind == "baseline" else "stage", t.label)
+        have, total = out.get(key, (0, 0))
+        out[key] = (have + n * finished, total + n)
+    return out
+
+
+def print_plan(curricula: list[tuple], estimate: bool = True, log=print) -> dict[str, float]:
+    """Print the work of ``curricula`` ((name, config, base folder, sources reused from an earlier one)): per
+    curriculum its stages, runs and env steps, which populations are done (their stages are skipped) and,
+    with ``estimate``, the estimated time of the rest (``estimate.Estimator``: a capped calibration; what was
+    extrapolated or left out is said). Returns per curriculum the estimated seconds of its populations still
+    to run (those that have an estimate)."""
+    from .estimate import Estimator
+    estimator = Estimator(log=log) if estimate else None           # refuses a bad MEDOE_CALIBRATION_S first
+    parts, pops = [], []
+    for name, cfg, base, reused in curricula:
+        items: list = []
+        text, runs, steps = describe(cfg, base, sources_reused=reused, items=items)
+        done = done_runs(cfg, base)
+        rows = []
+        for index, tcfg, n, key in items:
+            have, total = done.get(key, (0, 0))
+            left = 1.0 if not total else (total - have) / total
+            rows.append((index, tcfg, n, left))
+            if left > 0:
+                pops.append((tcfg, n))
+        parts.append((name, text, runs, steps, rows))
+    estimator = estimator if pops else None
+    estimates = iter(estimator.estimate_all(pops) if estimator is not None else [])
+    eta, steps_all, steps_left, n_pops, n_done, unknown, extrapolated = {}, 0, 0, 0, 0, 0, 0
+    for name, text, runs, steps, rows in parts:
+        lines, seconds, done_here, left_steps, unknown_here = text.split("\n"), 0.0, 0, 0, 0
+        for index, tcfg, n, left in rows:
+            n_pops += 1
+            left_steps += round(n * left) * tcfg.total_steps
+            if left == 0:
+                done_here += 1
+                lines[index] += "  (done: skipped)"
+                continue
+            partly = f"{round(n * (1 - left))} of {n} runs done; " if left < 1 else ""
+            if estimator is None:
+                if partly:
+                    lines[index] += f"  ({partly.rstrip('; ')})"
+                continue
+            e = next(estimates)
+            if e.seconds is None:
+                unknown_here += 1
+                lines[index] += f"  ({partly}not estimated)"
+                continue
+            extrapolated += e.how == "extrapolated"
+            seconds += e.seconds * left
+            lines[index] += f"  ({partly}~{fmt_duration(e.seconds * left)}" + (f", {e.note}" if e.note else "") + ")"
+        n_done, unknown = n_done + done_here, unknown + unknown_here
+        steps_all, steps_left = steps_all + steps, steps_left + left_steps
+        head = f"{name}: {runs} runs, {steps:,} env steps"
+        if done_here == len(rows):
+            head += f"; {'every population' if done_here > 1 else 'its population'} done (skipped): nothing to run"
+        elif done_here:
+            head += f"; {done_here} of {len(rows)} populations done (skipped), {left_steps:,} env steps to run"
+        if estimator is not None and done_here + unknown_here == len(rows) and unknown_here:
+            head += ", not estimated"
+        elif estimator is not None and done_here < len(rows):
+            eta[name] = seconds
+            head += (f", about {fmt_duration(seconds)}" + (" to go" if done_here else "")
+                     + (f" and {unknown_here} population(s) not estimated" if unknown_here else ""))
+        log(f"{head}\n" + "\n".join(lines))
+    total = f"in all {steps_all:,} env steps"
+    if n_done == n_pops:
+        total += "; every population already done (skipped): nothing to train"
+    elif n_done:
+        total += f"; {n_done} of {n_pops} populations already done (skipped), {steps_left:,} env steps to run"
+    else:
+        total += " (stages already done are skipped)"
+    if estimator is not None and unknown == len(pops):
+        total += f"; no estimate ({unknown} population(s) to run, none timed)"
+    elif estimator is not None:
+        total += (f"; estimated {fmt_duration(sum(eta.values()))} on this machine for what is left"
+                  + (f", {unknown} population(s) not estimated" if unknown else ""))
+    log(total)
+    if estimator is not None:
+        timed = (f"{estimator.measured} population(s) timed in {estimator.spent:.0f} s (budget {estimator.budget:g} s, "
+                 f"MEDOE_CALIBRATION_S), {estimator.cached} from the cache" if estimator.measured
+                 else f"{estimator.cached} population(s) from the cache, none timed now")
+        note = (f"calibration: {timed}"
+                + (f", {extrapolated} extrapolated from other populations' timings (times per update and "
+                   f"evaluation scaled to the runs: rougher)" if extrapolated else "")
+                + ((f", {unknown} left out (MEDOE_CALIBRATION_S=0: cached timings only)" if not estimator.budget
+                    else f", {unknown} left out (for them: the same command again, as timings are kept and each "
+                         f"plan times more, or MEDOE_CALIBRATION_S=300)") if unknown else "")
+                + "; not estimated: the DoE classifiers, the report")
+        loaded = [(l, c) for l, c in estimator.loads if c and l > 0.75 * c]
+        if loaded:
+            l, c = max(loaded)
+            note += (f"; measured under load (load average {l:.1f} on {c} CPUs): times scale with the load the "
+                     f"run meets")
+        log(note)
+    return eta
 
 
 def reproduce(env: str, budget: str = "paper", out: str | Path | None = None, progress: str | None = None,
@@ -108,13 +231,14 @@ def reproduce(env: str, budget: str = "paper", out: str | Path | None = None, pr
               address: str | None = None) -> dict:
     if env not in ENVS:
         raise ConfigError(f"reproduce: env got {env!r}; allowed: {', '.join(ENVS)}")
+    check_budget(env, budget)                  # before any output or work
+    if estimate:
+        from .estimate import calibration_budget
+        calibration_budget()
     from .bench import _config_path
     from .curriculum import load_curriculum
     root = Path(out) if out else Path("reproduce") / f"{env}-{budget}"
-    steps_all, cfgs, eta = 0, [], {}
-    print(f"medoe reproduce {env} --budget {budget}: results in {root}/")
-    if estimate:
-        print("calibrating: a short timing of every population on this machine (kept for reruns)", flush=True)
+    cfgs = []
     for i, (name, overrides) in enumerate(plan(env, budget)):
         cfg, base = load_curriculum(_config_path(f"{env}/curriculum.yaml"), overrides)
         cfg.zoo, cfg.out_dir = str(root / "zoo"), str(root / "runs")
@@ -122,17 +246,12 @@ def reproduce(env: str, budget: str = "paper", out: str | Path | None = None, pr
             cfg.executor.kind = executor
         if address:
             cfg.executor.address = address
-        items: list = []
-        text, runs, steps = describe(cfg, base, sources_reused=i > 0, items=items)
-        if estimate:
-            text, eta[name] = _with_estimates(text, items)
-        print(f"{name}: {runs} runs, {steps:,} env steps" + (f", about {fmt_duration(eta[name])}" if estimate
-                                                               else "") + f"\n{text}")
-        steps_all += steps
         cfgs.append((name, cfg, base))
-    print(f"in all {steps_all:,} env steps (stages already done are skipped)"
-          + (f"; estimated {fmt_duration(sum(eta.values()))} on this machine, before the report"
-             + (" and the forgetting study" if env == "overcooked" else "") if estimate else ""), flush=True)
+    print(f"medoe reproduce {env} --budget {budget}: results in {root}/", flush=True)
+    eta = print_plan([(name, cfg, base, i > 0) for i, (name, cfg, base) in enumerate(cfgs)], estimate=estimate,
+                     log=lambda line: print(line, flush=True))
+    if estimate and env == "overcooked":
+        print("(the forgetting study after the curricula is not estimated)", flush=True)
     if plan_only:
         return {"estimates": eta, "walls": {}}
     if executor == "ray":                    # one Ray session for every curriculum of the study
@@ -166,14 +285,3 @@ def _run(env, root, cfgs, eta, progress) -> dict:
     walls["all"] = time.perf_counter() - t0
     print(f"report: {root / 'runs' / 'report.md'}; wall " + ", ".join(f"{k} {v:.0f} s" for k, v in walls.items()))
     return {"report": result, "walls": walls, "estimates": eta}
-
-
-def _with_estimates(text: str, items: list) -> tuple[str, float]:
-    """The plan's lines with each population's estimated time appended; and their sum."""
-    from .estimate import estimate
-    lines, total = text.split("\n"), 0.0
-    for index, cfg, runs in items:
-        seconds = estimate(cfg, runs)
-        lines[index] += f"  (~{fmt_duration(seconds)})"
-        total += seconds
-    return "\n".join(lines), total

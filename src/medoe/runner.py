@@ -38,9 +38,10 @@ from .search import Grid, Tie, parse_dimension, points
 from .algos.ppo import BOOSTS, PPOConfig
 from .config import ConfigError, config_hash, convert, dump_yaml, field_info, from_dict, param, to_dict
 from .envs import EnvConfig, env_config, make_env
-from .io import CheckpointError, JsonlWriter, load_pytree, read_tree, save_pytree, write_json, write_text
+from .io import (CheckpointError, JsonlWriter, check_folder_free, folder_lock, load_pytree, read_tree, save_pytree,
+                 write_json, write_text)
 from .monitor import Progress, TensorBoardWriter
-from .runtime import setup_jax
+from .runtime import machine_info, setup_jax
 from .stats import mean_ci95
 
 
@@ -93,10 +94,13 @@ class TrainConfig:
     out_dir: str = param("runs", doc="root folder of results")
     device: Literal["cpu", "gpu", "auto"] = param("cpu", doc="where to run; auto = JAX's default backend")
     cpu_devices: int | None = param(None, ge=1, doc="CPU cores to split the population over (null = all)")
-    batching: Literal["auto", "vmap", "loop"] = param(
-        "auto", doc="how a device computes its runs: vmap (one program batched over them: tables, GPUs), loop "
-                    "(one run after another: on a CPU the networks' matrix products keep their full size); "
-                    "auto = vmap for tabular learners or on a GPU, else loop")
+    batching: Literal["auto", "vmap", "loop", "blocks"] = param(
+        "auto", doc="how a device computes its runs: vmap (one program batched over all of them: GPUs), loop "
+                    "(one run after another), blocks (block_size runs batched together, one block after "
+                    "another); loop and blocks compute every run by the same program whatever the population; "
+                    "auto = vmap on a GPU, else blocks for tabular learners and loop for networks")
+    block_size: int | None = param(None, ge=1, doc="runs per block with batching: blocks (null = the "
+                                                   "learner's measured default: 8 for tables)")
     obs_pad_to: int | None = param(None, ge=1, doc="zero-pad observations to this size (a sub-task whose agents "
                                                    "fill roles of a target with larger observations)")
 
@@ -252,40 +256,70 @@ def resolve_batching(cfg: TrainConfig, algo, platform: str) -> str:
     1.4x slower)."""
     if cfg.batching != "auto":
         return cfg.batching
-    return "vmap" if algo.matmul_free or platform != "cpu" else "loop"
+    if platform != "cpu":
+        return "vmap"
+    return "blocks" if algo.matmul_free else "loop"
 
 
-def map_runs(fn, batching: str, mesh: Mesh, in_axes: tuple, initial=None):
+#: runs per block for ``batching: blocks`` when ``block_size`` is null (benchmarks/README.md, "Blocks")
+DEFAULT_BLOCK = 8
+
+
+def resolve_block(cfg: TrainConfig, batching: str) -> int:
+    """Runs computed together in one block: 1 for ``loop``, ``block_size`` (default ``DEFAULT_BLOCK``) for
+    ``blocks``; unused (1) for ``vmap``."""
+    if batching == "blocks":
+        return cfg.block_size or DEFAULT_BLOCK
+    return 1
+
+
+def map_runs(fn, batching: str, mesh: Mesh, in_axes: tuple, initial=None, block: int = 1):
     """``fn`` (one run's arguments -> one run's outputs) over a population sharded along ``mesh``'s "pop"
     axis; arguments with ``in_axes`` 0 carry the run axis, ``None`` ones are shared. Returns ``g(*args,
     n_local)``: ``n_local`` [devices] says how many of each device's runs are real (see ``Trainer``).
 
-    * ``vmap``: one program batched over the runs (``n_local`` unused).
-    * ``loop``: on each device, ``fn`` on one run after another, up to its ``n_local``; the outputs start
-      as ``initial(*args)`` (default zeros), which padding copies keep. Every run is computed by the same
-      unbatched program whatever the population, so a run's numbers cannot depend on it; and the trip
-      count is a runtime value, so XLA never inlines a one-run loop into a differently fused program.
+    * ``vmap``: one program batched over all of a device's runs (``n_local`` unused).
+    * ``loop`` / ``blocks``: on each device, ``fn`` batched over a block of exactly ``block`` runs (``loop``:
+      one), one block after another up to the block holding its last real run; each device's share is a
+      whole number of blocks. The outputs start as ``initial(*args)`` (default zeros), which blocks of
+      padding copies keep. Every run is computed by the same program of the same shape whatever the
+      population, so a run's numbers cannot depend on how many runs there are; and the trip count is a
+      runtime value, so XLA never inlines a one-block loop into a differently fused program.
     """
     if batching == "vmap":
         batched = jax.vmap(fn, in_axes=in_axes)
         return lambda *args_and_n: batched(*args_and_n[:-1])
+    run_axis_args = lambda args: [a for a, ax in zip(args, in_axes) if ax == 0]   # noqa: E731
+    one_block = jax.vmap(fn, in_axes=in_axes) if block > 1 else fn
 
     def local(*args_and_n):
         *args, n_local = args_and_n
-        size = jax.tree_util.tree_leaves([a for a, ax in zip(args, in_axes) if ax == 0])[0].shape[0]
+        size = jax.tree_util.tree_leaves(run_axis_args(args))[0].shape[0]
 
-        def one(i):
-            return fn(*[jax.tree_util.tree_map(lambda x: x[i], a) if ax == 0 else a
-                        for a, ax in zip(args, in_axes)])
+        def take(x, i):
+            if block == 1:
+                return x[i]
+            return jax.lax.dynamic_slice_in_dim(x, i * block, block)
+
+        def blockwise(i):
+            return one_block(*[jax.tree_util.tree_map(lambda x: take(x, i), a) if ax == 0 else a
+                               for a, ax in zip(args, in_axes)])
         if initial is None:
-            outs = jax.tree_util.tree_map(lambda sd: jnp.zeros((size,) + sd.shape, sd.dtype),
-                                          jax.eval_shape(one, 0))
+            outs = jax.tree_util.tree_map(
+                lambda sd: jnp.zeros((size,) + sd.shape[1 if block > 1 else 0:], sd.dtype),
+                jax.eval_shape(blockwise, 0))
         else:
             outs = initial(*args)
 
+        def put(o, r, i):
+            if block == 1:
+                return o.at[i].set(r)
+            return jax.lax.dynamic_update_slice_in_dim(o, r, i * block, 0)
+
         def body(i, outs):
-            return jax.tree_util.tree_map(lambda o, r: o.at[i].set(r), outs, one(i))
-        return jax.lax.fori_loop(0, n_local[0], body, outs)
+            return jax.tree_util.tree_map(lambda o, r: put(o, r, i), outs, blockwise(i))
+        n_blocks = (n_local[0] + block - 1) // block
+        return jax.lax.fori_loop(0, n_blocks, body, outs)
 
     pop, shared = PartitionSpec("pop"), PartitionSpec()
     return jax.shard_map(local, mesh=mesh, in_specs=tuple(pop if ax == 0 else shared for ax in in_axes) + (pop,),
@@ -297,31 +331,35 @@ def _next_multiple(u: int, period: int) -> int:
 
 
 class StopRequest:
-    """Ctrl-C (SIGINT) during training: the first asks the loop to stop at the next consistent point and save a
-    checkpoint there (``requested``); a second stops at once. Installed only in the main thread (signal
-    handlers cannot be set elsewhere); restores the previous handler on exit."""
+    """Ctrl-C (SIGINT) or SIGTERM (what SLURM and Kubernetes send before a kill) during training: the first asks
+    the loop to stop at the next consistent point and save a checkpoint there (``requested``); a second stops
+    at once. ``on_first`` is called with what arrived ("interrupt" or "SIGTERM"). Installed only in the main
+    thread (signal handlers cannot be set elsewhere); restores the previous handlers on exit."""
 
     def __init__(self, on_first=None):
-        self.requested, self._on_first, self._previous = False, on_first, None
+        self.requested, self._on_first, self._previous = False, on_first, {}
 
     def _handle(self, signum, frame):
+        import signal
         if self.requested:
             raise KeyboardInterrupt
         self.requested = True
         if self._on_first:
-            self._on_first()
+            self._on_first("interrupt" if signum == signal.SIGINT else signal.Signals(signum).name)
 
     def __enter__(self):
         import signal
         import threading
         if threading.current_thread() is threading.main_thread():
-            self._previous = signal.signal(signal.SIGINT, self._handle)
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._previous[sig] = signal.signal(sig, self._handle)
         return self
 
     def __exit__(self, *exc):
         import signal
-        if self._previous is not None:
-            signal.signal(signal.SIGINT, self._previous)
+        for sig, previous in self._previous.items():
+            signal.signal(sig, previous if previous is not None else signal.SIG_DFL)
+        self._previous = {}
         return False
 
 
@@ -349,6 +387,7 @@ class PopulationTrainer:
     def _setup(self, cfg: TrainConfig, out: str | Path, resume: bool, progress: str | None,
                runs: list[RunSpec] | None) -> None:
         self.cfg, self.out, self.resume = cfg, Path(out), resume
+        check_folder_free(self.out, "run folder")      # refused before compiling; run() takes the lock
         self.progress_mode = progress or cfg.log.progress
         self.runs = runs if runs is not None else population(cfg)
         self.n_runs = len(self.runs)
@@ -431,6 +470,10 @@ class PopulationTrainer:
         """Extra fields of summary.json's timing."""
         return {}
 
+    def _computation(self) -> dict:
+        """How the runs were computed (summary.json's ``machine``): batching and block size, where known."""
+        return {k: getattr(self, k) for k in ("batching", "block") if hasattr(self, k)}
+
     def eval_temperature(self, h):
         """The sampling temperature of evaluation: ``eval.temperature``, else the algorithm's learned policy's."""
         t = self.cfg.eval.temperature
@@ -463,11 +506,14 @@ class PopulationTrainer:
 
     def _load_latest(self):
         template = {"state": jax.device_get(self._fresh_states), "acc": self._zero_acc()}
+        self._unreadable: list[str] = []
         for path in sorted((self.out / "checkpoints").glob("update-*.npz"), reverse=True):
             try:
                 tree, meta = load_pytree(path, template)
-            except CheckpointError as err:
-                self._say(f"skipping unreadable checkpoint: {err}")
+                int(meta["update"])
+            except (CheckpointError, ValueError, KeyError, TypeError, OSError, EOFError) as err:
+                self._unreadable.append(path.name)
+                self._say(f"skipping unreadable checkpoint {path}: {unreadable_reason(err, path)}")
                 continue
             if meta.get("config_hash") != config_hash(self.cfg):
                 raise ConfigError(f"{path} was written by a different config; resume with the run's own "
@@ -517,6 +563,12 @@ class PopulationTrainer:
 
     # ---- the loop ------------------------------------------------------------------------------------------
     def run(self) -> dict:
+        """Train (or resume) the population; the run folder is locked meanwhile (``io.folder_lock``: a second
+        writer is refused, naming this process's host and pid)."""
+        with folder_lock(self.out, "run folder"):
+            return self._run()
+
+    def _run(self) -> dict:
         cfg, out = self.cfg, self.out
         spu = self.steps_per_update
         out.mkdir(parents=True, exist_ok=True)
@@ -546,6 +598,10 @@ class PopulationTrainer:
         if loaded is not None:
             progress.message(f"resuming from update {start:,} (step {start * spu:,}){self.resume_note}"
                              + ("; already complete" if start == self.total_updates else ""))
+        elif self.resume and getattr(self, "_unreadable", None):
+            names = self._unreadable
+            progress.message(f"resume: none of {out}'s {len(names)} checkpoint(s) is readable "
+                             f"({', '.join(names[:3])}{', ...' if len(names) > 3 else ''}); starting from step 0")
         elif self.resume and had_run:
             progress.message(f"resume: {out} has no readable checkpoint (none was written before it stopped); "
                              f"starting from step 0")
@@ -572,8 +628,15 @@ class PopulationTrainer:
 
         def summary_text(rows):
             key = "eval/normalised_return" if self.bounds is not None else "eval/team_return"
+            label = f"{'normalised' if self.bounds is not None else 'team'} return"
+            points = self._per_point([r[key] for r in rows])
+            if points:         # a sweep: every point its own mean ± CI (the best first where they are many)
+                shown = sorted(points, key=lambda p: -p["mean"])[:3] if len(points) > 3 else points
+                more = f" (best 3 of {len(points)} points)" if len(points) > 3 else ""
+                return f"{label}{more} " + "; ".join(f"{point_label(p['hyper'])}: {p['mean']:.3f} ± "
+                                                     f"{p['ci95']:.3f}" for p in shown)
             m, ci = mean_ci95([r[key] for r in rows])
-            return f"{'normalised' if self.bounds is not None else 'team'} return {m:.3f} ± {ci:.3f}"
+            return f"{label} {m:.3f} ± {ci:.3f}"
 
         update = start
         if update == 0 and cfg.eval.at_start and loaded is None:
@@ -583,8 +646,8 @@ class PopulationTrainer:
         if update == 0 and self.snapshot_every:
             self._save_snapshot(0, states)
         progress.restart_clock()
-        stop = StopRequest(lambda: progress.message("interrupt: stopping at the next chunk boundary to save a "
-                                                    "checkpoint (Ctrl-C again to stop at once)"))
+        stop = StopRequest(lambda what: progress.message(f"{what}: stopping at the next chunk boundary to save a "
+                                                         f"checkpoint (Ctrl-C or SIGTERM again to stop at once)"))
         with stop:
             update = self._train_loop(update, states, acc, hp, progress, stop, evaluate, emit, summary_text)
         states, acc, final_eval = self._loop_out
@@ -664,9 +727,20 @@ class PopulationTrainer:
                        **self._timing(steps_done)},
             "per_run": [{"name": r.name, "seed": r.seed, "hyper": r.hyper, **r.labels, **e}
                         for r, e in zip(self.runs, final_eval)],
+            "machine": {**machine_info(), **self._computation()},
         }
+        points = self._per_point(values)
+        if points:                       # a sweep: "final" pools its points; each point's own row
+            summary["per_point"] = points
         write_json(self.out / "summary.json", summary)
         return summary
+
+    def _per_point(self, values: list[float]) -> list[dict]:
+        """``per_point`` of this population; [] for a fine-tuning population (its runs carry labels: arms and
+        teams, which the curriculum reports)."""
+        if any(r.labels for r in self.runs):
+            return []
+        return per_point([{"name": r.name, "seed": r.seed, "hyper": r.hyper} for r in self.runs], values)
 
 
 class Trainer(PopulationTrainer):
@@ -700,9 +774,11 @@ class Trainer(PopulationTrainer):
         # every device then holds at least two runs. (Tables involve no matrix products.)
         devices = select_devices(cfg)
         self.batching = resolve_batching(cfg, self.algo, devices[0].platform)
-        min_share = 1 if self.algo.matmul_free or self.batching == "loop" else 2
+        self.block = resolve_block(cfg, self.batching)
+        min_share = 2 if self.batching == "vmap" and not self.algo.matmul_free else self.block
         n_dev = min(len(devices), math.ceil(self.n_runs / min_share))
         share = max(math.ceil(self.n_runs / n_dev), min_share)
+        share = math.ceil(share / self.block) * self.block
         self.padded = share * n_dev
         self.mesh = Mesh(np.array(devices[:n_dev]), ("pop",))
         self.devices = list(self.mesh.devices.flat)
@@ -738,7 +814,7 @@ class Trainer(PopulationTrainer):
         def unchanged_with_zero_sums(states, hp, n_updates):
             return states, {k: jnp.zeros(jax.tree_util.tree_leaves(hp)[0].shape) for k in self.stat_names}
 
-        runs = functools.partial(map_runs, batching=self.batching, mesh=self.mesh)
+        runs = functools.partial(map_runs, batching=self.batching, mesh=self.mesh, block=self.block)
         chunk = runs(run_chunk, in_axes=(0, 0, None), initial=unchanged_with_zero_sums)
         evaluate = runs(evaluate_run, in_axes=(0, 0, 0, None))
         init = runs(algo.init, in_axes=(0, 0 if self._start is not None else None))
@@ -772,6 +848,42 @@ class Trainer(PopulationTrainer):
 
     def _describe(self) -> str:
         return f"{self.n_runs} runs on {self.mesh.devices.size} {self.mesh.devices.flat[0].platform} device(s)"
+
+
+def per_point(runs: list[dict], values: list[float]) -> list[dict]:
+    """A sweep's rows, one per point in sweep order: its hyperparameters, runs (count, names, seeds) and the
+    mean and 95% CI of ``values`` (one per run) over its runs; [] when every run has the same hyperparameters.
+    ``runs``: summary.json's ``per_run`` rows (name, seed, hyper)."""
+    groups: dict[tuple, list[int]] = {}
+    for i, r in enumerate(runs):
+        groups.setdefault(tuple(sorted(r["hyper"].items())), []).append(i)
+    if len(groups) < 2:
+        return []
+    rows = []
+    for members in groups.values():
+        m, ci = mean_ci95([values[i] for i in members])
+        rows.append({"hyper": dict(runs[members[0]]["hyper"]), "runs": len(members),
+                     "names": [runs[i]["name"] for i in members], "seeds": [runs[i]["seed"] for i in members],
+                     "mean": float(m), "ci95": float(ci)})
+    return rows
+
+
+def point_label(hyper: dict) -> str:
+    """A sweep point's hyperparameters in a line: ``lr_actor=0.01 ent_coef=0.001``."""
+    return " ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in hyper.items()) or "(defaults)"
+
+
+def unreadable_reason(err: BaseException, path: Path | None = None, limit: int = 160) -> str:
+    """Why a file could not be read, in one short line: the underlying exception's type and the start of its
+    message (a damaged npz can make numpy quote kilobytes of the file's raw bytes), the path not repeated."""
+    cause = err.__context__ if isinstance(err, CheckpointError) and err.__context__ is not None else err
+    text = str(err) if cause is err else str(cause)
+    if path is not None:
+        text = text.replace(f"{path}: ", "", 1).replace(str(path), path.name)
+    text = " ".join("".join(c if c.isprintable() else " " for c in text).split())
+    if len(text) > limit:
+        text = text[:limit - 3].rstrip() + "..."
+    return f"{type(cause).__name__}: {text}" if text else type(cause).__name__
 
 
 def load_checkpoint(run_dir: str | Path, update: int | None = None) -> tuple[int, dict]:

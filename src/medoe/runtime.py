@@ -34,3 +34,32 @@ def setup_jax() -> None:
         return
     jax.config.update("jax_compilation_cache_dir", str(folder))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+
+
+_machine: dict | None = None
+
+
+def machine_info() -> dict:
+    """What computed a result, for every run's ``summary.json``: the CPU (``lscpu``'s model name and its
+    widest vector extension), the accelerator if any, and the JAX / jaxlib versions. Numbers are identical
+    only for the same config and seed on the same kind of machine."""
+    global _machine
+    if _machine is None:
+        import platform
+        import subprocess
+        model, isa = platform.processor() or platform.machine(), "unknown"
+        try:
+            text = subprocess.run(["lscpu"], capture_output=True, text=True, timeout=10).stdout
+            fields = dict(line.split(":", 1) for line in text.splitlines() if ":" in line)
+            model = fields.get("Model name", model).strip() or model
+            flags = fields.get("Flags", "").split()
+            isa = ("avx512f" if "avx512f" in flags else "avx2" if "avx2" in flags else
+                   "sse4_2" if "sse4_2" in flags else "other") if flags else isa
+        except (OSError, subprocess.SubprocessError):
+            pass
+        import jaxlib
+        devices = jax.devices()
+        _machine = {"cpu": model, "cpu_vector_isa": isa, "cpu_cores": os.cpu_count(),
+                    "jax": jax.__version__, "jaxlib": getattr(jaxlib, "__version__", "unknown"),
+                    "backend": devices[0].platform, "device_kind": devices[0].device_kind}
+    return dict(_machine)

@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from .config import ConfigError, convert, field_info
-from .io import read_jsonl, write_json, write_text
+from .io import folder_lock, read_jsonl, write_json, write_text
 from .runner import TrainConfig, load_config, static_keys, sweep_dimensions, sweep_points
 from .search import Range, Tie
 from .stats import mean_ci95
@@ -142,40 +142,41 @@ def tune(config: str | Path, overrides=(), out: str | Path | None = None, sample
         raise ConfigError("eval.period: tune scores runs by their evaluations; expected a period > 0")
     root = Path(out) if out else Path(cfg.out_dir) / f"tune-{cfg.name}"
     root.mkdir(parents=True, exist_ok=True)
-    dims = sweep_dimensions(cfg)
-    points = sweep_points(cfg)
-    t0 = time.perf_counter()
-    print(f"tune {cfg.name}: {len(points)} points, {len(_groups(cfg, points))} population(s) "
-          f"({', '.join(static_keys(cfg)) or 'no field changes the compiled program'}), {cfg.total_steps:,} "
-          f"steps each; then the best {top} on {seeds} fresh seeds; metric {metric}"
-          f"{f' (k = {k})' if metric == 'last-k' else ''}; results in {root}/", flush=True)
-    search_dirs = _populations(cfg, points, 1, cfg.seed, root, progress, "search")
-    scores = [run_metric(d[0], metric, k) for d in search_dirs]
-    search_s = time.perf_counter() - t0
-    order = sorted(range(len(points)), key=lambda i: -scores[i])
-    best = order[:top]
-    t1 = time.perf_counter()
-    re_dirs = _populations(cfg, [points[i] for i in best], seeds, cfg.seed + 1, root, progress, "reeval")
-    reeval = []
-    for i, d in zip(best, re_dirs):
-        vals = [run_metric(x, metric, k) for x in d]
-        m, ci = mean_ci95(vals)
-        reeval.append({"point": i, "values": points[i], "search": scores[i], "mean": float(m), "ci95": float(ci),
-                       "per_seed": vals})
-    reeval.sort(key=lambda r: -r["mean"])
-    winner = reeval[0]
-    result = {"config": str(config), "overrides": list(overrides), "metric": metric, "k": k, "samples": len(points),
-              "sample_seed": cfg.sample_seed, "seed": cfg.seed, "reeval_seeds": seeds, "top": top,
-              "total_steps": cfg.total_steps, "search_s": search_s, "reeval_s": time.perf_counter() - t1,
-              "points": [{"values": p, "score": s} for p, s in zip(points, scores)],
-              "reeval": reeval, "winner": winner["values"]}
-    write_json(root / "tune.json", result)
-    write_text(root / "best.yaml", best_fragment(cfg, winner))
-    text = tune_markdown(cfg, result, dims)
-    write_text(root / "tune.md", text)
-    plot_dimensions(root, dims, points, scores, metric)
-    print(text)
-    return result
+    with folder_lock(root, "tune folder"):          # one search writes a folder at a time
+        dims = sweep_dimensions(cfg)
+        points = sweep_points(cfg)
+        t0 = time.perf_counter()
+        print(f"tune {cfg.name}: {len(points)} points, {len(_groups(cfg, points))} population(s) "
+              f"({', '.join(static_keys(cfg)) or 'no field changes the compiled program'}), {cfg.total_steps:,} "
+              f"steps each; then the best {top} on {seeds} fresh seeds; metric {metric}"
+              f"{f' (k = {k})' if metric == 'last-k' else ''}; results in {root}/", flush=True)
+        search_dirs = _populations(cfg, points, 1, cfg.seed, root, progress, "search")
+        scores = [run_metric(d[0], metric, k) for d in search_dirs]
+        search_s = time.perf_counter() - t0
+        order = sorted(range(len(points)), key=lambda i: -scores[i])
+        best = order[:top]
+        t1 = time.perf_counter()
+        re_dirs = _populations(cfg, [points[i] for i in best], seeds, cfg.seed + 1, root, progress, "reeval")
+        reeval = []
+        for i, d in zip(best, re_dirs):
+            vals = [run_metric(x, metric, k) for x in d]
+            m, ci = mean_ci95(vals)
+            reeval.append({"point": i, "values": points[i], "search": scores[i], "mean": float(m), "ci95": float(ci),
+                           "per_seed": vals})
+        reeval.sort(key=lambda r: -r["mean"])
+        winner = reeval[0]
+        result = {"config": str(config), "overrides": list(overrides), "metric": metric, "k": k, "samples": len(points),
+                  "sample_seed": cfg.sample_seed, "seed": cfg.seed, "reeval_seeds": seeds, "top": top,
+                  "total_steps": cfg.total_steps, "search_s": search_s, "reeval_s": time.perf_counter() - t1,
+                  "points": [{"values": p, "score": s} for p, s in zip(points, scores)],
+                  "reeval": reeval, "winner": winner["values"]}
+        write_json(root / "tune.json", result)
+        write_text(root / "best.yaml", best_fragment(cfg, winner))
+        text = tune_markdown(cfg, result, dims)
+        write_text(root / "tune.md", text)
+        plot_dimensions(root, dims, points, scores, metric)
+        print(text)
+        return result
 
 
 def best_fragment(cfg: TrainConfig, winner: dict) -> str:

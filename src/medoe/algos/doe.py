@@ -50,6 +50,37 @@ def dataset(buffers: list[np.ndarray], groups: list[int]) -> tuple[np.ndarray, n
     return x, y
 
 
+#: A classifier is "at chance" when its validation accuracy closes less than this share of the gap between
+#: chance (the majority class's share of the rows: 0.5 for two sources with equal buffers, 2/3 for three) and
+#: 1: below 0.6 for two equal sources. MEDoE then has no domain signal to work with.
+CHANCE_MARGIN = 0.2
+
+
+def chance_accuracy(sizes: list[int], groups: list[int]) -> list[float]:
+    """Per agent, the accuracy of always answering the majority class: its source's share of the rows
+    (``sizes``: each agent's buffer rows; ``groups``: each agent's source) or one minus that."""
+    total = float(sum(sizes)) or 1.0
+    shares = [sum(n for n, h in zip(sizes, groups) if h == g) / total for g in groups]
+    return [max(p, 1.0 - p) for p in shares]
+
+
+def chance_warnings(team: str, agents: list[str], accuracy: list[float], chance: list[float] | None = None,
+                    margin: float = CHANCE_MARGIN) -> list[dict]:
+    """The classifiers of ``team`` at chance (see ``CHANCE_MARGIN``), one record per agent: team, agent,
+    validation accuracy, chance, threshold and a one-line message. ``chance`` defaults to 0.5 per agent."""
+    chance = [0.5] * len(agents) if chance is None else chance
+    out = []
+    for agent, acc, c in zip(agents, accuracy, chance):
+        threshold = c + margin * (1.0 - c)
+        if not acc >= threshold:                 # (a NaN accuracy is at chance too)
+            out.append({"team": team, "agent": agent, "validation_accuracy": float(acc), "chance": float(c),
+                        "threshold": float(threshold),
+                        "message": f"warning: DoE classifier of team {team}, agent {agent} is at chance: "
+                                   f"validation accuracy {acc:.3f} (chance {c:.3f}, warned below {threshold:.3f}); "
+                                   f"its sources' observations look alike, so MEDoE has little to work with"})
+    return out
+
+
 def _bce(logits, y):
     return jnp.mean(jnp.maximum(logits, 0) - logits * y + jnp.log1p(jnp.exp(-jnp.abs(logits))))
 

@@ -37,6 +37,7 @@ and all target teams of one fine-tuning stage train as one population.
 
 from __future__ import annotations
 
+import json
 import time
 from pathlib import Path
 
@@ -79,6 +80,11 @@ class Curriculum:
         ft = {k: v for k, v in plan.finetune.items() if k not in ("task", "offset_steps")}
         ft["summary"] = results[plan.finetune["task"]]["summary"]
         ft["offset_steps"] = plan.finetune["offset_steps"]
+        stage = Path(results[plan.finetune["task"]]["dir"]) / "stage.json"     # DoE classifiers at chance
+        ft["classifier_warnings"] = (json.loads(stage.read_text()).get("classifier_warnings", [])
+                                     if stage.is_file() else [])
+        for w in ft["classifier_warnings"]:
+            self.log(w["message"])
         record["finetune"] = ft
         record["baselines"] = [{"label": b["label"], "dir": b["dir"], "summary": results[b["task"]]["summary"]}
                                for b in plan.baselines]

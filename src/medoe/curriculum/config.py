@@ -224,8 +224,10 @@ def task_hash(cfg: TrainConfig) -> str:
     parts = {"env": cfg.env, "algo": cfg.algo, "total_steps": cfg.total_steps, "eval": cfg.eval}
     if cfg.obs_pad_to is not None:
         parts["obs_pad_to"] = cfg.obs_pad_to
-    if cfg.batching != "auto":       # vmap and loop round networks' arithmetic differently
+    if cfg.batching != "auto":       # vmap, loop and blocks of another size round arithmetic differently
         parts["batching"] = cfg.batching
+    if cfg.block_size is not None:
+        parts["block_size"] = cfg.block_size
     return config_hash(parts)[:8]
 
 

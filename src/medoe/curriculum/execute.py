@@ -47,15 +47,17 @@ def _run_remote(task: Task, progress: str | None, *dep_results) -> dict:
     """A task on a Ray worker: note who runs it (``task.json`` in its folder, for whoever debugs a cluster
     run), then run it."""
     folder = getattr(task, "dir", None) or (Path(task.out) if hasattr(task, "out") else None)
+    try:
+        import ray
+        attempt = ray.get_runtime_context().get_task_id()      # the same for every retry of the task
+    except Exception:          # noqa: BLE001 - only for the record
+        attempt = None
     if folder is not None:
         from ..io import write_json
-        try:
-            import ray
-            attempt = ray.get_runtime_context().get_task_id()
-        except Exception:          # noqa: BLE001 - only for the record
-            attempt = None
         write_json(Path(folder) / "task.json", {"task": task.key, "host": socket.gethostname(), "pid": os.getpid(),
                                                 "ray_task_id": attempt, "started": time.time()})
+    from ..io import set_lock_owner
+    set_lock_owner(f"ray-task:{attempt}" if attempt else None)   # a retry, on any node, takes over the locks
     return task.run(Context(progress=progress, log=print))
 
 

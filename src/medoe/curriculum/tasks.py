@@ -17,6 +17,7 @@ nothing when its outputs are already there, so any executor may run a task again
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import shutil
@@ -29,8 +30,8 @@ import numpy as np
 from .. import zoo as zoo_lib
 from ..algos import doe as doe_lib
 from ..config import config_hash, to_dict
-from ..io import save_pytree, unflatten, write_json, write_text
-from ..runner import PopulationTrainer, RunSpec, TrainConfig, population
+from ..io import folder_lock, save_pytree, unflatten, write_json, write_text
+from ..runner import PopulationTrainer, RunSpec, TrainConfig, per_point, population
 from ..stats import mean_ci95
 from ..trainers import make_trainer
 from .config import ArmConfig, TeamRef, arm_hyper
@@ -131,10 +132,26 @@ class PopulationTask(Task):
         folder = self.dir
         if self.done():
             return self._skipped(ctx, folder)
+        with self._zoo_stage_lock():
+            if self.done():          # finished by another process just now
+                return self._skipped(ctx, folder)
+            return self._train(ctx, folder)
+
+    def _zoo_stage_lock(self):
+        """A stage that fills the zoo has one writer at a time (curricula with other results folders may share
+        it): a lock file in the zoo, ``<zoo>/<task>/.<stage>.lock``, beside its entries."""
+        if not self.zoo_names:
+            return contextlib.nullcontext()
+        stage = self.key.split(":", 1)[-1].replace("#", ".")
+        return folder_lock(Path(self.zoo) / self.cfg.env.id, f"zoo stage {stage} in", name=f".{stage}.lock")
+
+    def _train(self, ctx: Context, folder: Path) -> dict:
         runs, indices = self.my_runs()
         start, doe_form, doe_hidden = None, None, (128,)
         if self.finetune is not None:
             start, doe_form, doe_hidden = self._finetune_start(indices, folder)
+            for w in json.loads((folder / "stage.json").read_text()).get("classifier_warnings", []):
+                ctx.log(f"[{self.label}] {w['message']}")
         ctx.log(self.note)
         trainer = make_trainer(self.cfg, folder, resume=True, progress=ctx.progress, runs=runs, start=start,
                                doe=doe_form, doe_hidden=doe_hidden, keep_experience=bool(self.zoo_names))
@@ -171,7 +188,7 @@ class PopulationTask(Task):
         need = zoo_lib.signature(env, cfg.algo.actor, cfg.algo.critic)
         doe_form = None if spec.classifier is None else ("table" if probe.actor.tabular else "mlp")
         template = {"actor": probe.actor.init(jax.random.PRNGKey(0)), "critic": probe.critic.init(jax.random.PRNGKey(0))}
-        team_start, team_doe, doe_reports = [], [], []
+        team_start, team_doe, doe_reports, doe_warnings = [], [], [], []
         loaded_teams = {}      # each zoo team is read and verified once, however many pairings use it
         for c, combo_name in zip(spec.combos, spec.team_names):
             members, buffers, groups = {}, {}, {}
@@ -195,6 +212,10 @@ class PopulationTask(Task):
                 report = zoo_lib.read_manifest(entry)["report"]
                 doe_reports.append({"team": combo_name, **{k: report[k] for k in ("validation_accuracy",
                                                                                  "validation_loss", "epochs_run")}})
+                sizes = [len(buffers[a]) if buffers[a] is not None else 0 for a in spec.agents]
+                doe_warnings += doe_lib.chance_warnings(
+                    combo_name, spec.agents, report["validation_accuracy"],
+                    doe_lib.chance_accuracy(sizes, [groups[a] for a in spec.agents]))
                 if doe_form == "table":
                     team_doe.append({"table": doe_lib.predict(params, spec.classifier.hidden, np.eye(env.obs_dim))})
                 else:
@@ -212,7 +233,8 @@ class PopulationTask(Task):
             "label": self.label, "arms": [to_dict(a) for a in spec.arms], "teams": spec.team_names,
             "team_members": [[t.ref for t in c] for c in spec.combos],
             "team_mappings": [[{"ref": t.ref, "mapping": t.mapping} for t in c] for c in spec.combos],
-            "seeds": spec.seeds, "classifiers": doe_reports, "profile": spec.profile, "switches": spec.switches})
+            "seeds": spec.seeds, "classifiers": doe_reports, "classifier_warnings": doe_warnings,
+            "profile": spec.profile, "switches": spec.switches})
         hidden = tuple(spec.classifier.hidden) if spec.classifier is not None else (128,)
         return start, doe_form, hidden
 
@@ -265,6 +287,9 @@ class ClassifierTask(Task):
         acc = ", ".join(f"{a:.3f}" for a in report["validation_accuracy"])
         ctx.log(f"  DoE classifiers for {self.combo_name}: validation accuracy {acc} after {report['epochs_run']} "
                 f"epochs")
+        chance = doe_lib.chance_accuracy([len(buffers[a]) for a in self.agents], groups)
+        for w in doe_lib.chance_warnings(self.combo_name, self.agents, report["validation_accuracy"], chance):
+            ctx.log(f"  {w['message']}")
         return {"entry": str(path)}
 
 
@@ -331,6 +356,11 @@ class MergeTask(Task):
                               "train_s": max(walls), "train_s_per_shard": walls,
                               "env_steps_per_s": sum(s["timing"]["env_steps_per_s"] or 0 for s in summaries)},
                    "per_run": per_run}
+        summary.pop("per_point", None)               # a sweep's rows are the whole population's, not shard 0's
+        points = [] if (parts[0] / "stage.json").exists() else per_point(per_run, [r.get(metric, float("nan"))
+                                                                                  for r in per_run])
+        if points:
+            summary["per_point"] = points
         write_json(out / "summary.json", summary)
         return {"dir": str(out), "summary": summary}
 

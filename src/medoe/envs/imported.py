@@ -6,6 +6,11 @@ arguments, and values that do not fit an ``int`` / ``float`` / ``bool`` / ``str`
 naming ``env.<argument>``). The config records the id and the arguments as written, so zoo manifests and
 ``config.yaml`` rebuild the same environment.
 
+One key is medoe's own, not an argument of the callable: ``episode_limit`` (a positive int), the episode
+length for an environment that keeps it under a name medoe does not read (a PettingZoo env with a ``length``
+field, say); it overrides the env's own ``max_steps`` / ``max_cycles``. It is passed on to the callable only
+where the callable names an ``episode_limit`` argument itself.
+
 What the callable returns is recognised by its interface:
 
 1. **our contract** (``medoe.envs.base.JaxEnv``: ``agents``, ``n_actions``, ``obs_dim``, ``state_dim``,
@@ -44,9 +49,22 @@ class ImportedEnvConfig(EnvConfig):
     arguments (written beside ``id`` in the config)."""
     id: str = "module:callable"
     kwargs: dict[str, Any] = param({}, doc="keyword arguments of the callable")
+    episode_limit: int | None = param(None, doc="medoe's own key, not passed to the callable (unless it names "
+                                                "an episode_limit argument): the episode length, for an env "
+                                                "that keeps it under another name")
 
     def _config_to_dict(self) -> dict:
-        return {"id": self.id, **self.kwargs}
+        limit = {} if self.episode_limit is None else {"episode_limit": self.episode_limit}
+        return {"id": self.id, **self.kwargs, **limit}
+
+
+def _episode_limit(value, path: str) -> int | None:
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ConfigError(f"{path}.episode_limit: got {value!r}; expected a positive integer (the episode length "
+                          f"in steps), or no episode_limit to read the env's own")
+    return int(value)
 
 
 def is_import_path(env_id: str) -> bool:
@@ -78,17 +96,20 @@ def config_from(data: dict, path: str) -> ImportedEnvConfig:
     """The config of an import-path section, its arguments checked against the callable's signature."""
     env_id = data["id"]
     kwargs = {k: v for k, v in data.items() if k != "id"}
+    limit = _episode_limit(kwargs.pop("episode_limit", None), path)     # medoe's key, not the callable's
     if set(kwargs) == {"kwargs"} and isinstance(kwargs["kwargs"], dict):
         kwargs = dict(kwargs["kwargs"])              # the dataclass's own form
     fn = resolve(env_id, path)
     try:
         sig = inspect.signature(fn)
     except (TypeError, ValueError):
-        return ImportedEnvConfig(id=env_id, kwargs=kwargs)
+        return ImportedEnvConfig(id=env_id, kwargs=kwargs, episode_limit=limit)
     params = sig.parameters
     takes_any = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
     named = {n: p for n, p in params.items() if p.kind in (inspect.Parameter.POSITIONAL_OR_KEYWORD,
                                                             inspect.Parameter.KEYWORD_ONLY)}
+    if limit is not None and "episode_limit" in named:
+        kwargs["episode_limit"] = limit              # the callable's own argument of that name gets it too
     for key in kwargs:
         if key not in named and not takes_any:
             raise ConfigError(f"{path}.{key}: not an argument of {env_id}; it takes: "
@@ -106,7 +127,7 @@ def config_from(data: dict, path: str) -> ImportedEnvConfig:
     for key, value in kwargs.items():
         tp = hints.get(key)
         checked[key] = convert(tp, value, f"{path}.{key}") if tp in _SIMPLE else value
-    return ImportedEnvConfig(id=env_id, kwargs=checked)
+    return ImportedEnvConfig(id=env_id, kwargs=checked, episode_limit=limit)
 
 
 def make(cfg: ImportedEnvConfig):
@@ -117,7 +138,7 @@ def make(cfg: ImportedEnvConfig):
         if close is not None:
             close()
         return PettingZooTask(cfg)
-    return adapt(obj, cfg.id)
+    return adapt(obj, cfg.id, cfg.episode_limit)
 
 
 def _is_parallel_env(obj) -> bool:
@@ -146,14 +167,17 @@ def returns_parallel_env(cfg: ImportedEnvConfig) -> bool:
 _CONTRACT = ("agents", "n_actions", "obs_dim", "state_dim", "max_steps", "reset", "step_env", "global_state")
 
 
-def adapt(obj: Any, name: str) -> JaxEnv:
-    """Our contract for ``obj``: itself, or a wrapper (JaxMARL); else a ConfigError saying what was expected."""
-    if isinstance(obj, JaxEnv):
-        return obj
-    if all(hasattr(obj, a) for a in _CONTRACT):
-        return ContractEnv(obj, name)
+def adapt(obj: Any, name: str, episode_limit: int | None = None) -> JaxEnv:
+    """Our contract for ``obj``: itself, or a wrapper (JaxMARL); else a ConfigError saying what was expected.
+    ``episode_limit`` (``env.episode_limit``) is the JaxMARL wrapper's episode length; our contract declares
+    ``max_steps`` itself, so there it must agree."""
+    if isinstance(obj, JaxEnv) or all(hasattr(obj, a) for a in _CONTRACT):
+        if episode_limit is not None and episode_limit != int(obj.max_steps):
+            raise ConfigError(f"env.episode_limit: got {episode_limit}; {name} declares max_steps {obj.max_steps} "
+                              f"itself (medoe's contract); leave episode_limit out or give {obj.max_steps}")
+        return obj if isinstance(obj, JaxEnv) else ContractEnv(obj, name)
     if all(hasattr(obj, a) for a in ("agents", "reset", "step_env", "observation_space", "action_space")):
-        return JaxMarlEnv(obj, name)
+        return JaxMarlEnv(obj, name, episode_limit)
     kind = type(obj).__module__ + "." + type(obj).__qualname__
     raise ConfigError(f"env.id: {name} returned a {kind}; expected an environment with medoe's contract "
                       f"({', '.join(_CONTRACT)}), a JaxMARL MultiAgentEnv or a PettingZoo ParallelEnv")
@@ -218,12 +242,12 @@ class JaxMarlEnv(JaxEnv):
       (``padded_obs`` names the agents that are padded);
     * the global state (MAPPO's critic, QMIX's mixer): the agents' observations, concatenated;
     * rewards: per agent (the team return is their sum, as for our environments);
-    * episode end: the wrapper counts steps itself and ends an episode after ``max_steps`` (the env's) as a time
-      limit (truncated); ``dones["__all__"]`` before that is a termination. (JaxMARL's MPE itself steps
-      ``max_steps + 1`` times per episode: here the last of those is not taken.)
+    * episode end: the wrapper counts steps itself and ends an episode after ``max_steps`` (the env's, or
+      ``env.episode_limit``) as a time limit (truncated); ``dones["__all__"]`` before that is a termination.
+      (JaxMARL's MPE itself steps ``max_steps + 1`` times per episode: here the last of those is not taken.)
     """
 
-    def __init__(self, inner, name: str):
+    def __init__(self, inner, name: str, episode_limit: int | None = None):
         self.inner = inner
         self.name = getattr(inner, "name", name)
         self.agents = tuple(inner.agents)
@@ -232,9 +256,10 @@ class JaxMarlEnv(JaxEnv):
         self._sizes = sizes
         self.padded_obs = [a for a, s in zip(self.agents, sizes) if s < self.obs_dim]
         self.state_dim = self.obs_dim * len(self.agents)
-        steps = getattr(inner, "max_steps", None) or getattr(inner, "max_cycles", None)
+        steps = episode_limit or getattr(inner, "max_steps", None) or getattr(inner, "max_cycles", None)
         if steps is None:
-            raise ConfigError(f"env.id: {name} has no max_steps; medoe needs an episode limit")
+            raise ConfigError(f"env.id: {name} has no max_steps or max_cycles; medoe needs an episode limit: "
+                              f"give it as env.episode_limit (a positive int, not passed to the env)")
         self.max_steps = int(steps)
 
     def _stack(self, obs: dict) -> jax.Array:

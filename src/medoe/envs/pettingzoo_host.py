@@ -18,7 +18,9 @@ What the loop sees:
 * reward: the agents' mean reward, which every agent receives (so the team return, summed over agents, is
   the env's summed reward): a cooperative signal, as medoe's curricula assume;
 * episode end: when every agent has terminated or truncated; a truncation of any agent makes it a time
-  limit, else a termination. Finished copies are reset (``auto_reset``) with no new seed: the first reset of
+  limit, else a termination. The episode limit (evaluation's longest episode) is ``env.episode_limit``
+  where given, else the env's int ``max_steps`` / ``max_cycles`` / ``max_episode_steps`` /
+  ``episode_limit`` attribute. Finished copies are reset (``auto_reset``) with no new seed: the first reset of
   copy ``i`` is seeded ``seed + i``, later ones continue its own random stream.
 """
 
@@ -65,14 +67,15 @@ class PettingZooTask:
             raise ConfigError(f"obs_pad_to: got {obs_pad_to}; {cfg.id}'s observation has {self.raw_obs_dim} "
                               f"features already; expected at least that")
         self.obs_dim = obs_pad_to or self.raw_obs_dim
-        limit = None
+        limit = getattr(cfg, "episode_limit", None)       # env.episode_limit, medoe's key, first
         for holder in (probe, getattr(probe, "unwrapped", probe), getattr(probe, "aec_env", probe)):
             for attr in _EPISODE_LIMITS:
                 if limit is None and isinstance(getattr(holder, attr, None), int):
                     limit = getattr(holder, attr)
         if limit is None:
-            raise ConfigError(f"env.id: {cfg.id} has no episode limit (an int attribute named any of "
-                              f"{', '.join(_EPISODE_LIMITS)}); medoe needs one to evaluate")
+            raise ConfigError(f"env.episode_limit: missing; {cfg.id} has no episode limit medoe can read (an int "
+                              f"attribute named any of {', '.join(_EPISODE_LIMITS)}); give its episode length "
+                              f"as env: {{id: ..., episode_limit: N}} (medoe's key, not passed to the env)")
         self.max_steps = int(limit)
         self.own_state = False
         try:
