@@ -225,7 +225,8 @@ def test_calibration_is_capped_and_the_rest_extrapolated(tmp_path, monkeypatch):
     assert timed == [("ippo", 32)] and estimator.spent == 20.0          # a second 20 s one would not fit in 30 s
     assert got[1].how == "measured" and got[1].seconds == pytest.approx(10 + 100 * 0.32 + 3 * 3.2)
     assert got[0].how == "extrapolated" and got[0].note == "extrapolated from 32 runs"
-    assert got[0].seconds == pytest.approx(10 + (100 * 0.32 + 3 * 3.2) * 4 / 32)
+    # tables are computed in blocks of 8: 4 runs are one block on one core, 32 runs two blocks per core
+    assert got[0].seconds == pytest.approx(10 + (100 * 0.32 + 3 * 3.2) * 1 / 2)
     assert got[2].how == "none" and got[2].seconds is None
     again = est.Estimator(budget_s=30).estimate_all([(ippo, 32), (mappo, 4)])       # a rerun: cached, then more
     assert [e.how for e in again] == ["cached", "measured"] and timed[-1] == ("mappo", 4)

@@ -18,7 +18,7 @@ from helpers import kill_at_first_file, signal_at_first_file
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from medoe.cli import main
-from medoe.io import FolderBusy, read_jsonl
+from medoe.io import FolderBusy, read_jsonl, read_tree
 from medoe.config import ConfigError
 from medoe.runner import Trainer, load_checkpoint, load_config, map_runs, resolve_batching
 
@@ -287,6 +287,28 @@ def test_resume_of_a_finished_run_changes_nothing(tmp_path):
     assert _metrics(out, 1) == before
 
 
+def test_a_run_folder_written_before_blocks_resumes(tmp_path):
+    # as a257715 wrote it: no block_size in config.yaml or the checkpoints' config hash, 5 runs padded to 6
+    from medoe.config import config_hash
+    from medoe.io import save_pytree
+    from medoe.runner import run_identity
+    out, _ = train(tmp_path, "old", "seeds=5", "total_steps=640", "eval.period=320", "checkpoint.period=320")
+    full = _metrics(out, 5)
+    cfg = load_config(out / "config.yaml")
+    old_yaml = "".join(line for line in (out / "config.yaml").read_text().splitlines(True)
+                       if not line.startswith("block_size:"))
+    (out / "config.yaml").write_text(old_yaml)
+    last = max((out / "checkpoints").glob("update-*.npz"))
+    last.unlink()
+    (out / "summary.json").unlink()
+    first = max((out / "checkpoints").glob("update-*.npz"))
+    tree, meta = read_tree(first)
+    six = jax.tree_util.tree_map(lambda x: np.concatenate([x[:5], x[4:5]]) if np.ndim(x) else x, tree)
+    save_pytree(first, six, {**meta, "config_hash": config_hash(run_identity(cfg, 1))})
+    Trainer(load_config(out / "config.yaml"), out, resume=True, progress="off").run()
+    assert _metrics(out, 5) == full
+
+
 def _npz_quoting_its_bytes(path):
     """A damaged checkpoint whose member's header length field is off: numpy then quotes ~9 KB of raw bytes."""
     import io
@@ -308,13 +330,16 @@ def test_unreadable_checkpoints_are_named_in_one_short_line_each(tmp_path, capsy
     captured = capsys.readouterr()
     lines = (captured.out + captured.err).splitlines()
     skipped = [ln for ln in lines if ln.startswith("skipping unreadable checkpoint")]
-    assert len(skipped) == 2 and all(len(ln) < 320 for ln in skipped), skipped
+    assert len(skipped) == 2 and all(len(ln) < 400 for ln in skipped), skipped
     assert str(last) in skipped[0] and "ValueError: Cannot parse header" in skipped[0]
     assert str(first) in skipped[1] and "BadZipFile" in skipped[1]
     said = [ln for ln in lines if ln.startswith("resume:")]
     assert said == [f"resume: none of {out}'s 2 checkpoint(s) is readable ({last.name}, {first.name}); "
                     f"starting from step 0"]
     assert (out / "summary.json").is_file()
+    # set aside, not deleted, and out of pruning's way: the new run's own checkpoints are the ones kept
+    assert sorted(p.name for p in (out / "checkpoints").iterdir()) == sorted([
+        "update-000000010.npz", "update-000000020.npz", f"{first.name}.unreadable", f"{last.name}.unreadable"])
 
 
 def test_resume_refuses_a_different_config(tmp_path):

@@ -177,8 +177,19 @@ def scales(cfg: TrainConfig, runs: int, timed: int, cpus: int) -> tuple[float, f
     from .trainers import is_host_config
     if is_host_config(cfg):
         return tuple((runs / timed) ** e for e in HOST_EXPONENTS)
-    s = max(runs, cpus) / max(timed, cpus)
+    s = _blocks_per_core(cfg, runs, cpus) / _blocks_per_core(cfg, timed, cpus)
     return s, s
+
+
+def _blocks_per_core(cfg: TrainConfig, runs: int, cpus: int) -> int:
+    """Blocks (of ``runner.resolve_block``'s size; one run for networks) the busiest core computes: its cost
+    (runs in one block cost about as much as one)."""
+    from .runner import DEFAULT_BLOCK
+    tabular = all(getattr(getattr(cfg.algo, part, None), "kind", None) == "tabular" for part in ("actor", "critic"))
+    batching = cfg.batching if cfg.batching != "auto" else ("blocks" if tabular else "loop")
+    block = (cfg.block_size or DEFAULT_BLOCK) if batching == "blocks" else 1
+    n_dev = max(1, min(cpus, math.ceil(runs / block)))
+    return max(1, math.ceil(math.ceil(runs / n_dev) / block))
 
 
 def seconds(c: dict, cfg: TrainConfig, scale: tuple[float, float] = (1.0, 1.0)) -> float:

@@ -1,8 +1,9 @@
 """Train a population of runs together: ``medoe train``.
 
 A population is every (sweep point, seed) pair of one config. Its runs share one compiled program: the
-runner maps the algorithm's ``train_step`` over the runs (``map_runs``: ``vmap``-ped for tables and on a
-GPU, one run after another on each CPU core for networks, ``batching``), loops over updates inside ``jit``,
+runner maps the algorithm's ``train_step`` over the runs (``map_runs``: on a CPU in blocks of a fixed size
+for tables and one run after another for networks, ``vmap``-ped on a GPU; ``batching``), loops over updates
+inside ``jit``,
 and splits the population across the CPU cores (one XLA host device per core) or runs it on a GPU. Every
 run has its own PRNG key derived from its seed alone, so its results do not depend on which other runs
 share the population or on how it is split across devices.
@@ -38,8 +39,8 @@ from .search import Grid, Tie, parse_dimension, points
 from .algos.ppo import BOOSTS, PPOConfig
 from .config import ConfigError, config_hash, convert, dump_yaml, field_info, from_dict, param, to_dict
 from .envs import EnvConfig, env_config, make_env
-from .io import (CheckpointError, JsonlWriter, check_folder_free, folder_lock, load_pytree, read_tree, save_pytree,
-                 write_json, write_text)
+from .io import (CheckpointError, JsonlWriter, check_folder_free, flatten_named, folder_lock, load_pytree, read_tree,
+                 save_pytree, write_json, write_text)
 from .monitor import Progress, TensorBoardWriter
 from .runtime import machine_info, setup_jax
 from .stats import mean_ci95
@@ -168,6 +169,24 @@ def config_value(cfg: "TrainConfig", key: str):
     return value
 
 
+#: TrainConfig fields added after runs were written, oldest first, with their defaults: at its default such a
+#: field does not count in the resume check, so a run folder written before it existed still resumes
+ADDED_FIELDS = {"batching": "auto", "block_size": None}
+
+
+def run_identity(cfg: "TrainConfig", upto: int | None = None) -> dict:
+    """The config's plain-data form, less the ``ADDED_FIELDS`` (from the ``upto``-th on; all by default) that
+    are at their defaults."""
+    data, later = to_dict(cfg), list(ADDED_FIELDS)[upto or 0:]
+    return {k: v for k, v in data.items() if not (k in later and v == ADDED_FIELDS[k])}
+
+
+def run_hashes(cfg: "TrainConfig") -> set[str]:
+    """The config hashes a checkpoint of this config may carry: the current one (``config_hash``), and those
+    written by code from before each of ``ADDED_FIELDS`` existed (the later fields at their defaults)."""
+    return {config_hash(run_identity(cfg, k)) for k in range(len(ADDED_FIELDS) + 1)}
+
+
 def sweep_points(cfg: "TrainConfig") -> list[dict]:
     """The config's sweep points: ``sweep_points`` as given, else the grid or the ``samples`` drawn points."""
     if cfg.sweep_points:
@@ -251,9 +270,9 @@ def select_devices(cfg: TrainConfig) -> list:
 
 
 def resolve_batching(cfg: TrainConfig, algo, platform: str) -> str:
-    """``cfg.batching`` with ``auto`` decided: vmap for learners without matrix products or off the CPU, else
-    loop (measured in benchmarks/README.md: on this CPU loop trains MLP populations 1.2-1.9x faster, tables
-    1.4x slower)."""
+    """``cfg.batching`` with ``auto`` decided: vmap off the CPU; on a CPU blocks for learners without matrix
+    products (tables) and loop for networks (benchmarks/README.md, "Blocks": blocks of 8 keep tables at vmap's
+    speed for the paper's populations; looped, MLP populations train 1.2-1.9x faster than vmap-ped)."""
     if cfg.batching != "auto":
         return cfg.batching
     if platform != "cpu":
@@ -472,7 +491,9 @@ class PopulationTrainer:
 
     def _computation(self) -> dict:
         """How the runs were computed (summary.json's ``machine``): batching and block size, where known."""
-        return {k: getattr(self, k) for k in ("batching", "block") if hasattr(self, k)}
+        device = self.devices[0]
+        return {"backend": device.platform, "device_kind": device.device_kind,
+                **{k: getattr(self, k) for k in ("batching", "block") if hasattr(self, k)}}
 
     def eval_temperature(self, h):
         """The sampling temperature of evaluation: ``eval.temperature``, else the algorithm's learned policy's."""
@@ -509,17 +530,50 @@ class PopulationTrainer:
         self._unreadable: list[str] = []
         for path in sorted((self.out / "checkpoints").glob("update-*.npz"), reverse=True):
             try:
-                tree, meta = load_pytree(path, template)
+                tree, meta = self._load_repadded(path, template)
                 int(meta["update"])
             except (CheckpointError, ValueError, KeyError, TypeError, OSError, EOFError) as err:
                 self._unreadable.append(path.name)
-                self._say(f"skipping unreadable checkpoint {path}: {unreadable_reason(err, path)}")
+                aside = path.with_name(path.name + ".unreadable")     # kept, but out of pruning's way
+                self._say(f"skipping unreadable checkpoint {path}: {unreadable_reason(err, path)}; kept as "
+                          f"{aside.name}")
+                try:
+                    path.rename(aside)
+                except OSError:
+                    pass
                 continue
-            if meta.get("config_hash") != config_hash(self.cfg):
+            if meta.get("config_hash") not in run_hashes(self.cfg):
                 raise ConfigError(f"{path} was written by a different config; resume with the run's own "
                                   f"config.yaml")
             return int(meta["update"]), tree
         return 0, None
+
+    def _load_repadded(self, path: Path, template):
+        """``load_pytree``; a checkpoint whose population was padded to another number of slots (written before
+        blocks, or with another ``block_size``) is loaded as it is and re-padded: its real runs come first,
+        the padding copies after them, in either layout."""
+        try:
+            return load_pytree(path, template)
+        except CheckpointError as err:
+            try:
+                with np.load(path, allow_pickle=False) as data:
+                    key = next(k for k in flatten_named(template) if k.startswith("state/"))
+                    slots = data[key].shape[0] if key in data.files and data[key].ndim else None
+            except Exception:                # unreadable: the original error says why
+                raise err from None
+            if slots is None or slots == self.padded or slots < self.n_runs:
+                raise
+        with_slots = lambda n: (lambda x: np.zeros((n,) + x.shape[1:], x.dtype) if np.ndim(x) else x)  # noqa: E731
+        tree, meta = load_pytree(path, jax.tree_util.tree_map(with_slots(slots), template))
+        extra = self.padded - self.n_runs
+        tree = jax.tree_util.tree_map(
+            lambda x: np.concatenate([x[:self.n_runs]] + [x[self.n_runs - 1:self.n_runs]] * extra) if np.ndim(x) else x,
+            tree)
+        self._say(f"{path.name}: its population was padded to {slots} slots, now {self.padded} "
+                  f"(batching {getattr(self, 'batching', '?')}); re-padded. The runs continue from it exactly, but "
+                  f"their later updates are computed by this code's program, so they match an uninterrupted run "
+                  f"of the old code only to float rounding")
+        return tree, meta
 
     def _say(self, text: str) -> None:
         if self.progress_mode != "off":
@@ -576,7 +630,8 @@ class PopulationTrainer:
         had_run = (out / "config.yaml").exists()
         if self.resume:
             saved = out / "config.yaml"
-            if saved.exists() and saved.read_text() != dump_yaml(cfg):
+            if saved.exists() and saved.read_text() != dump_yaml(cfg) and (
+                    run_identity(load_config(saved)) != run_identity(cfg)):
                 raise ConfigError(f"{saved} differs from the config given; resume without a config or with "
                                   f"the same one")
             start, loaded = self._load_latest()
@@ -766,12 +821,13 @@ class Trainer(PopulationTrainer):
         self.bounds = self.env.return_bounds()
         self._schedule()
 
-        # Split the population over the devices, padding it with copies of its last run to equal shares. A
-        # run's numbers must never depend on the population it is part of. Looped (``map_runs``) every run is
-        # computed alone, so that holds by construction and padding copies are skipped. Batched (vmap), XLA
-        # computes a program batched over one run differently from one over several (a degenerate batch
-        # axis is dropped, and reductions and products are fused and ordered otherwise), so with networks
-        # every device then holds at least two runs. (Tables involve no matrix products.)
+        # Split the population over the devices, padding it with copies of its last run to equal shares of
+        # whole blocks. A run's numbers must never depend on the population it is part of. In blocks (``loop``
+        # is blocks of one) every run is computed by the same program of the same shape whatever the
+        # population, so that holds by construction, and blocks of padding copies are skipped. Batched over a
+        # whole share (vmap), XLA compiles a batch of one run otherwise than one of several (a degenerate
+        # axis is dropped, reductions and products are fused and ordered otherwise): there a device holds at
+        # least two runs with networks, and a run's numbers can still move with its population to rounding.
         devices = select_devices(cfg)
         self.batching = resolve_batching(cfg, self.algo, devices[0].platform)
         self.block = resolve_block(cfg, self.batching)

@@ -41,7 +41,7 @@ _machine: dict | None = None
 
 def machine_info() -> dict:
     """What computed a result, for every run's ``summary.json``: the CPU (``lscpu``'s model name and its
-    widest vector extension), the accelerator if any, and the JAX / jaxlib versions. Numbers are identical
+    widest vector extension) and the JAX / jaxlib versions (the trainer adds its device and batching). Numbers are identical
     only for the same config and seed on the same kind of machine."""
     global _machine
     if _machine is None:
@@ -58,8 +58,6 @@ def machine_info() -> dict:
         except (OSError, subprocess.SubprocessError):
             pass
         import jaxlib
-        devices = jax.devices()
         _machine = {"cpu": model, "cpu_vector_isa": isa, "cpu_cores": os.cpu_count(),
-                    "jax": jax.__version__, "jaxlib": getattr(jaxlib, "__version__", "unknown"),
-                    "backend": devices[0].platform, "device_kind": devices[0].device_kind}
+                    "jax": jax.__version__, "jaxlib": getattr(jaxlib, "__version__", "unknown")}
     return dict(_machine)

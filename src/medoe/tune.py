@@ -92,7 +92,9 @@ def _train(cfg: TrainConfig, out: Path, progress: str | None) -> dict:
     from .config import dump_yaml
     from .trainers import make_trainer
     saved = out / "config.yaml"
-    if saved.exists() and saved.read_text() != dump_yaml(cfg):
+    from .runner import load_config, run_identity
+    if saved.exists() and saved.read_text() != dump_yaml(cfg) and (
+            run_identity(load_config(saved)) != run_identity(cfg)):
         raise ConfigError(f"--out: {out} holds a population of another search (its config.yaml differs: other "
                           f"points, budget or settings); use another --out, or remove it")
     if (out / "summary.json").exists():

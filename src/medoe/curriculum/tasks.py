@@ -361,6 +361,9 @@ class MergeTask(Task):
                                                                                   for r in per_run])
         if points:
             summary["per_point"] = points
+        machines = [s.get("machine") for s in summaries]
+        if any(m != machines[0] for m in machines):        # shards computed on different kinds of machine
+            summary["machine_per_shard"] = machines
         write_json(out / "summary.json", summary)
         return {"dir": str(out), "summary": summary}
 
