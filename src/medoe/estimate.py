@@ -182,12 +182,13 @@ def scales(cfg: TrainConfig, runs: int, timed: int, cpus: int) -> tuple[float, f
 
 
 def _blocks_per_core(cfg: TrainConfig, runs: int, cpus: int) -> int:
-    """Blocks (of ``runner.resolve_block``'s size; one run for networks) the busiest core computes: its cost
+    """Blocks (``runner.resolve_block``'s size; one run for networks) the busiest core computes: its cost
     (runs in one block cost about as much as one)."""
-    from .runner import DEFAULT_BLOCK
+    from types import SimpleNamespace
+
+    from .runner import resolve_batching, resolve_block
     tabular = all(getattr(getattr(cfg.algo, part, None), "kind", None) == "tabular" for part in ("actor", "critic"))
-    batching = cfg.batching if cfg.batching != "auto" else ("blocks" if tabular else "loop")
-    block = (cfg.block_size or DEFAULT_BLOCK) if batching == "blocks" else 1
+    block = resolve_block(cfg, resolve_batching(cfg, SimpleNamespace(matmul_free=tabular), "cpu"))
     n_dev = max(1, min(cpus, math.ceil(runs / block)))
     return max(1, math.ceil(math.ceil(runs / n_dev) / block))
 
