@@ -1,127 +1,537 @@
-"""The GPU check: one short script that says what medoe does on one GPU (``benchmarks/gpu_check.sh`` runs it).
+"""The GPU check: what medoe does on one GPU, and what the paper's Overcooked and football studies would cost
+there. Run it through ``benchmarks/gpu_check.sh`` (which makes the interpreter ready offline first); nothing here
+is a test: numbers are printed and written, not asserted.
 
-Prints, each with the device it ran on:
+Sections, in order (each skipped, and said so, when the time left (``--budget-s``) is less than it needs):
 
-1. Overcooked raw env-steps/s (random joint actions, auto-reset, observations computed) at 4,096 and 16,384
-   environments, and IPPO training env-steps/s with the paper's MLP settings at 4,096 environments per run;
-2. the VMAS football host loop (vmas on the GPU through a CUDA build of torch) at 4,096 environments:
-   raw simulator steps/s and PPO training env-steps/s on the attack drill;
-3. a Chainball population (256 runs of tabular IPPO);
-4. whether a short Chainball run gives the CPU's numbers: the final parameters of the same config on both
-   devices, compared (XLA's GPU and CPU kernels round differently, so "close", not "identical").
+``compat``      medoe's modules import and one update of a tabular and an MLP population runs on the device;
+                the check stops here, with the error, at the first incompatibility (a newer JAX, say).
+``matmul``      the device's float32 matrix-product rate, at a large square size and at the Overcooked learner's
+                own layer shapes (batched over 2 agents x P runs), at JAX's default precision (TF32 on Ampere
+                and Hopper GPUs) and at ``highest`` (true float32).
+``overcooked_env``  raw Overcooked env-steps/s (random joint actions, auto-reset, observations computed).
+``overcooked_ppo``  IPPO at the paper's Overcooked settings (MLP [256, 128], 32 envs per run, 16 steps, 16
+                epochs) as populations of P = 1, 16, 48 runs: env-steps/s, useful TFLOP/s against the measured
+                matmul rates, and where the wall time went (the compiled chunks, evaluation, checkpoints, the
+                host's own work between chunks), projected onto the paper's fine-tuning stage.
+``plans``       ``medoe reproduce overcooked --plan --device DEVICE`` and ``... football ...``: every stage's
+                projected wall time on this machine, calibrated here, and whether the Overcooked study fits one
+                borrowed call of about 10 minutes (``--quick``: the curricula's quick budget, football's plan
+                not calibrated).
+``football``    the VMAS football host loop with vmas on the same device as JAX: whether DLPack shares memory
+                both ways, raw simulator steps/s, and PPO training env-steps/s at 4,096 environments.
+``chainball``   a tabular Chainball IPPO population (256 runs).
+``agreement``   the same short Chainball and Overcooked runs on the CPU and on the device: the largest parameter
+                difference (XLA's CPU and GPU kernels round differently: close, not identical).
 
-``--device cpu`` runs the same steps on the CPU (to check the script itself where no GPU is lent);
-``--quick`` shrinks every budget. Nothing here is a test: the numbers are printed, not asserted.
+Writes into ``--out`` (the shell script adds ``environment.json`` and ``log.txt``): ``gpu-check.json`` (every
+number), ``gpu-check.md`` (the same as tables), ``plan-overcooked.txt``, ``plan-football.txt``: six files.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
+import json
+import math
+import os
 import sys
 import tempfile
 import time
+import traceback
 from pathlib import Path
 
-import jax
-import numpy as np
-
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "src"))
+if str(ROOT / "src") not in sys.path:
+    sys.path.insert(0, str(ROOT / "src"))        # medoe from the checkout (gpu_check.sh sets PYTHONPATH too)
 
-from medoe.bench import raw_env_rate  # noqa: E402
-from medoe.envs import env_config, make_env  # noqa: E402
-from medoe.runner import Trainer, load_config  # noqa: E402
-from medoe.runtime import setup_jax  # noqa: E402
+#: seconds each section is expected to need at most (full, quick): it is skipped when less time is left
+NEEDS = {"compat": (90, 40), "matmul": (40, 15), "overcooked_env": (40, 10), "overcooked_ppo": (150, 40),
+         "football": (70, 30), "chainball": (40, 15), "agreement": (60, 25), "plans": (150, 40)}
+#: calibration seconds of each plan (full, quick): MEDOE_CALIBRATION_S; quick plans the curricula's quick
+#: budget, and football's is not calibrated there (one host-loop calibration takes a minute on a 2-core CPU)
+PLAN_CALIBRATION = {"overcooked": (100, 10), "football": (40, 0)}
+BORROWED_CALL_S = 600      # one call of the borrowed GPU machine: at most 10 minutes
 
 
-def train_rate(config: str, overrides: list[str], out: Path, trainer_cls=None) -> tuple[float, dict]:
+def say(text: str) -> None:
+    print(text, flush=True)
+
+
+def write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+class Check:
+    """The sections, their time budget, and the result files (rewritten after every section)."""
+
+    def __init__(self, args, device):
+        self.args, self.device, self.quick = args, device, args.quick
+        self.out = Path(args.out)
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.t0 = time.perf_counter()
+        self.budget = args.budget_s or (170 if self.quick else 460)
+        env_file = self.out / "environment.json"
+        self.results = {"started": time.strftime("%Y-%m-%d %H:%M:%S %Z"), "device_arg": args.device,
+                        "quick": self.quick, "budget_s": self.budget,
+                        "environment": json.loads(env_file.read_text()) if env_file.exists() else None,
+                        "sections": {}}
+        self.work = Path(tempfile.mkdtemp(prefix="medoe-gpu-check-"))
+
+    def left(self) -> float:
+        return self.budget - (time.perf_counter() - self.t0)
+
+    def run(self, name: str, fn) -> dict | None:
+        need = NEEDS[name][1 if self.quick else 0]
+        if self.args.sections and name not in self.args.sections:
+            return None
+        if self.left() < need:
+            say(f"[{name}] skipped: {self.left():.0f} s left of the {self.budget:.0f} s budget, it needs ~{need} s")
+            self.results["sections"][name] = {"skipped": f"out of time ({self.left():.0f} s left, needs ~{need} s)"}
+            self.write()
+            return None
+        t = time.perf_counter()
+        try:
+            result = fn()
+            result["wall_s"] = round(time.perf_counter() - t, 1)
+        except Exception as err:             # report and go on: the other sections still tell something
+            traceback.print_exc()
+            result = {"failed": f"{type(err).__name__}: {str(err)[:400]}", "wall_s": round(time.perf_counter() - t, 1)}
+            say(f"[{name}] failed: {result['failed']}")
+        self.results["sections"][name] = result
+        self.write()
+        return result
+
+    def write(self) -> None:
+        self.results["elapsed_s"] = round(time.perf_counter() - self.t0, 1)
+        write_atomic(self.out / "gpu-check.json", json.dumps(self.results, indent=2, default=str) + "\n")
+        write_atomic(self.out / "gpu-check.md", markdown(self.results))
+
+
+# ---- helpers ---------------------------------------------------------------------------------------------------
+def train(config: str, overrides: list[str], out: Path):
+    """(summary, trainer) of a short run of ``config`` with evaluation and checkpoints at the end only."""
+    from medoe.runner import load_config
     from medoe.trainers import make_trainer
-    cfg = load_config(ROOT / "configs" / config, [*overrides, "log.progress=off", "log.tensorboard=false",
-                                                  "eval.at_start=false", "eval.period=0", "checkpoint.period=0"])
-    trainer = make_trainer(cfg, out)
-    summary = trainer.run()
+    cfg = load_config(ROOT / "configs" / config, ["log.progress=off", "log.tensorboard=false", "eval.at_start=false",
+                                                  "eval.period=0", "checkpoint.period=0", *overrides])
+    trainer = make_trainer(cfg, out, progress="off")
+    return trainer.run(), trainer
+
+
+def rate_of(summary: dict) -> float:
     t = summary["timing"]
-    return t.get("training_env_steps_per_s") or t["env_steps_per_s"], summary
+    return t.get("training_env_steps_per_s") or t["env_steps_per_s"]
+
+
+# ---- sections --------------------------------------------------------------------------------------------------
+def compat(check: Check) -> dict:
+    """Import every module of medoe, then one update of a tabular and an MLP population on the device."""
+    import importlib
+    import pkgutil
+
+    import jax
+
+    import medoe
+    names = sorted(m.name for m in pkgutil.walk_packages(medoe.__path__, "medoe."))
+    skipped = []
+    for name in names:
+        if name.endswith("__main__"):
+            continue
+        try:
+            importlib.import_module(name)
+        except ImportError as err:          # an optional extra (Ray, JaxMARL, mpe2) absent here: said, not fatal
+            missing = getattr(err, "name", None) or ""
+            if missing.split(".")[0] in ("ray", "jaxmarl", "mpe2", "rliable", "arch", "pandas", "torch", "vmas"):
+                skipped.append(f"{name} ({missing} not installed)")
+                continue
+            raise
+    dev = check.args.device
+    s1, _ = train("chainball/ippo.yaml", [f"device={dev}", "seeds=2", "total_steps=64"], check.work / "compat-cb")
+    s2, _ = train("overcooked/ippo.yaml", [f"device={dev}", "seeds=1", "algo.n_envs=4", "total_steps=64",
+                                           "eval.episodes=2"], check.work / "compat-oc")
+    say(f"[compat] medoe's {len(names)} modules import ({len(skipped)} optional left out: "
+        f"{', '.join(skipped) or 'none'}); a tabular and an MLP update ran on {s2['machine'].get('device_kind')}")
+    return {"modules": len(names), "optional_not_installed": skipped, "jax": jax.__version__,
+            "tabular_batching": s1["machine"].get("batching"), "mlp_batching": s2["machine"].get("batching")}
+
+
+def overcooked_shapes(P: int):
+    from medoe.envs import env_config, make_env
+    from medoe.flops import ppo_flops_per_update
+    from medoe.runner import load_config
+    cfg = load_config(ROOT / "configs/overcooked/ippo.yaml")
+    env = make_env(env_config("overcooked"))
+    return cfg, env, ppo_flops_per_update(cfg.algo, env)
+
+
+def matmul(check: Check) -> dict:
+    import jax
+
+    from medoe.flops import machine_limits
+    _, env, work = overcooked_shapes(1)
+    gpu = check.device.platform == "gpu"
+    large = 8192 if gpu else 1024
+    populations = (1, 16, 48) if gpu and not check.quick else (1, 4)
+    out = {"large_size": large, "by_precision": {}}
+    with jax.default_device(check.device):
+        default = "default (TF32 on this GPU's tensor cores)" if gpu else "default (float32 on a CPU)"
+        for precision, label in ((None, default), ("highest", "highest (float32)")):
+            rows = {}
+            for P in populations:
+                lim = machine_limits(work["layer_shapes"], batch=env.n_agents * P, precision=precision,
+                                     large_size=large, large=rows[populations[0]]["large_flop_per_s"] if rows else None)
+                rows[P] = lim
+            out["by_precision"][precision or "default"] = {
+                "label": label, "large_tflop_per_s": rows[populations[0]]["large_flop_per_s"] / 1e12,
+                "layer_tflop_per_s": {str(P): r["layer_flop_per_s"] / 1e12 for P, r in rows.items()}}
+            say(f"[matmul] {label}: {large}^3 {rows[populations[0]]['large_flop_per_s'] / 1e12:.2f} TFLOP/s; at the "
+                f"learner's layer shapes " + ", ".join(f"P={P}: {r['layer_flop_per_s'] / 1e12:.2f}"
+                                                      for P, r in rows.items()) + " TFLOP/s")
+    return out
+
+
+def overcooked_env(check: Check) -> dict:
+    import jax
+
+    from medoe.bench import raw_env_rate
+    from medoe.envs import env_config, make_env
+    env = make_env(env_config("overcooked"))
+    counts = (256, 1024) if check.quick else (4096, 16384, 65536)
+    rows = {}
+    with jax.default_device(check.device):
+        for n in counts:
+            rows[str(n)] = raw_env_rate(env, n, n_steps=50 if check.quick else 400, repeats=2, with_obs=True)
+            say(f"[overcooked_env] {n:,} envs: {rows[str(n)]:,.0f} raw env-steps/s (random actions, auto-reset, "
+                f"observations computed)")
+    return {"raw_env_steps_per_s": rows}
+
+
+def overcooked_ppo(check: Check) -> dict:
+    cfg0, env, work = overcooked_shapes(1)
+    dev = check.args.device
+    populations = check.args.ppo_populations or ((1, 4) if check.quick else (1, 16, 48))
+    updates = check.args.ppo_updates or (4 if check.quick else 300)
+    spu = cfg0.algo.n_envs * cfg0.algo.n_steps
+    rates = check.results["sections"].get("matmul", {}).get("by_precision", {})
+    rows = []
+    for P in populations:
+        summary, trainer = train("overcooked/ippo.yaml", [f"device={dev}", f"seeds={P}", f"total_steps={updates * spu}",
+                                                          "checkpoint.snapshots=1"], check.work / f"oc-P{P}")
+        loop = summary["timing"]["loop"]
+        rate = rate_of(summary)
+        row = {"P": P, "updates": updates, "batching": summary["machine"].get("batching"),
+               "compile_s": round(trainer.compile_time, 2), "train_s": summary["timing"]["train_s"],
+               "env_steps_per_s": rate, "per_update_s": loop["chunks_s"] / max(updates, 1), "loop": loop,
+               "useful_tflop_per_s": rate * work["flop_per_env_step"] / 1e12}
+        for precision, r in rates.items():
+            layer = r.get("layer_tflop_per_s", {}).get(str(P))
+            if layer:
+                row[f"of_layer_rate_{precision}"] = row["useful_tflop_per_s"] / layer
+            row[f"of_large_rate_{precision}"] = row["useful_tflop_per_s"] / r["large_tflop_per_s"]
+        rows.append(row)
+        fr = "; ".join(f"{row[f'of_layer_rate_{p}']:.1%} of the {p} rate at its shapes"
+                       for p in rates if f"of_layer_rate_{p}" in row)
+        say(f"[overcooked_ppo] P={P:>2} ({row['batching']}): {rate:,.0f} env-steps/s, {row['per_update_s'] * 1e3:.2f} ms "
+            f"per update of the population, {row['useful_tflop_per_s']:.3f} useful TFLOP/s{'; ' + fr if fr else ''}; "
+            f"compile {trainer.compile_time:.1f} s; loop: chunks {loop['chunks_s']:.2f} s, evaluation "
+            f"{loop['evaluation_s']:.2f} s, checkpoint {loop['checkpoint_s']:.2f} s, host {loop['host_s']:.3f} s")
+    projection = host_wait_projection(rows[-1], check)
+    say(f"[overcooked_ppo] the paper's fine-tuning stage ({projection['runs']} runs x "
+        f"{projection['steps_per_run']:,} steps, evaluations every {projection['eval_period']:,}, checkpoints every "
+        f"{projection['checkpoint_period']:,}, {projection['snapshots']} snapshots), projected from P="
+        f"{rows[-1]['P']}: device busy {projection['device_s']:.0f} s, host-only {projection['host_only_s']:.1f} s "
+        f"-> the device waits on the host {projection['device_waits_fraction']:.2%} of the time")
+    return {"flop_per_env_step": work["flop_per_env_step"], "precision": "JAX default (TF32 on Ampere/Hopper)",
+            "rows": rows, "paper_finetune_projection": projection}
+
+
+def host_wait_projection(row: dict, check: Check) -> dict:
+    """The share of the paper's Overcooked fine-tuning stage in which the device would wait on the host: the
+    measured per-update, per-evaluation, per-checkpoint and between-chunk host times of ``row``'s population,
+    scaled to the stage's budget and periods (``configs/overcooked/finetune.yaml``; chunks as the runner cuts
+    them: at every evaluation, checkpoint, snapshot and ``log.max_chunk_updates``)."""
+    from medoe.runner import load_config
+    cfg = load_config(ROOT / "configs/overcooked/finetune.yaml")
+    spu = cfg.algo.n_envs * cfg.algo.n_steps
+    updates = math.ceil(cfg.total_steps / spu)
+    every = lambda steps: max(1, math.ceil(steps / spu)) if steps else updates          # noqa: E731
+    snap = max(1, updates // cfg.checkpoint.snapshots) if cfg.checkpoint.snapshots else updates
+    chunk = min(cfg.log.max_chunk_updates, every(cfg.eval.period), every(cfg.checkpoint.period), snap)
+    chunks, evals, ckpts = math.ceil(updates / chunk), math.ceil(updates / every(cfg.eval.period)), \
+        math.ceil(updates / every(cfg.checkpoint.period))
+    snaps = cfg.checkpoint.snapshots or 0
+    loop = row["loop"]
+    per_eval = loop["evaluation_s"] / max(loop["evaluations"], 1)
+    per_ckpt = loop["checkpoint_s"] / max(loop["checkpoints"], 1)
+    per_snap = loop["snapshot_s"] / loop["snapshots"] if loop.get("snapshots") else per_ckpt   # else: at most
+    per_chunk_host = loop["host_s"] / max(loop["chunks"], 1)
+    device_s = updates * row["per_update_s"] + evals * per_eval
+    host_only = chunks * per_chunk_host + ckpts * per_ckpt + snaps * per_snap
+    return {"runs": 48, "measured_at_P": row["P"], "written": "in the background (io.BackgroundWrites): the "
+            "device waits only for the copy to host memory", "steps_per_run": cfg.total_steps, "updates": updates,
+            "chunks": chunks, "eval_period": cfg.eval.period, "checkpoint_period": cfg.checkpoint.period,
+            "snapshots": snaps, "device_s": device_s, "host_only_s": host_only,
+            "device_waits_fraction": host_only / (device_s + host_only) if device_s + host_only else None,
+            "per_update_s": row["per_update_s"], "per_evaluation_s": per_eval, "per_checkpoint_s": per_ckpt,
+            "per_snapshot_s": per_snap,
+            "host_per_chunk_s": per_chunk_host}
+
+
+def football(check: Check) -> dict:
+    import jax
+    import jax.numpy as jnp
+    import torch
+
+    from medoe.envs import env_config, make_env
+    from medoe.envs.football_vmas import to_jax, to_torch, torch_device
+    dev = check.args.device
+    tdev = torch_device(dev)
+    n = 256 if check.quick else 4096
+    task = make_env(env_config("football-attack"))
+    venv = task.make_vec(n, device=tdev, seed=0)
+    obs = venv.reset().contiguous()
+    x = to_jax(obs, check.device)
+    into_jax = x.unsafe_buffer_pointer() == obs.data_ptr()
+    a = jax.device_put(jnp.arange(n * task.n_agents, dtype=jnp.int32).reshape(n, task.n_agents), check.device)
+    back = to_torch(a, tdev)
+    into_torch = back.data_ptr() == a.unsafe_buffer_pointer()
+    say(f"[football] DLPack, vmas on {tdev} and JAX on {check.device}: torch -> JAX "
+        f"{'shares memory' if into_jax else 'COPIES'}, JAX -> torch {'shares memory' if into_torch else 'COPIES'}")
+    actions = torch.randint(0, 5, (n, task.n_agents), device=tdev)
+    steps = 10 if check.quick else 100
+    sync = torch.cuda.synchronize if tdev.type == "cuda" else (lambda: None)
+    for _ in range(3):
+        venv.step(actions)
+    sync()
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        venv.step(actions)
+    sync()
+    raw = n * steps / (time.perf_counter() - t0)
+    say(f"[football] vmas on {tdev}, {n:,} envs: {raw:,.0f} raw env-steps/s")
+    seeds, per_run = (1, 64) if check.quick else (4, 1024)
+    summary, _ = train("football/attack.yaml", [f"device={dev}", f"seeds={seeds}", f"algo.n_envs={per_run}",
+                                                f"total_steps={2 * per_run * 64}", "eval.episodes=8"],
+                       check.work / "football")
+    t = summary["timing"]
+    say(f"[football] host-loop PPO (paper settings, {seeds} runs x {per_run} envs = {seeds * per_run:,} envs): "
+        f"{rate_of(summary):,.0f} training env-steps/s (rollout {t.get('rollout_s', 0):.1f} s, update "
+        f"{t.get('update_s', 0):.1f} s for 2 updates)")
+    return {"envs": n, "dlpack_torch_to_jax_shared": into_jax, "dlpack_jax_to_torch_shared": into_torch,
+            "raw_env_steps_per_s": raw, "training_envs": seeds * per_run,
+            "training_env_steps_per_s": rate_of(summary),
+            "rollout_s": t.get("rollout_s"), "update_s": t.get("update_s"), "torch": torch.__version__,
+            "torch_device": str(tdev)}
+
+
+def chainball(check: Check) -> dict:
+    runs, steps = (32, 20_000) if check.quick else (256, 200_000)
+    summary, trainer = train("chainball/ippo.yaml", [f"device={check.args.device}", f"seeds={runs}",
+                                                     f"total_steps={steps}"], check.work / "chainball")
+    say(f"[chainball] tabular IPPO, {runs} runs x {steps:,} steps ({summary['machine'].get('batching')}): "
+        f"{rate_of(summary):,.0f} env-steps/s, compile {trainer.compile_time:.1f} s")
+    return {"runs": runs, "steps_per_run": steps, "env_steps_per_s": rate_of(summary),
+            "batching": summary["machine"].get("batching"), "compile_s": trainer.compile_time}
+
+
+def agreement(check: Check) -> dict:
+    import jax
+    import numpy as np
+    dev = check.args.device
+    out = {}
+    for label, config, overrides in (
+            ("chainball", "chainball/ippo.yaml", ["seeds=2" if check.quick else "seeds=4",
+                                                  f"total_steps={4000 if check.quick else 20000}"]),
+            ("overcooked", "overcooked/ippo.yaml", ["seeds=1" if check.quick else "seeds=2", "algo.n_envs=8",
+                                                    "total_steps=512", "eval.episodes=4"])):
+        finals = {}
+        for d in ("cpu", dev):
+            summary, trainer = train(config, [f"device={d}", *overrides], check.work / f"agree-{label}-{d}")
+            leaves = jax.tree_util.tree_leaves(jax.device_get(trainer.final_states.params["actor"]))
+            finals[d] = ([np.asarray(x, np.float64) for x in leaves], summary["machine"].get("batching"),
+                         [r.get("eval/normalised_return") for r in summary["per_run"]])
+        diff = max(float(np.abs(a - b).max()) for a, b in zip(finals["cpu"][0], finals[dev][0]))
+        scale = max(float(np.abs(a).max()) for a in finals["cpu"][0])
+        out[label] = {"max_abs_actor_difference": diff, "max_abs_actor_value": scale,
+                      "batching": {"cpu": finals["cpu"][1], dev: finals[dev][1]},
+                      "final_normalised_return": {"cpu": finals["cpu"][2], dev: finals[dev][2]}}
+        say(f"[agreement] {label}, CPU ({finals['cpu'][1]}) vs {dev} ({finals[dev][1]}): max |actor parameter "
+            f"difference| {diff:.2e} (largest |value| {scale:.2f}); final normalised returns CPU "
+            f"{np.round(finals['cpu'][2], 3).tolist()}, {dev} {np.round(finals[dev][2], 3).tolist()}")
+    return out
+
+
+def plans(check: Check) -> dict:
+    from medoe.estimate import fmt_duration
+    from medoe.reproduce import reproduce
+    out = {}
+    for env in ("overcooked", "football"):
+        os.environ["MEDOE_CALIBRATION_S"] = str(PLAN_CALIBRATION[env][1 if check.quick else 0])
+        buf = io.StringIO()
+
+        class Tee(io.TextIOBase):
+            def write(self, s):
+                sys.__stdout__.write(s)
+                buf.write(s)
+                return len(s)
+
+            def flush(self):
+                sys.__stdout__.flush()
+        with contextlib.redirect_stdout(Tee()):
+            result = reproduce(env, budget="quick" if check.quick else "paper", plan_only=True,
+                               device=check.args.device, out=check.work / f"plan-{env}")
+        text = buf.getvalue()
+        write_atomic(check.out / f"plan-{env}.txt", text)
+        eta = result["estimates"]
+        total = sum(eta.values())
+        out[env] = {"estimates_s": eta, "total_s": total, "calibration_s": float(os.environ["MEDOE_CALIBRATION_S"]),
+                    "not_estimated": [line.strip() for line in text.splitlines() if "not estimated" in line
+                                      and line.strip().startswith(("source", "fine-tuning", "from scratch"))]}
+        say(f"[plans] {env} {'quick' if check.quick else 'paper'} study on {check.device.device_kind}: projected "
+            f"{fmt_duration(total)} "
+            f"(" + ", ".join(f"{k} {fmt_duration(v)}" for k, v in eta.items()) + ")")
+    oc, unknown = out["overcooked"]["total_s"], len(out["overcooked"]["not_estimated"])
+    fits = oc <= BORROWED_CALL_S if oc > BORROWED_CALL_S or not unknown else None      # None: cannot tell
+    out["overcooked_fits_one_borrowed_call"] = fits
+    verdict = {True: "fits", False: "does NOT fit", None: "may or may not fit"}[fits]
+    say(f"[plans] the Overcooked study {verdict} one borrowed call of {BORROWED_CALL_S // 60} minutes "
+        f"({fmt_duration(oc)} projected for its curricula" + (f", {unknown} population(s) not estimated" if unknown
+                                                              else "")
+        + "; the DoE classifiers, the forgetting study and the report are not estimated)")
+    os.environ.pop("MEDOE_CALIBRATION_S", None)
+    return out
+
+
+#: in this order: the studies' price (plans) before the sections that only add detail
+SECTIONS = {"compat": compat, "matmul": matmul, "overcooked_env": overcooked_env, "overcooked_ppo": overcooked_ppo,
+            "plans": plans, "football": football, "chainball": chainball, "agreement": agreement}
+
+
+# ---- the Markdown ----------------------------------------------------------------------------------------------
+def markdown(r: dict) -> str:
+    env = (r.get("environment") or {}).get("versions", {})
+    sec = r["sections"]
+    lines = [f"# medoe GPU check ({'quick' if r['quick'] else 'full'}, --device {r['device_arg']})", "",
+             f"Started {r['started']}; {r.get('elapsed_s', 0):.0f} s of a {r['budget_s']:.0f} s budget.", "",
+             "Versions: " + ", ".join(f"{k} {v}" for k, v in env.items() if k != "executable"), ""]
+    if r.get("device"):
+        lines += [f"Device: {r['device']}", ""]
+    if r.get("stopped"):
+        lines += [f"**Stopped before the measurements:** {r['stopped']}", ""]
+    for name, s in sec.items():
+        if "skipped" in s or "failed" in s:
+            lines += [f"- **{name}**: {s.get('skipped') or 'failed: ' + s['failed']}"]
+    lines.append("")
+    m = sec.get("matmul", {})
+    if "by_precision" in m:
+        lines += ["## Matrix products (measured here)", "", "| precision | large square | learner's layer shapes |",
+                  "|---|---:|---|"]
+        for p in m["by_precision"].values():
+            lines.append(f"| {p['label']} | {p['large_tflop_per_s']:.2f} TFLOP/s ({m['large_size']}^3) | "
+                         + ", ".join(f"P={k}: {v:.2f}" for k, v in p["layer_tflop_per_s"].items()) + " TFLOP/s |")
+        lines.append("")
+    e = sec.get("overcooked_env", {})
+    if "raw_env_steps_per_s" in e:
+        lines += ["## Overcooked, raw", "", "| envs | env-steps/s |", "|---:|---:|"]
+        lines += [f"| {int(k):,} | {v:,.0f} |" for k, v in e["raw_env_steps_per_s"].items()] + [""]
+    o = sec.get("overcooked_ppo", {})
+    if "rows" in o:
+        lines += ["## Overcooked MLP IPPO at the paper's settings (learner at JAX's default precision)", "",
+                  "| P | batching | env-steps/s | ms per update | useful TFLOP/s | of the default rate at its shapes | "
+                  "of the float32 rate at its shapes | compile s |", "|---:|---|---:|---:|---:|---:|---:|---:|"]
+        for row in o["rows"]:
+            lines.append(f"| {row['P']} | {row['batching']} | {row['env_steps_per_s']:,.0f} | "
+                         f"{row['per_update_s'] * 1e3:.2f} | {row['useful_tflop_per_s']:.3f} | "
+                         f"{row.get('of_layer_rate_default', float('nan')):.1%} | "
+                         f"{row.get('of_layer_rate_highest', float('nan')):.1%} | {row['compile_s']:.1f} |")
+        pr = o["paper_finetune_projection"]
+        lines += ["", f"Paper fine-tuning stage ({pr['runs']} runs x {pr['steps_per_run']:,} steps, {pr['chunks']} "
+                      f"compiled chunks), projected from P={pr['measured_at_P']}: device busy {pr['device_s']:.0f} s, "
+                      f"host-only work {pr['host_only_s']:.1f} s: **the device waits on the host "
+                      f"{pr['device_waits_fraction']:.2%} of the time**.", ""]
+    f = sec.get("football", {})
+    if "raw_env_steps_per_s" in f:
+        lines += ["## VMAS football host loop", "",
+                  f"- DLPack torch -> JAX: {'shared memory' if f['dlpack_torch_to_jax_shared'] else 'copy'}; "
+                  f"JAX -> torch: {'shared memory' if f['dlpack_jax_to_torch_shared'] else 'copy'} "
+                  f"(vmas on {f['torch_device']}, torch {f['torch']})",
+                  f"- vmas raw, {f['envs']:,} envs: {f['raw_env_steps_per_s']:,.0f} env-steps/s",
+                  f"- PPO training, {f['training_envs']:,} envs: {f['training_env_steps_per_s']:,.0f} env-steps/s "
+                  f"(rollout {f['rollout_s']:.1f} s, update {f['update_s']:.1f} s)", ""]
+    c = sec.get("chainball", {})
+    if "env_steps_per_s" in c:
+        lines += [f"## Chainball\n\n{c['runs']} runs x {c['steps_per_run']:,} steps ({c['batching']}): "
+                  f"{c['env_steps_per_s']:,.0f} env-steps/s\n"]
+    a = sec.get("agreement", {})
+    if a and "failed" not in a and "skipped" not in a:
+        lines += ["## CPU against the device", ""]
+        for label, v in a.items():
+            if isinstance(v, dict) and "max_abs_actor_difference" in v:
+                returns = "; ".join(f"{d}: {[round(x, 3) for x in xs if x is not None]}"
+                                    for d, xs in v["final_normalised_return"].items())
+                lines.append(f"- {label}: max |actor parameter difference| {v['max_abs_actor_difference']:.2e} "
+                             f"(largest |value| {v['max_abs_actor_value']:.2f}); final normalised returns "
+                             f"{returns}")
+        lines.append("")
+    p = sec.get("plans", {})
+    if "overcooked" in p:
+        lines += ["## The paper's studies on this device (`medoe reproduce ENV --plan --device ...`)", ""]
+        for env in ("overcooked", "football"):
+            if env in p:
+                lines.append(f"- {env}: {p[env]['total_s'] / 60:.1f} min projected ("
+                             + ", ".join(f"{k} {v / 60:.1f} min" for k, v in p[env]["estimates_s"].items())
+                             + f"); calibration budget {p[env]['calibration_s']:g} s; plan-{env}.txt has every stage")
+        verdict = {True: "fits", False: "does not fit", None: "may or may not fit (populations not estimated)"}[
+            p["overcooked_fits_one_borrowed_call"]]
+        lines += [f"- the Overcooked study {verdict} one borrowed call of {BORROWED_CALL_S // 60} minutes", ""]
+    return "\n".join(lines) + "\n"
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--device", choices=["gpu", "cpu"], default="gpu")
-    parser.add_argument("--quick", action="store_true", help="small budgets: check that the script runs")
+    parser.add_argument("--quick", action="store_true", help="small sizes: check that every section runs")
+    parser.add_argument("--out", required=True, help="results folder")
+    parser.add_argument("--budget-s", type=float, default=None, help="seconds for all sections (default 460; "
+                        "quick 170); a section that would not fit in what is left is skipped")
+    parser.add_argument("--sections", type=lambda s: [x for x in s.split(",") if x], default=None,
+                        help=f"comma-separated subset of {','.join(SECTIONS)}")
+    parser.add_argument("--ppo-populations", type=lambda s: tuple(int(x) for x in s.split(",")), default=None,
+                        help="overcooked_ppo's population sizes (default 1,16,48; quick 1,4)")
+    parser.add_argument("--ppo-updates", type=int, default=None, help="overcooked_ppo's updates per population "
+                        "(default 300; quick 4)")
     args = parser.parse_args()
+    if args.sections and set(args.sections) - set(SECTIONS):
+        parser.error(f"--sections: unknown {sorted(set(args.sections) - set(SECTIONS))}; allowed: {', '.join(SECTIONS)}")
+    import jax
+
+    from medoe.runtime import setup_jax
     setup_jax()
-    dev = args.device
     try:
-        device = jax.devices(dev)[0]
-    except RuntimeError:
-        print(f"JAX finds no {dev} device (install the cuda extra: pip install -e '.[cuda]')")
+        device = jax.devices(args.device)[0]
+    except RuntimeError as err:
+        say(f"gpu check: JAX {jax.__version__} finds no {args.device} device ({err}); on a machine with a "
+            f"registry: pip install -e '.[cuda]'")
         return 1
-    print(f"JAX {jax.__version__} on {device} ({device.device_kind}); devices: {jax.devices()}")
-    root = Path(tempfile.mkdtemp(prefix="medoe-gpu-check-"))
-    q = args.quick
-    t_all = time.perf_counter()
-
-    # 1. Overcooked
-    env = make_env(env_config("overcooked"))
-    with jax.default_device(device):
-        for n in (256, 1024) if q else (4096, 16384):
-            rate = raw_env_rate(env, n, n_steps=200 if q else 1000, repeats=2, with_obs=True)
-            print(f"[overcooked] raw, {n:,} envs: {rate:,.0f} env-steps/s", flush=True)
-    envs = 256 if q else 4096
-    rate, _ = train_rate("overcooked/ippo.yaml", [f"device={dev}", "seeds=1", f"algo.n_envs={envs}",
-                                                  f"total_steps={envs * 16 * (2 if q else 8)}"], root / "oc")
-    print(f"[overcooked] IPPO training (paper MLP settings), {envs:,} envs x 1 run: {rate:,.0f} env-steps/s",
-          flush=True)
-
-    # 2. VMAS football, host loop with vmas on the device
-    try:
-        import torch
-        from medoe.envs.football_vmas import torch_device
-        tdev = torch_device(dev)
-        task = make_env(env_config("football-attack"))
-        fenvs = 256 if q else 4096
-        venv = task.make_vec(fenvs, device=tdev, seed=0)
-        venv.reset()
-        actions = torch.randint(0, 5, (fenvs, 2), device=tdev)
-        steps = 20 if q else 100
-        for _ in range(3):
-            venv.step(actions)
-        if tdev.type == "cuda":
-            torch.cuda.synchronize()
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            venv.step(actions)
-        if tdev.type == "cuda":
-            torch.cuda.synchronize()
-        print(f"[football] vmas on {tdev}, {fenvs:,} envs: {fenvs * steps / (time.perf_counter() - t0):,.0f} raw "
-              f"env-steps/s", flush=True)
-        rate, _ = train_rate("football/attack.yaml", [f"device={dev}", "seeds=1", f"algo.n_envs={fenvs}",
-                                                      f"total_steps={fenvs * 64 * 2}"], root / "fb")
-        print(f"[football] host-loop PPO training (paper settings), {fenvs:,} envs: {rate:,.0f} env-steps/s",
-              flush=True)
-    except Exception as err:          # report and go on: the other checks still tell something
-        print(f"[football] failed: {type(err).__name__}: {err}", flush=True)
-
-    # 3. a Chainball population
-    rate, _ = train_rate("chainball/ippo.yaml", [f"device={dev}", f"seeds={32 if q else 256}",
-                                                 f"total_steps={20_000 if q else 200_000}"], root / "cb")
-    print(f"[chainball] tabular IPPO, {32 if q else 256} runs: {rate:,.0f} env-steps/s", flush=True)
-
-    # 4. the same short run on the CPU and on the device
-    finals = {}
-    for d in ("cpu", dev):
-        cfg = load_config(ROOT / "configs/chainball/ippo.yaml", [f"device={d}", "seeds=4", "total_steps=20000",
-                                                                 "log.progress=off", "log.tensorboard=false",
-                                                                 "eval.period=0"])
-        trainer = Trainer(cfg, root / f"match-{d}")
-        summary = trainer.run()
-        finals[d] = (np.asarray(jax.device_get(trainer.final_states.params["actor"]["w"])),
-                     [r["eval/normalised_return"] for r in summary["per_run"]])
-    diff = float(np.abs(finals["cpu"][0] - finals[dev][0]).max())
-    print(f"[match] Chainball 4 runs x 20k steps, CPU vs {dev}: max |actor logits difference| {diff:.2e}; final "
-          f"normalised returns CPU {np.round(finals['cpu'][1], 3).tolist()}, {dev} "
-          f"{np.round(finals[dev][1], 3).tolist()}", flush=True)
-    print(f"total {time.perf_counter() - t_all:.0f} s; runs in {root}")
+    check = Check(args, device)
+    check.results["device"] = f"{device} ({device.device_kind}); JAX {jax.__version__}, devices {jax.devices()}"
+    say(f"gpu check: JAX {jax.__version__} on {device} ({device.device_kind}); budget {check.budget:.0f} s")
+    result = check.run("compat", lambda: compat(check))
+    if result is not None and "failed" in result:
+        check.results["stopped"] = (f"medoe does not run with JAX {jax.__version__} here: {result['failed']} "
+                                    f"(the first incompatibility; no measurement was made)")
+        check.write()
+        say(f"gpu check: STOPPED: {check.results['stopped']}")
+        return 2
+    for name, fn in SECTIONS.items():
+        if name != "compat":
+            check.run(name, lambda fn=fn: fn(check))
+    say(f"gpu check: done in {time.perf_counter() - check.t0:.0f} s; results in {check.out}/ "
+        f"({', '.join(sorted(p.name for p in check.out.iterdir()))})")
     return 0
 
 

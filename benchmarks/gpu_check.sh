@@ -1,11 +1,58 @@
 #!/usr/bin/env bash
-# The GPU check (issue: speed): install medoe with JAX for CUDA and torch 2.13.0 from PyPI (a CUDA build on
-# Linux), then print Overcooked, football and Chainball speeds on the GPU and whether a short run matches the
-# CPU's. Under 5 minutes on one GPU. Usage: bash benchmarks/gpu_check.sh [--quick]
-set -euo pipefail
+# The GPU check in one call, offline (benchmarks/README.md, "The GPU check"):
+#
+#   bash benchmarks/gpu_check.sh [--device gpu|cpu] [--quick] [--out DIR] [--wheels DIR] [--budget-s S]
+#                                [--sections a,b,...]
+#
+# 1. takes the interpreter as it is ($PYTHON; else .venv/bin/python when this checkout has one; else python3):
+#    its JAX, its torch; medoe itself from this checkout's src/ (nothing is installed from the checkout);
+# 2. installs, offline, only what that interpreter lacks, from the wheel folder (--wheels, default .whl; made by
+#    benchmarks/prepare_gpu_wheels.sh) into a folder of its own, with pip's configuration ignored, no index and
+#    every proxy on a closed port: no registry is reached, or the install fails;
+# 3. prints every version and runs benchmarks/gpu_check.py, which writes its results under --out (default
+#    gpu-check-out): environment.json, gpu-check.json, gpu-check.md, plan-overcooked.txt, plan-football.txt and
+#    log.txt (all that was printed): six files.
+# Full: about 8 minutes on one GPU (--budget-s 460 for the measurements); --device cpu --quick: under 3 minutes.
+set -uo pipefail
 cd "$(dirname "$0")/.."
-nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader || true
-if [ ! -x .venv/bin/python ]; then python3 -m venv .venv; fi
-.venv/bin/pip install -q -e '.[cuda,football]'
-.venv/bin/python -c "import jax, torch; print('jax', jax.__version__, jax.devices(), '| torch', torch.__version__, 'cuda', torch.cuda.is_available())"
-timeout 290 .venv/bin/python benchmarks/gpu_check.py --device gpu "$@"
+out=gpu-check-out wheels=.whl device=gpu
+args=()
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --out) out=$2; shift 2 ;;
+    --out=*) out=${1#--out=}; shift ;;
+    --wheels) wheels=$2; shift 2 ;;
+    --wheels=*) wheels=${1#--wheels=}; shift ;;
+    --device) device=$2; args+=("$1" "$2"); shift 2 ;;
+    --device=*) device=${1#--device=}; args+=("$1"); shift ;;
+    *) args+=("$1"); shift ;;
+  esac
+done
+py=${PYTHON:-}
+if [ -z "$py" ]; then
+  if [ -x .venv/bin/python ]; then py=.venv/bin/python; else py=python3; fi
+fi
+mkdir -p "$out" || exit 1
+rm -f "$out"/gpu-check.json "$out"/gpu-check.md "$out"/plan-*.txt "$out"/environment.json
+log="$out/log.txt"
+# offline from here on: no pip configuration (its index and find-links), no index, proxies on a closed port
+export PIP_CONFIG_FILE=/dev/null PIP_NO_INDEX=1 PIP_FIND_LINKS= PIP_DISABLE_PIP_VERSION_CHECK=1
+export http_proxy=http://127.0.0.1:9 https_proxy=http://127.0.0.1:9 HTTP_PROXY=http://127.0.0.1:9 \
+       HTTPS_PROXY=http://127.0.0.1:9 no_proxy= NO_PROXY=
+export PYTHONUNBUFFERED=1 PYTHONDONTWRITEBYTECODE=1
+# JAX would take 75% of the GPU's memory at start; vmas (torch) shares the GPU in the football section
+export XLA_PYTHON_CLIENT_PREALLOCATE=false
+site=${MEDOE_GPU_SITE:-${TMPDIR:-/tmp}/medoe-gpu-site}
+{
+  echo "gpu check: $(date -u '+%Y-%m-%d %H:%M:%S UTC') on $(hostname), interpreter $py ($("$py" -c 'import sys; print(sys.version.split()[0])' 2>&1))"
+  if [ "$device" = gpu ]; then
+    nvidia-smi --query-gpu=name,memory.total,driver_version,clocks.max.sm --format=csv,noheader \
+      || echo "gpu check: nvidia-smi found no GPU"
+  fi
+  lscpu 2>/dev/null | grep -m1 'Model name' || true
+  "$py" benchmarks/gpu_env.py --wheels "$wheels" --site "$site" --out "$out" || exit $?
+  export PYTHONPATH="$site:$PWD/src${PYTHONPATH:+:$PYTHONPATH}"
+  limit=540; case " ${args[*]-} " in *" --quick "*) limit=240 ;; esac
+  timeout -k 10 "$limit" "$py" benchmarks/gpu_check.py --out "$out" "${args[@]}"
+} 2>&1 | tee "$log"
+exit "${PIPESTATUS[0]}"

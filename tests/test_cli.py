@@ -203,6 +203,31 @@ def test_the_plan_skips_what_is_done_and_estimates_only_the_rest(tmp_path, monke
     assert "5 left out (MEDOE_CALIBRATION_S=0: cached timings only)" in text
 
 
+def test_on_a_gpu_extrapolation_follows_the_growth_measured_between_two_sizes(tmp_path, monkeypatch):
+    # a GPU trains a population's runs side by side: the update time of 4 and 16 runs gives the exponent that
+    # a 64-run population is extrapolated with; with one size timed, in proportion (an upper bound)
+    from medoe import estimate as est
+    from medoe.runner import load_config
+    clock = [0.0]
+
+    def fake_calibrate(cfg, runs):
+        clock[0] += 1.0
+        return {"compile": 5.0, "update": 0.002 * runs ** 0.5, "eval": 0.01, "steps_per_update": 512}
+    monkeypatch.setattr(est, "calibrate", fake_calibrate)
+    monkeypatch.setattr(est.time, "perf_counter", lambda: clock[0])
+    monkeypatch.setattr(est, "_cache_file", lambda: tmp_path / "calibration.json")
+    gpu = load_config(ROOT / "configs/overcooked/ippo.yaml", ["device=gpu", "total_steps=512000", "eval.period=0",
+                                                              "eval.at_start=false"])
+    one = est.Estimator(budget_s=1.5).estimate_all([(gpu, 64), (gpu, 16)])       # only the heavier is timed
+    assert one[1].how == "extrapolated" and "in proportion to the runs" in one[1].note
+    assert one[1].seconds == pytest.approx(5 + 1000 * 0.016 / 4 + 0.01 / 4)
+    (tmp_path / "calibration.json").unlink()
+    two = est.Estimator(budget_s=2.5).estimate_all([(gpu, 64), (gpu, 16), (gpu, 4)])
+    assert [e.how for e in two] == ["measured", "measured", "extrapolated"]
+    assert "runs^0.50 (fitted to 64 and 16 runs)" in two[2].note
+    assert two[2].seconds == pytest.approx(5 + 1000 * 0.008 / 2 + 0.01 / 2)
+
+
 def test_calibration_is_capped_and_the_rest_extrapolated(tmp_path, monkeypatch):
     # one population per (environment, algorithm), the heaviest first, while the budget lasts; the others
     # are extrapolated from a timing of the same algorithm (scaled by the runs) or left unestimated

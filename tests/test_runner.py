@@ -70,6 +70,13 @@ def test_outputs_and_metrics(tmp_path):
     assert list((out / "tensorboard").iterdir())
     saved = load_config(out / "config.yaml")
     assert saved == small("seeds=3")
+    # the host takes the device's results once per chunk, never per update: chunks end at evaluations and
+    # checkpoints (every 50 of the 100 updates) and at snapshots (50 in the config: every 2 updates)
+    loop = summary["timing"]["loop"]
+    assert (loop["chunks"], loop["evaluations"], loop["checkpoints"], loop["snapshots"]) == (50, 2, 2, 50)
+    _, fewer = train(tmp_path, "b", "seeds=3", "checkpoint.snapshots=0")
+    assert fewer["timing"]["loop"]["chunks"] == 2
+    assert all(loop[k] >= 0 for k in ("chunks_s", "evaluation_s", "checkpoint_s", "host_s"))
 
 
 def test_same_config_and_seed_give_identical_metrics(tmp_path):
@@ -331,8 +338,10 @@ def test_unreadable_checkpoints_are_named_in_one_short_line_each(tmp_path, capsy
     lines = (captured.out + captured.err).splitlines()
     skipped = [ln for ln in lines if ln.startswith("skipping unreadable checkpoint")]
     assert len(skipped) == 2 and all(len(ln) < 400 for ln in skipped), skipped
-    assert str(last) in skipped[0] and "ValueError: Cannot parse header" in skipped[0]
-    assert str(first) in skipped[1] and "BadZipFile" in skipped[1]
+    # numpy's own words for a damaged header change between versions (2.4: "ValueError: Cannot parse header",
+    # 2.5: "TokenError: ..."): the line names the file and the exception's type, whatever they are
+    assert last.name in skipped[0] and re.search(r": [A-Za-z]*Error: ", skipped[0]), skipped[0]
+    assert first.name in skipped[1] and "BadZipFile" in skipped[1]
     said = [ln for ln in lines if ln.startswith("resume:")]
     assert said == [f"resume: none of {out}'s 2 checkpoint(s) is readable ({last.name}, {first.name}); "
                     f"starting from step 0"]
@@ -359,3 +368,21 @@ def test_greedy_evaluation_and_a_missing_gpu(tmp_path):
     except RuntimeError:
         with pytest.raises(ConfigError, match="device: got 'gpu' but JAX finds no GPU"):
             Trainer(small("device=gpu"), tmp_path / "gpu")
+
+
+def test_background_writes_keep_their_order_and_raise_their_errors(tmp_path):
+    from medoe.io import BackgroundWrites
+    writes, seen = BackgroundWrites(), []
+    for i in range(5):
+        writes.submit(lambda i=i: (time.sleep(0.01), seen.append(i)))
+    writes.wait()
+    assert seen == [0, 1, 2, 3, 4]
+
+    def fail():
+        raise OSError("disk full")
+    writes.submit(fail)
+    with pytest.raises(OSError, match="disk full"):
+        writes.wait()
+    writes.submit(lambda: seen.append(5))          # usable again after an error
+    writes.close()
+    assert seen[-1] == 5

@@ -248,7 +248,7 @@ def cmd_analyse_equilibrium(args) -> int:
 def cmd_reproduce(args) -> int:
     from .reproduce import reproduce
     reproduce(args.env, budget=args.budget, out=args.out, progress=args.progress, estimate=args.estimate,
-              plan_only=args.plan, executor=args.executor, address=args.address)
+              plan_only=args.plan, executor=args.executor, address=args.address, device=args.device)
     return 0
 
 
@@ -433,6 +433,8 @@ def build_parser() -> argparse.ArgumentParser:
     _out_and_progress(p, "output folder (default reproduce/ENV-BUDGET)")
     p.add_argument("--plan", action="store_true", help="print the work and its estimated time (stages already "
                    "done: skipped), then stop")
+    p.add_argument("--device", choices=["cpu", "gpu", "auto"], default=None, help="where every stage trains "
+                   "(and the plan is calibrated): task_overrides=[device=...]; default: the files' own (cpu)")
     _executor_args(p, "local")
     p.add_argument("--no-estimate", dest="estimate", action="store_false",
                    help="skip the start's calibration (at most about MEDOE_CALIBRATION_S, 30 s; kept for reruns)")

@@ -170,13 +170,27 @@ def calibration(cfg: TrainConfig, runs: int) -> dict:
 HOST_EXPONENTS = (0.7, 0.25)
 
 
-def scales(cfg: TrainConfig, runs: int, timed: int, cpus: int) -> tuple[float, float]:
+def on_accelerator(cfg: TrainConfig) -> bool:
+    """Whether ``cfg`` trains on a GPU (or another accelerator): ``device: gpu``, or ``auto`` where JAX's
+    default backend is not the CPU."""
+    if cfg.device == "cpu":
+        return False
+    import jax
+    return cfg.device == "gpu" or jax.default_backend() != "cpu"
+
+
+def scales(cfg: TrainConfig, runs: int, timed: int, cpus: int, exponent: float | None = None) -> tuple[float, float]:
     """Factors on a calibration of ``timed`` runs' update and evaluation times for ``runs`` runs of ``cfg``:
-    host-stepped loops by ``HOST_EXPONENTS``; JAX-native ones in proportion to the runs beyond one per CPU
-    (each core trains its share of the runs one after another)."""
+    host-stepped loops by ``HOST_EXPONENTS``; JAX-native ones on a CPU in proportion to the runs beyond one per
+    CPU (each core trains its share of the runs one after another); on an accelerator, where the runs are
+    ``vmap``-ped side by side, by ``(runs / timed) ** exponent``, the exponent fitted from two calibrations of
+    the same kind (``Estimator._extrapolate``), else 1 (in proportion: an upper bound)."""
     from .trainers import is_host_config
     if is_host_config(cfg):
         return tuple((runs / timed) ** e for e in HOST_EXPONENTS)
+    if on_accelerator(cfg):
+        s = (runs / timed) ** (1.0 if exponent is None else exponent)
+        return s, s
     s = _blocks_per_core(cfg, runs, cpus) / _blocks_per_core(cfg, timed, cpus)
     return s, s
 
@@ -284,8 +298,20 @@ class Estimator:
         best = min(peers, key=lambda c: (c["kin"].get("env") != kin["env"], abs(math.log(c["runs"] / runs))))
         same_env = best["kin"].get("env") == kin["env"]
         where = "" if same_env else f" on {best['kin'].get('env')}"
-        scale = scales(cfg, runs, best["runs"], best.get("cpus") or os.cpu_count() or 1)
-        return Estimate(seconds(best, cfg, scale), "extrapolated", f"extrapolated from {best['runs']} runs{where}")
+        exponent, how = None, ""
+        if on_accelerator(cfg):       # how this device's update time grows with the runs, from two sizes
+            sizes = {c["runs"]: c for c in peers if c["kin"].get("env") == best["kin"].get("env")}
+            others = [c for r, c in sizes.items() if r != best["runs"] and c["update"] > 0]
+            if others and best["update"] > 0:
+                other = min(others, key=lambda c: abs(math.log(c["runs"] / runs)))
+                exponent = min(1.0, max(0.0, math.log(best["update"] / other["update"])
+                                        / math.log(best["runs"] / other["runs"])))
+                how = f", update time ~ runs^{exponent:.2f} (fitted to {other['runs']} and {best['runs']} runs)"
+            else:
+                how = ", in proportion to the runs (an upper bound: one size timed)"
+        scale = scales(cfg, runs, best["runs"], best.get("cpus") or os.cpu_count() or 1, exponent)
+        return Estimate(seconds(best, cfg, scale), "extrapolated",
+                        f"extrapolated from {best['runs']} runs{where}{how}")
 
 
 def fmt_duration(seconds: float) -> str:

@@ -41,9 +41,11 @@ def ppo_flops_per_update(algo_cfg, env) -> dict:
             "actor": actor, "critic": critic, "minibatch_rows_per_agent": rows, "layer_shapes": shapes}
 
 
-def matmul_rate(m: int, k: int, n: int, batch: int = 1, repeats: int = 5, inner: int = 8) -> float:
+def matmul_rate(m: int, k: int, n: int, batch: int = 1, repeats: int = 5, inner: int = 8,
+                precision: str | None = None) -> float:
     """FLOP/s of a jitted float32 ``[batch, m, k] @ [batch, k, n]`` (``inner`` products per call, chained so
-    XLA cannot drop them), best of ``repeats`` timed calls."""
+    XLA cannot drop them), best of ``repeats`` timed calls. ``precision``: None is JAX's default (on a GPU
+    with tensor cores, Ampere and Hopper, float32 products then run in TF32), ``"highest"`` true float32."""
     import jax
     import jax.numpy as jnp
     ka, kb = jax.random.split(jax.random.PRNGKey(0))
@@ -53,7 +55,7 @@ def matmul_rate(m: int, k: int, n: int, batch: int = 1, repeats: int = 5, inner:
     @jax.jit
     def run(a, b):
         def body(acc, i):
-            return acc + jnp.matmul(a * (1.0 + i * 1e-6), b), None
+            return acc + jnp.matmul(a * (1.0 + i * 1e-6), b, precision=precision), None
         acc, _ = jax.lax.scan(body, jnp.zeros((batch, m, n), jnp.float32), jnp.arange(inner, dtype=jnp.float32))
         return acc
     run(a, b).block_until_ready()
@@ -65,12 +67,14 @@ def matmul_rate(m: int, k: int, n: int, batch: int = 1, repeats: int = 5, inner:
     return 2.0 * batch * m * k * n * inner / best
 
 
-def machine_limits(shapes, batch: int = 1, large: float | None = None) -> dict:
-    """The large-matmul rate (2048 x 2048 x 2048) and the rate of each learner layer shape ``(rows, in, out)``
+def machine_limits(shapes, batch: int = 1, large: float | None = None, precision: str | None = None,
+                   large_size: int = 2048) -> dict:
+    """The large-matmul rate (``large_size`` cubed, 2048 by default) and the rate of each learner layer shape
+    ``(rows, in, out)``
     (``batch`` of them at once: one per agent and run), and their FLOP-weighted harmonic mean: the rate at which
     the learner's own products would run back to back."""
-    large = large or matmul_rate(2048, 2048, 2048, inner=2)
-    per_shape = [(s, matmul_rate(*s, batch=batch)) for s in shapes]
+    large = large or matmul_rate(large_size, large_size, large_size, inner=2, precision=precision)
+    per_shape = [(s, matmul_rate(*s, batch=batch, precision=precision)) for s in shapes]
     work = [2 * m * k * n for (m, k, n), _ in per_shape]
     layers = sum(work) / sum(w / r for w, (_, r) in zip(work, per_shape))
     return {"large_flop_per_s": large, "layer_flop_per_s": layers,

@@ -398,3 +398,39 @@ def folder_lock(folder: str | Path, what: str = "run folder", name: str = LOCK_F
     lock is released when the block ends, by an exception or Ctrl-C too (a kill -9 leaves it for the next
     writer to take over)."""
     return FolderLock(folder, what, name)
+
+
+class BackgroundWrites:
+    """Files written by one background thread, one at a time, in order, so that a trainer's device goes on
+    computing while its checkpoints and snapshots reach the disk (on a GPU, writing a 48-run checkpoint (90 MB)
+    would otherwise idle the device for about half a second: benchmarks/README.md, "The GPU check").
+
+    ``submit(fn)`` waits for the write before it (so at most one is in flight and files appear in order), then
+    starts ``fn`` in the thread; ``wait()`` returns when the last one is on disk and re-raises its error;
+    ``close()`` waits and stops the thread. Every write is atomic (``write_bytes``), so a process killed while
+    one is in flight leaves the previous file whole. What ``fn`` writes must be the caller's own copy: the
+    trainer copies its device state to host memory before it submits."""
+
+    def __init__(self):
+        self._pool = None
+        self._pending = None
+
+    def submit(self, fn) -> None:
+        self.wait()
+        if self._pool is None:
+            from concurrent.futures import ThreadPoolExecutor
+            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="medoe-writes")
+        self._pending = self._pool.submit(fn)
+
+    def wait(self) -> None:
+        pending, self._pending = self._pending, None
+        if pending is not None:
+            pending.result()
+
+    def close(self) -> None:
+        try:
+            self.wait()
+        finally:
+            if self._pool is not None:
+                self._pool.shutdown(wait=True)
+                self._pool = None

@@ -228,10 +228,14 @@ def print_plan(curricula: list[tuple], estimate: bool = True, log=print) -> dict
 
 def reproduce(env: str, budget: str = "paper", out: str | Path | None = None, progress: str | None = None,
               estimate: bool = True, plan_only: bool = False, executor: str | None = None,
-              address: str | None = None) -> dict:
+              address: str | None = None, device: str | None = None) -> dict:
+    """``device`` (cpu, gpu, auto): every stage's task config's ``device`` (``task_overrides``), so that the
+    plan is calibrated, and the study run, there; None: the files' own (cpu)."""
     if env not in ENVS:
         raise ConfigError(f"reproduce: env got {env!r}; allowed: {', '.join(ENVS)}")
     check_budget(env, budget)                  # before any output or work
+    if device not in (None, "cpu", "gpu", "auto"):
+        raise ConfigError(f"reproduce --device: got {device!r}; allowed: cpu, gpu, auto")
     if estimate:
         from .estimate import calibration_budget
         calibration_budget()
@@ -246,6 +250,8 @@ def reproduce(env: str, budget: str = "paper", out: str | Path | None = None, pr
             cfg.executor.kind = executor
         if address:
             cfg.executor.address = address
+        if device:
+            cfg.task_overrides = [*cfg.task_overrides, f"device={device}"]
         cfgs.append((name, cfg, base))
     print(f"medoe reproduce {env} --budget {budget}: results in {root}/", flush=True)
     eta = print_plan([(name, cfg, base, i > 0) for i, (name, cfg, base) in enumerate(cfgs)], estimate=estimate,

@@ -21,6 +21,7 @@ Output directory::
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import functools
 import math
@@ -39,8 +40,8 @@ from .search import Grid, Tie, parse_dimension, points
 from .algos.ppo import BOOSTS, PPOConfig
 from .config import ConfigError, config_hash, convert, dump_yaml, field_info, from_dict, param, to_dict
 from .envs import EnvConfig, env_config, make_env
-from .io import (CheckpointError, JsonlWriter, check_folder_free, flatten_named, folder_lock, load_pytree, read_tree,
-                 save_pytree, write_json, write_text)
+from .io import (BackgroundWrites, CheckpointError, JsonlWriter, check_folder_free, flatten_named, folder_lock,
+                 load_pytree, read_tree, save_pytree, write_json, write_text)
 from .monitor import Progress, TensorBoardWriter
 from .runtime import machine_info, setup_jax
 from .stats import mean_ci95
@@ -345,6 +346,12 @@ def map_runs(fn, batching: str, mesh: Mesh, in_axes: tuple, initial=None, block:
                          out_specs=pop, check_vma=False)
 
 
+def _host_copy(tree):
+    """``tree`` in host memory, as arrays of its own (``np.array`` copies: on a CPU ``device_get`` can return
+    views of device buffers that the next chunk, which donates them, overwrites)."""
+    return jax.tree_util.tree_map(np.array, jax.device_get(tree))
+
+
 def _next_multiple(u: int, period: int) -> int:
     return (u // period + 1) * period
 
@@ -510,20 +517,33 @@ class PopulationTrainer:
     def _checkpoint_path(self, update: int) -> Path:
         return self.out / "checkpoints" / f"update-{update:09d}.npz"
 
+    @property
+    def _writes(self) -> BackgroundWrites:
+        if getattr(self, "_background", None) is None:
+            self._background = BackgroundWrites()
+        return self._background
+
     def _save_checkpoint(self, update: int, states, acc) -> None:
-        tree = {"state": jax.device_get(states), "acc": acc}
+        """Checkpoint ``update`` (then the oldest beyond ``checkpoint.keep`` pruned), written in the background:
+        the state is copied to host memory first (its device buffers are donated to the next chunk)."""
+        tree = {"state": _host_copy(states), "acc": copy.deepcopy(acc)}
         meta = {"update": update, "config_hash": config_hash(self.cfg), "version": __version__,
                 **self.checkpoint_meta}
-        save_pytree(self._checkpoint_path(update), tree, meta)
-        kept = sorted((self.out / "checkpoints").glob("update-*.npz"))
-        for old in kept[:-self.cfg.checkpoint.keep]:
-            old.unlink(missing_ok=True)
+        path, folder, keep = self._checkpoint_path(update), self.out / "checkpoints", self.cfg.checkpoint.keep
+
+        def write():
+            save_pytree(path, tree, meta)
+            for old in sorted(folder.glob("update-*.npz"))[:-keep]:
+                old.unlink(missing_ok=True)
+        self._writes.submit(write)
 
     def _save_snapshot(self, update: int, states) -> None:
-        """The acting parameters of every run (padded runs included) at ``update``: snapshots/update-N.npz."""
+        """The acting parameters of every run (padded runs included) at ``update``: snapshots/update-N.npz
+        (written in the background, as checkpoints)."""
         path = self.out / "snapshots" / f"update-{update:09d}.npz"
-        save_pytree(path, {"actor": jax.device_get(states.params["actor"])},
-                    {"update": update, "step": update * self.steps_per_update, "config_hash": config_hash(self.cfg)})
+        tree = {"actor": _host_copy(states.params["actor"])}
+        meta = {"update": update, "step": update * self.steps_per_update, "config_hash": config_hash(self.cfg)}
+        self._writes.submit(lambda: save_pytree(path, tree, meta))
 
     def _load_latest(self):
         template = {"state": jax.device_get(self._fresh_states), "acc": self._zero_acc()}
@@ -620,7 +640,10 @@ class PopulationTrainer:
         """Train (or resume) the population; the run folder is locked meanwhile (``io.folder_lock``: a second
         writer is refused, naming this process's host and pid)."""
         with folder_lock(self.out, "run folder"):
-            return self._run()
+            try:
+                return self._run()
+            finally:
+                self._writes.close()              # every checkpoint and snapshot on disk before the lock goes
 
     def _run(self) -> dict:
         cfg, out = self.cfg, self.out
@@ -708,6 +731,7 @@ class PopulationTrainer:
         states, acc, final_eval = self._loop_out
         if stop.requested and update < self.total_updates:      # (a stop in the last chunk just finishes)
             self._save_checkpoint(update, states, acc)
+            self._writes.wait()
             progress.message(f"interrupted: checkpoint saved at update {update:,} (step {update * spu:,}); "
                              f"resume continues from there")
             progress.close()
@@ -725,6 +749,7 @@ class PopulationTrainer:
             tb.close()
         if not any(final_eval) and loaded is not None:      # resumed an already finished run
             final_eval = evaluate(update, states)
+        self._writes.wait()                      # the last checkpoint on disk before the summary says done
         return self._write_summary(final_eval, wall, (update - start) * spu)
 
     def _train_loop(self, update, states, acc, hp, progress, stop, evaluate, emit, summary_text) -> int:
@@ -733,18 +758,27 @@ class PopulationTrainer:
         leaves (states, acc, last evaluation rows) in ``_loop_out`` and returns the update reached."""
         cfg, spu = self.cfg, self.steps_per_update
         final_eval: list[dict] = [{} for _ in self.runs]
+        pieces = self.loop_timing = {"chunks": 0, "chunks_s": 0.0, "evaluations": 0, "evaluation_s": 0.0,
+                                     "checkpoints": 0, "checkpoint_s": 0.0, "snapshots": 0, "snapshot_s": 0.0,
+                                     "host_s": 0.0}
+        clock = time.perf_counter
+        t_loop = clock()
         while update < self.total_updates:
             target = min(self.total_updates, update + cfg.log.max_chunk_updates,
                          _next_multiple(update, self.eval_every), _next_multiple(update, self.ckpt_every),
                          _next_multiple(update, self.snapshot_every or self.total_updates),
                          _next_multiple(update, self.log_every))
+            t = clock()
             for states, n_done, sums, episodes in self._advance(states, hp, update, target - update):
+                pieces["chunks_s"] += clock() - t              # the device's work, to its results on the host
+                pieces["chunks"] += 1
                 self._accumulate(acc, n_done, sums, episodes)
                 update += n_done
                 if update < target and progress.mode == "bar":
                     progress.update(update * spu)
                 if stop.requested:
                     break
+                t = clock()
             if stop.requested and update < target:
                 break
             done = update == self.total_updates
@@ -752,18 +786,29 @@ class PopulationTrainer:
             if update % self.log_every == 0 or done:
                 train_rows, acc = self._train_rows(acc), self._zero_acc()
             if update % self.eval_every == 0 or done:
+                t = clock()
                 eval_rows = evaluate(update, states)
+                pieces["evaluation_s"] += clock() - t
+                pieces["evaluations"] += 1
             if train_rows or eval_rows:
                 emit(update, eval_rows, train_rows)
             if self.snapshot_every and (update % self.snapshot_every == 0 or done):
+                t = clock()
                 self._save_snapshot(update, states)
+                pieces["snapshot_s"] += clock() - t
+                pieces["snapshots"] += 1
             if update % self.ckpt_every == 0 or done:
+                t = clock()
                 self._save_checkpoint(update, states, acc)
+                pieces["checkpoint_s"] += clock() - t
+                pieces["checkpoints"] += 1
             progress.update(update * spu, summary_text(eval_rows) if eval_rows else "")
             if eval_rows:
                 final_eval = eval_rows
             if stop.requested and not done:
                 break
+        pieces["host_s"] = max(0.0, clock() - t_loop - pieces["chunks_s"] - pieces["evaluation_s"]
+                               - pieces["checkpoint_s"] - pieces["snapshot_s"])
         self._loop_out = (states, acc, final_eval)
         return update
 
@@ -779,7 +824,7 @@ class PopulationTrainer:
             "final": {"metric": key, "mean": float(m), "ci95": float(ci)},
             "timing": {"compile_s": self.compile_time, "train_s": wall,
                        "env_steps_per_s": steps_done * self.n_runs / wall if wall > 0 else None,
-                       **self._timing(steps_done)},
+                       "loop": getattr(self, "loop_timing", None), **self._timing(steps_done)},
             "per_run": [{"name": r.name, "seed": r.seed, "hyper": r.hyper, **r.labels, **e}
                         for r, e in zip(self.runs, final_eval)],
             "machine": {**machine_info(), **self._computation()},
