@@ -17,8 +17,8 @@ from pathlib import Path
 
 import jax
 
-from medoe.runner import Trainer, load_config
-from medoe.runtime import setup_jax
+from medoe.train.runner import Trainer, load_config
+from medoe.core.runtime import setup_jax
 
 ROOT = Path(__file__).resolve().parents[1]
 SETUPS = {   # config, overrides, steps per run by population

@@ -12,8 +12,8 @@ from __future__ import annotations
 import argparse
 import tempfile
 
-from medoe.runner import load_config
-from medoe.trainers import make_trainer
+from medoe.train.runner import load_config
+from medoe.train.trainers import make_trainer
 
 WAYS = {
     "JaxMARL MultiAgentEnv, compiled loop": "{id: 'jaxmarl:make', env_id: MPE_simple_spread_v3, num_agents: 3}",

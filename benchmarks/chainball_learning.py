@@ -6,7 +6,7 @@
 
 import argparse
 
-from medoe.bench import chainball_learning
+from medoe.studies.bench import chainball_learning
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)

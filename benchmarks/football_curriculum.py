@@ -7,7 +7,7 @@ baselines; per arm the normalised return over training and `curves.png`.
 
 import argparse
 
-from medoe.bench import football_curriculum
+from medoe.studies.bench import football_curriculum
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)

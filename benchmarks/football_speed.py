@@ -5,7 +5,7 @@
 
 import argparse
 
-from medoe.bench import football_speed
+from medoe.studies.bench import football_speed
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)

@@ -114,8 +114,8 @@ class Check:
 # ---- helpers ---------------------------------------------------------------------------------------------------
 def train(config: str, overrides: list[str], out: Path):
     """(summary, trainer) of a short run of ``config`` with evaluation and checkpoints at the end only."""
-    from medoe.runner import load_config
-    from medoe.trainers import make_trainer
+    from medoe.train.runner import load_config
+    from medoe.train.trainers import make_trainer
     cfg = load_config(ROOT / "configs" / config, ["log.progress=off", "log.tensorboard=false", "eval.at_start=false",
                                                   "eval.period=0", "checkpoint.period=0", *overrides])
     trainer = make_trainer(cfg, out, progress="off")
@@ -161,8 +161,8 @@ def compat(check: Check) -> dict:
 
 def overcooked_shapes(P: int):
     from medoe.envs import env_config, make_env
-    from medoe.flops import ppo_flops_per_update
-    from medoe.runner import load_config
+    from medoe.studies.flops import ppo_flops_per_update
+    from medoe.train.runner import load_config
     cfg = load_config(ROOT / "configs/overcooked/ippo.yaml")
     env = make_env(env_config("overcooked"))
     return cfg, env, ppo_flops_per_update(cfg.algo, env)
@@ -171,7 +171,7 @@ def overcooked_shapes(P: int):
 def matmul(check: Check) -> dict:
     import jax
 
-    from medoe.flops import machine_limits
+    from medoe.studies.flops import machine_limits
     _, env, work = overcooked_shapes(1)
     gpu = check.device.platform == "gpu"
     large = 8192 if gpu else 1024
@@ -197,7 +197,7 @@ def matmul(check: Check) -> dict:
 def overcooked_env(check: Check) -> dict:
     import jax
 
-    from medoe.bench import raw_env_rate
+    from medoe.studies.bench import raw_env_rate
     from medoe.envs import env_config, make_env
     env = make_env(env_config("overcooked"))
     counts = (256, 1024) if check.quick else (4096, 16384, 65536)
@@ -254,7 +254,7 @@ def host_wait_projection(row: dict, check: Check) -> dict:
     measured per-update, per-evaluation, per-checkpoint and between-chunk host times of ``row``'s population,
     scaled to the stage's budget and periods (``configs/overcooked/finetune.yaml``; chunks as the runner cuts
     them: at every evaluation, checkpoint, snapshot and ``log.max_chunk_updates``)."""
-    from medoe.runner import load_config
+    from medoe.train.runner import load_config
     cfg = load_config(ROOT / "configs/overcooked/finetune.yaml")
     spu = cfg.algo.n_envs * cfg.algo.n_steps
     updates = math.ceil(cfg.total_steps / spu)
@@ -287,7 +287,7 @@ def football(check: Check) -> dict:
     import torch
 
     from medoe.envs import env_config, make_env
-    from medoe.envs.football_vmas import to_jax, to_torch, torch_device
+    from medoe.envs.arrays import to_jax, to_torch, torch_device
     dev = check.args.device
     tdev = torch_device(dev)
     n = 256 if check.quick else 4096
@@ -366,8 +366,8 @@ def agreement(check: Check) -> dict:
 
 
 def plans(check: Check) -> dict:
-    from medoe.estimate import fmt_duration
-    from medoe.reproduce import reproduce
+    from medoe.studies.estimate import fmt_duration
+    from medoe.studies.reproduce import reproduce
     out = {}
     for env in ("overcooked", "football"):
         os.environ["MEDOE_CALIBRATION_S"] = str(PLAN_CALIBRATION[env][1 if check.quick else 0])
@@ -509,7 +509,7 @@ def main() -> int:
         parser.error(f"--sections: unknown {sorted(set(args.sections) - set(SECTIONS))}; allowed: {', '.join(SECTIONS)}")
     import jax
 
-    from medoe.runtime import setup_jax
+    from medoe.core.runtime import setup_jax
     setup_jax()
     try:
         device = jax.devices(args.device)[0]

@@ -1,5 +1,5 @@
 """A projection, without a GPU, of the paper's Overcooked and football studies on one GPU: every population's
-useful dense-layer arithmetic (``medoe.flops``; QMIX counted the same way below) against a given matmul rate,
+useful dense-layer arithmetic (``medoe.studies.flops``; QMIX counted the same way below) against a given matmul rate,
 and the number of updates that must run one after another (each update depends on the last: a floor that no
 amount of FLOP/s removes).
 
@@ -29,7 +29,7 @@ def qmix_flops_per_env_step(algo_cfg, env) -> float:
     """Dense-layer FLOP per env step of QMIX: acting (one agent forward per agent and step) and
     ``train_steps`` gradient steps per update, each on ``batch_episodes`` episodes of ``n_steps`` steps per agent
     (online forward and backward: 3 forwards; target forward: 1). The mixer (hypernetworks) is left out."""
-    from medoe.flops import dense_flops, mlp_sizes
+    from medoe.studies.flops import dense_flops, mlp_sizes
     f = dense_flops(mlp_sizes(algo_cfg.agent, env.obs_dim, env.n_actions))
     steps = algo_cfg.n_envs * algo_cfg.n_steps
     learn = algo_cfg.train_steps * algo_cfg.batch_episodes * algo_cfg.n_steps * env.n_agents * 4 * f
@@ -38,9 +38,9 @@ def qmix_flops_per_env_step(algo_cfg, env) -> float:
 
 def populations(env_name: str):
     """(curriculum, stage line, task config, runs) of every population of the paper study of ``env_name``."""
-    from medoe.bench import _config_path
+    from medoe.studies.bench import _config_path
     from medoe.curriculum import load_curriculum
-    from medoe.reproduce import describe, plan
+    from medoe.studies.reproduce import describe, plan
     out = []
     for i, (name, overrides) in enumerate(plan(env_name, "paper")):
         cfg, base = load_curriculum(_config_path(f"{env_name}/curriculum.yaml"), overrides)
@@ -57,8 +57,8 @@ def main() -> int:
     parser.add_argument("--update-ms", type=float, default=1.0)
     args = parser.parse_args()
     from medoe.envs import make_env
-    from medoe.estimate import fmt_duration
-    from medoe.flops import ppo_flops_per_update
+    from medoe.studies.estimate import fmt_duration
+    from medoe.studies.flops import ppo_flops_per_update
     rate = args.tflops * 1e12
     for env_name in ("overcooked", "football"):
         total_flop = total_floor = total = 0.0

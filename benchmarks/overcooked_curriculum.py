@@ -8,11 +8,11 @@ the normalised return over training and `curves.png`.
 
 import argparse
 
-from medoe.bench import overcooked_curriculum
+from medoe.studies.bench import overcooked_curriculum
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--quick", action="store_true", help="the laptop preset (see medoe.bench)")
+    parser.add_argument("--quick", action="store_true", help="the laptop preset (see medoe.studies.bench)")
     parser.add_argument("--scale", type=int, default=30, help="without --quick: divide the paper's budgets by this")
     parser.add_argument("--out", default=None, help="where the zoo and runs go (default: a temporary folder)")
     args = parser.parse_args()

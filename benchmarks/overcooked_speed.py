@@ -5,7 +5,7 @@
 
 import argparse
 
-from medoe.bench import overcooked_speed
+from medoe.studies.bench import overcooked_speed
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from pettingzoo.test import parallel_api_test
 
-from medoe.config import ConfigError
+from medoe.core.config import ConfigError
 from medoe.envs import env_config, make_env
 from medoe.envs.chainball import back_probabilities, chainball_dp, chainball_tables
 from medoe.envs.pettingzoo import PettingZooEnv
@@ -243,7 +243,7 @@ def test_exact_policy_return_matches_monte_carlo(env_id, greedy):
     """policy_values on a product policy (random logits) equals the mean return of sampled episodes."""
     from medoe.envs.base import episode_returns
     from medoe.envs.chainball import joint_action_forward, policy_values, product_forward
-    from medoe.equilibrium import most_likely_actions, softmax_probs
+    from medoe.analysis.equilibrium import most_likely_actions, softmax_probs
     env = make_env(env_config(env_id))
     logits = np.random.default_rng(3).normal(0.0, 1.5, (env.n_agents, env.n_actions, env.n_locations))
     temperature = 0.7

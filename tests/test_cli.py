@@ -161,10 +161,10 @@ def test_refusals_are_one_line_before_any_work(tmp_path, monkeypatch, capsys, ar
 def test_curriculum_run_budget_quick_plans_what_reproduce_plans(tmp_path, capsys):
     # the quick preset lives in the curriculum file: `curriculum run FILE budget=quick` and `reproduce --budget
     # quick` resolve to the same stages (same hashes); --plan prints the work and trains nothing
-    from medoe.bench import _config_path
+    from medoe.studies.bench import _config_path
     from medoe.curriculum import load_curriculum
     from medoe.curriculum.plan import Planner
-    from medoe.reproduce import plan
+    from medoe.studies.reproduce import plan
     path = _config_path("chainball/curriculum.yaml")
     ours, base = load_curriculum(path, ["budget=quick"])
     theirs, _ = load_curriculum(path, plan("chainball", "quick")[0][1])
@@ -182,12 +182,12 @@ def test_the_plan_skips_what_is_done_and_estimates_only_the_rest(tmp_path, monke
     # a rerun: a population whose results are on disk is listed as done and left out of the estimate; the
     # calibration is capped (here 0 s: cached timings only) and the plan says what it could not estimate
     import json
-    from medoe.bench import _config_path
+    from medoe.studies.bench import _config_path
     from medoe.curriculum import load_curriculum
     from medoe.curriculum.plan import Planner
-    from medoe.reproduce import print_plan
+    from medoe.studies.reproduce import print_plan
     monkeypatch.setenv("MEDOE_CALIBRATION_S", "0")
-    monkeypatch.setattr("medoe.estimate._cache_file", lambda: tmp_path / "calibration.json")
+    monkeypatch.setattr("medoe.studies.estimate._cache_file", lambda: tmp_path / "calibration.json")
     cfg, base = load_curriculum(_config_path("chainball/curriculum.yaml"),
                                 ["budget=quick", f"zoo={tmp_path / 'zoo'}", f"out_dir={tmp_path / 'runs'}"])
     ippo = next(t for t in Planner(cfg, base).plan().tasks if t.key.startswith("baseline:ippo"))
@@ -207,7 +207,7 @@ def test_on_a_gpu_extrapolation_follows_the_growth_measured_between_two_sizes(tm
     # a GPU trains a population's runs side by side: the update time of 4 and 16 runs gives the exponent that
     # a 64-run population is extrapolated with; with one size timed, in proportion (an upper bound)
     from medoe import estimate as est
-    from medoe.runner import load_config
+    from medoe.train.runner import load_config
     clock = [0.0]
 
     def fake_calibrate(cfg, runs):
@@ -232,7 +232,7 @@ def test_calibration_is_capped_and_the_rest_extrapolated(tmp_path, monkeypatch):
     # one population per (environment, algorithm), the heaviest first, while the budget lasts; the others
     # are extrapolated from a timing of the same algorithm (scaled by the runs) or left unestimated
     from medoe import estimate as est
-    from medoe.runner import load_config
+    from medoe.train.runner import load_config
     clock, timed = [0.0], []
 
     def fake_calibrate(cfg, runs):

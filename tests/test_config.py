@@ -4,8 +4,8 @@ from pathlib import Path
 
 import pytest
 
-from medoe.config import ConfigError, apply_overrides, dump_yaml, from_dict, yaml_load
-from medoe.runner import TrainConfig, load_config, population
+from medoe.core.config import ConfigError, apply_overrides, dump_yaml, from_dict, yaml_load
+from medoe.train.runner import TrainConfig, load_config, population
 
 ROOT = Path(__file__).resolve().parents[1]
 IPPO = ROOT / "configs/chainball/ippo.yaml"
@@ -13,7 +13,7 @@ IPPO = ROOT / "configs/chainball/ippo.yaml"
 
 def test_every_shipped_config_loads():
     from medoe.curriculum import load_curriculum
-    from medoe.identify import candidates, load_spec
+    from medoe.studies.identify import candidates, load_spec
     for path in sorted((ROOT / "configs").rglob("*.yaml")):
         if "curriculum" in path.stem:
             cfg, _ = load_curriculum(path)

@@ -12,10 +12,10 @@ from helpers import kill_at_first_file
 
 from medoe import zoo as zoo_lib
 from medoe.cli import main
-from medoe.config import ConfigError
+from medoe.core.config import ConfigError
 from medoe.curriculum import (ABLATION_CELLS, REFERENCE_SWITCHES, Curriculum, arm_hyper, arm_preset,
                               load_curriculum)
-from medoe.runner import load_checkpoint
+from medoe.train.runner import load_checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
 CB = ROOT / "configs" / "chainball"
@@ -181,7 +181,7 @@ def test_zoo_cli_and_doe_show(done, capsys):
 
 
 def test_a_zoo_stage_trained_elsewhere_is_refused(tmp_path, capsys):
-    from medoe.io import FolderBusy
+    from medoe.core.io import FolderBusy
     path = write_curriculum(tmp_path)
     cfg, base = load_curriculum(path)
     curriculum = Curriculum(cfg, base, progress="off", log=lambda *_: None)
@@ -323,7 +323,7 @@ def test_bad_curriculum_input_names_the_field(tmp_path):
 
 def test_declared_zero_padding():
     import jax
-    from medoe.runner import build_env
+    from medoe.train.runner import build_env
     cfg = load_config_text(["obs_pad_to=16"])
     env = build_env(cfg)
     obs, state = env.reset(jax.random.PRNGKey(0))
@@ -337,7 +337,7 @@ def test_declared_zero_padding():
 
 
 def load_config_text(overrides):
-    from medoe.runner import load_config
+    from medoe.train.runner import load_config
     return load_config(CB / "att.yaml", overrides)
 
 

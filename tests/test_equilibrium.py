@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from medoe.equilibrium import (PAPER_TABLE1, most_likely_actions, noise_floor, row_distance, stage_game,
-                               table1_rows)
+from medoe.analysis.equilibrium import (PAPER_TABLE1, most_likely_actions, noise_floor, row_distance, stage_game,
+                                        table1_rows)
 
 
 def _table():

@@ -10,9 +10,9 @@ pytest.importorskip("vmas")
 
 from pettingzoo.test import parallel_api_test  # noqa: E402
 
-from medoe.config import ConfigError  # noqa: E402
+from medoe.core.config import ConfigError  # noqa: E402
 from medoe.envs import env_config, make_env  # noqa: E402
-from medoe.envs.football import FootballTask  # noqa: E402
+from medoe.envs.football_host import VmasFootballTask  # noqa: E402
 from medoe.envs.football_vmas import FootballParallelEnv, to_jax, to_torch  # noqa: E402
 
 PRESETS = ["football", "football-attack", "football-defence"]
@@ -245,7 +245,7 @@ def test_role_slots_keep_their_meaning_between_drill_and_target_and_padded_slots
     assert patt.slot_names("LF") == ["RF", "-", "-", "RedLB", "RedRB", "-", "-", "ball"]
     assert pdfn.slot_names("LB") == ["RB", "-", "-", "RedLF", "RedRF", "-", "-", "ball"]
     assert task("football", obs_layout="padded").slot_names("LF") == tgt.slot_names("LF")
-    padded = FootballTask(env_config("football-attack"), obs_pad_to=40)
+    padded = VmasFootballTask(env_config("football-attack"), obs_pad_to=40)
     env = padded.make_vec(2, seed=0)
     obs = env.reset()
     assert obs.shape == (2, 2, 40) and torch.all(obs[..., 36:] == 0)

@@ -12,7 +12,7 @@ pytest.importorskip("torch")
 pytest.importorskip("vmas")
 
 from medoe import zoo as zoo_lib  # noqa: E402
-from medoe.config import ConfigError  # noqa: E402
+from medoe.core.config import ConfigError  # noqa: E402
 from medoe.curriculum import Curriculum, load_curriculum  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -13,10 +13,10 @@ pytest.importorskip("vmas")
 
 from helpers import kill_at_first_file  # noqa: E402
 
-from medoe.host_runner import HostTrainer  # noqa: E402
-from medoe.trainers import make_trainer  # noqa: E402
-from medoe.io import read_jsonl  # noqa: E402
-from medoe.runner import load_checkpoint, load_config  # noqa: E402
+from medoe.train.host_runner import HostTrainer  # noqa: E402
+from medoe.train.trainers import make_trainer  # noqa: E402
+from medoe.core.io import read_jsonl  # noqa: E402
+from medoe.train.runner import load_checkpoint, load_config  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 # 2 runs x 4 envs x 8 steps = 32 steps per run per update; small networks, short episodes
@@ -123,10 +123,10 @@ def jax_tree_numpy(tree):
 
 
 def test_make_trainer_keeps_the_jax_runner_for_jax_envs(tmp_path):
-    from medoe.trainers import is_host_config
+    from medoe.train.trainers import is_host_config
     cfg = load_config(ROOT / "configs/chainball/ippo.yaml", ["seeds=1", "total_steps=64", "log.progress=off"])
     assert not is_host_config(cfg) and is_host_config(tiny())
-    from medoe.config import ConfigError
+    from medoe.core.config import ConfigError
     with pytest.raises(ConfigError, match="HostTrainer trains 'ippo' or 'mappo'"):
         HostTrainer(qmix_tiny(), tmp_path / "q")
 
@@ -143,7 +143,7 @@ def qmix_tiny(*overrides):
 
 
 def test_qmix_on_football_writes_the_outputs_and_is_deterministic(tmp_path):
-    from medoe.host_runner import HostQMIXTrainer
+    from medoe.train.host_runner import HostQMIXTrainer
     out = tmp_path / "a"
     trainer, _ = run_and_check_outputs(qmix_tiny(), out, HostQMIXTrainer)
     for run in ("run-000", "run-001"):
@@ -200,8 +200,8 @@ def test_the_host_loop_makes_the_compiled_loops_medoe_update(tmp_path):
     import jax
     import jax.numpy as jnp
     from medoe.algos.ppo import Transition
-    from medoe.nets import Net, NetConfig
-    from medoe.runner import RunSpec
+    from medoe.core.nets import Net, NetConfig
+    from medoe.train.runner import RunSpec
 
     cfg = tiny("algo.experience.size=64")
     medoe = {"temp_boost": 4.0, "ent_boost": 36.0, "kl_boost": 36.0, "kl_coef": 0.005}

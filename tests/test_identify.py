@@ -6,9 +6,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from medoe.config import ConfigError
-from medoe.equilibrium import PAPER_TABLE1
-from medoe.identify import Candidate, candidate_curriculum, candidates, load_spec, rank, welch
+from medoe.core.config import ConfigError
+from medoe.analysis.equilibrium import PAPER_TABLE1
+from medoe.studies.identify import Candidate, candidate_curriculum, candidates, load_spec, rank, welch
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEC = ROOT / "configs" / "chainball" / "identify.yaml"
@@ -89,7 +89,7 @@ def test_ranking_puts_consistent_candidates_first_then_the_closest_table():
 
 @pytest.mark.slow
 def test_a_reduced_identification_runs_end_to_end(tmp_path):
-    from medoe.bench import chainball_identify
+    from medoe.studies.bench import chainball_identify
     result = chainball_identify(str(tmp_path), quick=True)
     entries = result["ranking"]["paper"]["candidates"]
     assert sorted(e["candidate"] for e in entries) == ["differ-appendix-9-3-code", "share-appendix-9-3-code"]

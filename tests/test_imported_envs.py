@@ -11,8 +11,8 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from medoe.config import ConfigError, to_dict  # noqa: E402
-from medoe.runner import Trainer, build_env, load_config  # noqa: E402
+from medoe.core.config import ConfigError, to_dict  # noqa: E402
+from medoe.train.runner import Trainer, build_env, load_config  # noqa: E402
 
 TINY_MLP = ["algo.name=ippo", "algo.actor={kind: mlp, hidden: [16]}", "algo.critic={kind: mlp, hidden: [16]}",
             "algo.n_envs=8", "algo.n_steps=25", "algo.n_epochs=1", "seeds=2", "eval.episodes=4",
@@ -125,7 +125,7 @@ PZ_DRILL = "{id: 'mpe2.simple_v3:parallel_env', max_cycles: 25}"
 
 def test_a_pettingzoo_env_is_taken_onto_the_host_loop():
     pytest.importorskip("mpe2")
-    from medoe.trainers import is_host_config
+    from medoe.train.trainers import is_host_config
     cfg = load_config(None, [f"env={PZ_TARGET}", "total_steps=400", *TINY_MLP])
     assert is_host_config(cfg)
     env = build_env(cfg)
@@ -142,7 +142,7 @@ def test_a_pettingzoo_env_trains_on_the_host_in_a_curriculum(tmp_path):
 def test_a_pettingzoo_env_with_its_length_under_another_name_takes_env_episode_limit(tmp_path):
     """``env.episode_limit`` is medoe's key (not passed to the callable), validated and recorded; a resumed
     host-loop run says it is not bit-identical."""
-    from medoe.trainers import make_trainer
+    from medoe.train.trainers import make_trainer
     with pytest.raises(ConfigError, match=r"^env\.episode_limit: missing; byo_envs:countdown has no episode "
                                           r"limit .*episode_limit: N"):
         build_env(load_config(None, ["env={id: 'byo_envs:countdown'}"]))

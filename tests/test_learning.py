@@ -5,8 +5,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from medoe.bench import last_evaluations
-from medoe.runner import Trainer, load_config
+from medoe.studies.bench import last_evaluations
+from medoe.train.runner import Trainer, load_config
 
 ROOT = Path(__file__).resolve().parents[1]
 

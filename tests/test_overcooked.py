@@ -12,7 +12,7 @@ import pytest
 from pettingzoo.test import parallel_api_test
 
 from medoe.cli import main
-from medoe.config import ConfigError
+from medoe.core.config import ConfigError
 from medoe.envs import env_config, make_env
 from medoe.envs.overcooked import (DOWN, HELD, LEFT, ON_PLATE, RIGHT, UP, OvercookedState, cell, make_state,
                                    spawn_table, unpack_state)

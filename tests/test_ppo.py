@@ -9,7 +9,7 @@ import pytest
 
 from medoe.algos.ppo import PPO, Hyper, PPOConfig, gae
 from medoe.envs import env_config, make_env
-from medoe.nets import NetConfig
+from medoe.core.nets import NetConfig
 
 
 def hand_gae(r, v, nv, done, term, gamma, lam, leak=False):
@@ -127,7 +127,7 @@ def test_tabular_needs_one_hot_observations():
 
 @pytest.mark.parametrize("shape", [(13, 64), (64, 64), (256, 128), (7, 3)])
 def test_orthogonal_init(shape):
-    from medoe.nets import orthogonal
+    from medoe.core.nets import orthogonal
     w = np.asarray(orthogonal(jax.random.PRNGKey(0), shape, 1.0), np.float64)
     small = min(shape)
     gram = w.T @ w if shape[0] >= shape[1] else w @ w.T

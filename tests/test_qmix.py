@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from medoe.algos.qmix import QMIX, Hyper, Mixer, QMIXConfig, _sample_without_replacement
-from medoe.config import ConfigError
+from medoe.core.config import ConfigError
 from medoe.envs import env_config, make_env
-from medoe.nets import NetConfig
-from medoe.runner import Trainer, load_config
+from medoe.core.nets import NetConfig
+from medoe.train.runner import Trainer, load_config
 
 ROOT = Path(__file__).resolve().parents[1]
 

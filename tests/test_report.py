@@ -9,8 +9,8 @@ import pytest
 from scipy import stats
 
 from medoe.cli import main
-from medoe.report import ablation_label, figure3, ledger, read_csv, report, summarise, tidy_rows, welch_ci
-from medoe.stats import mean_ci95
+from medoe.analysis.report import ablation_label, figure3, ledger, read_csv, report, summarise, tidy_rows, welch_ci
+from medoe.core.stats import mean_ci95
 
 
 def test_confidence_intervals_match_scipy():
@@ -131,9 +131,9 @@ def test_report_refuses_a_folder_without_results(tmp_path, capsys):
 
 
 def test_reproduce_plans_the_curriculum_and_its_ablation():
-    from medoe.bench import _config_path
+    from medoe.studies.bench import _config_path
     from medoe.curriculum import load_curriculum
-    from medoe.reproduce import describe, plan
+    from medoe.studies.reproduce import describe, plan
     steps = plan("chainball", "quick")
     assert [name for name, _ in steps] == ["chainball", "chainball-ablation"]
     cfg, base = load_curriculum(_config_path("chainball/curriculum.yaml"), steps[1][1])
@@ -145,7 +145,7 @@ def test_reproduce_plans_the_curriculum_and_its_ablation():
 
 
 def test_an_environment_without_return_bounds_is_summarised_by_its_team_return():
-    from medoe.report import aggregate_iqm, summarise
+    from medoe.analysis.report import aggregate_iqm, summarise
     rows = [{"env": "mypkg:make", "arm": arm, "kind": "curriculum", "subtask_steps": 0, "run": f"{arm}{k}",
              "n_tot": step, "team_return": -10.0 + k + step / 1000, "normalised_return": float("nan")}
             for arm in ("naive", "medoe") for k in range(3) for step in (0, 1000)]

@@ -18,9 +18,9 @@ from helpers import kill_at_first_file, signal_at_first_file
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from medoe.cli import main
-from medoe.io import FolderBusy, read_jsonl, read_tree
-from medoe.config import ConfigError
-from medoe.runner import Trainer, load_checkpoint, load_config, map_runs, resolve_batching
+from medoe.core.io import FolderBusy, read_jsonl, read_tree
+from medoe.core.config import ConfigError
+from medoe.train.runner import Trainer, load_checkpoint, load_config, map_runs, resolve_batching
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ["total_steps=3200", "eval.period=1600", "eval.episodes=10", "checkpoint.period=1600",
@@ -176,7 +176,7 @@ def test_sweep_gives_each_run_its_hyperparameters(tmp_path, capsys):
     assert [r["hyper"] for r in summary["per_run"]] == [{"lr_actor": 0.01}] * 2 + [{"lr_actor": 0.05}] * 2
     assert [r["seed"] for r in summary["per_run"]] == [0, 1, 0, 1]
     import json
-    from medoe.stats import mean_ci95
+    from medoe.core.stats import mean_ci95
     finals = [r["eval/normalised_return"] for r in summary["per_run"]]
     points = summary["per_point"]                   # a row per sweep point; "final" still pools them
     assert [(p["hyper"], p["runs"], p["names"], p["seeds"]) for p in points] == [
@@ -296,9 +296,9 @@ def test_resume_of_a_finished_run_changes_nothing(tmp_path):
 
 def test_a_run_folder_written_before_blocks_resumes(tmp_path):
     # as a257715 wrote it: no block_size in config.yaml or the checkpoints' config hash, 5 runs padded to 6
-    from medoe.config import config_hash
-    from medoe.io import save_pytree
-    from medoe.runner import run_identity
+    from medoe.core.config import config_hash
+    from medoe.core.io import save_pytree
+    from medoe.train.runner import run_identity
     out, _ = train(tmp_path, "old", "seeds=5", "total_steps=640", "eval.period=320", "checkpoint.period=320")
     full = _metrics(out, 5)
     cfg = load_config(out / "config.yaml")
@@ -353,14 +353,14 @@ def test_unreadable_checkpoints_are_named_in_one_short_line_each(tmp_path, capsy
 
 def test_resume_refuses_a_different_config(tmp_path):
     out, _ = train(tmp_path, "x")
-    from medoe.config import ConfigError
+    from medoe.core.config import ConfigError
     with pytest.raises(ConfigError, match="differs"):
         Trainer(small("algo.lr_actor=0.5"), out, resume=True).run()
 
 
 def test_greedy_evaluation_and_a_missing_gpu(tmp_path):
     import jax
-    from medoe.config import ConfigError
+    from medoe.core.config import ConfigError
     _, summary = train(tmp_path, "greedy", "eval.greedy=true", "eval.temperature=0.5")
     assert 0.0 <= summary["final"]["mean"] <= 1.2
     try:
@@ -371,7 +371,7 @@ def test_greedy_evaluation_and_a_missing_gpu(tmp_path):
 
 
 def test_background_writes_keep_their_order_and_raise_their_errors(tmp_path):
-    from medoe.io import BackgroundWrites
+    from medoe.core.io import BackgroundWrites
     writes, seen = BackgroundWrites(), []
     for i in range(5):
         writes.submit(lambda i=i: (time.sleep(0.01), seen.append(i)))

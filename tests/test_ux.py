@@ -7,8 +7,8 @@ from pathlib import Path
 import pytest
 
 from medoe.cli import main
-from medoe.config import ConfigError
-from medoe.runner import Trainer, load_config
+from medoe.core.config import ConfigError
+from medoe.train.runner import Trainer, load_config
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -64,7 +64,7 @@ def test_written_files_honour_the_umask(tmp_path, umask):
     import matplotlib.pyplot as plt
     import numpy as np
     from medoe import zoo as zoo_lib
-    from medoe.io import save_figure, save_pytree, write_json, write_text
+    from medoe.core.io import save_figure, save_pytree, write_json, write_text
     previous = os.umask(umask)
     try:
         write_text(tmp_path / "config.yaml", "name: x\n")
@@ -88,7 +88,7 @@ def test_sigterm_between_trainings_stops_tune_and_curricula_as_ctrl_c_does(monke
     # inside a training StopRequest checkpoints first (test_runner's SIGTERM test); elsewhere it unwinds
     import time
     import medoe.curriculum
-    import medoe.tune
+    import medoe.studies.tune
 
     def terminated(*args, **kwargs):
         os.kill(os.getpid(), signal.SIGTERM)
@@ -96,7 +96,7 @@ def test_sigterm_between_trainings_stops_tune_and_curricula_as_ctrl_c_does(monke
         raise AssertionError("SIGTERM did not stop the command")
     before = signal.getsignal(signal.SIGTERM)
     if command == "tune":
-        monkeypatch.setattr(medoe.tune, "tune", terminated)
+        monkeypatch.setattr(medoe.studies.tune, "tune", terminated)
         argv = ["tune", str(ROOT / "configs/chainball/tune-att.yaml")]
     else:
         monkeypatch.setattr(medoe.curriculum.Curriculum, "run", terminated)

@@ -23,7 +23,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .config import ConfigError
+from .core.config import ConfigError
 
 
 def _split_config_and_overrides(items: list[str]) -> tuple[str | None, list[str]]:
@@ -33,8 +33,8 @@ def _split_config_and_overrides(items: list[str]) -> tuple[str | None, list[str]
 
 
 def cmd_train(args) -> int:
-    from .trainers import make_trainer
-    from .runner import default_out_dir, load_config
+    from .train.trainers import make_trainer
+    from .train.runner import default_out_dir, load_config
     config_path, overrides = _split_config_and_overrides(args.items)
     if args.resume:
         run_dir = Path(args.resume)
@@ -69,7 +69,7 @@ def cmd_train(args) -> int:
               else f"{final['mean']:.3f} (one run: no confidence interval)")
     print(f"\n{summary['runs']} run(s) of {summary['algo']} on {summary['env']}, "
           f"{summary['steps_per_run']:,} steps each: final {label} {spread}")
-    from .runner import point_label
+    from .train.runner import point_label
     if summary.get("per_point"):                     # a sweep: that pools its points; each point's own row
         print(f"per sweep point ({len(summary['per_point'])} points; summary.json per_point):")
     for point in summary.get("per_point", []):
@@ -89,8 +89,8 @@ def cmd_train(args) -> int:
 
 
 def cmd_config_show(args) -> int:
-    from .config import dump_yaml
-    from .runner import load_config
+    from .core.config import dump_yaml
+    from .train.runner import load_config
     config_path, overrides = _split_config_and_overrides(args.items)
     print(dump_yaml(load_config(config_path, overrides)), end="")
     return 0
@@ -105,7 +105,7 @@ def cmd_env_list(args) -> int:
 
 def cmd_env_describe(args) -> int:
     import numpy as np
-    from .config import apply_overrides
+    from .core.config import apply_overrides
     from .envs import env_config, make_env
     cfg = env_config(args.name, apply_overrides({}, args.overrides))
     env = make_env(cfg)
@@ -129,7 +129,7 @@ def cmd_env_describe(args) -> int:
         if table is None:
             raise ConfigError(f"--export-table: {cfg.id} has no transition table")
         path = Path(args.export_table)
-        from .io import atomic_write
+        from .core.io import atomic_write
         import io
         buf = io.BytesIO()
         np.save(buf, np.asarray(table, np.float64))
@@ -151,7 +151,7 @@ def cmd_curriculum_run(args) -> int:
     if args.address:
         cfg.executor.address = args.address
     if args.plan:
-        from .reproduce import print_plan
+        from .studies.reproduce import print_plan
         print_plan([(cfg.name, cfg, base, False)], estimate=args.estimate)
         return 0
     record = Curriculum(cfg, base, progress=args.progress).run()
@@ -201,7 +201,7 @@ def cmd_zoo(args) -> int:
 
 
 def cmd_forgetting(args) -> int:
-    from .forgetting import forgetting
+    from .analysis.forgetting import forgetting
     result = forgetting(args.run_dirs, zoo=args.zoo, episodes=args.episodes, env_overrides=args.env or [],
                         out=args.out, greedy=args.greedy)
     out = Path(args.out or args.run_dirs[0])
@@ -238,7 +238,7 @@ def cmd_doe_show(args) -> int:
 
 
 def cmd_analyse_equilibrium(args) -> int:
-    from .equilibrium import analyse_any
+    from .analysis.equilibrium import analyse_any
     for result in analyse_any(args.run_dir, eps=args.eps):
         print((Path(result["run_dir"]) / "equilibrium.md").read_text())
         print(f"written: {Path(result['run_dir']) / 'equilibrium.json'}, {Path(result['run_dir']) / 'equilibrium.md'}\n")
@@ -246,14 +246,14 @@ def cmd_analyse_equilibrium(args) -> int:
 
 
 def cmd_reproduce(args) -> int:
-    from .reproduce import reproduce
+    from .studies.reproduce import reproduce
     reproduce(args.env, budget=args.budget, out=args.out, progress=args.progress, estimate=args.estimate,
               plan_only=args.plan, executor=args.executor, address=args.address, device=args.device)
     return 0
 
 
 def cmd_report(args) -> int:
-    from .report import report
+    from .analysis.report import report
     result = report(args.dir)
     counts = {}
     for e in result["ledger"]:
@@ -264,7 +264,7 @@ def cmd_report(args) -> int:
 
 
 def cmd_tune(args) -> int:
-    from .tune import tune
+    from .studies.tune import tune
     config_path, overrides = _split_config_and_overrides(args.items)
     if config_path is None:
         raise ConfigError("tune: expected a config file with a sweep, e.g. medoe tune configs/chainball/tune-att.yaml")
@@ -274,7 +274,7 @@ def cmd_tune(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from . import bench
+    from .studies import bench
     if args.overrides and args.which not in ("chainball-identify", "chainball-curriculum", "chainball-switches"):
         raise ConfigError(f"bench {args.which}: takes no KEY=VALUE overrides (got {args.overrides[0]!r}); only "
                           f"chainball-identify and chainball-curriculum do")

@@ -31,8 +31,8 @@ from typing import Any
 import numpy as np
 
 from . import __version__
-from .config import ConfigError
-from .io import atomic_write, flatten_named
+from .core.config import ConfigError
+from .core.io import atomic_write, flatten_named
 
 SCHEMA_VERSION = 1
 MANIFEST = "team.json"

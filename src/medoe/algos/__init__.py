@@ -12,7 +12,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Any, Mapping
 
-from ..config import ConfigError, build_dataclass
+from ..core.config import ConfigError, build_dataclass
 
 #: algo.name -> (module, config class)
 _NAMES = {"ippo": ("ppo", "PPOConfig"), "mappo": ("ppo", "PPOConfig"), "qmix": ("qmix", "QMIXConfig")}

@@ -22,9 +22,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..config import param
-from ..nets import Net, NetConfig
-from ..optim import adam
+from ..core.config import param
+from ..core.nets import Net, NetConfig
+from ..core.optim import adam
 
 
 @dataclasses.dataclass

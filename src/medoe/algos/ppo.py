@@ -41,10 +41,10 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from ..config import ConfigError, param
+from ..core.config import ConfigError, param
 from ..envs.base import episode_returns
-from ..nets import Net, NetConfig, inverse
-from ..optim import adam
+from ..core.nets import Net, NetConfig, inverse
+from ..core.optim import adam
 
 
 @dataclasses.dataclass

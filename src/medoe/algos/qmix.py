@@ -45,10 +45,10 @@ from typing import Any, Literal, NamedTuple
 import jax
 import jax.numpy as jnp
 
-from ..config import ConfigError, param
+from ..core.config import ConfigError, param
 from ..envs.base import episode_returns
-from ..nets import Net, NetConfig, inverse, one_hot_index
-from ..optim import adam
+from ..core.nets import Net, NetConfig, inverse, one_hot_index
+from ..core.optim import adam
 from .ppo import EpisodeStats
 
 

@@ -41,7 +41,7 @@ import json
 import time
 from pathlib import Path
 
-from ..io import write_json
+from ..core.io import write_json
 from .config import (ABLATION_CELLS, REFERENCE_CLASSIFIER, REFERENCE_MEDOE_CLIP, REFERENCE_SWITCHES,
                      SWITCH_TASK_OVERRIDES, ArmConfig, BaselineConfig, CurriculumConfig, ExecutorConfig,
                      FinetuneConfig, ResourceConfig, StageConfig, TeamRef, active_switches, arm_hyper, arm_preset,
@@ -91,7 +91,7 @@ class Curriculum:
         record["source_steps"] = plan.source_steps
         record["wall_s"] = time.perf_counter() - t0
         write_json(self.out / "curriculum.json", record)
-        from ..runner import build_env
+        from ..train.runner import build_env
         plot_arm_curves(record, self.out / "curves.png", f"{cfg.name}: {build_env(plan.target_cfg).name}")
         return record
 

@@ -26,7 +26,7 @@ import socket
 import time
 from pathlib import Path
 
-from ..config import ConfigError
+from ..core.config import ConfigError
 from .config import ExecutorConfig
 from .tasks import Context, Task
 
@@ -53,10 +53,10 @@ def _run_remote(task: Task, progress: str | None, *dep_results) -> dict:
     except Exception:          # noqa: BLE001 - only for the record
         attempt = None
     if folder is not None:
-        from ..io import write_json
+        from ..core.io import write_json
         write_json(Path(folder) / "task.json", {"task": task.key, "host": socket.gethostname(), "pid": os.getpid(),
                                                 "ray_task_id": attempt, "started": time.time()})
-    from ..io import set_lock_owner
+    from ..core.io import set_lock_owner
     set_lock_owner(f"ray-task:{attempt}" if attempt else None)   # a retry, on any node, takes over the locks
     return task.run(Context(progress=progress, log=print))
 

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io import read_jsonl
-from ..stats import mean_ci95
+from ..core.io import read_jsonl
+from ..core.stats import mean_ci95
 
 
 def curves(run_dir: str | Path, runs: list[dict], metric: str = "eval/normalised_return"):
@@ -77,7 +77,7 @@ def plot_population(run_dir: str | Path, summary: dict) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..io import save_figure
+    from ..core.io import save_figure
     metric = summary["final"]["metric"]
     groups: dict[str, list[dict]] = {}
     for r in summary["per_run"]:
@@ -111,7 +111,7 @@ def plot_arm_curves(record: dict, path: str | Path, title: str = "") -> dict:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..io import save_figure
+    from ..core.io import save_figure
     data = arm_curves(record)
     fig, ax = plt.subplots(figsize=(7, 4.2))
     for label, c in data.items():

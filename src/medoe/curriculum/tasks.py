@@ -29,11 +29,11 @@ import numpy as np
 
 from .. import zoo as zoo_lib
 from ..algos import doe as doe_lib
-from ..config import config_hash, to_dict
-from ..io import folder_lock, save_pytree, unflatten, write_json, write_text
-from ..runner import PopulationTrainer, RunSpec, TrainConfig, per_point, population
-from ..stats import mean_ci95
-from ..trainers import make_trainer
+from ..core.config import config_hash, to_dict
+from ..core.io import folder_lock, save_pytree, unflatten, write_json, write_text
+from ..train.runner import PopulationTrainer, RunSpec, TrainConfig, per_point, population
+from ..core.stats import mean_ci95
+from ..train.trainers import make_trainer
 from .config import ArmConfig, TeamRef, arm_hyper
 
 
@@ -182,7 +182,7 @@ class PopulationTask(Task):
         the stage's ``stage.json``."""
         spec, cfg, zoo = self.finetune, self.cfg, Path(self.zoo)
         from ..algos.ppo import PPO
-        from ..runner import build_env
+        from ..train.runner import build_env
         env = build_env(cfg)
         probe = PPO(cfg.algo, env)
         need = zoo_lib.signature(env, cfg.algo.actor, cfg.algo.critic)
@@ -262,7 +262,7 @@ class ClassifierTask(Task):
         if not zoo_lib.verify(path):          # present and intact: reuse
             return {"entry": str(path)}
         from ..algos.ppo import PPO
-        from ..runner import build_env
+        from ..train.runner import build_env
         env = build_env(self.cfg)
         probe = PPO(self.cfg.algo, env)
         template = (probe.actor.init(jax.random.PRNGKey(0)), probe.critic.init(jax.random.PRNGKey(0)))

@@ -35,9 +35,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..config import ConfigError, param
+from ..core.config import ConfigError, param
 from .base import JaxEnv
-from .registry import EnvConfig, register
+from .spec import EnvConfig, register
 
 # Independent random streams derived from table_seed.
 _OPTIMAL_STREAM, _DIFFER_STREAM, _NOISE_STREAM = 11, 12, 13

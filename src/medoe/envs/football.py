@@ -42,8 +42,8 @@ from typing import Literal
 
 import numpy as np
 
-from ..config import ConfigError, param
-from .registry import EnvConfig, register
+from ..core.config import ConfigError, param
+from .spec import EnvConfig, register
 
 BLUE_ROLES = ["LB", "RB", "LF", "RF"]
 RED_ROLES = ["RedLB", "RedRB", "RedLF", "RedRF"]
@@ -127,7 +127,8 @@ class FootballConfig(EnvConfig):
 class FootballTask:
     """What a trainer needs to know of a football config (agents, spaces, layouts), without the simulator.
 
-    ``make_vec(num_envs, device, seed)`` makes the batched simulator (``football_vmas.FootballVecEnv``).
+    The simulator's side (``make_vec``, the torch arrays) is ``football_host.VmasFootballTask``'s, which
+    ``make_env`` gives for a football config.
     Observations are zero-padded at the end to ``obs_pad_to`` features when it is given.
     """
 
@@ -225,26 +226,7 @@ class FootballTask:
             "spawn boxes (world coordinates)": lines,
         }
 
-    def make_vec(self, num_envs: int, device: str = "cpu", seed: int = 0):
-        """The batched simulator: ``num_envs`` environments in one vmas world (see ``football_vmas``)."""
-        from .football_vmas import FootballVecEnv
-        return FootballVecEnv(self, num_envs, device=device, seed=seed)
 
-    batch_name = "one vmas world"
-
-    def arrays(self, device: str):
-        """torch tensors on ``device`` (cpu, gpu, auto), the simulator's arrays (``envs.host``)."""
-        from .football_vmas import torch_device
-        from .host import TorchArrays
-        return TorchArrays(torch_device(device))
-
-
-def is_host_env(env_cfg) -> bool:
-    """Stepped from Python: VMAS football, and a PettingZoo environment by import path."""
-    if isinstance(env_cfg, FootballConfig):
-        return True
-    from .imported import ImportedEnvConfig, returns_parallel_env
-    return isinstance(env_cfg, ImportedEnvConfig) and returns_parallel_env(env_cfg)
 
 
 _COMMON = dict(blue_roles=list(BLUE_ROLES), red_roles=list(RED_ROLES))
@@ -254,9 +236,9 @@ _DEFENCE = dict(_COMMON, agents=["LB", "RB"], opponents=["RedLF", "RedRF"], ball
                 spawn={"LB": TARGET_SPAWN["LB"], "RB": TARGET_SPAWN["RB"],
                        "RedLF": DRILL_FORWARD_SPAWN["LF"], "RedRF": DRILL_FORWARD_SPAWN["RF"]})
 
-register("football", FootballConfig, FootballTask, {},
+register("football", FootballConfig, None, {},
          "VMAS football target: LB, RB, LF, RF vs 4 vmas AI, 2x1 pitch, +-1 per goal, 1024 steps")
-register("football-attack", FootballConfig, FootballTask, _ATTACK,
+register("football-attack", FootballConfig, None, _ATTACK,
          "VMAS football attack drill: LF, RF vs 2 AI defenders, ball at blue's feet, ends when it enters blue's half")
-register("football-defence", FootballConfig, FootballTask, _DEFENCE,
+register("football-defence", FootballConfig, None, _DEFENCE,
          "VMAS football defence drill: LB, RB vs 2 AI attackers in blue's half, ends when the ball is cleared")

@@ -29,24 +29,12 @@ import vmas
 from vmas.scenarios.football import Scenario as VmasFootball
 from vmas.simulator.environment.environment import Environment, local_seed
 
+from .arrays import to_jax, to_torch, torch_device  # noqa: F401  (where they were before envs.arrays)
 from .football import FootballConfig, FootballTask
 from .pettingzoo import finish_step, joint_action
 
 #: Our action a -> vmas's flat discrete index: 1.5.2 flattens (x, y) choices in {stay, -, +} as 3 * x + y.
 VMAS_ACTION = (0, 3, 6, 1, 2)
-
-
-def torch_device(device: str) -> torch.device:
-    """``cpu``, ``gpu`` (CUDA, which must be there) or ``auto`` (CUDA where torch has it)."""
-    if device == "cpu":
-        return torch.device("cpu")
-    if device == "gpu":
-        if not torch.cuda.is_available():
-            from ..config import ConfigError
-            raise ConfigError("device: got 'gpu' but torch finds no CUDA device for vmas; expected 'cpu' or "
-                              "'auto' (install a CUDA build of torch to run vmas on a GPU)")
-        return torch.device("cuda")
-    return torch.device("cuda" if torch.cuda.is_available() else "cpu")
 
 
 class DrillScenario(VmasFootball):
@@ -313,33 +301,6 @@ class FootballVecEnv:
                 self.env.steps.masked_fill_(done, 0)
                 obs, state = self.scenario.all_observations(), self.scenario.global_state()
         return FootballStep(obs, state, rewards[0].clone(), done, terminated, truncated, final_obs, final_state)
-
-
-# ---- DLPack ------------------------------------------------------------------------------------------------------
-def to_jax(tensor: torch.Tensor, device=None):
-    """A torch tensor as a JAX array on ``device`` (JAX's default if None): shared memory when the tensor is
-    already on that device, a copy otherwise."""
-    import jax
-    import jax.dlpack
-    t = tensor.detach()
-    if t.dtype == torch.bool:
-        t = t.to(torch.uint8)
-    if not t.is_contiguous():
-        t = t.contiguous()
-    x = jax.dlpack.from_dlpack(t)
-    if device is not None and device not in x.devices():
-        x = jax.device_put(x, device)
-    return x
-
-
-def to_torch(array, device: torch.device):
-    """A JAX array as a torch tensor on ``device``: shared memory when it is on the same device, a copy
-    otherwise."""
-    platform = next(iter(array.devices())).platform
-    same = (platform == "cpu" and device.type == "cpu") or (platform == "gpu" and device.type == "cuda")
-    if same:
-        return torch.from_dlpack(array)
-    return torch.from_numpy(np.asarray(array)).to(device)
 
 
 # ---- PettingZoo -----------------------------------------------------------------------------------------------------

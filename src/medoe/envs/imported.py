@@ -36,9 +36,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..config import ConfigError, config_hash, convert, param
+from ..core.config import ConfigError, config_hash, convert, param
 from .base import JaxEnv
-from .registry import EnvConfig, register
+from .spec import EnvConfig, register
 
 _SIMPLE = (int, float, bool, str)
 
@@ -131,14 +131,9 @@ def config_from(data: dict, path: str) -> ImportedEnvConfig:
 
 
 def make(cfg: ImportedEnvConfig):
-    obj = resolve(cfg.id)(**cfg.kwargs)
-    if _is_parallel_env(obj):
-        from .pettingzoo_host import PettingZooTask
-        close = getattr(obj, "close", None)
-        if close is not None:
-            close()
-        return PettingZooTask(cfg)
-    return adapt(obj, cfg.id, cfg.episode_limit)
+    """A JAX environment from the callable (``make_env`` gives a PettingZoo ``ParallelEnv``'s factory its host
+    task, ``envs.host.task_of``, before it comes here)."""
+    return adapt(resolve(cfg.id)(**cfg.kwargs), cfg.id, cfg.episode_limit)
 
 
 def _is_parallel_env(obj) -> bool:

@@ -14,9 +14,9 @@ import dataclasses
 import jax.numpy as jnp
 import numpy as np
 
-from ..config import ConfigError, param
+from ..core.config import ConfigError, param
 from .base import JaxEnv
-from .registry import EnvConfig, register
+from .spec import EnvConfig, register
 
 #: A 2-agent, 3-action game whose optimum (2, 2) is off the diagonal of the "safe" average: with uniform
 #: exploration a monotonic value factorisation still finds it.

@@ -91,9 +91,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..config import ConfigError, param
+from ..core.config import ConfigError, param
 from .base import JaxEnv, StepInfo
-from .registry import EnvConfig, register
+from .spec import EnvConfig, register
 
 W, H = 9, 5
 #: item location codes besides cells (cells are x + 16 y < 80)

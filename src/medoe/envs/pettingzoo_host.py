@@ -30,7 +30,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..config import ConfigError
+from ..core.config import ConfigError
 
 _EPISODE_LIMITS = ("max_steps", "max_cycles", "max_episode_steps", "episode_limit")
 
@@ -102,7 +102,7 @@ class PettingZooTask:
         if device == "gpu":
             raise ConfigError("device: got 'gpu'; a PettingZoo environment steps on the host in numpy (JAX's "
                               "update may still use a GPU with device: auto)")
-        from .host import NumpyArrays
+        from .arrays import NumpyArrays
         return NumpyArrays()
 
     def make_vec(self, num_envs: int, device=None, seed: int = 0) -> "PettingZooVecEnv":

@@ -5,52 +5,17 @@ An environment section in a config names a preset ``id`` and overrides any of it
     env: {id: chainball-11-att, spawn: 8}
     env: {id: "mypkg.tasks:make_target", n_agents: 4}     # any importable callable (envs/imported.py)
 
-Each environment module registers its presets with ``register``; ``EnvConfig`` is the base class of every
-environment's config dataclass and resolves the section to the right one.
+Each environment module registers its presets with ``register`` (``envs.spec``); ``EnvConfig`` is the base
+class of every environment's config dataclass and resolves the section to the right one.
 """
 
 from __future__ import annotations
 
-import dataclasses
-from typing import Any, Callable, Mapping
+from typing import Mapping
 
-from ..config import ConfigError, build_dataclass
-
-_PRESETS: dict[str, tuple[type, dict, str]] = {}
-_FACTORIES: dict[type, Callable[[Any], Any]] = {}
-
-
-@dataclasses.dataclass
-class EnvConfig:
-    """Base of every environment config. ``id`` selects the preset whose fields the section overrides."""
-
-    id: str = "chainball-11"
-
-    @classmethod
-    def _config_from_dict(cls, data: Any, path: str):
-        _load_builtin()
-        if isinstance(data, str):
-            data = {"id": data}
-        if data is None:
-            data = {}
-        if not isinstance(data, Mapping):
-            raise ConfigError(f"{path}: got {data!r}; expected a mapping with an environment id")
-        env_id = data.get("id", cls.id if cls is not EnvConfig else EnvConfig.id)
-        if isinstance(env_id, str) and ":" in env_id:          # module:callable (envs/imported.py)
-            from .imported import config_from
-            return config_from(dict(data), path)
-        if env_id not in _PRESETS:
-            raise ConfigError(f"{path}.id: got {env_id!r}; expected one of "
-                              f"{', '.join(sorted(k for k in _PRESETS if ':' not in k))}, or an import path "
-                              f"'module:callable'")
-        preset_cls, preset, _ = _PRESETS[env_id]
-        merged = {**preset, **dict(data), "id": env_id}
-        return build_dataclass(preset_cls, merged, path)
-
-
-def register(env_id: str, config_cls: type, factory: Callable[[Any], Any], preset: dict, doc: str) -> None:
-    _PRESETS[env_id] = (config_cls, dict(preset), doc)
-    _FACTORIES[config_cls] = factory
+from ..core.config import ConfigError
+from . import spec
+from .spec import _FACTORIES, _PRESETS, EnvConfig, register  # noqa: F401  (register: the modules' way in)
 
 
 def env_ids() -> dict[str, str]:
@@ -65,8 +30,13 @@ def env_config(env_id: str, overrides: Mapping | None = None, path: str = "env")
     return EnvConfig._config_from_dict({**(overrides or {}), "id": env_id}, path)
 
 
-def make_env(cfg: EnvConfig):
+def make_env(cfg: EnvConfig, obs_pad_to: int | None = None):
+    """The environment of ``cfg``: a JAX environment, or for a host-stepped one (VMAS football, a PettingZoo
+    ``ParallelEnv``) its task (``envs.host.task_of``)."""
     _load_builtin()
+    from .host import is_host_env, task_of
+    if is_host_env(cfg):
+        return task_of(cfg, obs_pad_to)
     try:
         factory = _FACTORIES[type(cfg)]
     except KeyError:
@@ -80,3 +50,11 @@ def _load_builtin() -> None:
     from . import matrix  # noqa: F401
     from . import football  # noqa: F401  (config only; torch and vmas load when an env is made)
     from . import imported  # noqa: F401  (module:callable ids)
+
+
+def _from_import_path(data: dict, path: str):
+    from .imported import config_from
+    return config_from(data, path)
+
+
+spec._HOOKS.update(load=_load_builtin, import_path=_from_import_path)

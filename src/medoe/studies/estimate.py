@@ -35,9 +35,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from .config import config_hash, to_dict
-from .io import write_json
-from .runner import TrainConfig
+from ..core.config import config_hash, to_dict
+from ..core.io import write_json
+from ..train.runner import TrainConfig
 
 EVAL_EPISODES = 32         # at most this many episodes in the calibration's evaluation (scaled to the
                            # config's): evaluation episodes run side by side, so fewer would mostly
@@ -73,7 +73,7 @@ def _kin(cfg: TrainConfig) -> dict:
 
 def calibration_budget() -> float:
     """Seconds a plan may spend calibrating: ``MEDOE_CALIBRATION_S`` (default 30; 0: only cached timings)."""
-    from .config import ConfigError
+    from ..core.config import ConfigError
     raw = os.environ.get("MEDOE_CALIBRATION_S", "")
     if not raw:
         return CALIBRATION_S
@@ -93,7 +93,7 @@ def calibrate(cfg: TrainConfig, runs: int) -> dict:
     ``steps_per_update``."""
     import jax
 
-    from .trainers import make_trainer
+    from ..train.trainers import make_trainer
     episodes = min(cfg.eval.episodes, EVAL_EPISODES)
     cal = dataclasses.replace(cfg, seeds=runs, sweep={}, eval=dataclasses.replace(cfg.eval, episodes=episodes))
     with tempfile.TemporaryDirectory() as tmp:
@@ -185,7 +185,7 @@ def scales(cfg: TrainConfig, runs: int, timed: int, cpus: int, exponent: float |
     CPU (each core trains its share of the runs one after another); on an accelerator, where the runs are
     ``vmap``-ped side by side, by ``(runs / timed) ** exponent``, the exponent fitted from two calibrations of
     the same kind (``Estimator._extrapolate``), else 1 (in proportion: an upper bound)."""
-    from .trainers import is_host_config
+    from ..train.trainers import is_host_config
     if is_host_config(cfg):
         return tuple((runs / timed) ** e for e in HOST_EXPONENTS)
     if on_accelerator(cfg):
@@ -200,7 +200,7 @@ def _blocks_per_core(cfg: TrainConfig, runs: int, cpus: int) -> int:
     (runs in one block cost about as much as one)."""
     from types import SimpleNamespace
 
-    from .runner import resolve_batching, resolve_block
+    from ..train.runner import resolve_batching, resolve_block
     tabular = all(getattr(getattr(cfg.algo, part, None), "kind", None) == "tabular" for part in ("actor", "critic"))
     block = resolve_block(cfg, resolve_batching(cfg, SimpleNamespace(matmul_free=tabular), "cpu"))
     n_dev = max(1, min(cpus, math.ceil(runs / block)))
@@ -245,7 +245,7 @@ class Estimator:
         self.loads: list[tuple[float, int]] = []
 
     def estimate_all(self, pops: list[tuple[TrainConfig, int]]) -> list[Estimate]:
-        from .trainers import is_host_config
+        from ..train.trainers import is_host_config
         cache = _read_cache()
         cpus = os.cpu_count() or 1
         # host-stepped populations (VMAS football) are timed at one run per CPU and scaled: their updates cost

@@ -35,11 +35,11 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .config import ConfigError, apply_overrides, from_dict, load_yaml, param
-from .equilibrium import (PAPER_TABLE1, TabularPopulation, analyse, distance_spread, noise_floor, pool_table1,
-                          row_distance)
-from .io import write_json, write_text
-from .stats import mean_ci95, t_quantile_975
+from ..core.config import ConfigError, apply_overrides, from_dict, load_yaml, param
+from ..analysis.equilibrium import (PAPER_TABLE1, TabularPopulation, analyse, distance_spread, noise_floor, pool_table1,
+                                    row_distance)
+from ..core.io import write_json, write_text
+from ..core.stats import mean_ci95, t_quantile_975
 
 DRILLS = ("att", "def")
 
@@ -151,7 +151,7 @@ class Identification:
         self.cands = candidates(spec)
 
     def _curriculum(self, path: Path, profile: str, table_seed: int, name: str, extra=()):
-        from .curriculum import Curriculum, load_curriculum
+        from ..curriculum import Curriculum, load_curriculum
         data = apply_overrides(load_yaml(path), extra)
         task = [*data.get("task_overrides", []), f"env.table_seed={table_seed}"]
         cfg, cbase = load_curriculum(path, [*extra, f"profile={profile}", f"task_overrides={json.dumps(task)}",

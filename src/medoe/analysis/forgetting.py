@@ -17,11 +17,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import zoo as zoo_lib
-from .config import ConfigError, apply_overrides, from_dict
-from .io import read_tree, save_figure, write_json
-from .runner import TrainConfig, build_env, load_config
-from .stats import mean_ci95
+from .. import zoo as zoo_lib
+from ..core.config import ConfigError, apply_overrides, from_dict
+from ..core.io import read_tree, save_figure, write_json
+from ..train.runner import TrainConfig, build_env, load_config
+from ..core.stats import mean_ci95
 
 
 def _snapshots(run_dir: Path) -> list[tuple[int, Path]]:
@@ -55,7 +55,7 @@ def source_task(zoo: Path, ref: str, env_overrides: list[str]) -> TrainConfig:
 def forgetting(run_dirs: list[str | Path], zoo: str | Path = "zoo", episodes: int = 100,
                env_overrides: list[str] = (), out: str | Path | None = None, greedy: bool = False,
                log=print) -> dict:
-    from .algos.ppo import PPO
+    from ..algos.ppo import PPO
     zoo = Path(zoo)
     curves: dict = {}          # (source task label, arm) -> {"steps": [...], "values": [[per run] per step]}
     for run_dir in map(Path, run_dirs):

@@ -32,9 +32,9 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .config import ConfigError
-from .io import atomic_write, read_jsonl, save_figure, write_text
-from .stats import mean_ci95
+from ..core.config import ConfigError
+from ..core.io import atomic_write, read_jsonl, save_figure, write_text
+from ..core.stats import mean_ci95
 
 COLUMNS = ["study", "env", "arm", "kind", "team", "seed", "run", "subtask_steps", "step", "n_tot", "team_return",
            "normalised_return"]
@@ -43,7 +43,7 @@ PAPER_ARM_NAMES = {"naive": "Naive STC", "bp": "STC + BP", "medoe": "MEDoE", "ip
 
 
 def paper_data() -> dict:
-    return yaml.safe_load((Path(__file__).parent / "data" / "paper.yaml").read_text())
+    return yaml.safe_load((Path(__file__).resolve().parents[1] / "data" / "paper.yaml").read_text())
 
 
 def env_family(env_id: str) -> str:

@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .config import ConfigError, yaml_load
+from ..core.config import ConfigError, yaml_load
 
 FORMS = "a list (grid), 'loguniform(lo, hi)', 'uniform(lo, hi)', 'choice([v1, v2, ...])' or a tie such as " \
         "'2 * algo.lr_actor'"

@@ -47,11 +47,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .algos import make_algo
-from .algos.ppo import PPO, EpisodeStats, Experience, PPOConfig, Transition
-from .config import ConfigError
+from ..algos import make_algo
+from ..algos.ppo import PPO, EpisodeStats, Experience, PPOConfig, Transition
+from ..core.config import ConfigError
 from .runner import PopulationTrainer, RunSpec, TrainConfig, select_devices
-from .runtime import setup_jax
+from ..core.runtime import setup_jax
 
 
 class HostRunState(NamedTuple):
@@ -85,7 +85,7 @@ class HostTrainer(PopulationTrainer):
                  keep_experience: bool = False, doe_hidden: tuple[int, ...] = (128,)):
         setup_jax()
         self._setup(cfg, out, resume, progress, runs)
-        from .envs.host import host_task
+        from ..envs.host import host_task
         self.task = self.env = host_task(cfg)
         self.algo = self._make_algo(start, doe, doe_hidden, keep_experience)
         self.padded = self.n_runs

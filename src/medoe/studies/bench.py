@@ -22,50 +22,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .config import ConfigError
-from .envs import make_env
-from .runner import Trainer, load_config
-from .runtime import setup_jax
-from .stats import mean_ci95
+from ..core.config import ConfigError
+from ..envs import make_env
+from ..train.runner import Trainer, load_config
+from ..core.runtime import setup_jax
+from ..core.stats import mean_ci95
 
-CONFIGS = Path(__file__).resolve().parents[2] / "configs"
-
-
-def _config_path(name: str) -> Path:
-    path = CONFIGS / name
-    if not path.is_file():
-        raise ConfigError(f"benchmark config {path} not found: run the benchmarks from a clone of the repository")
-    return path
-
-
-def raw_env_rate(env, n_envs: int, n_steps: int = 2000, repeats: int = 1, with_obs: bool = False) -> float:
-    """Env-steps/s of stepping ``n_envs`` environments with uniformly random actions (auto-reset on): compiled
-    once, the best of ``repeats`` timed calls; with ``with_obs`` the observations are summed into the carry,
-    so they are computed too."""
-    def run(key):
-        obs, state = jax.vmap(env.reset)(jax.random.split(key, n_envs))
-
-        def body(carry, k):
-            state, total = carry
-            k_act, k_env = jax.random.split(k)
-            actions = jax.random.randint(k_act, (n_envs, env.n_agents), 0, env.n_actions)
-            obs, state, reward, _, _ = jax.vmap(env.step)(jax.random.split(k_env, n_envs), state, actions)
-            return (state, total + reward.sum() + (obs.sum() if with_obs else 0.0)), None
-        (_, total), _ = jax.lax.scan(body, (state, 0.0), jax.random.split(key, n_steps))
-        return total
-    return best_rate(run, n_envs * n_steps, repeats)
-
-
-def best_rate(run, n_items: int, repeats: int = 1) -> float:
-    """``n_items`` / the best wall time of ``repeats`` calls of ``run(key)``, compiled and warmed up first."""
-    fn = jax.jit(run).lower(jax.random.PRNGKey(0)).compile()
-    jax.block_until_ready(fn(jax.random.PRNGKey(0)))
-    best = float("inf")
-    for r in range(repeats):
-        t0 = time.perf_counter()
-        jax.block_until_ready(fn(jax.random.PRNGKey(r + 1)))
-        best = min(best, time.perf_counter() - t0)
-    return n_items / best
+from .rates import CONFIGS, _config_path, best_rate, raw_env_rate  # noqa: F401  (the benches' shared pieces)
 
 
 def chainball_speed(populations=(1, 16, 48, 256), steps_per_run: int | None = None, out: str | None = None):
@@ -186,7 +149,7 @@ def chainball_curriculum(out: str | None = None, quick: bool = False, ablation: 
     """The paper's Chainball study from ``configs/chainball/curriculum.yaml``: zoo, Naive STC, STC + BP and
     MEDoE (48 runs each), IPPO, MAPPO and QMIX from scratch (16 each). With ``table_seeds``, once per table seed
     (``chainball_study``: per seed and pooled, with exact returns at a common temperature)."""
-    from .curriculum import ABLATION_CELLS
+    from ..curriculum import ABLATION_CELLS
     overrides = ["budget=quick", *overrides] if quick else list(overrides)    # the file's budgets: quick
     if ablation:   # the paper's ablation: 8 cells x 16 pairings x 1 seed
         overrides += [f"finetune.arms=[naive,bp,{','.join(ABLATION_CELLS)}]", "finetune.seeds=1"]
@@ -199,13 +162,13 @@ def chainball_study(out: str | None, table_seeds: list[int], overrides=(), confi
                     title: str = "Chainball-11", label: str = "") -> dict:
     """The Chainball curriculum once per table seed (``task_overrides: [env.table_seed=K]``), then per arm, per
     seed and pooled over the seeds: the final Monte-Carlo evaluation (each arm at its own evaluation
-    temperature), the exact expected return of the final policies (``medoe.equilibrium``) at the arm's own
+    temperature), the exact expected return of the final policies (``medoe.analysis.equilibrium``) at the arm's own
     temperature, at T = 1 for every arm (like for like) and greedily, and the N_tot steps at which the mean
     curve first reaches 0.9 (Monte-Carlo curve, and exact curve at T = 1 from snapshots). Writes
     ``study.json`` and ``study.md`` in the output folder."""
-    from .curriculum import Curriculum, curves, load_curriculum
-    from .equilibrium import LEVEL, analyse_any, pool_table1
-    from .io import write_json, write_text
+    from ..curriculum import Curriculum, curves, load_curriculum
+    from ..analysis.equilibrium import LEVEL, analyse_any, pool_table1
+    from ..core.io import write_json, write_text
     setup_jax()
     root = Path(out) if out else Path(tempfile.mkdtemp(prefix="medoe-bench-study-"))
     t0 = time.perf_counter()
@@ -286,8 +249,8 @@ def chainball_switches(out: str | None, table_seeds: list[int], overrides=()) ->
     the paper profile, in the reference profile, and with each reference switch alone (``SWITCH_CELLS``), all
     in one folder; then per switch and arm the paired difference to the paper profile (same target team,
     fine-tuning seed and table seed). QMIX is left out (no switch concerns it)."""
-    from .curriculum import REFERENCE_SWITCHES
-    from .io import write_json, write_text
+    from ..curriculum import REFERENCE_SWITCHES
+    from ..core.io import write_json, write_text
     root = Path(out) if out else Path(tempfile.mkdtemp(prefix="medoe-bench-switches-"))
     extra = list(overrides)
     paper = chainball_study(root, table_seeds, [*extra, _SCRATCH], label="paper-noqmix")
@@ -421,7 +384,7 @@ def study_markdown(result: dict, title: str, level: float) -> str:
             cells.append(f"{m:.3f} ± {ci:.3f}{ex}")
         lines.append(f"| {arm} | " + " | ".join(cells) + " |")
     if result.get("table1"):
-        from .equilibrium import PAPER_TABLE1, ROW_TITLES, row_distance
+        from ..analysis.equilibrium import PAPER_TABLE1, ROW_TITLES, row_distance
         lines += ["", "## Table 1 (equilibrium analysis of the final policies), pooled, beside the paper's Naive STC",
                   "", "| arm | row | " + " | ".join(str(s) for s in range(1, 12)) + " | distance |",
                   "|---|---|" + "---:|" * 12]
@@ -487,7 +450,7 @@ def curriculum_study(config: str, overrides: list[str], out: str | None, title: 
     normalised return (mean, 95% CI over runs), the steps (sub-task steps included) at which the arm's mean
     curve first reaches ``level``, the curve at a few points, and the wall time of each stage; the curves go
     to ``curves.png`` beside ``curriculum.json``."""
-    from .curriculum import Curriculum, arm_curves, arm_table, load_curriculum
+    from ..curriculum import Curriculum, arm_curves, arm_table, load_curriculum
     cfg, base = load_curriculum(_config_path(config), overrides)
     root = Path(out) if out else Path(tempfile.mkdtemp(prefix="medoe-bench-curriculum-"))
     cfg.zoo, cfg.out_dir = str(root / "zoo"), str(root / "runs")
@@ -518,7 +481,7 @@ def curriculum_study(config: str, overrides: list[str], out: str | None, title: 
 
 def chainball_identify(out: str | None = None, overrides=(), quick: bool = False) -> dict:
     """``medoe bench chainball-identify``: the identification study of ``configs/chainball/identify.yaml``
-    (``medoe.identify``); ``quick`` shrinks it to a smoke run of a few minutes."""
+    (``medoe.studies.identify``); ``quick`` shrinks it to a smoke run of a few minutes."""
     from .identify import identify
     setup_jax()
     extra = list(QUICK_IDENTIFY if quick else []) + list(overrides)

@@ -23,7 +23,7 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 
-from .envs import env_config, make_env
+from ..envs import env_config, make_env
 
 
 class HarnessOnly:
@@ -46,7 +46,7 @@ class HarnessOnly:
 
 def env_rate(env, n_envs: int, n_steps: int = 2000, repeats: int = 3, with_obs: bool = False) -> float:
     """Env-steps/s of ``bench.raw_env_rate``'s loop, best of ``repeats``."""
-    from .bench import raw_env_rate
+    from .rates import raw_env_rate
     return raw_env_rate(env, n_envs, n_steps, repeats, with_obs)
 
 
@@ -65,15 +65,15 @@ def kitchen_alone_rate(env, n_envs: int, n_steps: int = 2000, repeats: int = 3) 
             return (state, total + reward.sum() + obs.sum(), c + jnp.uint32(0x85EBCA6B)), None
         (_, total, _), _ = jax.lax.scan(body, (state, 0.0, jnp.uint32(1)), jax.random.split(key, n_steps))
         return total
-    from .bench import best_rate
+    from .rates import best_rate
     return best_rate(run, n_envs * n_steps, repeats)
 
 
 def overcooked(env_counts=(1, 32, 1024, 4096, 8192), populations=(1, 4, 16), steps_per_run: int | None = None,
                training: bool = True, env_id: str = "overcooked", repeats: int = 3, out: str | None = None):
-    from .bench import _config_path
-    from .runner import Trainer, load_config
-    from .runtime import setup_jax
+    from .rates import _config_path
+    from ..train.runner import Trainer, load_config
+    from ..core.runtime import setup_jax
     setup_jax()
     env = make_env(env_config(env_id))
     print(f"{env_id}: {env.n_agents} agents, Discrete({env.n_actions}), obs {env.obs_dim}; random actions, "

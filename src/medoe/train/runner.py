@@ -34,17 +34,17 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from . import __version__
-from .algos import AlgoConfig, config_class, hyper_paths, make_algo
+from .. import __version__
+from ..algos import AlgoConfig, config_class, hyper_paths, make_algo
 from .search import Grid, Tie, parse_dimension, points
-from .algos.ppo import BOOSTS, PPOConfig
-from .config import ConfigError, config_hash, convert, dump_yaml, field_info, from_dict, param, to_dict
-from .envs import EnvConfig, env_config, make_env
-from .io import (BackgroundWrites, CheckpointError, JsonlWriter, check_folder_free, flatten_named, folder_lock,
-                 load_pytree, read_tree, save_pytree, write_json, write_text)
-from .monitor import Progress, TensorBoardWriter
-from .runtime import machine_info, setup_jax
-from .stats import mean_ci95
+from ..algos.ppo import BOOSTS, PPOConfig
+from ..core.config import ConfigError, config_hash, convert, dump_yaml, field_info, from_dict, param, to_dict
+from ..envs import EnvConfig, env_config, make_env
+from ..core.io import (BackgroundWrites, CheckpointError, JsonlWriter, check_folder_free, flatten_named, folder_lock,
+                       load_pytree, read_tree, save_pytree, write_json, write_text)
+from ..core.monitor import Progress, TensorBoardWriter
+from ..core.runtime import machine_info, setup_jax
+from ..core.stats import mean_ci95
 
 
 @dataclasses.dataclass
@@ -83,7 +83,7 @@ class TrainConfig:
     seeds: int = param(1, ge=1, doc="runs per sweep point")
     sweep: dict[str, Any] = param({}, doc="algo.<field> -> a list of values (grid), loguniform(lo, hi), "
                                           "uniform(lo, hi), choice([...]) or a tie ('2 * algo.lr_actor'); each "
-                                          "point is crossed with the seeds (medoe.search)")
+                                          "point is crossed with the seeds (medoe.train.search)")
     samples: int | None = param(None, ge=1, doc="points drawn from a sweep with sampled dimensions")
     sample_seed: int = param(0, ge=0, doc="seed of the sampled sweep's points (independent of the runs' seeds)")
     sweep_points: list[dict[str, Any]] = param([], doc="explicit points (algo.<hyperparameter> -> value), each "
@@ -131,7 +131,7 @@ def per_run_keys(algo_name: str) -> list[str]:
 
 
 def sweep_dimensions(cfg: "TrainConfig") -> dict:
-    """``cfg.sweep`` parsed (``medoe.search``), every key checked to be an ``algo.<field>`` and every value
+    """``cfg.sweep`` parsed (``medoe.train.search``), every key checked to be an ``algo.<field>`` and every value
     against the field's type and range."""
     dims = {}
     cls = config_class(cfg.algo.name)
@@ -205,13 +205,12 @@ def sweep_points(cfg: "TrainConfig") -> list[dict]:
 def build_env(cfg: "TrainConfig"):
     """The config's environment, zero-padded where ``obs_pad_to`` declares it (a host environment -- VMAS
     football, PettingZoo -- pads its own observations)."""
-    from .trainers import is_host_config
-    if is_host_config(cfg):
-        from .envs.host import host_task
+    from ..envs.host import host_task, is_host_env
+    if is_host_env(cfg.env):
         return host_task(cfg)
     env = make_env(cfg.env)
     if cfg.obs_pad_to is not None:
-        from .envs.base import PaddedObs
+        from ..envs.base import PaddedObs
         try:
             env = PaddedObs(env, cfg.obs_pad_to)
         except ValueError as err:
@@ -220,7 +219,7 @@ def build_env(cfg: "TrainConfig"):
 
 
 def load_config(path: str | Path | None, overrides=()) -> TrainConfig:
-    from .config import apply_overrides, load_yaml
+    from ..core.config import apply_overrides, load_yaml
     data = load_yaml(path) if path is not None else {}
     if path is not None and not data:
         raise ConfigError(f"{path}: empty; expected a config with at least env and algo (e.g. "

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import ConfigError
+from ..core.config import ConfigError
 
 TASKS = {"football-attack": "2v2 attack drill", "football-defence": "2v2 defence drill", "football": "4v4 target"}
 
@@ -54,14 +54,14 @@ def raw_vmas_stepper(n_agents: int, num_envs: int, seed: int = 0):
 def our_stepper(env_id: str, num_envs: int, substeps: int | None = None, dlpack: bool = False, seed: int = 0):
     """One step of our ``FootballVecEnv`` (random actions, auto-reset, observations and state every step)."""
     import torch
-    from .envs import env_config, make_env
+    from ..envs import env_config, make_env
     task = make_env(env_config(env_id, {} if substeps is None else {"substeps": substeps}))
     env = task.make_vec(num_envs, device="cpu", seed=seed)
     env.reset()
     n = task.n_agents
     if dlpack:
         import jax
-        from .envs.football_vmas import to_jax, to_torch
+        from ..envs.arrays import to_jax, to_torch
         draw = jax.jit(lambda k, t: jax.random.randint(jax.random.fold_in(k, t), (num_envs, n), 0, task.n_actions))
         key = jax.random.PRNGKey(seed)
         cpu = torch.device("cpu")
@@ -98,7 +98,7 @@ def env_speed(sizes=(32, 256, 1024), tasks=tuple(TASKS), steps: int | None = Non
     print(f"{'task':<20} {'envs':>5} {'steps':>5} {'raw vmas':>10} {'ours sub2':>10} {'ours':>10} {'ours+DLPack':>12}"
           f" {'sub2/raw':>9}")
     rows = []
-    from .envs import env_config
+    from ..envs import env_config
     for env_id in tasks:
         n = len(env_config(env_id).agents)
         for e in sizes:
@@ -123,9 +123,9 @@ def env_speed(sizes=(32, 256, 1024), tasks=tuple(TASKS), steps: int | None = Non
 
 def training_speed(runs: int = 4, envs: int = 256, updates: int = 2, env_id: str = "football-attack",
                    overrides=(), out: str | None = None) -> dict:
-    from .host_runner import HostTrainer
-    from .runner import load_config
-    config = Path(__file__).resolve().parents[2] / "configs" / "football" / \
+    from ..train.host_runner import HostTrainer
+    from ..train.runner import load_config
+    config = Path(__file__).resolve().parents[3] / "configs" / "football" / \
         {"football-attack": "attack.yaml", "football-defence": "defence.yaml"}.get(env_id, "ippo.yaml")
     if not config.is_file():
         raise ConfigError(f"benchmark config {config} not found: run the benchmarks from a clone of the repository")

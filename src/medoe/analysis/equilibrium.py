@@ -28,9 +28,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import ConfigError
-from .io import read_tree, write_json, write_text
-from .stats import mean_ci95
+from ..core.config import ConfigError
+from ..core.io import read_tree, write_json, write_text
+from ..core.stats import mean_ci95
 
 #: Paper Table 1 (Naive STC, 48 runs): % of runs whose most likely joint action is sub-optimal, per state 1..11,
 #: and of those the % that are Pareto-dominated (eps-)Nash equilibria (None: no sub-optimal run).
@@ -60,7 +60,7 @@ def most_likely_actions(logits: np.ndarray) -> np.ndarray:
 def stage_game(table: np.ndarray, joint: np.ndarray, eps: float, tol: float = 1e-9) -> dict:
     """Per run and location (``joint`` ``[R, n, L]``): sub-optimal, Nash, eps-Nash (bool ``[R, L]``) and the
     best unilateral gain in forward probability (``[R, L]``)."""
-    from .envs.chainball import joint_action_forward
+    from ..envs.chainball import joint_action_forward
     n = joint.shape[-2]
     value = joint_action_forward(table, joint)                          # [R, L]
     best = table.reshape(table.shape[0], -1).max(axis=1)                 # [L]
@@ -133,8 +133,8 @@ class TabularPopulation:
     evaluation temperatures, and its actor logits at the final checkpoint or at any snapshot."""
 
     def __init__(self, run_dir: str | Path):
-        from .envs.chainball import Chainball
-        from .runner import build_env, load_config
+        from ..envs.chainball import Chainball
+        from ..train.runner import build_env, load_config
         self.dir = Path(run_dir)
         if not (self.dir / "population.json").is_file():
             raise ConfigError(f"{self.dir}: no population.json; expected a run directory written by 'medoe train' "
@@ -159,13 +159,13 @@ class TabularPopulation:
         self.bounds = (lo, hi)
 
     def _final_state(self):
-        from .runner import load_checkpoint
+        from ..train.runner import load_checkpoint
         update, tree = load_checkpoint(self.dir)
         return update, tree["state"]
 
     def _eval_temperatures(self) -> np.ndarray:
         """Each run's evaluation temperature, as the runner evaluates it (nan: greedy)."""
-        from .algos.ppo import PPO, Hyper
+        from ..algos.ppo import PPO, Hyper
         if self.cfg.eval.greedy:
             return np.full(len(self.runs), np.nan)
         if self.cfg.eval.temperature is not None:
@@ -189,7 +189,7 @@ class TabularPopulation:
     def exact_returns(self, logits: np.ndarray) -> dict:
         """Normalised exact expected returns ``[R]`` of the runs' policies with these logits: at each run's
         evaluation temperature (``own``), at T = 1 (``t1``), and greedily (``greedy``)."""
-        from .envs.chainball import joint_action_forward, policy_values, product_forward
+        from ..envs.chainball import joint_action_forward, policy_values, product_forward
         env, n = self.env, self.env.n_agents
         team = lambda forward: n * policy_values(env.cfg, forward)
         greedy = self.normalise(team(joint_action_forward(env.table, most_likely_actions(logits))))

@@ -27,7 +27,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from .config import ConfigError
+from ..core.config import ConfigError
 from .estimate import fmt_duration
 
 ENVS = ("chainball", "overcooked", "football")
@@ -41,8 +41,8 @@ def budget_overrides(env: str, budget: str) -> list[str]:
 
 def budgets(env: str) -> list[str]:
     """The budgets ``env``'s curriculum file offers: paper, then its ``budgets:`` names."""
-    from .bench import _config_path
-    from .config import load_yaml
+    from .rates import _config_path
+    from ..core.config import load_yaml
     sets = load_yaml(_config_path(f"{env}/curriculum.yaml")).get("budgets") or {}
     return ["paper", *sets]
 
@@ -56,7 +56,7 @@ def check_budget(env: str, budget: str) -> None:
 
 def plan(env: str, budget: str) -> list[tuple[str, list[str]]]:
     """(curriculum name, overrides) of the curricula the reproduction runs, in order."""
-    from .curriculum import ABLATION_CELLS
+    from ..curriculum import ABLATION_CELLS
     main = budget_overrides(env, budget)
     ablation = [*main, f"name={env}-ablation", f"finetune.arms=[{','.join(ABLATION_CELLS)}]", "finetune.seeds=1",
                 "baselines=[]"]
@@ -71,7 +71,7 @@ def describe(cfg, base, sources_reused: bool = False, items: list | None = None)
     ``items``, when given, receives one (line index, task config, runs, population) per population it counts;
     population: ("stage", stage name) or ("baseline", baseline name), as ``done_runs`` keys them."""
     items = [] if items is None else items
-    from .curriculum import Curriculum
+    from ..curriculum import Curriculum
     cur = Curriculum(cfg, base)
     lines: list[str] = []
 
@@ -116,8 +116,8 @@ def describe(cfg, base, sources_reused: bool = False, items: list | None = None)
 def done_runs(cfg, base) -> dict[tuple[str, str], tuple[int, int]]:
     """Per population of the curriculum (``("stage", label)`` or ``("baseline", label)``): (runs whose
     results are already on disk, runs), by the same test the run uses to skip a stage."""
-    from .curriculum.plan import Planner
-    from .curriculum.tasks import MergeTask, PopulationTask
+    from ..curriculum.plan import Planner
+    from ..curriculum.tasks import MergeTask, PopulationTask
     tasks = Planner(cfg, base).plan().tasks
     merged = {t.key for t in tasks if isinstance(t, MergeTask) and (Path(t.out) / "summary.json").exists()
               and (not t.zoo_teams or (Path(t.out) / "zoo_teams.json").exists())}
@@ -239,8 +239,8 @@ def reproduce(env: str, budget: str = "paper", out: str | Path | None = None, pr
     if estimate:
         from .estimate import calibration_budget
         calibration_budget()
-    from .bench import _config_path
-    from .curriculum import load_curriculum
+    from .rates import _config_path
+    from ..curriculum import load_curriculum
     root = Path(out) if out else Path("reproduce") / f"{env}-{budget}"
     cfgs = []
     for i, (name, overrides) in enumerate(plan(env, budget)):
@@ -261,15 +261,15 @@ def reproduce(env: str, budget: str = "paper", out: str | Path | None = None, pr
     if plan_only:
         return {"estimates": eta, "walls": {}}
     if executor == "ray":                    # one Ray session for every curriculum of the study
-        from .curriculum.execute import ray_session
+        from ..curriculum.execute import ray_session
         with ray_session(cfgs[0][1].executor):
             return _run(env, root, cfgs, eta, progress)
     return _run(env, root, cfgs, eta, progress)
 
 
 def _run(env, root, cfgs, eta, progress) -> dict:
-    from .curriculum import Curriculum
-    from .report import report
+    from ..curriculum import Curriculum
+    from ..analysis.report import report
     t0, walls, records = time.perf_counter(), {}, {}
     for i, (name, cfg, base) in enumerate(cfgs, 1):
         t = time.perf_counter()
@@ -280,7 +280,7 @@ def _run(env, root, cfgs, eta, progress) -> dict:
             print(f"curriculum {name}: {fmt_duration(walls[name])} (estimated {fmt_duration(eta[name])})",
                   flush=True)
     if env == "overcooked":
-        from .forgetting import forgetting
+        from ..analysis.forgetting import forgetting
         t = time.perf_counter()
         print(f"\n[{len(cfgs) + 1}/{len(cfgs) + 2}] forgetting", flush=True)
         ft_dir = records[env]["finetune"]["dir"]

@@ -1,7 +1,7 @@
 """``medoe tune CONFIG``: random search over one population, the paper's tuning protocol (appendix, "Tuning
 information for source tasks" / "for MAPPO and QMIX baselines").
 
-1. **Search.** The config's sweep (``medoe.search``: sampled ranges, choices, ties, grids) gives the points;
+1. **Search.** The config's sweep (``medoe.train.search``: sampled ranges, choices, ties, grids) gives the points;
    each point is one run (seed ``cfg.seed``: every point sees the same seed, so their differences are not
    seed luck of one against another). Points that differ in a field that changes the compiled program (PPO
    epochs, network sizes: ``runner.static_keys``) are grouped, one population per distinct combination of
@@ -28,11 +28,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import ConfigError, convert, field_info
-from .io import folder_lock, read_jsonl, write_json, write_text
-from .runner import TrainConfig, load_config, static_keys, sweep_dimensions, sweep_points
-from .search import Range, Tie
-from .stats import mean_ci95
+from ..core.config import ConfigError, convert, field_info
+from ..core.io import folder_lock, read_jsonl, write_json, write_text
+from ..train.runner import TrainConfig, load_config, static_keys, sweep_dimensions, sweep_points
+from ..train.search import Range, Tie
+from ..core.stats import mean_ci95
 
 METRICS = ("final", "auc", "last-k")
 
@@ -89,10 +89,10 @@ def _groups(cfg: TrainConfig, points: list[dict]) -> list[tuple[dict, list[int]]
 
 
 def _train(cfg: TrainConfig, out: Path, progress: str | None) -> dict:
-    from .config import dump_yaml
-    from .trainers import make_trainer
+    from ..core.config import dump_yaml
+    from ..train.trainers import make_trainer
     saved = out / "config.yaml"
-    from .runner import load_config, run_identity
+    from ..train.runner import load_config, run_identity
     if saved.exists() and saved.read_text() != dump_yaml(cfg) and (
             run_identity(load_config(saved)) != run_identity(cfg)):
         raise ConfigError(f"--out: {out} holds a population of another search (its config.yaml differs: other "
@@ -105,7 +105,7 @@ def _train(cfg: TrainConfig, out: Path, progress: str | None) -> dict:
 def _populations(cfg: TrainConfig, points: list[dict], seeds: int, seed: int, root: Path, progress,
                  label: str) -> list[list[Path]]:
     """Train every point on ``seeds`` seeds from ``seed``: per point, its run directories."""
-    from .config import from_dict, to_dict
+    from ..core.config import from_dict, to_dict
     dirs: list[list[Path]] = [[] for _ in points]
     per_run = [k for k in sweep_dimensions(cfg) if k not in static_keys(cfg)]
     groups = _groups(cfg, points)
@@ -229,7 +229,7 @@ def plot_dimensions(root: Path, dims: dict, points: list[dict], scores: list[flo
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from .io import save_figure
+    from ..core.io import save_figure
     written = []
     for key, dim in dims.items():
         if isinstance(dim, Tie):

@@ -12,7 +12,7 @@ from .runner import TrainConfig
 
 
 def is_host_config(cfg: TrainConfig) -> bool:
-    from .envs.football import is_host_env
+    from ..envs.host import is_host_env
     return is_host_env(cfg.env)
 
 
