@@ -199,7 +199,7 @@ def test_the_host_loop_makes_the_compiled_loops_medoe_update(tmp_path):
     JAX-native loop's ``train_step`` runs after its rollout -- on the same window and keys."""
     import jax
     import jax.numpy as jnp
-    from medoe.algos.ppo import Transition
+    from medoe.algos.ppo import Transition, split_step_key
     from medoe.core.nets import Net, NetConfig
     from medoe.train.runner import RunSpec
 
@@ -228,7 +228,8 @@ def test_the_host_loop_makes_the_compiled_loops_medoe_update(tmp_path):
 
     def compiled_loop(state, h, window_obs, action, logp, temp, f, last_obs):
         """What PPO.train_step does after its rollout, on the same window."""
-        next_key, _, k_update = jax.random.split(state.key, 3)
+        keys = split_step_key(state.key)
+        next_key, k_update = keys.next, keys.update
         reward = jnp.broadcast_to(f[0][..., None], action.shape)
         traj = Transition(algo.actor.prepare(window_obs), algo.critic_input(window_obs, None), action, logp, reward,
                           f[1] > 0.5, f[2] > 0.5, None, temp)

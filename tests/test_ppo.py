@@ -212,7 +212,8 @@ def test_medoe_coefficients_follow_the_paper():
     hp = Hyper.from_config(cfg)
     d = jnp.array([0.0, 1.0])
     alpha, kappa, eps = algo.coefficients(hp, d)
-    np.testing.assert_allclose(algo.acting_temperature(hp, d), [2.0, 0.5], rtol=1e-6)
+    from medoe.algos import medoe
+    np.testing.assert_allclose(medoe.acting_temperature(hp, d), [2.0, 0.5], rtol=1e-6)
     np.testing.assert_allclose(algo.policy_temperature(hp), 0.5, rtol=1e-6)
     np.testing.assert_allclose(alpha, [0.004 * 6, 0.004 / 6], rtol=1e-5)
     np.testing.assert_allclose(kappa, [0.005 / 6, 0.005 * 6], rtol=1e-5)

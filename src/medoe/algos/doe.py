@@ -27,9 +27,13 @@ from ..core.nets import Net, NetConfig
 from ..core.optim import adam
 
 
+#: hidden layer sizes of a DoE classifier's MLP unless a curriculum's ``classifier.hidden`` says otherwise
+DEFAULT_HIDDEN = (128,)
+
+
 @dataclasses.dataclass
 class ClassifierConfig:
-    hidden: list[int] = param([128], doc="hidden layer sizes of each agent's MLP")
+    hidden: list[int] = param(list(DEFAULT_HIDDEN), doc="hidden layer sizes of each agent's MLP")
     lr: float = param(0.01, gt=0, doc="Adam learning rate")
     adam_eps: float = param(1e-8, gt=0, doc="Adam epsilon")
     batch_size: int = param(512, ge=1, doc="minibatch size")

@@ -17,15 +17,9 @@ loss, Adam (one learning rate for the actors, one for the critics).
 Fine-tuning from the agent zoo adds two optional, frozen pieces to a run (``RunState.frozen``):
 
 * ``prior``: the source actors, for the behaviour-prior term kappa * KL(pi_theta || pi_BP) (STC + BP);
-* ``doe``: the domain-of-expertise classifiers D_i(o) in [0, 1], which modulate per sample (MEDoE)
-
-      T_i = T_base * b_T^(1 - D)      alpha_i = alpha_base * b_alpha^(1 - D)
-      kappa_i = kappa_base * b_kappa^D      eps_i = eps_base * b_eps^(1 - D)
-
-  with base = coefficient / sqrt(boost). Actions are sampled at T_i, the T_i used is stored with the
-  transition, and the importance weight w = pi(a | o; T_base) / pi(a | o; T_i) (old parameters, no
-  gradient) multiplies the clipped surrogate and the critic's squared error. The learned, evaluated
-  policy is the one at T_base. With every boost 1 the modulation is the identity (w = 1), so Naive STC,
+* ``doe``: the domain-of-expertise classifiers D_i(o) in [0, 1], which modulate the acting temperature, the
+  entropy and KL coefficients (and the clip) per sample, with importance weights (MEDoE): the rule, Eq. 5's
+  coefficients, is ``algos/medoe.py``. With every boost 1 the modulation is the identity, so Naive STC,
   STC + BP, MEDoE and every ablation cell are one algorithm with different per-run coefficients.
 
 A run may also keep an experience buffer of its agents' observations (``experience``): a reservoir
@@ -45,21 +39,9 @@ from ..core.config import ConfigError, param
 from ..envs.base import episode_returns
 from ..core.nets import Net, NetConfig, inverse
 from ..core.optim import adam
-
-
-@dataclasses.dataclass
-class ModulationConfig:
-    """MEDoE's per-sample modulation by the DoE classifier (paper section 5; all boosts 1 = off)."""
-    temp_boost: float = param(1.0, ge=1, doc="b_T: act at T_base * b_T^(1-D), T_base = temperature / sqrt(b_T)")
-    ent_boost: float = param(1.0, ge=1, doc="b_alpha: entropy coef alpha_base * b_alpha^(1-D)")
-    kl_boost: float = param(1.0, ge=1, doc="b_kappa: behaviour-prior coef kappa_base * b_kappa^D")
-    clip_boost: float = param(1.0, ge=1, doc="b_eps: PPO clip eps_base * b_eps^(1-D) (the authors' code; off)")
-    importance_weights: bool = param(True, doc="weight losses by pi(a|o; T_base) / pi(a|o; T_acting)")
-    behaviour_temperature: Literal["stored", "reference_linear"] = param(
-        "stored", doc="T of the behaviour policy in the weights: the stored acting T, or the authors' linear "
-                      "T_base * (b_T - (b_T - 1) D) (reference C5)")
-    policy_temperature: Literal["base", "one"] = param(
-        "base", doc="T of the learned and evaluated policy: T_base (paper) or algo.temperature (reference: 1)")
+from . import medoe
+from .doe import DEFAULT_HIDDEN
+from .medoe import ModulationConfig  # noqa: F401  (algo.medoe's config; it lived here before)
 
 
 @dataclasses.dataclass
@@ -200,6 +182,25 @@ class Transition(NamedTuple):
     temperature: Any          # [E, n] the acting temperature T_i (modulated runs only, else None)
 
 
+class InitKeys(NamedTuple):
+    """What a run's key is split into at the start (``PPO.init``; the host-stepped loop uses the same)."""
+    actor: jax.Array
+    critic: jax.Array
+    env: jax.Array
+    train: jax.Array
+
+
+class StepKeys(NamedTuple):
+    """What a run's key is split into at every update (``train_step``; QMIX's and the host loop's too)."""
+    next: jax.Array           # the run's key after this update
+    rollout: jax.Array
+    update: jax.Array
+
+
+def split_step_key(key: jax.Array) -> StepKeys:
+    return StepKeys(*jax.random.split(key, 3))
+
+
 def gae(rewards, values, next_values, dones, terminals, gamma, lam, leak: bool = False):
     """GAE(lambda) advantages and n-step bootstrapped returns over a window, all arrays ``[T, ...]``.
 
@@ -324,7 +325,7 @@ class PPO:
     """
 
     def __init__(self, cfg: PPOConfig, env, cell_losses: bool = True, prior: bool = False,
-                 doe: Literal["table", "mlp"] | None = None, doe_hidden: tuple[int, ...] = (128,)):
+                 doe: Literal["table", "mlp"] | None = None, doe_hidden: tuple[int, ...] = DEFAULT_HIDDEN):
         self.cfg, self.env = cfg, env
         self.n_agents = env.n_agents
         self.central = cfg.name == "mappo"
@@ -407,44 +408,45 @@ class PPO:
         return jax.nn.sigmoid(logits[..., 0])
 
     def policy_temperature(self, hp: Hyper):
-        """The temperature of the learned (and evaluated) policy: T_base, or algo.temperature."""
-        if self.doe is None or self.cfg.medoe.policy_temperature == "one":
-            return hp.temperature
-        return hp.temperature * inverse(jnp.sqrt(hp.temp_boost))
-
-    @staticmethod
-    def modulated(base, boost, exponent):
-        """base / sqrt(boost) * boost ** exponent: the paper's base-and-boost rule."""
-        return base * inverse(jnp.sqrt(boost)) * jnp.power(boost, exponent)
-
-    def coefficients(self, hp: Hyper, d):
-        """Per-sample (alpha, kappa, eps) for expertise ``d``; constants without a classifier."""
+        """The temperature of the learned (and evaluated) policy: ``medoe.policy_temperature`` for a modulated
+        run, else algo.temperature."""
         if self.doe is None:
-            return hp.ent_coef, hp.kl_coef, hp.clip_eps
-        return (self.modulated(hp.ent_coef, hp.ent_boost, 1.0 - d), self.modulated(hp.kl_coef, hp.kl_boost, d),
-                self.modulated(hp.clip_eps, hp.clip_boost, 1.0 - d))
+            return hp.temperature
+        return medoe.policy_temperature(hp, self.cfg.medoe)
 
-    def acting_temperature(self, hp: Hyper, d):
-        return self.modulated(hp.temperature, hp.temp_boost, 1.0 - d)
+    def coefficients(self, hp: Hyper, d) -> medoe.Coefficients:
+        """Per-sample (alpha, kappa, eps) for expertise ``d`` (``medoe.coefficients``); constants without a
+        classifier."""
+        if self.doe is None:
+            return medoe.Coefficients(hp.ent_coef, hp.kl_coef, hp.clip_eps)
+        return medoe.coefficients(hp, d)
 
     # ---- state --------------------------------------------------------------------------------------------
+    @staticmethod
+    def split_init_key(key: jax.Array) -> InitKeys:
+        return InitKeys(*jax.random.split(key, 4))
+
+    def fresh_params(self, keys: InitKeys) -> dict:
+        """Newly initialised actors and critics."""
+        return {"actor": jax.vmap(self.actor.init)(jax.random.split(keys.actor, self.n_agents)),
+                "critic": jax.vmap(self.critic.init)(jax.random.split(keys.critic, self.n_critics))}
+
     def init(self, key: jax.Array, start: dict | None = None) -> RunState:
         """A fresh run; ``start`` (fine-tuning) gives its initial ``params`` and its ``frozen`` pieces."""
-        k_actor, k_critic, k_env, k_train = jax.random.split(key, 4)
-        params = {"actor": jax.vmap(self.actor.init)(jax.random.split(k_actor, self.n_agents)),
-                  "critic": jax.vmap(self.critic.init)(jax.random.split(k_critic, self.n_critics))}
+        keys = self.split_init_key(key)
+        params = self.fresh_params(keys)
         frozen = {}
         if start is not None:
             params = start["params"]
             frozen = start.get("frozen", {})
-        obs, env_state = jax.vmap(self.env.reset)(jax.random.split(k_env, self.cfg.n_envs))
+        obs, env_state = jax.vmap(self.env.reset)(jax.random.split(keys.env, self.cfg.n_envs))
         exp_cfg = self.cfg.experience
         experience = None
         if exp_cfg.size:
             shape = (exp_cfg.size, self.n_agents) + ((self.env.obs_dim,) if not self.actor.tabular else ())
             experience = Experience(jnp.zeros(shape, jnp.int32 if self.actor.tabular else jnp.float32),
                                     jnp.int32(0))
-        return RunState(params, self.optimizer.init(params), env_state, obs, k_train, jnp.int32(0),
+        return RunState(params, self.optimizer.init(params), env_state, obs, keys.train, jnp.int32(0),
                         EpisodeStats.zeros(self.cfg.n_envs, self.n_agents), frozen, experience)
 
     # ---- acting -------------------------------------------------------------------------------------------
@@ -458,7 +460,7 @@ class PPO:
             temperature = None
             log_pi = self.log_policy(actor_params, actor_in, hp.temperature)
         else:
-            temperature = self.acting_temperature(hp, self.expertise(frozen["doe"], actor_in))
+            temperature = medoe.acting_temperature(hp, self.expertise(frozen["doe"], actor_in))
             log_pi = self.log_policy_each(actor_params, actor_in, temperature)
         action, logp = sample_actions(key, log_pi)
         return actor_in, action, logp, temperature
@@ -529,11 +531,10 @@ class PPO:
         if mcfg.behaviour_temperature == "stored":
             logp_behaviour = samples["logp"]
         else:   # the authors' update: T_base * (b + (1 - b) D), linear in D
-            d = samples["doe"]
-            t_upd = hp.temperature * inverse(jnp.sqrt(hp.temp_boost)) * (hp.temp_boost + (1 - hp.temp_boost) * d)
+            t_upd = medoe.reference_behaviour_temperature(hp, samples["doe"])
             log_all = self.log_policy_each(old_actor_params, actor_in, t_upd)
             logp_behaviour = jnp.take_along_axis(log_all, action[..., None], axis=-1)[..., 0]
-        return logp_prox, jnp.exp(logp_prox - logp_behaviour)
+        return logp_prox, medoe.importance_weight(logp_prox, logp_behaviour)
 
     # ---- losses -------------------------------------------------------------------------------------------
     # Each loss is a mean over the batch's samples. For a tabular actor, all samples of one (state, action)
@@ -690,10 +691,10 @@ class PPO:
 
     def train_step(self, state: RunState, hp: Hyper):
         """One rollout and one PPO update of one run."""
-        key, k_roll, k_update = jax.random.split(state.key, 3)
-        env_state, obs, episodes, traj = self.rollout(state, hp, k_roll)
+        keys = split_step_key(state.key)
+        env_state, obs, episodes, traj = self.rollout(state, hp, keys.rollout)
         state = state._replace(env_state=env_state, obs=obs, episodes=episodes)
-        return self.learn(state, traj, obs, jax.vmap(self.env.global_state)(env_state), hp, key, k_update)
+        return self.learn(state, traj, obs, jax.vmap(self.env.global_state)(env_state), hp, keys.next, keys.update)
 
     def learn(self, state, traj: Transition, last_obs, last_global_state, hp: Hyper, next_key, k_update):
         """The update half of ``train_step``, once ``traj`` holds the update's window: the PPO update, the

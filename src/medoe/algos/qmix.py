@@ -49,7 +49,7 @@ from ..core.config import ConfigError, param
 from ..envs.base import episode_returns
 from ..core.nets import Net, NetConfig, inverse, one_hot_index
 from ..core.optim import adam
-from .ppo import EpisodeStats
+from .ppo import EpisodeStats, split_step_key
 
 
 @dataclasses.dataclass
@@ -498,11 +498,11 @@ class QMIX:
 
     def train_step(self, state: QMIXState, hp: Hyper):
         """One rollout into the ring and the update's gradient steps, for one run."""
-        key, k_roll, k_learn = jax.random.split(state.key, 3)
-        env_state, obs, episodes, ring, count, staging, t = self.rollout(state, hp, k_roll)
+        keys = split_step_key(state.key)
+        env_state, obs, episodes, ring, count, staging, t = self.rollout(state, hp, keys.rollout)
         state = state._replace(env_state=env_state, obs=obs, episodes=episodes, ring=ring, ring_count=count,
                                staging=staging, staging_t=t)
-        return self.finish_update(state, hp, key, k_learn)
+        return self.finish_update(state, hp, keys.next, keys.update)
 
     def finish_update(self, state: QMIXState, hp: Hyper, next_key: jax.Array, k_learn: jax.Array):
         """The second half of ``train_step``, after the update's steps are in the ring: the gradient steps,

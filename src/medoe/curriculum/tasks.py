@@ -29,6 +29,7 @@ import numpy as np
 
 from .. import zoo as zoo_lib
 from ..algos import doe as doe_lib
+from ..algos.doe import DEFAULT_HIDDEN
 from ..core.config import config_hash, to_dict
 from ..core.io import folder_lock, save_pytree, unflatten, write_json, write_text
 from ..train.runner import PopulationTrainer, RunSpec, TrainConfig, per_point, population
@@ -147,7 +148,7 @@ class PopulationTask(Task):
 
     def _train(self, ctx: Context, folder: Path) -> dict:
         runs, indices = self.my_runs()
-        start, doe_form, doe_hidden = None, None, (128,)
+        start, doe_form, doe_hidden = None, None, DEFAULT_HIDDEN
         if self.finetune is not None:
             start, doe_form, doe_hidden = self._finetune_start(indices, folder)
             for w in json.loads((folder / "stage.json").read_text()).get("classifier_warnings", []):
@@ -235,7 +236,7 @@ class PopulationTask(Task):
             "team_mappings": [[{"ref": t.ref, "mapping": t.mapping} for t in c] for c in spec.combos],
             "seeds": spec.seeds, "classifiers": doe_reports, "classifier_warnings": doe_warnings,
             "profile": spec.profile, "switches": spec.switches})
-        hidden = tuple(spec.classifier.hidden) if spec.classifier is not None else (128,)
+        hidden = tuple(spec.classifier.hidden) if spec.classifier is not None else DEFAULT_HIDDEN
         return start, doe_form, hidden
 
 

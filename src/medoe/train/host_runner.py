@@ -48,7 +48,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..algos import make_algo
-from ..algos.ppo import PPO, EpisodeStats, Experience, PPOConfig, Transition
+from ..algos.doe import DEFAULT_HIDDEN
+from ..algos.ppo import PPO, EpisodeStats, Experience, PPOConfig, Transition, split_step_key
 from ..core.config import ConfigError
 from .runner import PopulationTrainer, RunSpec, TrainConfig, select_devices
 from ..core.runtime import setup_jax
@@ -82,7 +83,7 @@ class HostTrainer(PopulationTrainer):
 
     def __init__(self, cfg: TrainConfig, out: str | Path, resume: bool = False, progress: str | None = None,
                  runs: list[RunSpec] | None = None, start: dict | None = None, doe: str | None = None,
-                 keep_experience: bool = False, doe_hidden: tuple[int, ...] = (128,)):
+                 keep_experience: bool = False, doe_hidden: tuple[int, ...] = DEFAULT_HIDDEN):
         setup_jax()
         self._setup(cfg, out, resume, progress, runs)
         from ..envs.host import host_task
@@ -132,18 +133,16 @@ class HostTrainer(PopulationTrainer):
         self._central, self._bootstrap = central, bootstrap
 
         def init_one(key, start):
-            k_actor, k_critic, _, k_train = jax.random.split(key, 4)      # PPO.init's key use
+            keys = algo.split_init_key(key)                               # PPO.init's key use
             if start is None:
-                params = {"actor": jax.vmap(algo.actor.init)(jax.random.split(k_actor, n)),
-                          "critic": jax.vmap(algo.critic.init)(jax.random.split(k_critic, algo.n_critics))}
-                frozen = {}
+                params, frozen = algo.fresh_params(keys), {}
             else:
                 params, frozen = start["params"], start.get("frozen", {})
             exp_cfg = algo.cfg.experience
             experience = None
             if exp_cfg.size:
                 experience = Experience(jnp.zeros((exp_cfg.size, n, D), jnp.float32), jnp.int32(0))
-            return HostRunState(params, algo.optimizer.init(params), k_train, jnp.int32(0),
+            return HostRunState(params, algo.optimizer.init(params), keys.train, jnp.int32(0),
                                 EpisodeStats.zeros(E, n), frozen, experience)
 
         def act_one(actor_params, frozen, h, obs, k_roll, t):
@@ -151,10 +150,11 @@ class HostTrainer(PopulationTrainer):
             return action, logp, temperature
 
         def roll_key(key):
-            return jax.random.split(key, 3)[1]                            # train_step's rollout key
+            return split_step_key(key).rollout                            # train_step's rollout key
 
         def update_one(state, h, obs, gs, action, logp, temp, flags, fobs, fgs, last_obs, last_gs):
-            next_key, _, k_update = jax.random.split(state.key, 3)        # train_step's key use
+            keys = split_step_key(state.key)                              # train_step's key use
+            next_key, k_update = keys.next, keys.update
             reward = jnp.broadcast_to(flags[0][..., None], action.shape)
             done, term = flags[1] > 0.5, flags[2] > 0.5
             final = algo.critic_input(fobs, fgs) if bootstrap else None
@@ -337,7 +337,7 @@ class HostQMIXTrainer(HostTrainer):
         spu = algo.steps_per_update
 
         def begin_one(key, episodes):
-            return jax.random.split(key, 3)[1], episodes.cleared()        # train_step's rollout key
+            return split_step_key(key).rollout, episodes.cleared()        # train_step's rollout key
 
         def act_one(actor_params, h, update, obs, k_roll, t):
             return algo.act_step(actor_params, h, obs, jax.random.fold_in(k_roll, t), update * spu + t * E)
@@ -355,8 +355,8 @@ class HostQMIXTrainer(HostTrainer):
             return jax.vmap(store_one)(buf, obs, gs, action, jnp.moveaxis(flags, 1, 0), fobs, fgs)
 
         def learn_one(state, h):
-            key, _, k_learn = jax.random.split(state.key, 3)              # train_step's key use
-            return algo.finish_update(state, h, key, k_learn)
+            keys = split_step_key(state.key)                              # train_step's key use
+            return algo.finish_update(state, h, keys.next, keys.update)
 
         def eval_act_one(actor_params, h, obs, key, t):
             return algo.eval_action(actor_params, obs, jax.random.fold_in(key, t), cfg.eval.greedy)

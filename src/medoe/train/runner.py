@@ -37,6 +37,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from .. import __version__
 from ..algos import AlgoConfig, config_class, hyper_paths, make_algo
 from .search import Grid, Tie, parse_dimension, points
+from ..algos.doe import DEFAULT_HIDDEN
 from ..algos.ppo import BOOSTS, PPOConfig
 from ..core.config import ConfigError, config_hash, convert, dump_yaml, field_info, from_dict, param, to_dict
 from ..envs import EnvConfig, env_config, make_env
@@ -683,7 +684,6 @@ class PopulationTrainer:
             progress.message(f"resume: {out} has no readable checkpoint (none was written before it stopped); "
                              f"starting from step 0")
         progress.message(f"compiled in {self.compile_time:.1f}s; {self._describe()}")
-        final_eval: list[dict] = [{} for _ in self.runs]
         t_start = time.perf_counter()
 
         def emit(update: int, eval_rows, train_rows):
@@ -726,8 +726,8 @@ class PopulationTrainer:
         stop = StopRequest(lambda what: progress.message(f"{what}: stopping at the next chunk boundary to save a "
                                                          f"checkpoint (Ctrl-C or SIGTERM again to stop at once)"))
         with stop:
-            update = self._train_loop(update, states, acc, hp, progress, stop, evaluate, emit, summary_text)
-        states, acc, final_eval = self._loop_out
+            update, states, acc, final_eval = self._train_loop(update, states, acc, hp, progress, stop, evaluate,
+                                                               emit, summary_text)
         if stop.requested and update < self.total_updates:      # (a stop in the last chunk just finishes)
             self._save_checkpoint(update, states, acc)
             self._writes.wait()
@@ -751,10 +751,10 @@ class PopulationTrainer:
         self._writes.wait()                      # the last checkpoint on disk before the summary says done
         return self._write_summary(final_eval, wall, (update - start) * spu)
 
-    def _train_loop(self, update, states, acc, hp, progress, stop, evaluate, emit, summary_text) -> int:
+    def _train_loop(self, update, states, acc, hp, progress, stop, evaluate, emit, summary_text):
         """Chunks of updates with evaluation, logging, snapshots and checkpoints at their periods, until the
-        budget is spent or a stop is requested (then at a consistent point: the last finished sub-chunk);
-        leaves (states, acc, last evaluation rows) in ``_loop_out`` and returns the update reached."""
+        budget is spent or a stop is requested (then at a consistent point: the last finished sub-chunk).
+        Returns (the update reached, states, acc, the last evaluation's rows)."""
         cfg, spu = self.cfg, self.steps_per_update
         final_eval: list[dict] = [{} for _ in self.runs]
         pieces = self.loop_timing = {"chunks": 0, "chunks_s": 0.0, "evaluations": 0, "evaluation_s": 0.0,
@@ -808,8 +808,7 @@ class PopulationTrainer:
                 break
         pieces["host_s"] = max(0.0, clock() - t_loop - pieces["chunks_s"] - pieces["evaluation_s"]
                                - pieces["checkpoint_s"] - pieces["snapshot_s"])
-        self._loop_out = (states, acc, final_eval)
-        return update
+        return update, states, acc, final_eval
 
     def _write_summary(self, final_eval: list[dict], wall: float, steps_done: int) -> dict:
         key = "eval/normalised_return" if self.bounds is not None else "eval/team_return"
@@ -853,7 +852,7 @@ class Trainer(PopulationTrainer):
 
     def __init__(self, cfg: TrainConfig, out: str | Path, resume: bool = False, progress: str | None = None,
                  runs: list[RunSpec] | None = None, start: dict | None = None, doe: str | None = None,
-                 keep_experience: bool = False, doe_hidden: tuple[int, ...] = (128,)):
+                 keep_experience: bool = False, doe_hidden: tuple[int, ...] = DEFAULT_HIDDEN):
         setup_jax()
         self._setup(cfg, out, resume, progress, runs)
         self.env = build_env(cfg)

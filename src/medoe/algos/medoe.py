@@ -1,0 +1,88 @@
+"""MEDoE on one screen: how the domain-of-expertise classifier D(o) in [0, 1] modulates one PPO step (paper
+section 5, Eq. 5). ``ppo.PPO`` calls these functions; nothing else of MEDoE lives elsewhere, except the
+classifier itself (``algos.doe``) and the per-cell form of the loss for tables (``ppo.cell_actor_loss``).
+
+Every coefficient c with boost b >= 1 has a base c / sqrt(b) and is modulated per sample by its exponent::
+
+    T_act  = T_base     * b_T ** (1 - D)      acting temperature (the actions are sampled at it)
+    alpha  = alpha_base * b_alpha ** (1 - D)  entropy bonus
+    kappa  = kappa_base * b_kappa ** D        behaviour-prior KL penalty (STC + BP's term)
+    eps    = eps_base   * b_eps ** (1 - D)    PPO clip (the authors' code; off in the paper: b_eps = 1)
+
+so that D = 1/2 gives the coefficient itself, an expert (D = 1) explores less and keeps closer to its prior,
+and a novice (D = 0) the other way round. The learned and evaluated policy is the one at T_pol = T_base
+(``policy_temperature``). The actions were sampled at T_act, so the surrogate and the critic's error are
+weighted by ``importance_weight`` w = pi_old(a | o; T_pol) / pi_old(a | o; T_act), with no gradient. With every
+boost 1 all of this is the identity (w = 1): Naive STC, STC + BP, MEDoE and the ablation cells are one
+algorithm with different per-run boosts.
+
+``hp`` below is a run's hyperparameters (``ppo.Hyper``): ``temperature``, ``ent_coef``, ``kl_coef``,
+``clip_eps`` and the four boosts, each a scalar of that run.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Literal, NamedTuple
+
+import jax.numpy as jnp
+
+from ..core.config import param
+from ..core.nets import inverse
+
+
+@dataclasses.dataclass
+class ModulationConfig:
+    """MEDoE's per-sample modulation by the DoE classifier (paper section 5; all boosts 1 = off)."""
+    temp_boost: float = param(1.0, ge=1, doc="b_T: act at T_base * b_T^(1-D), T_base = temperature / sqrt(b_T)")
+    ent_boost: float = param(1.0, ge=1, doc="b_alpha: entropy coef alpha_base * b_alpha^(1-D)")
+    kl_boost: float = param(1.0, ge=1, doc="b_kappa: behaviour-prior coef kappa_base * b_kappa^D")
+    clip_boost: float = param(1.0, ge=1, doc="b_eps: PPO clip eps_base * b_eps^(1-D) (the authors' code; off)")
+    importance_weights: bool = param(True, doc="weight losses by pi(a|o; T_base) / pi(a|o; T_acting)")
+    behaviour_temperature: Literal["stored", "reference_linear"] = param(
+        "stored", doc="T of the behaviour policy in the weights: the stored acting T, or the authors' linear "
+                      "T_base * (b_T - (b_T - 1) D) (reference C5)")
+    policy_temperature: Literal["base", "one"] = param(
+        "base", doc="T of the learned and evaluated policy: T_base (paper) or algo.temperature (reference: 1)")
+
+
+class Coefficients(NamedTuple):
+    """The loss's per-sample coefficients (arrays shaped like D, or scalars without a classifier)."""
+    alpha: object       # entropy bonus
+    kappa: object       # behaviour-prior KL penalty
+    eps: object         # PPO clip
+
+
+def modulated(base, boost, exponent):
+    """base / sqrt(boost) * boost ** exponent: the paper's base-and-boost rule."""
+    return base * inverse(jnp.sqrt(boost)) * jnp.power(boost, exponent)
+
+
+def coefficients(hp, d) -> Coefficients:
+    """alpha, kappa and eps for expertise ``d``."""
+    return Coefficients(modulated(hp.ent_coef, hp.ent_boost, 1.0 - d), modulated(hp.kl_coef, hp.kl_boost, d),
+                        modulated(hp.clip_eps, hp.clip_boost, 1.0 - d))
+
+
+def acting_temperature(hp, d):
+    """T_act = T_base * b_T ** (1 - D): the temperature the actions are sampled at."""
+    return modulated(hp.temperature, hp.temp_boost, 1.0 - d)
+
+
+def policy_temperature(hp, cfg: ModulationConfig):
+    """T_pol, the temperature of the learned and evaluated policy: T_base, or with ``policy_temperature: one``
+    (the authors' code) the configured temperature."""
+    if cfg.policy_temperature == "one":
+        return hp.temperature
+    return hp.temperature * inverse(jnp.sqrt(hp.temp_boost))
+
+
+def reference_behaviour_temperature(hp, d):
+    """The authors' update-time temperature of the behaviour policy, T_base * (b_T + (1 - b_T) D): linear in D,
+    not the acting temperature (``behaviour_temperature: reference_linear``; reference C5)."""
+    return hp.temperature * inverse(jnp.sqrt(hp.temp_boost)) * (hp.temp_boost + (1 - hp.temp_boost) * d)
+
+
+def importance_weight(logp_policy, logp_behaviour):
+    """w = pi_old(a | o; T_pol) / pi_old(a | o; T_act), from the two log-probabilities."""
+    return jnp.exp(logp_policy - logp_behaviour)
