@@ -31,14 +31,10 @@ import numpy as np
 from ..core.config import ConfigError
 from ..core.io import read_tree, write_json, write_text
 from ..core.stats import mean_ci95
+from .paper import table1
 
-#: Paper Table 1 (Naive STC, 48 runs): % of runs whose most likely joint action is sub-optimal, per state 1..11,
-#: and of those the % that are Pareto-dominated (eps-)Nash equilibria (None: no sub-optimal run).
-PAPER_TABLE1 = {
-    "suboptimal": [90, 63, 54, 38, 2, 0, 2, 6, 4, 23, 54],
-    "pd_ne": [7, 3, 38, 27, 0, None, 0, 0, 50, 91, 58],
-    "pd_eps_ne": [23, 3, 38, 56, 0, None, 0, 67, 50, 91, 81],
-}
+#: Paper Table 1 (Naive STC, 48 runs), from ``data/paper.yaml`` (``analysis.paper.table1``)
+PAPER_TABLE1 = table1()
 ROW_TITLES = {"suboptimal": "Sub-optimal", "pd_ne": "PD NE", "pd_eps_ne": "PD eps-NE"}
 LEVEL = 0.9
 

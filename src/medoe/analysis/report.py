@@ -35,15 +35,12 @@ import yaml
 from ..core.config import ConfigError
 from ..core.io import atomic_write, read_jsonl, save_figure, write_text
 from ..core.stats import mean_ci95
+from .paper import paper_data
 
 COLUMNS = ["study", "env", "arm", "kind", "team", "seed", "run", "subtask_steps", "step", "n_tot", "team_return",
            "normalised_return"]
 PAPER_ARM_NAMES = {"naive": "Naive STC", "bp": "STC + BP", "medoe": "MEDoE", "ippo": "IPPO", "mappo": "MAPPO",
                    "qmix": "QMIX"}
-
-
-def paper_data() -> dict:
-    return yaml.safe_load((Path(__file__).resolve().parents[1] / "data" / "paper.yaml").read_text())
 
 
 def env_family(env_id: str) -> str:

@@ -1,7 +1,6 @@
 """Executors: who runs a plan's tasks.
 
-* ``local`` -- every task in this process, in plan order (dependencies first). This is what a curriculum
-  did before plans existed, and its results are the same byte for byte.
+* ``local`` -- every task in this process, in plan order (dependencies first).
 * ``ray`` -- every task a Ray task (``pip install 'medoe[ray]'``), submitted in plan order with the results of
   the tasks it reads from as arguments, so Ray starts it when they are done, on any node with the CPUs and
   GPUs that ``executor.resources`` asks for that kind of task. ``executor.address`` (or ``RAY_ADDRESS``)
