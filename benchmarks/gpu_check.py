@@ -46,6 +46,8 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT / "src") not in sys.path:
     sys.path.insert(0, str(ROOT / "src"))        # medoe from the checkout (gpu_check.sh sets PYTHONPATH too)
 
+from medoe.core.io import write_text  # noqa: E402  (atomic, as every file medoe writes)
+
 #: seconds each section is expected to need at most (full, quick): it is skipped when less time is left
 NEEDS = {"compat": (90, 40), "matmul": (40, 15), "overcooked_env": (40, 10), "overcooked_ppo": (150, 40),
          "football": (70, 30), "chainball": (40, 15), "agreement": (60, 25), "plans": (150, 40)}
@@ -57,12 +59,6 @@ BORROWED_CALL_S = 600      # one call of the borrowed GPU machine: at most 10 mi
 
 def say(text: str) -> None:
     print(text, flush=True)
-
-
-def write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 class Check:
@@ -107,8 +103,8 @@ class Check:
 
     def write(self) -> None:
         self.results["elapsed_s"] = round(time.perf_counter() - self.t0, 1)
-        write_atomic(self.out / "gpu-check.json", json.dumps(self.results, indent=2, default=str) + "\n")
-        write_atomic(self.out / "gpu-check.md", markdown(self.results))
+        write_text(self.out / "gpu-check.json", json.dumps(self.results, indent=2, default=str) + "\n")
+        write_text(self.out / "gpu-check.md", markdown(self.results))
 
 
 # ---- helpers ---------------------------------------------------------------------------------------------------
@@ -385,7 +381,7 @@ def plans(check: Check) -> dict:
             result = reproduce(env, budget="quick" if check.quick else "paper", plan_only=True,
                                device=check.args.device, out=check.work / f"plan-{env}")
         text = buf.getvalue()
-        write_atomic(check.out / f"plan-{env}.txt", text)
+        write_text(check.out / f"plan-{env}.txt", text)
         eta = result["estimates"]
         total = sum(eta.values())
         out[env] = {"estimates_s": eta, "total_s": total, "calibration_s": float(os.environ["MEDOE_CALIBRATION_S"]),

@@ -14,7 +14,6 @@ excluded distributions' files) is put on the new environment's path by a ``.pth`
 
 from __future__ import annotations
 
-import re
 import site
 import subprocess
 import sys
@@ -22,10 +21,8 @@ from importlib import metadata
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def norm(name: str) -> str:
-    return re.sub(r"[-_.]+", "-", name).lower()
+sys.path.insert(0, str(ROOT / "benchmarks"))
+from gpu_env import norm  # noqa: E402  (distribution names as pip compares them)
 
 
 def excluded() -> set[str]:

@@ -347,9 +347,9 @@ def map_runs(fn, batching: str, mesh: Mesh, in_axes: tuple, initial=None, block:
 
 
 def _host_copy(tree):
-    """``tree`` in host memory, as arrays of its own (``np.array`` copies: on a CPU ``device_get`` can return
-    views of device buffers that the next chunk, which donates them, overwrites)."""
-    return jax.tree_util.tree_map(np.array, jax.device_get(tree))
+    """``tree`` in host memory, as arrays of its own: ``np.array`` copies once, where ``device_get`` could
+    return views (on a CPU) of device buffers that the next chunk, which donates them, overwrites."""
+    return jax.tree_util.tree_map(np.array, tree)
 
 
 def _next_multiple(u: int, period: int) -> int:
