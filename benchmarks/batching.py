@@ -17,7 +17,9 @@ from pathlib import Path
 
 import jax
 
-from medoe.train.runner import Trainer, load_config
+from medoe.train.trainers import Trainer
+
+from medoe.train.config import load_config
 from medoe.core.runtime import setup_jax
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import tempfile
 
-from medoe.train.runner import load_config
+from medoe.train.config import load_config
 from medoe.train.trainers import make_trainer
 
 WAYS = {

@@ -2,6 +2,7 @@
 
     python benchmarks/compare_outputs.py run OUT          # the jobs below, into OUT (about 4 minutes here)
     python benchmarks/compare_outputs.py diff BEFORE AFTER
+    python benchmarks/compare_outputs.py diff BEFORE AFTER --added schema   # keys AFTER gained on purpose
 
 For a change that must not change behaviour (a refactor): run it on the code before (a worktree of the old
 commit: ``git worktree add /tmp/before COMMIT``, then that checkout's script with ``PYTHONPATH=/tmp/before/src``)
@@ -37,6 +38,9 @@ TIMING_KEYS = {"timing", "machine", "machine_per_shard", "wall", "walls", "wall_
                "compile_s", "train_s", "started", "finished", "written", "created", "host", "pid", "time",
                "duration_s", "estimates", "estimated_s", "measured"}
 SKIPPED_SUFFIXES = (".png", ".md", ".lock", ".pyc")
+#: keys a JSON record may gain on purpose (``diff --added schema``): ignored where only the AFTER side has them,
+#: and counted. ``schema``: the records' version (``core.records``, issue 25)
+ADDED: set[str] = set()
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -141,22 +145,51 @@ def diff(before: Path, after: Path) -> int:
     skipped = len({f for f in fa | fb if not _compared(f)})
     fa, fb = {f for f in fa if _compared(f)}, {f for f in fb if _compared(f)}
     problems = [f"only in {before}: {f}" for f in sorted(fa - fb)] + [f"only in {after}: {f}" for f in sorted(fb - fa)]
-    compared = 0
+    compared, gained = 0, 0
     for f in sorted(fa & fb):
         compared += 1
-        if _read(before / f, before) != _read(after / f, after):
+        a, b = _read(before / f, before), _read(after / f, after)
+        if ADDED and f.endswith(".json"):
+            b, dropped = _without_added(a, b)
+            gained += dropped > 0
+        if a != b:
             problems.append(f"differs: {f}")
     for p in problems:
         print(p)
     print(f"{compared} files compared, {len(problems)} difference(s); {skipped} not compared (TensorBoard events, "
-          f"plots, Markdown, locks)")
+          f"plots, Markdown, locks)" + (f"; {gained} JSON file(s) gained {', '.join(sorted(ADDED))}" if ADDED else ""))
     return 1 if problems else 0
+
+
+def _without_added(before, after):
+    """``after`` less the ``ADDED`` keys of its objects whose counterpart in ``before`` lacks them (a key the
+    BEFORE side has too is compared as any other), and how many were dropped."""
+    if isinstance(after, dict):
+        old = before if isinstance(before, dict) else {}
+        out, dropped = {}, 0
+        for k, v in after.items():
+            if k in ADDED and k not in old:
+                dropped += 1
+                continue
+            out[k], n = _without_added(old.get(k), v)
+            dropped += n
+        return out, dropped
+    if isinstance(after, list):
+        old = before if isinstance(before, list) else []
+        pairs = [_without_added(old[i] if i < len(old) else None, v) for i, v in enumerate(after)]
+        return [v for v, _ in pairs], sum(n for _, n in pairs)
+    return after, 0
 
 
 def main() -> int:
     if len(sys.argv) == 3 and sys.argv[1] == "run":
         return run(Path(sys.argv[2]).resolve())
-    if len(sys.argv) == 4 and sys.argv[1] == "diff":
+    if len(sys.argv) in (4, 6) and sys.argv[1] == "diff":
+        if len(sys.argv) == 6:
+            if sys.argv[4] != "--added":
+                print(__doc__, file=sys.stderr)
+                return 2
+            ADDED.update(sys.argv[5].split(","))
         return diff(Path(sys.argv[2]), Path(sys.argv[3]))
     print(__doc__, file=sys.stderr)
     return 2

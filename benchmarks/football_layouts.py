@@ -23,8 +23,8 @@ import numpy as np
 import torch
 
 from medoe.envs import env_config, make_env
-from medoe.train.host_runner import HostTrainer
-from medoe.train.runner import load_config
+from medoe.train.trainers import HostTrainer
+from medoe.train.config import load_config
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -110,7 +110,7 @@ class Check:
 # ---- helpers ---------------------------------------------------------------------------------------------------
 def train(config: str, overrides: list[str], out: Path):
     """(summary, trainer) of a short run of ``config`` with evaluation and checkpoints at the end only."""
-    from medoe.train.runner import load_config
+    from medoe.train.config import load_config
     from medoe.train.trainers import make_trainer
     cfg = load_config(ROOT / "configs" / config, ["log.progress=off", "log.tensorboard=false", "eval.at_start=false",
                                                   "eval.period=0", "checkpoint.period=0", *overrides])
@@ -158,7 +158,7 @@ def compat(check: Check) -> dict:
 def overcooked_shapes(P: int):
     from medoe.envs import env_config, make_env
     from medoe.studies.flops import ppo_flops_per_update
-    from medoe.train.runner import load_config
+    from medoe.train.config import load_config
     cfg = load_config(ROOT / "configs/overcooked/ippo.yaml")
     env = make_env(env_config("overcooked"))
     return cfg, env, ppo_flops_per_update(cfg.algo, env)
@@ -250,7 +250,7 @@ def host_wait_projection(row: dict, check: Check) -> dict:
     measured per-update, per-evaluation, per-checkpoint and between-chunk host times of ``row``'s population,
     scaled to the stage's budget and periods (``configs/overcooked/finetune.yaml``; chunks as the runner cuts
     them: at every evaluation, checkpoint, snapshot and ``log.max_chunk_updates``)."""
-    from medoe.train.runner import load_config
+    from medoe.train.config import load_config
     cfg = load_config(ROOT / "configs/overcooked/finetune.yaml")
     spu = cfg.algo.n_envs * cfg.algo.n_steps
     updates = math.ceil(cfg.total_steps / spu)

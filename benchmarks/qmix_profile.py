@@ -45,7 +45,7 @@ def population_mesh(runs: int):
 def over_runs(fn, batching: str, mesh):
     """``fn`` of one run over the population split along ``mesh`` as the trainer splits it: batched (vmap)
     or one run after another on each device (``batching: loop``), by the runner's own ``map_runs``."""
-    from medoe.train.runner import map_runs
+    from medoe.train.devices import map_runs
     mapped = map_runs(fn, batching, mesh, in_axes=(0,) * fn.__code__.co_argcount)
 
     def call(*args):
@@ -57,7 +57,8 @@ def over_runs(fn, batching: str, mesh):
 
 def profile(config: str, runs: int, overrides: list[str], batchings=("vmap", "loop")) -> list[dict]:
     from medoe.algos.qmix import QMIX, Hyper, _sample_without_replacement
-    from medoe.train.runner import build_env, load_config
+    from medoe.envs.build import build_env
+    from medoe.train.config import load_config
     from medoe.core.runtime import setup_jax
     setup_jax()
     rows = []

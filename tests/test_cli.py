@@ -207,7 +207,7 @@ def test_on_a_gpu_extrapolation_follows_the_growth_measured_between_two_sizes(tm
     # a GPU trains a population's runs side by side: the update time of 4 and 16 runs gives the exponent that
     # a 64-run population is extrapolated with; with one size timed, in proportion (an upper bound)
     from medoe import estimate as est
-    from medoe.train.runner import load_config
+    from medoe.train.config import load_config
     clock = [0.0]
 
     def fake_calibrate(cfg, runs):
@@ -232,7 +232,7 @@ def test_calibration_is_capped_and_the_rest_extrapolated(tmp_path, monkeypatch):
     # one population per (environment, algorithm), the heaviest first, while the budget lasts; the others
     # are extrapolated from a timing of the same algorithm (scaled by the runs) or left unestimated
     from medoe import estimate as est
-    from medoe.train.runner import load_config
+    from medoe.train.config import load_config
     clock, timed = [0.0], []
 
     def fake_calibrate(cfg, runs):

@@ -5,7 +5,7 @@ from pathlib import Path
 import pytest
 
 from medoe.core.config import ConfigError, apply_overrides, dump_yaml, from_dict, yaml_load
-from medoe.train.runner import TrainConfig, load_config, population
+from medoe.train.config import TrainConfig, load_config, population
 
 ROOT = Path(__file__).resolve().parents[1]
 IPPO = ROOT / "configs/chainball/ippo.yaml"

@@ -15,7 +15,7 @@ from medoe.cli import main
 from medoe.core.config import ConfigError
 from medoe.curriculum import (ABLATION_CELLS, REFERENCE_SWITCHES, Curriculum, arm_hyper, arm_preset,
                               load_curriculum)
-from medoe.train.runner import load_checkpoint
+from medoe.train.loop import load_checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
 CB = ROOT / "configs" / "chainball"
@@ -323,7 +323,7 @@ def test_bad_curriculum_input_names_the_field(tmp_path):
 
 def test_declared_zero_padding():
     import jax
-    from medoe.train.runner import build_env
+    from medoe.envs.build import build_env
     cfg = load_config_text(["obs_pad_to=16"])
     env = build_env(cfg)
     obs, state = env.reset(jax.random.PRNGKey(0))
@@ -337,7 +337,7 @@ def test_declared_zero_padding():
 
 
 def load_config_text(overrides):
-    from medoe.train.runner import load_config
+    from medoe.train.config import load_config
     return load_config(CB / "att.yaml", overrides)
 
 

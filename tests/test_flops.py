@@ -4,7 +4,7 @@ from pathlib import Path
 
 from medoe.envs import env_config, make_env
 from medoe.studies.flops import dense_flops, machine_limits, ppo_flops_per_update
-from medoe.train.runner import load_config
+from medoe.train.config import load_config
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -13,10 +13,12 @@ pytest.importorskip("vmas")
 
 from helpers import kill_at_first_file  # noqa: E402
 
-from medoe.train.host_runner import HostTrainer  # noqa: E402
+from medoe.train.steppers.host import HostStepper  # noqa: E402
+from medoe.train.trainers import HostTrainer  # noqa: E402
 from medoe.train.trainers import make_trainer  # noqa: E402
 from medoe.core.io import read_jsonl  # noqa: E402
-from medoe.train.runner import load_checkpoint, load_config  # noqa: E402
+from medoe.train.loop import load_checkpoint  # noqa: E402
+from medoe.train.config import load_config  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 # 2 runs x 4 envs x 8 steps = 32 steps per run per update; small networks, short episodes
@@ -30,9 +32,9 @@ def tiny(*overrides, config="configs/football/attack.yaml"):
 
 
 def run_and_check_outputs(cfg, out, cls):
-    """make_trainer's choice (``cls``) trains ``cfg`` into ``out`` and writes the Trainer's outputs."""
+    """make_trainer's choice of stepper (``cls``) trains ``cfg`` into ``out`` and writes the trainer's outputs."""
     trainer = make_trainer(cfg, out)
-    assert isinstance(trainer, cls)
+    assert isinstance(trainer.stepper, cls)
     summary = trainer.run()
     for name in ("config.yaml", "population.json", "summary.json"):
         assert (out / name).is_file()
@@ -45,7 +47,7 @@ def run_and_check_outputs(cfg, out, cls):
 
 def test_a_tiny_run_writes_the_trainers_outputs(tmp_path):
     out = tmp_path / "a"
-    run_and_check_outputs(tiny(), out, HostTrainer)
+    run_and_check_outputs(tiny(), out, HostStepper)
     rows = read_jsonl(out / "run-001" / "metrics.jsonl")
     assert [r["step"] for r in rows] == [0, 32, 64]
     for key in ("eval/team_return", "eval/normalised_return", "eval/return/LF", "eval/return/RF"):
@@ -104,6 +106,7 @@ def test_a_killed_run_resumes_from_its_checkpoint(tmp_path):
 
 
 def test_mappo_and_a_given_start(tmp_path):
+    from medoe.algos.medoe import FineTuneStart
     cfg = tiny("total_steps=32", "eval.at_start=false", config="configs/football/mappo.yaml")
     first = make_trainer(cfg, tmp_path / "m")
     summary = first.run()
@@ -111,9 +114,9 @@ def test_mappo_and_a_given_start(tmp_path):
     critic = first.final_states.params["critic"]["layers"][0]["w"]
     assert critic.shape == (2, 1, 36, 32)               # one centralised critic on the 36-feature state
     # fine-tuning path: runs start from given parameters
-    start = {"params": jax_tree_numpy(first.final_states.params)}
+    start = FineTuneStart(jax_tree_numpy(first.final_states.params))
     second = make_trainer(cfg, tmp_path / "ft", start=start)
-    np.testing.assert_array_equal(np.asarray(second._fresh_states.params["actor"]["layers"][0]["w"]),
+    np.testing.assert_array_equal(np.asarray(second.fresh_states.params["actor"]["layers"][0]["w"]),
                                   np.asarray(first.final_states.params["actor"]["layers"][0]["w"]))
 
 
@@ -127,7 +130,7 @@ def test_make_trainer_keeps_the_jax_runner_for_jax_envs(tmp_path):
     cfg = load_config(ROOT / "configs/chainball/ippo.yaml", ["seeds=1", "total_steps=64", "log.progress=off"])
     assert not is_host_config(cfg) and is_host_config(tiny())
     from medoe.core.config import ConfigError
-    with pytest.raises(ConfigError, match="HostTrainer trains 'ippo' or 'mappo'"):
+    with pytest.raises(ConfigError, match="HostStepper trains 'ippo' or 'mappo'"):
         HostTrainer(qmix_tiny(), tmp_path / "q")
 
 
@@ -143,9 +146,9 @@ def qmix_tiny(*overrides):
 
 
 def test_qmix_on_football_writes_the_outputs_and_is_deterministic(tmp_path):
-    from medoe.train.host_runner import HostQMIXTrainer
+    from medoe.train.steppers.host import HostQMIXStepper
     out = tmp_path / "a"
-    trainer, _ = run_and_check_outputs(qmix_tiny(), out, HostQMIXTrainer)
+    trainer, _ = run_and_check_outputs(qmix_tiny(), out, HostQMIXStepper)
     for run in ("run-000", "run-001"):
         rows = read_jsonl(out / run / "metrics.jsonl")
         assert [r["step"] for r in rows] == [0, 32, 64]
@@ -199,48 +202,49 @@ def test_the_host_loop_makes_the_compiled_loops_medoe_update(tmp_path):
     JAX-native loop's ``train_step`` runs after its rollout -- on the same window and keys."""
     import jax
     import jax.numpy as jnp
+    from medoe.algos.medoe import FineTuneStart
     from medoe.algos.ppo import Transition, split_step_key
     from medoe.core.nets import Net, NetConfig
-    from medoe.train.runner import RunSpec
+    from medoe.train.config import RunSpec
 
     cfg = tiny("algo.experience.size=64")
     medoe = {"temp_boost": 4.0, "ent_boost": 36.0, "kl_boost": 36.0, "kl_coef": 0.005}
     runs = [RunSpec(i, f"run-{i:03d}", i, medoe) for i in range(2)]
     probe = HostTrainer(cfg, tmp_path / "probe")
-    params = jax_tree_numpy(probe._fresh_states.params)
-    doe_net = Net(NetConfig(kind="mlp", hidden=[16]), probe.task.obs_dim, 1)
+    params = jax_tree_numpy(probe.fresh_states.params)
+    doe_net = Net(NetConfig(kind="mlp", hidden=[16]), probe.env.obs_dim, 1)
     doe = jax.vmap(jax.vmap(doe_net.init))(jax.random.split(jax.random.PRNGKey(3), 4).reshape(2, 2, 2))
-    start = {"params": params, "frozen": {"prior": params["actor"], "doe": {"mlp": jax_tree_numpy(doe)}}}
-    trainer = HostTrainer(cfg, tmp_path / "h", runs=runs, start=start, doe="mlp", keep_experience=True,
-                          doe_hidden=(16,))
-    algo, states, hp = trainer.algo, trainer._fresh_states, trainer._put(trainer.hyper)
-    P, E, T, n, D = 2, cfg.algo.n_envs, cfg.algo.n_steps, 2, trainer.task.obs_dim
+    start = FineTuneStart(params, params["actor"], {"mlp": jax_tree_numpy(doe)}, "mlp", (16,))
+    trainer = HostTrainer(cfg, tmp_path / "h", runs=runs, start=start, keep_experience=True)
+    stepper = trainer.stepper
+    algo, states, hp = trainer.algo, trainer.fresh_states, stepper.place(trainer.tables.hyper)
+    P, E, T, n, D = 2, cfg.algo.n_envs, cfg.algo.n_steps, 2, trainer.env.obs_dim
     rng = np.random.default_rng(0)
     obs = [jnp.asarray(rng.normal(size=(P, E, n, D)), jnp.float32) for _ in range(T + 1)]
-    k_roll = trainer._roll_key(states.key)
-    acted = [trainer._act(states.params["actor"], states.frozen, hp, obs[t], k_roll, np.int32(t)) for t in range(T)]
+    k_roll = stepper._roll_key(states.key)
+    acted = [stepper._act(states.params["actor"], states.frozen, hp, obs[t], k_roll, np.int32(t)) for t in range(T)]
     done = rng.random((T, P, E)) < 0.2
     flags = np.stack([rng.choice([-1.0, 0.0, 1.0], size=(T, P, E)), done, done & (rng.random((T, P, E)) < 0.5)])
     flags = jnp.asarray(flags, jnp.float32)
-    host_states, host_stats = trainer._update(
-        jax.tree_util.tree_map(jnp.copy, states), hp, tuple(obs[:T]), None, tuple(a for a, _, _ in acted),
-        tuple(lp for _, lp, _ in acted), tuple(t for _, _, t in acted), flags, None, None, obs[T], None)
+    host_states, host_stats = stepper._update(
+        jax.tree_util.tree_map(jnp.copy, states), hp, tuple(obs[:T]), None, tuple(a for a, _ in acted),
+        tuple(lp for _, lp in acted), flags, None, None, obs[T], None)
 
-    def compiled_loop(state, h, window_obs, action, logp, temp, f, last_obs):
+    def compiled_loop(state, h, window_obs, action, logp, f, last_obs):
         """What PPO.train_step does after its rollout, on the same window."""
         keys = split_step_key(state.key)
         next_key, k_update = keys.next, keys.update
         reward = jnp.broadcast_to(f[0][..., None], action.shape)
         traj = Transition(algo.actor.prepare(window_obs), algo.critic_input(window_obs, None), action, logp, reward,
-                          f[1] > 0.5, f[2] > 0.5, None, temp)
+                          f[1] > 0.5, f[2] > 0.5, None)
         episodes = state.episodes.cleared()
         for t in range(T):
             episodes = episodes.record(reward[t], traj.done[t])
         return algo.learn(state._replace(episodes=episodes), traj, last_obs, None, h, next_key, k_update)
     stack = lambda xs: jnp.stack(xs, axis=1)
     ref_states, ref_stats = jax.jit(jax.vmap(compiled_loop))(
-        states, hp, stack(obs[:T]), stack([a for a, _, _ in acted]), stack([lp for _, lp, _ in acted]),
-        stack([t for _, _, t in acted]), jnp.moveaxis(flags, 2, 0), obs[T])
+        states, hp, stack(obs[:T]), stack([a for a, _ in acted]), stack([lp for _, lp in acted]),
+        jnp.moveaxis(flags, 2, 0), obs[T])
     assert float(np.asarray(ref_stats["imp_weight_min"]).min()) < 0.999      # the weights are not all 1
     for a, b in zip(jax.tree_util.tree_leaves(host_states), jax.tree_util.tree_leaves(ref_states)):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-5, atol=1e-6)

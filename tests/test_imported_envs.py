@@ -12,7 +12,9 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent))
 
 from medoe.core.config import ConfigError, to_dict  # noqa: E402
-from medoe.train.runner import Trainer, build_env, load_config  # noqa: E402
+from medoe.train.trainers import Trainer  # noqa: E402
+from medoe.envs.build import build_env  # noqa: E402
+from medoe.train.config import load_config  # noqa: E402
 
 TINY_MLP = ["algo.name=ippo", "algo.actor={kind: mlp, hidden: [16]}", "algo.critic={kind: mlp, hidden: [16]}",
             "algo.n_envs=8", "algo.n_steps=25", "algo.n_epochs=1", "seeds=2", "eval.episodes=4",
@@ -165,7 +167,7 @@ def test_a_pettingzoo_env_with_its_length_under_another_name_takes_env_episode_l
     assert "episode_limit: 4" in (out / "config.yaml").read_text()
     assert load_config(out / "config.yaml").env == cfg.env
     # what "resuming from update N" says on the host loop (a ParallelEnv cannot be restored: it is reset)
-    assert trainer.resume_note.startswith("; environments reset (") and "not bit-identical" in trainer.resume_note
+    assert trainer.stepper.resume_note.startswith("; environments reset (") and "not bit-identical" in trainer.stepper.resume_note
 
 
 @needs_jaxmarl

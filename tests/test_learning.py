@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from medoe.studies.bench import last_evaluations
-from medoe.train.runner import Trainer, load_config
+from medoe.train.trainers import Trainer
+from medoe.train.config import load_config
 
 ROOT = Path(__file__).resolve().parents[1]
 

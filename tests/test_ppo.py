@@ -159,7 +159,6 @@ def test_modulated_cell_losses_equal_per_sample_losses(behaviour):
     state = state._replace(params=params, frozen=frozen)
     hp = Hyper.from_config(cfg)
     _, obs, _, traj = fast.rollout(state, hp, key)
-    assert traj.temperature is not None and float(traj.temperature.min()) >= 0.5 - 1e-6
     adv, ret = fast.advantages(params["critic"], traj, obs, None, hp)
     flat = lambda x: x.reshape((fast.batch_size,) + x.shape[2:])
     s = dict(actor_in=flat(traj.actor_in), action=flat(traj.action), logp=flat(traj.logp), adv=flat(adv),

@@ -13,7 +13,8 @@ from medoe.algos.qmix import QMIX, Hyper, Mixer, QMIXConfig, _sample_without_rep
 from medoe.core.config import ConfigError
 from medoe.envs import env_config, make_env
 from medoe.core.nets import NetConfig
-from medoe.train.runner import Trainer, load_config
+from medoe.train.trainers import Trainer
+from medoe.train.config import load_config
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -20,7 +20,10 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from medoe.cli import main
 from medoe.core.io import FolderBusy, read_jsonl, read_tree
 from medoe.core.config import ConfigError
-from medoe.train.runner import Trainer, load_checkpoint, load_config, map_runs, resolve_batching
+from medoe.train.trainers import Trainer
+from medoe.train.loop import load_checkpoint
+from medoe.train.config import load_config
+from medoe.train.devices import map_runs, resolve_batching
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ["total_steps=3200", "eval.period=1600", "eval.episodes=10", "checkpoint.period=1600",
@@ -36,7 +39,7 @@ def train(tmp_path, name, *overrides, config="configs/chainball/ippo.yaml"):
     trainer = Trainer(small(*overrides, config=config), out)
     # no library calls (LAPACK and the like) inside the programs: on the CPU they share the intra-op thread
     # pool and can deadlock when the population is split across host devices
-    assert all("custom-call" not in program.as_text() for program in trainer._programs)
+    assert all("custom-call" not in program.as_text() for program in trainer.stepper.programs)
     return out, trainer.run()
 
 
@@ -298,7 +301,7 @@ def test_a_run_folder_written_before_blocks_resumes(tmp_path):
     # as a257715 wrote it: no block_size in config.yaml or the checkpoints' config hash, 5 runs padded to 6
     from medoe.core.config import config_hash
     from medoe.core.io import save_pytree
-    from medoe.train.runner import run_identity
+    from medoe.train.config import run_identity
     out, _ = train(tmp_path, "old", "seeds=5", "total_steps=640", "eval.period=320", "checkpoint.period=320")
     full = _metrics(out, 5)
     cfg = load_config(out / "config.yaml")

@@ -10,7 +10,7 @@ import yaml
 from scipy import stats
 
 from medoe.core.config import ConfigError
-from medoe.train.runner import load_config, population
+from medoe.train.config import load_config, population
 from medoe.studies.tune import run_metric, tune
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -47,7 +47,7 @@ def test_drawn_values_take_their_fields_type_and_choices_read_yaml_numbers():
     cfg = load_config(ROOT / "configs" / "chainball" / "qmix.yaml",
                       ['sweep={algo.epsilon_anneal_steps: "loguniform(1e4, 1e6)", algo.lr: "choice([1e-3, 3e-4])"}',
                        "samples=20", "seeds=1"])
-    from medoe.train.runner import sweep_points
+    from medoe.train.config import sweep_points
     pts = sweep_points(cfg)
     assert all(isinstance(p["algo.epsilon_anneal_steps"], int) for p in pts)
     assert {p["algo.lr"] for p in pts} == {1e-3, 3e-4}
@@ -118,7 +118,7 @@ def test_a_tiny_search_runs_end_to_end_and_its_winner_is_the_best_reevaluated(tm
                                           ("overcooked/tune-mappo.yaml", 64), ("overcooked/tune-qmix.yaml", 64),
                                           ("football/tune-attack.yaml", 32), ("football/tune-mappo.yaml", 32)])
 def test_the_papers_searches_are_shipped_with_their_sample_counts(name, points):
-    from medoe.train.runner import sweep_points
+    from medoe.train.config import sweep_points
     assert len(sweep_points(load_config(ROOT / "configs" / name))) == points
 
 

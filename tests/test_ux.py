@@ -8,7 +8,8 @@ import pytest
 
 from medoe.cli import main
 from medoe.core.config import ConfigError
-from medoe.train.runner import Trainer, load_config
+from medoe.train.trainers import Trainer
+from medoe.train.config import load_config
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -38,7 +39,7 @@ def test_ctrl_c_saves_a_checkpoint_and_resume_ends_where_an_uninterrupted_run_do
     whole = Trainer(cfg, tmp_path / "whole", progress="off").run()
 
     trainer = Trainer(cfg, tmp_path / "cut", progress="off")
-    advance, calls = trainer._advance, []
+    advance, calls = trainer.stepper.advance, []
 
     def advance_then_interrupt(*args):
         for item in advance(*args):
@@ -46,7 +47,7 @@ def test_ctrl_c_saves_a_checkpoint_and_resume_ends_where_an_uninterrupted_run_do
             calls.append(1)
             if len(calls) == 3:
                 os.kill(os.getpid(), signal.SIGINT)          # as Ctrl-C in a terminal
-    trainer._advance = advance_then_interrupt
+    trainer.stepper.advance = advance_then_interrupt
     with pytest.raises(KeyboardInterrupt):
         trainer.run()
     saved = sorted((tmp_path / "cut" / "checkpoints").glob("update-*.npz"))

@@ -33,8 +33,11 @@ def _split_config_and_overrides(items: list[str]) -> tuple[str | None, list[str]
 
 
 def cmd_train(args) -> int:
+    """Train every (sweep point, seed) run of CONFIG together. Overrides are dotted KEY=VALUE pairs, e.g.
+    algo.lr_actor=0.01 seeds=16, before or after the options. Results go to out_dir/name/<date-time> unless
+    --out is given."""
     from .train.trainers import make_trainer
-    from .train.runner import default_out_dir, load_config
+    from .train.config import default_out_dir, load_config
     config_path, overrides = _split_config_and_overrides(args.items)
     if args.resume:
         run_dir = Path(args.resume)
@@ -60,23 +63,25 @@ def cmd_train(args) -> int:
     except KeyboardInterrupt:
         print(f"\ninterrupted; continue with: medoe train --resume {out}", file=sys.stderr)
         return 130
+    from .core.records import read_summary
     from .curriculum import plot_population
+    summary = read_summary(summary)
     plot_population(out, summary)
-    final = summary["final"]
+    final = summary.final
     label = "normalised return" if final["metric"] == "eval/normalised_return" else "team return"
-    rate = summary["timing"]["env_steps_per_s"]
-    spread = (f"{final['mean']:.3f} ± {final['ci95']:.3f} (95% CI over runs)" if summary["runs"] > 1
+    rate = summary.timing["env_steps_per_s"]
+    spread = (f"{final['mean']:.3f} ± {final['ci95']:.3f} (95% CI over runs)" if summary.runs > 1
               else f"{final['mean']:.3f} (one run: no confidence interval)")
-    print(f"\n{summary['runs']} run(s) of {summary['algo']} on {summary['env']}, "
-          f"{summary['steps_per_run']:,} steps each: final {label} {spread}")
-    from .train.runner import point_label
-    if summary.get("per_point"):                     # a sweep: that pools its points; each point's own row
-        print(f"per sweep point ({len(summary['per_point'])} points; summary.json per_point):")
-    for point in summary.get("per_point", []):
+    print(f"\n{summary.runs} run(s) of {summary.algo} on {summary.env}, "
+          f"{summary.steps_per_run:,} steps each: final {label} {spread}")
+    from .train.config import point_label
+    if summary.per_point:                            # a sweep: that pools its points; each point's own row
+        print(f"per sweep point ({len(summary.per_point)} points; summary.json per_point):")
+    for point in summary.per_point or []:
         print(f"  {point_label(point['hyper'])}: {point['mean']:.3f} ± {point['ci95']:.3f} "
               f"({point['runs']} run(s): {', '.join(point['names'])})")
     if rate:
-        print(f"{rate:,.0f} env-steps/s in total (compile {summary['timing']['compile_s']:.1f}s)")
+        print(f"{rate:,.0f} env-steps/s in total (compile {summary.timing['compile_s']:.1f}s)")
     import importlib.util
     board = (f"tensorboard --logdir {out}/tensorboard" if importlib.util.find_spec("tensorboard")
              else "TensorBoard event files (pip install tensorboard to view them)")
@@ -90,7 +95,7 @@ def cmd_train(args) -> int:
 
 def cmd_config_show(args) -> int:
     from .core.config import dump_yaml
-    from .train.runner import load_config
+    from .train.config import load_config
     config_path, overrides = _split_config_and_overrides(args.items)
     print(dump_yaml(load_config(config_path, overrides)), end="")
     return 0
@@ -104,6 +109,8 @@ def cmd_env_list(args) -> int:
 
 
 def cmd_env_describe(args) -> int:
+    """Print an environment's agents, spaces and episode length; for Chainball also the exact optimum and
+    worst case and the optimal joint action per state. Overrides are KEY=VALUE on the env's fields."""
     import numpy as np
     from .core.config import apply_overrides
     from .envs import env_config, make_env
@@ -140,6 +147,8 @@ def cmd_env_describe(args) -> int:
 
 
 def cmd_curriculum_run(args) -> int:
+    """Train the source teams into the zoo, combine them, train DoE classifiers, fine-tune every arm, run
+    the baselines. Stages already done for the same config are skipped; an interrupted stage resumes."""
     from .curriculum import Curriculum, arm_table, load_curriculum
     cfg, base = load_curriculum(args.file, args.overrides)
     if args.zoo:
@@ -201,6 +210,9 @@ def cmd_zoo(args) -> int:
 
 
 def cmd_forgetting(args) -> int:
+    """For each fine-tuning stage directory (written with checkpoint.snapshots > 0), evaluate every run's
+    snapshots with each source team's agents back in its source task, and plot source-task normalised return
+    against fine-tuning steps per arm."""
     from .analysis.forgetting import forgetting
     result = forgetting(args.run_dirs, zoo=args.zoo, episodes=args.episodes, env_overrides=args.env or [],
                         out=args.out, greedy=args.greedy)
@@ -238,6 +250,12 @@ def cmd_doe_show(args) -> int:
 
 
 def cmd_analyse_equilibrium(args) -> int:
+    """For a Chainball population with tabular actors (a fine-tuning stage, a from-scratch run, or every
+    such population of a curriculum's results folder): per arm and state, the % of runs whose most likely
+    joint action is sub-optimal and of those the % that are (eps-)Nash equilibria of the state's stage game
+    (paper Table 1, beside the paper's rows), and each run's exact expected return at its evaluation
+    temperature, at T = 1 and greedily (and over training, from snapshots). Writes equilibrium.json and
+    equilibrium.md."""
     from .analysis.equilibrium import analyse_any
     for result in analyse_any(args.run_dir, eps=args.eps):
         print((Path(result["run_dir"]) / "equilibrium.md").read_text())
@@ -246,6 +264,11 @@ def cmd_analyse_equilibrium(args) -> int:
 
 
 def cmd_reproduce(args) -> int:
+    """Runs, from the shipped files, the curriculum (sources, classifiers, every arm over every pairing and
+    seed, the from-scratch baselines), the ablation grid (8 cells), the forgetting study (overcooked) and
+    the report (with Table 1 on chainball) into --out. Resumable: finished stages are skipped. --budget
+    paper: the files as written; another NAME: a budgets: entry of configs/ENV/curriculum.yaml (each has
+    quick, a preset for a 2-core laptop CPU)."""
     from .studies.reproduce import reproduce
     reproduce(args.env, budget=args.budget, out=args.out, progress=args.progress, estimate=args.estimate,
               plan_only=args.plan, executor=args.executor, address=args.address, device=args.device)
@@ -253,6 +276,10 @@ def cmd_reproduce(args) -> int:
 
 
 def cmd_report(args) -> int:
+    """From every curriculum.json under DIR: results.csv (one row per run x evaluation), report.md with
+    figure3.png (learning curves), figure5-ENV.png (ablations), figure4.png (forgetting), Table 1
+    (chainball), per-arm summaries (final, AUC, steps to the level, wall time), the IQM over environments
+    (rliable, the report extra) and the claims ledger (medoe/data/paper.yaml) with a verdict per claim."""
     from .analysis.report import report
     result = report(args.dir)
     counts = {}
@@ -264,6 +291,12 @@ def cmd_report(args) -> int:
 
 
 def cmd_tune(args) -> int:
+    """Random search as the paper tuned: the config's sweep (loguniform(lo, hi), uniform(lo, hi),
+    choice([...]), ties such as '2 * algo.lr_actor', or grid lists) gives the points, one run each; fields
+    that change the compiled program (PPO epochs, network sizes) get one population per value. The best
+    --top points run again on --seeds fresh seeds; the winner is the best mean. Writes tune.json, tune.md,
+    best.yaml (a config fragment) and tune-<field>.png per dimension. Resumable: a rerun skips finished
+    populations."""
     from .studies.tune import tune
     config_path, overrides = _split_config_and_overrides(args.items)
     if config_path is None:
@@ -274,6 +307,18 @@ def cmd_tune(args) -> int:
 
 
 def cmd_bench(args) -> int:
+    """chainball: env-steps/s of tabular IPPO populations; chainball-learning: IPPO on the Att/Def drills
+    and IPPO/MAPPO from scratch on the target, with final normalised returns; chainball-curriculum: the
+    paper's Chainball study (zoo, Naive STC, STC + BP, MEDoE, IPPO, MAPPO and QMIX from scratch);
+    chainball-identify: the identification of the unpublished drill tables (configs/chainball/identify.yaml;
+    KEY=VALUE overrides of that file, --quick a smoke run); chainball-switches: the study in the paper and
+    the reference profile and with each reference switch alone (--table-seeds), the paired difference per
+    switch and arm; qmix: QMIX from scratch on a target (--env), final normalised return and env-steps/s;
+    football: VMAS football env-steps/s of our layer against raw vmas at 32/256/1024 envs, and host-loop PPO
+    training env-steps/s; overcooked: raw env-steps/s at 1/32/1024/4096/8192 envs (--envs) and MLP IPPO
+    training env-steps/s at P = 1, 4, 16 runs (--populations, --steps per run); overcooked-curriculum,
+    football-curriculum: the paper's Overcooked / VMAS football study, per arm the normalised return over
+    training (--quick: the presets that run on a laptop CPU in about an hour)."""
     from .studies import bench
     if args.overrides and args.which not in ("chainball-identify", "chainball-curriculum", "chainball-switches"):
         raise ConfigError(f"bench {args.which}: takes no KEY=VALUE overrides (got {args.overrides[0]!r}); only "
@@ -323,41 +368,51 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="medoe", description="Sub-task curricula and MEDoE for cooperative "
                                      "multi-agent RL (Fosong et al., AAMAS 2024), in JAX.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for add in (_add_train, _add_config, _add_env, _add_curriculum, _add_zoo, _add_doe, _add_forgetting, _add_analyse,
+                _add_reproduce, _add_report, _add_tune, _add_bench):
+        add(sub)
+    return parser
 
-    p = sub.add_parser("train", help="train a population of runs", description=(
-        "Train every (sweep point, seed) run of CONFIG together. Overrides are dotted KEY=VALUE pairs, "
-        "e.g. algo.lr_actor=0.01 seeds=16, before or after the options. Results go to out_dir/name/<date-time> "
-        "unless --out is given."))
+
+def _group(sub, name: str, help: str, description: str, zoo_option: bool = False):
+    """A command with subcommands (``medoe NAME SUBCOMMAND``): their subparsers, dest ``NAME_command``."""
+    p = sub.add_parser(name, help=help, description=description)
+    if zoo_option:
+        p.add_argument("--zoo", default="zoo", help="zoo folder (default ./zoo)")
+    return p.add_subparsers(dest=f"{name}_command", metavar="SUBCOMMAND", required=True)
+
+
+def _add_train(sub) -> None:
+    p = sub.add_parser("train", help="train a population of runs", description=cmd_train.__doc__)
     p.add_argument("items", nargs="*", metavar="CONFIG [KEY=VALUE ...]", help="config file, then overrides")
     p.add_argument("--out", help="output directory (default: out_dir/name/<date-time>)")
     p.add_argument("--resume", metavar="RUN_DIR", help="continue the run in RUN_DIR from its last checkpoint")
     p.add_argument("--progress", choices=["auto", "bar", "lines", "off"], help="progress display (log.progress)")
     p.set_defaults(func=cmd_train)
 
-    p = sub.add_parser("config", help="inspect configs", description="Inspect configs.")
-    csub = p.add_subparsers(dest="config_command", metavar="SUBCOMMAND", required=True)
+
+def _add_config(sub) -> None:
+    csub = _group(sub, "config", "inspect configs", "Inspect configs.")
     q = csub.add_parser("show", help="print the resolved config", description=(
         "Print CONFIG with the overrides applied and every default filled in, as it would be saved."))
     q.add_argument("items", nargs="*", metavar="CONFIG [KEY=VALUE ...]")
     q.set_defaults(func=cmd_config_show)
 
-    p = sub.add_parser("env", help="list and describe environments", description="Environments.")
-    esub = p.add_subparsers(dest="env_command", metavar="SUBCOMMAND", required=True)
+
+def _add_env(sub) -> None:
+    esub = _group(sub, "env", "list and describe environments", "Environments.")
     q = esub.add_parser("list", help="environment ids", description="List the environment ids.")
     q.set_defaults(func=cmd_env_list)
-    q = esub.add_parser("describe", help="agents, spaces, optimum", description=(
-        "Print an environment's agents, spaces and episode length; for Chainball also the exact optimum and "
-        "worst case and the optimal joint action per state. Overrides are KEY=VALUE on the env's fields."))
+    q = esub.add_parser("describe", help="agents, spaces, optimum", description=cmd_env_describe.__doc__)
     q.add_argument("name", help="environment id (see 'medoe env list')")
     q.add_argument("overrides", nargs="*", metavar="KEY=VALUE")
     q.add_argument("--export-table", metavar="FILE.npy", help="write the forward-probability table")
     q.set_defaults(func=cmd_env_describe)
 
-    p = sub.add_parser("curriculum", help="run sub-task curricula", description="Sub-task curricula.")
-    csub = p.add_subparsers(dest="curriculum_command", metavar="SUBCOMMAND", required=True)
-    q = csub.add_parser("run", help="run every stage of a curriculum", description=(
-        "Train the source teams into the zoo, combine them, train DoE classifiers, fine-tune every arm, run the "
-        "baselines. Stages already done for the same config are skipped; an interrupted stage resumes."))
+
+def _add_curriculum(sub) -> None:
+    csub = _group(sub, "curriculum", "run sub-task curricula", "Sub-task curricula.")
+    q = csub.add_parser("run", help="run every stage of a curriculum", description=cmd_curriculum_run.__doc__)
     q.add_argument("file", help="curriculum YAML, e.g. configs/chainball/curriculum.yaml")
     q.add_argument("overrides", nargs="*", metavar="KEY=VALUE", help="e.g. finetune.seeds=1")
     q.add_argument("--zoo", help="zoo folder (default: the file's zoo:, ./zoo)")
@@ -370,9 +425,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="--plan without the calibration (which takes up to MEDOE_CALIBRATION_S, 30 s)")
     q.set_defaults(func=cmd_curriculum_run)
 
-    p = sub.add_parser("zoo", help="list, show, verify and remove zoo teams", description="The agent zoo.")
-    p.add_argument("--zoo", default="zoo", help="zoo folder (default ./zoo)")
-    zsub = p.add_subparsers(dest="zoo_command", metavar="SUBCOMMAND", required=True)
+
+def _add_zoo(sub) -> None:
+    zsub = _group(sub, "zoo", "list, show, verify and remove zoo teams", "The agent zoo.", zoo_option=True)
     # --zoo works before or after the subcommand (SUPPRESS keeps the subcommand from resetting it)
     zoo_flag = argparse.ArgumentParser(add_help=False)
     zoo_flag.add_argument("--zoo", default=argparse.SUPPRESS, help="zoo folder (default ./zoo)")
@@ -388,17 +443,17 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("team")
     q.set_defaults(func=cmd_zoo)
 
-    p = sub.add_parser("doe", help="inspect DoE classifiers", description="DoE classifiers.")
-    p.add_argument("--zoo", default="zoo", help="zoo folder (default ./zoo)")
-    dsub = p.add_subparsers(dest="doe_command", metavar="SUBCOMMAND", required=True)
+
+def _add_doe(sub) -> None:
+    dsub = _group(sub, "doe", "inspect DoE classifiers", "DoE classifiers.", zoo_option=True)
     q = dsub.add_parser("show", help="D(o) per state and agent (tabular tasks)")
     q.add_argument("team", help="a classifier entry, e.g. chainball-11/combined/<team>.doe-<hash>")
     q.set_defaults(func=cmd_doe_show)
 
-    p = sub.add_parser("forgetting", help="evaluate fine-tuning snapshots back in the source tasks", description=(
-        "For each fine-tuning stage directory (written with checkpoint.snapshots > 0), evaluate every run's "
-        "snapshots with each source team's agents back in its source task, and plot source-task normalised "
-        "return against fine-tuning steps per arm."))
+
+def _add_forgetting(sub) -> None:
+    p = sub.add_parser("forgetting", help="evaluate fine-tuning snapshots back in the source tasks",
+                       description=cmd_forgetting.__doc__)
     p.add_argument("run_dirs", nargs="+", help="fine-tuning stage directories (runs/<curriculum>/<stage>-<hash>)")
     p.add_argument("--zoo", default="zoo", help="zoo folder holding the source teams (default ./zoo)")
     p.add_argument("--episodes", type=int, default=100, help="evaluation episodes per snapshot and run")
@@ -408,25 +463,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="where forgetting.json/.png go (default: the first RUN_DIR)")
     p.set_defaults(func=cmd_forgetting)
 
-    p = sub.add_parser("analyse", help="analyses of finished runs", description="Analyses of finished runs.")
-    asub = p.add_subparsers(dest="analyse_command", metavar="SUBCOMMAND", required=True)
-    q = asub.add_parser("equilibrium", help="Chainball: the paper's equilibrium table and exact returns", description=(
-        "For a Chainball population with tabular actors (a fine-tuning stage, a from-scratch run, or every such "
-        "population of a curriculum's results folder): per arm and state, the % of runs whose most likely joint "
-        "action is sub-optimal and of those the % that are (eps-)Nash equilibria of the state's stage game (paper "
-        "Table 1, beside the paper's rows), and each run's exact expected return at its evaluation temperature, "
-        "at T = 1 and greedily (and over training, from snapshots). Writes equilibrium.json and equilibrium.md."))
+
+def _add_analyse(sub) -> None:
+    asub = _group(sub, "analyse", "analyses of finished runs", "Analyses of finished runs.")
+    q = asub.add_parser("equilibrium", help="Chainball: the paper's equilibrium table and exact returns",
+                        description=cmd_analyse_equilibrium.__doc__)
     q.add_argument("run_dir", help="a run directory (population.json) or a curriculum's results (curriculum.json)")
     q.add_argument("--eps", type=float, default=0.05, help="epsilon of the eps-Nash row, in forward probability")
     q.set_defaults(func=cmd_analyse_equilibrium)
 
+
+def _add_reproduce(sub) -> None:
     p = sub.add_parser("reproduce", help="run everything the paper shows for one environment, then the report",
-                       description=(
-        "Runs, from the shipped files, the curriculum (sources, classifiers, every arm over every pairing and "
-        "seed, the from-scratch baselines), the ablation grid (8 cells), the forgetting study (overcooked) and "
-        "the report (with Table 1 on chainball) into --out. Resumable: finished stages are skipped. --budget "
-        "paper: the files as written; another NAME: a budgets: entry of configs/ENV/curriculum.yaml (each has "
-        "quick, a preset for a 2-core laptop CPU)."))
+                       description=cmd_reproduce.__doc__)
     p.add_argument("env", choices=["chainball", "overcooked", "football"])
     p.add_argument("--budget", default="paper", help="paper (default), or a budgets: name of the curriculum file "
                    "(quick in every shipped one); checked before any work")
@@ -440,20 +489,17 @@ def build_parser() -> argparse.ArgumentParser:
                    help="skip the start's calibration (at most about MEDOE_CALIBRATION_S, 30 s; kept for reruns)")
     p.set_defaults(func=cmd_reproduce)
 
-    p = sub.add_parser("report", help="figures, tables and the claims ledger from results on disk", description=(
-        "From every curriculum.json under DIR: results.csv (one row per run x evaluation), report.md with "
-        "figure3.png (learning curves), figure5-ENV.png (ablations), figure4.png (forgetting), Table 1 "
-        "(chainball), per-arm summaries (final, AUC, steps to the level, wall time), the IQM over environments "
-        "(rliable, the report extra) and the claims ledger (medoe/data/paper.yaml) with a verdict per claim."))
+
+def _add_report(sub) -> None:
+    p = sub.add_parser("report", help="figures, tables and the claims ledger from results on disk",
+                       description=cmd_report.__doc__)
     p.add_argument("dir", help="a results folder (e.g. OUT/runs of medoe reproduce, or a curriculum's out_dir)")
     p.set_defaults(func=cmd_report)
 
-    p = sub.add_parser("tune", help="random search over one population (the paper's tuning protocol)", description=(
-        "Random search as the paper tuned: the config's sweep (loguniform(lo, hi), uniform(lo, hi), choice([...]), "
-        "ties such as '2 * algo.lr_actor', or grid lists) gives the points, one run each; fields that change the "
-        "compiled program (PPO epochs, network sizes) get one population per value. The best --top points run "
-        "again on --seeds fresh seeds; the winner is the best mean. Writes tune.json, tune.md, best.yaml (a "
-        "config fragment) and tune-<field>.png per dimension. Resumable: a rerun skips finished populations."))
+
+def _add_tune(sub) -> None:
+    p = sub.add_parser("tune", help="random search over one population (the paper's tuning protocol)",
+                       description=cmd_tune.__doc__)
     p.add_argument("items", nargs="+", metavar="CONFIG [KEY=VALUE ...]", help="config file with a sweep, then "
                    "overrides")
     p.add_argument("--samples", type=int, default=None, help="points to draw (default: the config's samples)")
@@ -465,20 +511,9 @@ def build_parser() -> argparse.ArgumentParser:
     _out_and_progress(p, "output folder (default out_dir/tune-NAME)")
     p.set_defaults(func=cmd_tune)
 
-    p = sub.add_parser("bench", help="speed and learning benchmarks", description=(
-        "chainball: env-steps/s of tabular IPPO populations; chainball-learning: IPPO on the Att/Def drills "
-        "and IPPO/MAPPO from scratch on the target, with final normalised returns; chainball-curriculum: the "
-        "paper's Chainball study (zoo, Naive STC, STC + BP, MEDoE, IPPO, MAPPO and QMIX from scratch); "
-        "chainball-identify: the identification of the unpublished drill tables (configs/chainball/identify.yaml; "
-        "KEY=VALUE overrides of that file, --quick a smoke run); chainball-switches: the study in the paper "
-        "and the reference profile and with each reference switch alone (--table-seeds), the paired difference per "
-        "switch and arm; qmix: "
-        "QMIX from scratch on a target (--env), final normalised return and env-steps/s; football: VMAS football "
-        "env-steps/s of our layer against raw vmas at 32/256/1024 envs, and host-loop PPO training env-steps/s; "
-        "overcooked: raw env-steps/s at 1/32/1024/4096/8192 envs (--envs) and MLP IPPO training env-steps/s at "
-        "P = 1, 4, 16 runs (--populations, --steps per run); overcooked-curriculum, football-curriculum: the "
-        "paper's Overcooked / VMAS football study, per arm the normalised return over training (--quick: the "
-        "presets that run on a laptop CPU in about an hour)."))
+
+def _add_bench(sub) -> None:
+    p = sub.add_parser("bench", help="speed and learning benchmarks", description=cmd_bench.__doc__)
     p.add_argument("which", choices=["chainball", "chainball-learning", "chainball-curriculum", "chainball-identify",
                                      "chainball-switches",
                                      "qmix", "football", "overcooked", "overcooked-curriculum", "football-curriculum"])
@@ -503,7 +538,6 @@ def build_parser() -> argparse.ArgumentParser:
                    "overcooked-curriculum, football-curriculum: the preset that runs on a laptop CPU in an hour")
     p.add_argument("--out", default=None, help="where the benchmark's runs go (default: a temporary folder)")
     p.set_defaults(func=cmd_bench)
-    return parser
 
 
 def _leaf(parser: argparse.ArgumentParser, args) -> tuple[argparse.ArgumentParser, str]:

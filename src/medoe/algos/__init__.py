@@ -48,14 +48,30 @@ def hyper_paths(name: str) -> dict[str, str]:
     return importlib.import_module(f"{__name__}.{_NAMES[name][0]}").HYPER_PATHS
 
 
-def make_algo(cfg, env, **kwargs):
-    """The algorithm object for config ``cfg`` (a PPOConfig or QMIXConfig) on ``env``. Keyword arguments
-    (fine-tuning pieces: ``prior``, ``doe``, ``doe_hidden``) are PPO's only."""
+def make_algo(cfg, env, start=None):
+    """The algorithm object for config ``cfg`` (a PPOConfig or QMIXConfig) on ``env``; ``start``
+    (``medoe.FineTuneStart``, PPO only) says which fine-tuning pieces its runs carry."""
     if cfg.name == "qmix":
         from .qmix import QMIX
-        used = [k for k in ("prior", "doe") if kwargs.get(k)]
-        if used:
-            raise ConfigError(f"algo.name: got 'qmix' with {', '.join(used)}; fine-tuning from the zoo uses 'ippo'")
+        if start is not None:
+            raise ConfigError("algo.name: got 'qmix' for fine-tuning; QMIX is a from-scratch baseline (fine-tuning "
+                              "from the zoo uses 'ippo')")
         return QMIX(cfg, env)
     from .ppo import PPO
-    return PPO(cfg, env, **kwargs)
+    return PPO(cfg, env, **({} if start is None else start.algo_options()))
+
+
+def eval_temperature(algo, temperature: float | None, hp):
+    """The sampling temperature of evaluation: the config's ``eval.temperature`` when given, else the learned
+    policy's (``algo.policy_temperature``: T_base for MEDoE's runs)."""
+    import jax.numpy as jnp
+    return algo.policy_temperature(hp) if temperature is None else jnp.float32(temperature)
+
+
+def run_eval_temperatures(algo, temperature: float | None, hypers: list[dict]):
+    """``eval_temperature`` of each run of a population from its per-run hyperparameters (``hypers``: the
+    ``hyper`` of each run in ``population.json``), as float32 numbers: what the trainer evaluated it at."""
+    import numpy as np
+    return np.array([np.float32(eval_temperature(algo, temperature, algo.Hyper.from_config(algo.cfg, **h)))
+                     for h in hypers], np.float32)
+

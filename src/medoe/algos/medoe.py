@@ -1,6 +1,7 @@
 """MEDoE on one screen: how the domain-of-expertise classifier D(o) in [0, 1] modulates one PPO step (paper
 section 5, Eq. 5). ``ppo.PPO`` calls these functions; nothing else of MEDoE lives elsewhere, except the
-classifier itself (``algos.doe``) and the per-cell form of the loss for tables (``ppo.cell_actor_loss``).
+classifier itself (``algos.doe``), the per-cell form of the loss for tables (``algos.tabular``), and what a
+fine-tuning run starts from (``FineTuneStart``, below).
 
 Every coefficient c with boost b >= 1 has a base c / sqrt(b) and is modulated per sample by its exponent::
 
@@ -23,12 +24,13 @@ algorithm with different per-run boosts.
 from __future__ import annotations
 
 import dataclasses
-from typing import Literal, NamedTuple
+from typing import Any, Literal, NamedTuple
 
 import jax.numpy as jnp
 
 from ..core.config import param
 from ..core.nets import inverse
+from .doe import DEFAULT_HIDDEN
 
 
 @dataclasses.dataclass
@@ -86,3 +88,42 @@ def reference_behaviour_temperature(hp, d):
 def importance_weight(logp_policy, logp_behaviour):
     """w = pi_old(a | o; T_pol) / pi_old(a | o; T_act), from the two log-probabilities."""
     return jnp.exp(logp_policy - logp_behaviour)
+
+
+@dataclasses.dataclass(frozen=True)
+class FineTuneStart:
+    """What every run of a fine-tuning population starts from, as numpy trees with a leading run axis (in the
+    population's run order): its team's ``params`` (``{"actor", "critic"}`` from the zoo), the behaviour
+    ``prior`` (the same source actors, frozen: STC + BP's KL term; None: no prior), and the DoE ``classifiers`` (None when no
+    arm of the stage is modulated) in the form ``classifier_form``: ``"table"`` (D per state, for tabular
+    actors: ``{"table": [n, D]}``) or ``"mlp"`` (``{"mlp": params}``, hidden layers ``classifier_hidden``).
+
+    Whether a run *is* MEDoE, STC + BP or Naive STC is its arm's per-run hyperparameters (the boosts and
+    ``kl_coef``: ``curriculum.config.arm_hyper``), not these pieces: one population holds every arm."""
+    params: Any
+    prior: Any = None
+    classifiers: Any = None
+    classifier_form: Literal["table", "mlp"] | None = None
+    classifier_hidden: tuple[int, ...] = DEFAULT_HIDDEN
+
+    def __post_init__(self):
+        if (self.classifiers is None) != (self.classifier_form is None):
+            raise ValueError("FineTuneStart: classifiers and classifier_form go together")
+
+    def algo_options(self) -> dict:
+        """``PPO``'s fine-tuning arguments for runs carrying these pieces."""
+        return {"prior": self.prior is not None, "doe": self.classifier_form, "doe_hidden": tuple(self.classifier_hidden)}
+
+    def state_tree(self) -> dict:
+        """The pieces in the layout of a run's state and checkpoints: ``{"params", "frozen": {"prior", "doe"}}``
+        (``frozen`` is the state field that carries them; its keys are on disk in every checkpoint)."""
+        frozen = {} if self.prior is None else {"prior": self.prior}
+        if self.classifiers is not None:
+            frozen["doe"] = self.classifiers
+        return {"params": self.params, "frozen": frozen}
+
+
+def classifier_form(actor_kind: str) -> Literal["table", "mlp"]:
+    """The DoE classifiers' form for actors of ``actor_kind``: tables for tabular actors (D is then a function
+    of the state, which the per-cell loss needs), MLPs otherwise."""
+    return "table" if actor_kind == "tabular" else "mlp"

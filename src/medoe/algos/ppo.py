@@ -39,7 +39,7 @@ from ..core.config import ConfigError, param
 from ..envs.base import episode_returns
 from ..core.nets import Net, NetConfig, inverse
 from ..core.optim import adam
-from . import medoe
+from . import medoe, tabular
 from .doe import DEFAULT_HIDDEN
 from .medoe import ModulationConfig  # noqa: F401  (algo.medoe's config; it lived here before)
 
@@ -179,7 +179,6 @@ class Transition(NamedTuple):
     done: jax.Array           # [E] episode ended (terminated or truncated)
     terminated: jax.Array     # [E]
     final_critic_in: Any      # [E, C, ...] critic input of the final observation (only to bootstrap truncation)
-    temperature: Any          # [E, n] the acting temperature T_i (modulated runs only, else None)
 
 
 class InitKeys(NamedTuple):
@@ -263,31 +262,6 @@ def sample_actor_loss(log_pi, action, adv, logp_old, eps, alpha, kappa=None, pri
     return terms
 
 
-def cell_actor_loss(log_table, cells: dict, eps, alpha, kappa=None, modulated: bool = False, batch_size=1) -> dict:
-    """``sample_actor_loss`` for a tabular actor, from per-cell sums of the batch (exactly equal; an
-    optimisation): all samples of one (state, action) cell share their probability ratio r, and the clipped
-    surrogate is linear in the advantage once its sign is fixed, min(r A, clip(r) A) = A min(r, 1 + eps) for
-    A >= 0 and A max(r, 1 - eps) for A < 0; entropy and KL depend on the state alone. ``log_table`` [A, D]:
-    log pi_theta(a|s) of every cell; ``cells``: ``adv_pos`` / ``adv_neg`` (summed positive / negative weighted
-    advantages), ``count`` [A, D], ``old_log_pi`` [A, D], and ``prior_log_pi`` [A, D] with a behaviour prior;
-    ``alpha``, ``kappa``, ``eps``: constants, or per state [D] under MEDoE (D(o) is a function of the state)."""
-    log_ratio = jnp.where(cells["count"] > 0, log_table - cells["old_log_pi"], 0.0)
-    ratio = jnp.exp(log_ratio)
-    surrogate = jnp.minimum(ratio, 1 + eps) * cells["adv_pos"] + jnp.maximum(ratio, 1 - eps) * cells["adv_neg"]
-    visits = cells["count"].sum(axis=0)                                                  # [D]
-    entropy = -jnp.sum(jnp.exp(log_table) * log_table, axis=0)                           # [D]
-    terms = {"surrogate": -jnp.sum(surrogate) / batch_size, "entropy": jnp.sum(visits * entropy) / batch_size,
-             "approx_kl": jnp.sum(cells["count"] * (ratio - 1 - log_ratio)) / batch_size,
-             "clip_frac": jnp.sum(cells["count"] * (jnp.abs(ratio - 1) > eps)) / batch_size}
-    terms["ent_bonus"] = (jnp.sum(visits * alpha * entropy) / batch_size if modulated
-                          else alpha * terms["entropy"])
-    if kappa is not None:
-        kl = jnp.sum(jnp.exp(log_table) * (log_table - cells["prior_log_pi"]), axis=0)   # [D]
-        terms["prior_kl"] = jnp.sum(visits * kl) / batch_size
-        terms["kl_penalty"] = jnp.sum(visits * kappa * kl) / batch_size if modulated else kappa * terms["prior_kl"]
-    return terms
-
-
 def sample_actions(key: jax.Array, logp_all: jax.Array) -> tuple[jax.Array, jax.Array]:
     """Sample from log-probabilities [..., A] by inverting the CDF with one uniform per draw."""
     cdf = jnp.cumsum(jnp.exp(logp_all), axis=-1)
@@ -315,6 +289,14 @@ def reservoir_add(buffer: Experience, items: jax.Array, key: jax.Array, mode: st
 
     (data, seen), _ = jax.lax.scan(offer, (buffer.data, buffer.seen), items)
     return Experience(data, seen)
+
+
+def member_templates(cfg: PPOConfig, env) -> tuple[dict, dict]:
+    """One agent's actor parameters and one critic's, freshly initialised: the shapes a zoo member's weights
+    load into (the networks ``PPO`` builds for ``cfg`` on ``env``)."""
+    actor = Net(cfg.actor, env.obs_dim, env.n_actions)
+    critic = Net(cfg.critic, env.state_dim if cfg.name == "mappo" else env.obs_dim, 1)
+    return actor.init(jax.random.PRNGKey(0)), critic.init(jax.random.PRNGKey(0))
 
 
 class PPO:
@@ -450,20 +432,19 @@ class PPO:
                         EpisodeStats.zeros(self.cfg.n_envs, self.n_agents), frozen, experience)
 
     # ---- acting -------------------------------------------------------------------------------------------
-    # The one acting path: the compiled rollout below and the host-stepped loop (host_runner) both call these.
+    # The one acting path: the compiled rollout below and the host stepper (train.steppers.host) both call these.
     def act(self, actor_params, frozen, hp: Hyper, obs, key):
-        """Sample actions for observations ``obs`` [..., n, obs_dim]: ``(actor_in, action, logp, temperature)``,
-        the actors' prepared inputs, the actions [..., n], their log-probabilities under the acting policy and
-        (modulated runs) the acting temperature T_i = T_base * b_T^(1 - D(o)) of each agent, else None."""
+        """Sample actions for observations ``obs`` [..., n, obs_dim]: ``(actor_in, action, logp)``, the actors'
+        prepared inputs, the actions [..., n] and their log-probabilities under the acting policy: at
+        ``hp.temperature``, or (modulated runs) at each agent's T_act = T_base * b_T^(1 - D(o))."""
         actor_in = self.actor.prepare(obs)
         if self.doe is None:
-            temperature = None
             log_pi = self.log_policy(actor_params, actor_in, hp.temperature)
         else:
-            temperature = medoe.acting_temperature(hp, self.expertise(frozen["doe"], actor_in))
-            log_pi = self.log_policy_each(actor_params, actor_in, temperature)
+            t_act = medoe.acting_temperature(hp, self.expertise(frozen["doe"], actor_in))
+            log_pi = self.log_policy_each(actor_params, actor_in, t_act)
         action, logp = sample_actions(key, log_pi)
-        return actor_in, action, logp, temperature
+        return actor_in, action, logp
 
     def eval_action(self, actor_params, obs, key, greedy: bool, temperature):
         """Evaluation actions [..., n] for observations [..., n, obs_dim]: greedy, or sampled at ``temperature``
@@ -487,12 +468,12 @@ class PPO:
         def one_step(carry, step_key):
             env_state, obs, episodes = carry
             keys = jax.random.split(step_key, 1 + self.cfg.n_envs)
-            actor_in, action, logp, temperature = self.act(state.params["actor"], state.frozen, hp, obs, keys[0])
+            actor_in, action, logp = self.act(state.params["actor"], state.frozen, hp, obs, keys[0])
             critic_in = self.critic_input(obs, jax.vmap(env.global_state)(env_state))
             next_obs, env_state, reward, done, info = jax.vmap(env.step)(keys[1:], env_state, action)
             final = (self.critic_input(info.final_obs, info.final_global_state) if self.cfg.bootstrap_truncation
                      else None)
-            step = Transition(actor_in, critic_in, action, logp, reward, done, info.terminated, final, temperature)
+            step = Transition(actor_in, critic_in, action, logp, reward, done, info.terminated, final)
             return (env_state, next_obs, episodes.record(reward, done)), step
 
         carry = (state.env_state, state.obs, state.episodes)
@@ -537,14 +518,9 @@ class PPO:
         return logp_prox, medoe.importance_weight(logp_prox, logp_behaviour)
 
     # ---- losses -------------------------------------------------------------------------------------------
-    # Each loss is a mean over the batch's samples. For a tabular actor, all samples of one (state, action)
-    # cell share their probability ratio r, and the clipped surrogate is linear in the advantage once its
-    # sign is fixed: min(r A, clip(r) A) = A min(r, 1+eps) for A >= 0 and A max(r, 1-eps) for A < 0. So a
-    # batch reduces to per-cell sums (of positive and of negative advantages, and counts), built once per
-    # update, and every epoch works on [A, D] tables instead of the batch. Likewise a tabular critic's
-    # sum_i (G_i - V_s)^2 = sum_s (n_s V_s^2 - 2 V_s sum G + sum G^2). Importance weights w > 0 keep the
-    # sign, so they fold into those sums (w A, w, w G, w G^2); with tabular actors D, and so every modulated
-    # coefficient, is a function of the state. The two forms are equal (tested).
+    # Each loss is a mean over the batch's samples: ``sample_actor_loss`` (Eq. 5) and the critic's squared
+    # error. Tabular networks take the same losses from per-cell sums of the batch (``algos.tabular``: equal,
+    # tested, and much faster: every epoch works on [A, D] tables instead of the batch).
 
     def actor_data(self, old_actor_params, frozen, s: dict, hp: Hyper):
         """What the actor loss needs of a batch of samples ``s`` (leaves [B, n, ...]; see ``update``): the
@@ -552,18 +528,8 @@ class PPO:
         t_policy = self.policy_temperature(hp)
         if not self.actor_cells:
             return {k: s[k] for k in ("actor_in", "action", "adv", "logp", "weight", "doe", "prior_log_pi") if k in s}
-        actor_in, action, adv = s["actor_in"], s["action"], s["adv"]
-
-        def cells(params, state, act, a, w):
-            zeros = jnp.zeros((self.env.n_actions, self.actor.in_dim))
-            wa = a if w is None else w * a
-            return {"adv_pos": zeros.at[act, state].add(jnp.maximum(wa, 0.0)),
-                    "adv_neg": zeros.at[act, state].add(jnp.minimum(wa, 0.0)),
-                    "count": zeros.at[act, state].add(1.0),
-                    "old_log_pi": self.actor.table_log_policy(params, t_policy)}
-        w = s.get("weight")
-        data = jax.vmap(cells, in_axes=(0, 1, 1, 1, None if w is None else 1))(
-            old_actor_params, actor_in, action, adv, w)                                      # leaves [n, A, D]
+        data = tabular.actor_cells(self.actor, old_actor_params, s["actor_in"], s["action"], s["adv"],
+                                   s.get("weight"), t_policy)                                # leaves [n, A, D]
         if self.doe is not None:
             data["doe"] = frozen["doe"]["table"]                                             # [n, D]
         if self.prior:
@@ -576,15 +542,7 @@ class PPO:
             if weight is not None:
                 data["weight"] = weight
             return data
-
-        def cells(state, g, w):
-            zeros = jnp.zeros((self.critic.in_dim,))
-            if w is None:
-                return {"count": zeros.at[state].add(1.0), "sum": zeros.at[state].add(g),
-                        "sum_sq": zeros.at[state].add(g * g)}
-            return {"count": zeros.at[state].add(w), "sum": zeros.at[state].add(w * g),
-                    "sum_sq": zeros.at[state].add(w * g * g)}
-        return jax.vmap(cells, in_axes=(1, 1, None if weight is None else 1))(critic_in, returns, weight)  # [C, D]
+        return tabular.critic_cells(self.critic, critic_in, returns, weight)                     # [C, D]
 
     def actor_loss(self, actor_params, data, hp: Hyper, batch_size):
         """Per agent, each [n]: the loss terms (surrogate, entropy bonus, KL penalty) and diagnostics
@@ -599,8 +557,8 @@ class PPO:
         if self.actor_cells:
             def per_agent(params, d):
                 alpha, kappa, eps = coefficients(d)
-                return cell_actor_loss(self.actor.table_log_policy(params, temp), d, eps, alpha,
-                                       kappa if self.prior else None, modulated, batch_size)
+                return tabular.cell_actor_loss(self.actor.table_log_policy(params, temp), d, eps, alpha,
+                                               kappa if self.prior else None, modulated, batch_size)
             return jax.vmap(per_agent)(actor_params, data)
 
         def per_agent(params, d):
@@ -613,10 +571,7 @@ class PPO:
     def critic_loss(self, critic_params, data, batch_size):
         """Per critic: mean (importance-weighted) squared error to the targets, [C]."""
         if self.critic_cells:
-            def per_critic(params, d):
-                v = params["w"][0]
-                return jnp.sum(d["count"] * v * v - 2 * v * d["sum"] + d["sum_sq"]) / batch_size
-            return jax.vmap(per_critic)(critic_params, data)
+            return jax.vmap(lambda params, d: tabular.cell_critic_loss(params, d, batch_size))(critic_params, data)
         values = self.values(critic_params, data["critic_in"])                                 # [B, C]
         sq = jnp.square(data["returns"] - values)
         if "weight" in data:

@@ -29,7 +29,9 @@ from pathlib import Path
 import numpy as np
 
 from ..core.config import ConfigError
+from ..core.curves import mean_curve, steps_to_level
 from ..core.io import read_tree, write_json, write_text
+from ..core.records import read_curriculum
 from ..core.stats import mean_ci95
 from .paper import table1
 
@@ -130,7 +132,8 @@ class TabularPopulation:
 
     def __init__(self, run_dir: str | Path):
         from ..envs.chainball import Chainball
-        from ..train.runner import build_env, load_config
+        from ..envs.build import build_env
+        from ..train.config import load_config
         self.dir = Path(run_dir)
         if not (self.dir / "population.json").is_file():
             raise ConfigError(f"{self.dir}: no population.json; expected a run directory written by 'medoe train' "
@@ -155,20 +158,18 @@ class TabularPopulation:
         self.bounds = (lo, hi)
 
     def _final_state(self):
-        from ..train.runner import load_checkpoint
+        from ..train.loop import load_checkpoint
         update, tree = load_checkpoint(self.dir)
         return update, tree["state"]
 
     def _eval_temperatures(self) -> np.ndarray:
         """Each run's evaluation temperature, as the runner evaluates it (nan: greedy)."""
-        from ..algos.ppo import PPO, Hyper
+        from ..algos import run_eval_temperatures
+        from ..algos.ppo import PPO
         if self.cfg.eval.greedy:
             return np.full(len(self.runs), np.nan)
-        if self.cfg.eval.temperature is not None:
-            return np.full(len(self.runs), float(self.cfg.eval.temperature))
         algo = PPO(self.cfg.algo, self.env, doe="table" if self.modulated else None)
-        return np.array([float(algo.policy_temperature(Hyper.from_config(self.cfg.algo, **r["hyper"])))
-                         for r in self.runs])
+        return run_eval_temperatures(algo, self.cfg.eval.temperature, [r["hyper"] for r in self.runs]).astype(float)
 
     def snapshots(self) -> list[tuple[int, np.ndarray]]:
         """(step, actor logits ``[R, n, A, L]``) of every snapshot, in step order."""
@@ -228,10 +229,9 @@ def analyse(run_dir: str | Path, eps: float = 0.05) -> dict:
             steps = [s for s, _ in curves]
             entry["exact_curve"] = {"steps": steps}
             for k in ("own", "t1", "greedy"):
-                mean = [float(c[k][mask].mean()) for _, c in curves]
-                hit = [s for s, m in zip(steps, mean) if m >= LEVEL]
+                mean = [float(m) for m in mean_curve(np.stack([c[k][mask] for _, c in curves], axis=1))[0]]
                 entry["exact_curve"][k] = mean
-                entry["exact_curve"][f"steps_to_{LEVEL}_{k}"] = hit[0] if hit else None
+                entry["exact_curve"][f"steps_to_{LEVEL}_{k}"] = steps_to_level(steps, mean, LEVEL)
         arms[arm] = entry
     result = {"run_dir": str(pop.dir), "env": pop.cfg.env.id, "table_seed": getattr(pop.env.cfg, "table_seed", None),
               "eps": eps, "update": pop.update, "step": pop.update * pop.steps_per_update,
@@ -293,8 +293,8 @@ def analyse_any(path: str | Path, eps: float = 0.05) -> list[dict]:
     if not record.is_file():
         raise ConfigError(f"{path}: neither a run directory (population.json) nor a curriculum's results "
                           f"(curriculum.json)")
-    rec = json.loads(record.read_text())
-    dirs = [rec["finetune"]["dir"]] + [b["dir"] for b in rec.get("baselines", [])]
+    rec = read_curriculum(record)
+    dirs = [rec.finetune["dir"]] + [b["dir"] for b in rec.baselines]
     out = []
     for d in dirs:
         try:

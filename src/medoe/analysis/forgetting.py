@@ -19,9 +19,13 @@ import numpy as np
 
 from .. import zoo as zoo_lib
 from ..core.config import ConfigError, apply_overrides, from_dict
+from ..algos import run_eval_temperatures
+from ..algos.medoe import classifier_form
+from ..core.curves import mean_curve
 from ..core.io import read_tree, save_figure, write_json
-from ..train.runner import TrainConfig, build_env, load_config
-from ..core.stats import mean_ci95
+from ..core.records import read_stage
+from ..train.config import TrainConfig, load_config
+from ..envs.build import build_env
 
 
 def _snapshots(run_dir: Path) -> list[tuple[int, Path]]:
@@ -52,6 +56,28 @@ def source_task(zoo: Path, ref: str, env_overrides: list[str]) -> TrainConfig:
     return from_dict(TrainConfig, apply_overrides(data, [f"env.{o}" for o in env_overrides]))
 
 
+def _partner_actors(zoo: Path, members: list[dict], agents, mapping: dict, algo):
+    """The source agents that did not go into the target team, which play beside the fine-tuned ones as they
+    were: per run (its team ``members[r]``), their zoo actors ``[R, n_src, ...]``, zeros where the fine-tuned
+    agents go; None when every source agent was fine-tuned."""
+    partners = [a for a in agents if a not in mapping]
+    if not partners:
+        return None
+    template = algo.actor.init(jax.random.PRNGKey(0))
+    critic_template = algo.critic.init(jax.random.PRNGKey(0))
+    teams = {}
+    for m in members:
+        if m["ref"] not in teams:
+            loaded = zoo_lib.load_team(zoo, m["ref"], {a: (template, critic_template) for a in partners})
+            teams[m["ref"]] = loaded["agents"]
+    return jax.tree_util.tree_map(
+        lambda *xs: np.stack(xs),
+        *[jax.tree_util.tree_map(lambda *ys: np.stack(ys),
+                                 *[teams[m["ref"]][a]["actor"] if a in partners
+                                   else jax.tree_util.tree_map(np.zeros_like, template)
+                                   for a in agents]) for m in members])
+
+
 def forgetting(run_dirs: list[str | Path], zoo: str | Path = "zoo", episodes: int = 100,
                env_overrides: list[str] = (), out: str | Path | None = None, greedy: bool = False,
                log=print) -> dict:
@@ -63,8 +89,8 @@ def forgetting(run_dirs: list[str | Path], zoo: str | Path = "zoo", episodes: in
         if not stage_path.is_file():
             raise ConfigError(f"{run_dir}: not a fine-tuning stage (no stage.json); pass the directory of a "
                               f"curriculum's fine-tuning stage")
-        stage = json.loads(stage_path.read_text())
-        if "team_mappings" not in stage:
+        stage = read_stage(stage_path)
+        if stage.team_mappings is None:
             raise ConfigError(f"{stage_path}: written by an older medoe without team_mappings; rerun the stage")
         cfg = load_config(run_dir / "config.yaml")
         population = json.loads((run_dir / "population.json").read_text())
@@ -72,18 +98,12 @@ def forgetting(run_dirs: list[str | Path], zoo: str | Path = "zoo", episodes: in
         target_agents = list(build_env(cfg).agents)
         snapshots = _snapshots(run_dir)
         steps_per_update = population["steps_per_update"]
-        # the temperature each run's learned policy is evaluated at (as the runner evaluates it)
-        temps = []
-        for r in runs:
-            t = r["hyper"].get("temperature", cfg.algo.temperature)
-            if cfg.eval.temperature is not None:
-                t = cfg.eval.temperature
-            elif cfg.algo.medoe.policy_temperature == "base":
-                t = t / np.sqrt(r["hyper"].get("temp_boost", cfg.algo.medoe.temp_boost))
-            temps.append(t)
-        n_sources = len(stage["team_mappings"][0])
+        # the temperature each run's learned policy is evaluated at: the trainer's own rule
+        target = PPO(cfg.algo, build_env(cfg), doe=classifier_form(cfg.algo.actor.kind) if stage.classifiers else None)
+        temps = run_eval_temperatures(target, cfg.eval.temperature, [r["hyper"] for r in runs])
+        n_sources = len(stage.team_mappings[0])
         for g in range(n_sources):
-            members = [stage["team_mappings"][stage["teams"].index(r["labels"]["team"])][g] for r in runs]
+            members = [stage.team_mappings[stage.teams.index(r["labels"]["team"])][g] for r in runs]
             src_cfg = source_task(zoo, members[0]["ref"], list(env_overrides))
             env = build_env(src_cfg)
             mapping = members[0]["mapping"]
@@ -91,23 +111,7 @@ def forgetting(run_dirs: list[str | Path], zoo: str | Path = "zoo", episodes: in
                 raise ConfigError(f"{run_dir}: source {g} maps agents differently across teams")
             algo = PPO(src_cfg.algo, env)
             # a source agent that did not go into the target team plays beside the fine-tuned ones as it was
-            partners = [a for a in env.agents if a not in mapping]
-            partner_actor = None
-            if partners:
-                template = algo.actor.init(jax.random.PRNGKey(0))
-                critic_template = algo.critic.init(jax.random.PRNGKey(0))
-                teams = {}
-                for m in members:
-                    if m["ref"] not in teams:
-                        loaded = zoo_lib.load_team(zoo, m["ref"], {a: (template, critic_template) for a in partners})
-                        teams[m["ref"]] = loaded["agents"]
-                # [R, n_src, ...] with zeros where the fine-tuned agents go
-                partner_actor = jax.tree_util.tree_map(
-                    lambda *xs: np.stack(xs),
-                    *[jax.tree_util.tree_map(lambda *ys: np.stack(ys),
-                                             *[teams[m["ref"]][a]["actor"] if a in partners
-                                               else jax.tree_util.tree_map(np.zeros_like, template)
-                                               for a in env.agents]) for m in members])
+            partner_actor = _partner_actors(zoo, members, env.agents, mapping, algo)
             is_tuned = np.array([a in mapping for a in env.agents])
             index = np.array([target_agents.index(mapping[a]) if a in mapping else 0 for a in env.agents])
             hp = algo.default_hyper()
@@ -145,9 +149,9 @@ def forgetting(run_dirs: list[str | Path], zoo: str | Path = "zoo", episodes: in
     for label, arms in curves.items():
         result["curves"][label] = {}
         for arm, entry in arms.items():
-            stats = [mean_ci95(v) for v in entry["values"]]
-            result["curves"][label][arm] = {"steps": entry["steps"], "mean": [float(m) for m, _ in stats],
-                                            "ci95": [float(c) for _, c in stats], "runs": len(entry["values"][0])}
+            mean, ci = mean_curve(np.asarray(entry["values"]).T)          # [runs, snapshots]
+            result["curves"][label][arm] = {"steps": entry["steps"], "mean": [float(m) for m in mean],
+                                            "ci95": [float(c) for c in ci], "runs": len(entry["values"][0])}
     out = Path(out) if out is not None else Path(run_dirs[0])
     write_json(out / "forgetting.json", result)
     plot(result, out / "forgetting.png")

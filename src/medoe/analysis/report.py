@@ -33,7 +33,10 @@ import numpy as np
 import yaml
 
 from ..core.config import ConfigError
-from ..core.io import atomic_write, read_jsonl, save_figure, write_text
+from ..core import curves as curves_lib
+from ..core.curves import TEAM_RETURN, align, last_k_mean, read_evaluations, steps_to_level
+from ..core.io import atomic_write, save_figure, write_text
+from ..core.records import CurriculumRecord, read_curriculum
 from ..core.stats import mean_ci95
 from .paper import paper_data
 
@@ -62,15 +65,15 @@ def _stage_dir(stored: str, record_path: Path) -> Path:
     return path if path.exists() else record_path.parent / path.name
 
 
-def _runs_of(record: dict, record_path: Path):
+def _runs_of(record: CurriculumRecord, record_path: Path):
     """(kind, arm, run dir, per-run summary, sub-task steps, stage wall s) of every run of a curriculum record."""
-    ft = record.get("finetune")
+    ft = record.finetune
     if ft:
         wall = ft["summary"].get("timing", {}).get("train_s")
         for r in ft["summary"]["per_run"]:
             yield ("curriculum", r.get("arm", "?"), _stage_dir(ft["dir"], record_path) / r["name"], r,
                    ft["offset_steps"], wall)
-    for b in record.get("baselines", []):
+    for b in record.baselines:
         wall = b["summary"].get("timing", {}).get("train_s")
         for r in b["summary"]["per_run"]:
             yield "from scratch", b["label"], _stage_dir(b["dir"], record_path) / r["name"], r, 0, wall
@@ -85,16 +88,14 @@ def tidy_rows(results: str | Path) -> tuple[list[dict], dict]:
         raise ConfigError(f"{results}: no curriculum.json under it; expected the results folder of "
                           f"`medoe curriculum run` or `medoe reproduce`")
     for path in records:
-        record = json.loads(path.read_text())
-        ft = record.get("finetune") or (record.get("baselines") or [{}])[0]
+        record = read_curriculum(path)
+        ft = record.finetune or (record.baselines or [{}])[0]
         env = env_family(ft.get("summary", {}).get("env", "unknown"))
         for kind, arm, run_dir, run, offset, wall in _runs_of(record, path):
             if wall is not None:
                 walls[(env, arm)].add(round(float(wall), 1))
-            for m in read_jsonl(run_dir / "metrics.jsonl"):
-                if "eval/team_return" not in m:
-                    continue
-                rows.append({"study": record["name"], "env": env, "arm": arm, "kind": kind,
+            for m in read_evaluations(run_dir, TEAM_RETURN):
+                rows.append({"study": record.name, "env": env, "arm": arm, "kind": kind,
                              "team": run.get("team", ""), "seed": run.get("seed", ""),
                              "run": str(run_dir.relative_to(results)) if run_dir.is_relative_to(results)
                              else str(run_dir), "subtask_steps": offset,
@@ -152,12 +153,10 @@ def arm_runs(rows: list[dict]) -> dict:
 
 
 def mean_curve(runs: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(N_tot, mean, 95% CI half-width) over runs at the evaluation points they share."""
-    n = min(len(v) for v in runs.values())
-    steps = np.array([s for s, _ in next(iter(runs.values()))[:n]])
-    values = np.array([[x for _, x in v[:n]] for v in runs.values()])
-    stats = [mean_ci95(values[:, j]) for j in range(n)]
-    return steps, np.array([m for m, _ in stats]), np.array([c for _, c in stats])
+    """(N_tot, mean, 95% CI half-width) over runs at the evaluation points they share (``curves.mean_curve``
+    of the runs' (N_tot, return) curves)."""
+    steps, values = align(([s for s, _ in v], [x for _, x in v]) for v in runs.values())
+    return (steps, *curves_lib.mean_curve(values))
 
 
 def summarise(rows: list[dict], walls: dict | None = None, levels: dict | None = None) -> dict:
@@ -166,16 +165,15 @@ def summarise(rows: list[dict], walls: dict | None = None, levels: dict | None =
     out, metric = {}, env_metrics(rows)
     for (env, arm), entry in arm_runs(rows).items():
         finals = [v[-1][1] for v in entry["runs"].values()]
-        aucs = [float(np.mean([x for _, x in v])) for v in entry["runs"].values()]
+        aucs = [last_k_mean([x for _, x in v]) for v in entry["runs"].values()]
         m, ci = mean_ci95(finals)
         am, aci = mean_ci95(aucs)
         steps, curve, _ = mean_curve(entry["runs"])
         level = levels.get(env, 0.9)
-        hit = np.nonzero(curve >= level)[0]
         out[(env, arm)] = {"env": env, "arm": arm, "kind": entry["kind"], "runs": len(finals), "metric": metric[env],
                            "final": float(m), "final_ci95": float(ci), "finals": finals, "auc": float(am),
                            "auc_ci95": float(aci), "level": level,
-                           "steps_to_level": int(steps[hit[0]]) if hit.size else None,
+                           "steps_to_level": steps_to_level(steps, curve, level),
                            "subtask_steps": entry["subtask_steps"],
                            "wall_s": (walls or {}).get((env, arm))}
     return out
@@ -435,8 +433,7 @@ def table1(results: Path) -> str | None:
     from .equilibrium import ROW_TITLES, analyse, pool_table1
     analyses = []
     for path in sorted(results.rglob("curriculum.json")):
-        record = json.loads(path.read_text())
-        ft = record.get("finetune")
+        ft = read_curriculum(path).finetune
         if ft and env_family(ft["summary"]["env"]) == "chainball":
             try:
                 analyses.append(analyse(_stage_dir(ft["dir"], path)))

@@ -15,7 +15,6 @@ the user's umask lets read it.
 
 from __future__ import annotations
 
-import contextlib
 import io
 import json
 import os

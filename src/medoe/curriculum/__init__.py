@@ -37,11 +37,11 @@ and all target teams of one fine-tuning stage train as one population.
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
 from ..core.io import write_json
+from ..core.records import CurriculumRecord, read_stage
 from .config import (ABLATION_CELLS, REFERENCE_CLASSIFIER, REFERENCE_MEDOE_CLIP, REFERENCE_SWITCHES,
                      SWITCH_TASK_OVERRIDES, ArmConfig, BaselineConfig, CurriculumConfig, ExecutorConfig,
                      FinetuneConfig, ResourceConfig, StageConfig, TeamRef, active_switches, arm_hyper, arm_preset,
@@ -73,25 +73,22 @@ class Curriculum:
         cfg = self.cfg
         plan = self.plan()
         results = execute(plan.tasks, cfg.executor, Context(self.progress, self.log))
-        record = {"name": cfg.name, "profile": cfg.profile, "switches": self.switches, "stages": []}
-        for s in plan.stages:
-            record["stages"].append({"stage": s["stage"], "teams": s["teams"], "dir": results[s["task"]]["dir"],
-                                     "steps": s["steps"]})
+        stages = [{"stage": s["stage"], "teams": s["teams"], "dir": results[s["task"]]["dir"], "steps": s["steps"]}
+                  for s in plan.stages]
         ft = {k: v for k, v in plan.finetune.items() if k not in ("task", "offset_steps")}
         ft["summary"] = results[plan.finetune["task"]]["summary"]
         ft["offset_steps"] = plan.finetune["offset_steps"]
         stage = Path(results[plan.finetune["task"]]["dir"]) / "stage.json"     # DoE classifiers at chance
-        ft["classifier_warnings"] = (json.loads(stage.read_text()).get("classifier_warnings", [])
-                                     if stage.is_file() else [])
+        ft["classifier_warnings"] = read_stage(stage).classifier_warnings if stage.is_file() else []
         for w in ft["classifier_warnings"]:
             self.log(w["message"])
-        record["finetune"] = ft
-        record["baselines"] = [{"label": b["label"], "dir": b["dir"], "summary": results[b["task"]]["summary"]}
-                               for b in plan.baselines]
-        record["source_steps"] = plan.source_steps
-        record["wall_s"] = time.perf_counter() - t0
+        baselines = [{"label": b["label"], "dir": b["dir"], "summary": results[b["task"]]["summary"]}
+                     for b in plan.baselines]
+        record = CurriculumRecord(name=cfg.name, profile=cfg.profile, switches=self.switches, stages=stages,
+                                  finetune=ft, baselines=baselines, source_steps=plan.source_steps,
+                                  wall_s=time.perf_counter() - t0).to_json()
         write_json(self.out / "curriculum.json", record)
-        from ..train.runner import build_env
+        from ..envs.build import build_env
         plot_arm_curves(record, self.out / "curves.png", f"{cfg.name}: {build_env(plan.target_cfg).name}")
         return record
 

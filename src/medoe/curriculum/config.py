@@ -10,7 +10,7 @@ from typing import Any, Literal
 from ..algos import doe as doe_lib
 from ..algos.ppo import BOOSTS
 from ..core.config import ConfigError, apply_overrides, config_hash, from_dict, load_yaml, param
-from ..train.runner import TrainConfig
+from ..train.config import TrainConfig
 
 TASK_KINDS = ("source", "classifier", "finetune", "baseline")
 

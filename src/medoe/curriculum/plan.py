@@ -22,7 +22,7 @@ from pathlib import Path
 
 from ..algos.ppo import PPOConfig
 from ..core.config import ConfigError, config_hash, to_dict
-from ..train.runner import TrainConfig, load_config, population
+from ..train.config import TrainConfig, load_config, population
 from ..train.trainers import is_host_config
 from .config import (SWITCH_TASK_OVERRIDES, ArmConfig, BaselineConfig, CurriculumConfig, StageConfig, TeamRef,
                      _arms, active_switches, arm_preset, task_hash)
@@ -73,7 +73,7 @@ class Planner:
     def plan(self) -> Plan:
         cfg = self.cfg
         ft_cfg = self.task_config(cfg.finetune.task, cfg.finetune.overrides, "finetune", f"{cfg.name}-finetune")
-        from ..train.runner import build_env
+        from ..envs.build import build_env
         target_env = build_env(ft_cfg)
         if list(target_env.agents) != list(cfg.agents):
             raise ConfigError(f"agents: got {cfg.agents}; the target task {ft_cfg.env.id} has agents "
@@ -94,7 +94,7 @@ class Planner:
         """Plan a source stage. Returns (its teams, N_tot of one team, the key of the task that makes them)."""
         kinds = ("source", "finetune") if stage.sources else ("source",)
         cfg = self.task_config(stage.task, stage.overrides, where, stage.name, kinds)
-        from ..train.runner import build_env
+        from ..envs.build import build_env
         env = build_env(cfg)
         used = [a for a in stage.team if a is not None]
         if len(stage.team) != env.n_agents or any(a not in parent_agents for a in used) or not used or \

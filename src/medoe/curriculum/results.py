@@ -6,34 +6,28 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.io import read_jsonl
+from ..core.curves import align, eval_curve, mean_curve, run_mean, steps_to_level
+from ..core.records import read_curriculum, read_summary
 from ..core.stats import mean_ci95
 
 
 def curves(run_dir: str | Path, runs: list[dict], metric: str = "eval/normalised_return"):
     """(steps, values [runs, evals]) of the given runs' evaluation curves."""
-    steps, values = None, []
-    for r in runs:
-        rows = [row for row in read_jsonl(Path(run_dir) / r["name"] / "metrics.jsonl") if metric in row]
-        s = [row["step"] for row in rows]
-        steps = s if steps is None or len(s) < len(steps) else steps
-        values.append([row[metric] for row in rows])
-    n = len(steps or [])
-    return np.asarray(steps or []), np.asarray([v[:n] for v in values])
+    return align(eval_curve(Path(run_dir) / r["name"], metric) for r in runs)
 
 
 def steps_to_reach(steps: np.ndarray, values: np.ndarray, level: float) -> int | None:
     """The first evaluation step at which the mean curve reaches ``level`` (None: never)."""
     if values.size == 0:
         return None
-    hit = np.nonzero(values.mean(axis=0) >= level)[0]
-    return int(steps[hit[0]]) if hit.size else None
+    return steps_to_level(steps, run_mean(values), level)
 
 
-def arm_table(record: dict, level: float = 0.9) -> list[dict]:
+def arm_table(record, level: float = 0.9) -> list[dict]:
     """Per arm and baseline: runs, final return mean and 95% CI, steps (N_tot) to reach ``level``."""
+    record = read_curriculum(record)
     rows = []
-    ft = record["finetune"]
+    ft = record.finetune
     per_run = ft["summary"]["per_run"]
     metric = ft["summary"]["final"]["metric"]
     for arm in ft["arms"]:
@@ -44,7 +38,7 @@ def arm_table(record: dict, level: float = 0.9) -> list[dict]:
         rows.append({"arm": arm, "kind": "curriculum", "runs": len(runs), "final_mean": m, "final_ci95": ci,
                      "steps_to_level": None if reach is None else reach + ft["offset_steps"],
                      "offset_steps": ft["offset_steps"]})
-    for b in record.get("baselines", []):
+    for b in record.baselines:
         per_run = b["summary"]["per_run"]
         steps, values = curves(b["dir"], per_run, metric)
         m, ci = mean_ci95([r[metric] for r in per_run])
@@ -53,24 +47,25 @@ def arm_table(record: dict, level: float = 0.9) -> list[dict]:
     return rows
 
 
-def arm_curves(record: dict) -> dict:
+def arm_curves(record) -> dict:
     """Per fine-tuning arm and baseline: {"steps": steps shifted by the sub-task steps (N_tot), "mean", "ci95",
     "runs"} of the normalised-return evaluation curve over runs."""
+    record = read_curriculum(record)
     out = {}
-    ft = record["finetune"]
+    ft = record.finetune
     metric = ft["summary"]["final"]["metric"]
     groups = [(arm, ft["dir"], [r for r in ft["summary"]["per_run"] if r.get("arm") == arm], ft["offset_steps"])
               for arm in ft["arms"]]
-    groups += [(b["label"], b["dir"], b["summary"]["per_run"], 0) for b in record.get("baselines", [])]
+    groups += [(b["label"], b["dir"], b["summary"]["per_run"], 0) for b in record.baselines]
     for label, run_dir, runs, offset in groups:
         steps, values = curves(run_dir, runs, metric)
-        stats = [mean_ci95(values[:, j]) for j in range(values.shape[1])] if values.size else []
-        out[label] = {"steps": [int(s) + offset for s in steps], "mean": [float(m) for m, _ in stats],
-                      "ci95": [float(c) for _, c in stats], "runs": len(runs), "metric": metric}
+        mean, ci = mean_curve(values)
+        out[label] = {"steps": [int(s) + offset for s in steps], "mean": [float(m) for m in mean],
+                      "ci95": [float(c) for c in ci], "runs": len(runs), "metric": metric}
     return out
 
 
-def plot_population(run_dir: str | Path, summary: dict) -> Path:
+def plot_population(run_dir: str | Path, summary) -> Path:
     """``medoe train``'s ``curves.png``: the evaluation curve of a population, mean and 95% band over seeds,
     one line per sweep point (the runs' hyperparameters)."""
     import matplotlib
@@ -78,24 +73,24 @@ def plot_population(run_dir: str | Path, summary: dict) -> Path:
     import matplotlib.pyplot as plt
 
     from ..core.io import save_figure
-    metric = summary["final"]["metric"]
+    summary = read_summary(summary)
+    metric = summary.final["metric"]
     groups: dict[str, list[dict]] = {}
-    for r in summary["per_run"]:
-        label = ", ".join(f"{k} {v:.4g}" for k, v in sorted(r.get("hyper", {}).items())) or summary["name"]
+    for r in summary.per_run:
+        label = ", ".join(f"{k} {v:.4g}" for k, v in sorted(r.get("hyper", {}).items())) or summary.name
         groups.setdefault(label, []).append(r)
     fig, ax = plt.subplots(figsize=(7, 4.2))
     for label, runs in list(groups.items())[:12]:
         steps, values = curves(run_dir, runs, metric)
         if not values.size:
             continue
-        stats = [mean_ci95(values[:, j]) for j in range(values.shape[1])]
-        m, ci = np.array([a for a, _ in stats]), np.array([b for _, b in stats])
+        m, ci = mean_curve(values)
         ax.plot(steps, m, label=f"{label} ({len(runs)} runs)")
         if len(runs) > 1:
             ax.fill_between(steps, m - ci, m + ci, alpha=0.2)
     ax.set_xlabel("env steps per run")
     ax.set_ylabel(metric.split("/", 1)[1].replace("_", " "))
-    ax.set_title(f"{summary['name']}: {summary['algo']} on {summary['env']}", fontsize=10)
+    ax.set_title(f"{summary.name}: {summary.algo} on {summary.env}", fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     fig.tight_layout()
@@ -104,7 +99,7 @@ def plot_population(run_dir: str | Path, summary: dict) -> Path:
     return path
 
 
-def plot_arm_curves(record: dict, path: str | Path, title: str = "") -> dict:
+def plot_arm_curves(record, path: str | Path, title: str = "") -> dict:
     """Learning curves of every arm and baseline with 95% confidence bands, curriculum arms shifted right by
     their sub-task steps, as a PNG at ``path``; returns the curves."""
     import matplotlib
@@ -112,6 +107,7 @@ def plot_arm_curves(record: dict, path: str | Path, title: str = "") -> dict:
     import matplotlib.pyplot as plt
 
     from ..core.io import save_figure
+    record = read_curriculum(record)
     data = arm_curves(record)
     fig, ax = plt.subplots(figsize=(7, 4.2))
     for label, c in data.items():
@@ -120,11 +116,11 @@ def plot_arm_curves(record: dict, path: str | Path, title: str = "") -> dict:
             continue
         ax.plot(steps, m, label=f"{label} ({c['runs']} runs)")
         ax.fill_between(steps, m - ci, m + ci, alpha=0.2)
-    if record.get("source_steps"):
-        ax.axvline(record["source_steps"], color="grey", lw=0.8, ls="--", label="sub-task steps")
+    if record.source_steps:
+        ax.axvline(record.source_steps, color="grey", lw=0.8, ls="--", label="sub-task steps")
     ax.set_xlabel("env steps (curriculum arms include the sub-task steps)")
     ax.set_ylabel("normalised return")
-    ax.set_title(title or record.get("name", ""), fontsize=10)
+    ax.set_title(title or record.name, fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()

@@ -30,9 +30,13 @@ import numpy as np
 from .. import zoo as zoo_lib
 from ..algos import doe as doe_lib
 from ..algos.doe import DEFAULT_HIDDEN
+from ..algos.medoe import FineTuneStart, classifier_form
+from ..algos.ppo import member_templates
 from ..core.config import config_hash, to_dict
+from ..core.records import StageRecord, read_stage, read_summary
 from ..core.io import folder_lock, save_pytree, unflatten, write_json, write_text
-from ..train.runner import PopulationTrainer, RunSpec, TrainConfig, per_point, population
+from ..train.loop import PopulationTrainer
+from ..train.config import RunSpec, TrainConfig, per_point, population
 from ..core.stats import mean_ci95
 from ..train.trainers import make_trainer
 from .config import ArmConfig, TeamRef, arm_hyper
@@ -148,14 +152,14 @@ class PopulationTask(Task):
 
     def _train(self, ctx: Context, folder: Path) -> dict:
         runs, indices = self.my_runs()
-        start, doe_form, doe_hidden = None, None, DEFAULT_HIDDEN
+        start = None
         if self.finetune is not None:
-            start, doe_form, doe_hidden = self._finetune_start(indices, folder)
-            for w in json.loads((folder / "stage.json").read_text()).get("classifier_warnings", []):
+            start = self._finetune_start(indices, folder)
+            for w in read_stage(folder / "stage.json").classifier_warnings:
                 ctx.log(f"[{self.label}] {w['message']}")
         ctx.log(self.note)
         trainer = make_trainer(self.cfg, folder, resume=True, progress=ctx.progress, runs=runs, start=start,
-                               doe=doe_form, doe_hidden=doe_hidden, keep_experience=bool(self.zoo_names))
+                               keep_experience=bool(self.zoo_names))
         summary = trainer.run()
         result = {"dir": str(folder), "summary": summary}
         if self.zoo_names:
@@ -176,31 +180,28 @@ class PopulationTask(Task):
             return {"dir": trained_in if trained_in and Path(trained_in).is_dir() else str(folder)}
         if self.shard is None:
             ctx.log(f"[{self.label}] results present in {folder}; skipped")
-        return {"dir": str(folder), "summary": json.loads((folder / "summary.json").read_text())}
+        return {"dir": str(folder), "summary": read_summary(folder / "summary.json").to_json()}
 
-    def _finetune_start(self, indices: list[int], folder: Path):
-        """Start parameters and frozen pieces (prior, classifiers) of the given runs, from the zoo; writes
+    def _finetune_start(self, indices: list[int], folder: Path) -> FineTuneStart:
+        """What the given runs start from (team parameters, behaviour prior, classifiers), from the zoo; writes
         the stage's ``stage.json``."""
         spec, cfg, zoo = self.finetune, self.cfg, Path(self.zoo)
-        from ..algos.ppo import PPO
-        from ..train.runner import build_env
+        from ..envs.build import build_env
         env = build_env(cfg)
-        probe = PPO(cfg.algo, env)
         need = zoo_lib.signature(env, cfg.algo.actor, cfg.algo.critic)
-        doe_form = None if spec.classifier is None else ("table" if probe.actor.tabular else "mlp")
-        template = {"actor": probe.actor.init(jax.random.PRNGKey(0)), "critic": probe.critic.init(jax.random.PRNGKey(0))}
+        doe_form = None if spec.classifier is None else classifier_form(cfg.algo.actor.kind)
+        template = member_templates(cfg.algo, env)
         team_start, team_doe, doe_reports, doe_warnings = [], [], [], []
         loaded_teams = {}      # each zoo team is read and verified once, however many pairings use it
         for c, combo_name in zip(spec.combos, spec.team_names):
-            members, buffers, groups = {}, {}, {}
+            members, groups = {}, {}
             for g, t in enumerate(c):
                 if t.ref not in loaded_teams:
-                    loaded_teams[t.ref] = load_member(zoo, t, (template["actor"], template["critic"]), need)
+                    loaded_teams[t.ref] = load_member(zoo, t, template, need)
                 for src_agent, dst_agent in t.mapping.items():
                     entry = loaded_teams[t.ref]["agents"][src_agent]
                     zoo_lib.check_fits(src_agent, t.ref, entry["signature"], need, dst_agent)
-                    members[dst_agent] = entry
-                    buffers[dst_agent], groups[dst_agent] = entry.get("experience"), g
+                    members[dst_agent], groups[dst_agent] = entry, g
             stack = lambda key: jax.tree_util.tree_map(lambda *xs: np.stack(xs), *[members[a][key] for a in spec.agents])
             team_start.append({"actor": stack("actor"), "critic": stack("critic")})
             if spec.classifier is not None:
@@ -213,7 +214,8 @@ class PopulationTask(Task):
                 report = zoo_lib.read_manifest(entry)["report"]
                 doe_reports.append({"team": combo_name, **{k: report[k] for k in ("validation_accuracy",
                                                                                  "validation_loss", "epochs_run")}})
-                sizes = [len(buffers[a]) if buffers[a] is not None else 0 for a in spec.agents]
+                sizes = [len(members[a]["experience"]) if members[a].get("experience") is not None else 0
+                         for a in spec.agents]
                 doe_warnings += doe_lib.chance_warnings(
                     combo_name, spec.agents, report["validation_accuracy"],
                     doe_lib.chance_accuracy(sizes, [groups[a] for a in spec.agents]))
@@ -222,22 +224,21 @@ class PopulationTask(Task):
                 else:
                     team_doe.append({"mlp": params})
         every = spec.runs()
-        starts = []
-        for i in indices:
-            k = spec.team_names.index(every[i].labels["team"])
-            frozen = {"prior": team_start[k]["actor"]}
-            if spec.classifier is not None:
-                frozen["doe"] = team_doe[k]
-            starts.append({"params": team_start[k], "frozen": frozen})
-        start = jax.tree_util.tree_map(lambda *xs: np.stack(xs), *starts)
-        write_json(folder / "stage.json", {
-            "label": self.label, "arms": [to_dict(a) for a in spec.arms], "teams": spec.team_names,
-            "team_members": [[t.ref for t in c] for c in spec.combos],
-            "team_mappings": [[{"ref": t.ref, "mapping": t.mapping} for t in c] for c in spec.combos],
-            "seeds": spec.seeds, "classifiers": doe_reports, "classifier_warnings": doe_warnings,
-            "profile": spec.profile, "switches": spec.switches})
-        hidden = tuple(spec.classifier.hidden) if spec.classifier is not None else DEFAULT_HIDDEN
-        return start, doe_form, hidden
+        team_of = [spec.team_names.index(every[i].labels["team"]) for i in indices]
+        stacked = lambda trees: jax.tree_util.tree_map(lambda *xs: np.stack(xs), *trees)  # noqa: E731
+        params = stacked([team_start[k] for k in team_of])
+        start = FineTuneStart(
+            params=params, prior=params["actor"],
+            classifiers=None if spec.classifier is None else stacked([team_doe[k] for k in team_of]),
+            classifier_form=doe_form,
+            classifier_hidden=tuple(spec.classifier.hidden) if spec.classifier is not None else DEFAULT_HIDDEN)
+        write_json(folder / "stage.json", StageRecord(
+            label=self.label, arms=[to_dict(a) for a in spec.arms], teams=spec.team_names,
+            team_members=[[t.ref for t in c] for c in spec.combos],
+            team_mappings=[[{"ref": t.ref, "mapping": t.mapping} for t in c] for c in spec.combos],
+            seeds=spec.seeds, classifiers=doe_reports, classifier_warnings=doe_warnings,
+            profile=spec.profile, switches=spec.switches).to_json())
+        return start
 
 
 def shard_dir(out: Path, shard: tuple[int, int]) -> Path:
@@ -262,11 +263,9 @@ class ClassifierTask(Task):
         path = classifier_path(zoo, self.cfg.env.id, self.combo_name, self.combo, groups, self.classifier)
         if not zoo_lib.verify(path):          # present and intact: reuse
             return {"entry": str(path)}
-        from ..algos.ppo import PPO
-        from ..train.runner import build_env
+        from ..envs.build import build_env
         env = build_env(self.cfg)
-        probe = PPO(self.cfg.algo, env)
-        template = (probe.actor.init(jax.random.PRNGKey(0)), probe.critic.init(jax.random.PRNGKey(0)))
+        template = member_templates(self.cfg.algo, env)
         need = zoo_lib.signature(env, self.cfg.algo.actor, self.cfg.algo.critic)
         buffers = {}
         for t in self.combo:
@@ -326,9 +325,9 @@ class MergeTask(Task):
         out = Path(self.out)
         if (out / "summary.json").exists() and (not self.zoo_teams or (out / "zoo_teams.json").exists()):
             ctx.log(f"[{self.label}] results present in {out}; skipped")
-            return {"dir": str(out), "summary": json.loads((out / "summary.json").read_text())}
+            return {"dir": str(out), "summary": read_summary(out / "summary.json").to_json()}
         parts = [shard_dir(out, s) for s in self.shards]
-        summaries = [json.loads((p / "summary.json").read_text()) for p in parts]
+        summaries = [read_summary(p / "summary.json").to_json() for p in parts]
         runs, per_run = [], []
         for part, summary in zip(parts, summaries):
             info = json.loads((part / "population.json").read_text())
@@ -365,6 +364,7 @@ class MergeTask(Task):
         machines = [s.get("machine") for s in summaries]
         if any(m != machines[0] for m in machines):        # shards computed on different kinds of machine
             summary["machine_per_shard"] = machines
+        summary = read_summary(summary).to_json()
         write_json(out / "summary.json", summary)
         return {"dir": str(out), "summary": summary}
 

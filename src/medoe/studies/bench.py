@@ -13,20 +13,21 @@ Learning: IPPO on the Att and Def drills (4 seeds, 100k steps), and IPPO and MAP
 
 from __future__ import annotations
 
-import json
 import tempfile
 import time
 from pathlib import Path
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
-from ..core.config import ConfigError
 from ..envs import make_env
-from ..train.runner import Trainer, load_config
+from ..train.trainers import Trainer
+from ..train.config import load_config
+from ..core.records import read_summary
 from ..core.runtime import setup_jax
 from ..core.stats import mean_ci95
+from ..core.curves import steps_to_level
+from ..analysis.study import paired, pool, seed_arm, seed_rows, study_markdown
 
 from .rates import CONFIGS, _config_path, best_rate, raw_env_rate  # noqa: F401  (the benches' shared pieces)
 
@@ -134,9 +135,9 @@ def qmix_learning(env: str = "chainball", out: str | None = None, quick: bool = 
     rows = []
     for label, extra in arms:
         row = _arm(label, f"{env}/qmix.yaml", [*budget, *extra], root)
-        summary = json.loads((root / "".join(c if c.isalnum() else "_" for c in label) / "summary.json").read_text())
-        row["env_steps_per_s"] = summary["timing"]["env_steps_per_s"]
-        row["compile_s"] = summary["timing"]["compile_s"]
+        summary = read_summary(root / "".join(c if c.isalnum() else "_" for c in label))
+        row["env_steps_per_s"] = summary.timing["env_steps_per_s"]
+        row["compile_s"] = summary.timing["compile_s"]
         print(f"    {row['env_steps_per_s']:,.0f} env-steps/s over {row['runs']} runs "
               f"(compile {row['compile_s']:.1f}s)", flush=True)
         rows.append(row)
@@ -166,7 +167,7 @@ def chainball_study(out: str | None, table_seeds: list[int], overrides=(), confi
     temperature, at T = 1 for every arm (like for like) and greedily, and the N_tot steps at which the mean
     curve first reaches 0.9 (Monte-Carlo curve, and exact curve at T = 1 from snapshots). Writes
     ``study.json`` and ``study.md`` in the output folder."""
-    from ..curriculum import Curriculum, curves, load_curriculum
+    from ..curriculum import Curriculum, load_curriculum
     from ..analysis.equilibrium import LEVEL, analyse_any, pool_table1
     from ..core.io import write_json, write_text
     setup_jax()
@@ -186,25 +187,7 @@ def chainball_study(out: str | None, table_seeds: list[int], overrides=(), confi
                 exact[arm] = e
             if a["run_dir"] == record["finetune"]["dir"]:
                 finetune_analysis = a
-        rows = {}
-        ft = record["finetune"]
-        groups = [(arm, ft["dir"], [r for r in ft["summary"]["per_run"] if r.get("arm") == arm], ft["offset_steps"],
-                   arm) for arm in ft["arms"]]
-        groups += [(b["label"], b["dir"], b["summary"]["per_run"], 0, f"{cfg.name}-{b['label']}")
-                   for b in record["baselines"]]
-        for arm_label, run_dir, runs, offset, exact_key in groups:
-            steps, values = curves(run_dir, runs)
-            e = exact.get(exact_key)
-            row = {"runs": len(runs), "offset": offset, "mc_final": [r["eval/normalised_return"] for r in runs],
-                   "mc_steps": [int(x) + offset for x in steps], "mc_curve": values.mean(axis=0).tolist()}
-            if e is not None:
-                row.update({f"exact_{k}": e["exact_per_run"][k] for k in ("own", "t1", "greedy")})
-                row["eval_temperature"] = e["eval_temperature"]
-                if "exact_curve" in e:
-                    row["exact_steps"] = [int(x) + offset for x in e["exact_curve"]["steps"]]
-                    row["exact_curve_t1"] = e["exact_curve"]["t1"]
-                    row["exact_curve_own"] = e["exact_curve"]["own"]
-            rows[arm_label] = row
+        rows = seed_rows(record, exact)
         per_seed[ts] = {"arms": rows, "wall_s": time.perf_counter() - t_seed, "analysis": finetune_analysis}
     analyses = [s["analysis"] for s in per_seed.values() if s["analysis"] is not None]
     table1 = {arm: pool_table1(analyses, arm) for arm in records[table_seeds[0]]["finetune"]["arms"]} \
@@ -212,7 +195,7 @@ def chainball_study(out: str | None, table_seeds: list[int], overrides=(), confi
     for s in per_seed.values():
         s.pop("analysis")
     result = {"table_seeds": list(table_seeds), "overrides": list(overrides), "per_seed": per_seed,
-              "pooled": _pool(per_seed, LEVEL), "paired": _paired(per_seed, records[table_seeds[0]]["finetune"]["arms"]),
+              "pooled": pool(per_seed, LEVEL), "paired": paired(per_seed, records[table_seeds[0]]["finetune"]["arms"]),
               "table1": table1, "wall_s": time.perf_counter() - t0,
               "switches": records[table_seeds[0]].get("switches", []),
               "source_steps": records[table_seeds[0]]["source_steps"]}
@@ -264,7 +247,7 @@ def chainball_switches(out: str | None, table_seeds: list[int], overrides=()) ->
         for arm in SWITCH_ARMS.get(name, cell["pooled"]):
             for key in ("exact_own", "exact_t1"):
                 diffs = [x - y for ts in table_seeds
-                         for x, y in zip(_seed_arm(cell, ts, arm).get(key, []), _seed_arm(paper, ts, arm).get(key, []))]
+                         for x, y in zip(seed_arm(cell, ts, arm).get(key, []), seed_arm(paper, ts, arm).get(key, []))]
                 if not diffs:
                     continue
                 m, ci = mean_ci95(diffs)
@@ -286,118 +269,11 @@ def chainball_switches(out: str | None, table_seeds: list[int], overrides=()) ->
     return {"rows": rows}
 
 
-def _seed_arm(study: dict, ts: int, arm: str) -> dict:
-    seeds = study["per_seed"]
-    entry = seeds.get(ts) or seeds.get(str(ts)) or {"arms": {}}
-    return entry["arms"].get(arm, {})
-
-
-def _reach(steps, curve, level):
-    hit = [s for s, v in zip(steps, curve) if v >= level]
-    return hit[0] if hit else None
-
-
-def _pool(per_seed: dict, level: float) -> dict:
-    """Per arm, over every seed's runs: mean ± 95% CI of each final measure, and steps to ``level`` of the
-    mean of the seeds' mean curves (every seed has the same runs per arm and evaluation steps)."""
-    arms = dict.fromkeys(label for s in per_seed.values() for label in s["arms"])
-    out = {}
-    for arm in arms:
-        rows = [s["arms"][arm] for s in per_seed.values() if arm in s["arms"]]
-        entry = {"runs": sum(r["runs"] for r in rows), "seeds": len(rows)}
-        for key in ("mc_final", "exact_own", "exact_t1", "exact_greedy"):
-            if all(key in r for r in rows):
-                m, ci = mean_ci95([v for r in rows for v in r[key]])
-                entry[key] = {"mean": float(m), "ci95": float(ci)}
-        for steps_key, curve_key, name in (("mc_steps", "mc_curve", "mc"), ("exact_steps", "exact_curve_t1", "exact_t1")):
-            if all(curve_key in r for r in rows):
-                n = min(len(r[curve_key]) for r in rows)
-                curve = np.mean([r[curve_key][:n] for r in rows], axis=0)
-                entry[f"steps_to_level_{name}"] = _reach(rows[0][steps_key][:n], curve, level)
-                entry[f"per_seed_steps_to_level_{name}"] = [_reach(r[steps_key], r[curve_key], level) for r in rows]
-        out[arm] = entry
-    return out
-
-
-def _paired(per_seed: dict, arms: list[str]) -> dict:
-    """Per pair of curriculum arms: the mean ± 95% CI of the difference between their runs that share a target
-    team, a fine-tuning seed and a table seed (every arm lists its runs in the same team-and-seed order)."""
-    out = {}
-    for i, a in enumerate(arms):
-        for b in arms[i + 1:]:
-            entry = {}
-            for key in ("exact_own", "exact_t1", "exact_greedy", "mc_final"):
-                diffs = [x - y for s in per_seed.values() if a in s["arms"] and b in s["arms"]
-                         and key in s["arms"][a] and key in s["arms"][b]
-                         for x, y in zip(s["arms"][b][key], s["arms"][a][key])]
-                if diffs:
-                    m, ci = mean_ci95(diffs)
-                    entry[key] = {"mean": float(m), "ci95": float(ci), "pairs": len(diffs),
-                                  "wins": int(np.sum(np.asarray(diffs) > 0))}
-            out[f"{b} - {a}"] = entry
-    return out
-
-
-def study_markdown(result: dict, title: str, level: float) -> str:
-    def cell(e, key):
-        return f"{e[key]['mean']:.3f} ± {e[key]['ci95']:.3f}" if key in e else "-"
-
-    def steps(v):
-        return "never" if v is None else f"{v:,}"
-    seeds = result["table_seeds"]
-    lines = [f"# {title}: the study over table seeds {', '.join(map(str, seeds))}", "",
-             f"Switches of the reference profile on: {', '.join(result['switches']) or 'none (paper profile)'}. "
-             f"Normalised return, mean ± 95% CI over runs. MC: the final 100-episode evaluation, each arm at its own "
-             f"evaluation temperature. Exact: expected return of the final policies (no sampling) at the arm's own "
-             f"temperature, at T = 1 for every arm, and greedily. Steps to {level}: N_tot (curriculum arms include "
-             f"the {result['source_steps']:,} sub-task steps) at which the mean curve first reaches {level}: MC "
-             f"curve, and exact T = 1 curve from snapshots.", "",
-             "## Pooled over table seeds", "",
-             f"| arm | runs | MC final | exact (own T) | exact (T = 1) | exact (greedy) | steps to {level} (MC) | "
-             f"steps to {level} (exact, T = 1) |", "|---|---:|---:|---:|---:|---:|---:|---:|"]
-    for arm, e in result["pooled"].items():
-        lines.append(f"| {arm} | {e['runs']} | {cell(e, 'mc_final')} | {cell(e, 'exact_own')} | {cell(e, 'exact_t1')} | "
-                     f"{cell(e, 'exact_greedy')} | {steps(e.get('steps_to_level_mc'))} | "
-                     f"{steps(e.get('steps_to_level_exact_t1'))} |")
-    if result.get("paired"):
-        lines += ["", "Paired differences (runs that share a target team, a fine-tuning seed and a table seed; "
-                  "mean ± 95% CI, and how many of the pairs the first arm wins):", "",
-                  "| difference | pairs | exact (own T) | exact (T = 1) | exact (greedy) | MC final |",
-                  "|---|---:|---:|---:|---:|---:|"]
-        for name, e in result["paired"].items():
-            cell = lambda k: (f"{e[k]['mean']:+.3f} ± {e[k]['ci95']:.3f} ({e[k]['wins']})" if k in e else "-")
-            pairs = next((v["pairs"] for v in e.values()), 0)
-            lines.append(f"| {name} | {pairs} | {cell('exact_own')} | {cell('exact_t1')} | {cell('exact_greedy')} | "
-                         f"{cell('mc_final')} |")
-    lines += ["", "## Per table seed", "", "| arm | " + " | ".join(f"seed {s}: MC final / exact T = 1" for s in seeds)
-              + " |", "|---|" + "---:|" * len(seeds)]
-    for arm in result["pooled"]:
-        cells = []
-        for s in seeds:
-            r = result["per_seed"][s]["arms"].get(arm) if s in result["per_seed"] else \
-                result["per_seed"][str(s)]["arms"].get(arm)
-            if r is None:
-                cells.append("-")
-                continue
-            m, ci = mean_ci95(r["mc_final"])
-            ex = f" / {np.mean(r['exact_t1']):.3f}" if "exact_t1" in r else ""
-            cells.append(f"{m:.3f} ± {ci:.3f}{ex}")
-        lines.append(f"| {arm} | " + " | ".join(cells) + " |")
-    if result.get("table1"):
-        from ..analysis.equilibrium import PAPER_TABLE1, ROW_TITLES, row_distance
-        lines += ["", "## Table 1 (equilibrium analysis of the final policies), pooled, beside the paper's Naive STC",
-                  "", "| arm | row | " + " | ".join(str(s) for s in range(1, 12)) + " | distance |",
-                  "|---|---|" + "---:|" * 12]
-        num = lambda v: "-" if v is None else f"{v:.0f}"
-        for key, title in ROW_TITLES.items():
-            lines.append(f"| paper (48) | {title} | " + " | ".join(num(v) for v in PAPER_TABLE1[key]) + " | |")
-        for arm, rows in result["table1"].items():
-            for key, title in ROW_TITLES.items():
-                lines.append(f"| {arm} ({rows['runs']}) | {title} | " + " | ".join(num(v) for v in rows[key]) +
-                             f" | {num(row_distance(rows[key], PAPER_TABLE1[key]))} |")
-    lines += ["", f"Wall time: {result['wall_s']:.0f} s "
-              "(" + ", ".join(f"seed {s}: {v['wall_s']:.0f} s" for s, v in result["per_seed"].items()) + ").", ""]
-    return "\n".join(lines)
+#: the study analysis lives in ``analysis/study.py``; its former names here
+_seed_arm = seed_arm
+_reach = steps_to_level
+_pool = pool
+_paired = paired
 
 
 #: ``medoe bench overcooked-curriculum``: the paper's Overcooked budgets (zoo 3M, fine-tuning 10M, from scratch

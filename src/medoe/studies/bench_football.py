@@ -123,8 +123,8 @@ def env_speed(sizes=(32, 256, 1024), tasks=tuple(TASKS), steps: int | None = Non
 
 def training_speed(runs: int = 4, envs: int = 256, updates: int = 2, env_id: str = "football-attack",
                    overrides=(), out: str | None = None) -> dict:
-    from ..train.host_runner import HostTrainer
-    from ..train.runner import load_config
+    from ..train.trainers import HostTrainer
+    from ..train.config import load_config
     config = Path(__file__).resolve().parents[3] / "configs" / "football" / \
         {"football-attack": "attack.yaml", "football-defence": "defence.yaml"}.get(env_id, "ippo.yaml")
     if not config.is_file():

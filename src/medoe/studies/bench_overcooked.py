@@ -72,7 +72,8 @@ def kitchen_alone_rate(env, n_envs: int, n_steps: int = 2000, repeats: int = 3) 
 def overcooked(env_counts=(1, 32, 1024, 4096, 8192), populations=(1, 4, 16), steps_per_run: int | None = None,
                training: bool = True, env_id: str = "overcooked", repeats: int = 3, out: str | None = None):
     from .rates import _config_path
-    from ..train.runner import Trainer, load_config
+    from ..train.trainers import Trainer
+    from ..train.config import load_config
     from ..core.runtime import setup_jax
     setup_jax()
     env = make_env(env_config(env_id))

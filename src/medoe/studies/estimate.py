@@ -37,7 +37,7 @@ from pathlib import Path
 
 from ..core.config import config_hash, to_dict
 from ..core.io import write_json
-from ..train.runner import TrainConfig
+from ..train.config import TrainConfig
 
 EVAL_EPISODES = 32         # at most this many episodes in the calibration's evaluation (scaled to the
                            # config's): evaluation episodes run side by side, so fewer would mostly
@@ -100,21 +100,22 @@ def calibrate(cfg: TrainConfig, runs: int) -> dict:
         t0 = time.perf_counter()
         trainer = make_trainer(cal, Path(tmp) / "calibration", progress="off")
         build = time.perf_counter() - t0
-        states, hp = trainer._fresh_states, trainer._place(trainer.hyper)
+        stepper = trainer.stepper
+        states, hp = trainer.fresh_states, stepper.place(trainer.tables.hyper)
 
         def one_update(states):
             t = time.perf_counter()
-            for states, *_ in trainer._advance(states, hp, 0, 1):
+            for states, *_ in stepper.advance(states, hp, 0, 1):
                 pass
             jax.block_until_ready(states)
             return states, time.perf_counter() - t
         states, first = one_update(states)
         states, second = one_update(states)
-        roots = trainer._place(trainer._eval_roots)
+        roots = stepper.place(trainer.tables.eval_roots)
 
         def one_evaluation():
             t = time.perf_counter()
-            trainer._evaluate(states, hp, roots, 0)
+            stepper.evaluate(states, hp, roots, 0)
             return time.perf_counter() - t
         first_eval = second_eval = one_evaluation()
         if 0.5 < first_eval < 5.0:   # its compile counted once; a long one (a host loop's 1,024 steps) is mostly
@@ -200,7 +201,7 @@ def _blocks_per_core(cfg: TrainConfig, runs: int, cpus: int) -> int:
     (runs in one block cost about as much as one)."""
     from types import SimpleNamespace
 
-    from ..train.runner import resolve_batching, resolve_block
+    from ..train.devices import resolve_batching, resolve_block
     tabular = all(getattr(getattr(cfg.algo, part, None), "kind", None) == "tabular" for part in ("actor", "critic"))
     block = resolve_block(cfg, resolve_batching(cfg, SimpleNamespace(matmul_free=tabular), "cpu"))
     n_dev = max(1, min(cpus, math.ceil(runs / block)))

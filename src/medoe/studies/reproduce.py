@@ -156,74 +156,98 @@ def print_plan(curricula: list[tuple], estimate: bool = True, log=print) -> dict
         parts.append((name, text, runs, steps, rows))
     estimator = estimator if pops else None
     estimates = iter(estimator.estimate_all(pops) if estimator is not None else [])
-    eta, steps_all, steps_left, n_pops, n_done, unknown, extrapolated = {}, 0, 0, 0, 0, 0, 0
+    eta, tally = {}, _PlanTally()
     for name, text, runs, steps, rows in parts:
-        lines, seconds, done_here, left_steps, unknown_here = text.split("\n"), 0.0, 0, 0, 0
-        for index, tcfg, n, left in rows:
-            n_pops += 1
-            left_steps += round(n * left) * tcfg.total_steps
-            if left == 0:
-                done_here += 1
-                lines[index] += "  (done: skipped)"
-                continue
-            partly = f"{round(n * (1 - left))} of {n} runs done; " if left < 1 else ""
-            if estimator is None:
-                if partly:
-                    lines[index] += f"  ({partly.rstrip('; ')})"
-                continue
-            e = next(estimates)
-            if e.seconds is None:
-                unknown_here += 1
-                lines[index] += f"  ({partly}not estimated)"
-                continue
-            extrapolated += e.how == "extrapolated"
-            seconds += e.seconds * left
-            lines[index] += f"  ({partly}~{fmt_duration(e.seconds * left)}" + (f", {e.note}" if e.note else "") + ")"
-        n_done, unknown = n_done + done_here, unknown + unknown_here
-        steps_all, steps_left = steps_all + steps, steps_left + left_steps
-        head = f"{name}: {runs} runs, {steps:,} env steps"
-        if done_here == len(rows):
-            head += f"; {'every population' if done_here > 1 else 'its population'} done (skipped): nothing to run"
-        elif done_here:
-            head += f"; {done_here} of {len(rows)} populations done (skipped), {left_steps:,} env steps to run"
-        if estimator is not None and done_here + unknown_here == len(rows) and unknown_here:
-            head += ", not estimated"
-        elif estimator is not None and done_here < len(rows):
-            eta[name] = seconds
-            head += (f", about {fmt_duration(seconds)}" + (" to go" if done_here else "")
-                     + (f" and {unknown_here} population(s) not estimated" if unknown_here else ""))
-        log(f"{head}\n" + "\n".join(lines))
-    total = f"in all {steps_all:,} env steps"
-    if n_done == n_pops:
+        log(_curriculum_plan(name, text, runs, steps, rows, estimator, estimates, eta, tally))
+    log(_plan_total(tally, estimator, eta, len(pops)))
+    if estimator is not None:
+        log(_calibration_note(estimator, tally))
+    return eta
+
+
+class _PlanTally:
+    """Counts over every curriculum of a plan."""
+
+    def __init__(self):
+        self.steps_all = self.steps_left = self.pops = self.done = self.unknown = self.extrapolated = 0
+
+
+def _curriculum_plan(name, text, runs, steps, rows, estimator, estimates, eta, tally) -> str:
+    """One curriculum's lines of the plan: its head (runs, steps, what is done, its estimate) and its
+    populations, each marked done, partly done, estimated or not estimated."""
+    lines, seconds, done_here, left_steps, unknown_here = text.split("\n"), 0.0, 0, 0, 0
+    for index, tcfg, n, left in rows:
+        tally.pops += 1
+        left_steps += round(n * left) * tcfg.total_steps
+        if left == 0:
+            done_here += 1
+            lines[index] += "  (done: skipped)"
+            continue
+        partly = f"{round(n * (1 - left))} of {n} runs done; " if left < 1 else ""
+        if estimator is None:
+            if partly:
+                lines[index] += f"  ({partly.rstrip('; ')})"
+            continue
+        e = next(estimates)
+        if e.seconds is None:
+            unknown_here += 1
+            lines[index] += f"  ({partly}not estimated)"
+            continue
+        tally.extrapolated += e.how == "extrapolated"
+        seconds += e.seconds * left
+        lines[index] += f"  ({partly}~{fmt_duration(e.seconds * left)}" + (f", {e.note}" if e.note else "") + ")"
+    tally.done, tally.unknown = tally.done + done_here, tally.unknown + unknown_here
+    tally.steps_all, tally.steps_left = tally.steps_all + steps, tally.steps_left + left_steps
+    head = f"{name}: {runs} runs, {steps:,} env steps"
+    if done_here == len(rows):
+        head += f"; {'every population' if done_here > 1 else 'its population'} done (skipped): nothing to run"
+    elif done_here:
+        head += f"; {done_here} of {len(rows)} populations done (skipped), {left_steps:,} env steps to run"
+    if estimator is not None and done_here + unknown_here == len(rows) and unknown_here:
+        head += ", not estimated"
+    elif estimator is not None and done_here < len(rows):
+        eta[name] = seconds
+        head += (f", about {fmt_duration(seconds)}" + (" to go" if done_here else "")
+                 + (f" and {unknown_here} population(s) not estimated" if unknown_here else ""))
+    return f"{head}\n" + "\n".join(lines)
+
+
+def _plan_total(tally: _PlanTally, estimator, eta: dict, n_to_run: int) -> str:
+    total = f"in all {tally.steps_all:,} env steps"
+    if tally.done == tally.pops:
         total += "; every population already done (skipped): nothing to train"
-    elif n_done:
-        total += f"; {n_done} of {n_pops} populations already done (skipped), {steps_left:,} env steps to run"
+    elif tally.done:
+        total += (f"; {tally.done} of {tally.pops} populations already done (skipped), {tally.steps_left:,} env "
+                  f"steps to run")
     else:
         total += " (stages already done are skipped)"
-    if estimator is not None and unknown == len(pops):
-        total += f"; no estimate ({unknown} population(s) to run, none timed)"
+    if estimator is not None and tally.unknown == n_to_run:
+        total += f"; no estimate ({tally.unknown} population(s) to run, none timed)"
     elif estimator is not None:
         total += (f"; estimated {fmt_duration(sum(eta.values()))} on this machine for what is left"
-                  + (f", {unknown} population(s) not estimated" if unknown else ""))
-    log(total)
-    if estimator is not None:
-        timed = (f"{estimator.measured} population(s) timed in {estimator.spent:.0f} s (budget {estimator.budget:g} s, "
-                 f"MEDOE_CALIBRATION_S), {estimator.cached} from the cache" if estimator.measured
-                 else f"{estimator.cached} population(s) from the cache, none timed now")
-        note = (f"calibration: {timed}"
-                + (f", {extrapolated} extrapolated from other populations' timings (times per update and "
-                   f"evaluation scaled to the runs: rougher)" if extrapolated else "")
-                + ((f", {unknown} left out (MEDOE_CALIBRATION_S=0: cached timings only)" if not estimator.budget
-                    else f", {unknown} left out (for them: the same command again, as timings are kept and each "
-                         f"plan times more, or MEDOE_CALIBRATION_S=300)") if unknown else "")
-                + "; not estimated: the DoE classifiers, the report")
-        loaded = [(l, c) for l, c in estimator.loads if c and l > 0.75 * c]
-        if loaded:
-            l, c = max(loaded)
-            note += (f"; measured under load (load average {l:.1f} on {c} CPUs): times scale with the load the "
-                     f"run meets")
-        log(note)
-    return eta
+                  + (f", {tally.unknown} population(s) not estimated" if tally.unknown else ""))
+    return total
+
+
+def _calibration_note(estimator, tally: _PlanTally) -> str:
+    """What the estimates rest on: populations timed now or cached, extrapolated, left out; the load."""
+    unknown, extrapolated = tally.unknown, tally.extrapolated
+    timed = (f"{estimator.measured} population(s) timed in {estimator.spent:.0f} s (budget {estimator.budget:g} s, "
+             f"MEDOE_CALIBRATION_S), {estimator.cached} from the cache" if estimator.measured
+             else f"{estimator.cached} population(s) from the cache, none timed now")
+    note = (f"calibration: {timed}"
+            + (f", {extrapolated} extrapolated from other populations' timings (times per update and "
+               f"evaluation scaled to the runs: rougher)" if extrapolated else "")
+            + ((f", {unknown} left out (MEDOE_CALIBRATION_S=0: cached timings only)" if not estimator.budget
+                else f", {unknown} left out (for them: the same command again, as timings are kept and each "
+                     f"plan times more, or MEDOE_CALIBRATION_S=300)") if unknown else "")
+            + "; not estimated: the DoE classifiers, the report")
+    loaded = [(l, c) for l, c in estimator.loads if c and l > 0.75 * c]
+    if loaded:
+        l, c = max(loaded)
+        note += (f"; measured under load (load average {l:.1f} on {c} CPUs): times scale with the load the "
+                 f"run meets")
+    return note
 
 
 def reproduce(env: str, budget: str = "paper", out: str | Path | None = None, progress: str | None = None,

@@ -26,11 +26,11 @@ import json
 import time
 from pathlib import Path
 
-import numpy as np
-
 from ..core.config import ConfigError, convert, field_info
-from ..core.io import folder_lock, read_jsonl, write_json, write_text
-from ..train.runner import TrainConfig, load_config, static_keys, sweep_dimensions, sweep_points
+from ..core.curves import eval_curve, last_k_mean
+from ..core.io import folder_lock, write_json, write_text
+from ..core.records import SummaryRecord, read_summary
+from ..train.config import TrainConfig, load_config, static_keys, sweep_dimensions, sweep_points
 from ..train.search import Range, Tie
 from ..core.stats import mean_ci95
 
@@ -40,16 +40,12 @@ METRICS = ("final", "auc", "last-k")
 def run_metric(run_dir: Path, metric: str, k: int = 5) -> float:
     """A run's score from its evaluation records (normalised return where the env defines it, else team
     return)."""
-    rows = read_jsonl(run_dir / "metrics.jsonl")
-    key = "eval/normalised_return" if any("eval/normalised_return" in r for r in rows) else "eval/team_return"
-    values = [r[key] for r in rows if key in r]
+    _, values = eval_curve(run_dir)
     if not values:
         raise ConfigError(f"{run_dir}: no evaluations in metrics.jsonl; tune needs eval.period > 0")
     if metric == "final":
         return float(values[-1])
-    if metric == "auc":
-        return float(np.mean(values))
-    return float(np.mean(values[-k:]))
+    return last_k_mean(values, None if metric == "auc" else k)
 
 
 def _group_label(static: dict) -> str:
@@ -88,18 +84,18 @@ def _groups(cfg: TrainConfig, points: list[dict]) -> list[tuple[dict, list[int]]
     return list(groups.values())
 
 
-def _train(cfg: TrainConfig, out: Path, progress: str | None) -> dict:
+def _train(cfg: TrainConfig, out: Path, progress: str | None) -> SummaryRecord:
     from ..core.config import dump_yaml
     from ..train.trainers import make_trainer
     saved = out / "config.yaml"
-    from ..train.runner import load_config, run_identity
+    from ..train.config import load_config, run_identity
     if saved.exists() and saved.read_text() != dump_yaml(cfg) and (
             run_identity(load_config(saved)) != run_identity(cfg)):
         raise ConfigError(f"--out: {out} holds a population of another search (its config.yaml differs: other "
                           f"points, budget or settings); use another --out, or remove it")
     if (out / "summary.json").exists():
-        return json.loads((out / "summary.json").read_text())
-    return make_trainer(cfg, out, resume=True, progress=progress).run()
+        return read_summary(out / "summary.json")
+    return read_summary(make_trainer(cfg, out, resume=True, progress=progress).run())
 
 
 def _populations(cfg: TrainConfig, points: list[dict], seeds: int, seed: int, root: Path, progress,
@@ -122,7 +118,7 @@ def _populations(cfg: TrainConfig, points: list[dict], seeds: int, seed: int, ro
         name = _group_label(static)
         print(f"[{label} {g}/{len(groups)}] {name}: {len(idx)} point(s) x {seeds} seed(s)", flush=True)
         summary = _train(gcfg, root / label / name, progress)
-        names = [r["name"] for r in summary["per_run"]]
+        names = [r["name"] for r in summary.per_run]
         for j, i in enumerate(idx):
             dirs[i] = [root / label / name / names[j * seeds + s] for s in range(seeds)]
     return dirs

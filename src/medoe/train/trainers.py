@@ -1,30 +1,61 @@
-"""Which loop trains a config: ``make_trainer``.
+"""Which stepper trains a config: ``make_trainer``, and the trainers by name.
 
-A JAX environment (Chainball, Overcooked, the matrix game) trains with ``runner.Trainer``: the rollout compiled
-into the update. A host environment (VMAS football) trains with ``host_runner.HostTrainer`` (PPO) or
-``host_runner.HostQMIXTrainer`` (QMIX): the environments stepped from Python, the algorithm's acting,
-evaluation and update functions compiled. Both loops call the same functions of the algorithm.
+A JAX environment (Chainball, Overcooked, the matrix game) trains with ``steppers.compiled``: the rollout
+compiled into the update. A host environment (VMAS football, PettingZoo) trains with ``steppers.host``
+(``HostStepper`` for PPO, ``HostQMIXStepper`` for QMIX): the environments stepped from Python, the
+algorithm's acting, evaluation and update functions compiled. Both are driven by the one
+``loop.PopulationTrainer``, and call the same functions of the algorithm.
 """
 
 from __future__ import annotations
 
-from .runner import TrainConfig
+from pathlib import Path
+
+from ..envs.host import is_host_env
+from .config import TrainConfig
+from .loop import PopulationTrainer
+from .steppers.compiled import CompiledStepper
 
 
 def is_host_config(cfg: TrainConfig) -> bool:
-    from ..envs.host import is_host_env
     return is_host_env(cfg.env)
 
 
-def make_trainer(cfg: TrainConfig, out, **kwargs):
-    """The trainer for ``cfg``; keyword arguments are the Trainer's (``resume``, ``progress``, ``runs``,
-    ``start``, ...)."""
+def stepper_for(cfg: TrainConfig) -> type:
+    """The stepper class of ``cfg``: compiled for JAX environments, host-stepped (per algorithm) otherwise."""
     if is_host_config(cfg):
-        from .host_runner import HostQMIXTrainer, HostTrainer
-        cls = HostQMIXTrainer if cfg.algo.name == "qmix" else HostTrainer
-        return cls(cfg, out, **kwargs)
-    from .runner import Trainer
-    return Trainer(cfg, out, **kwargs)
+        from .steppers.host import HostQMIXStepper, HostStepper
+        return HostQMIXStepper if cfg.algo.name == "qmix" else HostStepper
+    return CompiledStepper
 
 
-__all__ = ["make_trainer", "is_host_config"]
+def make_trainer(cfg: TrainConfig, out, **kwargs) -> PopulationTrainer:
+    """The trainer of ``cfg`` writing to ``out``; keyword arguments are ``PopulationTrainer``'s (``resume``,
+    ``progress``, ``runs``, ``start``, ``keep_experience``)."""
+    return PopulationTrainer(cfg, out, stepper_for(cfg), **kwargs)
+
+
+class Trainer(PopulationTrainer):
+    """A population on a JAX environment (``steppers.compiled``)."""
+
+    def __init__(self, cfg: TrainConfig, out: str | Path, **kwargs):
+        super().__init__(cfg, out, CompiledStepper, **kwargs)
+
+
+class HostTrainer(PopulationTrainer):
+    """A PPO population on a host environment (``steppers.host.HostStepper``)."""
+
+    def __init__(self, cfg: TrainConfig, out: str | Path, **kwargs):
+        from .steppers.host import HostStepper
+        super().__init__(cfg, out, HostStepper, **kwargs)
+
+
+class HostQMIXTrainer(PopulationTrainer):
+    """A QMIX population on a host environment (``steppers.host.HostQMIXStepper``)."""
+
+    def __init__(self, cfg: TrainConfig, out: str | Path, **kwargs):
+        from .steppers.host import HostQMIXStepper
+        super().__init__(cfg, out, HostQMIXStepper, **kwargs)
+
+
+__all__ = ["make_trainer", "stepper_for", "is_host_config", "Trainer", "HostTrainer", "HostQMIXTrainer"]

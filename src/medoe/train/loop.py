@@ -1,0 +1,566 @@
+"""One training loop for every population: ``PopulationTrainer``.
+
+A population is every (sweep point, seed) pair of one config (``config.population``), or a fine-tuning
+stage's runs. Every run has its own PRNG key derived from its seed alone, so its results do not depend on
+which other runs share the population or on how it is split across devices. A ``stepper``
+(``steppers.Stepper``) computes the updates and evaluations; this loop does everything else.
+
+Between chunks of updates the loop evaluates, logs and checkpoints at the configured periods. A checkpoint
+holds the whole population state (parameters, optimiser, JAX environments, PRNG keys) and the loop's running
+sums, so ``resume`` continues exactly where the checkpoint left off (a host-stepped simulator excepted:
+``steppers.host``).
+
+Output directory::
+
+    config.yaml          the resolved config       population.json   runs, seeds and hyperparameters
+    run-000/metrics.jsonl, ...                     tensorboard/run-000/, ...
+    checkpoints/update-000031250.npz               summary.json      final evaluation of every run
+    snapshots/update-000031250.npz  (checkpoint.snapshots > 0: the acting parameters, never pruned)
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+import time
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .. import __version__
+from ..algos.medoe import FineTuneStart
+from ..algos.ppo import BOOSTS, PPOConfig
+from ..core.config import ConfigError, config_hash, dump_yaml
+from ..core.io import (BackgroundWrites, CheckpointError, JsonlWriter, check_folder_free, flatten_named, folder_lock,
+                       load_pytree, read_tree, save_pytree, write_json, write_text)
+from ..core.monitor import Progress, TensorBoardWriter
+from ..core.records import SummaryRecord
+from ..core.runtime import machine_info, setup_jax
+from ..core.stats import mean_ci95
+from .config import RunSpec, TrainConfig, load_config, per_point, point_label, population, run_hashes, run_identity
+
+
+def algo_config(cfg: TrainConfig, keep_experience: bool):
+    """``cfg.algo``, without PPO's experience buffer unless it is kept (the curriculum's source runs)."""
+    algo_cfg = cfg.algo
+    if isinstance(algo_cfg, PPOConfig) and not keep_experience:
+        algo_cfg = dataclasses.replace(algo_cfg, experience=dataclasses.replace(algo_cfg.experience, size=0))
+    return algo_cfg
+
+
+def check_fine_tuning_pieces(algo, runs: list[RunSpec], kl_coef: float, start: FineTuneStart | None) -> None:
+    """PPO: MEDoE boosts need the DoE classifiers, and the behaviour prior's coefficient the source policies,
+    both from the zoo (``start``)."""
+    for r in runs:
+        for b in BOOSTS if start is None or start.classifiers is None else ():
+            value = r.hyper.get(b, algo.hyper_default(b))
+            if value != 1.0:
+                raise ConfigError(f"algo.medoe.{b}: got {value}; modulation needs DoE classifiers (fine-tune "
+                                  f"from the zoo with 'medoe curriculum run'); expected 1 here")
+    if (start is None or start.prior is None) and any(r.hyper.get("kl_coef", kl_coef) != 0 for r in runs):
+        raise ConfigError("algo.kl_coef: a behaviour prior needs source policies (fine-tune from the zoo "
+                          "with 'medoe curriculum run'); expected 0 here")
+
+
+class PopulationTables(NamedTuple):
+    """Per run slot (padding included), what the stepper starts from: the hyperparameters (``algo.Hyper`` of
+    arrays [slots]), the start trees (fine-tuning: ``FineTuneStart.state_tree`` in slot order; else None), the
+    init keys and the evaluation key roots."""
+    hyper: Any
+    start: Any
+    init_keys: np.ndarray
+    eval_roots: np.ndarray
+
+
+def population_tables(algo, specs: list[RunSpec], start: FineTuneStart | None) -> PopulationTables:
+    hyper = algo.Hyper(**{f: np.array([r.hyper.get(f, algo.hyper_default(f)) for r in specs], np.float32)
+                          for f in algo.hyper_paths})
+    trees = None
+    if start is not None:
+        order = np.array([r.index for r in specs])
+        trees = jax.tree_util.tree_map(lambda x: np.asarray(x)[order], start.state_tree())
+    roots = jax.vmap(jax.random.PRNGKey)(jnp.array([r.seed for r in specs], jnp.uint32))
+    init_keys = np.asarray(jax.vmap(lambda k: jax.random.fold_in(k, 0))(roots))
+    eval_roots = np.asarray(jax.vmap(lambda k: jax.random.fold_in(k, 1))(roots))
+    return PopulationTables(hyper, trees, init_keys, eval_roots)
+
+
+def _host_copy(tree):
+    """``tree`` in host memory, as arrays of its own: ``np.array`` copies once, where ``device_get`` could
+    return views (on a CPU) of device buffers that the next chunk, which donates them, overwrites."""
+    return jax.tree_util.tree_map(np.array, tree)
+
+
+def _next_multiple(u: int, period: int) -> int:
+    return (u // period + 1) * period
+
+
+class StopRequest:
+    """Ctrl-C (SIGINT) or SIGTERM (what SLURM and Kubernetes send before a kill) during training: the first asks
+    the loop to stop at the next consistent point and save a checkpoint there (``requested``); a second stops
+    at once. ``on_first`` is called with what arrived ("interrupt" or "SIGTERM"). Installed only in the main
+    thread (signal handlers cannot be set elsewhere); restores the previous handlers on exit."""
+
+    def __init__(self, on_first=None):
+        self.requested, self._on_first, self._previous = False, on_first, {}
+
+    def _handle(self, signum, frame):
+        import signal
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+        if self._on_first:
+            self._on_first("interrupt" if signum == signal.SIGINT else signal.Signals(signum).name)
+
+    def __enter__(self):
+        import signal
+        import threading
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def __exit__(self, *exc):
+        import signal
+        for sig, previous in self._previous.items():
+            signal.signal(sig, previous if previous is not None else signal.SIG_DFL)
+        self._previous = {}
+        return False
+
+
+class PopulationTrainer:
+    """Trains one population of runs of one config, writing to ``out``: the outputs (``config.yaml``,
+    ``population.json``, ``metrics.jsonl``, TensorBoard, checkpoints, snapshots, ``summary.json``), resume,
+    the progress display, and the loop that interleaves chunks of updates with evaluation, logging,
+    snapshots and checkpoints at the configured periods.
+
+    How the updates and evaluations are computed is the ``stepper``'s (``steppers.Stepper``): compiled chunks
+    of updates for JAX environments (``steppers.compiled``), or host-stepped environments with compiled
+    acting and updates (``steppers.host``). ``trainers.make_trainer`` picks it for a config.
+
+    By default the population is ``population(cfg)``, every run starting from fresh networks. Fine-tuning
+    passes its own ``runs`` and ``start`` (``algos.medoe.FineTuneStart``: per run, the initial parameters, the
+    behaviour prior and the DoE classifiers); ``keep_experience`` keeps PPO's experience buffer (the
+    curriculum's source runs, whose buffers train the classifiers).
+    """
+
+    def __init__(self, cfg: TrainConfig, out: str | Path, stepper: type, resume: bool = False,
+                 progress: str | None = None, runs: list[RunSpec] | None = None,
+                 start: FineTuneStart | None = None, keep_experience: bool = False):
+        setup_jax()
+        self.cfg, self.out, self.resume = cfg, Path(out), resume
+        check_folder_free(self.out, "run folder")      # refused before compiling; run() takes the lock
+        self.progress_mode = progress or cfg.log.progress
+        self.runs = runs if runs is not None else population(cfg)
+        self.n_runs = len(self.runs)
+        self.stepper = stepper(cfg, self.runs, start, algo_config(cfg, keep_experience))
+        self.env, self.algo, self.padded = self.stepper.env, self.stepper.algo, self.stepper.padded
+        if isinstance(cfg.algo, PPOConfig):
+            check_fine_tuning_pieces(self.algo, self.runs, cfg.algo.kl_coef, start)
+        self.bounds = self.env.return_bounds()
+        self._schedule()
+        specs = self.runs + [self.runs[-1]] * (self.padded - self.n_runs)
+        self.tables = population_tables(self.algo, specs, start)
+        self.fresh_states, self.stat_names = self.stepper.build(self.tables)
+        self.compile_time = self.stepper.compile_time
+
+    def _schedule(self) -> None:
+        """Updates in all, and the periods (in updates) of evaluation, checkpoints, snapshots and logging."""
+        cfg = self.cfg
+        spu = self.steps_per_update = self.algo.steps_per_update
+        self.total_updates = math.ceil(cfg.total_steps / spu)
+
+        def period(steps):
+            return self.total_updates if not steps else max(1, math.ceil(steps / spu))
+        self.eval_every = period(cfg.eval.period)
+        self.ckpt_every = period(cfg.checkpoint.period)
+        self.snapshot_every = (max(1, self.total_updates // cfg.checkpoint.snapshots) if cfg.checkpoint.snapshots
+                               else None)
+        self.log_every = period(cfg.log.period if cfg.log.period is not None else cfg.eval.period)
+
+    def _population_info(self) -> dict:
+        return {"runs": [dataclasses.asdict(r) for r in self.runs], "padded_to": self.padded,
+                "devices": [str(d) for d in self.stepper.devices], "steps_per_update": self.steps_per_update,
+                "total_updates": self.total_updates, **self.stepper.population_info()}
+
+    # ---- checkpoints ---------------------------------------------------------------------------------------
+    def _zero_acc(self) -> dict:
+        n = self.env.n_agents
+        return {"updates": np.zeros((), np.int64), "stats": {k: np.zeros(self.padded) for k in self.stat_names},
+                "ep_return": np.zeros((self.padded, n)), "ep_length": np.zeros(self.padded),
+                "ep_count": np.zeros(self.padded)}
+
+    def _checkpoint_path(self, update: int) -> Path:
+        return self.out / "checkpoints" / f"update-{update:09d}.npz"
+
+    @property
+    def _writes(self) -> BackgroundWrites:
+        if getattr(self, "_background", None) is None:
+            self._background = BackgroundWrites()
+        return self._background
+
+    def _save_checkpoint(self, update: int, states, acc) -> None:
+        """Checkpoint ``update`` (then the oldest beyond ``checkpoint.keep`` pruned), written in the background:
+        the state is copied to host memory first (its device buffers are donated to the next chunk)."""
+        tree = {"state": _host_copy(states), "acc": copy.deepcopy(acc)}
+        meta = {"update": update, "config_hash": config_hash(self.cfg), "version": __version__,
+                **self.stepper.checkpoint_meta}
+        path, folder, keep = self._checkpoint_path(update), self.out / "checkpoints", self.cfg.checkpoint.keep
+
+        def write():
+            save_pytree(path, tree, meta)
+            for old in sorted(folder.glob("update-*.npz"))[:-keep]:
+                old.unlink(missing_ok=True)
+        self._writes.submit(write)
+
+    def _save_snapshot(self, update: int, states) -> None:
+        """The acting parameters of every run (padded runs included) at ``update``: snapshots/update-N.npz
+        (written in the background, as checkpoints)."""
+        path = self.out / "snapshots" / f"update-{update:09d}.npz"
+        tree = {"actor": _host_copy(states.params["actor"])}
+        meta = {"update": update, "step": update * self.steps_per_update, "config_hash": config_hash(self.cfg)}
+        self._writes.submit(lambda: save_pytree(path, tree, meta))
+
+    def _load_latest(self):
+        template = {"state": jax.device_get(self.fresh_states), "acc": self._zero_acc()}
+        self._unreadable: list[str] = []
+        for path in sorted((self.out / "checkpoints").glob("update-*.npz"), reverse=True):
+            try:
+                tree, meta = self._load_repadded(path, template)
+                int(meta["update"])
+            except (CheckpointError, ValueError, KeyError, TypeError, OSError, EOFError) as err:
+                self._unreadable.append(path.name)
+                aside = path.with_name(path.name + ".unreadable")     # kept, but out of pruning's way
+                self._say(f"skipping unreadable checkpoint {path}: {unreadable_reason(err, path)}; kept as "
+                          f"{aside.name}")
+                try:
+                    path.rename(aside)
+                except OSError:
+                    pass
+                continue
+            if meta.get("config_hash") not in run_hashes(self.cfg):
+                raise ConfigError(f"{path} was written by a different config; resume with the run's own "
+                                  f"config.yaml")
+            return int(meta["update"]), tree
+        return 0, None
+
+    def _load_repadded(self, path: Path, template):
+        """``load_pytree``; a checkpoint whose population was padded to another number of slots (written before
+        blocks, or with another ``block_size``) is loaded as it is and re-padded: its real runs come first,
+        the padding copies after them, in either layout."""
+        try:
+            return load_pytree(path, template)
+        except CheckpointError as err:
+            try:
+                with np.load(path, allow_pickle=False) as data:
+                    key = next(k for k in flatten_named(template) if k.startswith("state/"))
+                    slots = data[key].shape[0] if key in data.files and data[key].ndim else None
+            except Exception:                # unreadable: the original error says why
+                raise err from None
+            if slots is None or slots == self.padded or slots < self.n_runs:
+                raise
+        with_slots = lambda n: (lambda x: np.zeros((n,) + x.shape[1:], x.dtype) if np.ndim(x) else x)  # noqa: E731
+        tree, meta = load_pytree(path, jax.tree_util.tree_map(with_slots(slots), template))
+        extra = self.padded - self.n_runs
+        tree = jax.tree_util.tree_map(
+            lambda x: np.concatenate([x[:self.n_runs]] + [x[self.n_runs - 1:self.n_runs]] * extra) if np.ndim(x) else x,
+            tree)
+        self._say(f"{path.name}: its population was padded to {slots} slots, now {self.padded} "
+                  f"(batching {getattr(self.stepper, 'batching', '?')}); re-padded. The runs continue from it exactly, but "
+                  f"their later updates are computed by this code's program, so they match an uninterrupted run "
+                  f"of the old code only to float rounding")
+        return tree, meta
+
+    def _say(self, text: str) -> None:
+        if self.progress_mode != "off":
+            print(text, flush=True)
+
+    # ---- metrics -------------------------------------------------------------------------------------------
+    def _eval_rows(self, returns: np.ndarray) -> list[dict]:
+        team = returns.sum(axis=-1)                 # [P, episodes]
+        rows = []
+        for i in range(self.n_runs):
+            row = {"eval/team_return": float(team[i].mean()), "eval/team_return_std": float(team[i].std()),
+                   "eval/team_return_min": float(team[i].min()), "eval/team_return_max": float(team[i].max())}
+            for a, agent in enumerate(self.env.agents):
+                row[f"eval/return/{agent}"] = float(returns[i, :, a].mean())
+            if self.bounds is not None:
+                lo, hi = self.bounds
+                row["eval/normalised_return"] = (row["eval/team_return"] - lo) / (hi - lo)
+            rows.append(row)
+        return rows
+
+    def _train_rows(self, acc: dict) -> list[dict]:
+        rows = []
+        n_upd = max(int(acc["updates"]), 1)
+        for i in range(self.n_runs):
+            row = {f"train/{k}": float(acc["stats"][k][i] / n_upd) for k in self.stat_names}
+            count = acc["ep_count"][i]
+            row["train/episodes"] = int(count)
+            if count > 0:
+                row["train/team_return"] = float(acc["ep_return"][i].sum() / count)
+                row["train/episode_length"] = float(acc["ep_length"][i] / count)
+            rows.append(row)
+        return rows
+
+    def _accumulate(self, acc: dict, n_updates: int, sums: dict, episodes) -> None:
+        acc["updates"] = acc["updates"] + n_updates
+        for k in self.stat_names:
+            acc["stats"][k] = acc["stats"][k] + sums[k]
+        acc["ep_return"] = acc["ep_return"] + episodes.return_sum
+        acc["ep_length"] = acc["ep_length"] + episodes.length_sum
+        acc["ep_count"] = acc["ep_count"] + episodes.count
+
+    # ---- a run ---------------------------------------------------------------------------------------------
+    def run(self) -> dict:
+        """Train (or resume) the population; the run folder is locked meanwhile (``io.folder_lock``: a second
+        writer is refused, naming this process's host and pid)."""
+        with folder_lock(self.out, "run folder"):
+            try:
+                return self._run()
+            finally:
+                self._writes.close()              # every checkpoint and snapshot on disk before the lock goes
+
+    def _run(self) -> dict:
+        spu = self.steps_per_update
+        start, loaded, had_run = self._open_folder()
+        if loaded is not None:
+            states, acc = self.stepper.restore(loaded["state"]), loaded["acc"]
+        else:
+            states, acc = self.fresh_states, self._zero_acc()
+        keep_step = start * spu if loaded is not None else (-1 if self.resume else None)
+        self._open_logs(keep_step)
+        self._hp = self.stepper.place(self.tables.hyper)
+        self._eval_keys = self.stepper.place(self.tables.eval_roots)
+        progress = Progress(self.total_updates * spu, self.n_runs, self.progress_mode, start * spu)
+        self._say_start(progress, start, loaded, had_run)
+        t_start = time.perf_counter()
+        update = start
+        if update == 0 and self.cfg.eval.at_start and loaded is None:
+            rows = self._evaluate(0, states)
+            self._emit(0, rows, None)
+            progress.message(f"[step 0] {self._summary_text(rows)}")
+        if update == 0 and self.snapshot_every:
+            self._save_snapshot(0, states)
+        progress.restart_clock()
+        stop = StopRequest(lambda what: progress.message(f"{what}: stopping at the next chunk boundary to save a "
+                                                         f"checkpoint (Ctrl-C or SIGTERM again to stop at once)"))
+        with stop:
+            update, states, acc, final_eval = self._train_loop(update, states, acc, progress, stop)
+        if stop.requested and update < self.total_updates:      # (a stop in the last chunk just finishes)
+            self._save_checkpoint(update, states, acc)
+            self._writes.wait()
+            progress.message(f"interrupted: checkpoint saved at update {update:,} (step {update * spu:,}); "
+                             f"resume continues from there")
+            progress.close()
+            self._close_logs()
+            raise KeyboardInterrupt
+        progress.close()
+        self.final_states = states
+        wall = time.perf_counter() - t_start
+        self._close_logs()
+        if not any(final_eval) and loaded is not None:      # resumed an already finished run
+            final_eval = self._evaluate(update, states)
+        self._writes.wait()                      # the last checkpoint on disk before the summary says done
+        return self._write_summary(final_eval, wall, (update - start) * spu)
+
+    def _open_folder(self) -> tuple[int, dict | None, bool]:
+        """The run folder made ready: on resume its config checked and its latest readable checkpoint loaded;
+        config.yaml and population.json written. Returns (the update to start from, the checkpoint's tree or
+        None, whether the folder held a run before)."""
+        cfg, out = self.cfg, self.out
+        out.mkdir(parents=True, exist_ok=True)
+        start, loaded = (0, None)
+        had_run = (out / "config.yaml").exists()
+        if self.resume:
+            saved = out / "config.yaml"
+            if saved.exists() and saved.read_text() != dump_yaml(cfg) and (
+                    run_identity(load_config(saved)) != run_identity(cfg)):
+                raise ConfigError(f"{saved} differs from the config given; resume without a config or with "
+                                  f"the same one")
+            start, loaded = self._load_latest()
+        write_text(out / "config.yaml", dump_yaml(cfg))
+        write_json(out / "population.json", self._population_info())
+        return start, loaded, had_run
+
+    def _say_start(self, progress, start: int, loaded, had_run: bool) -> None:
+        spu, out = self.steps_per_update, self.out
+        if loaded is not None:
+            progress.message(f"resuming from update {start:,} (step {start * spu:,}){self.stepper.resume_note}"
+                             + ("; already complete" if start == self.total_updates else ""))
+        elif self.resume and getattr(self, "_unreadable", None):
+            names = self._unreadable
+            progress.message(f"resume: none of {out}'s {len(names)} checkpoint(s) is readable "
+                             f"({', '.join(names[:3])}{', ...' if len(names) > 3 else ''}); starting from step 0")
+        elif self.resume and had_run:
+            progress.message(f"resume: {out} has no readable checkpoint (none was written before it stopped); "
+                             f"starting from step 0")
+        progress.message(f"compiled in {self.compile_time:.1f}s; {self.stepper.describe()}")
+
+    # ---- logs ----------------------------------------------------------------------------------------------
+    def _open_logs(self, keep_step: int | None) -> None:
+        """Every run's metrics.jsonl (and TensorBoard), kept up to ``keep_step`` (a resume; -1: nothing kept)."""
+        out = self.out
+        self._jsonl = [JsonlWriter(out / r.name / "metrics.jsonl", keep_step) for r in self.runs]
+        self._tboards = ([TensorBoardWriter(out / "tensorboard" / r.name,
+                                            keep_step + 1 if keep_step is not None else None)
+                          for r in self.runs] if self.cfg.log.tensorboard else [])
+
+    def _close_logs(self) -> None:
+        for w in [*self._jsonl, *self._tboards]:
+            w.close()
+
+    def _emit(self, update: int, eval_rows, train_rows) -> None:
+        step = update * self.steps_per_update
+        for i, r in enumerate(self.runs):
+            row = {"step": step, "update": update}
+            if train_rows:
+                row.update(train_rows[i])
+            if eval_rows:
+                row.update(eval_rows[i])
+            self._jsonl[i].write(row)
+            if self._tboards:
+                self._tboards[i].scalars(step, {k: v for k, v in row.items() if k not in ("step", "update")})
+        for tb in self._tboards:
+            tb.flush()
+
+    def _evaluate(self, update: int, states) -> list[dict]:
+        return self._eval_rows(self.stepper.evaluate(states, self._hp, self._eval_keys, update))
+
+    def _summary_text(self, rows) -> str:
+        key = "eval/normalised_return" if self.bounds is not None else "eval/team_return"
+        label = f"{'normalised' if self.bounds is not None else 'team'} return"
+        points = self._per_point([r[key] for r in rows])
+        if points:         # a sweep: every point its own mean ± CI (the best first where they are many)
+            shown = sorted(points, key=lambda p: -p["mean"])[:3] if len(points) > 3 else points
+            more = f" (best 3 of {len(points)} points)" if len(points) > 3 else ""
+            return f"{label}{more} " + "; ".join(f"{point_label(p['hyper'])}: {p['mean']:.3f} ± "
+                                                 f"{p['ci95']:.3f}" for p in shown)
+        m, ci = mean_ci95([r[key] for r in rows])
+        return f"{label} {m:.3f} ± {ci:.3f}"
+
+    # ---- the loop ------------------------------------------------------------------------------------------
+    def _train_loop(self, update, states, acc, progress, stop):
+        """Chunks of updates with evaluation, logging, snapshots and checkpoints at their periods, until the
+        budget is spent or a stop is requested (then at a consistent point: the last finished sub-chunk).
+        Returns (the update reached, states, acc, the last evaluation's rows)."""
+        cfg, spu, hp = self.cfg, self.steps_per_update, self._hp
+        final_eval: list[dict] = [{} for _ in self.runs]
+        pieces = self.loop_timing = {"chunks": 0, "chunks_s": 0.0, "evaluations": 0, "evaluation_s": 0.0,
+                                     "checkpoints": 0, "checkpoint_s": 0.0, "snapshots": 0, "snapshot_s": 0.0,
+                                     "host_s": 0.0}
+        clock = time.perf_counter
+        t_loop = clock()
+        while update < self.total_updates:
+            target = min(self.total_updates, update + cfg.log.max_chunk_updates,
+                         _next_multiple(update, self.eval_every), _next_multiple(update, self.ckpt_every),
+                         _next_multiple(update, self.snapshot_every or self.total_updates),
+                         _next_multiple(update, self.log_every))
+            t = clock()
+            for states, n_done, sums, episodes in self.stepper.advance(states, hp, update, target - update):
+                pieces["chunks_s"] += clock() - t              # the device's work, to its results on the host
+                pieces["chunks"] += 1
+                self._accumulate(acc, n_done, sums, episodes)
+                update += n_done
+                if update < target and progress.mode == "bar":
+                    progress.update(update * spu)
+                if stop.requested:
+                    break
+                t = clock()
+            if stop.requested and update < target:
+                break
+            done = update == self.total_updates
+            train_rows = eval_rows = None
+            if update % self.log_every == 0 or done:
+                train_rows, acc = self._train_rows(acc), self._zero_acc()
+            if update % self.eval_every == 0 or done:
+                t = clock()
+                eval_rows = self._evaluate(update, states)
+                pieces["evaluation_s"] += clock() - t
+                pieces["evaluations"] += 1
+            if train_rows or eval_rows:
+                self._emit(update, eval_rows, train_rows)
+            if self.snapshot_every and (update % self.snapshot_every == 0 or done):
+                t = clock()
+                self._save_snapshot(update, states)
+                pieces["snapshot_s"] += clock() - t
+                pieces["snapshots"] += 1
+            if update % self.ckpt_every == 0 or done:
+                t = clock()
+                self._save_checkpoint(update, states, acc)
+                pieces["checkpoint_s"] += clock() - t
+                pieces["checkpoints"] += 1
+            progress.update(update * spu, self._summary_text(eval_rows) if eval_rows else "")
+            if eval_rows:
+                final_eval = eval_rows
+            if stop.requested and not done:
+                break
+        pieces["host_s"] = max(0.0, clock() - t_loop - pieces["chunks_s"] - pieces["evaluation_s"]
+                               - pieces["checkpoint_s"] - pieces["snapshot_s"])
+        return update, states, acc, final_eval
+
+    def _write_summary(self, final_eval: list[dict], wall: float, steps_done: int) -> dict:
+        key = "eval/normalised_return" if self.bounds is not None else "eval/team_return"
+        values = [r.get(key, float("nan")) for r in final_eval]
+        m, ci = mean_ci95(values)
+        summary = {
+            "name": self.cfg.name, "env": self.cfg.env.id, "algo": self.cfg.algo.name,
+            "steps_per_run": self.total_updates * self.steps_per_update, "runs": self.n_runs,
+            "return_bounds": ({"worst": float(self.bounds[0]), "best": float(self.bounds[1])}
+                              if self.bounds is not None else None),
+            "final": {"metric": key, "mean": float(m), "ci95": float(ci)},
+            "timing": {"compile_s": self.compile_time, "train_s": wall,
+                       "env_steps_per_s": steps_done * self.n_runs / wall if wall > 0 else None,
+                       "loop": getattr(self, "loop_timing", None), **self.stepper.timing(steps_done)},
+            "per_run": [{"name": r.name, "seed": r.seed, "hyper": r.hyper, **r.labels, **e}
+                        for r, e in zip(self.runs, final_eval)],
+            "machine": {**machine_info(), **self.stepper.computation()},
+        }
+        points = self._per_point(values)
+        if points:                       # a sweep: "final" pools its points; each point's own row
+            summary["per_point"] = points
+        summary = SummaryRecord(**summary).to_json()
+        write_json(self.out / "summary.json", summary)
+        return summary
+
+    def _per_point(self, values: list[float]) -> list[dict]:
+        """``per_point`` of this population; [] for a fine-tuning population (its runs carry labels: arms and
+        teams, which the curriculum reports)."""
+        if any(r.labels for r in self.runs):
+            return []
+        return per_point([{"name": r.name, "seed": r.seed, "hyper": r.hyper} for r in self.runs], values)
+
+
+def unreadable_reason(err: BaseException, path: Path | None = None, limit: int = 160) -> str:
+    """Why a file could not be read, in one short line: the underlying exception's type and the start of its
+    message (a damaged npz can make numpy quote kilobytes of the file's raw bytes), the path not repeated."""
+    cause = err.__context__ if isinstance(err, CheckpointError) and err.__context__ is not None else err
+    text = str(err) if cause is err else str(cause)
+    if path is not None:
+        text = text.replace(f"{path}: ", "", 1).replace(str(path), path.name)
+    text = " ".join("".join(c if c.isprintable() else " " for c in text).split())
+    if len(text) > limit:
+        text = text[:limit - 3].rstrip() + "..."
+    return f"{type(cause).__name__}: {text}" if text else type(cause).__name__
+
+
+def load_checkpoint(run_dir: str | Path, update: int | None = None) -> tuple[int, dict]:
+    """(update, state) of a run directory's latest (or given) checkpoint, as numpy arrays with a leading run
+    axis (padded runs included; population.json says which are real)."""
+    folder = Path(run_dir) / "checkpoints"
+    paths = sorted(folder.glob("update-*.npz"))
+    if update is not None:
+        paths = [p for p in paths if p.name == f"update-{update:09d}.npz"]
+    if not paths:
+        raise CheckpointError(f"{folder}: no checkpoint{'' if update is None else f' at update {update}'}")
+    return int(paths[-1].stem.split("-")[1]), read_tree(paths[-1])[0]
+
+
+
+
+__all__ = ["PopulationTrainer", "PopulationTables", "population_tables", "StopRequest", "load_checkpoint",
+           "unreadable_reason", "algo_config"]

@@ -1,0 +1,117 @@
+"""The stepper of JAX environments: chunks of updates, each one compiled call.
+
+The runner maps the algorithm's ``train_step`` (rollout and update) over the runs (``devices.map_runs``: on a
+CPU in blocks of a fixed size for tables and one run after another for networks, ``vmap``-ped on a GPU;
+``batching``), loops over updates inside ``jit``, and splits the population across the CPU cores (one XLA
+host device per core) or runs it on a GPU. The environments live in the population state, so a checkpoint
+holds them and a resumed run is bit-identical to an uninterrupted one.
+"""
+
+from __future__ import annotations
+
+import functools
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from ...algos import eval_temperature, make_algo
+from ...envs.build import build_env
+from ..devices import layout, map_runs, resolve_batching, resolve_block, select_devices
+
+
+class CompiledStepper:
+    """One population on a JAX environment (``Stepper``)."""
+
+    checkpoint_meta: dict = {}
+    resume_note = ""
+
+    def __init__(self, cfg, runs, start, algo_cfg):
+        self.cfg, self.n_runs = cfg, len(runs)
+        self.env = build_env(cfg)
+        self.algo = make_algo(algo_cfg, self.env, start)
+        devices = select_devices(cfg)
+        self.batching = resolve_batching(cfg, self.algo, devices[0].platform)
+        self.block = resolve_block(cfg, self.batching)
+        split = layout(self.n_runs, devices, self.batching, self.block, self.algo.matmul_free)
+        self.padded = split.padded
+        self.mesh = Mesh(np.array(split.devices), ("pop",))
+        self.devices = list(self.mesh.devices.flat)
+        self.sharding = NamedSharding(self.mesh, PartitionSpec("pop"))
+        self._n_local = jax.device_put(np.array(split.real, np.int32), self.sharding)
+        self.compile_time = 0.0
+
+    def place(self, tree):
+        return jax.device_put(tree, self.sharding)
+
+    restore = place
+
+    def build(self, tables):
+        algo, cfg = self.algo, self.cfg
+        first_start = (None if tables.start is None else
+                       jax.tree_util.tree_map(lambda x: jax.ShapeDtypeStruct(x.shape[1:], x.dtype), tables.start))
+        stat_shapes = jax.eval_shape(
+            lambda s: algo.train_step(algo.init(jax.random.PRNGKey(0), s), algo.default_hyper())[1],
+            first_start)
+        stat_names = sorted(stat_shapes)
+
+        def run_chunk(state, h, n_updates):
+            """``n_updates`` updates of one run, with its statistics summed."""
+            def body(_, carry):
+                s, acc = carry
+                s, stats = algo.train_step(s, h)
+                return s, {k: acc[k] + stats[k] for k in acc}
+            state = state._replace(episodes=state.episodes.cleared())
+            return jax.lax.fori_loop(0, n_updates, body, (state, {k: jnp.zeros(()) for k in stat_names}))
+
+        def evaluate_run(params, h, root, update):
+            return algo.evaluate(params, h, jax.random.fold_in(root, update), cfg.eval.episodes,
+                                 cfg.eval.greedy, eval_temperature(algo, cfg.eval.temperature, h))
+
+        def unchanged_with_zero_sums(states, hp, n_updates):
+            return states, {k: jnp.zeros(jax.tree_util.tree_leaves(hp)[0].shape) for k in stat_names}
+
+        runs = functools.partial(map_runs, batching=self.batching, mesh=self.mesh, block=self.block)
+        chunk = runs(run_chunk, in_axes=(0, 0, None), initial=unchanged_with_zero_sums)
+        evaluate = runs(evaluate_run, in_axes=(0, 0, 0, None))
+        init = runs(algo.init, in_axes=(0, 0 if tables.start is not None else None))
+
+        place, n_local = self.place, self._n_local
+        states = jax.jit(init, out_shardings=self.sharding)(place(tables.init_keys), place(tables.start), n_local)
+        hp = place(tables.hyper)
+        t0 = time.perf_counter()
+        chunk_fn = jax.jit(chunk, donate_argnums=0).lower(states, hp, np.int32(1), n_local).compile()
+        eval_fn = jax.jit(evaluate).lower(states.params["actor"], hp, place(tables.eval_roots), np.int32(0),
+                                          n_local).compile()
+        self._chunk_fn = lambda states, hp, n_updates: chunk_fn(states, hp, n_updates, n_local)
+        self._eval_fn = lambda params, hp, roots, update: eval_fn(params, hp, roots, update, n_local)
+        self.programs = (chunk_fn, eval_fn)         # the compiled programs themselves (their text: tests)
+        self.compile_time = time.perf_counter() - t0
+        return states, stat_names
+
+    def advance(self, states, hp, update: int, n_updates: int):
+        states, sums = self._chunk_fn(states, hp, np.int32(n_updates))
+        yield states, n_updates, jax.device_get(sums), jax.device_get(states.episodes)
+
+    def evaluate(self, states, hp, eval_roots, update: int) -> np.ndarray:
+        returns = np.asarray(self._eval_fn(states.params["actor"], hp, eval_roots, np.int32(update)))
+        return returns[: self.n_runs]
+
+    def describe(self) -> str:
+        return f"{self.n_runs} runs on {self.mesh.devices.size} {self.mesh.devices.flat[0].platform} device(s)"
+
+    def population_info(self) -> dict:
+        return {}
+
+    def timing(self, steps_done: int) -> dict:
+        return {}
+
+    def computation(self) -> dict:
+        device = self.devices[0]
+        return {"backend": device.platform, "device_kind": device.device_kind, "batching": self.batching,
+                "block": self.block}
+
+
+__all__ = ["CompiledStepper"]
