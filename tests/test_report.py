@@ -9,7 +9,7 @@ import pytest
 from scipy import stats
 
 from medoe.cli import main
-from medoe.analysis.report import ablation_label, figure3, ledger, read_csv, report, summarise, tidy_rows, welch_ci
+from medoe.analysis.report import ablation_label, figure3, read_csv, report, summarise, tidy_rows, welch_ci
 from medoe.core.stats import mean_ci95
 
 
@@ -25,48 +25,11 @@ def test_confidence_intervals_match_scipy():
     assert np.isclose(d - h, ci.low) and np.isclose(d + h, ci.high)
 
 
-def _summary(env, arms):
-    return {(env, arm): {"env": env, "arm": arm, "kind": "curriculum", "runs": len(v), "finals": list(v),
-                         "final": float(np.mean(v)), "final_ci95": float(mean_ci95(v)[1]),
-                         "steps_to_level": reach, "level": 0.9}
-            for arm, (v, reach) in arms.items()}
-
-
-def test_ledger_verdicts_can_come_out_each_way():
-    claims = [{"id": "a", "env": "chainball", "claim": "MEDoE beats BP", "section": "s",
-               "check": {"kind": "above", "arm": "medoe", "other": "bp"}},
-              {"id": "b", "env": "chainball", "claim": "MEDoE solves it", "section": "s",
-               "check": {"kind": "at_least", "arm": "medoe", "level": 0.95}},
-              {"id": "c", "env": "chainball", "claim": "Naive above scratch", "section": "s",
-               "check": {"kind": "above_all", "arm": "naive", "others": ["ippo", "qmix"]}},
-              {"id": "d", "env": "overcooked", "claim": "scratch never learns", "section": "s",
-               "check": {"kind": "never", "arms": ["ippo"], "level": 0.05}},
-              {"id": "e", "env": "chainball", "claim": "faster", "section": "s",
-               "check": {"kind": "faster", "arm": "medoe", "others": ["ippo"]}}]
-    clear = _summary("chainball", {"medoe": ([0.97, 0.98, 0.99, 0.96], 300_000), "bp": ([0.8, 0.82, 0.79, 0.81], None),
-                                   "naive": ([0.7, 0.72, 0.69, 0.71], None), "ippo": ([0.5, 0.55, 0.52, 0.5], None)})
-    got = {e["id"]: e["verdict"] for e in ledger(clear, claims)}
-    assert got == {"a": "reproduced", "b": "reproduced", "c": "reproduced", "d": "not run at this budget",
-                   "e": "reproduced"}
-    close = _summary("chainball", {"medoe": ([0.80, 0.85, 0.83, 0.82], None), "bp": ([0.81, 0.84, 0.82, 0.83], None),
-                                   "naive": ([0.5, 0.52, 0.49, 0.51], None), "ippo": ([0.5, 0.55, 0.52, 0.5], 500_000)})
-    got = {e["id"]: e["verdict"] for e in ledger(close, claims)}
-    assert got == {"a": "not reproduced", "b": "not reproduced", "c": "not reproduced",
-                   "d": "not run at this budget", "e": "not reproduced"}
-    one_run = _summary("chainball", {"medoe": ([0.99], None), "bp": ([0.8, 0.82], None)})
-    assert ledger(one_run, claims[:1])[0]["verdict"] == "not run at this budget"      # no CI from one run
-    learns = _summary("overcooked", {"ippo": ([0.0, 0.0, 0.3], None)})
-    assert ledger(learns, claims[3:4])[0]["verdict"] == "not reproduced"
-    assert ledger(_summary("overcooked", {"ippo": ([0.0, 0.01], None)}), claims[3:4])[0]["verdict"] == "reproduced"
-    flat = _summary("chainball", {"medoe": ([0.01, 0.05, 0.0], None), "bp": ([0.0, 0.0, 0.02], None)})
-    entry = ledger(flat, claims[:1])[0]               # no arm learned: a comparison is no evidence
-    assert entry["verdict"] == "not run at this budget" and "nothing learned" in entry["ours"]
-    assert ledger(flat, claims[4:5])[0]["verdict"] == "not run at this budget"      # nobody reaches the level
-
-
-def test_the_ablation_cells_get_the_papers_labels():
-    assert ablation_label("medoe-Tak") == "T-α-κ" and ablation_label("medoe-T--") == "T--"
-    assert ablation_label("medoe--ak") == "-α-κ"
+def test_the_report_names_every_arm_one_way():
+    assert ablation_label("medoe-Tak") == "medoe-Tak" and ablation_label("naive") == "Naive STC"
+    from medoe.core.style import arm_colour
+    assert arm_colour("medoe-Tak") == arm_colour("medoe") and arm_colour("medoe---") == arm_colour("bp")
+    assert arm_colour("my-arm") == arm_colour("my-arm")          # a user's arm: the same colour every time
 
 
 def _fake_results(root: Path) -> Path:
@@ -118,10 +81,11 @@ def test_report_from_results_on_disk(tmp_path, capsys):
     assert (results / "figure3.png").stat().st_size > 0 and (results / "figure5-overcooked.png").exists()
     text = (results / "report.md").read_text()
     assert "## Claims ledger" in text and "Overcooked: IPPO and MAPPO from scratch" in text
-    assert "| MEDoE | curriculum | 2 |" in text and "| T-- | curriculum | 2 |" in text
+    assert "| MEDoE | curriculum | 2 |" in text and "| medoe-T-- | curriculum | 2 |" in text
+    assert "## Provenance" in text and "Budget: not recorded" in text and "medoe-XYZ" in text
     out = report(results)
     verdicts = {e["id"]: e["verdict"] for e in out["ledger"]}
-    assert verdicts["oc-medoe-beats-bp"] == "not run at this budget"
+    assert verdicts["oc-medoe-beats-bp"] == "not run"
     assert verdicts["oc-naive-above-ppo"] == "reproduced"
 
 
@@ -153,3 +117,23 @@ def test_an_environment_without_return_bounds_is_summarised_by_its_team_return()
     assert summary[("mypkg:make", "naive")]["metric"] == "team_return"
     assert summary[("mypkg:make", "naive")]["final"] == -8.0           # mean of -9, -8, -7
     assert "no environment here has a normalised return" in aggregate_iqm(summary)
+
+
+def test_chainball_claims_are_given_table_by_table():
+    from medoe.analysis.report import _ranges, per_table, per_table_markdown
+    from medoe.core.paper import paper_data
+    rng = np.random.default_rng(3)
+    rows = []
+    for ts, gap in ((1, 0.2), (2, -0.2), (3, 0.0)):          # MEDoE ahead of STC + BP, behind, level
+        for arm, mean in (("medoe", 0.7 + gap), ("bp", 0.7), ("naive", 0.6), ("ippo", 0.4)):
+            for k in range(6):
+                rows.append({"env": "chainball", "table_seed": ts, "arm": arm, "kind": "curriculum",
+                             "subtask_steps": 0, "run": f"t{ts}-{arm}-{k}", "n_tot": 100, "team_return": 0.0,
+                             "normalised_return": mean + (rng.normal(0, 0.3) if ts == 3 else rng.normal(0, 0.01))})
+    tables = per_table(rows, {"chainball": 0.9}, paper_data()["claims"])
+    got = [tables["verdicts"][ts]["cb-medoe-beats-bp"]["verdict"] for ts in (1, 2, 3)]
+    assert got == ["reproduced", "contradicted", "inconclusive"]
+    text = "\n".join(per_table_markdown(tables, {"best_fitting": [2]}))
+    assert "| Chainball: MEDoE beats STC + BP | 1 of 3 | 1 | 1 | 0 | 2: contradicted |" in text
+    assert _ranges([1, 2, 3, 5, 7, 8]) == "1–3, 5, 7–8"
+    assert per_table([r for r in rows if r["table_seed"] == 1], {}, paper_data()["claims"]) is None

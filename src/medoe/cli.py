@@ -165,9 +165,16 @@ def cmd_curriculum_run(args) -> int:
         return 0
     record = Curriculum(cfg, base, progress=args.progress).run()
     print(f"\ncurriculum {cfg.name}: results in {cfg.out_dir}/{cfg.name}/ (curriculum.json)")
-    print(f"{'arm':14s} {'runs':>5s} {'final (95% CI)':>18s} {'steps to 0.9':>14s}")
-    for row in arm_table(record):
-        reach = f"{row['steps_to_level']:,}" if row["steps_to_level"] is not None else "never"
+    from .core.paper import paper_data
+    metric = record["finetune"]["summary"]["final"]["metric"]
+    level = (paper_data()["levels"].get(record["finetune"]["summary"]["env"].split("-")[0])
+             if metric == "eval/normalised_return" else None)          # a level only where the paper gives one
+    head = f"steps to {level:g}" if level is not None else ""
+    what = metric.split("/", 1)[1].replace("_", " ")
+    print(f"{'arm':14s} {'runs':>5s} {'final (95% CI)':>18s} {head:>14s}   ({what})")
+    for row in arm_table(record, level):
+        reach = ("" if level is None else f"{row['steps_to_level']:,}" if row["steps_to_level"] is not None
+                 else "never")
         print(f"{row['arm']:14s} {row['runs']:5d} {row['final_mean']:8.3f} ± {row['final_ci95']:.3f}  {reach:>14s}")
     print(f"(curriculum arms' steps include the {record['source_steps']:,} source-task steps)")
     return 0

@@ -151,7 +151,8 @@ def forgetting(run_dirs: list[str | Path], zoo: str | Path = "zoo", episodes: in
         for arm, entry in arms.items():
             mean, ci = mean_curve(np.asarray(entry["values"]).T)          # [runs, snapshots]
             result["curves"][label][arm] = {"steps": entry["steps"], "mean": [float(m) for m in mean],
-                                            "ci95": [float(c) for c in ci], "runs": len(entry["values"][0])}
+                                            "ci95": [float(c) for c in ci], "runs": len(entry["values"][0]),
+                                            "first": entry["values"][0], "last": entry["values"][-1]}
     out = Path(out) if out is not None else Path(run_dirs[0])
     write_json(out / "forgetting.json", result)
     plot(result, out / "forgetting.png")

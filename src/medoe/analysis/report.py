@@ -1,23 +1,28 @@
 """``medoe report DIR``: the paper's figures, tables and claims from the results on disk, ours beside the paper's.
 
 Everything comes from files: every ``curriculum.json`` under DIR (a curriculum's record: its fine-tuning
-population with each run's arm and team, its from-scratch baselines, the sub-task steps), each run's
-``metrics.jsonl`` and, where present, ``forgetting.json`` (``medoe forgetting``). Written beside them:
+population with each run's arm and team, its from-scratch baselines, the sub-task steps, the budget and the
+code that wrote it), each run's ``metrics.jsonl`` and, where present, ``forgetting.json`` (``medoe
+forgetting``). Written beside them:
 
 * ``results.csv``: the tidy table, one row per run x evaluation (study, env, arm, kind, team, seed, sub-task
-  steps, steps, N_tot = sub-task + own steps, team return, normalised return);
-* ``report.md`` with ``figure3.png`` (per environment every arm's mean and 95% band over runs, curriculum arms
-  shifted right by their sub-task steps, a dashed line at the shift), ``figure5-ENV.png`` (the ablation cells,
-  labelled as the paper: ``T-α-κ``, ``T--``, ...), ``figure4.png`` (forgetting), Table 1 (Chainball, ours
-  beside the paper's), a summary table per environment and arm (final return mean ± 95% CI, steps to the
-  level, area under the curve, wall time), the interquartile mean with stratified-bootstrap CIs over
-  environments (``rliable``, the optional ``report`` extra), and the claims ledger: each claim of the paper's
-  results sections (``medoe/data/paper.yaml``) with our numbers and a verdict.
+  steps, steps, N_tot = sub-task + own steps, team return, normalised return, Chainball table seed);
+* ``report.md``: first the provenance (medoe version and commit of the report and of the results, date,
+  budget, machine, wall time, Chainball table seeds, and per stage our steps and runs beside the paper's);
+  the claims ledger (each claim of ``medoe/data/paper.yaml`` with the paper's value or "direction only", our
+  numbers and effect, and a verdict: ``verdicts``); with several Chainball tables, the claims table by table
+  and which tables fit the published numbers (``tables``); ``figure3.png`` (per environment every arm's mean
+  and band over runs, curriculum arms shifted right by their sub-task steps), ``figure5-ENV.png`` (the
+  ablation cells ``medoe-XYZ``), ``figure4.png`` (forgetting), ``figure-tables.png`` (per table, sorted), a
+  summary table per environment and arm (final return mean ± 95% CI, steps to the level, area under the
+  curve, wall time), Table 1 (Chainball, ours beside the paper's, its rows explained), and the interquartile
+  mean with stratified-bootstrap CIs over environments (``rliable``, the optional ``report`` extra).
 
 Definitions. A run's *final* return is its last evaluation; its *AUC* is the mean of its evaluations (the area
 under its curve divided by the span, evaluations being evenly spaced); *steps to level* is the first N_tot at
-which the arm's mean curve reaches the environment's level (0.9; 0.75 on football, as our football study);
-95% CIs are Student-t intervals over runs (``stats.mean_ci95``).
+which the arm's mean curve reaches the environment's level (``paper.yaml``'s ``levels``: 0.9; 0.75 on
+football; none for an environment without return bounds or a level); 95% CIs are Student-t intervals over
+runs (``stats.mean_ci95``). Names, arm order, colours and bands follow ``core.style`` everywhere.
 """
 
 from __future__ import annotations
@@ -37,13 +42,15 @@ from ..core import curves as curves_lib
 from ..core.curves import TEAM_RETURN, align, last_k_mean, read_evaluations, steps_to_level
 from ..core.io import atomic_write, save_figure, write_text
 from ..core.records import CurriculumRecord, read_curriculum
+from ..core.style import (ABLATION_LEGEND, ARM_NAMES, arm_colour, arm_label, arm_sort_key, band)
 from ..core.stats import mean_ci95
 from .paper import paper_data
+from .tables import fit_markdown, table_fit, table_seed_of
+from .verdicts import VERDICTS, verdict, welch
 
 COLUMNS = ["study", "env", "arm", "kind", "team", "seed", "run", "subtask_steps", "step", "n_tot", "team_return",
-           "normalised_return"]
-PAPER_ARM_NAMES = {"naive": "Naive STC", "bp": "STC + BP", "medoe": "MEDoE", "ippo": "IPPO", "mappo": "MAPPO",
-                   "qmix": "QMIX"}
+           "normalised_return", "table_seed"]
+PAPER_ARM_NAMES = ARM_NAMES
 
 
 def env_family(env_id: str) -> str:
@@ -51,10 +58,9 @@ def env_family(env_id: str) -> str:
 
 
 def ablation_label(arm: str) -> str:
-    """``medoe-Ta-`` -> ``T-α-`` (the paper's legend: a letter where the coefficient is modulated)."""
-    slots = arm.split("-", 1)[1]
-    names = {"T": "T", "a": "α", "k": "κ"}
-    return "-".join(names.get(c, "") for c in slots)
+    """An arm's name in the report (``core.style.arm_label``): the paper's for the main arms, ``medoe-XYZ`` for
+    the ablation cells (``ABLATION_LEGEND``)."""
+    return arm_label(arm)
 
 
 # ---- the tidy table -----------------------------------------------------------------------------------------
@@ -91,11 +97,13 @@ def tidy_rows(results: str | Path) -> tuple[list[dict], dict]:
         record = read_curriculum(path)
         ft = record.finetune or (record.baselines or [{}])[0]
         env = env_family(ft.get("summary", {}).get("env", "unknown"))
+        table_seed = table_seed_of(_stage_dir(ft["dir"], path)) if ft.get("dir") else None
         for kind, arm, run_dir, run, offset, wall in _runs_of(record, path):
             if wall is not None:
                 walls[(env, arm)].add(round(float(wall), 1))
             for m in read_evaluations(run_dir, TEAM_RETURN):
-                rows.append({"study": record.name, "env": env, "arm": arm, "kind": kind,
+                rows.append({"study": record.name, "env": env, "table_seed": "" if table_seed is None else table_seed,
+                             "arm": arm, "kind": kind,
                              "team": run.get("team", ""), "seed": run.get("seed", ""),
                              "run": str(run_dir.relative_to(results)) if run_dir.is_relative_to(results)
                              else str(run_dir), "subtask_steps": offset,
@@ -118,6 +126,7 @@ def read_csv(path: str | Path) -> list[dict]:
         for r in csv.DictReader(f):
             for k in ("subtask_steps", "step", "n_tot"):
                 r[k] = int(r[k])
+            r["table_seed"] = int(r["table_seed"]) if r.get("table_seed") not in (None, "") else ""
             for k in ("team_return", "normalised_return"):
                 r[k] = float(r[k])
             out.append(r)
@@ -169,11 +178,11 @@ def summarise(rows: list[dict], walls: dict | None = None, levels: dict | None =
         m, ci = mean_ci95(finals)
         am, aci = mean_ci95(aucs)
         steps, curve, _ = mean_curve(entry["runs"])
-        level = levels.get(env, 0.9)
+        level = levels.get(env) if metric[env] == "normalised_return" else None   # a level only where given
         out[(env, arm)] = {"env": env, "arm": arm, "kind": entry["kind"], "runs": len(finals), "metric": metric[env],
                            "final": float(m), "final_ci95": float(ci), "finals": finals, "auc": float(am),
                            "auc_ci95": float(aci), "level": level,
-                           "steps_to_level": steps_to_level(steps, curve, level),
+                           "steps_to_level": steps_to_level(steps, curve, level) if level is not None else None,
                            "subtask_steps": entry["subtask_steps"],
                            "wall_s": (walls or {}).get((env, arm))}
     return out
@@ -181,121 +190,55 @@ def summarise(rows: list[dict], walls: dict | None = None, levels: dict | None =
 
 # ---- the claims ledger -------------------------------------------------------------------------------------
 def welch_ci(a: list[float], b: list[float]) -> tuple[float, float]:
-    """Mean difference a - b and its Welch 95% CI half-width."""
-    from scipy import stats
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    va, vb = (a.var(ddof=1) / a.size if a.size > 1 else 0.0), (b.var(ddof=1) / b.size if b.size > 1 else 0.0)
-    diff, se = float(a.mean() - b.mean()), math.sqrt(va + vb)
-    if se == 0:
-        return diff, 0.0
-    dof = (va + vb) ** 2 / ((va ** 2 / (a.size - 1) if a.size > 1 else 0) + (vb ** 2 / (b.size - 1) if b.size > 1 else 0)
-                            or 1e-300)
-    return diff, float(stats.t.ppf(0.975, dof) * se)
-
-
-def _fmt_arm(s: dict) -> str:
-    return f"{s['arm']} {s['final']:.3f} ± {s['final_ci95']:.3f} ({s['runs']})"
-
-
-#: a comparison of arms whose every run ends below this normalised return is not evidence either way
-NOTHING_LEARNED = 0.1
-
-
-def verdict(claim: dict, summary: dict, forgetting: dict | None = None) -> tuple[str, str]:
-    """(verdict, our numbers) of one claim on the per-arm summary: reproduced / not reproduced / not run at
-    this budget."""
-    c, env = claim["check"], claim["env"]
-
-    def get(arm):
-        return summary.get((env, arm))
-    kind = c["kind"]
-    named = [c[k] for k in ("arm", "other") if k in c] + list(c.get("others", [])) + list(c.get("arms", []))
-    thin = [a for a in named if get(a) is not None and get(a)["runs"] < 2]
-    if thin and kind in ("above", "not_above", "above_all", "below"):
-        return "not run at this budget", f"fewer than 2 runs: {', '.join(thin)} (no confidence interval)"
-    present = [get(a) for a in named if get(a) is not None]
-    if kind in ("above", "not_above", "above_all") and present and \
-            all(max(s["finals"]) < NOTHING_LEARNED for s in present):
-        # comparing arms none of which learned says nothing about the claim
-        return "not run at this budget", (f"nothing learned at this budget: every run of "
-                                          f"{', '.join(a for a in named if get(a) is not None)} ends below "
-                                          f"{NOTHING_LEARNED} normalised return")
-    if kind in ("above", "not_above"):
-        a, b = get(c["arm"]), get(c["other"])
-        if a is None or b is None:
-            return "not run at this budget", f"missing: {', '.join(x for x, s in ((c['arm'], a), (c['other'], b)) if s is None)}"
-        d, h = welch_ci(a["finals"], b["finals"])
-        ok = d - h > 0 if kind == "above" else not d - h > 0
-        return ("reproduced" if ok else "not reproduced"), f"{_fmt_arm(a)} vs {_fmt_arm(b)}: {d:+.3f} ± {h:.3f}"
-    if kind == "above_all":
-        a = get(c["arm"])
-        others = [(o, get(o)) for o in c["others"]]
-        present = [(o, s) for o, s in others if s is not None]
-        if a is None or not present:
-            return "not run at this budget", f"missing: {c['arm'] if a is None else ', '.join(c['others'])}"
-        diffs = [(o, *welch_ci(a["finals"], s["finals"])) for o, s in present]
-        ok = all(d - h > 0 for _, d, h in diffs)
-        text = f"{_fmt_arm(a)}; " + ", ".join(f"{o} {d:+.3f} ± {h:.3f}" for o, d, h in diffs)
-        missing = [o for o, s in others if s is None]
-        return ("reproduced" if ok else "not reproduced"), text + (f" (not run: {', '.join(missing)})" if missing else "")
-    if kind in ("below", "at_least"):
-        a = get(c["arm"])
-        if a is None:
-            return "not run at this budget", f"missing: {c['arm']}"
-        ok = a["final"] + a["final_ci95"] < c["level"] if kind == "below" else a["final"] >= c["level"]
-        return ("reproduced" if ok else "not reproduced"), f"{_fmt_arm(a)} (level {c['level']})"
-    if kind == "never":
-        got = [(o, get(o)) for o in c["arms"]]
-        if any(s is None for _, s in got):
-            return "not run at this budget", "missing: " + ", ".join(o for o, s in got if s is None)
-        best = {o: max(s["finals"]) for o, s in got}
-        ok = all(v <= c["level"] for v in best.values())
-        return ("reproduced" if ok else "not reproduced"), ", ".join(f"{o}: best run {v:.3f}" for o, v in best.items())
-    if kind == "faster":
-        a = get(c["arm"])
-        present = [(o, get(o)) for o in c["others"] if get(o) is not None]
-        if a is None or not present:
-            return "not run at this budget", "missing arms"
-        inf = float("inf")
-        if a["steps_to_level"] is None and all(s["steps_to_level"] is None for _, s in present):
-            return "not run at this budget", (f"no arm reaches the level {a['level']} at this budget ("
-                                              f"{', '.join([c['arm']] + [o for o, _ in present])})")
-        mine = a["steps_to_level"] if a["steps_to_level"] is not None else inf
-        ok = mine < inf and all(mine < (s["steps_to_level"] if s["steps_to_level"] is not None else inf)
-                                for _, s in present)
-        show = lambda s: f"{s['steps_to_level']:,}" if s["steps_to_level"] is not None else "never"  # noqa: E731
-        return ("reproduced" if ok else "not reproduced"), \
-            f"{c['arm']} {show(a)}; " + ", ".join(f"{o} {show(s)}" for o, s in present) + f" (level {a['level']})"
-    if kind in ("forgets", "forgets_less"):
-        if not forgetting:
-            return "not run at this budget", "no forgetting study (medoe forgetting)"
-        curves = forgetting.get(c["arm"])
-        if curves is None or (kind == "forgets_less" and forgetting.get(c["other"]) is None):
-            return "not run at this budget", "arm missing from the forgetting study"
-        if kind == "forgets":
-            ok = curves[-1] < curves[0]
-            return ("reproduced" if ok else "not reproduced"), f"{c['arm']}: {curves[0]:.3f} -> {curves[-1]:.3f}"
-        other = forgetting[c["other"]]
-        ok = curves[-1] > other[-1]
-        return ("reproduced" if ok else "not reproduced"), \
-            f"last snapshot {c['arm']} {curves[-1]:.3f} vs {c['other']} {other[-1]:.3f}"
-    raise ConfigError(f"claims: check kind {kind!r} unknown")
+    """Mean difference a - b and its Welch 95% CI half-width (``verdicts.welch``)."""
+    d, h, _ = welch(a, b)
+    return d, h
 
 
 def ledger(summary: dict, claims: list[dict] | None = None, forgetting: dict | None = None) -> list[dict]:
+    """Per claim of ``paper.yaml`` (or ``claims``): its verdict on ``summary`` (``verdicts.verdict``), our
+    numbers and effect, the paper's value ("direction only" where it states none), and for an inconclusive
+    comparison the runs per arm it would need."""
     claims = claims if claims is not None else paper_data()["claims"]
     out = []
     for claim in claims:
-        v, numbers = verdict(claim, summary, (forgetting or {}).get(claim["env"]))
+        v = verdict(claim, summary, (forgetting or {}).get(claim["env"]))
         out.append({"id": claim["id"], "env": claim["env"], "claim": claim["claim"], "section": claim["section"],
-                    "verdict": v, "ours": numbers})
+                    "paper": claim.get("paper", "direction only"), "verdict": v.verdict,
+                    "ours": v.ours or v.why, "effect": v.effect, "runs_needed": v.runs_needed, "why": v.why})
     return out
+
+
+def ledger_markdown(entries: list[dict]) -> list[str]:
+    lines = ["| claim | section | paper | ours | our effect | verdict | runs per arm to decide |",
+             "|---|---|---|---|---|---|---:|"]
+    for e in entries:
+        need = (f"{e['runs_needed']:,}" if e["runs_needed"] is not None else
+                "never (no effect seen)" if e["verdict"] == "inconclusive" else "")
+        ours = e["ours"] + (f" ({e['why']})" if e["why"] and e["why"] not in e["ours"] else "")
+        lines.append(f"| {e['claim']} | {e['section']} | {e['paper']} | {ours} | {e['effect']} | "
+                     f"**{e['verdict']}** | {need} |")
+    counts = {v: sum(e["verdict"] == v for e in entries) for v in VERDICTS}
+    return lines + ["", ", ".join(f"{n} {v}" for v, n in counts.items() if n) + "."]
+
+
+LEDGER_NOTE = ("Verdicts: **reproduced** when the 95% CI of the difference the claim is about excludes 0 in the "
+               "claimed direction (for a level: the CI of the arm's mean lies on the claimed side of it), "
+               "**contradicted** when it excludes 0 the other way, **inconclusive** when it holds 0, **not run** "
+               "when an arm or study the claim needs is absent, **nothing learned at this budget** when every "
+               "run of the arms compared ends below 0.1. Differences: Welch's CI (unequal variances); our "
+               "effect: the difference ± its CI and Cohen's d. *Runs per arm to decide*: the least n per arm at "
+               "which a Welch 95% CI would exclude 0 if the observed difference and per-arm standard deviations "
+               "held (t at Welch's degrees of freedom for n runs each; against a level, Student t at n - 1). "
+               "The paper column gives the value the paper states, or *direction only* where it states none.")
 
 
 # ---- forgetting --------------------------------------------------------------------------------------------
 def forgetting_curves(results: Path) -> dict:
-    """env -> arm -> mean source-task normalised return per snapshot, averaged over the source tasks (from every
-    ``forgetting.json`` found; the env is that of the fine-tuning stage it sits in)."""
+    """env -> arm -> {"mean": the source-task normalised return per snapshot, averaged over the source tasks,
+    "first" / "last": per run, at the first and last snapshot (averaged over the source tasks; absent in a
+    forgetting.json written before they were recorded)}, from every ``forgetting.json`` found (the env is
+    that of the fine-tuning stage it sits in)."""
     out: dict = {}
     for path in sorted(results.rglob("forgetting.json")):
         data = json.loads(path.read_text())
@@ -306,42 +249,66 @@ def forgetting_curves(results: Path) -> dict:
         per_arm = defaultdict(list)
         for arms in data.get("curves", {}).values():
             for arm, entry in arms.items():
-                per_arm[arm].append(entry["mean"])
-        for arm, curves in per_arm.items():
-            n = min(len(c) for c in curves)
-            out.setdefault(env, {})[arm] = [float(np.mean([c[i] for c in curves])) for i in range(n)]
+                per_arm[arm].append(entry)
+        for arm, entries in per_arm.items():
+            n = min(len(e["mean"]) for e in entries)
+            got = {"mean": [float(np.mean([e["mean"][i] for e in entries])) for i in range(n)]}
+            if all("first" in e and "last" in e for e in entries):
+                got["first"] = [float(x) for x in np.mean([e["first"] for e in entries], axis=0)]
+                got["last"] = [float(x) for x in np.mean([e["last"] for e in entries], axis=0)]
+            out.setdefault(env, {})[arm] = got
     return out
 
 
 # ---- figures -----------------------------------------------------------------------------------------------
+BAND_RULE = ("bands: the 95% CI of the mean (Student t) with 5 or more runs, the runs' min–max with 2 to 4, none "
+             "for one run; clipped to [0, 1] for the normalised return")
+
+
+def _band_of(entry: dict, bounds) -> tuple:
+    steps, values = align(([s for s, _ in v], [x for _, x in v]) for v in entry["runs"].values())
+    mean, lo, hi, what = band(values, bounds)
+    return steps, mean, lo, hi, what
+
+
+def _level_line(ax, level) -> None:
+    if level is not None:
+        ax.axhline(level, color="grey", lw=0.6, ls=":", label=f"level {level:g} (steps to the level)")
+
+
 def figure3(rows: list[dict], path: Path, levels: dict) -> dict:
-    """One panel per environment; every main arm's mean and 95% band; returns env -> the arms drawn."""
+    """One panel per environment; every main arm's mean and band (``BAND_RULE``) in the arm's colour; returns
+    env -> the arms drawn."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     per = arm_runs(rows)
+    metric = env_metrics(rows)
     envs = sorted({env for env, _ in per})
     fig, axes = plt.subplots(1, len(envs), figsize=(5.2 * len(envs), 3.8), squeeze=False)
     drawn = {}
     for ax, env in zip(axes[0], envs):
         drawn[env] = []
         shift = 0
-        for (e, arm), entry in sorted(per.items()):
+        normalised = metric[env] == "normalised_return"
+        for (e, arm), entry in sorted(per.items(), key=lambda kv: arm_sort_key(kv[0][1])):
             if e != env or arm.startswith("medoe-"):
                 continue
-            steps, m, ci = mean_curve(entry["runs"])
-            line, = ax.plot(steps, m, label=f"{PAPER_ARM_NAMES.get(arm, arm)} ({len(entry['runs'])})")
-            ax.fill_between(steps, m - ci, m + ci, alpha=0.2, color=line.get_color())
+            steps, m, lo, hi, _ = _band_of(entry, (0.0, 1.0) if normalised else None)
+            colour = arm_colour(arm)
+            ax.plot(steps, m, color=colour, label=f"{arm_label(arm)} ({len(entry['runs'])})")
+            ax.fill_between(steps, lo, hi, alpha=0.2, color=colour)
             drawn[env].append(arm)
             shift = max(shift, entry["subtask_steps"])
         if shift:
-            ax.axvline(shift, color="grey", lw=0.8, ls="--")
-        ax.axhline(levels.get(env, 0.9), color="grey", lw=0.5, ls=":")
+            ax.axvline(shift, color="grey", lw=0.8, ls="--", label="sub-task steps")
+        if normalised:
+            _level_line(ax, levels.get(env))
         _dress(ax, env, "N_tot (curriculum arms include the sub-task steps)",
-               env_metrics(rows)[env].replace("_", " "))
+               "normalised return" if normalised else "team return")
     fig.tight_layout()
     save_figure(fig, path)
-    return drawn
+    return {env: sorted(arms) for env, arms in drawn.items()}
 
 
 def _steps_label(x, _pos=None) -> str:
@@ -368,10 +335,10 @@ def figure5(rows: list[dict], env: str, path: Path) -> list[str] | None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(figsize=(6, 3.8))
-    for arm, entry in sorted(per.items()):
-        steps, m, _ = mean_curve(entry["runs"])
-        ax.plot(steps, m, label=f"{ablation_label(arm)} ({len(entry['runs'])})")
-    _dress(ax, f"{env}: MEDoE ablation (no error bars, as the paper)", "N_tot", "normalised return", ncol=2)
+    for arm, entry in sorted(per.items(), key=lambda kv: arm_sort_key(kv[0])):
+        steps, m, _, _, _ = _band_of(entry, None)
+        ax.plot(steps, m, color=arm_colour(arm), label=f"{arm_label(arm)} ({len(entry['runs'])})")
+    _dress(ax, f"{env}: MEDoE ablation (no bands, as the paper)", "N_tot", "normalised return", ncol=2)
     fig.tight_layout()
     save_figure(fig, path)
     return sorted(per)
@@ -385,8 +352,8 @@ def figure4(forgetting: dict, path: Path) -> bool:
     import matplotlib.pyplot as plt
     fig, axes = plt.subplots(1, len(forgetting), figsize=(5.2 * len(forgetting), 3.6), squeeze=False)
     for ax, (env, arms) in zip(axes[0], sorted(forgetting.items())):
-        for arm, values in arms.items():
-            ax.plot(range(len(values)), values, label=PAPER_ARM_NAMES.get(arm, arm))
+        for arm, entry in sorted(arms.items(), key=lambda kv: arm_sort_key(kv[0])):
+            ax.plot(range(len(entry["mean"])), entry["mean"], color=arm_colour(arm), label=arm_label(arm))
         _dress(ax, f"{env}: source-task return during fine-tuning", "snapshot", "normalised return in the source task",
                steps_axis=False)
     fig.tight_layout()
@@ -409,7 +376,7 @@ def aggregate_iqm(summary: dict, reps: int = 2000, seed: int = 0) -> dict | str:
     envs = sorted({env for env, _ in summary if not summary_is_raw(summary, env)})
     if not envs:
         return "no environment here has a normalised return (its return bounds), so there is no aggregate"
-    arms = sorted({arm for e, arm in summary if not arm.startswith("medoe-") and e in envs})
+    arms = sorted({arm for e, arm in summary if not arm.startswith("medoe-") and e in envs}, key=arm_sort_key)
     scores = {}
     for arm in arms:
         cols = [summary[(env, arm)]["finals"] for env in envs if (env, arm) in summary]
@@ -427,6 +394,14 @@ def aggregate_iqm(summary: dict, reps: int = 2000, seed: int = 0) -> dict | str:
 
 
 # ---- Table 1 -----------------------------------------------------------------------------------------------
+TABLE1_ROWS_NOTE = ["Rows, per state of the chain (1–11):",
+                    "* **sub-optimal**: % of runs whose most likely joint action is not the state's optimal one;",
+                    "* **PD NE**: of those, % whose joint action is a Nash equilibrium of the state's stage game "
+                    "that the optimal joint action Pareto-dominates (no agent gains by deviating alone);",
+                    "* **PD ε-NE**: of those, % that are such an equilibrium to within ε = 0.05 forward "
+                    "probability (no agent gains more than ε by deviating alone)."]
+
+
 def table1(results: Path) -> str | None:
     """Table 1 of every Chainball fine-tuning population under ``results``, pooled per arm, beside the paper's."""
     results = Path(results)
@@ -442,7 +417,7 @@ def table1(results: Path) -> str | None:
     if not analyses:
         return None
     paper = paper_data()["table1"]
-    arms = list(dict.fromkeys(a for an in analyses for a in an["arms"]))
+    arms = sorted(dict.fromkeys(a for an in analyses for a in an["arms"]), key=arm_sort_key)
     n = len(paper["suboptimal"])
     lines = ["| arm | row | " + " | ".join(str(i) for i in range(1, n + 1)) + " |",
              "|---|---|" + "---:|" * n]
@@ -454,15 +429,202 @@ def table1(results: Path) -> str | None:
     for arm in arms:
         pooled = pool_table1([an for an in analyses if arm in an["arms"]], arm)
         for key, title in ROW_TITLES.items():
-            lines.append(f"| {arm} ({pooled['runs']}) | {title} | " + " | ".join(cell(v) for v in pooled[key]) + " |")
+            lines.append(f"| {arm_label(arm)} ({pooled['runs']}) | {title} | "
+                         + " | ".join(cell(v) for v in pooled[key]) + " |")
     return "\n".join(lines)
 
 
+# ---- provenance --------------------------------------------------------------------------------------------
+def provenance(results: Path, records: list[tuple[Path, CurriculumRecord]], rows: list[dict]) -> list[str]:
+    """The report's first lines: what wrote it and the results, when, at which budget, on what machine, how
+    long, and per stage our steps and runs beside the paper's."""
+    from ..core.runtime import code_version
+    import datetime
+    me = code_version()
+    lines = ["## Provenance", "",
+             f"* This report: medoe {me['medoe']}, commit {_commit_text(me)}, written "
+             f"{datetime.datetime.now().astimezone().strftime('%Y-%m-%d %H:%M %Z')}."]
+    written = {(r.provenance or {}).get("commit") for _, r in records}
+    produced = [f"{r.name}: medoe {r.provenance.get('medoe', '?')}, commit {_commit_text(r.provenance)}, "
+                f"{r.provenance.get('finished', '?')}" for _, r in records if r.provenance]
+    if produced:
+        more = f"; and {len(produced) - 4} more" if len(produced) > 4 else ""
+        lines.append(f"* The results: {'; '.join(produced[:4])}{more}.")
+    if len(produced) < len(records):
+        lines.append(f"* {len(records) - len(produced)} of {len(records)} curriculum records do not say which "
+                     f"medoe wrote them (written before records carried it).")
+    if len(written - {None}) > 1:
+        lines.append("* **The results come from more than one commit.**")
+    budgets = sorted({r.budget or "not recorded" for _, r in records})
+    lines.append(f"* Budget: {', '.join(budgets)}.")
+    machines = _machines(records)
+    if machines:
+        lines.append(f"* Machine: {'; '.join(machines)}.")
+    wall = sum(r.wall_s or 0.0 for _, r in records)
+    lines.append(f"* Wall time of the curricula: {wall:,.0f} s ({wall / 3600:.2f} h) over {len(records)} "
+                 f"curriculum record(s).")
+    seeds = sorted({r["table_seed"] for r in rows if r.get("table_seed") not in ("", None)})
+    if seeds:
+        lines.append(f"* Chainball table seeds: {_ranges(seeds)} ({len(seeds)} table{'s' if len(seeds) > 1 else ''}).")
+    lines += ["", "| curriculum | stage | env steps per run (ours) | paper | runs (ours) | paper |",
+              "|---|---|---:|---:|---:|---:|"]
+    paper = paper_data().get("budgets", {})
+    for _, r in records[:40]:
+        env = env_family((r.finetune or (r.baselines or [{}])[0]).get("summary", {}).get("env", "?"))
+        pb = paper.get(env, {})
+        for s in r.stages:
+            lines.append(f"| {r.name} | source {s['stage']} | {_steps_of(s):,} | {_fmt(pb.get('sources'))} | "
+                         f"{len(s.get('teams', []))} | {_fmt(pb.get('source_seeds'))} |")
+        if r.finetune:
+            per_arm = defaultdict(int)
+            for run in r.finetune["summary"]["per_run"]:
+                per_arm[run.get("arm", "?")] += 1
+            steps = r.finetune["summary"].get("steps_per_run", 0)
+            cells = any(a.startswith("medoe-") for a in per_arm)
+            lines.append(f"| {r.name} | fine-tuning ({len(per_arm)} arms) | {steps:,} | {_fmt(pb.get('finetune'))} | "
+                         f"{_span(per_arm.values())} per arm | "
+                         f"{_fmt(pb.get('ablation_runs_per_cell' if cells else 'finetune_runs_per_arm'))} |")
+        for b in r.baselines:
+            lines.append(f"| {r.name} | {arm_label(b['label'])} from scratch | "
+                         f"{b['summary'].get('steps_per_run', 0):,} | {_fmt(pb.get('from_scratch'))} | "
+                         f"{len(b['summary']['per_run'])} | {_fmt(pb.get('from_scratch_seeds'))} |")
+    if len(records) > 40:
+        lines.append(f"| ... | {len(records) - 40} more curricula | | | | |")
+    return lines + [""]
+
+
+def _span(values) -> str:
+    lo, hi = min(values), max(values)
+    return f"{lo}" if lo == hi else f"{lo}–{hi}"
+
+
+def _commit_text(v: dict) -> str:
+    if not v.get("commit"):
+        return "unknown (not a git checkout)"
+    return v["commit"][:10] + (" with uncommitted changes" if v.get("dirty") else " (clean)")
+
+
+def _steps_of(stage: dict) -> int:
+    steps = stage.get("steps", 0)
+    return steps if isinstance(steps, int) else int(steps or 0)
+
+
+def _fmt(v) -> str:
+    return "–" if v is None else f"{v:,}" if isinstance(v, int) else str(v)
+
+
+def _ranges(values: list[int]) -> str:
+    out, start = [], values[0]
+    for a, b in zip(values, values[1:] + [None]):
+        if b != a + 1:
+            out.append(f"{start}" if start == a else f"{start}–{a}")
+            start = b
+    return ", ".join(out)
+
+
+def _machines(records) -> list[str]:
+    seen = []
+    for _, r in records:
+        for s in [r.finetune["summary"]] if r.finetune else []:
+            m = s.get("machine") or {}
+            device = m.get("backend", "?")
+            if m.get("device_kind") and m.get("device_kind") != device:
+                device += f" ({m['device_kind']})"
+            text = (f"{m.get('cpu', '?')} ({m.get('cpu_vector_isa', '?')}, {m.get('cpu_cores', '?')} cores), "
+                    f"trained on {device}, JAX {m.get('jax', '?')}")
+            if text not in seen:
+                seen.append(text)
+    return seen
+
+
+# ---- many tables ---------------------------------------------------------------------------------------------
+def per_table(rows: list[dict], levels: dict, claims: list[dict]) -> dict | None:
+    """Chainball over several table seeds: per claim, its verdict on each table; None with one table or none."""
+    seeds = sorted({r["table_seed"] for r in rows if r["env"] == "chainball" and r.get("table_seed") not in ("", None)})
+    if len(seeds) < 2:
+        return None
+    chainball = [c for c in claims if c["env"] == "chainball"]
+    verdicts, summaries = {}, {}
+    for ts in seeds:
+        summaries[ts] = summarise([r for r in rows if r["env"] == "chainball" and r.get("table_seed") == ts],
+                                  None, levels)
+        verdicts[ts] = {e["id"]: e for e in ledger(summaries[ts], chainball)}
+    return {"seeds": seeds, "claims": chainball, "verdicts": verdicts, "summaries": summaries}
+
+
+def per_table_markdown(tables: dict, fit: dict | None) -> list[str]:
+    seeds, best = tables["seeds"], (fit or {}).get("best_fitting") or []
+    lines = [f"Each Chainball claim's verdict on each of the {len(seeds)} target tables (table seeds "
+             f"{_ranges(seeds)}), and on the best-fitting tables by the declared rule (below).", "",
+             "| claim | reproduced | contradicted | inconclusive | other | on the best-fitting tables |",
+             "|---|---:|---:|---:|---:|---|"]
+    for c in tables["claims"]:
+        got = [tables["verdicts"][ts][c["id"]]["verdict"] for ts in seeds]
+        count = {v: got.count(v) for v in VERDICTS}
+        other = len(got) - count["reproduced"] - count["contradicted"] - count["inconclusive"]
+        on_best = ", ".join(f"{ts}: {tables['verdicts'][ts][c['id']]['verdict']}" for ts in best) or "–"
+        lines.append(f"| {c['claim']} | {count['reproduced']} of {len(seeds)} | {count['contradicted']} | "
+                     f"{count['inconclusive']} | {other} | {on_best} |")
+    return lines
+
+
+def figure_tables(tables: dict, path: Path) -> bool:
+    """Per table seed, sorted: MEDoE − STC + BP (final return, Welch 95% CI) and MEDoE's final return (95% CI)."""
+    rows = []
+    for ts in tables["seeds"]:
+        s = tables["summaries"][ts]
+        medoe, bp = s.get(("chainball", "medoe")), s.get(("chainball", "bp"))
+        if medoe is None or bp is None:
+            continue
+        d, h, _ = welch(medoe["finals"], bp["finals"])
+        rows.append((ts, d, h, medoe["final"], medoe["final_ci95"]))
+    if not rows:
+        return False
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
+    for ax, (col, ci, title, ref) in zip(axes, ((1, 2, "MEDoE − STC + BP (final normalised return)", 0.0),
+                                                (3, 4, "MEDoE's final normalised return", 0.95))):
+        order = sorted(rows, key=lambda r: r[col])
+        x = np.arange(len(order))
+        ax.errorbar(x, [r[col] for r in order], yerr=[r[ci] for r in order], fmt="o", color=arm_colour("medoe"),
+                    capsize=3)
+        ax.axhline(ref, color="grey", lw=0.8, ls=":", label=("no difference" if ref == 0 else
+                                                             "level 0.95 ('near 1.0')"))
+        ax.set_xticks(x, [str(r[0]) for r in order], fontsize=7)
+        _dress(ax, title + ", per table, sorted", "table seed", "", steps_axis=False)
+    fig.tight_layout()
+    save_figure(fig, path)
+    return True
+
+
 # ---- the report --------------------------------------------------------------------------------------------
+def _arm_table(summary: dict, env: str, levels: dict) -> list[str]:
+    raw = summary_is_raw(summary, env)
+    level = levels.get(env) if not raw else None
+    reach_col = f"steps to {level:g}" if level is not None else "steps to a level"
+    lines = [f"## {env}: per arm", ""]
+    if raw:
+        lines += ["This environment has no return bounds: the table is of the team return (the sum of the "
+                  "agents' returns), not normalised, and no level is set, so there are no steps to a level.", ""]
+    lines += [f"| arm | kind | runs | final (mean ± 95% CI) | AUC | {reach_col} | wall s (stage) |",
+              "|---|---|---:|---:|---:|---:|---:|"]
+    for (e, arm), s in sorted(summary.items(), key=lambda kv: arm_sort_key(kv[0][1])):
+        if e != env:
+            continue
+        reach = ("-" if level is None else f"{s['steps_to_level']:,}" if s["steps_to_level"] is not None else "never")
+        wall = f"{s['wall_s']:.0f}" if s["wall_s"] else "-"
+        lines.append(f"| {arm_label(arm)} | {s['kind']} | {s['runs']} | {s['final']:.3f} ± {s['final_ci95']:.3f} | "
+                     f"{s['auc']:.3f} ± {s['auc_ci95']:.3f} | {reach} | {wall} |")
+    return lines
+
+
 def report(results: str | Path) -> dict:
     results = Path(results)
     rows, walls = tidy_rows(results)
     write_csv(rows, results / "results.csv")
+    records = [(p, read_curriculum(p)) for p in sorted(results.rglob("curriculum.json"))]
     data = paper_data()
     summary = summarise(rows, walls, data["levels"])
     forgetting = forgetting_curves(results)
@@ -472,52 +634,41 @@ def report(results: str | Path) -> dict:
     entries = ledger(summary, data["claims"], forgetting)
     iqm = aggregate_iqm(summary)
     t1 = table1(results) if "chainball" in drawn else None
+    tables = per_table(rows, data["levels"], data["claims"])
+    fit = table_fit(results) if tables else None
+    has_tables_fig = figure_tables(tables, results / "figure-tables.png") if tables else False
 
-    lines = [f"# Reproduction report: {results}", "",
+    lines = [f"# Reproduction report: {results}", "", *provenance(results, records, rows),
              f"From {len(rows):,} evaluations of {sum(s['runs'] for s in summary.values())} runs "
              f"(`results.csv`). Final = a run's last evaluation; AUC = the mean of its evaluations; 95% CIs "
              f"over runs (Student t); steps to the level: the first N_tot at which the arm's mean curve reaches "
-             f"it (curriculum arms include their sub-task steps).", "",
-             "## Claims ledger", ""]
+             f"it (curriculum arms include their sub-task steps). Figures: one colour per arm throughout; "
+             f"{BAND_RULE}.", "", f"Names: {', '.join(f'{k} = {v}' for k, v in ARM_NAMES.items())}. "
+             f"{ABLATION_LEGEND}", "", "## Claims ledger", ""]
     paper_envs = {c["env"] for c in data["claims"]}
-    counts = {v: sum(e["verdict"] == v for e in entries) for v in ("reproduced", "not reproduced",
-                                                                   "not run at this budget")}
     if paper_envs & {env for env, _ in summary}:
-        lines += ["| claim | section | ours | verdict |", "|---|---|---|---|"]
-        for e in entries:
-            lines.append(f"| {e['claim']} | {e['section']} | {e['ours']} | **{e['verdict']}** |")
-        lines += ["", ", ".join(f"{n} {v}" for v, n in counts.items()) + "."]
+        if tables:
+            lines += [f"Pooled over every run of the {len(tables['seeds'])} Chainball tables (each table is its own "
+                      f"task: see *Chainball over many tables* for the claims table by table).", ""]
+        lines += [*ledger_markdown(entries), "", LEDGER_NOTE]
     else:
         lines.append(f"The paper's claims concern {', '.join(sorted(paper_envs))}; none of them is in these "
                      f"results, so there is no ledger.")
+    if tables:
+        lines += ["", "## Chainball over many tables", "", *per_table_markdown(tables, fit), ""]
+        if has_tables_fig:
+            lines += ["![per table](figure-tables.png)", ""]
+        if fit:
+            lines += ["### Which tables fit the published numbers", "", *fit_markdown(fit), ""]
     lines += ["", "## Figure 3: learning curves", "", "![figure 3](figure3.png)", ""]
     for env in sorted(drawn):
-        raw = summary_is_raw(summary, env)
-        reach_col = "steps to a level" if raw else f"steps to {data['levels'].get(env, 0.9):.2f}"
-        lines += [f"## {env}: per arm", ""]
-        if raw:
-            lines += ["This environment has no return bounds: the table is of the team return (the sum of the "
-                      "agents' returns), not normalised.", ""]
-        lines += [f"| arm | kind | runs | final (mean ± 95% CI) | AUC | {reach_col} | wall s (stage) |",
-                  "|---|---|---:|---:|---:|---:|---:|"]
-        order = list(PAPER_ARM_NAMES)
-        for (e, arm), s in sorted(summary.items(), key=lambda kv: (kv[0][1].startswith("medoe-"),
-                                                                   order.index(kv[0][1]) if kv[0][1] in order
-                                                                   else len(order), kv[0][1])):
-            if e != env:
-                continue
-            reach = ("-" if raw else f"{s['steps_to_level']:,}" if s["steps_to_level"] is not None else "never")
-            wall = f"{s['wall_s']:.0f}" if s["wall_s"] else "-"
-            name = ablation_label(arm) if arm.startswith("medoe-") else PAPER_ARM_NAMES.get(arm, arm)
-            lines.append(f"| {name} | {s['kind']} | {s['runs']} | {s['final']:.3f} ± {s['final_ci95']:.3f} | "
-                         f"{s['auc']:.3f} ± {s['auc_ci95']:.3f} | {reach} | {wall} |")
+        lines += _arm_table(summary, env, data["levels"])
         if ablations.get(env):
             lines += ["", f"Figure 5 ({env}): ![ablation](figure5-{env}.png)"]
         lines.append("")
     if t1:
-        lines += ["## Table 1: equilibrium analysis (Chainball), ours beside the paper's", "",
-                  "% of runs whose most likely joint action is sub-optimal, and of those the % that are (ε-)Nash "
-                  "equilibria of the state's stage game (ε = 0.05). The paper's rows are its Naive STC.", "", t1, ""]
+        lines += ["## Table 1: equilibrium analysis (Chainball), ours beside the paper's", "", *TABLE1_ROWS_NOTE,
+                  "", "The paper's rows are its Naive STC (48 runs).", "", t1, ""]
     if has_fig4:
         lines += ["## Figure 4: forgetting", "", "![figure 4](figure4.png)", ""]
     lines += ["## Aggregate over environments", ""]
@@ -528,12 +679,14 @@ def report(results: str | Path) -> dict:
                   f"over {', '.join(next(iter(iqm.values()))['envs'])}:", "", "| arm | runs per env | IQM | 95% CI |",
                   "|---|---:|---:|---:|"]
         for arm, v in iqm.items():
-            lines.append(f"| {PAPER_ARM_NAMES.get(arm, arm)} | {v['runs']} | {v['iqm']:.3f} | "
-                         f"[{v['lo']:.3f}, {v['hi']:.3f}] |")
+            lines.append(f"| {arm_label(arm)} | {v['runs']} | {v['iqm']:.3f} | [{v['lo']:.3f}, {v['hi']:.3f}] |")
     text = "\n".join(lines) + "\n"
     write_text(results / "report.md", text)
     out = {"rows": len(rows), "summary": {f"{e}/{a}": {k: v for k, v in s.items() if k != "finals"}
                                          for (e, a), s in summary.items()},
-           "ledger": entries, "iqm": iqm, "figures": drawn}
+           "ledger": entries, "iqm": iqm, "figures": drawn,
+           "per_table": ({str(ts): {k: e["verdict"] for k, e in v.items()} for ts, v in tables["verdicts"].items()}
+                         if tables else None),
+           "table_fit": fit}
     atomic_write(results / "report.json", (json.dumps(out, indent=1, default=str) + "\n").encode())
     return out

@@ -1,6 +1,6 @@
 """The records medoe writes as JSON, typed and versioned, each with one reader.
 
-* ``summary.json`` (a population's final evaluation; ``train/runner.py``): ``SummaryRecord``;
+* ``summary.json`` (a population's final evaluation; ``train/loop.py``): ``SummaryRecord``;
 * ``stage.json`` (a fine-tuning stage's teams, arms and classifiers; ``curriculum/tasks.py``): ``StageRecord``;
 * ``curriculum.json`` (a curriculum's stages, fine-tuning population and baselines; ``curriculum/__init__.py``):
   ``CurriculumRecord``.
@@ -141,7 +141,8 @@ class CurriculumRecord(_Record):
     """``curriculum.json``: the stages (``{"stage", "teams", "dir", "steps"}``), the fine-tuning population
     (``{"label", "dir", "arms", "teams", "zoo_teams"?, "summary", "offset_steps", "classifier_warnings"}``), the
     baselines (``{"label", "dir", "summary"}``), the sub-task steps and the wall time; the summaries are
-    ``summary.json`` records (``read_summary`` reads them)."""
+    ``summary.json`` records (``read_summary`` reads them). ``budget`` and ``provenance`` are absent from
+    records written before they were recorded."""
     SCHEMA: ClassVar[str] = CURRICULUM_SCHEMA
     FILE: ClassVar[str] = "curriculum.json"
 
@@ -153,6 +154,8 @@ class CurriculumRecord(_Record):
     baselines: list[dict] = _empty(list)
     source_steps: int = 0
     wall_s: float | None = None
+    budget: str | None = _optional()          # the curriculum file's budget: paper, or a budgets: name
+    provenance: dict | None = _optional()     # {"medoe", "commit", "dirty", "finished"}: what wrote it, and when
 
 
 def read_summary(source: Any) -> SummaryRecord:

@@ -61,3 +61,23 @@ def machine_info() -> dict:
         _machine = {"cpu": model, "cpu_vector_isa": isa, "cpu_cores": os.cpu_count(),
                     "jax": jax.__version__, "jaxlib": getattr(jaxlib, "__version__", "unknown")}
     return dict(_machine)
+
+
+def code_version() -> dict:
+    """What code is running: medoe's version and, when it runs from a git checkout, the commit and whether the
+    checkout has uncommitted changes to tracked files (``dirty``); ``commit`` None otherwise."""
+    import subprocess
+    from .. import __version__
+    here = Path(__file__).resolve().parent
+    out = {"medoe": __version__, "commit": None, "dirty": None}
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=10)
+        if commit.returncode == 0:
+            out["commit"] = commit.stdout.strip()
+            status = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
+                                    capture_output=True, text=True, timeout=10)
+            out["dirty"] = bool(status.stdout.strip()) if status.returncode == 0 else None
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return out
+

@@ -42,6 +42,8 @@ from pathlib import Path
 
 from ..core.io import write_json
 from ..core.records import CurriculumRecord, read_stage
+from ..core.paper import paper_data
+from ..core.runtime import code_version
 from .config import (ABLATION_CELLS, REFERENCE_CLASSIFIER, REFERENCE_MEDOE_CLIP, REFERENCE_SWITCHES,
                      SWITCH_TASK_OVERRIDES, ArmConfig, BaselineConfig, CurriculumConfig, ExecutorConfig,
                      FinetuneConfig, ResourceConfig, StageConfig, TeamRef, active_switches, arm_hyper, arm_preset,
@@ -50,6 +52,11 @@ from .execute import execute
 from .plan import Plan, Planner
 from .results import arm_curves, arm_table, curves, plot_arm_curves, plot_population, steps_to_reach
 from .tasks import Context, save_population
+
+
+def _now() -> str:
+    import datetime
+    return datetime.datetime.now().astimezone().strftime("%Y-%m-%d %H:%M:%S %Z")
 
 
 class Curriculum:
@@ -86,10 +93,13 @@ class Curriculum:
                      for b in plan.baselines]
         record = CurriculumRecord(name=cfg.name, profile=cfg.profile, switches=self.switches, stages=stages,
                                   finetune=ft, baselines=baselines, source_steps=plan.source_steps,
-                                  wall_s=time.perf_counter() - t0).to_json()
+                                  wall_s=time.perf_counter() - t0, budget=cfg.budget,
+                                  provenance={**code_version(), "finished": _now()}).to_json()
         write_json(self.out / "curriculum.json", record)
         from ..envs.build import build_env
-        plot_arm_curves(record, self.out / "curves.png", f"{cfg.name}: {build_env(plan.target_cfg).name}")
+        target = plan.target_cfg.env.id
+        plot_arm_curves(record, self.out / "curves.png", f"{cfg.name}: {build_env(plan.target_cfg).name}",
+                        level=paper_data()["levels"].get(target.split("-")[0]))
         return record
 
     def baseline(self, b: BaselineConfig, i: int) -> dict:

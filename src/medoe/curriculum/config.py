@@ -9,6 +9,7 @@ from typing import Any, Literal
 
 from ..algos import doe as doe_lib
 from ..algos.ppo import BOOSTS
+from ..core.style import ABLATION_CELLS  # noqa: F401  (the cells medoe-XYZ, named in one place)
 from ..core.config import ConfigError, apply_overrides, config_hash, from_dict, load_yaml, param
 from ..train.config import TrainConfig
 
@@ -77,8 +78,6 @@ def arm_preset(name: str) -> ArmConfig:
                       f"medoe-XYZ with X in (T, -), Y in (a, -), Z in (k, -) such as medoe-T--, or a mapping "
                       f"with a name and coefficients")
 
-
-ABLATION_CELLS = [f"medoe-{t}{a}{k}" for t in "T-" for a in "a-" for k in "k-"]
 
 
 @dataclasses.dataclass(kw_only=True)

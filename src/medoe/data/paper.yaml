@@ -10,26 +10,42 @@
 #   faster:     arm's mean curve reaches level (in N_tot steps) before each of others (never = infinitely late)
 #   forgets:    in the forgetting study, arm's source-task return at the last snapshot < at the first
 #   forgets_less: arm's source-task return at the last snapshot > other's
-# A claim whose arms (or study) are missing from the results is "not run at this budget".
+# Verdicts (medoe/analysis/verdicts.py): reproduced, contradicted, inconclusive, not run (an arm or study is
+# absent), nothing learned at this budget. `paper`: the value the paper states, where it states one (else the
+# report says "direction only").
 table1:
   section: "4.3 Miscoordinated Exploration, Table 1 (Naive STC, 48 runs)"
   suboptimal: [90, 63, 54, 38, 2, 0, 2, 6, 4, 23, 54]
   pd_ne: [7, 3, 38, 27, 0, null, 0, 0, 50, 91, 58]
   pd_eps_ne: [23, 3, 38, 56, 0, null, 0, 67, 50, 91, 81]
 levels: {chainball: 0.9, overcooked: 0.9, football: 0.75}
+# The authors' recorded zoo returns (configs/zoo_att/*.yaml, zoo_def/*.yaml of their code: each Chainball source
+# team's final 50-episode team return at 100k steps; reference spec 2.7); used to rank target tables by fit
+chainball_zoo_returns:
+  att: [1.60, 1.52, 1.48, 1.28]
+  def: [-0.32, -0.40, -0.52, -0.52]
+# The paper's budgets per stage (env steps per run, and runs), section 4.1 and the appendix; the report puts ours
+# beside them
+budgets:
+  chainball: {sources: 100000, source_seeds: 4, finetune: 1000000, finetune_runs_per_arm: 48,
+              from_scratch: 1000000, from_scratch_seeds: 16, ablation_runs_per_cell: 16}
+  overcooked: {sources: 3000000, source_seeds: 4, finetune: 10000000, finetune_runs_per_arm: 16,
+               from_scratch: 30000000, from_scratch_seeds: 16, ablation_runs_per_cell: 16}
+  football: {sources: "10M (defence), 30M (attack)", source_seeds: 4, finetune: 100000000, finetune_runs_per_arm: 16,
+             from_scratch: 200000000, from_scratch_seeds: 8, ablation_runs_per_cell: 4}
 claims:
   - {id: cb-naive-above-scratch, env: chainball, section: "4.2 Results",
      claim: "Chainball: Naive STC converges above every from-scratch baseline",
      check: {kind: above_all, arm: naive, others: [ippo, mappo, qmix]}}
   - {id: cb-naive-short, env: chainball, section: "4.2 Results",
      claim: "Chainball: Naive STC falls short of the maximum return 1.0",
-     check: {kind: below, arm: naive, level: 0.95}}
+     check: {kind: below, arm: naive, level: 0.95}, paper: "short of 1.0 (Figure 3)"}
   - {id: cb-medoe-above-scratch, env: chainball, section: "6.3 MEDoE Results",
      claim: "Chainball: MEDoE significantly outperforms the from-scratch baselines",
      check: {kind: above_all, arm: medoe, others: [ippo, mappo, qmix]}}
   - {id: cb-medoe-solves, env: chainball, section: "6.3 MEDoE Results (Figure 3)",
      claim: "Chainball: MEDoE solves the task (normalised return near 1.0)",
-     check: {kind: at_least, arm: medoe, level: 0.95}}
+     check: {kind: at_least, arm: medoe, level: 0.95}, paper: "near 1.0 (Figure 3)"}
   - {id: cb-medoe-beats-naive, env: chainball, section: "6.3 MEDoE Results",
      claim: "Chainball: MEDoE beats Naive STC",
      check: {kind: above, arm: medoe, other: naive}}
@@ -44,7 +60,7 @@ claims:
      check: {kind: above, arm: medoe-Tak, other: medoe--ak}}
   - {id: oc-scratch-never, env: overcooked, section: "4.2 Results",
      claim: "Overcooked: IPPO and MAPPO from scratch do not learn at all in any run",
-     check: {kind: never, arms: [ippo, mappo], level: 0.05}}
+     check: {kind: never, arms: [ippo, mappo], level: 0.05}, paper: "no run learns"}
   - {id: oc-naive-above-ppo, env: overcooked, section: "4.2 Results",
      claim: "Overcooked: Naive STC outperforms IPPO and MAPPO from scratch",
      check: {kind: above_all, arm: naive, others: [ippo, mappo]}}

@@ -1,4 +1,4 @@
-"""What the host-stepped loop (``host_runner``) needs of an environment it steps from Python: the task (agents,
+"""What the host stepper (``train.steppers.host``) needs of an environment it steps from Python: the task (agents,
 spaces, ``make_vec``) and the array library its batched environments speak.
 
 * VMAS football: torch tensors (on the CPU or a GPU), exchanged with JAX through DLPack;

@@ -1,0 +1,264 @@
+"""A verdict for each of the paper's claims, from the per-arm summary of our runs (``report.summarise``).
+
+Every claim of ``data/paper.yaml`` gets one of:
+
+* **reproduced** -- the 95% CI of the difference the claim is about excludes 0 in the claimed direction
+  (for a level, "near 1.0" or "short of 1.0": the CI of the arm's mean lies on the claimed side of it);
+* **contradicted** -- it excludes 0 in the other direction (the CI lies on the other side of the level);
+* **inconclusive** -- neither: the CI holds 0. Given with the runs per arm that the observed effect and
+  spread would need for the CI to exclude 0 (``runs_needed``);
+* **not run** -- an arm, or the study (forgetting), the claim needs is absent from the results;
+* **nothing learned at this budget** -- every run of every arm the comparison names ends below
+  ``NOTHING_LEARNED``: comparing arms none of which learned says nothing about the claim.
+
+CIs of a difference are Welch's (unequal variances, Student t at Welch's degrees of freedom); of one arm
+against a level, Student t over its runs. The paper states numbers for few claims: where it does (``paper`` in
+``paper.yaml``: "near 1.0", "short of 1.0", "no run learns") the value is shown beside ours, and elsewhere the
+paper column says "direction only"; our effect is always shown (difference ± CI, and Cohen's d), so that a
+claim that holds in direction at a small effect is visible as such.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ..core.config import ConfigError
+from ..core.stats import t_quantile_975
+from ..core.style import arm_label
+
+VERDICTS = ("reproduced", "contradicted", "inconclusive", "not run", "nothing learned at this budget")
+
+#: a comparison of arms whose every run ends below this normalised return is not evidence either way
+NOTHING_LEARNED = 0.1
+
+#: ``runs_needed`` looks no further than this many runs per arm
+MAX_RUNS = 100_000
+
+
+@dataclasses.dataclass
+class Verdict:
+    verdict: str                     # one of VERDICTS
+    ours: str                        # our numbers, in a line
+    effect: str = ""                 # our effect size: difference ± CI (Cohen's d), or mean against the level
+    runs_needed: int | None = None   # inconclusive: runs per arm for the 95% CI to exclude 0 (None: never)
+    why: str = ""                    # inconclusive / not run: why, in a few words
+
+    def __post_init__(self):
+        if self.verdict not in VERDICTS:
+            raise ValueError(f"verdict: got {self.verdict!r}; expected one of {', '.join(VERDICTS)}")
+
+
+# ---- statistics ------------------------------------------------------------------------------------------
+def welch(a, b) -> tuple[float, float, float]:
+    """(mean(a) - mean(b), the Welch 95% CI half-width, Welch's degrees of freedom)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    va = a.var(ddof=1) / a.size if a.size > 1 else 0.0
+    vb = b.var(ddof=1) / b.size if b.size > 1 else 0.0
+    diff, se = float(a.mean() - b.mean()), math.sqrt(va + vb)
+    if se == 0:
+        return diff, 0.0, float("inf")
+    den = (va ** 2 / (a.size - 1) if a.size > 1 else 0.0) + (vb ** 2 / (b.size - 1) if b.size > 1 else 0.0)
+    dof = (va + vb) ** 2 / den if den > 0 else float("inf")
+    return diff, _t(dof) * se, dof
+
+
+def _t(dof: float) -> float:
+    """The two-sided 95% Student t quantile at ``dof`` degrees of freedom (real-valued: Welch's)."""
+    if dof == float("inf") or dof > 1e6:
+        return 1.959964
+    from scipy import stats
+    return float(stats.t.ppf(0.975, dof))
+
+
+def cohens_d(a, b) -> float | None:
+    """The difference of means over the pooled standard deviation (None when it is 0 or undefined)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    if a.size < 2 or b.size < 2:
+        return None
+    pooled = math.sqrt(((a.size - 1) * a.var(ddof=1) + (b.size - 1) * b.var(ddof=1)) / (a.size + b.size - 2))
+    return float((a.mean() - b.mean()) / pooled) if pooled > 0 else None
+
+
+def runs_needed(a, b=None, level: float | None = None) -> int | None:
+    """Runs per arm for the 95% CI to exclude 0 if the observed effect and spread held.
+
+    Two arms: the least n with ``t(df_n) * sqrt((s_a^2 + s_b^2) / n) < |mean(a) - mean(b)|``, s the arms'
+    sample standard deviations and df_n Welch's degrees of freedom with n runs in each. One arm against
+    ``level``: the least n with ``t(n - 1) * s / sqrt(n) < |mean(a) - level|``. None when the observed effect
+    is 0 (or no spread was seen with under 2 runs) or more than ``MAX_RUNS`` would be needed."""
+    a = np.asarray(a, float)
+    if b is not None:
+        b = np.asarray(b, float)
+        d = abs(float(a.mean() - b.mean()))
+        va = a.var(ddof=1) if a.size > 1 else 0.0
+        vb = b.var(ddof=1) if b.size > 1 else 0.0
+        if d == 0 or va + vb == 0:
+            return None
+
+        def half(n):
+            den = (va ** 2 + vb ** 2) / (n ** 2 * (n - 1))
+            dof = ((va + vb) / n) ** 2 / den if den > 0 else float("inf")
+            return _t(dof) * math.sqrt((va + vb) / n)
+    else:
+        d = abs(float(a.mean()) - level)
+        v = a.var(ddof=1) if a.size > 1 else 0.0
+        if d == 0 or v == 0:
+            return None
+
+        def half(n):
+            return t_quantile_975(n - 1) * math.sqrt(v / n)
+    lo, hi = 2, 2
+    while half(hi) >= d:                      # the half-width falls with n: double, then bisect
+        if hi >= MAX_RUNS:
+            return None
+        lo, hi = hi, min(2 * hi, MAX_RUNS)
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if half(mid) < d:
+            hi = mid
+        else:
+            lo = mid + 1
+    return hi
+
+
+# ---- the claims --------------------------------------------------------------------------------------------
+def _arm_text(s: dict) -> str:
+    return f"{arm_label(s['arm'])} {s['final']:.3f} ± {s['final_ci95']:.3f} ({s['runs']})"
+
+
+def _compare(a: dict, b: dict, claimed: str) -> Verdict:
+    """``claimed``: "above" (a's finals above b's) or "not_above"."""
+    d, h, _ = welch(a["finals"], b["finals"])
+    cd = cohens_d(a["finals"], b["finals"])
+    effect = f"{d:+.3f} ± {h:.3f}" + (f" (d = {cd:+.2f})" if cd is not None else "")
+    ours = f"{_arm_text(a)} vs {_arm_text(b)}"
+    if min(a["runs"], b["runs"]) < 2:
+        return Verdict("inconclusive", ours, effect, None, "fewer than 2 runs: no confidence interval")
+    above, below = d - h > 0, d + h < 0
+    if claimed == "above":
+        verdict = "reproduced" if above else "contradicted" if below else "inconclusive"
+    else:                                    # "a does not improve on b": shown when the CI's top is at or below 0
+        verdict = "contradicted" if above else "reproduced" if d + h <= 0 else "inconclusive"
+    need = runs_needed(a["finals"], b["finals"]) if verdict == "inconclusive" else None
+    return Verdict(verdict, ours, effect, need, "the CI holds 0" if verdict == "inconclusive" else "")
+
+
+def _against_level(a: dict, level: float, claimed: str) -> Verdict:
+    """``claimed``: "at_least" (the arm's mean reaches the level) or "below" (falls short of it)."""
+    m, h = a["final"], a["final_ci95"]
+    effect = f"{m - level:+.3f} ± {h:.3f} from {level:g}"
+    ours = f"{_arm_text(a)} (level {level:g})"
+    if a["runs"] < 2:
+        return Verdict("inconclusive", ours, effect, None, "fewer than 2 runs: no confidence interval")
+    if claimed == "at_least":
+        verdict = "reproduced" if m - h >= level else "contradicted" if m + h < level else "inconclusive"
+    else:
+        verdict = "reproduced" if m + h < level else "contradicted" if m - h >= level else "inconclusive"
+    need = runs_needed(a["finals"], level=level) if verdict == "inconclusive" else None
+    return Verdict(verdict, ours, effect, need, "the CI holds the level" if verdict == "inconclusive" else "")
+
+
+def _worst(verdicts: list[Verdict]) -> str:
+    if any(v.verdict == "contradicted" for v in verdicts):
+        return "contradicted"
+    if all(v.verdict == "reproduced" for v in verdicts):
+        return "reproduced"
+    return "inconclusive"
+
+
+def verdict(claim: dict, summary: dict, forgetting: dict | None = None) -> Verdict:
+    """The verdict of one claim (``paper.yaml``'s ``claims``) on ``summary`` ((env, arm) -> per-arm summary:
+    ``runs``, ``final``, ``final_ci95``, ``finals``, ``steps_to_level``, ``level``) and, for the forgetting
+    claims, ``forgetting`` (arm -> {"first": [per run], "last": [per run]} or mean curves)."""
+    c, env = claim["check"], claim["env"]
+    kind = c["kind"]
+    get = lambda arm: summary.get((env, arm))  # noqa: E731
+    named = [c[k] for k in ("arm", "other") if k in c] + list(c.get("others", [])) + list(c.get("arms", []))
+    if kind in ("forgets", "forgets_less"):
+        return _forgetting(c, forgetting)
+    missing = [a for a in named if get(a) is None]
+    present = [get(a) for a in named if get(a) is not None]
+    required = [a for a in named if a not in c.get("others", [])] if kind in ("above_all", "faster") else named
+    if any(a in missing for a in required) or not present or (kind in ("above_all", "faster")
+                                                               and len(present) < 2):
+        return Verdict("not run", "", why=f"missing: {', '.join(missing)}")
+    if kind in ("above", "not_above", "above_all") and all(max(s["finals"]) < NOTHING_LEARNED for s in present):
+        return Verdict("nothing learned at this budget", "",
+                       why=f"every run of {', '.join(a for a in named if get(a) is not None)} ends below "
+                           f"{NOTHING_LEARNED}")
+    note = f" (not run: {', '.join(arm_label(a) for a in missing)})" if missing else ""
+    if kind in ("above", "not_above"):
+        return _compare(get(c["arm"]), get(c["other"]), kind)
+    if kind == "above_all":
+        parts = [(o, _compare(get(c["arm"]), get(o), "above")) for o in c["others"] if get(o) is not None]
+        worst = _worst([v for _, v in parts])
+        need = [v.runs_needed for _, v in parts if v.verdict == "inconclusive"]
+        return Verdict(worst, f"{_arm_text(get(c['arm']))}; vs " + ", ".join(_arm_text(get(o)) for o, _ in parts)
+                       + note, "; ".join(f"{arm_label(o)} {v.effect}" for o, v in parts),
+                       (None if None in need else max(need)) if need else None,
+                       "a CI holds 0" if worst == "inconclusive" else "")
+    if kind in ("below", "at_least"):
+        return _against_level(get(c["arm"]), c["level"], kind)
+    if kind == "never":
+        best = {o: max(get(o)["finals"]) for o in c["arms"]}
+        ok = all(v <= c["level"] for v in best.values())
+        return Verdict("reproduced" if ok else "contradicted",
+                       ", ".join(f"{arm_label(o)}: best run {v:.3f} of {get(o)['runs']}" for o, v in best.items()),
+                       f"level {c['level']:g}")
+    if kind == "faster":
+        return _faster(c, get, [o for o in c["others"] if get(o) is not None], note)
+    raise ConfigError(f"claims: check kind {kind!r} unknown; expected above, not_above, above_all, below, "
+                      f"at_least, never, faster, forgets, forgets_less")
+
+
+def _faster(c: dict, get, others: list[str], note: str) -> Verdict:
+    """Steps for each arm's mean curve to reach the level (never = infinitely late). The steps have no CI
+    here: reaching first is reproduced, another arm reaching first (or alone) contradicted, no arm reaching
+    the level "nothing learned at this budget"."""
+    a = get(c["arm"])
+    inf = float("inf")
+    steps = {o: get(o)["steps_to_level"] for o in [c["arm"], *others]}
+    show = lambda v: f"{v:,}" if v is not None else "never"  # noqa: E731
+    ours = ", ".join(f"{arm_label(o)} {show(v)}" for o, v in steps.items()) + f" (level {a['level']}){note}"
+    if all(v is None for v in steps.values()):
+        return Verdict("nothing learned at this budget", ours, why=f"no arm reaches {a['level']}")
+    mine = steps[c["arm"]] if steps[c["arm"]] is not None else inf
+    rivals = [v if v is not None else inf for o, v in steps.items() if o != c["arm"]]
+    return Verdict("reproduced" if all(mine < r for r in rivals) else "contradicted", ours,
+                   "steps to the level of the mean curve (no CI)")
+
+
+def _forgetting(c: dict, forgetting: dict | None) -> Verdict:
+    """``forgets``: the arm's source-task return falls from the first snapshot to the last; ``forgets_less``:
+    its last is above the other arm's. With per-run values the differences get Welch CIs; with mean curves
+    only (older forgetting.json) the direction alone decides, marked as such."""
+    if not forgetting:
+        return Verdict("not run", "", why="no forgetting study (medoe forgetting)")
+    arm = forgetting.get(c["arm"])
+    other = forgetting.get(c.get("other")) if c["kind"] == "forgets_less" else None
+    if arm is None or (c["kind"] == "forgets_less" and other is None):
+        return Verdict("not run", "", why="arm missing from the forgetting study")
+    if "first" not in arm or (other is not None and "last" not in other):
+        curve = arm["mean"]
+        return Verdict("inconclusive", f"{c['arm']}: {curve[0]:.3f} -> {curve[-1]:.3f} (mean curves)",
+                       why="forgetting.json has mean curves only (written by an older medoe): rerun medoe "
+                           "forgetting for per-run values")
+    if c["kind"] == "forgets":
+        a, b = arm["first"], arm["last"]
+        ours = f"{c['arm']}: {np.mean(a):.3f} -> {np.mean(b):.3f}"
+        pseudo = {"arm": "first", "final": float(np.mean(a)), "final_ci95": 0.0, "finals": a, "runs": len(a)}
+        last = {"arm": "last", "final": float(np.mean(b)), "final_ci95": 0.0, "finals": b, "runs": len(b)}
+        v = _compare(pseudo, last, "above")
+    else:
+        a, b = arm["last"], other["last"]
+        ours = f"last snapshot {c['arm']} {np.mean(a):.3f} vs {c['other']} {np.mean(b):.3f}"
+        v = _compare({"arm": c["arm"], "final": float(np.mean(a)), "final_ci95": 0.0, "finals": a, "runs": len(a)},
+                     {"arm": c["other"], "final": float(np.mean(b)), "final_ci95": 0.0, "finals": b,
+                      "runs": len(b)}, "above")
+    return dataclasses.replace(v, ours=ours)
+
+
+__all__ = ["VERDICTS", "NOTHING_LEARNED", "Verdict", "verdict", "welch", "cohens_d", "runs_needed"]

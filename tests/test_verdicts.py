@@ -1,0 +1,101 @@
+"""The claims ledger's verdicts: a table of synthetic results that must give each verdict, and the runs a
+comparison would need."""
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from medoe.analysis.verdicts import runs_needed, verdict, welch
+from medoe.core.stats import mean_ci95
+
+
+def _summary(env, arms):
+    return {(env, arm): {"env": env, "arm": arm, "kind": "curriculum", "runs": len(v), "finals": list(v),
+                         "final": float(np.mean(v)), "final_ci95": float(mean_ci95(v)[1]),
+                         "steps_to_level": reach, "level": 0.9}
+            for arm, (v, reach) in arms.items()}
+
+
+def claim(kind, **check):
+    return {"id": kind, "env": "chainball", "claim": kind, "section": "s", "check": {"kind": kind, **check}}
+
+
+HIGH, MID, LOW = [0.97, 0.98, 0.99, 0.96], [0.80, 0.82, 0.79, 0.81], [0.50, 0.55, 0.52, 0.50]
+NOISY = [0.6, 0.9, 0.7, 0.95]                 # mean 0.79, wide: its CI against MID holds 0
+FLAT = [0.01, 0.05, 0.0]
+
+CASES = [  # (claim, arms: {arm: (finals, steps to the level)}, expected verdict)
+    (claim("above", arm="medoe", other="bp"), {"medoe": (HIGH, None), "bp": (MID, None)}, "reproduced"),
+    (claim("above", arm="medoe", other="bp"), {"medoe": (LOW, None), "bp": (MID, None)}, "contradicted"),
+    (claim("above", arm="medoe", other="bp"), {"medoe": (NOISY, None), "bp": (MID, None)}, "inconclusive"),
+    (claim("above", arm="medoe", other="bp"), {"medoe": (HIGH, None)}, "not run"),
+    (claim("above", arm="medoe", other="bp"), {"medoe": (FLAT, None), "bp": (FLAT, None)},
+     "nothing learned at this budget"),
+    (claim("above", arm="medoe", other="bp"), {"medoe": ([0.99], None), "bp": (MID, None)}, "inconclusive"),
+    (claim("not_above", arm="medoe", other="naive"), {"medoe": (LOW, None), "naive": (MID, None)}, "reproduced"),
+    (claim("not_above", arm="medoe", other="naive"), {"medoe": (HIGH, None), "naive": (MID, None)}, "contradicted"),
+    (claim("not_above", arm="medoe", other="naive"), {"medoe": (NOISY, None), "naive": (MID, None)},
+     "inconclusive"),
+    (claim("above_all", arm="naive", others=["ippo", "qmix"]), {"naive": (MID, None), "ippo": (LOW, None)},
+     "reproduced"),
+    (claim("above_all", arm="naive", others=["ippo", "qmix"]), {"naive": (MID, None), "ippo": (LOW, None),
+                                                                "qmix": (HIGH, None)}, "contradicted"),
+    (claim("above_all", arm="naive", others=["ippo"]), {"naive": (NOISY, None), "ippo": (MID, None)},
+     "inconclusive"),
+    (claim("above_all", arm="naive", others=["ippo"]), {"ippo": (LOW, None)}, "not run"),
+    (claim("at_least", arm="medoe", level=0.95), {"medoe": (HIGH, None)}, "reproduced"),
+    (claim("at_least", arm="medoe", level=0.95), {"medoe": (MID, None)}, "contradicted"),
+    (claim("at_least", arm="medoe", level=0.95), {"medoe": ([0.9, 1.0, 0.93, 0.99], None)}, "inconclusive"),
+    (claim("below", arm="naive", level=0.95), {"naive": (MID, None)}, "reproduced"),
+    (claim("below", arm="naive", level=0.95), {"naive": (HIGH, None)}, "contradicted"),
+    (claim("below", arm="naive", level=0.95), {"naive": ([0.9, 1.0, 0.93, 0.99], None)}, "inconclusive"),
+    (claim("never", arms=["ippo"], level=0.05), {"ippo": ([0.0, 0.01], None)}, "reproduced"),
+    (claim("never", arms=["ippo"], level=0.05), {"ippo": ([0.0, 0.0, 0.3], None)}, "contradicted"),
+    (claim("faster", arm="naive", others=["ippo"]), {"naive": (MID, 300_000), "ippo": (LOW, None)}, "reproduced"),
+    (claim("faster", arm="naive", others=["ippo"]), {"naive": (MID, None), "ippo": (LOW, 500_000)}, "contradicted"),
+    (claim("faster", arm="naive", others=["ippo"]), {"naive": (MID, None), "ippo": (LOW, None)},
+     "nothing learned at this budget"),
+]
+
+
+@pytest.mark.parametrize("case", range(len(CASES)))
+def test_each_verdict_comes_out_of_its_table(case):
+    c, arms, expected = CASES[case]
+    assert verdict(c, _summary("chainball", arms)).verdict == expected
+
+
+def test_the_forgetting_claims():
+    forgets = claim("forgets", arm="naive")
+    less = claim("forgets_less", arm="medoe", other="bp")
+    assert verdict(forgets, {}, None).verdict == "not run"
+    drop = {"naive": {"mean": [0.9, 0.5], "first": [0.9, 0.92, 0.88], "last": [0.5, 0.45, 0.55]}}
+    assert verdict(forgets, {}, drop).verdict == "reproduced"
+    assert verdict(forgets, {}, {"naive": {"mean": [0.9, 0.5]}}).verdict == "inconclusive"   # no per-run values
+    both = {"medoe": {"mean": [0.9, 0.8], "first": [0.9] * 3, "last": [0.8, 0.79, 0.81]},
+            "bp": {"mean": [0.9, 0.5], "first": [0.9] * 3, "last": [0.5, 0.45, 0.55]}}
+    assert verdict(less, {}, both).verdict == "reproduced"
+
+
+def test_an_inconclusive_comparison_says_how_many_runs_would_decide_it():
+    v = verdict(CASES[2][0], _summary("chainball", CASES[2][1]))
+    assert v.verdict == "inconclusive" and v.runs_needed is not None
+    n = v.runs_needed
+    a, b = np.array(NOISY), np.array(MID)
+    sa, sb = a.std(ddof=1), b.std(ddof=1)
+
+    def half(k):          # the Welch 95% half-width with k runs each at these standard deviations
+        se2 = (sa ** 2 + sb ** 2) / k
+        dof = se2 ** 2 / ((sa ** 2 / k) ** 2 / (k - 1) + (sb ** 2 / k) ** 2 / (k - 1))
+        return stats.t.ppf(0.975, dof) * np.sqrt(se2)
+    d = abs(a.mean() - b.mean())
+    assert half(n) < d <= half(n - 1)
+    assert runs_needed([0.5, 0.6], [0.5, 0.6]) is None                    # no effect: no n decides it
+    assert runs_needed([0.9, 1.0, 0.93, 0.99], level=0.95) > 4
+
+
+def test_welch_matches_scipy():
+    rng = np.random.default_rng(0)
+    x, y = rng.normal(0.6, 0.1, 17), rng.normal(0.5, 0.3, 9)
+    d, h, _ = welch(x, y)
+    ci = stats.ttest_ind(x, y, equal_var=False).confidence_interval(0.95)
+    assert np.isclose(d - h, ci.low) and np.isclose(d + h, ci.high)
