@@ -84,3 +84,21 @@ def test_population_crosses_sweep_and_seeds():
 
 def test_yaml_one_point_one_pitfalls_are_avoided():
     assert yaml_load("a: off\nb: 1e-3\nc: no") == {"a": "off", "b": 0.001, "c": "no"}
+
+
+def test_a_field_added_later_leaves_old_hashes_alone_at_its_default():
+    import dataclasses
+    from medoe.core.config import config_hash, param
+
+    @dataclasses.dataclass
+    class Before:
+        lr: float = param(0.1)
+
+    @dataclasses.dataclass
+    class After:
+        lr: float = param(0.1)
+        activation: str = param("relu", added="0.2")
+
+    assert config_hash(After()) == config_hash(Before())              # zoo teams and stages keep their hashes
+    assert config_hash({"algo": After()}) == config_hash({"algo": Before()})
+    assert config_hash(After(activation="tanh")) != config_hash(Before())

@@ -568,8 +568,9 @@ def per_table_markdown(tables: dict, fit: dict | None) -> list[str]:
     return lines
 
 
-def figure_tables(tables: dict, path: Path) -> bool:
-    """Per table seed, sorted: MEDoE − STC + BP (final return, Welch 95% CI) and MEDoE's final return (95% CI)."""
+def figure_tables(tables: dict, path: Path, best: list | tuple = ()) -> bool:
+    """Per table seed, sorted: MEDoE − STC + BP (final return, Welch 95% CI) and MEDoE's final return (95% CI);
+    the ``best`` (best-fitting) tables marked."""
     rows = []
     for ts in tables["seeds"]:
         s = tables["summaries"][ts]
@@ -590,6 +591,9 @@ def figure_tables(tables: dict, path: Path) -> bool:
         x = np.arange(len(order))
         ax.errorbar(x, [r[col] for r in order], yerr=[r[ci] for r in order], fmt="o", color=arm_colour("medoe"),
                     capsize=3)
+        marked = [i for i, r in enumerate(order) if r[0] in best]
+        if marked:
+            ax.plot(marked, [order[i][col] for i in marked], "k*", ms=10, label="best-fitting table")
         ax.axhline(ref, color="grey", lw=0.8, ls=":", label=("no difference" if ref == 0 else
                                                              "level 0.95 ('near 1.0')"))
         ax.set_xticks(x, [str(r[0]) for r in order], fontsize=7)
@@ -636,7 +640,8 @@ def report(results: str | Path) -> dict:
     t1 = table1(results) if "chainball" in drawn else None
     tables = per_table(rows, data["levels"], data["claims"])
     fit = table_fit(results) if tables else None
-    has_tables_fig = figure_tables(tables, results / "figure-tables.png") if tables else False
+    has_tables_fig = (figure_tables(tables, results / "figure-tables.png", (fit or {}).get("best_fitting", ()))
+                      if tables else False)
 
     lines = [f"# Reproduction report: {results}", "", *provenance(results, records, rows),
              f"From {len(rows):,} evaluations of {sum(s['runs'] for s in summary.values())} runs "

@@ -54,9 +54,13 @@ class ConfigError(ValueError):
 
 
 def param(default: Any = dataclasses.MISSING, *, ge=None, gt=None, le=None, lt=None, doc: str = "",
-          default_factory: Any = dataclasses.MISSING):
-    """A dataclass field with an optional numeric range and a one-line description."""
-    meta = {"ge": ge, "gt": gt, "le": le, "lt": lt, "doc": doc}
+          default_factory: Any = dataclasses.MISSING, added: str | None = None):
+    """A dataclass field with an optional numeric range and a one-line description.
+
+    ``added`` (the medoe version that added the field): at its default the field is left out of the config's
+    hash form (``hash_form``, ``config_hash``), so run folders, zoo teams and curriculum stages written before
+    the field existed keep their hashes, resume and are reused; set to anything else it counts."""
+    meta = {"ge": ge, "gt": gt, "le": le, "lt": lt, "doc": doc, "added": added}
     if default_factory is not dataclasses.MISSING:
         return dataclasses.field(default_factory=default_factory, metadata=meta)
     if isinstance(default, (list, dict, set)):
@@ -241,9 +245,33 @@ def to_dict(obj: Any) -> Any:
     return obj
 
 
+def _field_default(f: dataclasses.Field) -> Any:
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    if f.default_factory is not dataclasses.MISSING:
+        return f.default_factory()
+    return dataclasses.MISSING
+
+
+def hash_form(obj: Any) -> Any:
+    """``to_dict`` less every field marked ``added`` (``param``) that is at its default: what identifies a
+    config, the same before and after a field is added."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        if getattr(obj, "_config_to_dict", None) is not None:
+            return to_dict(obj)
+        return {f.name: hash_form(getattr(obj, f.name)) for f in dataclasses.fields(obj)
+                if not (f.metadata.get("added") and getattr(obj, f.name) == _field_default(f))}
+    if isinstance(obj, (list, tuple)):
+        return [hash_form(v) for v in obj]
+    if isinstance(obj, Mapping):
+        return {k: hash_form(v) for k, v in obj.items()}
+    return obj
+
+
 def config_hash(obj: Any) -> str:
-    """A short, stable hash of a config's plain-data form."""
-    blob = json.dumps(to_dict(obj), sort_keys=True, default=str).encode()
+    """A short, stable hash of a config's plain-data form (``hash_form``: fields added later count only when
+    they are set away from their default)."""
+    blob = json.dumps(hash_form(obj), sort_keys=True, default=str).encode()
     return hashlib.sha256(blob).hexdigest()[:16]
 
 

@@ -11,7 +11,7 @@ from typing import Any, Literal
 
 from ..algos import AlgoConfig, config_class, hyper_paths
 from ..algos.ppo import PPOConfig
-from ..core.config import ConfigError, config_hash, convert, field_info, from_dict, param, to_dict
+from ..core.config import ConfigError, config_hash, convert, field_info, from_dict, hash_form, param
 from ..core.stats import mean_ci95
 from ..envs import EnvConfig, env_config
 from .search import Grid, Tie, parse_dimension, points
@@ -148,7 +148,7 @@ ADDED_FIELDS = {"batching": "auto", "block_size": None}
 def run_identity(cfg: "TrainConfig", upto: int | None = None) -> dict:
     """The config's plain-data form, less the ``ADDED_FIELDS`` (from the ``upto``-th on; all by default) that
     are at their defaults."""
-    data, later = to_dict(cfg), list(ADDED_FIELDS)[upto or 0:]
+    data, later = hash_form(cfg), list(ADDED_FIELDS)[upto or 0:]
     return {k: v for k, v in data.items() if not (k in later and v == ADDED_FIELDS[k])}
 
 
