@@ -45,7 +45,7 @@ from ..core.records import CurriculumRecord, read_curriculum
 from ..core.style import (ABLATION_LEGEND, ARM_NAMES, arm_colour, arm_label, arm_sort_key, band)
 from ..core.stats import mean_ci95
 from .paper import paper_data
-from .tables import fit_markdown, table_fit, table_seed_of
+from .tables import _stage_dir, fit_markdown, table_fit, table_seed_of
 from .verdicts import VERDICTS, verdict, welch
 
 COLUMNS = ["study", "env", "arm", "kind", "team", "seed", "run", "subtask_steps", "step", "n_tot", "team_return",
@@ -64,13 +64,6 @@ def ablation_label(arm: str) -> str:
 
 
 # ---- the tidy table -----------------------------------------------------------------------------------------
-def _stage_dir(stored: str, record_path: Path) -> Path:
-    """A stage directory named in a record: as stored (relative to where the curriculum ran), else beside the
-    record (a results folder moved, or reported from another working directory)."""
-    path = Path(stored)
-    return path if path.exists() else record_path.parent / path.name
-
-
 def _runs_of(record: CurriculumRecord, record_path: Path):
     """(kind, arm, run dir, per-run summary, sub-task steps, stage wall s) of every run of a curriculum record."""
     ft = record.finetune

@@ -42,14 +42,16 @@ def table_seed_of(stage_dir: Path) -> int | None:
 
 
 def welch_t(ours, recorded) -> dict:
-    """Welch's t of our mean against the recorded values' mean, with the two-sided 95% critical value."""
+    """Welch's t of our mean against the recorded values' mean, its degrees of freedom and the two-sided 95%
+    critical value (``consistent``: |t| below it). Also the drill identification's test (``identify.welch``)."""
     a, b = np.asarray(ours, np.float64), np.asarray(recorded, np.float64)
     va, vb = a.var(ddof=1) / a.size, b.var(ddof=1) / b.size
     t = (a.mean() - b.mean()) / math.sqrt(va + vb) if va + vb > 0 else float("inf")
     df = (va + vb) ** 2 / (va ** 2 / (a.size - 1) + vb ** 2 / (b.size - 1)) if va + vb > 0 else 1.0
     crit = t_quantile_975(max(1, int(math.floor(df))))
-    return {"mean": float(a.mean()), "n": int(a.size), "recorded_mean": float(b.mean()), "t": float(t),
-            "critical": crit, "consistent": bool(abs(t) < crit)}
+    return {"mean": float(a.mean()), "sd": float(a.std(ddof=1)), "n": int(a.size),
+            "recorded_mean": float(b.mean()), "t": float(t), "df": float(df), "critical": crit,
+            "consistent": bool(abs(t) < crit)}
 
 
 def table_fit(results: str | Path, log=print) -> dict | None:
@@ -96,6 +98,8 @@ def table_fit(results: str | Path, log=print) -> dict | None:
 
 
 def _stage_dir(stored: str, record_path: Path) -> Path:
+    """A stage directory named in a record: as stored (relative to where the curriculum ran), else beside the
+    record (a results folder moved, or reported from another working directory)."""
     path = Path(stored)
     return path if path.exists() else record_path.parent / path.name
 

@@ -38,8 +38,9 @@ import numpy as np
 from ..core.config import ConfigError, apply_overrides, from_dict, load_yaml, param
 from ..analysis.equilibrium import (PAPER_TABLE1, TabularPopulation, analyse, distance_spread, noise_floor, pool_table1,
                                     row_distance)
+from ..analysis.tables import welch_t
 from ..core.io import write_json, write_text
-from ..core.stats import mean_ci95, t_quantile_975
+from ..core.stats import mean_ci95
 
 DRILLS = ("att", "def")
 
@@ -132,17 +133,8 @@ def candidate_curriculum(spec: IdentifyConfig, base: Path, cand: Candidate) -> d
     return apply_overrides(data, spec.curriculum_overrides)
 
 
-def welch(ours: list[float], recorded: list[float]) -> dict:
-    """Welch's t of our mean against the recorded values' mean, its degrees of freedom and the two-sided
-    95% critical value (``consistent``: |t| below it)."""
-    a, b = np.asarray(ours, np.float64), np.asarray(recorded, np.float64)
-    va, vb = a.var(ddof=1) / a.size, b.var(ddof=1) / b.size
-    t = (a.mean() - b.mean()) / math.sqrt(va + vb)
-    df = (va + vb) ** 2 / (va ** 2 / (a.size - 1) + vb ** 2 / (b.size - 1))
-    crit = t_quantile_975(max(1, int(math.floor(df))))
-    return {"mean": float(a.mean()), "sd": float(a.std(ddof=1)), "n": int(a.size),
-            "recorded_mean": float(b.mean()), "t": float(t), "df": float(df), "critical": crit,
-            "consistent": bool(abs(t) < crit)}
+#: Welch's t of our drill returns against the authors' recorded ones (shared with the target-table ranking)
+welch = welch_t
 
 
 class Identification:
