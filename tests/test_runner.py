@@ -292,9 +292,10 @@ def test_a_lock_left_by_a_dead_process_on_this_host_is_taken_over(tmp_path, caps
 
 def test_resume_of_a_finished_run_changes_nothing(tmp_path):
     out, _ = train(tmp_path, "done")
-    before = _metrics(out, 1)
+    before, timing = _metrics(out, 1), json.loads((out / "summary.json").read_text())["timing"]
     Trainer(load_config(out / "config.yaml"), out, resume=True, progress="off").run()
     assert _metrics(out, 1) == before
+    assert json.loads((out / "summary.json").read_text())["timing"] == timing     # the training's, not the re-read's
 
 
 def test_a_run_folder_written_before_blocks_resumes(tmp_path):

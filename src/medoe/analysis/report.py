@@ -41,7 +41,7 @@ from ..core.config import ConfigError
 from ..core import curves as curves_lib
 from ..core.curves import TEAM_RETURN, align, last_k_mean, read_evaluations, steps_to_level
 from ..core.io import atomic_write, save_figure, write_text
-from ..core.records import CurriculumRecord, read_curriculum
+from ..core.records import CurriculumRecord, read_curriculum, read_summary
 from ..core.style import (ABLATION_LEGEND, ARM_NAMES, arm_colour, arm_label, arm_sort_key, band)
 from ..core.stats import mean_ci95
 from .paper import paper_data
@@ -428,6 +428,25 @@ def table1(results: Path) -> str | None:
 
 
 # ---- provenance --------------------------------------------------------------------------------------------
+def _training_seconds(records: list[tuple[Path, CurriculumRecord]]) -> float:
+    """compile_s + train_s summed over every population a curriculum record names (its source stages, the
+    fine-tuning, the baselines), each counted once: the machine time of the training itself, which a
+    curriculum re-run that skips finished stages does not change."""
+    seen, total = set(), 0.0
+    for path, r in records:
+        dirs = [s.get("dir") for s in r.stages] + [(r.finetune or {}).get("dir")] + [b.get("dir") for b in r.baselines]
+        for d in dirs:
+            if not d:
+                continue
+            folder = _stage_dir(d, path)
+            if folder in seen or not (folder / "summary.json").is_file():
+                continue
+            seen.add(folder)
+            timing = read_summary(folder).timing
+            total += float(timing.get("compile_s", 0.0)) + float(timing.get("train_s", 0.0))
+    return total
+
+
 def provenance(results: Path, records: list[tuple[Path, CurriculumRecord]], rows: list[dict]) -> list[str]:
     """The report's first lines: what wrote it and the results, when, at which budget, on what machine, how
     long, and per stage our steps and runs beside the paper's."""
@@ -454,8 +473,10 @@ def provenance(results: Path, records: list[tuple[Path, CurriculumRecord]], rows
     if machines:
         lines.append(f"* Machine: {'; '.join(machines)}.")
     wall = sum(r.wall_s or 0.0 for _, r in records)
+    train = _training_seconds(records)
     lines.append(f"* Wall time of the curricula: {wall:,.0f} s ({wall / 3600:.2f} h) over {len(records)} "
-                 f"curriculum record(s).")
+                 f"curriculum record(s); their populations' own compile and training time (summary.json): "
+                 f"{train:,.0f} s ({train / 3600:.2f} h).")
     seeds = sorted({r["table_seed"] for r in rows if r.get("table_seed") not in ("", None)})
     if seeds:
         lines.append(f"* Chainball table seeds: {_ranges(seeds)} ({len(seeds)} table{'s' if len(seeds) > 1 else ''}).")

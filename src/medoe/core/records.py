@@ -140,7 +140,8 @@ class StageRecord(_Record):
 class CurriculumRecord(_Record):
     """``curriculum.json``: the stages (``{"stage", "teams", "dir", "steps"}``), the fine-tuning population
     (``{"label", "dir", "arms", "teams", "zoo_teams"?, "summary", "offset_steps", "classifier_warnings"}``), the
-    baselines (``{"label", "dir", "summary"}``), the sub-task steps and the wall time; the summaries are
+    baselines (``{"label", "dir", "summary"}``), the sub-task steps and the wall time (``wall_s``, summed over
+    every invocation that wrote the record, so a resumed curriculum keeps its earlier time); the summaries are
     ``summary.json`` records (``read_summary`` reads them). ``budget`` and ``provenance`` are absent from
     records written before they were recorded."""
     SCHEMA: ClassVar[str] = CURRICULUM_SCHEMA

@@ -41,7 +41,7 @@ import time
 from pathlib import Path
 
 from ..core.io import write_json
-from ..core.records import CurriculumRecord, read_stage
+from ..core.records import CurriculumRecord, read_curriculum, read_stage
 from ..core.paper import paper_data
 from ..core.runtime import code_version
 from .config import (ABLATION_CELLS, REFERENCE_CLASSIFIER, REFERENCE_MEDOE_CLIP, REFERENCE_SWITCHES,
@@ -93,7 +93,7 @@ class Curriculum:
                      for b in plan.baselines]
         record = CurriculumRecord(name=cfg.name, profile=cfg.profile, switches=self.switches, stages=stages,
                                   finetune=ft, baselines=baselines, source_steps=plan.source_steps,
-                                  wall_s=time.perf_counter() - t0, budget=cfg.budget,
+                                  wall_s=self._earlier_wall_s() + time.perf_counter() - t0, budget=cfg.budget,
                                   provenance={**code_version(), "finished": _now()}).to_json()
         write_json(self.out / "curriculum.json", record)
         from ..envs.build import build_env
@@ -101,6 +101,15 @@ class Curriculum:
         plot_arm_curves(record, self.out / "curves.png", f"{cfg.name}: {build_env(plan.target_cfg).name}",
                         level=paper_data()["levels"].get(target.split("-")[0]))
         return record
+
+    def _earlier_wall_s(self) -> float:
+        """The wall time the curriculum.json already here records: ``wall_s`` is summed over every invocation
+        that wrote it, so a resumed (or re-read) curriculum keeps the time of the work done before."""
+        path = self.out / "curriculum.json"
+        try:
+            return float(read_curriculum(path).wall_s or 0.0) if path.is_file() else 0.0
+        except (ValueError, OSError):        # an unreadable old record: count from here
+            return 0.0
 
     def baseline(self, b: BaselineConfig, i: int) -> dict:
         """Run (or find) one baseline of the curriculum alone: {"label", "dir", "summary"}."""

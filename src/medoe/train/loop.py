@@ -38,7 +38,7 @@ from ..core.config import ConfigError, config_hash, dump_yaml
 from ..core.io import (BackgroundWrites, CheckpointError, JsonlWriter, check_folder_free, flatten_named, folder_lock,
                        load_pytree, read_tree, save_pytree, write_json, write_text)
 from ..core.monitor import Progress, TensorBoardWriter
-from ..core.records import SummaryRecord
+from ..core.records import SummaryRecord, read_summary
 from ..core.runtime import machine_info, setup_jax
 from ..core.stats import mean_ci95
 from .config import RunSpec, TrainConfig, load_config, per_point, point_label, population, run_hashes, run_identity
@@ -520,6 +520,13 @@ class PopulationTrainer:
                         for r, e in zip(self.runs, final_eval)],
             "machine": {**machine_info(), **self.stepper.computation()},
         }
+        earlier = self.out / "summary.json"
+        if steps_done == 0 and earlier.is_file():   # resumed an already finished run: its timing and machine
+            try:                                     # are those of the training, not of this re-read
+                before = read_summary(earlier)
+                summary["timing"], summary["machine"] = before.timing, before.machine
+            except (ValueError, OSError):
+                pass
         points = self._per_point(values)
         if points:                       # a sweep: "final" pools its points; each point's own row
             summary["per_point"] = points
