@@ -178,6 +178,17 @@ def test_curriculum_run_budget_quick_plans_what_reproduce_plans(tmp_path, capsys
     assert not list(tmp_path.iterdir())
 
 
+def test_a_curriculum_refuses_shared_parameters_in_drills_and_fine_tuning():
+    from medoe.core.config import ConfigError
+    from medoe.studies.bench import _config_path
+    from medoe.curriculum import load_curriculum
+    from medoe.curriculum.plan import Planner
+    cfg, base = load_curriculum(_config_path("chainball/curriculum.yaml"),
+                                ["budget=quick", "task_overrides=[algo.share_parameters=true]"])
+    with pytest.raises(ConfigError, match=r"sets algo.share_parameters: true; in a curriculum every agent"):
+        Planner(cfg, base).plan()
+
+
 def test_the_plan_skips_what_is_done_and_estimates_only_the_rest(tmp_path, monkeypatch):
     # a rerun: a population whose results are on disk is listed as done and left out of the estimate; the
     # calibration is capped (here 0 s: cached timings only) and the plan says what it could not estimate

@@ -56,18 +56,52 @@ def test_a_jaxmarl_env_is_wrapped_into_the_contract():
     cfg = load_config(None, ["env={id: 'jaxmarl:make', env_id: MPE_simple_spread_v3, num_agents: 3}"])
     env = build_env(cfg)
     assert env.agents == ("agent_0", "agent_1", "agent_2") and env.obs_dim == 18 and env.n_actions == 5
-    assert env.max_steps == 25 and env.state_dim == 54
+    assert env.state_dim == 54
     obs, state = jax.jit(env.reset)(jax.random.PRNGKey(0))
     assert obs.shape == (3, 18)
     inner_obs, _ = env.inner.reset(jax.random.PRNGKey(0))
     np.testing.assert_array_equal(obs[1], inner_obs["agent_1"])
-    step = jax.jit(env.step_env)
-    ends = []
-    for t in range(25):
-        obs, state, reward, terminated, truncated = step(jax.random.PRNGKey(t), state, np.zeros(3, np.int32))
-        ends.append((bool(terminated), bool(truncated)))
-    assert reward.shape == (3,) and ends[-1] == (False, True) and not any(any(e) for e in ends[:-1])
-    assert env.inner.max_steps == 25          # (JaxMARL's MPE alone would step a 26th time)
+
+    def ends(env, steps):
+        step, state, out = jax.jit(env.step_env), env.reset(jax.random.PRNGKey(0))[1], []
+        for t in range(steps):
+            _, state, reward, terminated, truncated = step(jax.random.PRNGKey(t), state, np.zeros(3, np.int32))
+            out.append((bool(terminated), bool(truncated)))
+        return reward, out
+    # episodes end where JaxMARL's own loop ends them: its MPE reports done at its 26th step (max_steps 25)
+    reward, own = ends(env, 26)
+    assert env.inner.max_steps == 25 and env.max_steps == 26
+    assert reward.shape == (3,) and own[-1] == (False, True) and not any(any(e) for e in own[:-1])
+    capped = build_env(load_config(None, ["env={id: 'jaxmarl:make', env_id: MPE_simple_spread_v3, num_agents: 3, "
+                                          "episode_limit: 25}"]))
+    _, cut = ends(capped, 25)
+    assert capped.max_steps == 25 and cut[-1] == (False, True) and not any(any(e) for e in cut[:-1])
+
+
+@needs_jaxmarl
+def test_shaping_reads_the_env_info_and_counts_only_in_what_is_learned():
+    from medoe.envs.imported import ShapingConfig
+    from medoe.algos import make_algo
+    env_text = ("env={id: 'medoe.examples.jaxmarl_envs:overcooked', layout: cramped_room, max_steps: 40, "
+                "shaping: {key: shaped_reward, anneal_steps: 1000}}")
+    cfg = load_config(None, [env_text, "algo.actor={kind: mlp, hidden: [8]}", "algo.critic={kind: mlp, hidden: [8]}",
+                             "algo.n_envs=2", "algo.n_steps=40", "algo.n_epochs=1"])
+    assert cfg.env.shaping == ShapingConfig("shaped_reward", 1000.0)
+    env = build_env(cfg)
+    assert env.max_steps == 41 and "reward shaping" in env.describe()
+    assert [float(ShapingConfig(anneal_steps=1000).coefficient(s)) for s in (0, 250, 1000, 5000)] == [1, 0.75, 0, 0]
+    algo = make_algo(cfg.algo, env)
+    state, hp = algo.init(jax.random.PRNGKey(0)), algo.default_hyper()
+    state = state._replace(update=np.int32(3))                 # 3 updates of 80 steps done: coefficient 0.76
+    _, _, episodes, traj, shaped = jax.jit(algo.rollout)(state, hp, jax.random.PRNGKey(1))
+    task_reward = np.asarray(traj.reward) - 0.76 * np.asarray(shaped)
+    np.testing.assert_allclose(np.asarray(episodes.return_sum), task_reward.sum(axis=(0, 1)), atol=1e-4)
+    assert float(np.abs(np.asarray(shaped)).sum()) >= 0
+    with pytest.raises(ConfigError, match=r"^env\.shaping\.key: got 'nope'"):
+        bad = build_env(load_config(None, [env_text.replace("shaped_reward", "nope")]))
+        jax.eval_shape(bad.step_env, jax.random.PRNGKey(0), bad.reset(jax.random.PRNGKey(0))[1], np.zeros(2, np.int32))
+    with pytest.raises(ConfigError, match=r"^env\.shaping: byo_envs:chainball has medoe's contract"):
+        build_env(load_config(None, ["env={id: 'byo_envs:chainball', shaping: {key: x}}"]))
 
 
 def write(folder: Path, name: str, env: str, steps: int, extra=()) -> str:

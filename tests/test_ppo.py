@@ -71,8 +71,8 @@ def _batch(algo, key):
     params = jax.tree_util.tree_map(lambda x: 0.5 * jax.random.normal(key, x.shape), state.params)
     state = state._replace(params=params)
     hp = Hyper.from_config(algo.cfg)
-    _, obs, _, traj = algo.rollout(state, hp, key)
-    adv, ret = algo.advantages(params["critic"], traj, obs, jax.vmap(algo.env.global_state)(state.env_state), hp)
+    _, obs, _, traj, _ = algo.rollout(state, hp, key)
+    adv, ret, _ = algo.advantages(params["critic"], traj, obs, jax.vmap(algo.env.global_state)(state.env_state), hp)
     flat = lambda x: x.reshape((algo.batch_size,) + x.shape[2:])
     samples = dict(actor_in=flat(traj.actor_in), action=flat(traj.action), logp=flat(traj.logp),
                    adv=flat(adv), critic_in=flat(traj.critic_in), returns=flat(ret))
@@ -118,6 +118,80 @@ def test_train_step_runs_and_changes_params(name, kind):
     assert all(np.isfinite(float(v)) for v in stats.values())
 
 
+def test_peer_options_default_to_the_algorithm_as_it_was():
+    """activation, anneal_lr, share_parameters, vf_coef, clip_value, advantage_norm: at their defaults one update
+    is bit-identical to the update written without them (here: the same config with the options spelled out
+    at their defaults, and the plain squared error the default vf_coef 2.0 stands for), hashes unchanged."""
+    from medoe.core.config import config_hash, to_dict
+    env = make_env(env_config("chainball-11"))
+    net = NetConfig(kind="mlp", hidden=[16])
+    plain = PPOConfig(actor=net, critic=net, n_minibatches=2)
+    spelled = dataclasses.replace(plain, activation="relu", anneal_lr=False, share_parameters=False, vf_coef=2.0,
+                                  clip_value=False, advantage_norm="batch")
+    assert config_hash(plain) == config_hash(spelled)
+    assert "activation" in to_dict(plain)
+    outs = [jax.jit(PPO(c, env).train_step)(PPO(c, env).init(jax.random.PRNGKey(0)), Hyper.from_config(c))[0].params
+            for c in (plain, spelled)]
+    for a, b in zip(jax.tree_util.tree_leaves(outs[0]), jax.tree_util.tree_leaves(outs[1])):
+        np.testing.assert_array_equal(a, b)
+    assert config_hash(dataclasses.replace(plain, activation="tanh")) != config_hash(plain)
+
+
+def test_shared_parameters_are_one_network_for_every_agent():
+    env = make_env(env_config("chainball-11"))
+    net = NetConfig(kind="mlp", hidden=[16])
+    cfg = PPOConfig(actor=net, critic=net, share_parameters=True, agent_id=True, n_minibatches=2)
+    algo = PPO(cfg, env)
+    state = algo.init(jax.random.PRNGKey(0))
+    w = state.params["actor"]["layers"][0]["w"]
+    assert w.shape == (env.obs_dim + env.n_agents, 16)            # no agent axis; the one-hot id in the input
+    obs = state.obs
+    log_pi = algo.log_policy(state.params["actor"], algo.actor_input(obs), 1.0)
+    # agent i's policy is the one network on (observation, one-hot i)
+    x = jnp.concatenate([obs[:, 1], jnp.broadcast_to(jnp.eye(env.n_agents)[1], obs[:, 1].shape[:-1] + (env.n_agents,))],
+                        axis=-1)
+    np.testing.assert_allclose(log_pi[:, 1], algo.actor.log_policy(state.params["actor"], x, 1.0), rtol=1e-6)
+    new, stats = jax.jit(algo.train_step)(state, Hyper.from_config(cfg))
+    assert new.params["actor"]["layers"][0]["w"].shape == w.shape and np.isfinite(float(stats["actor_loss"]))
+    with pytest.raises(Exception, match="algo.share_parameters: true in fine-tuning"):
+        PPO(cfg, env, prior=True)
+    with pytest.raises(Exception, match="agent_id: true needs algo.share_parameters"):
+        from medoe.core.config import from_dict
+        from medoe.train.config import TrainConfig
+        from_dict(TrainConfig, {"algo": {"name": "ippo", "agent_id": True}})
+
+
+def test_linear_lr_annealing_follows_the_run_update_count():
+    env = make_env(env_config("chainball-11"))
+    cfg = PPOConfig(anneal_lr="linear", n_envs=4, n_steps=5)            # 20 steps per update
+    algo = PPO(cfg, env, total_steps=200)                                # 10 updates
+    assert [float(algo.lr_scale(u)) for u in (0, 5, 9, 10)] == pytest.approx([1.0, 0.5, 0.1, 0.0])
+    state, hp = algo.init(jax.random.PRNGKey(0)), Hyper.from_config(cfg)
+    last = state._replace(update=jnp.int32(10))       # a resumed run knows its update count: at the end lr is 0
+    new, stats = jax.jit(algo.train_step)(last, hp)
+    assert float(stats["lr_scale"]) == 0.0
+    for a, b in zip(jax.tree_util.tree_leaves(last.params), jax.tree_util.tree_leaves(new.params)):
+        np.testing.assert_array_equal(a, b)
+    unannealed = PPO(cfg, env)                          # acting and analysis need no budget; an update does
+    with pytest.raises(Exception, match="anneal_lr: 'linear' needs the run's total_steps"):
+        jax.eval_shape(unannealed.train_step, state, hp)
+
+
+def test_clipped_value_loss_is_the_larger_error():
+    env = make_env(env_config("chainball-11"))
+    net = NetConfig(kind="tabular")
+    cfg = PPOConfig(critic=net, clip_value=True, vf_coef=0.5, clip_eps=0.1)
+    algo = PPO(cfg, env)
+    assert not algo.critic_cells                      # the per-sample form: each sample's old value counts
+    params = algo.init(jax.random.PRNGKey(0)).params["critic"]        # zero tables: V = 0 everywhere
+    critic_in = jnp.zeros((3, env.n_agents), jnp.int32)
+    returns = jnp.array([[1.0] * env.n_agents, [0.05] * env.n_agents, [-1.0] * env.n_agents])
+    old = jnp.array([[0.5] * env.n_agents, [0.0] * env.n_agents, [0.0] * env.n_agents])
+    loss = algo.critic_loss(params, {"critic_in": critic_in, "returns": returns, "old_values": old}, 3, 0.1)
+    # V = 0; clipped V = old + clip(0 - old, +-0.1) = 0.4, 0, 0: errors max((1-0)^2, (1-0.4)^2) = 1, 0.0025, 1
+    np.testing.assert_allclose(loss, np.full(env.n_agents, (1 + 0.0025 + 1) / 3), rtol=1e-6)
+
+
 def test_tabular_needs_one_hot_observations():
     env = make_env(env_config("chainball-11"))
     env.one_hot_obs = False
@@ -158,8 +232,8 @@ def test_modulated_cell_losses_equal_per_sample_losses(behaviour):
     frozen = _finetune_pieces(fast, params, key)
     state = state._replace(params=params, frozen=frozen)
     hp = Hyper.from_config(cfg)
-    _, obs, _, traj = fast.rollout(state, hp, key)
-    adv, ret = fast.advantages(params["critic"], traj, obs, None, hp)
+    _, obs, _, traj, _ = fast.rollout(state, hp, key)
+    adv, ret, _ = fast.advantages(params["critic"], traj, obs, None, hp)
     flat = lambda x: x.reshape((fast.batch_size,) + x.shape[2:])
     s = dict(actor_in=flat(traj.actor_in), action=flat(traj.action), logp=flat(traj.logp), adv=flat(adv),
              critic_in=flat(traj.critic_in), returns=flat(ret))

@@ -14,7 +14,7 @@
     medoe reproduce ENV [--budget paper|quick] [--out DIR] everything the paper shows for ENV, then the report
     medoe report DIR                                     figures, tables and the claims ledger from results on disk
     medoe bench chainball | chainball-learning | chainball-curriculum | chainball-identify | qmix | football |
-                overcooked | overcooked-curriculum | football-curriculum      speed and learning benchmarks
+                overcooked | overcooked-curriculum | football-curriculum | parity      speed and learning benchmarks
 """
 
 from __future__ import annotations
@@ -325,12 +325,21 @@ def cmd_bench(args) -> int:
     training env-steps/s; overcooked: raw env-steps/s at 1/32/1024/4096/8192 envs (--envs) and MLP IPPO
     training env-steps/s at P = 1, 4, 16 runs (--populations, --steps per run); overcooked-curriculum,
     football-curriculum: the paper's Overcooked / VMAS football study, per arm the normalised return over
-    training (--quick: the presets that run on a laptop CPU in about an hour)."""
+    training (--quick: the presets that run on a laptop CPU in about an hour); parity: IPPO at JaxMARL's
+    published IPPO settings, MAPPO and QMIX on MPE simple spread and Overcooked cramped_room (--tasks,
+    --learners; KEY=VALUE overrides of every config, e.g. total_steps=2000000), team return at 1M/2M/5M steps
+    and env-steps/s."""
     from .studies import bench
-    if args.overrides and args.which not in ("chainball-identify", "chainball-curriculum", "chainball-switches"):
+    if args.overrides and args.which not in ("chainball-identify", "chainball-curriculum", "chainball-switches",
+                                             "parity"):
         raise ConfigError(f"bench {args.which}: takes no KEY=VALUE overrides (got {args.overrides[0]!r}); only "
-                          f"chainball-identify and chainball-curriculum do")
-    if args.which == "chainball-identify":
+                          f"chainball-identify, chainball-curriculum, chainball-switches and parity do")
+    if args.which == "parity":
+        from .studies import parity
+        tasks = _choices("--tasks", args.tasks, parity.TASKS)
+        learners = _choices("--learners", args.learners, parity.LEARNERS)
+        parity.parity(tasks, learners, out=args.out, overrides=args.overrides)
+    elif args.which == "chainball-identify":
         bench.chainball_identify(out=args.out, overrides=args.overrides, quick=args.quick)
     elif args.which == "chainball-switches":
         seeds = [int(t) for t in (args.table_seeds or "1,2,3,4").split(",")]
@@ -519,10 +528,19 @@ def _add_tune(sub) -> None:
     p.set_defaults(func=cmd_tune)
 
 
+def _choices(flag: str, text: str | None, allowed) -> list[str]:
+    """A comma-separated option's values, each checked against ``allowed`` (all of them when not given)."""
+    values = list(allowed) if not text else [v.strip() for v in text.split(",") if v.strip()]
+    for v in values:
+        if v not in allowed:
+            raise ConfigError(f"{flag}: got {v!r}; expected a comma-separated list of {', '.join(allowed)}")
+    return values
+
+
 def _add_bench(sub) -> None:
     p = sub.add_parser("bench", help="speed and learning benchmarks", description=cmd_bench.__doc__)
     p.add_argument("which", choices=["chainball", "chainball-learning", "chainball-curriculum", "chainball-identify",
-                                     "chainball-switches",
+                                     "chainball-switches", "parity",
                                      "qmix", "football", "overcooked", "overcooked-curriculum", "football-curriculum"])
     p.add_argument("overrides", nargs="*", metavar="KEY=VALUE", help="chainball-identify: overrides of identify.yaml; "
                    "chainball-curriculum: overrides of configs/chainball/curriculum.yaml (e.g. profile=reference)")
@@ -532,6 +550,8 @@ def _add_bench(sub) -> None:
                    "(e.g. 1,2,3,4), with per-seed and pooled tables and exact returns at a common temperature")
     p.add_argument("--scale", type=int, default=30, help="overcooked-curriculum: divide the paper's budgets by this")
     p.add_argument("--env", default=None, help="qmix: the environment's configs (chainball, overcooked)")
+    p.add_argument("--tasks", default=None, help="parity: mpe, overcooked (default both)")
+    p.add_argument("--learners", default=None, help="parity: ippo, mappo, qmix (default all three)")
     p.add_argument("--envs", default=None, help="football: numbers of environments (default 32,256,1024); "
                    "overcooked: default 1,32,1024,4096,8192")
     p.add_argument("--no-training", action="store_true", help="football, overcooked: environment speed only")

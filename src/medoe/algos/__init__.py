@@ -48,9 +48,10 @@ def hyper_paths(name: str) -> dict[str, str]:
     return importlib.import_module(f"{__name__}.{_NAMES[name][0]}").HYPER_PATHS
 
 
-def make_algo(cfg, env, start=None):
+def make_algo(cfg, env, start=None, total_steps: int | None = None):
     """The algorithm object for config ``cfg`` (a PPOConfig or QMIXConfig) on ``env``; ``start``
-    (``medoe.FineTuneStart``, PPO only) says which fine-tuning pieces its runs carry."""
+    (``medoe.FineTuneStart``, PPO only) says which fine-tuning pieces its runs carry; ``total_steps`` (the
+    run's env steps) is what PPO's ``anneal_lr`` anneals over."""
     if cfg.name == "qmix":
         from .qmix import QMIX
         if start is not None:
@@ -58,7 +59,7 @@ def make_algo(cfg, env, start=None):
                               "from the zoo uses 'ippo')")
         return QMIX(cfg, env)
     from .ppo import PPO
-    return PPO(cfg, env, **({} if start is None else start.algo_options()))
+    return PPO(cfg, env, total_steps=total_steps, **({} if start is None else start.algo_options()))
 
 
 def eval_temperature(algo, temperature: float | None, hp):

@@ -37,7 +37,7 @@ import optax
 
 from ..core.config import ConfigError, param
 from ..envs.base import episode_returns
-from ..core.nets import Net, NetConfig, inverse
+from ..core.nets import Activation, Net, NetConfig, inverse
 from ..core.optim import adam
 from . import medoe, tabular
 from .doe import DEFAULT_HIDDEN
@@ -77,12 +77,37 @@ class PPOConfig:
     kl_coef: float = param(0.0, ge=0, doc="behaviour-prior coefficient kappa (fine-tuning from the zoo only)")
     medoe: ModulationConfig = param(default_factory=ModulationConfig)
     experience: ExperienceConfig = param(default_factory=ExperienceConfig)
+    # The options peers use (CleanRL, PureJaxRL, JaxMARL, BenchMARL), with their meanings; at their defaults
+    # the algorithm is what it was before they existed (and config hashes are unchanged: ``added``).
+    activation: Activation = param("relu", added="0.2", doc="hidden-layer nonlinearity of actors and critics: "
+                                                            "relu, or tanh (PureJaxRL, JaxMARL)")
+    anneal_lr: Literal[False, "linear"] = param(
+        False, added="0.2", doc="false: constant learning rates; linear: both scaled by 1 - update / updates, "
+                                "reaching 0 at total_steps (CleanRL, JaxMARL)")
+    share_parameters: bool = param(False, added="0.2", doc="one actor (and, for IPPO, one critic) for all agents, "
+                                                           "their samples pooled (BenchMARL's share_policy_params); "
+                                                           "not in a curriculum")
+    agent_id: bool = param(False, added="0.2", doc="with share_parameters: a one-hot agent id appended to the "
+                                                   "shared networks' inputs (mlp)")
+    vf_coef: float = param(2.0, gt=0, added="0.2", doc="critic loss = vf_coef * 0.5 * mean squared error (CleanRL, "
+                                                       "JaxMARL: 0.5); the default 2.0 is the plain squared error")
+    clip_value: bool = param(False, added="0.2", doc="clip the new value to the old one +- clip_eps and take the "
+                                                     "larger squared error (CleanRL, JaxMARL)")
+    advantage_norm: Literal["batch", "minibatch"] = param(
+        "batch", added="0.2", doc="with normalize_advantages: per agent over the whole batch; or over each "
+                                  "minibatch, all agents together (CleanRL, JaxMARL)")
 
     def validate(self, path: str) -> None:
         batch = self.n_envs * self.n_steps
         if batch % self.n_minibatches:
             raise ConfigError(f"{path}.n_minibatches: got {self.n_minibatches}; expected a divisor of "
                               f"n_envs * n_steps = {batch}")
+        if self.agent_id and not self.share_parameters:
+            raise ConfigError(f"{path}.agent_id: true needs {path}.share_parameters: true (agents with their own "
+                              f"networks know who they are)")
+        if self.agent_id and "tabular" in (self.actor.kind, self.critic.kind):
+            raise ConfigError(f"{path}.agent_id: true needs mlp networks; {path}.actor.kind / critic.kind is "
+                              f"'tabular' (a table has one row per observation)")
 
 
 #: Hyperparameters that may differ between the runs of one population (a sweep over them costs nothing):
@@ -307,26 +332,38 @@ class PPO:
     """
 
     def __init__(self, cfg: PPOConfig, env, cell_losses: bool = True, prior: bool = False,
-                 doe: Literal["table", "mlp"] | None = None, doe_hidden: tuple[int, ...] = DEFAULT_HIDDEN):
+                 doe: Literal["table", "mlp"] | None = None, doe_hidden: tuple[int, ...] = DEFAULT_HIDDEN,
+                 total_steps: int | None = None):
         self.cfg, self.env = cfg, env
         self.n_agents = env.n_agents
         self.central = cfg.name == "mappo"
         self.n_critics = 1 if self.central else self.n_agents
+        #: one network shared by all agents (and by IPPO's critics): its parameters carry no agent axis
+        self.shared_actor = cfg.share_parameters
+        self.shared_critic = cfg.share_parameters and not self.central
+        if cfg.share_parameters and (prior or doe is not None):
+            raise ConfigError("algo.share_parameters: true in fine-tuning; every agent of a curriculum's target "
+                              "team comes from its own zoo team, so each keeps its own network (set it false)")
         for role, net, one_hot in (("actor", cfg.actor, env.one_hot_obs),
                                    ("critic", cfg.critic, env.one_hot_state if self.central else env.one_hot_obs)):
             if net.kind == "tabular" and not one_hot:
                 raise ConfigError(f"algo.{role}.kind: got 'tabular' but {env.name}'s "
                                   f"{'state' if role == 'critic' and self.central else 'observation'} is not "
                                   f"one-hot; expected 'mlp'")
-        self.actor = Net(cfg.actor, env.obs_dim, env.n_actions)
-        self.critic = Net(cfg.critic, env.state_dim if self.central else env.obs_dim, 1)
+        ids = self.n_agents if cfg.agent_id else 0
+        self.actor = Net(cfg.actor, env.obs_dim + ids, env.n_actions, cfg.activation)
+        self.critic = Net(cfg.critic, env.state_dim if self.central else env.obs_dim + ids, 1, cfg.activation)
         # Tabular networks take their losses per table cell (see "losses" below); cell_losses=False keeps the
-        # per-sample form, which is equal and slower (the tests compare the two).
+        # per-sample form, which is equal and slower (the tests compare the two). A clipped value loss needs
+        # each sample's old value, so it keeps the per-sample form.
         self.actor_cells = cell_losses and self.actor.tabular
-        self.critic_cells = cell_losses and self.critic.tabular
+        self.critic_cells = cell_losses and self.critic.tabular and not cfg.clip_value
         self.optimizer = adam(eps=cfg.adam_eps)
         self.batch_size = cfg.n_envs * cfg.n_steps
         self.steps_per_update = self.batch_size
+        #: updates over which anneal_lr falls to 0: total_steps // (n_envs * n_steps), as CleanRL and JaxMARL
+        #: (None where the algorithm only acts or is analysed: then no update may anneal)
+        self.total_updates = None if total_steps is None else max(1, total_steps // self.batch_size)
         self.prior, self.doe = prior, doe
         if doe is not None and self.central:
             raise ConfigError("algo.name: got 'mappo' with DoE modulation; MEDoE fine-tunes with 'ippo'")
@@ -345,36 +382,56 @@ class PPO:
 
     # ---- networks over agents ---------------------------------------------------------------------------
     # Inputs here are *prepared* (``Net.prepare``: a state index for a table); agents are the axis before
-    # the input's own dimensions.
+    # the input's own dimensions. Parameters are stacked over agents, or (``share_parameters``) one network
+    # that every agent's vmap lane reads (``in_axes`` None), so its gradient sums over the agents.
     def _agent_axis(self, x, net=None):
         return x.ndim - 1 - (net or self.actor).input_ndim
 
+    def _param_axis(self, critic: bool = False):
+        return None if (self.shared_critic if critic else self.shared_actor) else 0
+
+    def actor_input(self, obs):
+        """The actors' prepared inputs of observations [..., n, obs_dim]: the observation (a state index for a
+        table), with a one-hot agent id appended under ``agent_id``."""
+        return self._with_id(self.actor.prepare(obs))
+
+    def _with_id(self, x):
+        if not self.cfg.agent_id:
+            return x
+        ids = jnp.broadcast_to(jnp.eye(self.n_agents, dtype=x.dtype), x.shape[:-1] + (self.n_agents,))
+        return jnp.concatenate([x, ids], axis=-1)
+
     def log_policy(self, actor_params, actor_in, temperature):
-        """log pi(. | o) [..., n, A], each agent with its own actor, at one temperature."""
+        """log pi(. | o) [..., n, A], each agent with its own (or the shared) actor, at one temperature."""
         axis = self._agent_axis(actor_in)
-        return jax.vmap(self.actor.log_policy, in_axes=(0, axis, None), out_axes=axis)(
+        return jax.vmap(self.actor.log_policy, in_axes=(self._param_axis(), axis, None), out_axes=axis)(
             actor_params, actor_in, temperature)
 
     def log_policy_each(self, actor_params, actor_in, temperature):
         """log pi(. | o) [..., n, A] with a temperature per sample and agent (``temperature`` [..., n])."""
         axis = self._agent_axis(actor_in)
-        logits = jax.vmap(self.actor.apply, in_axes=(0, axis), out_axes=axis)(actor_params, actor_in)
+        logits = jax.vmap(self.actor.apply, in_axes=(self._param_axis(), axis), out_axes=axis)(actor_params,
+                                                                                                actor_in)
         return jax.nn.log_softmax(logits * inverse(temperature)[..., None], axis=-1)
 
     def action_terms(self, actor_params, actor_in, action, temperature):
         """(log pi(action | o), entropy of pi(. | o)), each [..., n]."""
         axis = self._agent_axis(actor_in)
-        return jax.vmap(self.actor.action_terms, in_axes=(0, axis, axis, None), out_axes=axis)(
+        return jax.vmap(self.actor.action_terms, in_axes=(self._param_axis(), axis, axis, None), out_axes=axis)(
             actor_params, actor_in, action, temperature)
 
     def critic_input(self, obs, global_state):
-        """The critics' prepared inputs: own observations (IPPO) or the global state (MAPPO), [..., C, ...]."""
-        return self.critic.prepare(global_state[..., None, :] if self.central else obs)
+        """The critics' prepared inputs: own observations (IPPO, with the agent id under ``agent_id``) or the
+        global state (MAPPO), [..., C, ...]."""
+        if self.central:
+            return self.critic.prepare(global_state[..., None, :])
+        return self._with_id(self.critic.prepare(obs))
 
     def values(self, critic_params, critic_in):
         """[..., C] values."""
         axis = self._agent_axis(critic_in, self.critic)
-        return jax.vmap(self.critic.apply, in_axes=(0, axis), out_axes=axis)(critic_params, critic_in)[..., 0]
+        return jax.vmap(self.critic.apply, in_axes=(self._param_axis(critic=True), axis), out_axes=axis)(
+            critic_params, critic_in)[..., 0]
 
     def team_rewards(self, rewards):
         return rewards.mean(axis=-1, keepdims=True) if self.central else rewards
@@ -409,9 +466,12 @@ class PPO:
         return InitKeys(*jax.random.split(key, 4))
 
     def fresh_params(self, keys: InitKeys) -> dict:
-        """Newly initialised actors and critics."""
-        return {"actor": jax.vmap(self.actor.init)(jax.random.split(keys.actor, self.n_agents)),
-                "critic": jax.vmap(self.critic.init)(jax.random.split(keys.critic, self.n_critics))}
+        """Newly initialised actors and critics (one of each for all agents with ``share_parameters``)."""
+        actor = (self.actor.init(keys.actor) if self.shared_actor
+                 else jax.vmap(self.actor.init)(jax.random.split(keys.actor, self.n_agents)))
+        critic = (self.critic.init(keys.critic) if self.shared_critic
+                  else jax.vmap(self.critic.init)(jax.random.split(keys.critic, self.n_critics)))
+        return {"actor": actor, "critic": critic}
 
     def init(self, key: jax.Array, start: dict | None = None) -> RunState:
         """A fresh run; ``start`` (fine-tuning) gives its initial ``params`` and its ``frozen`` pieces."""
@@ -437,7 +497,7 @@ class PPO:
         """Sample actions for observations ``obs`` [..., n, obs_dim]: ``(actor_in, action, logp)``, the actors'
         prepared inputs, the actions [..., n] and their log-probabilities under the acting policy: at
         ``hp.temperature``, or (modulated runs) at each agent's T_act = T_base * b_T^(1 - D(o))."""
-        actor_in = self.actor.prepare(obs)
+        actor_in = self.actor_input(obs)
         if self.doe is None:
             log_pi = self.log_policy(actor_params, actor_in, hp.temperature)
         else:
@@ -449,7 +509,7 @@ class PPO:
     def eval_action(self, actor_params, obs, key, greedy: bool, temperature):
         """Evaluation actions [..., n] for observations [..., n, obs_dim]: greedy, or sampled at ``temperature``
         (the runners pass ``policy_temperature``, or the config's ``eval.temperature``)."""
-        log_pi = self.log_policy(actor_params, self.actor.prepare(obs), temperature)
+        log_pi = self.log_policy(actor_params, self.actor_input(obs), temperature)
         if greedy:
             return jnp.argmax(log_pi, axis=-1).astype(jnp.int32)
         return sample_actions(key, log_pi)[0]
@@ -459,11 +519,26 @@ class PPO:
         if experience is None:
             return None
         items = actor_in.reshape((self.batch_size,) + actor_in.shape[2:])
+        if self.cfg.agent_id:          # the buffer keeps observations, not the appended ids
+            items = items[..., :self.env.obs_dim]
         return reservoir_add(experience, items, jax.random.fold_in(key, 7), self.cfg.experience.mode)
 
     # ---- rollout ------------------------------------------------------------------------------------------
+    def shaping_coefficient(self, update):
+        """The weight of the env's shaped reward in an update (``env.shaping``, annealed over the run's env
+        steps before the update, as JaxMARL's Overcooked baselines), or None without shaping."""
+        shaping = getattr(self.env, "shaping", None)
+        if shaping is None:
+            return None
+        return shaping.coefficient(jnp.asarray(update, jnp.float32) * self.batch_size)
+
     def rollout(self, state: RunState, hp: Hyper, key: jax.Array):
+        """``n_steps`` steps of ``n_envs`` environments: ``(env_state, obs, episodes, traj, shaped)``. The
+        episode statistics count the task's reward; ``traj.reward`` is what the update learns from, the task's
+        reward plus the annealed shaped reward under ``env.shaping`` (then ``shaped`` [T, E, n] is the shaped
+        part, else None)."""
         env = self.env
+        coef = self.shaping_coefficient(state.update)
 
         def one_step(carry, step_key):
             env_state, obs, episodes = carry
@@ -473,13 +548,14 @@ class PPO:
             next_obs, env_state, reward, done, info = jax.vmap(env.step)(keys[1:], env_state, action)
             final = (self.critic_input(info.final_obs, info.final_global_state) if self.cfg.bootstrap_truncation
                      else None)
-            step = Transition(actor_in, critic_in, action, logp, reward, done, info.terminated, final)
-            return (env_state, next_obs, episodes.record(reward, done)), step
+            learned = reward if coef is None else reward + coef * info.shaped
+            step = Transition(actor_in, critic_in, action, logp, learned, done, info.terminated, final)
+            return (env_state, next_obs, episodes.record(reward, done)), (step, info.shaped)
 
         carry = (state.env_state, state.obs, state.episodes)
-        (env_state, obs, episodes), traj = jax.lax.scan(
+        (env_state, obs, episodes), (traj, shaped) = jax.lax.scan(
             one_step, carry, jax.random.split(key, self.cfg.n_steps))
-        return env_state, obs, episodes, traj
+        return env_state, obs, episodes, traj, shaped
 
     # ---- advantages ---------------------------------------------------------------------------------------
     def advantages(self, critic_params, traj: Transition, last_obs, last_global_state, hp: Hyper):
@@ -498,7 +574,7 @@ class PPO:
         if cfg.critic_target == "lambda":
             returns = adv + values
         adv = jnp.broadcast_to(adv, traj.action.shape)   # MAPPO: every actor gets the shared advantage
-        return adv, returns
+        return adv, returns, values
 
     def importance(self, old_actor_params, samples, hp: Hyper):
         """(log pi_old(a | o; T_policy), importance weight w) per sample [B, n] for a modulated run
@@ -529,18 +605,20 @@ class PPO:
         if not self.actor_cells:
             return {k: s[k] for k in ("actor_in", "action", "adv", "logp", "weight", "doe", "prior_log_pi") if k in s}
         data = tabular.actor_cells(self.actor, old_actor_params, s["actor_in"], s["action"], s["adv"],
-                                   s.get("weight"), t_policy)                                # leaves [n, A, D]
+                                   s.get("weight"), t_policy, self._param_axis())            # leaves [n, A, D]
         if self.doe is not None:
             data["doe"] = frozen["doe"]["table"]                                             # [n, D]
         if self.prior:
             data["prior_log_pi"] = jax.vmap(self.actor.table_log_policy, in_axes=(0, None))(frozen["prior"], t_policy)
         return data
 
-    def critic_data(self, critic_in, returns, weight=None):
+    def critic_data(self, critic_in, returns, weight=None, old_values=None):
         if not self.critic_cells:
             data = {"critic_in": critic_in, "returns": returns}
             if weight is not None:
                 data["weight"] = weight
+            if self.cfg.clip_value:
+                data["old_values"] = old_values
             return data
         return tabular.critic_cells(self.critic, critic_in, returns, weight)                     # [C, D]
 
@@ -559,30 +637,43 @@ class PPO:
                 alpha, kappa, eps = coefficients(d)
                 return tabular.cell_actor_loss(self.actor.table_log_policy(params, temp), d, eps, alpha,
                                                kappa if self.prior else None, modulated, batch_size)
-            return jax.vmap(per_agent)(actor_params, data)
+            return jax.vmap(per_agent, in_axes=(self._param_axis(), 0))(actor_params, data)
 
         def per_agent(params, d):
             alpha, kappa, eps = coefficients(d)
             return sample_actor_loss(self.actor.log_policy(params, d["actor_in"], temp), d["action"], d["adv"],
                                      d["logp"], eps, alpha, kappa if self.prior else None, d.get("prior_log_pi"),
                                      d.get("weight"), modulated)
-        return jax.vmap(per_agent, in_axes=(0, 1))(actor_params, data)
+        return jax.vmap(per_agent, in_axes=(self._param_axis(), 1))(actor_params, data)
 
-    def critic_loss(self, critic_params, data, batch_size):
-        """Per critic: mean (importance-weighted) squared error to the targets, [C]."""
+    def critic_loss(self, critic_params, data, batch_size, clip_eps=None):
+        """Per critic: mean (importance-weighted) squared error to the targets, [C]; with ``clip_value`` the
+        larger of it and the error of the value clipped to the old value +- ``clip_eps`` (CleanRL, JaxMARL)."""
         if self.critic_cells:
-            return jax.vmap(lambda params, d: tabular.cell_critic_loss(params, d, batch_size))(critic_params, data)
+            return jax.vmap(lambda params, d: tabular.cell_critic_loss(params, d, batch_size),
+                            in_axes=(self._param_axis(critic=True), 0))(critic_params, data)
         values = self.values(critic_params, data["critic_in"])                                 # [B, C]
         sq = jnp.square(data["returns"] - values)
+        if self.cfg.clip_value:
+            old = data["old_values"]
+            clipped = old + jnp.clip(values - old, -clip_eps, clip_eps)
+            sq = jnp.maximum(sq, jnp.square(data["returns"] - clipped))
         if "weight" in data:
             sq = data["weight"] * sq
         return sq.mean(axis=0)
 
     def loss(self, params, data: dict, hp: Hyper, batch_size):
+        """The update's objective: the actors' Eq. (5) terms plus vf_coef * 0.5 * the critics' loss, summed
+        over agents (each its own network), or averaged over them for a shared network (the mean over the
+        pooled samples, as one network's loss)."""
         t = self.actor_loss(params["actor"], data["actor"], hp, batch_size)
-        critic_loss = self.critic_loss(params["critic"], data["critic"], batch_size)
+        critic_loss = self.critic_loss(params["critic"], data["critic"], batch_size, hp.clip_eps)
         actor_total = t["surrogate"] - t["ent_bonus"] + (t["kl_penalty"] if self.prior else 0.0)
-        total = jnp.sum(actor_total) + jnp.sum(critic_loss)
+        critic_total = (jnp.mean if self.shared_critic else jnp.sum)(critic_loss)
+        weight = 0.5 * self.cfg.vf_coef
+        if weight != 1.0:                 # the default (2.0) is the plain squared error, left untouched
+            critic_total = weight * critic_total
+        total = (jnp.mean if self.shared_actor else jnp.sum)(actor_total) + critic_total
         stats = {"actor_loss": t["surrogate"].mean(), "critic_loss": critic_loss.mean(),
                  "entropy": t["entropy"].mean(), "approx_kl": t["approx_kl"].mean(), "clip_frac": t["clip_frac"].mean()}
         if self.prior:
@@ -590,14 +681,29 @@ class PPO:
         return total, stats
 
     # ---- update -------------------------------------------------------------------------------------------
-    def update(self, params, opt_state, frozen, traj: Transition, last_obs, last_global_state, hp: Hyper, key):
+    def lr_scale(self, update):
+        """The learning rates' factor in update ``update`` (0-based): 1, or with ``anneal_lr: linear``
+        1 - update / total_updates (CleanRL's and JaxMARL's schedule), from the run's own update count, so it
+        is per run and survives a resume."""
+        if not self.cfg.anneal_lr:
+            return None
+        if self.total_updates is None:
+            raise ConfigError("algo.anneal_lr: 'linear' needs the run's total_steps to anneal over (PPO(..., "
+                              "total_steps=N); medoe train and the curricula pass it)")
+        return jnp.maximum(0.0, 1.0 - jnp.asarray(update, jnp.float32) * inverse(jnp.float32(self.total_updates)))
+
+    def update(self, params, opt_state, frozen, traj: Transition, last_obs, last_global_state, hp: Hyper, key,
+               update_index=0):
         cfg = self.cfg
-        adv, returns = self.advantages(params["critic"], traj, last_obs, last_global_state, hp)
-        if cfg.normalize_advantages:   # per agent over the whole batch; unbiased std as torch does
+        adv, returns, old_values = self.advantages(params["critic"], traj, last_obs, last_global_state, hp)
+        per_minibatch = cfg.normalize_advantages and cfg.advantage_norm == "minibatch"
+        if cfg.normalize_advantages and not per_minibatch:   # per agent over the whole batch; unbiased std
             flat = adv.reshape(-1, adv.shape[-1])
             adv = (adv - flat.mean(axis=0)) * inverse(jnp.std(flat, axis=0, ddof=1) + 1e-8)
         samples = {"actor_in": traj.actor_in, "action": traj.action, "logp": traj.logp, "adv": adv,
                    "critic_in": traj.critic_in, "returns": returns}
+        if cfg.clip_value:
+            samples["old_values"] = old_values
         samples = jax.tree_util.tree_map(lambda x: x.reshape((self.batch_size,) + x.shape[2:]), samples)
         weight_stats = {}
         if self.doe is not None:   # decoupled objective: ratios against pi_old at T_policy, weights to behaviour
@@ -610,21 +716,30 @@ class PPO:
                                                       self.policy_temperature(hp))
         grad_fn = jax.grad(lambda *args: self.loss(*args)[0])
         mb_size = self.batch_size // cfg.n_minibatches
+        lr_actor, lr_critic = hp.lr_actor, hp.lr_critic
+        scale = self.lr_scale(update_index)
+        if scale is not None:
+            lr_actor, lr_critic = lr_actor * scale, lr_critic * scale
 
         def loss_data(s):
+            if per_minibatch:   # over the (mini)batch, all agents together; torch's unbiased std, as JaxMARL
+                s = {**s, "adv": (s["adv"] - s["adv"].mean()) * inverse(jnp.std(s["adv"], ddof=1) + 1e-8)}
             return {"actor": self.actor_data(params["actor"], frozen, s, hp),
-                    "critic": self.critic_data(s["critic_in"], s["returns"], s.get("weight"))}
+                    "critic": self.critic_data(s["critic_in"], s["returns"], s.get("weight"), s.get("old_values"))}
 
         def minibatch_step(carry, data):
+            # One Adam and one global-norm clip over all of a run's actors and critics (the peers' joint
+            # optimiser: with lr_actor = lr_critic it is exactly theirs; Adam is elementwise, so two learning
+            # rates are two optimisers in all but the shared clip).
             params, opt_state = carry
             grads = grad_fn(params, data, hp, mb_size)
             if cfg.max_grad_norm is not None:
-                scale = jnp.minimum(1.0, cfg.max_grad_norm / (optax.global_norm(grads) + 1e-6))
-                grads = jax.tree_util.tree_map(lambda g: g * scale, grads)
+                clip = jnp.minimum(1.0, cfg.max_grad_norm / (optax.global_norm(grads) + 1e-6))
+                grads = jax.tree_util.tree_map(lambda g: g * clip, grads)
             steps, opt_state = self.optimizer.update(grads, opt_state)
-            params = {"actor": jax.tree_util.tree_map(lambda p, s: p - hp.lr_actor * s, params["actor"],
+            params = {"actor": jax.tree_util.tree_map(lambda p, s: p - lr_actor * s, params["actor"],
                                                       steps["actor"]),
-                      "critic": jax.tree_util.tree_map(lambda p, s: p - hp.lr_critic * s, params["critic"],
+                      "critic": jax.tree_util.tree_map(lambda p, s: p - lr_critic * s, params["critic"],
                                                        steps["critic"])}
             return (params, opt_state), None
 
@@ -642,21 +757,28 @@ class PPO:
         (new_params, opt_state), _ = jax.lax.scan(epoch, (params, opt_state), jax.random.split(key, cfg.n_epochs))
         # Diagnostics of the update as a whole: the final policy against the batch it learned from.
         _, stats = self.loss(new_params, full_batch, hp, self.batch_size)
+        if scale is not None:
+            stats["lr_scale"] = scale
         return new_params, opt_state, {**stats, **weight_stats}
 
     def train_step(self, state: RunState, hp: Hyper):
         """One rollout and one PPO update of one run."""
         keys = split_step_key(state.key)
-        env_state, obs, episodes, traj = self.rollout(state, hp, keys.rollout)
+        env_state, obs, episodes, traj, shaped = self.rollout(state, hp, keys.rollout)
         state = state._replace(env_state=env_state, obs=obs, episodes=episodes)
-        return self.learn(state, traj, obs, jax.vmap(self.env.global_state)(env_state), hp, keys.next, keys.update)
+        new_state, stats = self.learn(state, traj, obs, jax.vmap(self.env.global_state)(env_state), hp, keys.next,
+                                      keys.update)
+        if shaped is not None:   # logged beside the task's return, never in it
+            stats = {**stats, "shaping_coef": self.shaping_coefficient(state.update),
+                     "shaped_reward": shaped.sum(axis=-1).mean()}
+        return new_state, stats
 
     def learn(self, state, traj: Transition, last_obs, last_global_state, hp: Hyper, next_key, k_update):
         """The update half of ``train_step``, once ``traj`` holds the update's window: the PPO update, the
         experience buffer and the next key. (The host-stepped loop calls it directly.) ``state`` is any
         NamedTuple with ``params``, ``opt_state``, ``frozen``, ``experience``, ``key`` and ``update``."""
         params, opt_state, stats = self.update(state.params, state.opt_state, state.frozen, traj, last_obs,
-                                               last_global_state, hp, k_update)
+                                               last_global_state, hp, k_update, state.update)
         experience = self.record_experience(state.experience, traj.actor_in, k_update)
         return state._replace(params=params, opt_state=opt_state, key=next_key, update=state.update + 1,
                               experience=experience), stats

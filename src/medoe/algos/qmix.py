@@ -23,7 +23,8 @@ compiled program.
   ``buffer_episodes * (T + 1) * (n * obs_dim + state_dim)`` stored floats (one-hot inputs are stored as
   indices); with ``buffer_dtype: float16`` observations and states are stored in half precision (half the
   memory) and read back as float32.
-* Rewards: the team reward is the sum of the agents' rewards (what EPyMARL trains on); with
+* Rewards: the team reward is the sum of the agents' rewards (what EPyMARL trains on; under ``env.shaping``
+  plus the annealed shaped reward, as PPO's, at the update's first env step); with
   ``standardise_rewards`` it is standardised by a running mean and variance of the sampled rewards.
 
 Per update: ``n_steps`` steps of ``n_envs`` environments, then ``train_steps`` gradient steps once the ring
@@ -47,7 +48,7 @@ import jax.numpy as jnp
 
 from ..core.config import ConfigError, param
 from ..envs.base import episode_returns
-from ..core.nets import Net, NetConfig, inverse, one_hot_index
+from ..core.nets import Activation, Net, NetConfig, inverse, one_hot_index
 from ..core.optim import adam
 from .ppo import EpisodeStats, split_step_key
 
@@ -58,6 +59,8 @@ class QMIXConfig:
     agent: NetConfig = param(default_factory=lambda: NetConfig(kind="mlp", hidden=[256, 256], init="torch"),
                              doc="each agent's Q-network (mlp; torch's default init, as in EPyMARL)")
     share_params: bool = param(False, doc="one Q-network for all agents, with a one-hot agent id as input")
+    activation: Activation = param("relu", added="0.2", doc="hidden-layer nonlinearity of the agents' "
+                                                            "Q-networks: relu, or tanh")
     mixer_embed: int = param(64, ge=1, doc="width of the mixing network")
     hypernet_embed: int = param(64, ge=1, doc="hidden width of the hypernetworks")
     n_envs: int = param(8, ge=1, doc="parallel environments per run")
@@ -220,7 +223,7 @@ class QMIX:
         self.cfg, self.env = cfg, env
         self.n_agents, self.n_actions = env.n_agents, env.n_actions
         in_dim = env.obs_dim + (env.n_agents if cfg.share_params else 0)
-        self.agent = Net(cfg.agent, in_dim, env.n_actions)
+        self.agent = Net(cfg.agent, in_dim, env.n_actions, cfg.activation)
         self.mixer = Mixer(env.n_agents, env.state_dim, cfg.mixer_embed, cfg.hypernet_embed)
         self.one_hot_obs, self.one_hot_state = env.one_hot_obs, env.one_hot_state
         self.episode_limit = env.max_steps
@@ -371,6 +374,7 @@ class QMIX:
         env, E = self.env, self.cfg.n_envs
         table = self.q_table(state.params["actor"]) if self.one_hot_obs else None   # fixed during a rollout
         first_step = state.update * self.steps_per_update
+        shaping = getattr(env, "shaping", None)     # env.shaping: the ring stores what is learned from
 
         def one_step(carry, xs):
             step_key, i = xs
@@ -380,8 +384,9 @@ class QMIX:
             action = self.act_step(state.params["actor"], hp, obs, keys[0], first_step + i * E, table)
             state_in = self.store_state(jax.vmap(env.global_state)(env_state))
             next_obs, env_state, reward, done, info = jax.vmap(env.step)(keys[1:], env_state, action)
+            learned = reward if shaping is None else reward + shaping.coefficient(first_step) * info.shaped
             ring, count, staging, t = self.store_step(
-                ring, count, staging, t, obs_in, state_in, action, reward, done, info.terminated,
+                ring, count, staging, t, obs_in, state_in, action, learned, done, info.terminated,
                 self.store_obs(info.final_obs), self.store_state(info.final_global_state))
             return (env_state, next_obs, episodes.record(reward, done), ring, count, staging, t), None
 

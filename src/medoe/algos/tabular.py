@@ -17,11 +17,12 @@ import jax
 import jax.numpy as jnp
 
 
-def actor_cells(actor, old_actor_params, actor_in, action, adv, weight, t_policy) -> dict:
+def actor_cells(actor, old_actor_params, actor_in, action, adv, weight, t_policy, param_axis=0) -> dict:
     """Per agent, the per-cell sums of a batch for ``cell_actor_loss``: ``adv_pos`` / ``adv_neg`` (summed
     positive / negative, importance-weighted advantages), ``count`` and ``old_log_pi`` (log pi_old at
     ``t_policy``), each [n, A, D]. ``actor_in`` (state indices), ``action``, ``adv``, ``weight`` (or None):
-    [B, n]; ``actor``: the tabular ``Net``, ``old_actor_params`` stacked over agents."""
+    [B, n]; ``actor``: the tabular ``Net``, ``old_actor_params`` stacked over agents (``param_axis`` 0) or one
+    table for all (None)."""
     def cells(params, state, act, a, w):
         zeros = jnp.zeros((actor.out_dim, actor.in_dim))
         wa = a if w is None else w * a
@@ -29,7 +30,7 @@ def actor_cells(actor, old_actor_params, actor_in, action, adv, weight, t_policy
                 "adv_neg": zeros.at[act, state].add(jnp.minimum(wa, 0.0)),
                 "count": zeros.at[act, state].add(1.0),
                 "old_log_pi": actor.table_log_policy(params, t_policy)}
-    return jax.vmap(cells, in_axes=(0, 1, 1, 1, None if weight is None else 1))(
+    return jax.vmap(cells, in_axes=(param_axis, 1, 1, 1, None if weight is None else 1))(
         old_actor_params, actor_in, action, adv, weight)
 
 

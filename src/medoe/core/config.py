@@ -74,7 +74,7 @@ def _describe(tp: Any) -> str:
     if tp is type(None):
         return "null"
     if origin is Literal:
-        return "one of " + ", ".join(repr(a) for a in get_args(tp))
+        return "one of " + ", ".join(str(a).lower() if isinstance(a, bool) else repr(a) for a in get_args(tp))
     if origin in (Union, types.UnionType):
         return " or ".join(_describe(a) for a in get_args(tp))
     if origin in (list, tuple, Sequence):

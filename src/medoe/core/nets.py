@@ -5,9 +5,9 @@
   CPU a matmul batched over runs and agents becomes many tiny GEMMs, a gather stays one loop, and its
   gradient is one scatter-add. Policy terms (log-softmax, entropy) are computed once per table row and
   then gathered, which is exact and cheaper than per sample.
-* ``mlp``: Linear -> ReLU -> ... -> Linear, orthogonal initialisation (gain ``hidden_gain`` on hidden
-  layers, ``output_gain`` on the last), zero biases; or (``init: torch``) torch.nn.Linear's default uniform
-  initialisation of weights and biases.
+* ``mlp``: Linear -> ReLU (or tanh: ``algo.activation``) -> ... -> Linear, orthogonal initialisation (gain
+  ``hidden_gain`` on hidden layers, ``output_gain`` on the last), zero biases; or (``init: torch``)
+  torch.nn.Linear's default uniform initialisation of weights and biases.
 """
 
 from __future__ import annotations
@@ -81,11 +81,17 @@ def orthogonal(key: jax.Array, shape: tuple[int, int], gain: float) -> jax.Array
     return gain * (q if n_in >= n_out else q.T)
 
 
+#: the hidden layers' nonlinearity by name (``algo.activation``)
+ACTIVATIONS = {"relu": jax.nn.relu, "tanh": jnp.tanh}
+Activation = Literal["relu", "tanh"]
+
+
 class Net:
     """One network: ``init(key) -> params``, ``apply(params, x) -> [..., out_dim]`` and the policy terms."""
 
-    def __init__(self, cfg: NetConfig, in_dim: int, out_dim: int):
+    def __init__(self, cfg: NetConfig, in_dim: int, out_dim: int, activation: Activation = "relu"):
         self.cfg, self.in_dim, self.out_dim = cfg, in_dim, out_dim
+        self.activation = ACTIVATIONS[activation]
         self.tabular = cfg.kind == "tabular"
         #: dimensions of one prepared input: a state index (0) or a vector (1)
         self.input_ndim = 0 if self.tabular else 1
@@ -126,7 +132,7 @@ class Net:
             return jnp.moveaxis(params["w"][:, x], 0, -1)
         layers = params["layers"]
         for layer in layers[:-1]:
-            x = jax.nn.relu(x @ layer["w"] + layer["b"])
+            x = self.activation(x @ layer["w"] + layer["b"])
         return x @ layers[-1]["w"] + layers[-1]["b"]
 
     def log_policy(self, params: dict, x: jax.Array, temperature) -> jax.Array:

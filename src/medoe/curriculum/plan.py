@@ -60,6 +60,11 @@ class Planner:
             raise ConfigError(f"{where}.task: {str(path)!r} does not exist")
         extra = [*self.cfg.task_overrides, *overrides, f"name={name}"]
         cfg = load_config(path, extra)
+        if getattr(cfg.algo, "share_parameters", False) and set(kinds) & {"source", "finetune"}:
+            raise ConfigError(f"{where}: {task} sets algo.share_parameters: true; in a curriculum every agent of "
+                              f"the target team comes from its own zoo team and keeps its own network, so drills "
+                              f"and fine-tuning train one network per agent (set it false; a from-scratch "
+                              f"baseline may share)")
         if not isinstance(cfg.algo, PPOConfig) or not self.switches:
             return cfg
         kinds = set(kinds)

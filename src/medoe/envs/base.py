@@ -5,10 +5,12 @@ one environment instance, so callers ``vmap`` them over environments and over ru
 
 * ``reset(key) -> (obs, state)``
 * ``step_env(key, state, actions) -> (obs, state, reward, terminated, truncated)`` -- one transition,
-  no reset;
+  no reset; an environment that reports a shaped reward beside the task's (``env.shaping``: JaxMARL's
+  Overcooked) returns it as a sixth element, ``[n_agents]``;
 * ``step(key, state, actions) -> (obs, state, reward, done, info)`` -- the same with auto-reset: when the
   episode ends, ``obs``/``state`` are those of a fresh episode and ``info`` keeps the final observation
-  (``final_obs``, ``final_global_state``) and why it ended (``terminated``, ``truncated``).
+  (``final_obs``, ``final_global_state``), why it ended (``terminated``, ``truncated``) and the shaped
+  reward (``shaped``, or None).
 
 Shapes for one environment: ``obs`` is ``[n_agents, obs_dim]`` float32, ``actions`` ``[n_agents]`` int32,
 ``reward`` ``[n_agents]`` float32; ``global_state(state)`` is ``[state_dim]`` (the centralised critic's
@@ -29,6 +31,7 @@ class StepInfo(NamedTuple):
     truncated: jax.Array
     final_obs: jax.Array
     final_global_state: jax.Array
+    shaped: Any = None        # [n] the env's shaped reward of this step (env.shaping), else None
 
 
 class JaxEnv:
@@ -50,6 +53,8 @@ class JaxEnv:
     random_reset: bool = True
     obs_low: float = -jnp.inf
     obs_high: float = jnp.inf
+    #: reward shaping from the env's info (``env.shaping``: a ``ShapingConfig``), or None
+    shaping: Any = None
 
     @property
     def n_agents(self) -> int:
@@ -73,9 +78,9 @@ class JaxEnv:
 
     def step(self, key: jax.Array, state: Any, actions: jax.Array):
         key_step, key_reset = jax.random.split(key) if self.random_reset else (key, key)
-        obs, state, reward, terminated, truncated = self.step_env(key_step, state, actions)
+        obs, state, reward, terminated, truncated, *shaped = self.step_env(key_step, state, actions)
         done = terminated | truncated
-        info = StepInfo(terminated, truncated, obs, self.global_state(state))
+        info = StepInfo(terminated, truncated, obs, self.global_state(state), *shaped)
         reset_obs, reset_state = self.reset(key_reset)
         obs = jnp.where(done, reset_obs, obs)
         state = jax.tree_util.tree_map(lambda r, s: jnp.where(done, r, s), reset_state, state)
@@ -93,7 +98,7 @@ class PaddedObs(JaxEnv):
                              f"already; expected at least that")
         self.inner, self.pad = env, obs_dim - env.obs_dim
         for attr in ("name", "agents", "n_actions", "state_dim", "max_steps", "one_hot_obs", "one_hot_state",
-                     "random_reset", "obs_low", "obs_high"):
+                     "random_reset", "obs_low", "obs_high", "shaping"):
             setattr(self, attr, getattr(env, attr))
         self.obs_dim = obs_dim
         self.padded_from = env.obs_dim
@@ -106,8 +111,8 @@ class PaddedObs(JaxEnv):
         return self._pad(obs), state
 
     def step_env(self, key, state, actions):
-        obs, state, reward, terminated, truncated = self.inner.step_env(key, state, actions)
-        return self._pad(obs), state, reward, terminated, truncated
+        obs, state, *rest = self.inner.step_env(key, state, actions)
+        return (self._pad(obs), state, *rest)
 
     def global_state(self, state):
         return self.inner.global_state(state)

@@ -6,10 +6,15 @@ arguments, and values that do not fit an ``int`` / ``float`` / ``bool`` / ``str`
 naming ``env.<argument>``). The config records the id and the arguments as written, so zoo manifests and
 ``config.yaml`` rebuild the same environment.
 
-One key is medoe's own, not an argument of the callable: ``episode_limit`` (a positive int), the episode
-length for an environment that keeps it under a name medoe does not read (a PettingZoo env with a ``length``
-field, say); it overrides the env's own ``max_steps`` / ``max_cycles``. It is passed on to the callable only
-where the callable names an ``episode_limit`` argument itself.
+Two keys are medoe's own, not arguments of the callable:
+
+* ``episode_limit`` (a positive int): the episode length for an environment that keeps it under a name medoe
+  does not read (a PettingZoo env with a ``length`` field, say), or a cap on a JaxMARL env's own episodes.
+  It is passed on to the callable only where the callable names an ``episode_limit`` argument itself.
+* ``shaping`` (``{key: shaped_reward, anneal_steps: 2.5e6}``): train on the task's reward plus the env's
+  ``info[key]`` (per agent) times a coefficient annealed linearly from 1 to 0 over ``anneal_steps`` env steps
+  of a run, as JaxMARL's Overcooked baselines do. Returns, evaluations and the zoo always count the task's
+  reward alone; the training log shows the coefficient and the shaped reward separately.
 
 What the callable returns is recognised by its interface:
 
@@ -44,6 +49,20 @@ _SIMPLE = (int, float, bool, str)
 
 
 @dataclasses.dataclass
+class ShapingConfig:
+    """Reward shaping from the env's info (``env.shaping``)."""
+    key: str = param("shaped_reward", doc="the info entry holding each agent's shaped reward")
+    anneal_steps: float = param(2.5e6, ge=0, doc="env steps of a run over which the shaping coefficient falls "
+                                                 "linearly from 1 to 0 (0 = no shaping at all)")
+
+    def coefficient(self, steps):
+        """The shaping coefficient after ``steps`` env steps of a run: max(0, 1 - steps / anneal_steps)."""
+        if self.anneal_steps == 0:
+            return 0.0 * steps
+        return jnp.maximum(0.0, 1.0 - steps / self.anneal_steps)
+
+
+@dataclasses.dataclass
 class ImportedEnvConfig(EnvConfig):
     """An environment made by an importable callable: ``id`` is ``module:callable``, ``kwargs`` its keyword
     arguments (written beside ``id`` in the config)."""
@@ -51,11 +70,15 @@ class ImportedEnvConfig(EnvConfig):
     kwargs: dict[str, Any] = param({}, doc="keyword arguments of the callable")
     episode_limit: int | None = param(None, doc="medoe's own key, not passed to the callable (unless it names "
                                                 "an episode_limit argument): the episode length, for an env "
-                                                "that keeps it under another name")
+                                                "that keeps it under another name, or a cap on a JaxMARL env's "
+                                                "own episodes")
+    shaping: ShapingConfig | None = param(None, doc="medoe's own key: train on the env's shaped reward from its "
+                                                    "info too, annealed (JaxMARL envs)")
 
     def _config_to_dict(self) -> dict:
         limit = {} if self.episode_limit is None else {"episode_limit": self.episode_limit}
-        return {"id": self.id, **self.kwargs, **limit}
+        shaping = {} if self.shaping is None else {"shaping": dataclasses.asdict(self.shaping)}
+        return {"id": self.id, **self.kwargs, **limit, **shaping}
 
 
 def _episode_limit(value, path: str) -> int | None:
@@ -96,14 +119,18 @@ def config_from(data: dict, path: str) -> ImportedEnvConfig:
     """The config of an import-path section, its arguments checked against the callable's signature."""
     env_id = data["id"]
     kwargs = {k: v for k, v in data.items() if k != "id"}
-    limit = _episode_limit(kwargs.pop("episode_limit", None), path)     # medoe's key, not the callable's
+    limit = _episode_limit(kwargs.pop("episode_limit", None), path)     # medoe's keys, not the callable's
+    shaping = kwargs.pop("shaping", None)
+    if shaping is not None:
+        from ..core.config import from_dict
+        shaping = from_dict(ShapingConfig, shaping, f"{path}.shaping")
     if set(kwargs) == {"kwargs"} and isinstance(kwargs["kwargs"], dict):
         kwargs = dict(kwargs["kwargs"])              # the dataclass's own form
     fn = resolve(env_id, path)
     try:
         sig = inspect.signature(fn)
     except (TypeError, ValueError):
-        return ImportedEnvConfig(id=env_id, kwargs=kwargs, episode_limit=limit)
+        return ImportedEnvConfig(id=env_id, kwargs=kwargs, episode_limit=limit, shaping=shaping)
     params = sig.parameters
     takes_any = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
     named = {n: p for n, p in params.items() if p.kind in (inspect.Parameter.POSITIONAL_OR_KEYWORD,
@@ -127,13 +154,13 @@ def config_from(data: dict, path: str) -> ImportedEnvConfig:
     for key, value in kwargs.items():
         tp = hints.get(key)
         checked[key] = convert(tp, value, f"{path}.{key}") if tp in _SIMPLE else value
-    return ImportedEnvConfig(id=env_id, kwargs=checked, episode_limit=limit)
+    return ImportedEnvConfig(id=env_id, kwargs=checked, episode_limit=limit, shaping=shaping)
 
 
 def make(cfg: ImportedEnvConfig):
     """A JAX environment from the callable (``make_env`` gives a PettingZoo ``ParallelEnv``'s factory its host
     task, ``envs.host.task_of``, before it comes here)."""
-    return adapt(resolve(cfg.id)(**cfg.kwargs), cfg.id, cfg.episode_limit)
+    return adapt(resolve(cfg.id)(**cfg.kwargs), cfg.id, cfg.episode_limit, cfg.shaping)
 
 
 def _is_parallel_env(obj) -> bool:
@@ -162,17 +189,21 @@ def returns_parallel_env(cfg: ImportedEnvConfig) -> bool:
 _CONTRACT = ("agents", "n_actions", "obs_dim", "state_dim", "max_steps", "reset", "step_env", "global_state")
 
 
-def adapt(obj: Any, name: str, episode_limit: int | None = None) -> JaxEnv:
+def adapt(obj: Any, name: str, episode_limit: int | None = None, shaping: ShapingConfig | None = None) -> JaxEnv:
     """Our contract for ``obj``: itself, or a wrapper (JaxMARL); else a ConfigError saying what was expected.
-    ``episode_limit`` (``env.episode_limit``) is the JaxMARL wrapper's episode length; our contract declares
-    ``max_steps`` itself, so there it must agree."""
+    ``episode_limit`` (``env.episode_limit``) caps the JaxMARL wrapper's episodes; our contract declares
+    ``max_steps`` itself, so there it must agree. ``shaping`` (``env.shaping``) needs the env's info: JaxMARL."""
     if isinstance(obj, JaxEnv) or all(hasattr(obj, a) for a in _CONTRACT):
         if episode_limit is not None and episode_limit != int(obj.max_steps):
             raise ConfigError(f"env.episode_limit: got {episode_limit}; {name} declares max_steps {obj.max_steps} "
                               f"itself (medoe's contract); leave episode_limit out or give {obj.max_steps}")
+        if shaping is not None:
+            raise ConfigError(f"env.shaping: {name} has medoe's contract, whose step_env has no info to read a "
+                              f"shaped reward from; expected a JaxMARL MultiAgentEnv (or return the shaped reward "
+                              f"as step_env's sixth element and set the env's `shaping` attribute yourself)")
         return obj if isinstance(obj, JaxEnv) else ContractEnv(obj, name)
     if all(hasattr(obj, a) for a in ("agents", "reset", "step_env", "observation_space", "action_space")):
-        return JaxMarlEnv(obj, name, episode_limit)
+        return JaxMarlEnv(obj, name, episode_limit, shaping)
     kind = type(obj).__module__ + "." + type(obj).__qualname__
     raise ConfigError(f"env.id: {name} returned a {kind}; expected an environment with medoe's contract "
                       f"({', '.join(_CONTRACT)}), a JaxMARL MultiAgentEnv or a PettingZoo ParallelEnv")
@@ -237,12 +268,16 @@ class JaxMarlEnv(JaxEnv):
       (``padded_obs`` names the agents that are padded);
     * the global state (MAPPO's critic, QMIX's mixer): the agents' observations, concatenated;
     * rewards: per agent (the team return is their sum, as for our environments);
-    * episode end: the wrapper counts steps itself and ends an episode after ``max_steps`` (the env's, or
-      ``env.episode_limit``) as a time limit (truncated); ``dones["__all__"]`` before that is a termination.
-      (JaxMARL's MPE itself steps ``max_steps + 1`` times per episode: here the last of those is not taken.)
+    * episode end: where the env's own loop ends it, ``dones["__all__"]`` (so JaxMARL's MPE, which reports
+      done once its step counter reaches ``max_steps``, gives ``max_steps + 1`` = 26 transitions, as in
+      JaxMARL's baselines; Overcooked 400). An end at or past the env's ``max_steps`` is a time limit
+      (truncated), an earlier one a termination. ``env.episode_limit`` caps episodes shorter still. The
+      declared ``max_steps`` (how long an evaluation plays at most) is ``episode_limit``, else the env's
+      ``max_steps + 1``: episodes are counted until they first end, so a bound one step long costs nothing;
+    * shaping (``env.shaping``): ``info[key]`` per agent is returned as ``step_env``'s sixth element.
     """
 
-    def __init__(self, inner, name: str, episode_limit: int | None = None):
+    def __init__(self, inner, name: str, episode_limit: int | None = None, shaping: ShapingConfig | None = None):
         self.inner = inner
         self.name = getattr(inner, "name", name)
         self.agents = tuple(inner.agents)
@@ -251,11 +286,15 @@ class JaxMarlEnv(JaxEnv):
         self._sizes = sizes
         self.padded_obs = [a for a, s in zip(self.agents, sizes) if s < self.obs_dim]
         self.state_dim = self.obs_dim * len(self.agents)
-        steps = episode_limit or getattr(inner, "max_steps", None) or getattr(inner, "max_cycles", None)
-        if steps is None:
+        own = getattr(inner, "max_steps", None) or getattr(inner, "max_cycles", None)
+        if own is None and episode_limit is None:
             raise ConfigError(f"env.id: {name} has no max_steps or max_cycles; medoe needs an episode limit: "
                               f"give it as env.episode_limit (a positive int, not passed to the env)")
-        self.max_steps = int(steps)
+        #: the env's own step count at which its episodes reach their time limit (None: it has none)
+        self.time_limit = None if own is None else int(own)
+        self.episode_limit = episode_limit
+        self.max_steps = int(episode_limit) if episode_limit is not None else int(own) + 1
+        self.shaping = shaping
 
     def _stack(self, obs: dict) -> jax.Array:
         rows = [jnp.pad(jnp.ravel(obs[a]).astype(jnp.float32), (0, self.obs_dim - s))
@@ -270,18 +309,36 @@ class JaxMarlEnv(JaxEnv):
     def step_env(self, key, state, actions):
         inner_state, _, t = state
         acts = {a: actions[i] for i, a in enumerate(self.agents)}
-        obs, new_state, rewards, dones, _ = self.inner.step_env(key, inner_state, acts)
+        obs, new_state, rewards, dones, info = self.inner.step_env(key, inner_state, acts)
         stacked = self._stack(obs)
         reward = jnp.stack([jnp.asarray(rewards[a], jnp.float32) for a in self.agents])
-        truncated = t + 1 >= self.max_steps
-        terminated = jnp.asarray(dones["__all__"], bool) & ~truncated
-        return stacked, (new_state, stacked, t + 1), reward, terminated, truncated
+        ended = jnp.asarray(dones["__all__"], bool)
+        capped = (t + 1 >= self.episode_limit) if self.episode_limit is not None else jnp.bool_(False)
+        at_limit = (t + 1 >= self.time_limit) if self.time_limit is not None else jnp.bool_(False)
+        truncated = capped | (ended & at_limit)
+        terminated = ended & ~truncated
+        out = (stacked, (new_state, stacked, t + 1), reward, terminated, truncated)
+        if self.shaping is None:
+            return out
+        if self.shaping.key not in info:
+            raise ConfigError(f"env.shaping.key: got {self.shaping.key!r}; {self.name}'s info has "
+                              f"{', '.join(map(repr, info)) or 'no entries'}")
+        shaped = info[self.shaping.key]
+        shaped = jnp.stack([jnp.asarray(shaped[a], jnp.float32) for a in self.agents]) if isinstance(shaped, dict) \
+            else jnp.broadcast_to(jnp.asarray(shaped, jnp.float32), (len(self.agents),))
+        return (*out, shaped)
 
     def global_state(self, state):
         return state[1].reshape(-1)
 
     def describe(self) -> dict:
-        facts = {"wrapped": f"JaxMARL {type(self.inner).__name__}", "observation sizes": dict(zip(self.agents, self._sizes))}
+        facts = {"wrapped": f"JaxMARL {type(self.inner).__name__}",
+                 "observation sizes": dict(zip(self.agents, self._sizes)),
+                 "episode end": (f"the env's own done (its max_steps {self.time_limit})" if self.episode_limit is None
+                                 else f"the env's own done, capped at {self.episode_limit} steps")}
+        if self.shaping is not None:
+            facts["reward shaping"] = (f"info[{self.shaping.key!r}], coefficient 1 -> 0 over "
+                                       f"{self.shaping.anneal_steps:,.0f} steps")
         if self.padded_obs:
             facts["zero-padded observations"] = ", ".join(self.padded_obs)
         return facts

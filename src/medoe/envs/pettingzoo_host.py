@@ -56,6 +56,10 @@ class PettingZooTask:
 
     def __init__(self, cfg, obs_pad_to: int | None = None):
         from .imported import agent_spaces, resolve
+        if getattr(cfg, "shaping", None) is not None:
+            raise ConfigError(f"env.shaping: {cfg.id} is a PettingZoo env, stepped on the host, where medoe does not "
+                              f"read shaped rewards yet; shaping works for JaxMARL envs (leave env.shaping out, or "
+                              f"add the shaped reward to the env's own reward)")
         self.cfg, self.factory = cfg, resolve(cfg.id)
         probe = self.factory(**cfg.kwargs)
         self.name = cfg.id

@@ -31,7 +31,7 @@ class CompiledStepper:
     def __init__(self, cfg, runs, start, algo_cfg):
         self.cfg, self.n_runs = cfg, len(runs)
         self.env = build_env(cfg)
-        self.algo = make_algo(algo_cfg, self.env, start)
+        self.algo = make_algo(algo_cfg, self.env, start, cfg.total_steps)
         devices = select_devices(cfg)
         self.batching = resolve_batching(cfg, self.algo, devices[0].platform)
         self.block = resolve_block(cfg, self.batching)

@@ -98,7 +98,7 @@ class HostStepper:
         if not isinstance(algo_cfg, PPOConfig):
             raise ConfigError(f"algo.name: got {algo_cfg.name!r}; HostStepper trains 'ippo' or 'mappo' on "
                               f"{self.cfg.env.id} (make_trainer picks the host stepper of each algorithm)")
-        return make_algo(algo_cfg, self.task, start)
+        return make_algo(algo_cfg, self.task, start, self.cfg.total_steps)
 
     # ---- compiled programs ----------------------------------------------------------------------------------
     def place(self, tree):
@@ -143,7 +143,7 @@ class HostStepper:
             reward = jnp.broadcast_to(flags[0][..., None], action.shape)
             done, term = flags[1] > 0.5, flags[2] > 0.5
             final = algo.critic_input(fobs, fgs) if bootstrap else None
-            traj = Transition(algo.actor.prepare(obs), algo.critic_input(obs, gs), action, logp, reward, done, term,
+            traj = Transition(algo.actor_input(obs), algo.critic_input(obs, gs), action, logp, reward, done, term,
                               final)
 
             def record(ep, x):
@@ -313,7 +313,7 @@ class HostQMIXStepper(HostStepper):
     place), then one compiled call of ``QMIX.finish_update`` for every run."""
 
     def _make_algo(self, algo_cfg, start):
-        return make_algo(algo_cfg, self.task, start)
+        return make_algo(algo_cfg, self.task, start, self.cfg.total_steps)
 
     def build(self, tables):
         self.tables = tables
