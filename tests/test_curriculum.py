@@ -357,3 +357,36 @@ def test_forgetting_evaluates_snapshots_back_in_the_source_tasks(done, capsys):
         assert arms["naive"]["mean"][0] == arms["bp"]["mean"][0]
         assert all(-1e-4 <= m <= 1.0 + 1e-4 for a in arms.values() for m in a["mean"])
     assert "source task chainball-11-def (alice, bob):" in capsys.readouterr().out
+
+
+def test_the_python_api_loads_a_zoo_team_and_a_fine_tuned_run(done, tmp_path):
+    import jax
+    import medoe
+    from medoe.algos import make_algo, run_eval_temperatures
+    from medoe.envs.base import episode_returns
+    folder, _, record = done
+    ref = record["stages"][0]["teams"][0]
+    team = medoe.load_team(folder / "zoo", ref)
+    env = team.make_env()
+    assert team.agents == env.agents == ("alice", "bob")
+    episodes = team.rollout(jax.random.PRNGKey(3), episodes=5)
+    # the episodes the evaluator plays with the same key, and their lengths within the env's limit
+    expected = episode_returns(env, jax.random.PRNGKey(3), 5, lambda obs, k: team.act(obs, k))
+    np.testing.assert_allclose(np.asarray(episodes.returns), np.asarray(expected), rtol=1e-6)
+    assert episodes.action.shape == (5, env.max_steps, 2) and 1 <= int(episodes.length.min())
+    assert jax.jit(team.act)(episodes.obs[:, 0], jax.random.PRNGKey(0)).shape == (5, 2)      # batched, jit-able
+
+    ft = Path(record["finetune"]["dir"])
+    population = json.loads((ft / "population.json").read_text())["runs"]
+    k = next(i for i, r in enumerate(population) if r["labels"]["arm"] == "medoe")
+    run = medoe.load_run(ft, run=k)
+    cfg = run.config
+    from medoe.algos.ppo import PPO
+    modulated = PPO(cfg.algo, run.make_env(), doe="table")
+    assert run.temperature == pytest.approx(
+        float(run_eval_temperatures(modulated, cfg.eval.temperature, [population[k]["hyper"]])[0]))
+    assert run.agents == ("alice", "bob", "carol", "dave") and make_algo(cfg.algo, run.make_env()) is not None
+    with pytest.raises(ConfigError, match="not a run folder"):
+        medoe.load_run(folder / "zoo")
+    with pytest.raises(ConfigError, match=r"^run: got 99; "):
+        medoe.load_run(ft, run=99)

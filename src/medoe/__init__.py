@@ -67,3 +67,14 @@ def _install_moved_modules() -> None:
 
 
 _install_moved_modules()
+
+
+#: the Python API (``medoe.api``), importable from the package itself: ``medoe.load_run``, ``medoe.load_team``
+_API = ("load_run", "load_team", "Policy", "Episodes")
+
+
+def __getattr__(name):
+    if name in _API:
+        import importlib
+        return getattr(importlib.import_module(f"{__name__}.api"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

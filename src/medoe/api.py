@@ -1,0 +1,178 @@
+"""Trained agents in your own code: ``medoe.load_run`` (a run of a population) and ``medoe.load_team`` (a zoo
+team) give a ``Policy``.
+
+    import jax, medoe
+    policy = medoe.load_team("zoo", "left-3f2a1b9c-s0")        # or medoe.load_run("runs/x/2026...", run=2)
+    env = policy.make_env()                                     # the env it was trained on (medoe's contract)
+    obs, state = env.reset(jax.random.PRNGKey(0))
+    actions = policy.act(obs, jax.random.PRNGKey(1))            # [n_agents] int32; batched over leading axes
+    episodes = policy.rollout(jax.random.PRNGKey(2), episodes=4)   # what the evaluation plays, step by step
+
+A policy acts as the run's evaluation does: sampling at the evaluation temperature (``eval.temperature``, else
+the learned policy's: T_base for MEDoE's runs), or greedily (``greedy=True``). ``act`` is a pure function of
+its inputs, so it can be ``jax.jit``-ed and ``vmap``-ped. A folder that is neither a run nor a zoo team, and
+weights that do not fit the config's networks, are refused with a message saying what was expected.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .algos import eval_temperature, make_algo
+from .algos.medoe import classifier_form
+from .core.config import ConfigError, from_dict
+from .core.io import flatten_named
+from .envs.build import build_env
+from .train.config import TrainConfig, load_config
+
+
+class Episodes(NamedTuple):
+    """``rollout``'s result for E episodes of at most T = ``env.max_steps`` steps, each counted until it first
+    ends (``alive``): what the policy saw, did and got at every step, and the env's state before the step."""
+    obs: jax.Array          # [E, T, n, obs_dim]
+    state: Any              # the env's state before each step, leaves [E, T, ...]
+    action: jax.Array       # [E, T, n]
+    reward: jax.Array       # [E, T, n]
+    done: jax.Array         # [E, T] the episode ended at this step
+    alive: jax.Array        # [E, T] the step belongs to the episode (at or before its first end)
+    length: jax.Array       # [E] steps of each episode
+    returns: jax.Array      # [E, n] each agent's return
+
+
+@dataclasses.dataclass
+class Policy:
+    """Trained actors of every agent of one team, with the config they were trained under."""
+    config: TrainConfig       # env and algo as trained (``config.env``: the env's config)
+    actor_params: Any         # stacked over agents (or one network with algo.share_parameters)
+    temperature: float        # the evaluation's sampling temperature
+    greedy: bool
+    source: str               # where it was loaded from
+    agents: tuple[str, ...]
+
+    def __post_init__(self):
+        self._env = build_env(self.config)
+        self._algo = make_algo(self.config.algo, self._env)
+
+    def make_env(self):
+        """A fresh instance of the environment the policy was trained on (medoe's env contract)."""
+        return build_env(self.config)
+
+    def act(self, obs: jax.Array, key: jax.Array, greedy: bool | None = None) -> jax.Array:
+        """Actions ``[..., n]`` (int32) for observations ``[..., n, obs_dim]``: sampled at ``temperature``, or
+        the most likely ones (``greedy``, default the policy's own setting)."""
+        greedy = self.greedy if greedy is None else greedy
+        return self._algo.eval_action(self.actor_params, obs, key, greedy, jnp.float32(self.temperature))
+
+    def rollout(self, key: jax.Array, episodes: int = 1, env=None, greedy: bool | None = None) -> Episodes:
+        """``episodes`` episodes played side by side, as the evaluation plays them with ``key`` (``env``:
+        another instance of the same task, default ``make_env()``)."""
+        env = env or self._env
+        k_reset, k_run = jax.random.split(key)
+        obs, state = jax.vmap(env.reset)(jax.random.split(k_reset, episodes))
+
+        def step(carry, step_key):
+            state, obs, alive = carry
+            keys = jax.random.split(step_key, 1 + episodes)
+            action = self.act(obs, keys[0], greedy)
+            next_obs, next_state, reward, done, _ = jax.vmap(env.step)(keys[1:], state, action)
+            return (next_state, next_obs, alive & ~done), (obs, state, action, reward, done, alive)
+
+        init = (state, obs, jnp.ones((episodes,), bool))
+        _, (obs, states, action, reward, done, alive) = jax.jit(
+            lambda c, ks: jax.lax.scan(step, c, ks))(init, jax.random.split(k_run, env.max_steps))
+        swap = lambda x: jnp.swapaxes(x, 0, 1)                                       # noqa: E731
+        alive, reward = swap(alive), swap(reward)
+        return Episodes(swap(obs), jax.tree_util.tree_map(swap, states), swap(action), reward, swap(done), alive,
+                        alive.sum(axis=1), jnp.sum(reward * alive[..., None], axis=1))
+
+
+def _fit(named: dict[str, np.ndarray], prefix: str, template: Any, where: str, index=None):
+    """``template``'s structure filled from flat arrays ``named`` (``prefix/<path>`` keys), taking ``[index]``
+    of a leading axis when given; a missing or misshapen array is a ConfigError naming it."""
+    leaves, treedef = jax.tree_util.tree_flatten(template)
+    out = []
+    for key, leaf in zip(flatten_named(template), leaves):
+        full = f"{prefix}/{key}"
+        if full not in named:
+            raise ConfigError(f"{where}: no weights {full!r}; the checkpoint is not of this config's networks")
+        arr = np.asarray(named[full])
+        arr = arr[index] if index is not None else arr
+        if arr.shape != np.shape(leaf):
+            raise ConfigError(f"{where}: {full} has shape {arr.shape}, the config's network needs {np.shape(leaf)} "
+                              f"(a checkpoint from another config?)")
+        out.append(jnp.asarray(arr))
+    return jax.tree_util.tree_unflatten(treedef, out)
+
+
+def _flat(tree: Any, prefix: str = "") -> dict[str, Any]:
+    """Nested dicts (as checkpoints are read back) -> ``a/b/c`` keys."""
+    if isinstance(tree, dict):
+        out = {}
+        for k, v in tree.items():
+            out.update(_flat(v, f"{prefix}/{k}" if prefix else str(k)))
+        return out
+    return {prefix: tree}
+
+
+def load_run(path: str | Path, run: int = 0, greedy: bool | None = None) -> Policy:
+    """Run ``run`` of the population in run folder ``path`` (its ``config.yaml``, ``population.json`` and latest
+    checkpoint), acting as its evaluation does."""
+    from .train.loop import load_checkpoint
+    folder = Path(path)
+    if not (folder / "config.yaml").is_file() or not (folder / "population.json").is_file():
+        raise ConfigError(f"{folder}: not a run folder (expected config.yaml, population.json and checkpoints/ "
+                          f"that medoe train writes); a zoo team is loaded with medoe.load_team(zoo, name)")
+    cfg = load_config(folder / "config.yaml")
+    runs = json.loads((folder / "population.json").read_text())["runs"]
+    if not 0 <= run < len(runs):
+        raise ConfigError(f"run: got {run}; {folder} has runs 0 to {len(runs) - 1}")
+    _, tree = load_checkpoint(folder)
+    named = _flat(tree)
+    env = build_env(cfg)
+    modulated = any(k.startswith("state/frozen/doe/") for k in named)
+    algo = make_algo(cfg.algo, env) if not modulated else _modulated(cfg, env)
+    template = algo.fresh_params(algo.split_init_key(jax.random.PRNGKey(0)))["actor"]
+    actor = _fit(named, "state/params/actor", template, f"{folder} run {run}", index=run)
+    hp = algo.Hyper.from_config(cfg.algo, **runs[run]["hyper"])
+    temperature = float(eval_temperature(algo, cfg.eval.temperature, hp))
+    return Policy(cfg, actor, temperature, cfg.eval.greedy if greedy is None else greedy,
+                  f"{folder} run {run}", tuple(env.agents))
+
+
+def _modulated(cfg, env):
+    from .algos.ppo import PPO
+    return PPO(cfg.algo, env, doe=classifier_form(cfg.algo.actor.kind))
+
+
+def load_team(zoo: str | Path, name: str, greedy: bool | None = None) -> Policy:
+    """A zoo team (``task/name`` or a bare name), its agents in the order of the env it was trained on, acting as
+    its training run's evaluation did."""
+    from . import zoo as zoo_lib
+    from .algos.ppo import member_templates
+    manifest = zoo_lib.read_manifest(zoo_lib.team_dir(zoo, name))
+    if "train_config" not in manifest:
+        raise ConfigError(f"zoo team {name}: its manifest has no train_config (a combined team?); load one of "
+                          f"the teams it was made from")
+    cfg = from_dict(TrainConfig, manifest["train_config"])
+    env = build_env(cfg)
+    templates = member_templates(cfg.algo, env)
+    team = zoo_lib.load_team(zoo, name, {a: templates for a in env.agents})
+    missing = [a for a in env.agents if a not in team["agents"]]
+    if missing:
+        raise ConfigError(f"zoo team {name}: no weights for agent(s) {', '.join(missing)} of {env.name}")
+    actor = jax.tree_util.tree_map(lambda *xs: jnp.stack([jnp.asarray(x) for x in xs]),
+                                   *[team["agents"][a]["actor"] for a in env.agents])
+    algo = make_algo(cfg.algo, env)      # the team's own run config: its hyperparameters are in cfg.algo
+    temperature = float(eval_temperature(algo, cfg.eval.temperature, algo.Hyper.from_config(cfg.algo)))
+    return Policy(cfg, actor, temperature, cfg.eval.greedy if greedy is None else greedy, f"zoo team {name}",
+                  tuple(env.agents))
+
+
+__all__ = ["Policy", "Episodes", "load_run", "load_team"]
