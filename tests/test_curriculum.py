@@ -390,3 +390,51 @@ def test_the_python_api_loads_a_zoo_team_and_a_fine_tuned_run(done, tmp_path):
         medoe.load_run(folder / "zoo")
     with pytest.raises(ConfigError, match=r"^run: got 99; "):
         medoe.load_run(ft, run=99)
+
+
+def test_render_draws_the_episodes_the_evaluator_plays(done, tmp_path):
+    import jax
+    import medoe
+    from medoe.render import frames_of, load_target, render
+    folder, _, record = done
+    ref = record["stages"][0]["teams"][0]
+    team_dir = zoo_lib.team_dir(folder / "zoo", ref)
+    gif, frames = render(team_dir, episodes=2, seed=5, out=tmp_path / "team.gif")
+    policy = load_target(team_dir)
+    played = policy.rollout(jax.random.PRNGKey(5), episodes=2)
+    assert len(frames) == int(played.length.sum())                       # a frame per step of each episode
+    drawn = [f.state["loc"] for f in frames if f.episode == 1]
+    assert drawn == [int(x) for x in played.state.loc[1, :int(played.length[1])]]
+    from PIL import Image
+    assert Image.open(gif).n_frames == len(frames)
+    with pytest.raises(ConfigError, match="neither a run folder"):
+        load_target(tmp_path)
+
+
+def test_render_draws_the_overcooked_kitchen_as_the_env_moves():
+    import jax
+    from medoe.api import Policy
+    from medoe.envs.overcooked import unpack_state
+    from medoe.render import frames_of
+    from medoe.train.config import load_config
+    from medoe.algos import make_algo
+    cfg = load_config(ROOT / "configs/overcooked/ippo.yaml", ["env.max_steps=12"])
+    from medoe.envs.build import build_env
+    algo = make_algo(cfg.algo, build_env(cfg))
+    actor = algo.fresh_params(algo.split_init_key(jax.random.PRNGKey(0)))["actor"]
+    policy = Policy(cfg, actor, 1.0, False, "fresh", ("alice", "bob"))
+    key = jax.random.PRNGKey(1)
+    played = policy.rollout(key, episodes=1)
+    frames = frames_of(policy, played)
+    assert len(frames) == int(played.length[0]) == 12
+    # the env's own trajectory: reset and step it by hand with the drawn actions and the evaluation's keys
+    env = policy.make_env()
+    k_reset, k_run = jax.random.split(key)
+    _, state = env.reset(jax.random.split(k_reset, 1)[0])
+    for t, (f, k) in enumerate(zip(frames, jax.random.split(k_run, env.max_steps))):
+        truth = unpack_state(state)
+        assert f.state["pos"] == truth["pos"] and f.state["ori"] == truth["ori"]
+        assert (f.state["plate"], f.state["tomato"], f.state["chopped"]) == (truth["plate"], truth["tomato"],
+                                                                             truth["chopped"])
+        assert f.image.ndim == 3 and f.image.dtype == np.uint8
+        _, state, _, _, _ = env.step(jax.random.split(k, 2)[1], state, played.action[0, t])

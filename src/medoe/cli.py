@@ -10,6 +10,7 @@
     medoe doe show TEAM                                  D(o) per state and agent of a target team's classifiers
     medoe forgetting RUN_DIR ... [--env KEY=VALUE ...]  fine-tuned agents back in their source tasks (Figure 4)
     medoe analyse equilibrium RUN_DIR [--eps 0.05]       Chainball: Table 1 and exact returns of the final policies
+    medoe render TARGET [--run K] [--episodes N]         an animated GIF of a trained team (a run folder or zoo team)
     medoe tune CONFIG [KEY=VALUE ...] [--samples N]      random search over one population, best re-evaluated
     medoe reproduce ENV [--budget paper|quick] [--out DIR] everything the paper shows for ENV, then the report
     medoe report DIR                                     figures, tables and the claims ledger from results on disk
@@ -385,7 +386,7 @@ def build_parser() -> argparse.ArgumentParser:
                                      "multi-agent RL (Fosong et al., AAMAS 2024), in JAX.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for add in (_add_train, _add_config, _add_env, _add_curriculum, _add_zoo, _add_doe, _add_forgetting, _add_analyse,
-                _add_reproduce, _add_report, _add_tune, _add_bench):
+                _add_render, _add_reproduce, _add_report, _add_tune, _add_bench):
         add(sub)
     return parser
 
@@ -487,6 +488,31 @@ def _add_analyse(sub) -> None:
     q.add_argument("run_dir", help="a run directory (population.json) or a curriculum's results (curriculum.json)")
     q.add_argument("--eps", type=float, default=0.05, help="epsilon of the eps-Nash row, in forward probability")
     q.set_defaults(func=cmd_analyse_equilibrium)
+
+
+def cmd_render(args) -> int:
+    """Play a trained team and write an animated GIF, a frame per step: TARGET is a run folder (with --run K)
+    or a zoo team's folder (ZOO/TASK/TEAM). The episodes are those its evaluation plays with --seed; each frame
+    shows the step, the team's reward so far and every agent's action (Chainball: the chain, the ball, the
+    kick-off and whether the joint action is the state's optimum; Overcooked: the kitchen, cooks and items)."""
+    import time
+    from .render import render
+    t0 = time.perf_counter()
+    path, frames = render(args.target, run=args.run, episodes=args.episodes, seed=args.seed,
+                          greedy=True if args.greedy else None, out=args.out)
+    print(f"{path}: {len(frames)} frames of {args.episodes} episode(s) in {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+def _add_render(sub) -> None:
+    p = sub.add_parser("render", help="an animated GIF of a trained team playing", description=cmd_render.__doc__)
+    p.add_argument("target", help="a run folder, or a zoo team's folder (ZOO/TASK/TEAM)")
+    p.add_argument("--run", type=int, default=0, help="which run of the population (default 0)")
+    p.add_argument("--episodes", type=int, default=1, help="episodes to play (default 1)")
+    p.add_argument("--seed", type=int, default=0, help="the evaluation key's seed (default 0)")
+    p.add_argument("--greedy", action="store_true", help="act greedily (default: as the run evaluates)")
+    p.add_argument("--out", default=None, help="the GIF (default TARGET/render-runK-seedS.gif)")
+    p.set_defaults(func=cmd_render)
 
 
 def _add_reproduce(sub) -> None:
