@@ -438,3 +438,16 @@ def test_render_draws_the_overcooked_kitchen_as_the_env_moves():
                                                                              truth["chopped"])
         assert f.image.ndim == 3 and f.image.dtype == np.uint8
         _, state, _, _, _ = env.step(jax.random.split(k, 2)[1], state, played.action[0, t])
+
+
+def test_the_report_links_a_medoe_and_a_naive_episode_of_the_same_team(done, tmp_path):
+    from medoe.analysis.report import report
+    folder, _, _ = done
+    results = tmp_path / "results"
+    shutil.copytree(folder / "runs", results)
+    report(results, render_episodes=False)
+    assert "## Episodes" not in (results / "report.md").read_text() and not list(results.glob("episode-*.gif"))
+    report(results)
+    text = (results / "report.md").read_text()
+    assert "## Episodes" in text and "(episode-chainball-medoe.gif)" in text and "(episode-chainball-naive.gif)" in text
+    assert (results / "episode-chainball-medoe.gif").stat().st_size > 0

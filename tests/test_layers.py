@@ -7,8 +7,8 @@ from pathlib import Path
 SRC = Path(__file__).resolve().parents[1] / "src"
 
 #: bottom to top; a module's layer is its first package under medoe (the root package itself is the bottom)
-LAYERS = ["", "core", "envs", "examples", "algos", "zoo", "train", "curriculum", "analysis", "studies", "api",
-          "render", "cli", "__main__"]
+LAYERS = ["", "core", "envs", "examples", "algos", "zoo", "train", "curriculum", "api", "render", "analysis",
+          "studies", "cli", "__main__"]
 
 def module_name(path: Path) -> str:
     parts = list(path.relative_to(SRC).with_suffix("").parts)

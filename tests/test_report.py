@@ -137,3 +137,13 @@ def test_chainball_claims_are_given_table_by_table():
     assert "| Chainball: MEDoE beats STC + BP | 1 of 3 | 1 | 1 | 0 | 2: contradicted |" in text
     assert _ranges([1, 2, 3, 5, 7, 8]) == "1–3, 5, 7–8"
     assert per_table([r for r in rows if r["table_seed"] == 1], {}, paper_data()["claims"]) is None
+
+
+def test_the_chainball_policy_picture_is_table_1_at_a_glance(tmp_path):
+    from medoe.analysis.report import policy_picture
+    optimal = {"naive": ([10.0] * 11, 48), "medoe": ([90.0] * 11, 48)}
+    path = policy_picture(optimal, [100.0 - v for v in [90, 63, 54, 38, 2, 0, 2, 6, 4, 23, 54]],
+                          tmp_path / "figure-policy.png")
+    from PIL import Image
+    width, height = Image.open(path).size
+    assert width > height > 0                                # states across, the paper's row and two arms down

@@ -289,7 +289,7 @@ def cmd_report(args) -> int:
     (chainball), per-arm summaries (final, AUC, steps to the level, wall time), the IQM over environments
     (rliable, the report extra) and the claims ledger (medoe/data/paper.yaml) with a verdict per claim."""
     from .analysis.report import report
-    result = report(args.dir)
+    result = report(args.dir, render_episodes=not args.no_render)
     counts = {}
     for e in result["ledger"]:
         counts[e["verdict"]] = counts.get(e["verdict"], 0) + 1
@@ -536,6 +536,8 @@ def _add_report(sub) -> None:
     p = sub.add_parser("report", help="figures, tables and the claims ledger from results on disk",
                        description=cmd_report.__doc__)
     p.add_argument("dir", help="a results folder (e.g. OUT/runs of medoe reproduce, or a curriculum's out_dir)")
+    p.add_argument("--no-render", action="store_true", help="skip the episode GIFs (one MEDoE and one Naive STC "
+                   "team per environment)")
     p.set_defaults(func=cmd_report)
 
 

@@ -395,8 +395,9 @@ TABLE1_ROWS_NOTE = ["Rows, per state of the chain (1–11):",
                     "probability (no agent gains more than ε by deviating alone)."]
 
 
-def table1(results: Path) -> str | None:
-    """Table 1 of every Chainball fine-tuning population under ``results``, pooled per arm, beside the paper's."""
+def table1(results: Path, figure: Path | None = None) -> str | None:
+    """Table 1 of every Chainball fine-tuning population under ``results``, pooled per arm, beside the paper's;
+    with ``figure``, also the policy picture there (``policy_picture``)."""
     results = Path(results)
     from .equilibrium import ROW_TITLES, analyse, pool_table1
     analyses = []
@@ -419,12 +420,40 @@ def table1(results: Path) -> str | None:
         return "-" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.0f}"
     for key, title in ROW_TITLES.items():
         lines.append(f"| paper, Naive STC (48) | {title} | " + " | ".join(cell(v) for v in paper[key]) + " |")
+    optimal = {}
     for arm in arms:
         pooled = pool_table1([an for an in analyses if arm in an["arms"]], arm)
+        optimal[arm] = ([100.0 - v for v in pooled["suboptimal"]], pooled["runs"])
         for key, title in ROW_TITLES.items():
             lines.append(f"| {arm_label(arm)} ({pooled['runs']}) | {title} | "
                          + " | ".join(cell(v) for v in pooled[key]) + " |")
+    if figure is not None:
+        policy_picture(optimal, [100.0 - v for v in paper["suboptimal"]], figure)
     return "\n".join(lines)
+
+
+def policy_picture(optimal: dict, paper: list, path: Path) -> Path:
+    """Table 1 at a glance: per arm (rows, the paper's Naive STC first) and chain state (columns), the % of runs
+    whose most likely joint action is the state's optimal one (100 − the sub-optimal row), as a heatmap."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    labels = ["paper: Naive STC (48)"] + [f"{arm_label(a)} ({n})" for a, (_, n) in optimal.items()]
+    grid = np.array([paper] + [v for v, _ in optimal.values()], float)
+    fig, ax = plt.subplots(figsize=(1.0 + 0.55 * grid.shape[1], 0.9 + 0.42 * grid.shape[0]))
+    im = ax.imshow(grid, cmap="RdYlGn", vmin=0, vmax=100, aspect="auto")
+    for i in range(grid.shape[0]):
+        for j in range(grid.shape[1]):
+            ax.text(j, i, f"{grid[i, j]:.0f}", ha="center", va="center", fontsize=7)
+    ax.set_xticks(range(grid.shape[1]), [str(s) for s in range(1, grid.shape[1] + 1)])
+    ax.set_yticks(range(grid.shape[0]), labels)
+    ax.set_xlabel("chain state")
+    ax.set_title("% of runs whose most likely joint action is the state's optimum", fontsize=9)
+    fig.colorbar(im, ax=ax, fraction=0.03)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
 
 
 # ---- provenance --------------------------------------------------------------------------------------------
@@ -638,7 +667,48 @@ def _arm_table(summary: dict, env: str, levels: dict) -> list[str]:
     return lines
 
 
-def report(results: str | Path) -> dict:
+def episode_gifs(records: list[tuple[Path, CurriculumRecord]], results: Path) -> tuple[list[str], float]:
+    """Per environment (its first curriculum), one GIF of a final MEDoE team and one of the same target team
+    under Naive STC, the evaluation's episode with seed 0 (``medoe.render``): report.md's lines and the seconds
+    it took. Environments medoe cannot draw are named, not drawn."""
+    import json
+    import time
+    from ..render import render
+    t0, lines, done = time.perf_counter(), [], set()
+    for path, r in records:
+        ft = r.finetune or {}
+        env = env_family(ft.get("summary", {}).get("env", "")) if ft else ""
+        if not ft or env in done:
+            continue
+        done.add(env)
+        folder = _stage_dir(ft["dir"], path)
+        try:
+            runs = json.loads((folder / "population.json").read_text())["runs"]
+        except (OSError, ValueError, KeyError):
+            continue
+        first = {}
+        for i, run in enumerate(runs):
+            key = (run["labels"].get("arm"), run["labels"].get("team"))
+            first.setdefault(key, i)
+        pairs = [(team, first.get(("medoe", team)), first.get(("naive", team))) for _, team in first]
+        pair = next(((t, m, n) for t, m, n in pairs if m is not None and n is not None), None)
+        if pair is None:
+            continue
+        team, medoe_run, naive_run = pair
+        try:
+            shown = []
+            for arm, run in (("medoe", medoe_run), ("naive", naive_run)):
+                gif, frames = render(folder, run=run, episodes=1, seed=0, out=results / f"episode-{env}-{arm}.gif")
+                shown.append(f"[{arm_label(arm)}]({gif.name}) ({len(frames)} steps)")
+            lines.append(f"* {env}, target team {team}, seed 0: " + ", ".join(shown))
+        except (ConfigError, OSError, RuntimeError, KeyError, ValueError) as err:   # no checkpoint, a host env, ...
+            lines.append(f"* {env}: not drawn ({type(err).__name__}: {err})")
+    return lines, time.perf_counter() - t0
+
+
+def report(results: str | Path, render_episodes: bool = True) -> dict:
+    """Everything ``medoe report`` writes under ``results``; ``render_episodes`` False skips the episode GIFs
+    (``--no-render``)."""
     results = Path(results)
     rows, walls = tidy_rows(results)
     write_csv(rows, results / "results.csv")
@@ -651,7 +721,7 @@ def report(results: str | Path) -> dict:
     has_fig4 = figure4(forgetting, results / "figure4.png")
     entries = ledger(summary, data["claims"], forgetting)
     iqm = aggregate_iqm(summary)
-    t1 = table1(results) if "chainball" in drawn else None
+    t1 = table1(results, results / "figure-policy.png") if "chainball" in drawn else None
     tables = per_table(rows, data["levels"], data["claims"])
     fit = table_fit(results) if tables else None
     has_tables_fig = (figure_tables(tables, results / "figure-tables.png", (fit or {}).get("best_fitting", ()))
@@ -687,9 +757,17 @@ def report(results: str | Path) -> dict:
         lines.append("")
     if t1:
         lines += ["## Table 1: equilibrium analysis (Chainball), ours beside the paper's", "", *TABLE1_ROWS_NOTE,
-                  "", "The paper's rows are its Naive STC (48 runs).", "", t1, ""]
+                  "", "The paper's rows are its Naive STC (48 runs).", "", t1, "",
+                  "At a glance, per arm and state, the share of runs whose most likely joint action is optimal "
+                  "(100 − the sub-optimal row):", "", "![policy picture](figure-policy.png)", ""]
     if has_fig4:
         lines += ["## Figure 4: forgetting", "", "![figure 4](figure4.png)", ""]
+    if render_episodes:
+        gifs, seconds = episode_gifs(records, results)
+        if gifs:
+            lines += ["## Episodes", "", "One evaluation episode (seed 0) of a final MEDoE team and of the same "
+                      f"target team under Naive STC, as `medoe render` draws them ({seconds:.1f} s to render; "
+                      "`medoe report --no-render` skips this):", "", *gifs, ""]
     lines += ["## Aggregate over environments", ""]
     if isinstance(iqm, str):
         lines.append(iqm + ".")
