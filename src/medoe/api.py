@@ -111,16 +111,6 @@ def _fit(named: dict[str, np.ndarray], prefix: str, template: Any, where: str, i
     return jax.tree_util.tree_unflatten(treedef, out)
 
 
-def _flat(tree: Any, prefix: str = "") -> dict[str, Any]:
-    """Nested dicts (as checkpoints are read back) -> ``a/b/c`` keys."""
-    if isinstance(tree, dict):
-        out = {}
-        for k, v in tree.items():
-            out.update(_flat(v, f"{prefix}/{k}" if prefix else str(k)))
-        return out
-    return {prefix: tree}
-
-
 def load_run(path: str | Path, run: int = 0, greedy: bool | None = None) -> Policy:
     """Run ``run`` of the population in run folder ``path`` (its ``config.yaml``, ``population.json`` and latest
     checkpoint), acting as its evaluation does."""
@@ -134,7 +124,7 @@ def load_run(path: str | Path, run: int = 0, greedy: bool | None = None) -> Poli
     if not 0 <= run < len(runs):
         raise ConfigError(f"run: got {run}; {folder} has runs 0 to {len(runs) - 1}")
     _, tree = load_checkpoint(folder)
-    named = _flat(tree)
+    named = flatten_named(tree)       # nested dicts -> 'state/params/actor/...' keys
     env = build_env(cfg)
     modulated = any(k.startswith("state/frozen/doe/") for k in named)
     algo = make_algo(cfg.algo, env) if not modulated else _modulated(cfg, env)

@@ -114,11 +114,12 @@ def overcooked_frames(env, episodes: Episodes, e: int) -> list[Frame]:
 
 def frames_of(policy: Policy, episodes: Episodes) -> list[Frame]:
     """Every step of every episode, drawn."""
+    from .envs.chainball import Chainball
+    from .envs.overcooked import Overcooked
     env = policy.make_env()
-    kind = type(getattr(env, "inner", env)).__name__
-    if kind == "Chainball":
+    if isinstance(env, Chainball):
         draw = chainball_frames
-    elif kind == "Overcooked" and hasattr(env, "render_rgb"):
+    elif isinstance(env, Overcooked):
         draw = overcooked_frames
     else:
         raise ConfigError(f"medoe render: {env.name} has no renderer here; medoe draws Chainball and its "
