@@ -399,7 +399,7 @@ def test_render_draws_the_episodes_the_evaluator_plays(done, tmp_path):
     folder, _, record = done
     ref = record["stages"][0]["teams"][0]
     team_dir = zoo_lib.team_dir(folder / "zoo", ref)
-    gif, frames = render(team_dir, episodes=2, seed=5, out=tmp_path / "team.gif")
+    gif, frames, _ = render(team_dir, episodes=2, seed=5, out=tmp_path / "team.gif", mp4=False)
     policy = load_target(team_dir)
     played = policy.rollout(jax.random.PRNGKey(5), episodes=2)
     assert len(frames) == int(played.length.sum())                       # a frame per step of each episode
@@ -417,12 +417,8 @@ def test_render_draws_the_overcooked_kitchen_as_the_env_moves():
     from medoe.envs.overcooked import unpack_state
     from medoe.render import frames_of
     from medoe.train.config import load_config
-    from medoe.algos import make_algo
     cfg = load_config(ROOT / "configs/overcooked/ippo.yaml", ["env.max_steps=12"])
-    from medoe.envs.build import build_env
-    algo = make_algo(cfg.algo, build_env(cfg))
-    actor = algo.fresh_params(algo.split_init_key(jax.random.PRNGKey(0)))["actor"]
-    policy = Policy(cfg, actor, 1.0, False, "fresh", ("alice", "bob"))
+    policy = Policy.untrained(cfg)
     key = jax.random.PRNGKey(1)
     played = policy.rollout(key, episodes=1)
     frames = frames_of(policy, played)
@@ -451,3 +447,15 @@ def test_the_report_links_a_medoe_and_a_naive_episode_of_the_same_team(done, tmp
     text = (results / "report.md").read_text()
     assert "## Episodes" in text and "(episode-chainball-medoe.gif)" in text and "(episode-chainball-naive.gif)" in text
     assert (results / "episode-chainball-medoe.gif").stat().st_size > 0
+    # a curriculum without a MEDoE and Naive STC pair (an ablation grid's arms) met first does not hide the next
+    import dataclasses
+    from medoe.analysis.report import episode_gifs
+    from medoe.core.records import read_curriculum
+    record_path = next(results.rglob("curriculum.json"))
+    record = read_curriculum(record_path)
+    grid = tmp_path / "grid" / "stage"
+    grid.mkdir(parents=True)
+    (grid / "population.json").write_text(json.dumps({"runs": [{"labels": {"arm": "medoe-Tak", "team": "x"}}]}))
+    ablation = dataclasses.replace(record, finetune={**record.finetune, "dir": str(grid)})
+    lines, _ = episode_gifs([(grid.parent / "curriculum.json", ablation), (record_path, record)], tmp_path)
+    assert len(lines) == 1 and "episode-chainball-medoe.gif" in lines[0]

@@ -62,6 +62,11 @@ def test_a_tiny_run_writes_the_trainers_outputs(tmp_path):
     assert update == 2 and state["state"]["params"]["actor"]["layers"]["0"]["w"].shape == (2, 2, 36, 32)
     pop = json.loads((out / "population.json").read_text())
     assert pop["environments"] == 8 and pop["simulator_device"] == "cpu"
+    # medoe render on the host run: run 1's latest checkpoint plays an episode of the (40-step) drill
+    from PIL import Image
+    from medoe.cli import main
+    assert main(["render", str(out), "--run", "1", "--no-mp4", "--out", str(tmp_path / "drill.gif")]) == 0
+    assert 1 <= Image.open(tmp_path / "drill.gif").n_frames <= 40 and not (tmp_path / "drill.mp4").exists()
 
 
 def test_same_config_and_seed_give_identical_results(tmp_path):

@@ -3,12 +3,13 @@ team) give a ``Policy``.
 
     import jax, medoe
     policy = medoe.load_team("zoo", "left-3f2a1b9c-s0")        # or medoe.load_run("runs/x/2026...", run=2)
-    env = policy.make_env()                                     # the env it was trained on (medoe's contract)
+    env = policy.make_env()                                     # the env it was trained on (a JAX env)
     obs, state = env.reset(jax.random.PRNGKey(0))
     actions = policy.act(obs, jax.random.PRNGKey(1))            # [n_agents] int32; batched over leading axes
     episodes = policy.rollout(jax.random.PRNGKey(2), episodes=4)   # what the evaluation plays, step by step
 
-A policy acts as the run's evaluation does: sampling at the evaluation temperature (``eval.temperature``, else
+For a host env (VMAS football, a PettingZoo env), ``make_env()`` is a PettingZoo ``ParallelEnv`` and ``rollout``
+plays copies of it seeded from the key (``host_seed``). A policy acts as the run's evaluation does: sampling at the evaluation temperature (``eval.temperature``, else
 the learned policy's: T_base for MEDoE's runs), or greedily (``greedy=True``). ``act`` is a pure function of
 its inputs, so it can be ``jax.jit``-ed and ``vmap``-ped. A folder that is neither a run nor a zoo team, and
 weights that do not fit the config's networks, are refused with a message saying what was expected.
@@ -34,8 +35,10 @@ from .train.config import TrainConfig, load_config
 
 
 class Episodes(NamedTuple):
-    """``rollout``'s result for E episodes of at most T = ``env.max_steps`` steps, each counted until it first
-    ends (``alive``): what the policy saw, did and got at every step, and the env's state before the step."""
+    """``rollout``'s result for E episodes, each counted until it first ends (``alive``): what the policy saw,
+    did and got at every step, and the env's state before the step. A JAX env's: jax arrays, T =
+    ``env.max_steps``; a host env's: numpy arrays, T = the steps until the last episode ended, ``state`` the
+    env's global state ``[E, T, state_dim]``."""
     obs: jax.Array          # [E, T, n, obs_dim]
     state: Any              # the env's state before each step, leaves [E, T, ...]
     action: jax.Array       # [E, T, n]
@@ -44,6 +47,7 @@ class Episodes(NamedTuple):
     alive: jax.Array        # [E, T] the step belongs to the episode (at or before its first end)
     length: jax.Array       # [E] steps of each episode
     returns: jax.Array      # [E, n] each agent's return
+    pictures: Any = None    # [E, T, H, W, 3] uint8: the env's own render() at each step (``env_pictures=True``)
 
 
 @dataclasses.dataclass
@@ -57,12 +61,32 @@ class Policy:
     agents: tuple[str, ...]
 
     def __post_init__(self):
-        self._env = build_env(self.config)
-        self._algo = make_algo(self.config.algo, self._env)
+        self.env = build_env(self.config)      # as medoe trains it: a JAX env, or a host env's task
+        self._algo = make_algo(self.config.algo, self.env)
+
+    @classmethod
+    def untrained(cls, config: TrainConfig, seed: int = 0) -> "Policy":
+        """Freshly initialised actors of ``config``'s algorithm (as a run's first update starts from), acting at
+        temperature 1: to look at an env, or to test what draws it, before any training."""
+        env = build_env(config)
+        algo = make_algo(config.algo, env)
+        actor = jax.jit(algo.fresh_params)(algo.split_init_key(jax.random.PRNGKey(seed)))["actor"]
+        return cls(config, actor, 1.0, False, f"untrained (seed {seed})", tuple(env.agents))
+
+    @property
+    def host(self) -> bool:
+        """Whether the env is stepped from Python (VMAS football, a PettingZoo env) rather than in JAX."""
+        return bool(getattr(self.env, "host", False))
 
     def make_env(self):
-        """A fresh instance of the environment the policy was trained on (medoe's env contract)."""
-        return build_env(self.config)
+        """A fresh instance of the environment the policy was trained on: a JAX env (medoe's env contract) or,
+        for a host env, a PettingZoo ``ParallelEnv`` (VMAS football's, or the user's factory's)."""
+        if not self.host:
+            return build_env(self.config)
+        if hasattr(self.env, "make_one"):
+            return self.env.make_one()
+        from .envs.football_vmas import FootballParallelEnv
+        return FootballParallelEnv(self.env)
 
     def act(self, obs: jax.Array, key: jax.Array, greedy: bool | None = None) -> jax.Array:
         """Actions ``[..., n]`` (int32) for observations ``[..., n, obs_dim]``: sampled at ``temperature``, or
@@ -70,10 +94,17 @@ class Policy:
         greedy = self.greedy if greedy is None else greedy
         return self._algo.eval_action(self.actor_params, obs, key, greedy, jnp.float32(self.temperature))
 
-    def rollout(self, key: jax.Array, episodes: int = 1, env=None, greedy: bool | None = None) -> Episodes:
+    def rollout(self, key: jax.Array, episodes: int = 1, env=None, greedy: bool | None = None,
+                env_pictures: bool = False) -> Episodes:
         """``episodes`` episodes played side by side, as the evaluation plays them with ``key`` (``env``:
-        another instance of the same task, default ``make_env()``)."""
-        env = env or self._env
+        another instance of the same JAX task, default ``make_env()``). A host env (VMAS football, PettingZoo)
+        is played in ``episodes`` copies seeded from ``key`` (``host_seed``; not the training run's evaluation
+        seeds, which depend on its population), stepped until every episode has ended;
+        ``env_pictures`` keeps each step's picture from the env's own ``render()`` (a PettingZoo env made with
+        ``render_mode="rgb_array"``)."""
+        if self.host:
+            return self._host_rollout(key, episodes, greedy, env_pictures)
+        env = env or self.env
         k_reset, k_run = jax.random.split(key)
         obs, state = jax.vmap(env.reset)(jax.random.split(k_reset, episodes))
 
@@ -91,6 +122,53 @@ class Policy:
         alive, reward = swap(alive), swap(reward)
         return Episodes(swap(obs), jax.tree_util.tree_map(swap, states), swap(action), reward, swap(done), alive,
                         alive.sum(axis=1), jnp.sum(reward * alive[..., None], axis=1))
+
+    def _host_rollout(self, key, episodes: int, greedy, env_pictures: bool) -> Episodes:
+        """The host env's episodes: ``state`` is its global state ``[E, T, state_dim]``; every agent gets the
+        team reward, as in the host evaluation."""
+        task = self.env
+        k_reset, k_run = jax.random.split(key)
+        seed = host_seed(k_reset)
+        extra = {"render_mode": "rgb_array"} if env_pictures else {}
+        if env_pictures and not hasattr(task, "make_one"):
+            raise ConfigError(f"env_pictures: {task.name} draws its own pictures from the global state "
+                              f"(render_rgb); env_pictures is for PettingZoo envs")
+        vec = task.make_vec(episodes, seed=seed, **extra)
+        arrays = task.arrays("cpu")
+        act = jax.jit(lambda obs, k: self.act(obs, k, greedy))
+        n = task.n_agents
+        alive = np.ones(episodes, bool)
+        steps = {name: [] for name in Episodes._fields[:6]}
+        pictures = []
+        try:
+            obs = arrays.numpy(vec.reset())
+            for t in range(task.max_steps):
+                if env_pictures:
+                    pictures.append(vec.pictures())
+                action = act(jnp.asarray(obs, jnp.float32), jax.random.fold_in(k_run, t))
+                state = arrays.numpy(vec.state())
+                out = vec.step(arrays.from_jax(action, n), auto_reset=False)
+                done = arrays.numpy(out.done).astype(bool)
+                reward = np.repeat(arrays.numpy(out.reward).astype(np.float32)[:, None], n, axis=1)
+                for name, x in zip(steps, (obs, state, np.asarray(action), reward, done, alive.copy())):
+                    steps[name].append(x)
+                alive &= ~done
+                if not alive.any():
+                    break
+                obs = arrays.numpy(out.obs)
+        finally:
+            if hasattr(vec, "close"):
+                vec.close()
+        obs, states, action, reward, done, alive = (np.stack(steps[k], axis=1) for k in steps)
+        return Episodes(obs, states, action, reward, done, alive, alive.sum(axis=1),
+                        np.sum(reward * alive[..., None], axis=1),
+                        np.stack(pictures, axis=1) if env_pictures else None)
+
+
+def host_seed(key: jax.Array) -> int:
+    """The simulator seed ``rollout`` gives a host env's copies for reset key ``key`` (copy i: ``seed + i`` for
+    PettingZoo; one vmas world seeded ``seed`` for football)."""
+    return int(jax.random.randint(key, (), 0, 2 ** 31 - 1))
 
 
 def _fit(named: dict[str, np.ndarray], prefix: str, template: Any, where: str, index=None):
@@ -128,7 +206,7 @@ def load_run(path: str | Path, run: int = 0, greedy: bool | None = None) -> Poli
     env = build_env(cfg)
     modulated = any(k.startswith("state/frozen/doe/") for k in named)
     algo = make_algo(cfg.algo, env) if not modulated else _modulated(cfg, env)
-    template = algo.fresh_params(algo.split_init_key(jax.random.PRNGKey(0)))["actor"]
+    template = jax.eval_shape(algo.fresh_params, algo.split_init_key(jax.random.PRNGKey(0)))["actor"]
     actor = _fit(named, "state/params/actor", template, f"{folder} run {run}", index=run)
     hp = algo.Hyper.from_config(cfg.algo, **runs[run]["hyper"])
     temperature = float(eval_temperature(algo, cfg.eval.temperature, hp))
@@ -165,4 +243,4 @@ def load_team(zoo: str | Path, name: str, greedy: bool | None = None) -> Policy:
                   tuple(env.agents))
 
 
-__all__ = ["Policy", "Episodes", "load_run", "load_team"]
+__all__ = ["Policy", "Episodes", "load_run", "load_team", "host_seed"]

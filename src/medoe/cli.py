@@ -10,7 +10,7 @@
     medoe doe show TEAM                                  D(o) per state and agent of a target team's classifiers
     medoe forgetting RUN_DIR ... [--env KEY=VALUE ...]  fine-tuned agents back in their source tasks (Figure 4)
     medoe analyse equilibrium RUN_DIR [--eps 0.05]       Chainball: Table 1 and exact returns of the final policies
-    medoe render TARGET [--run K] [--episodes N]         an animated GIF of a trained team (a run folder or zoo team)
+    medoe render TARGET [--run K] [--episodes N]         a GIF (and MP4) of a trained team (a run folder or zoo team)
     medoe tune CONFIG [KEY=VALUE ...] [--samples N]      random search over one population, best re-evaluated
     medoe reproduce ENV [--budget paper|quick] [--out DIR] everything the paper shows for ENV, then the report
     medoe report DIR                                     figures, tables and the claims ledger from results on disk
@@ -494,13 +494,17 @@ def cmd_render(args) -> int:
     """Play a trained team and write an animated GIF, a frame per step: TARGET is a run folder (with --run K)
     or a zoo team's folder (ZOO/TASK/TEAM). The episodes are those its evaluation plays with --seed; each frame
     shows the step, the team's reward so far and every agent's action (Chainball: the chain, the ball, the
-    kick-off and whether the joint action is the state's optimum; Overcooked: the kitchen, cooks and items)."""
+    kick-off and whether the joint action is the state's optimum; Overcooked: the kitchen, cooks and items;
+    VMAS football: the pitch, both teams by role and the ball; a PettingZoo env: its own rgb_array picture).
+    An MP4 is written beside the GIF where an encoder is installed (ffmpeg, or medoe[video])."""
     import time
     from .render import render
     t0 = time.perf_counter()
-    path, frames = render(args.target, run=args.run, episodes=args.episodes, seed=args.seed,
-                          greedy=True if args.greedy else None, out=args.out)
-    print(f"{path}: {len(frames)} frames of {args.episodes} episode(s) in {time.perf_counter() - t0:.1f} s")
+    done = render(args.target, run=args.run, episodes=args.episodes, seed=args.seed,
+                  greedy=True if args.greedy else None, out=args.out, mp4=args.mp4)
+    also = f" and {done.mp4}" if done.mp4 else ""
+    print(f"{done.gif}{also}: {len(done.frames)} frames of {args.episodes} episode(s) in "
+          f"{time.perf_counter() - t0:.1f} s")
     return 0
 
 
@@ -512,6 +516,8 @@ def _add_render(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="the evaluation key's seed (default 0)")
     p.add_argument("--greedy", action="store_true", help="act greedily (default: as the run evaluates)")
     p.add_argument("--out", default=None, help="the GIF (default TARGET/render-runK-seedS.gif)")
+    p.add_argument("--mp4", action=argparse.BooleanOptionalAction, default=None,
+                   help="also write an MP4 beside the GIF (default: where ffmpeg or medoe[video] is installed)")
     p.set_defaults(func=cmd_render)
 
 

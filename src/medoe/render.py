@@ -1,25 +1,32 @@
-"""``medoe render``: play a trained team and write an animated GIF, a frame per step.
+"""``medoe render``: play a trained team and write an animated GIF (and an MP4 where ffmpeg is installed), a
+frame per step.
 
     medoe render RUN_DIR [--run K]         a run of a population (its config.yaml and latest checkpoint)
     medoe render ZOO/TASK/TEAM             a zoo team (the folder holding its team.json)
-    ... [--episodes N] [--seed S] [--greedy] [--out FILE.gif]
+    ... [--episodes N] [--seed S] [--greedy] [--out FILE.gif] [--mp4 | --no-mp4]
 
-The episodes are those the evaluation plays with that seed (``Policy.rollout``). On every frame: the step, the
+The episodes are those the evaluation plays with that seed (``Policy.rollout``; a host env's copies are seeded
+from it, ``api.host_seed``). On every frame: the step, the
 team's reward so far and each agent's action. Drawn for:
 
 * **Chainball**: the chain of states (the own goal -1, 1..N, the goal +1) with the ball, the kick-off marker,
   and whether the joint action is the state's optimum (the forward table's best joint action);
 * **Overcooked** (the split-room kitchen): counters, the chopping board, the delivery cell, the cooks with
-  their facing, the tomato (fresh or chopped) and the plate, wherever they are or whoever holds them.
+  their facing, the tomato (fresh or chopped) and the plate, wherever they are or whoever holds them;
+* **VMAS football**: the pitch, both goals, the half a drill is restricted to, both teams by role and the
+  ball, from the simulator's positions (the global state; Pillow, no OpenGL);
+* **your JAX env** where it offers ``render_rgb(state) -> uint8 [H, W, 3]``; **a PettingZoo env** through its
+  own ``render()``, made with ``render_mode="rgb_array"`` (its factory must take that argument).
 
-Any other environment is refused, saying what a renderer needs (an ``render_rgb(state)`` method). Pillow
-writes the GIF; nothing needs a display.
+Anything else is refused, saying what it must offer. Pillow writes the GIF; nothing needs a display.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from pathlib import Path
+from typing import NamedTuple
 
 import jax
 import numpy as np
@@ -27,7 +34,6 @@ import numpy as np
 from .api import Episodes, Policy, load_run, load_team
 from .core.config import ConfigError
 
-#: Chainball's action names (two actions: pass the ball on, or hold)
 _FONT_PX = 12
 
 
@@ -37,7 +43,7 @@ class Frame:
     image: np.ndarray          # [H, W, 3] uint8
     episode: int
     step: int
-    state: dict                # what was drawn of the env's state (Chainball: {"loc"}; Overcooked: its parts)
+    state: dict                # what was drawn (Chainball: {"loc"}; Overcooked: its parts; football: positions)
 
 
 def _text_strip(width: int, lines: list[str]) -> np.ndarray:
@@ -97,34 +103,71 @@ def chainball_frames(env, episodes: Episodes, e: int) -> list[Frame]:
     return frames
 
 
-def overcooked_frames(env, episodes: Episodes, e: int) -> list[Frame]:
-    from .envs.overcooked import OvercookedState, unpack_state
+def picture_frames(env, episodes: Episodes, e: int) -> list[Frame]:
+    """Frames of an env that draws its own state (``render_rgb(state)``; ``drawn_state(state)``: what the
+    picture shows, for the tests): the Overcooked kitchen, the VMAS football pitch, a user's JAX env."""
     names = getattr(env, "action_names", None)
     frames, total = [], 0.0
     for t in range(int(episodes.length[e])):
-        state = OvercookedState(*(np.asarray(x)[e, t] for x in episodes.state))
-        actions = [int(a) for a in np.asarray(episodes.action[e, t])]
-        total += float(np.sum(episodes.reward[e, t]))
-        said = [f"{a}={names[x] if names else x}" for a, x in zip(env.agents, actions)]
-        lines = [f"episode {e}, step {t + 1}   team reward so far {total:+.2f}", "actions: " + ", ".join(said)]
+        state = jax.tree_util.tree_map(lambda x: np.asarray(x)[e, t], episodes.state)
         picture = env.render_rgb(state)
-        frames.append(Frame(_stack(picture, _text_strip(picture.shape[1], lines)), e, t, unpack_state(state)))
+        frames.append(Frame(_stack(picture, _text_strip(picture.shape[1], _step_lines(env, episodes, e, t, names))),
+                            e, t, env.drawn_state(state) if hasattr(env, "drawn_state") else {}))
     return frames
 
 
+def env_picture_frames(env, episodes: Episodes, e: int) -> list[Frame]:
+    """Frames of a PettingZoo env drawn by its own ``render()`` (``rollout(..., env_pictures=True)``)."""
+    frames = []
+    for t in range(int(episodes.length[e])):
+        picture = np.asarray(episodes.pictures[e, t])
+        frames.append(Frame(_stack(picture, _text_strip(picture.shape[1], _step_lines(env, episodes, e, t, None))),
+                            e, t, {"state": [float(x) for x in np.asarray(episodes.state[e, t])]}))
+    return frames
+
+
+def _step_lines(env, episodes: Episodes, e: int, t: int, names) -> list[str]:
+    total = float(np.sum(np.asarray(episodes.reward)[e, :t + 1]))
+    actions = [int(a) for a in np.asarray(episodes.action[e, t])]
+    said = [f"{a}={names[x] if names else x}" for a, x in zip(env.agents, actions)]
+    lines = [f"episode {e}, step {t + 1}   team reward so far {total:+.2f}"]
+    for i in range(0, len(said), 4):                     # four agents a line
+        lines.append(("actions: " if i == 0 else "         ") + ", ".join(said[i:i + 4]))
+    return lines
+
+
 def frames_of(policy: Policy, episodes: Episodes) -> list[Frame]:
-    """Every step of every episode, drawn."""
+    """Every step of every episode, drawn: Chainball by medoe's chain picture, an env with ``render_rgb(state)``
+    (Overcooked, VMAS football, your own) by it, a PettingZoo env by its own ``render()`` when the episodes
+    were played with ``env_pictures=True``."""
     from .envs.chainball import Chainball
-    from .envs.overcooked import Overcooked
-    env = policy.make_env()
+    env = policy.env
+    while not hasattr(env, "render_rgb") and hasattr(env, "inner"):    # wrappers (obs_pad_to's, a user's env's)
+        env = env.inner
     if isinstance(env, Chainball):
         draw = chainball_frames
-    elif isinstance(env, Overcooked):
-        draw = overcooked_frames
+    elif hasattr(env, "render_rgb"):
+        draw = picture_frames
+    elif episodes.pictures is not None:
+        draw = env_picture_frames
+    elif policy.host and hasattr(env, "make_one"):
+        raise ConfigError(f"medoe render: {env.name}'s episodes have no pictures; play them with "
+                          f"policy.rollout(key, episodes, env_pictures=True)")
     else:
-        raise ConfigError(f"medoe render: {env.name} has no renderer here; medoe draws Chainball and its "
-                          f"Overcooked kitchen (VMAS football and PettingZoo envs are not drawn yet)")
+        raise ConfigError(f"medoe render: {env.name} cannot be drawn; medoe draws Chainball, the Overcooked "
+                          f"kitchen and VMAS football, a JAX env that offers render_rgb(state) -> uint8 "
+                          f"[H, W, 3], and a PettingZoo env whose factory takes render_mode='rgb_array' and whose "
+                          f"render() then returns an RGB array")
     return [f for e in range(episodes.length.shape[0]) for f in draw(env, episodes, e)]
+
+
+def _even_frames(frames: list[Frame]) -> list[np.ndarray]:
+    """Every frame padded (white) to the largest frame's size, rounded up to even sides (H.264 needs them)."""
+    height = max(f.image.shape[0] for f in frames)
+    width = max(f.image.shape[1] for f in frames)
+    height, width = height + height % 2, width + width % 2
+    return [np.pad(f.image, ((0, height - f.image.shape[0]), (0, width - f.image.shape[1]), (0, 0)),
+                   constant_values=255) for f in frames]
 
 
 def write_gif(frames: list[Frame], path: str | Path, ms_per_frame: int = 150) -> Path:
@@ -132,10 +175,49 @@ def write_gif(frames: list[Frame], path: str | Path, ms_per_frame: int = 150) ->
     import io as _io
     from PIL import Image
     from .core.io import atomic_write
-    images = [Image.fromarray(f.image) for f in frames]
+    arrays = _even_frames(frames)
+    # one palette for every frame, from up to 16 frames spread over the episode: 4x faster than a palette per
+    # frame, and colours seen only later (a chopped tomato) are in it
+    spread = np.linspace(0, len(arrays) - 1, min(16, len(arrays))).round().astype(int)
+    sample = np.concatenate([arrays[i] for i in spread], axis=0)
+    palette = Image.fromarray(sample).quantize(colors=255, method=Image.Quantize.MEDIANCUT)
+    images = [Image.fromarray(x).quantize(palette=palette, dither=Image.Dither.NONE) for x in arrays]
     buf = _io.BytesIO()
     images[0].save(buf, format="GIF", save_all=True, append_images=images[1:], duration=ms_per_frame, loop=0)
     atomic_write(path, buf.getvalue())
+    return Path(path)
+
+
+def mp4_encoder() -> str | None:
+    """An ffmpeg to encode MP4 with: imageio-ffmpeg's (the ``video`` extra; built with libx264), else ``ffmpeg``
+    on PATH; None when there is neither."""
+    try:
+        import imageio_ffmpeg
+        return imageio_ffmpeg.get_ffmpeg_exe()
+    except (ImportError, RuntimeError):
+        import shutil
+        return shutil.which("ffmpeg")
+
+
+def write_mp4(frames: list[Frame], path: str | Path, ms_per_frame: int = 150, encoder: str | None = None) -> Path:
+    """An H.264 MP4 of the frames with ffmpeg (``mp4_encoder()``), written atomically (``core.io.atomic_output``);
+    a ConfigError without an encoder, a RuntimeError with ffmpeg's message if it fails."""
+    import subprocess
+    from .core.io import atomic_output
+    encoder = encoder or mp4_encoder()
+    if encoder is None:
+        raise ConfigError("mp4: no encoder; install medoe's video extra (pip install 'medoe[video]': imageio-ffmpeg) "
+                          "or an ffmpeg on PATH, or write the GIF only (--no-mp4)")
+    images = _even_frames(frames)
+    height, width = images[0].shape[:2]
+    with atomic_output(path) as tmp:
+        command = [encoder, "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24", "-s",
+                   f"{width}x{height}", "-r", f"{1000 / ms_per_frame:g}", "-i", "-", "-an", "-c:v", "libx264",
+                   "-pix_fmt", "yuv420p", "-movflags", "+faststart", "-f", "mp4", str(tmp)]
+        done = subprocess.run(command, input=b"".join(x.tobytes() for x in images), capture_output=True)
+        if done.returncode != 0:
+            raise RuntimeError(f"ffmpeg ({encoder}) could not write {path}: "
+                               f"{done.stderr.decode(errors='replace').strip()}")
     return Path(path)
 
 
@@ -150,13 +232,35 @@ def load_target(target: str | Path, run: int = 0, greedy: bool | None = None) ->
                       f"nor a zoo team (team.json)")
 
 
+class Rendered(NamedTuple):
+    gif: Path
+    frames: list[Frame]
+    mp4: Path | None          # None: not asked for, or no encoder (auto), or the encoder failed (auto; a warning)
+
+
 def render(target: str | Path, run: int = 0, episodes: int = 1, seed: int = 0, greedy: bool | None = None,
-           out: str | Path | None = None) -> tuple[Path, list[Frame]]:
+           out: str | Path | None = None, mp4: bool | None = None) -> Rendered:
+    """Play ``episodes`` episodes of ``target`` with key ``seed`` and write the GIF ``out`` (default
+    ``TARGET/render-runK-seedS.gif``); ``mp4``: also an MP4 beside it (True: or fail; None: where an encoder
+    is installed, warning if it fails; False: no)."""
     policy = load_target(target, run, greedy)
-    played = policy.rollout(jax.random.PRNGKey(seed), episodes=episodes)
+    played = policy.rollout(jax.random.PRNGKey(seed), episodes=episodes, env_pictures=_draws_itself(policy))
     frames = frames_of(policy, played)
     out = Path(out) if out else Path(target) / f"render-run{run}-seed{seed}.gif"
-    return write_gif(frames, out), frames
+    gif, video = write_gif(frames, out), None
+    if mp4 or (mp4 is None and mp4_encoder() is not None):
+        try:
+            video = write_mp4(frames, gif.with_suffix(".mp4"))
+        except RuntimeError as err:
+            if mp4:
+                raise
+            warnings.warn(f"medoe render: no MP4 ({err}); the GIF is written", stacklevel=2)
+    return Rendered(gif, frames, video)
 
 
-__all__ = ["Frame", "frames_of", "write_gif", "render", "load_target", "is_optimal"]
+def _draws_itself(policy: Policy) -> bool:
+    """A PettingZoo env, drawn by its own render()."""
+    return policy.host and hasattr(policy.env, "make_one")
+
+
+__all__ = ["Frame", "Rendered", "frames_of", "write_gif", "write_mp4", "mp4_encoder", "render", "load_target", "is_optimal"]

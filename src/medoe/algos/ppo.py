@@ -317,11 +317,12 @@ def reservoir_add(buffer: Experience, items: jax.Array, key: jax.Array, mode: st
 
 
 def member_templates(cfg: PPOConfig, env) -> tuple[dict, dict]:
-    """One agent's actor parameters and one critic's, freshly initialised: the shapes a zoo member's weights
-    load into (the networks ``PPO`` builds for ``cfg`` on ``env``)."""
+    """The structure and shapes (``jax.ShapeDtypeStruct`` leaves) of one agent's actor parameters and one
+    critic's: what a zoo member's weights load into (the networks ``PPO`` builds for ``cfg`` on ``env``)."""
     actor = Net(cfg.actor, env.obs_dim, env.n_actions)
     critic = Net(cfg.critic, env.state_dim if cfg.name == "mappo" else env.obs_dim, 1)
-    return actor.init(jax.random.PRNGKey(0)), critic.init(jax.random.PRNGKey(0))
+    key = jax.random.PRNGKey(0)
+    return jax.eval_shape(actor.init, key), jax.eval_shape(critic.init, key)
 
 
 class PPO:

@@ -395,11 +395,27 @@ TABLE1_ROWS_NOTE = ["Rows, per state of the chain (1–11):",
                     "probability (no agent gains more than ε by deviating alone)."]
 
 
-def table1(results: Path, figure: Path | None = None) -> str | None:
+def _analyse_once():
+    """``equilibrium.analyse`` remembering its result per population folder, for one report."""
+    from .equilibrium import analyse
+    done: dict[Path, dict] = {}
+
+    def once(run_dir):
+        key = Path(run_dir).resolve()
+        if key not in done:
+            done[key] = analyse(run_dir)
+        return done[key]
+    return once
+
+
+def table1(results: Path, figure: Path | None = None, analyse=None) -> str | None:
     """Table 1 of every Chainball fine-tuning population under ``results``, pooled per arm, beside the paper's;
-    with ``figure``, also the policy picture there (``policy_picture``)."""
+    with ``figure``, also the policy picture there (``policy_picture``). ``analyse``: ``equilibrium.analyse``
+    or a memo of it."""
     results = Path(results)
-    from .equilibrium import ROW_TITLES, analyse, pool_table1
+    from .equilibrium import ROW_TITLES, pool_table1
+    if analyse is None:
+        from .equilibrium import analyse
     analyses = []
     for path in sorted(results.rglob("curriculum.json")):
         ft = read_curriculum(path).finetune
@@ -680,7 +696,6 @@ def episode_gifs(records: list[tuple[Path, CurriculumRecord]], results: Path) ->
         env = env_family(ft.get("summary", {}).get("env", "")) if ft else ""
         if not ft or env in done:
             continue
-        done.add(env)
         folder = _stage_dir(ft["dir"], path)
         try:
             runs = json.loads((folder / "population.json").read_text())["runs"]
@@ -692,13 +707,15 @@ def episode_gifs(records: list[tuple[Path, CurriculumRecord]], results: Path) ->
             first.setdefault(key, i)
         pairs = [(team, first.get(("medoe", team)), first.get(("naive", team))) for _, team in first]
         pair = next(((t, m, n) for t, m, n in pairs if m is not None and n is not None), None)
-        if pair is None:
+        if pair is None:            # (an ablation grid: its arms are MEDoE's variants; the next curriculum)
             continue
+        done.add(env)
         team, medoe_run, naive_run = pair
         try:
             shown = []
             for arm, run in (("medoe", medoe_run), ("naive", naive_run)):
-                gif, frames = render(folder, run=run, episodes=1, seed=0, out=results / f"episode-{env}-{arm}.gif")
+                gif, frames, _ = render(folder, run=run, episodes=1, seed=0,
+                                        out=results / f"episode-{env}-{arm}.gif", mp4=False)
                 shown.append(f"[{arm_label(arm)}]({gif.name}) ({len(frames)} steps)")
             lines.append(f"* {env}, target team {team}, seed 0: " + ", ".join(shown))
         except (ConfigError, OSError, RuntimeError, KeyError, ValueError) as err:   # no checkpoint, a host env, ...
@@ -721,9 +738,10 @@ def report(results: str | Path, render_episodes: bool = True) -> dict:
     has_fig4 = figure4(forgetting, results / "figure4.png")
     entries = ledger(summary, data["claims"], forgetting)
     iqm = aggregate_iqm(summary)
-    t1 = table1(results, results / "figure-policy.png") if "chainball" in drawn else None
+    analyse = _analyse_once()       # Table 1 and the table fit read the same populations: each analysed once
+    t1 = table1(results, results / "figure-policy.png", analyse) if "chainball" in drawn else None
     tables = per_table(rows, data["levels"], data["claims"])
-    fit = table_fit(results) if tables else None
+    fit = table_fit(results, analyse=analyse) if tables else None
     has_tables_fig = (figure_tables(tables, results / "figure-tables.png", (fit or {}).get("best_fitting", ()))
                       if tables else False)
 

@@ -54,10 +54,13 @@ def welch_t(ours, recorded) -> dict:
             "consistent": bool(abs(t) < crit)}
 
 
-def table_fit(results: str | Path, log=print) -> dict | None:
+def table_fit(results: str | Path, log=print, analyse=None) -> dict | None:
     """(a) and (b) of every Chainball curriculum under ``results`` that names its table seed, and the ranking;
-    None when there are fewer than two table seeds."""
-    from .equilibrium import PAPER_TABLE1, TabularPopulation, analyse, noise_floor, row_distance
+    None when there are fewer than two table seeds. ``analyse``: ``equilibrium.analyse`` or a memo of it (the
+    report's, shared with Table 1)."""
+    from .equilibrium import PAPER_TABLE1, TabularPopulation, noise_floor, row_distance
+    if analyse is None:
+        from .equilibrium import analyse
     recorded = paper_data()["chainball_zoo_returns"]
     entries = {}
     for path in sorted(Path(results).rglob("curriculum.json")):

@@ -15,6 +15,7 @@ the user's umask lets read it.
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import os
@@ -46,14 +47,38 @@ def _create_temp(path: Path) -> tuple[int, str]:
 
 
 def atomic_write(path: str | Path, data: bytes) -> None:
+    with atomic_output(path) as tmp:
+        with open(tmp, "wb") as f:
+            f.write(data)
+
+
+def _fsync_dir(folder: Path) -> None:
+    try:
+        dir_fd = os.open(folder, os.O_RDONLY)
+        try:
+            os.fsync(dir_fd)
+        finally:
+            os.close(dir_fd)
+    except OSError:
+        pass
+
+
+@contextlib.contextmanager
+def atomic_output(path: str | Path):
+    """A temporary path beside ``path`` to write ``path``'s content into (``atomic_write``; or another program:
+    ffmpeg), made with mode 0o666 less the umask; on success it is synced, renamed into place and the rename made
+    durable, on any error removed."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = _create_temp(path)
+    os.close(fd)
     try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
+        yield Path(tmp)
+        fd = os.open(tmp, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
         os.replace(tmp, path)
     except BaseException:
         try:
@@ -61,14 +86,7 @@ def atomic_write(path: str | Path, data: bytes) -> None:
         except FileNotFoundError:
             pass
         raise
-    try:   # make the rename itself durable
-        dir_fd = os.open(path.parent, os.O_RDONLY)
-        try:
-            os.fsync(dir_fd)
-        finally:
-            os.close(dir_fd)
-    except OSError:
-        pass
+    _fsync_dir(path.parent)     # make the rename itself durable
 
 
 def write_text(path: str | Path, text: str) -> None:

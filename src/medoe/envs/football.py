@@ -134,6 +134,7 @@ class FootballTask:
 
     host = True                 # stepped from Python (the runner's "Host" environment kind)
     one_hot_obs = one_hot_state = False
+    action_names = ACTION_NAMES
     obs_low, obs_high = -math.inf, math.inf
 
     def __init__(self, cfg: FootballConfig, obs_pad_to: int | None = None):
@@ -205,6 +206,60 @@ class FootballTask:
         world = [*cfg.agents, *cfg.opponents, "ball"]
         i = cfg.agents.index(agent)
         return [world[j] if m else "-" for j, m in zip(self.obs_index[i], self.obs_mask[i])]
+
+    def positions(self, state) -> dict[str, tuple[float, float]]:
+        """Where every role of the environment and the ball are in global state ``state`` ``[state_dim]``:
+        ``{role: (x, y), ..., "ball": (x, y)}`` (roles absent from this environment are left out)."""
+        cfg = self.cfg
+        s = np.asarray(state, np.float64).reshape(-1, 4)
+        names = [*cfg.blue_roles, *cfg.red_roles, "ball"]
+        return {name: (float(s[i, 0]), float(s[i, 1])) for i, name in enumerate(names) if self.state_mask[i]}
+
+    drawn_state = positions      # what render_rgb draws of a state
+
+    def render_rgb(self, state, px_per_unit: int = 200) -> np.ndarray:
+        """A ``[H, W, 3]`` uint8 picture of the pitch in global state ``state``: the goals (blue defends the
+        left one and attacks +x), the halfway line, the half a drill is restricted to (the other is shaded),
+        blue agents and red (vmas AI) agents as discs labelled by role, and the ball. Drawn with Pillow."""
+        from PIL import Image, ImageDraw
+        cfg, k = self.cfg, px_per_unit
+        half_l, half_w, margin, top = cfg.pitch_length / 2, cfg.pitch_width / 2, cfg.goal_depth + 0.05, 0.1
+        width, height = int(round(2 * (half_l + margin) * k)), int(round((2 * half_w + 0.05 + top) * k))
+        px = lambda x, y: ((x + half_l + margin) * k, (half_w + top - y) * k)      # noqa: E731 (y up)
+        img = Image.new("RGB", (width, height), (245, 245, 240))
+        draw = ImageDraw.Draw(img)
+        shaded = {"red": ", blue's half shaded (the drill ends there)",
+                  "blue": ", red's half shaded (the drill ends there)"}.get(cfg.restrict_half, "")
+        draw.text((6, 4), f"blue: ours, attacking ->   red: vmas AI{shaded}", fill=(20, 20, 20))
+        draw.rectangle([*px(-half_l, half_w), *px(half_l, -half_w)], fill=(70, 150, 70))
+        if cfg.restrict_half != "none":       # play ends when the ball leaves this half: shade the other one
+            x0, x1 = (0.0, half_l) if cfg.restrict_half == "blue" else (-half_l, 0.0)
+            draw.rectangle([*px(x0, half_w), *px(x1, -half_w)], fill=(110, 130, 110))
+        white = (250, 250, 250)
+        draw.rectangle([*px(-half_l, half_w), *px(half_l, -half_w)], outline=white, width=2)
+        draw.line([px(0, half_w), px(0, -half_w)], fill=white, width=2)
+        r = 0.15 * k
+        cx, cy = px(0, 0)
+        draw.ellipse([cx - r, cy - r, cx + r, cy + r], outline=white, width=2)
+        g = cfg.goal_size / 2
+        for side, colour in ((-1, (60, 90, 200)), (1, (200, 60, 60))):         # blue's goal left, red's right
+            x_line, x_back = side * half_l, side * (half_l + cfg.goal_depth)
+            box = [*px(min(x_line, x_back), g), *px(max(x_line, x_back), -g)]
+            draw.rectangle(box, fill=(235, 235, 235), outline=colour, width=3)
+        where = self.positions(state)
+        for role, (x, y) in where.items():
+            if role == "ball":
+                continue
+            blue = role in cfg.blue_roles
+            rad = cfg.agent_size * k * 1.6
+            cx, cy = px(x, y)
+            draw.ellipse([cx - rad, cy - rad, cx + rad, cy + rad], fill=(60, 90, 200) if blue else (200, 60, 60),
+                         outline=(20, 20, 20))
+            draw.text((cx + rad + 1, cy - rad - 8), role, fill=(10, 10, 40) if blue else (90, 10, 10))
+        bx, by = px(*where["ball"])
+        rad = cfg.ball_size * k * 1.6
+        draw.ellipse([bx - rad, by - rad, bx + rad, by + rad], fill=(255, 255, 255), outline=(0, 0, 0), width=2)
+        return np.asarray(img)
 
     def describe(self) -> dict:
         cfg = self.cfg

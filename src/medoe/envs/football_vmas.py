@@ -29,6 +29,7 @@ import vmas
 from vmas.scenarios.football import Scenario as VmasFootball
 from vmas.simulator.environment.environment import Environment, local_seed
 
+from ..core.config import ConfigError
 from .arrays import to_jax, to_torch, torch_device  # noqa: F401  (where they were before envs.arrays)
 from .football import FootballConfig, FootballTask
 from .pettingzoo import finish_step, joint_action
@@ -326,8 +327,11 @@ class FootballParallelEnv(_parallel_env_base()):
         self.device = device
         self.possible_agents = list(self.task.agents)
         self.agents: list[str] = []
+        if render_mode not in (None, "rgb_array"):
+            raise ConfigError(f"render_mode: got {render_mode!r}; expected None or 'rgb_array' (a picture of the "
+                              f"pitch drawn from the simulator's positions; there is no window)")
         self.render_mode = render_mode
-        self.metadata = {"name": self.task.name, "render_modes": []}
+        self.metadata = {"name": self.task.name, "render_modes": ["rgb_array"]}
         self._vec: FootballVecEnv | None = None
         self._obs_space = spaces.Box(-np.inf, np.inf, (self.task.obs_dim,), np.float32)
         self._action_space = spaces.Discrete(self.task.n_actions)
@@ -368,7 +372,11 @@ class FootballParallelEnv(_parallel_env_base()):
         return self._vec.state()[0].cpu().numpy().astype(np.float32)
 
     def render(self):
-        return None
+        """With ``render_mode="rgb_array"``: a ``[H, W, 3]`` uint8 picture of the pitch (``FootballTask.render_rgb``);
+        else None."""
+        if self.render_mode != "rgb_array" or self._vec is None:
+            return None
+        return self.task.render_rgb(self.state())
 
     def close(self):
         pass

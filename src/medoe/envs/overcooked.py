@@ -486,6 +486,10 @@ class Overcooked(JaxEnv):
                 held.append(f"{name} holds the {'chopped' if h['chopped'] else 'fresh'} tomato")
         return "\n".join(rows) + f"\nt={h['t']}" + ("; " + "; ".join(held) if held else "")
 
+    def drawn_state(self, s: OvercookedState) -> dict:
+        """What ``render_rgb`` draws of ``s``: ``unpack_state(s)``."""
+        return unpack_state(s)
+
     def render_rgb(self, s: OvercookedState, cell_px: int = 32) -> np.ndarray:
         """An ``[5 * cell_px, 9 * cell_px, 3]`` uint8 picture of the kitchen."""
         h = unpack_state(s)

@@ -109,14 +109,28 @@ class PettingZooTask:
         from .arrays import NumpyArrays
         return NumpyArrays()
 
-    def make_vec(self, num_envs: int, device=None, seed: int = 0) -> "PettingZooVecEnv":
-        return PettingZooVecEnv(self, num_envs, seed)
+    def make_vec(self, num_envs: int, device=None, seed: int = 0,
+                 render_mode: str | None = None) -> "PettingZooVecEnv":
+        return PettingZooVecEnv(self, num_envs, seed, render_mode)
+
+    def make_one(self, render_mode: str | None = None):
+        """One environment from the factory (``render_mode`` passed on where given)."""
+        if render_mode is None:
+            return self.factory(**self.cfg.kwargs)
+        try:
+            return self.factory(**{**self.cfg.kwargs, "render_mode": render_mode})
+        except TypeError as err:
+            if "render_mode" not in str(err):
+                raise
+            raise ConfigError(f"env.id: {self.cfg.id} takes no render_mode argument ({err}); to be drawn, its "
+                              f"factory must accept render_mode='rgb_array' and pass it to the ParallelEnv, whose "
+                              f"render() then returns an RGB array [H, W, 3]") from None
 
 
 class PettingZooVecEnv:
-    def __init__(self, task: PettingZooTask, num_envs: int, seed: int = 0):
+    def __init__(self, task: PettingZooTask, num_envs: int, seed: int = 0, render_mode: str | None = None):
         self.task, self.num_envs = task, num_envs
-        self.envs = [task.factory(**task.cfg.kwargs) for _ in range(num_envs)]
+        self.envs = [task.make_one(render_mode) for _ in range(num_envs)]
         self._seed = seed
         n, D = task.n_agents, task.obs_dim
         self._obs = np.zeros((num_envs, n, D), np.float32)
@@ -175,6 +189,22 @@ class PettingZooVecEnv:
                     self._done[i] = True
         return PettingZooStep(self._obs.copy(), self.state(), reward, done, terminated, truncated, final_obs,
                               final_state)
+
+    def pictures(self) -> np.ndarray:
+        """Every copy's own ``render()`` (made with ``render_mode="rgb_array"``): ``[B, H, W, 3]`` uint8."""
+        out = []
+        for env in self.envs:
+            picture = env.render()
+            arr = None if picture is None else np.asarray(picture)
+            if arr is None or arr.ndim != 3 or arr.shape[-1] not in (3, 4) or arr.dtype != np.uint8:
+                got = "None" if arr is None else f"a {arr.dtype} array of shape {arr.shape}"
+                raise ConfigError(f"env.id: {self.task.cfg.id}'s render() returned {got} with "
+                                  f"render_mode='rgb_array'; medoe render needs an RGB array, uint8 [H, W, 3]")
+            out.append(arr[..., :3])
+        if len({a.shape for a in out}) > 1:
+            raise ConfigError(f"env.id: {self.task.cfg.id}'s copies rendered pictures of different sizes "
+                              f"({sorted({a.shape for a in out})}); medoe render needs one size")
+        return np.stack(out)
 
     def close(self) -> None:
         for env in self.envs:

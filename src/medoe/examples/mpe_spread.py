@@ -57,9 +57,11 @@ def jaxmarl_spread(num_agents: int = 2, num_landmarks: int = 2, world_agents: in
 
 
 # ---- PettingZoo ------------------------------------------------------------------------------------------------
-def pettingzoo_spread(N: int = 2, world_agents: int = 4, local_ratio: float = 0.5, max_cycles: int = 25):
+def pettingzoo_spread(N: int = 2, world_agents: int = 4, local_ratio: float = 0.5, max_cycles: int = 25,
+                      render_mode: str | None = None):
     """PettingZoo's MPE simple spread (``mpe2``, N agents and N landmarks, discrete actions) with the world's
-    observation layout (a ``ParallelEnv``)."""
+    observation layout (a ``ParallelEnv``; ``render_mode="rgb_array"``: mpe2's own pictures, which ``medoe
+    render`` draws)."""
     from gymnasium import spaces
     from mpe2 import simple_spread_v4
     from pettingzoo.utils.wrappers import BaseParallelWrapper
@@ -83,4 +85,4 @@ def pettingzoo_spread(N: int = 2, world_agents: int = 4, local_ratio: float = 0.
                     infos)
 
     return WorldLayout(simple_spread_v4.parallel_env(N=N, local_ratio=local_ratio, max_cycles=max_cycles,
-                                                     continuous_actions=False))
+                                                     continuous_actions=False, render_mode=render_mode))

@@ -1,0 +1,130 @@
+"""medoe render for the host envs (VMAS football, a PettingZoo env through its own renderer), MP4, refusals, and
+docs/usage.md's Python example run as written. (Chainball and Overcooked frames: test_curriculum.py.)"""
+
+from __future__ import annotations
+
+import re
+import subprocess
+from pathlib import Path
+
+import jax
+import numpy as np
+import pytest
+
+from medoe.algos import make_algo
+from medoe.api import Policy, host_seed
+from medoe.core.config import ConfigError
+from medoe.render import frames_of, mp4_encoder, write_gif, write_mp4
+from medoe.train.config import load_config
+
+ROOT = Path(__file__).resolve().parents[1]
+SMALL = ["algo.actor.hidden=[16]", "algo.critic.hidden=[16]"]      # what is drawn does not depend on the net
+
+
+fresh_policy = Policy.untrained       # (what is drawn does not depend on training)
+
+
+def test_football_frames_show_the_simulators_positions_step_by_step():
+    cfg = load_config(ROOT / "configs/football/attack.yaml", ["env.max_steps=30", *SMALL])
+    policy = fresh_policy(cfg)
+    key = jax.random.PRNGKey(4)
+    played = policy.rollout(key, episodes=2)
+    frames = frames_of(policy, played)
+    assert len(frames) == int(played.length.sum()) and played.obs.shape[1] <= 30
+    # the simulator's own trajectory: a vmas world of two copies, seeded as rollout seeds it, stepped by hand
+    # with the drawn actions; positions read from its entities, not from the global state the frames use
+    task = policy.env
+    vec = task.make_vec(2, seed=host_seed(jax.random.split(key)[0]))
+    vec.reset()
+    names = [*cfg.env.agents, *cfg.env.opponents, "ball"]
+    for t in range(played.obs.shape[1]):
+        truth = [e.state.pos.numpy() for e in vec.scenario._dynamic]
+        for f in (f for f in frames if f.step == t):
+            assert sorted(f.state) == sorted(names)
+            for name, pos in zip(names, truth):
+                np.testing.assert_allclose(f.state[name], pos[f.episode], atol=1e-6)
+        import torch
+        vec.step(torch.as_tensor(np.asarray(played.action[:, t])), auto_reset=False)
+    image = frames[0].image
+    assert image.dtype == np.uint8 and image.shape[1] == 460         # the 2 x 1 pitch at 200 px per unit
+    # the ParallelEnv draws the same picture
+    from medoe.envs.football_vmas import FootballParallelEnv
+    env = FootballParallelEnv(task, render_mode="rgb_array")
+    env.reset(seed=0)
+    assert env.render().shape == task.render_rgb(env.state()).shape
+    with pytest.raises(ConfigError, match="render_mode: got 'human'"):
+        FootballParallelEnv(task, render_mode="human")
+
+
+def test_a_pettingzoo_env_is_drawn_by_its_own_renderer():
+    cfg = load_config(ROOT / "configs/mpe-pettingzoo/drill.yaml", SMALL)
+    policy = fresh_policy(cfg)
+    key = jax.random.PRNGKey(2)
+    played = policy.rollout(key, episodes=2, env_pictures=True)
+    frames = frames_of(policy, played)
+    assert len(frames) == int(played.length.sum()) == 50              # two 25-step episodes
+    # the env's own pictures: copies made by hand, reset with rollout's seeds and stepped with the drawn actions
+    from medoe.examples.mpe_spread import pettingzoo_spread
+    seed = host_seed(jax.random.split(key)[0])
+    for e in range(2):
+        env = pettingzoo_spread(**cfg.env.kwargs, render_mode="rgb_array")
+        env.reset(seed=seed + e)
+        for f in (f for f in frames if f.episode == e):
+            picture = env.render()
+            np.testing.assert_array_equal(f.image[:picture.shape[0], :picture.shape[1]], picture)
+            env.step({a: int(played.action[e, f.step, j]) for j, a in enumerate(policy.agents)})
+    with pytest.raises(ConfigError, match="env_pictures=True"):
+        frames_of(policy, policy.rollout(key, episodes=1))
+
+
+def test_envs_that_cannot_be_drawn_are_refused_saying_what_they_must_offer(tmp_path):
+    countdown = fresh_policy(load_config(None, ["env={id: 'byo_envs:countdown', episode_limit: 6}",
+                                                         "algo.actor.kind=mlp", "algo.critic.kind=mlp"]))
+    with pytest.raises(ConfigError, match=r"byo_envs:countdown takes no render_mode argument .*render_mode='rgb_array'"):
+        countdown.rollout(jax.random.PRNGKey(0), env_pictures=True)
+    matrix = fresh_policy(load_config(None, ["env=matrix-game"]))
+    with pytest.raises(ConfigError, match=r"cannot be drawn; .*render_rgb\(state\)"):
+        frames_of(matrix, matrix.rollout(jax.random.PRNGKey(0)))
+
+
+def test_mp4_has_a_frame_per_step(tmp_path):
+    encoder = mp4_encoder()
+    if encoder is None:            # README's install (and CI's) has the video extra; a bare install may not
+        pytest.skip("no MP4 encoder: pip install 'medoe[video]'")
+    cfg = load_config(ROOT / "configs/overcooked/ippo.yaml", ["env.max_steps=9", *SMALL])
+    policy = fresh_policy(cfg)
+    frames = frames_of(policy, policy.rollout(jax.random.PRNGKey(0)))
+    path = write_mp4(frames, tmp_path / "kitchen.mp4")
+    write_gif(frames, tmp_path / "kitchen.gif")
+    assert path.read_bytes()[4:8] == b"ftyp" and not list(tmp_path.glob(".*tmp*"))
+    decoded = subprocess.run([encoder, "-i", str(path), "-f", "null", "-"], capture_output=True, text=True).stderr
+    assert int(re.findall(r"frame=\s*(\d+)", decoded)[-1]) == len(frames) == 9
+    # an encoder that fails leaves nothing behind, and the MP4 already written stands
+    with pytest.raises(RuntimeError, match="could not write"):
+        write_mp4(frames, path, encoder="false")
+    assert path.read_bytes()[4:8] == b"ftyp" and sorted(p.name for p in tmp_path.iterdir()) == ["kitchen.gif",
+                                                                                                "kitchen.mp4"]
+
+
+def test_the_usage_example_plays_an_overcooked_episode_of_a_zoo_team(tmp_path, monkeypatch, capsys):
+    """docs/usage.md's example, run as written, on a zoo team of the Left drill (untrained weights)."""
+    from medoe import zoo as zoo_lib
+    from medoe.core.config import to_dict
+    text = (ROOT / "docs/usage.md").read_text()
+    block = re.search(r"## From Python.*?```python\n(.*?)```", text, re.S).group(1)
+    name = re.search(r'load_team\("zoo", "([^"]+)"\)', block).group(1)
+    cfg = load_config(ROOT / "configs/overcooked/left.yaml", ["env.max_steps=20", *SMALL])
+    policy = fresh_policy(cfg)
+    sig = zoo_lib.signature(policy.env, cfg.algo.actor, cfg.algo.critic, cfg.obs_pad_to)
+    algo = make_algo(cfg.algo, policy.env)
+    critic = jax.jit(algo.fresh_params)(algo.split_init_key(jax.random.PRNGKey(0)))["critic"]
+    agents = {a: {"actor": jax.tree_util.tree_map(lambda x: x[i], policy.actor_params),
+                  "critic": jax.tree_util.tree_map(lambda x: x[i], critic), "signature": sig}
+              for i, a in enumerate(policy.agents)}
+    zoo_lib.save_team(tmp_path / "zoo", cfg.env.id, name, agents,
+                      {"train_config": to_dict(cfg), "algorithm": cfg.algo.name, "seed": 0})
+    monkeypatch.chdir(tmp_path)
+    assert len([line for line in block.splitlines() if line.strip()]) <= 12
+    exec(compile(block, "docs/usage.md", "exec"), {})
+    out = capsys.readouterr().out
+    assert re.search(r"^\d+ steps, team return -?\d+\.\d\d$", out.splitlines()[0])
