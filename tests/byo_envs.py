@@ -78,3 +78,43 @@ def countdown(length: int = 6):
             return obs, rewards, terms, truncs, infos
 
     return Countdown()
+
+
+def relay(max_steps: int = 8):
+    """A JaxMARL-style ``MultiAgentEnv`` (dict observations, ``step_env`` with info), small enough to compile
+    at once: two agents, each sees the step count and the other's last action; both are rewarded when their
+    actions agree, and the info's ``shaped_reward`` pays each agent 0.5 for choosing action 1."""
+    import jax.numpy as jnp
+    from gymnasium import spaces
+
+    class Relay:
+        agents = ["agent_0", "agent_1"]
+
+        def __init__(self):
+            self.max_steps = max_steps
+
+        def observation_space(self, agent):
+            return spaces.Box(-1.0, float(max_steps), (2,))
+
+        def action_space(self, agent):
+            return spaces.Discrete(2)
+
+        def _obs(self, t, last):
+            return {"agent_0": jnp.stack([t, last[1]]).astype(jnp.float32),
+                    "agent_1": jnp.stack([t, last[0]]).astype(jnp.float32)}
+
+        def reset(self, key):
+            state = (jnp.float32(0), jnp.array([-1.0, -1.0]))
+            return self._obs(*state), state
+
+        def step_env(self, key, state, actions):
+            t, _ = state
+            acts = jnp.stack([actions["agent_0"], actions["agent_1"]]).astype(jnp.float32)
+            agree = (acts[0] == acts[1]).astype(jnp.float32)
+            new = (t + 1, acts)
+            done = t + 1 >= max_steps
+            return (self._obs(*new), new, {a: agree for a in self.agents},
+                    {"agent_0": done, "agent_1": done, "__all__": done},
+                    {"shaped_reward": {a: 0.5 * acts[i] for i, a in enumerate(self.agents)}})
+
+    return Relay()

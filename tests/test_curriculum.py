@@ -417,7 +417,8 @@ def test_render_draws_the_overcooked_kitchen_as_the_env_moves():
     from medoe.envs.overcooked import unpack_state
     from medoe.render import frames_of
     from medoe.train.config import load_config
-    cfg = load_config(ROOT / "configs/overcooked/ippo.yaml", ["env.max_steps=12"])
+    cfg = load_config(ROOT / "configs/overcooked/ippo.yaml", ["env.max_steps=12", "algo.actor.hidden=[16]",
+                                                             "algo.critic.hidden=[16]"])
     policy = Policy.untrained(cfg)
     key = jax.random.PRNGKey(1)
     played = policy.rollout(key, episodes=1)
@@ -427,13 +428,14 @@ def test_render_draws_the_overcooked_kitchen_as_the_env_moves():
     env = policy.make_env()
     k_reset, k_run = jax.random.split(key)
     _, state = env.reset(jax.random.split(k_reset, 1)[0])
+    step = jax.jit(env.step)
     for t, (f, k) in enumerate(zip(frames, jax.random.split(k_run, env.max_steps))):
         truth = unpack_state(state)
         assert f.state["pos"] == truth["pos"] and f.state["ori"] == truth["ori"]
         assert (f.state["plate"], f.state["tomato"], f.state["chopped"]) == (truth["plate"], truth["tomato"],
                                                                              truth["chopped"])
         assert f.image.ndim == 3 and f.image.dtype == np.uint8
-        _, state, _, _, _ = env.step(jax.random.split(k, 2)[1], state, played.action[0, t])
+        _, state, _, _, _ = step(jax.random.split(k, 2)[1], state, played.action[0, t])
 
 
 def test_the_report_links_a_medoe_and_a_naive_episode_of_the_same_team(done, tmp_path):

@@ -79,16 +79,19 @@ def test_a_jaxmarl_env_is_wrapped_into_the_contract():
 
 
 @needs_jaxmarl
-def test_shaping_reads_the_env_info_and_counts_only_in_what_is_learned():
+@pytest.mark.parametrize("env_id,limit", [
+    ("byo_envs:relay, max_steps: 8", 9),                          # a JaxMARL-style env that compiles at once
+    pytest.param("medoe.examples.jaxmarl_envs:overcooked, layout: cramped_room, max_steps: 40", 41,
+                 marks=pytest.mark.slow)])                     # JaxMARL's own Overcooked: ~40 s to compile here
+def test_shaping_reads_the_env_info_and_counts_only_in_what_is_learned(env_id, limit):
     from medoe.envs.imported import ShapingConfig
     from medoe.algos import make_algo
-    env_text = ("env={id: 'medoe.examples.jaxmarl_envs:overcooked', layout: cramped_room, max_steps: 40, "
-                "shaping: {key: shaped_reward, anneal_steps: 1000}}")
+    env_text = f"env={{id: {env_id}, shaping: {{key: shaped_reward, anneal_steps: 1000}}}}"
     cfg = load_config(None, [env_text, "algo.actor={kind: mlp, hidden: [8]}", "algo.critic={kind: mlp, hidden: [8]}",
                              "algo.n_envs=2", "algo.n_steps=40", "algo.n_epochs=1"])
     assert cfg.env.shaping == ShapingConfig("shaped_reward", 1000.0)
     env = build_env(cfg)
-    assert env.max_steps == 41 and "reward shaping" in env.describe()
+    assert env.max_steps == limit and "reward shaping" in env.describe()
     assert [float(ShapingConfig(anneal_steps=1000).coefficient(s)) for s in (0, 250, 1000, 5000)] == [1, 0.75, 0, 0]
     algo = make_algo(cfg.algo, env)
     state, hp = algo.init(jax.random.PRNGKey(0)), algo.default_hyper()
@@ -96,7 +99,7 @@ def test_shaping_reads_the_env_info_and_counts_only_in_what_is_learned():
     _, _, episodes, traj, shaped = jax.jit(algo.rollout)(state, hp, jax.random.PRNGKey(1))
     task_reward = np.asarray(traj.reward) - 0.76 * np.asarray(shaped)
     np.testing.assert_allclose(np.asarray(episodes.return_sum), task_reward.sum(axis=(0, 1)), atol=1e-4)
-    assert float(np.abs(np.asarray(shaped)).sum()) >= 0
+    assert float(np.abs(np.asarray(shaped)).sum()) > 0 or "overcooked" in env_id   # (relay pays for action 1)
     with pytest.raises(ConfigError, match=r"^env\.shaping\.key: got 'nope'"):
         bad = build_env(load_config(None, [env_text.replace("shaped_reward", "nope")]))
         jax.eval_shape(bad.step_env, jax.random.PRNGKey(0), bad.reset(jax.random.PRNGKey(0))[1], np.zeros(2, np.int32))

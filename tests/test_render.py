@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from medoe.algos import make_algo
-from medoe.api import Policy, host_seed
+from medoe.api import Episodes, Policy, host_seed
 from medoe.core.config import ConfigError
-from medoe.render import frames_of, mp4_encoder, write_gif, write_mp4
+from medoe.render import Frame, frames_of, mp4_encoder, write_gif, write_mp4
 from medoe.train.config import load_config
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -78,22 +78,23 @@ def test_a_pettingzoo_env_is_drawn_by_its_own_renderer():
 
 
 def test_envs_that_cannot_be_drawn_are_refused_saying_what_they_must_offer(tmp_path):
-    countdown = fresh_policy(load_config(None, ["env={id: 'byo_envs:countdown', episode_limit: 6}",
-                                                         "algo.actor.kind=mlp", "algo.critic.kind=mlp"]))
+    def weightless(cfg):            # (both refusals come before any action)
+        return Policy(cfg, None, 1.0, False, "no weights", ())
+    countdown = weightless(load_config(None, ["env={id: 'byo_envs:countdown', episode_limit: 6}",
+                                              "algo.actor.kind=mlp", "algo.critic.kind=mlp"]))
     with pytest.raises(ConfigError, match=r"byo_envs:countdown takes no render_mode argument .*render_mode='rgb_array'"):
         countdown.rollout(jax.random.PRNGKey(0), env_pictures=True)
-    matrix = fresh_policy(load_config(None, ["env=matrix-game"]))
+    matrix = weightless(load_config(None, ["env=matrix-game"]))
     with pytest.raises(ConfigError, match=r"cannot be drawn; .*render_rgb\(state\)"):
-        frames_of(matrix, matrix.rollout(jax.random.PRNGKey(0)))
+        frames_of(matrix, Episodes(*[None] * 8))          # (refused before any episode is read)
 
 
 def test_mp4_has_a_frame_per_step(tmp_path):
     encoder = mp4_encoder()
     if encoder is None:            # README's install (and CI's) has the video extra; a bare install may not
         pytest.skip("no MP4 encoder: pip install 'medoe[video]'")
-    cfg = load_config(ROOT / "configs/overcooked/ippo.yaml", ["env.max_steps=9", *SMALL])
-    policy = fresh_policy(cfg)
-    frames = frames_of(policy, policy.rollout(jax.random.PRNGKey(0)))
+    rng = np.random.default_rng(0)      # nine frames of an odd size (H.264 wants even sides: padded)
+    frames = [Frame(rng.integers(0, 256, (37, 51, 3), dtype=np.uint8), 0, t, {}) for t in range(9)]
     path = write_mp4(frames, tmp_path / "kitchen.mp4")
     write_gif(frames, tmp_path / "kitchen.gif")
     assert path.read_bytes()[4:8] == b"ftyp" and not list(tmp_path.glob(".*tmp*"))

@@ -68,10 +68,11 @@ class Policy:
     def untrained(cls, config: TrainConfig, seed: int = 0) -> "Policy":
         """Freshly initialised actors of ``config``'s algorithm (as a run's first update starts from), acting at
         temperature 1: to look at an env, or to test what draws it, before any training."""
-        env = build_env(config)
-        algo = make_algo(config.algo, env)
-        actor = jax.jit(algo.fresh_params)(algo.split_init_key(jax.random.PRNGKey(seed)))["actor"]
-        return cls(config, actor, 1.0, False, f"untrained (seed {seed})", tuple(env.agents))
+        policy = cls(config, None, 1.0, False, f"untrained (seed {seed})", ())
+        algo = policy._algo
+        policy.actor_params = jax.jit(algo.fresh_params)(algo.split_init_key(jax.random.PRNGKey(seed)))["actor"]
+        policy.agents = tuple(policy.env.agents)
+        return policy
 
     @property
     def host(self) -> bool:
@@ -106,7 +107,7 @@ class Policy:
             return self._host_rollout(key, episodes, greedy, env_pictures)
         env = env or self.env
         k_reset, k_run = jax.random.split(key)
-        obs, state = jax.vmap(env.reset)(jax.random.split(k_reset, episodes))
+        obs, state = jax.jit(jax.vmap(env.reset))(jax.random.split(k_reset, episodes))
 
         def step(carry, step_key):
             state, obs, alive = carry
