@@ -82,7 +82,7 @@ def test_envs_that_cannot_be_drawn_are_refused_saying_what_they_must_offer(tmp_p
         return Policy(cfg, None, 1.0, False, "no weights", ())
     countdown = weightless(load_config(None, ["env={id: 'byo_envs:countdown', episode_limit: 6}",
                                               "algo.actor.kind=mlp", "algo.critic.kind=mlp"]))
-    with pytest.raises(ConfigError, match=r"byo_envs:countdown takes no render_mode argument .*render_mode='rgb_array'"):
+    with pytest.raises(ConfigError, match=r"countdown takes no render_mode argument .*render_mode='rgb_array'"):
         countdown.rollout(jax.random.PRNGKey(0), env_pictures=True)
     matrix = weightless(load_config(None, ["env=matrix-game"]))
     with pytest.raises(ConfigError, match=r"cannot be drawn; .*render_rgb\(state\)"):

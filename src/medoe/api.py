@@ -9,10 +9,11 @@ team) give a ``Policy``.
     episodes = policy.rollout(jax.random.PRNGKey(2), episodes=4)   # what the evaluation plays, step by step
 
 For a host env (VMAS football, a PettingZoo env), ``make_env()`` is a PettingZoo ``ParallelEnv`` and ``rollout``
-plays copies of it seeded from the key (``host_seed``). A policy acts as the run's evaluation does: sampling at the evaluation temperature (``eval.temperature``, else
-the learned policy's: T_base for MEDoE's runs), or greedily (``greedy=True``). ``act`` is a pure function of
-its inputs, so it can be ``jax.jit``-ed and ``vmap``-ped. A folder that is neither a run nor a zoo team, and
-weights that do not fit the config's networks, are refused with a message saying what was expected.
+plays copies of it seeded from the key (``host_seed``). A policy acts as the run's evaluation does: sampling at
+the evaluation temperature (``eval.temperature``, else the learned policy's: T_base for MEDoE's runs), or greedily
+(``greedy=True``). ``act`` is a pure function of its inputs, so it can be ``jax.jit``-ed and ``vmap``-ped. A
+folder that is neither a run nor a zoo team, and weights that do not fit the config's networks, are refused with a
+message saying what was expected.
 """
 
 from __future__ import annotations

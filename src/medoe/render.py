@@ -263,4 +263,5 @@ def _draws_itself(policy: Policy) -> bool:
     return policy.host and hasattr(policy.env, "make_one")
 
 
-__all__ = ["Frame", "Rendered", "frames_of", "write_gif", "write_mp4", "mp4_encoder", "render", "load_target", "is_optimal"]
+__all__ = ["Frame", "Rendered", "frames_of", "write_gif", "write_mp4", "mp4_encoder", "render", "load_target",
+           "is_optimal"]
