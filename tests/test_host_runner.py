@@ -67,6 +67,14 @@ def test_a_tiny_run_writes_the_trainers_outputs(tmp_path):
     from medoe.cli import main
     assert main(["render", str(out), "--run", "1", "--no-mp4", "--out", str(tmp_path / "drill.gif")]) == 0
     assert 1 <= Image.open(tmp_path / "drill.gif").n_frames <= 40 and not (tmp_path / "drill.mp4").exists()
+    # a checkpoint from another config (its networks) is refused naming the weights and both shapes
+    import medoe
+    from medoe.core.config import ConfigError
+    text = (out / "config.yaml").read_text()
+    assert text.count("hidden: [32]") == 2
+    (out / "config.yaml").write_text(text.replace("hidden: [32]", "hidden: [48]"))
+    with pytest.raises(ConfigError, match=r"has shape .*32.*, the config's network needs .*48.*another config"):
+        medoe.load_run(out, run=1)
 
 
 def test_same_config_and_seed_give_identical_results(tmp_path):

@@ -109,6 +109,7 @@ def test_mp4_has_a_frame_per_step(tmp_path):
 
 def test_the_usage_example_plays_an_overcooked_episode_of_a_zoo_team(tmp_path, monkeypatch, capsys):
     """docs/usage.md's example, run as written, on a zoo team of the Left drill (untrained weights)."""
+    import medoe
     from medoe import zoo as zoo_lib
     from medoe.core.config import to_dict
     text = (ROOT / "docs/usage.md").read_text()
@@ -129,3 +130,9 @@ def test_the_usage_example_plays_an_overcooked_episode_of_a_zoo_team(tmp_path, m
     exec(compile(block, "docs/usage.md", "exec"), {})
     out = capsys.readouterr().out
     assert re.search(r"^\d+ steps, team return -?\d+\.\d\d$", out.splitlines()[0])
+    # weights from another config's networks are named with both shapes
+    other = load_config(ROOT / "configs/overcooked/left.yaml", ["algo.actor.hidden=[32]", "algo.critic.hidden=[32]"])
+    zoo_lib.save_team(tmp_path / "zoo", cfg.env.id, "other-0", agents,
+                      {"train_config": to_dict(other), "algorithm": cfg.algo.name, "seed": 0})
+    with pytest.raises(zoo_lib.ZooError, match=r"actor/layers/0/b has shape \(16,\), the role needs \(32,\)"):
+        medoe.load_team(tmp_path / "zoo", "other-0")
