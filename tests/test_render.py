@@ -21,12 +21,9 @@ ROOT = Path(__file__).resolve().parents[1]
 SMALL = ["algo.actor.hidden=[16]", "algo.critic.hidden=[16]"]      # what is drawn does not depend on the net
 
 
-fresh_policy = Policy.untrained       # (what is drawn does not depend on training)
-
-
 def test_football_frames_show_the_simulators_positions_step_by_step():
     cfg = load_config(ROOT / "configs/football/attack.yaml", ["env.max_steps=30", *SMALL])
-    policy = fresh_policy(cfg)
+    policy = Policy.untrained(cfg)
     key = jax.random.PRNGKey(4)
     played = policy.rollout(key, episodes=2)
     frames = frames_of(policy, played)
@@ -58,7 +55,7 @@ def test_football_frames_show_the_simulators_positions_step_by_step():
 
 def test_a_pettingzoo_env_is_drawn_by_its_own_renderer():
     cfg = load_config(ROOT / "configs/mpe-pettingzoo/drill.yaml", SMALL)
-    policy = fresh_policy(cfg)
+    policy = Policy.untrained(cfg)
     key = jax.random.PRNGKey(2)
     played = policy.rollout(key, episodes=2, env_pictures=True)
     frames = frames_of(policy, played)
@@ -116,7 +113,7 @@ def test_the_usage_example_plays_an_overcooked_episode_of_a_zoo_team(tmp_path, m
     block = re.search(r"## From Python.*?```python\n(.*?)```", text, re.S).group(1)
     name = re.search(r'load_team\("zoo", "([^"]+)"\)', block).group(1)
     cfg = load_config(ROOT / "configs/overcooked/left.yaml", ["env.max_steps=20", *SMALL])
-    policy = fresh_policy(cfg)
+    policy = Policy.untrained(cfg)
     sig = zoo_lib.signature(policy.env, cfg.algo.actor, cfg.algo.critic, cfg.obs_pad_to)
     algo = make_algo(cfg.algo, policy.env)
     critic = jax.jit(algo.fresh_params)(algo.split_init_key(jax.random.PRNGKey(0)))["critic"]

@@ -248,9 +248,10 @@ def render(target: str | Path, run: int = 0, episodes: int = 1, seed: int = 0, g
     frames = frames_of(policy, played)
     out = Path(out) if out else Path(target) / f"render-run{run}-seed{seed}.gif"
     gif, video = write_gif(frames, out), None
-    if mp4 or (mp4 is None and mp4_encoder() is not None):
+    encoder = mp4_encoder() if mp4 is not False else None
+    if mp4 or (mp4 is None and encoder is not None):
         try:
-            video = write_mp4(frames, gif.with_suffix(".mp4"))
+            video = write_mp4(frames, gif.with_suffix(".mp4"), encoder=encoder)
         except RuntimeError as err:
             if mp4:
                 raise
