@@ -203,12 +203,14 @@ def main() -> int:
     parser.add_argument("--wheels", type=Path, required=True, help="the carried wheel folder")
     parser.add_argument("--site", type=Path, required=True, help="where missing wheels are installed")
     parser.add_argument("--out", type=Path, required=True, help="results folder (environment.json)")
+    parser.add_argument("--label", default="gpu check", help="the caller's name in messages (gpu check, gpu study)")
     args = parser.parse_args()
+    work = "measurement" if args.label == "gpu check" else "work"
     if sys.version_info < (3, 11):
         raise SystemExit(f"gpu check: Python {sys.version.split()[0]} is too old (needs 3.11+ for tomllib)")
     to_install, problems, found = plan(requirements(), args.wheels)
     if problems:
-        print("gpu check: stopped before any measurement; this interpreter cannot run medoe:", file=sys.stderr)
+        print(f"{args.label}: stopped before any {work}; this interpreter cannot run medoe:", file=sys.stderr)
         for p in problems:
             print(f"  - {p}", file=sys.stderr)
         return 3
@@ -221,7 +223,7 @@ def main() -> int:
     tmp = args.out / ".environment.json.tmp"
     tmp.write_text(json.dumps(record, indent=2) + "\n")
     tmp.replace(args.out / "environment.json")
-    print("gpu check: versions: " + ", ".join(f"{k} {v}" for k, v in found_versions.items()
+    print(f"{args.label}: versions: " + ", ".join(f"{k} {v}" for k, v in found_versions.items()
                                               if k not in ("executable",)), flush=True)
     return 0
 

@@ -239,6 +239,50 @@ def test_on_a_gpu_extrapolation_follows_the_growth_measured_between_two_sizes(tm
     assert two[2].seconds == pytest.approx(5 + 1000 * 0.008 / 2 + 0.01 / 2)
 
 
+def test_a_plan_prices_no_population_from_another_environments_learners_or_networks(tmp_path, monkeypatch):
+    # an estimate extrapolates only from a timing of the same environment, learner and network shapes: with a
+    # cache of Chainball timings alone, the Overcooked study's plan prices none of its populations and says how
+    # many env steps it leaves out; a timed Overcooked IPPO prices its other sizes, not another network shape
+    from medoe import estimate as est
+    from medoe.curriculum import load_curriculum
+    from medoe.studies.bench import _config_path
+    from medoe.studies.reproduce import print_plan
+    from medoe.train.config import load_config
+    clock = [0.0]
+
+    def fake_calibrate(cfg, runs):
+        clock[0] += 1.0
+        return {"compile": 1.0, "update": 0.001 * runs, "eval": 0.01, "steps_per_update": 32}
+    monkeypatch.setattr(est, "calibrate", fake_calibrate)
+    monkeypatch.setattr(est.time, "perf_counter", lambda: clock[0])
+    monkeypatch.setattr(est, "_cache_file", lambda: tmp_path / "calibration.json")
+    chainball = [load_config(ROOT / f"configs/chainball/{n}.yaml") for n in ("ippo", "mappo", "qmix", "att")]
+    est.Estimator(budget_s=100).estimate_all([(c, 4) for c in chainball])            # the cache: Chainball only
+    monkeypatch.setenv("MEDOE_CALIBRATION_S", "0")
+    cfg, base = load_curriculum(_config_path("overcooked/curriculum.yaml"),
+                                ["budget=cpu", f"zoo={tmp_path / 'zoo'}", f"out_dir={tmp_path / 'runs'}"])
+    lines = []
+    assert print_plan([("overcooked", cfg, base, False)], estimate=True, log=lines.append) == {}
+    text = "\n".join(lines)
+    assert "fine-tuning: 16 target teams x 3 arms x 1 seed(s) = 48 runs x 600,000 steps  (not estimated)" in text
+    assert "extrapolated" not in text and "~" not in text
+    assert "no estimate (6 population(s) to run, none timed)" in text
+    ippo = load_config(ROOT / "configs/overcooked/ippo.yaml", ["total_steps=3200", "eval.period=1600"])
+    small = load_config(ROOT / "configs/overcooked/ippo.yaml", ["total_steps=3200", "eval.period=1600",
+                                                                 "algo.actor.hidden=[64, 64]"])
+    est.Estimator(budget_s=100).estimate_all([(ippo, 4)])
+    got = est.Estimator(budget_s=0).estimate_all([(ippo, 16), (small, 16)])
+    assert got[0].how == "extrapolated" and got[0].note == "extrapolated from 4 runs"
+    assert got[1].how == "none" and "no timing of overcooked with this ippo learner and networks" in got[1].note
+    lines = []                          # the plan again: IPPO from scratch priced (its own timing), the rest not
+    print_plan([("overcooked", cfg, base, False)], estimate=True, log=lines.append)
+    text = "\n".join(lines)
+    assert "from scratch ippo: 4 runs x 2,000,000 steps  (~" in text
+    assert "48 runs x 600,000 steps  (~" in text and "extrapolated from 4 runs)" in text   # same env and networks
+    assert "from scratch mappo: 4 runs x 2,000,000 steps  (not estimated)" in text
+    assert "leaving out 4 population(s) not estimated (16,000,000 of the 52,800,000 env steps to run)" in text
+
+
 def test_calibration_is_capped_and_the_rest_extrapolated(tmp_path, monkeypatch):
     # one population per (environment, algorithm), the heaviest first, while the budget lasts; the others
     # are extrapolated from a timing of the same algorithm (scaled by the runs) or left unestimated
@@ -266,3 +310,15 @@ def test_calibration_is_capped_and_the_rest_extrapolated(tmp_path, monkeypatch):
     assert got[2].how == "none" and got[2].seconds is None
     again = est.Estimator(budget_s=30).estimate_all([(ippo, 32), (mappo, 4)])       # a rerun: cached, then more
     assert [e.how for e in again] == ["cached", "measured"] and timed[-1] == ("mappo", 4)
+
+
+def test_the_cpu_budget_declares_its_ablation_groups():
+    # the entropy/KL claim's two cells over all 16 teams, the other six over 2: one ablation curriculum each
+    from medoe.studies.reproduce import plan
+    got = plan("overcooked", "cpu")
+    assert [name for name, _ in got] == ["overcooked", "overcooked-ablation", "overcooked-ablation-2"]
+    assert "finetune.arms=[medoe-Tak,medoe-T--]" in got[1][1] and not any(o.startswith("combine") for o in got[1][1])
+    assert "combine=[[0, 0], [1, 1]]" in got[2][1] and "finetune.arms=[medoe-Ta-,medoe-T-k,medoe--ak,medoe--a-," \
+                                                       "medoe---k,medoe----]" in got[2][1]
+    quick = plan("overcooked", "quick")           # a budget without groups: the 8 cells over every pairing
+    assert [name for name, _ in quick] == ["overcooked", "overcooked-ablation"] and len(quick[1][1]) == 6

@@ -118,3 +118,51 @@ def test_the_quick_check_runs_every_section_on_the_cpu(machine, wheel_folder, tm
         assert "failed" not in section and "skipped" not in section, (name, section)
     assert result["sections"]["agreement"]["chainball"]["max_abs_actor_difference"] == 0.0   # CPU against CPU
     assert len(list((tmp_path / "out").iterdir())) == 6
+
+
+def _study(machine, wheels, out, site, *args, limit="50", calibration="0"):
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("PIP_", "PYTHONPATH"))}
+    env.update(PYTHON=str(machine), MEDOE_GPU_SITE=str(site), MEDOE_CALIBRATION_S=calibration,
+               MEDOE_CACHE_DIR=str(out.parent / "cache"))
+    return subprocess.run(["bash", str(ROOT / "benchmarks" / "gpu_study.sh"), *args, "--device", "cpu",
+                           "--wheels", str(wheels), "--out", str(out), "--limit-s", limit],
+                          capture_output=True, text=True, env=env, timeout=600)
+
+
+def test_the_gpu_study_stops_before_any_work_without_its_wheels(machine, tmp_path):
+    empty = tmp_path / "no-wheels"
+    empty.mkdir()
+    done = _study(machine, empty, tmp_path / "out", tmp_path / "site", "overcooked", "--budget", "quick")
+    assert done.returncode == 3
+    log = done.stdout + done.stderr
+    assert "gpu study: stopped before any work" in log and "vmas==1.5.2 (needed by medoe) is not installed" in log
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["log.txt"]
+
+
+def test_the_gpu_study_runs_offline_and_stops_cleanly_at_its_limit(machine, wheel_folder, tmp_path):
+    # 5 s of work (a 50 s limit less the report's 45 s), nothing timed: the first step is started, stopped at
+    # the limit, and every step is named as not reached, in the ledger's order, for a second call
+    done = _study(machine, wheel_folder, tmp_path / "out", tmp_path / "site", "overcooked", "--budget", "quick")
+    log = done.stdout + done.stderr
+    assert done.returncode == 0, log
+    files = sorted(p.name for p in (tmp_path / "out").iterdir())
+    assert files == ["environment.json", "log.txt", "plan.txt"] and len(files) <= 8
+    plan = (tmp_path / "out" / "plan.txt").read_text()
+    assert "steps, in the order the claims ledger needs them: finetune, forgetting, baseline:" in plan
+    assert "step finetune: not estimated" in plan and "reached: none" in plan
+    assert ("not reached: finetune, forgetting, baseline:ippo, baseline:mappo, ablation (a second call: --steps "
+            "finetune,forgetting,baseline:ippo,baseline:mappo,ablation)") in plan
+    assert "nothing to report" in plan
+
+
+@pytest.mark.slow
+def test_the_gpu_study_trains_what_fits_and_reports_it(machine, wheel_folder, tmp_path):
+    done = _study(machine, wheel_folder, tmp_path / "out", tmp_path / "site", "chainball", "--budget", "quick",
+                  limit="240", calibration="20")
+    log = done.stdout + done.stderr
+    assert done.returncode == 0, log
+    files = sorted(p.name for p in (tmp_path / "out").iterdir())
+    assert {"report.md", "figure3.png", "results.csv.gz", "plan.txt", "log.txt", "environment.json"} <= set(files)
+    assert len(files) <= 8
+    plan = (tmp_path / "out" / "plan.txt").read_text()
+    assert "step finetune: done in" in plan and "## Claims ledger" in (tmp_path / "out" / "report.md").read_text()

@@ -99,3 +99,18 @@ def test_welch_matches_scipy():
     d, h, _ = welch(x, y)
     ci = stats.ttest_ind(x, y, equal_var=False).confidence_interval(0.95)
     assert np.isclose(d - h, ci.low) and np.isclose(d + h, ci.high)
+
+
+def test_a_qmix_stopped_before_its_epsilon_floor_is_no_test_of_a_claim():
+    # "QMIX beats Naive STC" on QMIX runs still exploring would be a guess: inconclusive, saying why; in "above
+    # every baseline" such a QMIX is left out, saying so, and the rest decide
+    arms = _summary("chainball", {"naive": (MID, None), "qmix": (LOW, None), "ippo": (LOW, None)})
+    why = "QMIX stops at 500,000 steps, before its epsilon schedule reaches its floor at 1,000,000"
+    assert verdict(claim("above", arm="qmix", other="naive"), arms).verdict == "contradicted"
+    arms[("chainball", "qmix")]["unfinished"] = why
+    v = verdict(claim("above", arm="qmix", other="naive"), arms)
+    assert v.verdict == "inconclusive" and v.why == why and v.runs_needed is None
+    v = verdict(claim("above_all", arm="naive", others=["ippo", "qmix"]), arms)
+    assert v.verdict == "reproduced" and f"(left out: {why})" in v.ours
+    v = verdict(claim("above_all", arm="naive", others=["qmix"]), arms)
+    assert v.verdict == "inconclusive" and v.why == why

@@ -105,6 +105,27 @@ def tidy_rows(results: str | Path) -> tuple[list[dict], dict]:
     return rows, {k: sum(v) for k, v in walls.items()}
 
 
+def unfinished_exploration(results: str | Path) -> dict:
+    """(env, arm) -> why, for from-scratch arms whose runs stop before their exploration schedule ends (QMIX:
+    epsilon still above its floor at the last step): a comparison with them is not a test of the claim."""
+    from ..train.config import load_config
+    out, results = {}, Path(results)
+    for path in sorted(results.rglob("curriculum.json")):
+        record = read_curriculum(path)
+        for b in record.baselines:
+            saved = _stage_dir(b["dir"], path) / "config.yaml"
+            if not saved.is_file():
+                continue
+            cfg = load_config(saved)
+            anneal = getattr(cfg.algo, "epsilon_anneal_steps", None)
+            if anneal and cfg.total_steps < anneal:
+                env = env_family(b.get("summary", {}).get("env", cfg.env.id))
+                out[(env, b["label"])] = (f"{arm_label(b['label'])} stops at {cfg.total_steps:,} steps, before its "
+                                          f"epsilon schedule reaches its floor at {anneal:,}: not tested at this "
+                                          f"budget")
+    return out
+
+
 def write_csv(rows: list[dict], path: str | Path) -> None:
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=COLUMNS)
@@ -732,6 +753,9 @@ def report(results: str | Path, render_episodes: bool = True) -> dict:
     records = [(p, read_curriculum(p)) for p in sorted(results.rglob("curriculum.json"))]
     data = paper_data()
     summary = summarise(rows, walls, data["levels"])
+    for key, why in unfinished_exploration(results).items():
+        if key in summary:
+            summary[key]["unfinished"] = why
     forgetting = forgetting_curves(results)
     drawn = figure3(rows, results / "figure3.png", data["levels"])
     ablations = {env: figure5(rows, env, results / f"figure5-{env}.png") for env in drawn}

@@ -11,6 +11,10 @@ Every claim of ``data/paper.yaml`` gets one of:
 * **nothing learned at this budget** -- every run of every arm the comparison names ends below
   ``NOTHING_LEARNED``: comparing arms none of which learned says nothing about the claim.
 
+An arm whose runs stopped before their exploration schedule ended (``unfinished`` in its summary: QMIX with
+epsilon still above its floor) is no test of a claim about the algorithm: a comparison with it is inconclusive,
+saying so, and in "above every baseline" it is left out, saying so.
+
 CIs of a difference are Welch's (unequal variances, Student t at Welch's degrees of freedom); of one arm
 against a level, Student t over its runs. The paper states numbers for few claims: where it does (``paper`` in
 ``paper.yaml``: "near 1.0", "short of 1.0", "no run learns") the value is shown beside ours, and elsewhere the
@@ -190,10 +194,18 @@ def verdict(claim: dict, summary: dict, forgetting: dict | None = None) -> Verdi
                        why=f"every run of {', '.join(a for a in named if get(a) is not None)} ends below "
                            f"{NOTHING_LEARNED}")
     note = f" (not run: {', '.join(arm_label(a) for a in missing)})" if missing else ""
+    unfinished = [get(a)["unfinished"] for a in named if get(a) is not None and get(a).get("unfinished")]
     if kind in ("above", "not_above"):
-        return _compare(get(c["arm"]), get(c["other"]), kind)
+        v = _compare(get(c["arm"]), get(c["other"]), kind)
+        return dataclasses.replace(v, verdict="inconclusive", runs_needed=None, why=unfinished[0]) if unfinished else v
     if kind == "above_all":
-        parts = [(o, _compare(get(c["arm"]), get(o), "above")) for o in c["others"] if get(o) is not None]
+        early = [o for o in c["others"] if get(o) is not None and get(o).get("unfinished")]
+        if get(c["arm"]).get("unfinished") or len(early) == len([o for o in c["others"] if get(o) is not None]):
+            return Verdict("inconclusive", _arm_text(get(c["arm"])), why="; ".join(unfinished))
+        if early:                         # left out as if not run, and said so
+            note += "".join(f" (left out: {get(o)['unfinished']})" for o in early)
+        parts = [(o, _compare(get(c["arm"]), get(o), "above")) for o in c["others"]
+                 if get(o) is not None and o not in early]
         worst = _worst([v for _, v in parts])
         need = [v.runs_needed for _, v in parts if v.verdict == "inconclusive"]
         return Verdict(worst, f"{_arm_text(get(c['arm']))}; vs " + ", ".join(_arm_text(get(o)) for o, _ in parts)

@@ -115,6 +115,14 @@ class BaselineConfig:
 
 
 @dataclasses.dataclass(kw_only=True)
+class AblationGroup:
+    """Ablation cells that ``medoe reproduce`` fine-tunes together, over the same target teams at one seed."""
+    cells: list[str] = param(doc="ablation cells medoe-XYZ (X in T, -; Y in a, -; Z in k, -)")
+    combine: str | list[list[int]] = param("all-pairs", doc="the target teams: all-pairs, or team indices per "
+                                                            "source, e.g. [[0, 0], [1, 1]]")
+
+
+@dataclasses.dataclass(kw_only=True)
 class CurriculumConfig:
     name: str = param("curriculum")
     profile: Literal["paper", "reference"] = param("paper", doc="paper semantics, or the authors' code's (every "
@@ -137,6 +145,9 @@ class CurriculumConfig:
     baselines: list[BaselineConfig] = param([], doc="from-scratch runs on the target")
     executor: ExecutorConfig = param(default_factory=ExecutorConfig, doc="where the tasks run (local or ray); "
                                                                         "never changes results")
+    ablation: list[AblationGroup] = param([], added="0.2", doc="medoe reproduce's ablation grid: groups of "
+                                          "cells, each over its own target teams at one seed ([]: the 8 cells "
+                                          "over every pairing)")
 
 
 #: The authors' code's behaviour (reference spec §9-§10), one named switch at a time. ``profile: reference``

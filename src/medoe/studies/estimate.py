@@ -14,8 +14,9 @@ second curriculum with the same stages at another budget, costs nothing to estim
 A plan of many populations is estimated by ``Estimator`` under one calibration budget (``MEDOE_CALIBRATION_S``,
 default 30 s; each calibration is mostly the trainer's compile, tens of seconds on a 2-core CPU): one population
 per (environment, algorithm) first, the heaviest first, then the rest while time is left; a population left
-uncalibrated is extrapolated from a calibrated one of the same algorithm (same environment if there is one;
-times per update and per evaluation scaled to the runs, ``scales``), or left unestimated, and the plan says which.
+uncalibrated is extrapolated only from a calibrated one that differs from it in the population size alone (the
+same environment, learner and network shapes: ``_kin``; times per update and per evaluation scaled to the runs,
+``scales``), or left unestimated, and the plan says which and how many env steps that leaves out.
 Host-stepped populations (VMAS football), whose updates cost seconds per run, are timed at one run per CPU and
 scaled by ``HOST_EXPONENTS`` (measured: one simulator batch costs less per environment the larger it is).
 
@@ -58,17 +59,24 @@ def _machine() -> str:
     return f"{platform.node()}/{os.cpu_count()}cpu/{jax.default_backend()}"
 
 
+def _speed_parts(cfg: TrainConfig) -> dict:
+    """Everything of ``cfg`` that decides its speed but the population's size."""
+    return {"env": to_dict(cfg.env), "algo": to_dict(cfg.algo), "device": cfg.device, "greedy": cfg.eval.greedy,
+            "obs_pad_to": cfg.obs_pad_to, "batching": cfg.batching, "block_size": cfg.block_size,
+            "machine": _machine(), "calibration": CALIBRATION_VERSION}
+
+
 def speed_key(cfg: TrainConfig, runs: int) -> str:
     """What decides a population's speed: its environment, algorithm, evaluation protocol, device, size."""
-    parts = {"env": to_dict(cfg.env), "algo": to_dict(cfg.algo), "device": cfg.device, "runs": runs,
-             "greedy": cfg.eval.greedy, "obs_pad_to": cfg.obs_pad_to, "batching": cfg.batching, "block_size": cfg.block_size,
-             "machine": _machine(), "calibration": CALIBRATION_VERSION}
-    return config_hash(parts)[:16]
+    return config_hash({**_speed_parts(cfg), "runs": runs})[:16]
 
 
 def _kin(cfg: TrainConfig) -> dict:
-    """What an extrapolation may borrow from: the machine and algorithm; ``env`` for the closer match."""
-    return {"machine": _machine(), "algo": cfg.algo.name, "device": cfg.device, "env": cfg.env.id}
+    """What an extrapolation may borrow from: a timing of the same machine, environment, learner and network
+    shapes (``kind``: everything of ``speed_key`` but the runs), so that only the population size differs and
+    ``scales`` applies; the names beside it are for the plan's lines."""
+    return {"machine": _machine(), "algo": cfg.algo.name, "device": cfg.device, "env": cfg.env.id,
+            "kind": config_hash(_speed_parts(cfg))[:16]}
 
 
 def calibration_budget() -> float:
@@ -231,7 +239,7 @@ class Estimate:
 
 class Estimator:
     """Estimates of many populations under one calibration budget of ``budget_s`` seconds (default
-    ``calibration_budget()``): cached timings are free; then one population per (environment, algorithm), the
+    ``calibration_budget()``): cached timings are free; then one population per kind (environment, learner, network shapes), the
     heaviest (runs x steps) first, then the others, each calibrated while the budget lasts (one is started when
     the longest so far would still fit; the first always is, unless the budget is 0); the rest are extrapolated
     or left unestimated. ``spent``: seconds calibrating; ``loads``: the load averages (and CPU count) the
@@ -257,7 +265,7 @@ class Estimator:
         weight = [runs * cfg.total_steps for cfg, runs in pops]
         by_kin: dict[tuple, list[int]] = {}
         for i, (cfg, _) in enumerate(pops):
-            by_kin.setdefault((cfg.env.id, cfg.algo.name), []).append(i)
+            by_kin.setdefault(_kin(cfg)["kind"], []).append(i)
         heads = sorted((max(g, key=lambda i: weight[i]) for g in by_kin.values()), key=lambda i: -weight[i])
         order = heads + sorted((i for i in range(len(pops)) if i not in heads), key=lambda i: -weight[i])
         out: list[Estimate | None] = [None] * len(pops)
@@ -292,16 +300,15 @@ class Estimator:
         update and evaluation times scaled to the runs (``scales``); the nearest population size wins."""
         kin = _kin(cfg)
         peers = [c for c in cache.values() if isinstance(c, dict) and isinstance(c.get("kin"), dict)
-                 and all(c["kin"].get(k) == kin[k] for k in ("machine", "algo", "device"))]
+                 and c["kin"].get("kind") == kin["kind"]]
         if not peers:
             return Estimate(None, "none", f"not calibrated (calibration budget of {self.budget:g} s spent; "
-                                          f"MEDOE_CALIBRATION_S) and no {cfg.algo.name} timing to extrapolate from")
-        best = min(peers, key=lambda c: (c["kin"].get("env") != kin["env"], abs(math.log(c["runs"] / runs))))
-        same_env = best["kin"].get("env") == kin["env"]
-        where = "" if same_env else f" on {best['kin'].get('env')}"
+                                          f"MEDOE_CALIBRATION_S) and no timing of {cfg.env.id} with this "
+                                          f"{cfg.algo.name} learner and networks to extrapolate from")
+        best = min(peers, key=lambda c: abs(math.log(c["runs"] / runs)))
         exponent, how = None, ""
         if on_accelerator(cfg):       # how this device's update time grows with the runs, from two sizes
-            sizes = {c["runs"]: c for c in peers if c["kin"].get("env") == best["kin"].get("env")}
+            sizes = {c["runs"]: c for c in peers}
             others = [c for r, c in sizes.items() if r != best["runs"] and c["update"] > 0]
             if others and best["update"] > 0:
                 other = min(others, key=lambda c: abs(math.log(c["runs"] / runs)))
@@ -311,8 +318,7 @@ class Estimator:
             else:
                 how = ", in proportion to the runs (an upper bound: one size timed)"
         scale = scales(cfg, runs, best["runs"], best.get("cpus") or os.cpu_count() or 1, exponent)
-        return Estimate(seconds(best, cfg, scale), "extrapolated",
-                        f"extrapolated from {best['runs']} runs{where}{how}")
+        return Estimate(seconds(best, cfg, scale), "extrapolated", f"extrapolated from {best['runs']} runs{how}")
 
 
 def fmt_duration(seconds: float) -> str:

@@ -55,14 +55,34 @@ def check_budget(env: str, budget: str) -> None:
 
 
 def plan(env: str, budget: str) -> list[tuple[str, list[str]]]:
-    """(curriculum name, overrides) of the curricula the reproduction runs, in order."""
-    from ..curriculum import ABLATION_CELLS
+    """(curriculum name, overrides) of the curricula the reproduction runs, in order: the main curriculum, then
+    the ablation: the 8 cells over every pairing at one seed (``ENV-ablation``), or, where the budget declares
+    ``ablation:`` groups, one curriculum per group (``ENV-ablation``, ``ENV-ablation-2``, ...), each its cells
+    over its own target teams."""
+    import json
+
+    from .rates import _config_path
+    from ..curriculum import ABLATION_CELLS, load_curriculum
     main = budget_overrides(env, budget)
-    ablation = [*main, f"name={env}-ablation", f"finetune.arms=[{','.join(ABLATION_CELLS)}]", "finetune.seeds=1",
-                "baselines=[]"]
-    if env == "football" and budget == "quick":     # 2 of the 4 pairings x 16 updates: the hour holds
-        ablation += ["combine=[[0, 0], [1, 1]]", "finetune.overrides=[total_steps=262144, eval.period=131072]"]
-    return [(env, main), (f"{env}-ablation", ablation)]
+    groups = load_curriculum(_config_path(f"{env}/curriculum.yaml"), main)[0].ablation
+    if not groups:
+        cells, combine = list(ABLATION_CELLS), None
+        if env == "football" and budget == "quick":     # 2 of the 4 pairings x 16 updates: the hour holds
+            combine = [[0, 0], [1, 1]]
+        groups = [(cells, combine)]
+    else:
+        groups = [(g.cells, None if g.combine == "all-pairs" else g.combine) for g in groups]
+    out = [(env, main)]
+    for i, (cells, combine) in enumerate(groups):
+        name = f"{env}-ablation" + (f"-{i + 1}" if i else "")
+        overrides = [*main, f"name={name}", f"finetune.arms=[{','.join(cells)}]", "finetune.seeds=1", "baselines=[]",
+                     "ablation=[]"]
+        if combine is not None:
+            overrides.append(f"combine={json.dumps(combine)}")
+        if env == "football" and budget == "quick":
+            overrides.append("finetune.overrides=[total_steps=262144, eval.period=131072]")
+        out.append((name, overrides))
+    return out
 
 
 def describe(cfg, base, sources_reused: bool = False, items: list | None = None) -> tuple[str, int, int]:
@@ -170,6 +190,7 @@ class _PlanTally:
 
     def __init__(self):
         self.steps_all = self.steps_left = self.pops = self.done = self.unknown = self.extrapolated = 0
+        self.unknown_steps = 0           # env steps of the populations left unestimated
 
 
 def _curriculum_plan(name, text, runs, steps, rows, estimator, estimates, eta, tally) -> str:
@@ -191,6 +212,7 @@ def _curriculum_plan(name, text, runs, steps, rows, estimator, estimates, eta, t
         e = next(estimates)
         if e.seconds is None:
             unknown_here += 1
+            tally.unknown_steps += round(n * left) * tcfg.total_steps
             lines[index] += f"  ({partly}not estimated)"
             continue
         tally.extrapolated += e.how == "extrapolated"
@@ -225,7 +247,8 @@ def _plan_total(tally: _PlanTally, estimator, eta: dict, n_to_run: int) -> str:
         total += f"; no estimate ({tally.unknown} population(s) to run, none timed)"
     elif estimator is not None:
         total += (f"; estimated {fmt_duration(sum(eta.values()))} on this machine for what is left"
-                  + (f", {tally.unknown} population(s) not estimated" if tally.unknown else ""))
+                  + (f", leaving out {tally.unknown} population(s) not estimated ({tally.unknown_steps:,} of the "
+                     f"{tally.steps_left:,} env steps to run)" if tally.unknown else ""))
     return total
 
 
