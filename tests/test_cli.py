@@ -217,7 +217,7 @@ def test_the_plan_skips_what_is_done_and_estimates_only_the_rest(tmp_path, monke
 def test_on_a_gpu_extrapolation_follows_the_growth_measured_between_two_sizes(tmp_path, monkeypatch):
     # a GPU trains a population's runs side by side: the update time of 4 and 16 runs gives the exponent that
     # a 64-run population is extrapolated with; with one size timed, in proportion (an upper bound)
-    from medoe import estimate as est
+    from medoe.studies import estimate as est
     from medoe.train.config import load_config
     clock = [0.0]
 
@@ -243,7 +243,7 @@ def test_a_plan_prices_no_population_from_another_environments_learners_or_netwo
     # an estimate extrapolates only from a timing of the same environment, learner and network shapes: with a
     # cache of Chainball timings alone, the Overcooked study's plan prices none of its populations and says how
     # many env steps it leaves out; a timed Overcooked IPPO prices its other sizes, not another network shape
-    from medoe import estimate as est
+    from medoe.studies import estimate as est
     from medoe.curriculum import load_curriculum
     from medoe.studies.bench import _config_path
     from medoe.studies.reproduce import print_plan
@@ -264,7 +264,7 @@ def test_a_plan_prices_no_population_from_another_environments_learners_or_netwo
     lines = []
     assert print_plan([("overcooked", cfg, base, False)], estimate=True, log=lines.append) == {}
     text = "\n".join(lines)
-    assert "fine-tuning: 16 target teams x 3 arms x 1 seed(s) = 48 runs x 600,000 steps  (not estimated)" in text
+    assert "fine-tuning: 16 target teams x 3 arms x 1 seed(s) = 48 runs x 400,000 steps  (not estimated)" in text
     assert "extrapolated" not in text and "~" not in text
     assert "no estimate (6 population(s) to run, none timed)" in text
     ippo = load_config(ROOT / "configs/overcooked/ippo.yaml", ["total_steps=3200", "eval.period=1600"])
@@ -277,16 +277,16 @@ def test_a_plan_prices_no_population_from_another_environments_learners_or_netwo
     lines = []                          # the plan again: IPPO from scratch priced (its own timing), the rest not
     print_plan([("overcooked", cfg, base, False)], estimate=True, log=lines.append)
     text = "\n".join(lines)
-    assert "from scratch ippo: 4 runs x 2,000,000 steps  (~" in text
-    assert "48 runs x 600,000 steps  (~" in text and "extrapolated from 4 runs)" in text   # same env and networks
-    assert "from scratch mappo: 4 runs x 2,000,000 steps  (not estimated)" in text
-    assert "leaving out 4 population(s) not estimated (16,000,000 of the 52,800,000 env steps to run)" in text
+    assert "from scratch ippo: 4 runs x 1,800,000 steps  (~" in text
+    assert "48 runs x 400,000 steps  (~" in text and "extrapolated from 4 runs)" in text   # same env and networks
+    assert "from scratch mappo: 4 runs x 1,800,000 steps  (not estimated)" in text
+    assert "leaving out 4 population(s) not estimated (15,200,000 of the 41,600,000 env steps to run)" in text
 
 
 def test_calibration_is_capped_and_the_rest_extrapolated(tmp_path, monkeypatch):
     # one population per (environment, algorithm), the heaviest first, while the budget lasts; the others
     # are extrapolated from a timing of the same algorithm (scaled by the runs) or left unestimated
-    from medoe import estimate as est
+    from medoe.studies import estimate as est
     from medoe.train.config import load_config
     clock, timed = [0.0], []
 

@@ -13,7 +13,8 @@ from pettingzoo.test import parallel_api_test  # noqa: E402
 from medoe.core.config import ConfigError  # noqa: E402
 from medoe.envs import env_config, make_env  # noqa: E402
 from medoe.envs.football_host import VmasFootballTask  # noqa: E402
-from medoe.envs.football_vmas import FootballParallelEnv, to_jax, to_torch  # noqa: E402
+from medoe.envs.arrays import to_jax, to_torch  # noqa: E402
+from medoe.envs.football_vmas import FootballParallelEnv  # noqa: E402
 
 PRESETS = ["football", "football-attack", "football-defence"]
 REACH = 0.02 + 0.025        # ball radius + agent radius

@@ -15,13 +15,25 @@ from medoe.cli import main
 from medoe.core.config import ConfigError
 from medoe.envs import env_config, make_env
 from medoe.envs.overcooked import (DOWN, HELD, LEFT, ON_PLATE, RIGHT, UP, OvercookedState, cell, make_state,
-                                   spawn_table, unpack_state)
+                                   spawn_factors, unpack_state)
 from medoe.envs.pettingzoo import PettingZooEnv
 
 sys.path.insert(0, str(Path(__file__).parent))
 from overcooked_script import scripted_action  # noqa: E402
 
 NOOP, WL, WR, WD, WU, INTERACT, TAKE_OFF, CHOP = range(8)
+
+
+def spawn_table(cfg) -> list[dict]:
+    """Every equally likely initial layout of ``cfg``'s task, as ``unpack_state`` dicts, in draw order."""
+    world0, layout0, factors = spawn_factors(cfg)
+    rows = []
+    for idx in range(int(np.prod([f[0] for f in factors]))):
+        w, lay = world0, layout0
+        for n, dw, dl in factors:
+            w, lay, idx = w + (idx % n) * dw, lay + (idx % n) * dl, idx // n
+        rows.append(unpack_state(OvercookedState(np.int32(w), np.int32(lay), np.int32(0))))
+    return rows
 A0, A1 = HELD, HELD + 1
 PLATE_R, CHOP_R, DELIVER_R = 0.8 / 3, 0.8 / 3, 0.8 / 3 + 0.2
 IDS = ["overcooked", "overcooked-left", "overcooked-right", "overcooked-left-det", "overcooked-right-det"]

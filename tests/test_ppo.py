@@ -220,7 +220,7 @@ def _finetune_pieces(algo, params, key):
 
 @pytest.mark.parametrize("behaviour", ["stored", "reference_linear"])
 def test_modulated_cell_losses_equal_per_sample_losses(behaviour):
-    from medoe.algos.ppo import ModulationConfig
+    from medoe.algos.medoe import ModulationConfig
     env = make_env(env_config("chainball-11"))
     cfg = PPOConfig(n_envs=16, n_steps=8, kl_coef=0.005,
                     medoe=ModulationConfig(temp_boost=4, ent_boost=36, kl_boost=36, clip_boost=2,
@@ -278,7 +278,7 @@ def test_modulation_with_unit_boosts_is_plain_ppo(kind):
 
 
 def test_medoe_coefficients_follow_the_paper():
-    from medoe.algos.ppo import ModulationConfig
+    from medoe.algos.medoe import ModulationConfig
     env = make_env(env_config("chainball-11"))
     cfg = PPOConfig(ent_coef=0.004, kl_coef=0.005, medoe=ModulationConfig(temp_boost=4, ent_boost=36, kl_boost=36))
     algo = PPO(cfg, env, prior=True, doe="table")

@@ -5,11 +5,11 @@ import json
 from pathlib import Path
 
 import numpy as np
-import pytest
 from scipy import stats
 
 from medoe.cli import main
-from medoe.analysis.report import ablation_label, figure3, read_csv, report, summarise, tidy_rows, welch_ci
+from medoe.analysis.report import figure3, report, summarise, tidy_rows
+from medoe.analysis.verdicts import welch
 from medoe.core.stats import mean_ci95
 
 
@@ -20,16 +20,28 @@ def test_confidence_intervals_match_scipy():
     lo, hi = stats.t.interval(0.95, len(x) - 1, loc=x.mean(), scale=stats.sem(x))
     assert np.isclose(m - h, lo) and np.isclose(m + h, hi)
     y = rng.normal(0.5, 0.3, 9)
-    d, h = welch_ci(x, y)
+    d, h, _ = welch(x, y)
     ci = stats.ttest_ind(x, y, equal_var=False).confidence_interval(0.95)
     assert np.isclose(d - h, ci.low) and np.isclose(d + h, ci.high)
 
 
 def test_the_report_names_every_arm_one_way():
-    assert ablation_label("medoe-Tak") == "medoe-Tak" and ablation_label("naive") == "Naive STC"
-    from medoe.core.style import arm_colour
+    from medoe.core.style import arm_colour, arm_label
+    assert arm_label("medoe-Tak") == "medoe-Tak" and arm_label("naive") == "Naive STC"
     assert arm_colour("medoe-Tak") == arm_colour("medoe") and arm_colour("medoe---") == arm_colour("bp")
     assert arm_colour("my-arm") == arm_colour("my-arm")          # a user's arm: the same colour every time
+
+
+def read_csv(path: Path) -> list[dict]:
+    """results.csv as typed rows (the report writes it; nothing of medoe reads it back)."""
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    for r in rows:
+        for k in ("subtask_steps", "step", "n_tot"):
+            r[k] = int(r[k])
+        for k in ("team_return", "normalised_return"):
+            r[k] = float(r[k])
+    return rows
 
 
 def _fake_results(root: Path) -> Path:

@@ -47,15 +47,19 @@ budgets:
 # budget=cpu (`medoe reproduce overcooked --budget cpu`): the largest study that finishes in about 4 hours on an
 # idle 2-core CPU, sized so that every one of the paper's eight Overcooked claims can be decided, with the
 # paper's run counts where they matter and shorter runs everywhere (the paper's budget is ~2e9 env steps; this
-# one ~80M). Chosen from `--plan` (calibrated timings of every population, MEDOE_CALIBRATION_S=300) and the quick
+# one ~59M). Chosen from `--plan` (calibrated timings of every population, MEDOE_CALIBRATION_S=300) and the quick
 # study's curves (benchmarks/README.md), never from the outcome of this study:
 # * sources: all 4 Left x 4 Right teams, so 16 target teams as in the paper. Left (chop and plate) learns late:
 #   0.00 at 200k, 1.00 by 800k in the quick study, so 1M; Right (deliver) learns in ~100k when it learns at all
 #   (one of the quick study's two seeds had not at 300k), so 400k. N_tot's sub-task part: 1.4M per target team.
 # * fine-tuning: the 16 teams x Naive STC / STC + BP / MEDoE x 1 seed = 16 runs per arm (the paper's count),
-#   600k steps each, twice the quick study's 300k (where MEDoE's mean curve was still rising, 0.56 -> 0.70 over
-#   its last 60k); 100 snapshots for the forgetting study, 20 evaluations of 100 episodes.
-# * IPPO and MAPPO from scratch: 4 seeds x 2.0M, the curriculum's N_tot (1.4M + 600k), as the paper compares
+#   400k steps each, a third more than the quick study's 300k (where MEDoE's mean curve was still rising, 0.56
+#   -> 0.70 over its last 60k); 100 snapshots for the forgetting study, 20 evaluations of 100 episodes. 600k
+#   was the first choice; it was cut to 400k after the first minutes of the run, on the measured rate alone
+#   (~7k env-steps/s for the 48-run population, with BP, the classifiers and other work beside it, where the
+#   plan, which calibrates fine-tuning as training from scratch, had assumed ~14k), so that the study finishes in one
+#   3-hour working session here, where a folder outside git may not survive to the next.
+# * IPPO and MAPPO from scratch: 4 seeds x 1.8M, the curriculum's N_tot (1.4M + 400k), as the paper compares
 #   them at equal total steps; the paper's 16 seeds x 30M are out of reach here (~3 h each).
 # * QMIX from scratch: 2 seeds x 1.2M, just past the end of its epsilon schedule (1M steps to the 0.05 floor):
 #   QMIX trains at about a tenth of PPO's rate here (~1.2k env-steps/s for 4 runs), so this is what the budget
@@ -66,12 +70,12 @@ budgets:
   cpu:
     sources.0.overrides: [total_steps=1000000, eval.period=50000, checkpoint.period=250000]
     sources.1.overrides: [total_steps=400000, eval.period=20000, checkpoint.period=100000]
-    finetune.overrides: [total_steps=600000, eval.period=30000, checkpoint.period=150000]
+    finetune.overrides: [total_steps=400000, eval.period=20000, checkpoint.period=100000]
     baselines:
       - {name: ippo, task: ippo.yaml, seeds: 4,
-         overrides: [total_steps=2000000, eval.period=100000, checkpoint.period=500000]}
+         overrides: [total_steps=1800000, eval.period=90000, checkpoint.period=450000]}
       - {name: mappo, task: mappo.yaml, seeds: 4,
-         overrides: [total_steps=2000000, eval.period=100000, checkpoint.period=500000]}
+         overrides: [total_steps=1800000, eval.period=90000, checkpoint.period=450000]}
       - {name: qmix, task: qmix.yaml, seeds: 2,
          overrides: [total_steps=1200000, eval.period=100000, checkpoint.period=300000]}
     ablation:

@@ -666,7 +666,7 @@ def _refuse_files_as_folders(args) -> None:
 
 def _sigterm_as_ctrl_c():
     """SIGTERM (what SLURM and Kubernetes send before a kill) acts as Ctrl-C: training stops at its next
-    consistent point with a checkpoint (``runner.StopRequest``), elsewhere a KeyboardInterrupt unwinds (no
+    consistent point with a checkpoint (``train.loop.StopRequest``), elsewhere a KeyboardInterrupt unwinds (no
     half-written file or stale lock). Returns the previous handler (None: nothing installed)."""
     import signal
     import threading

@@ -31,7 +31,6 @@ from typing import Any
 import numpy as np
 
 from . import __version__
-from .core.config import ConfigError
 from .core.io import atomic_write, flatten_named
 
 SCHEMA_VERSION = 1
@@ -288,10 +287,3 @@ def describe(root: str | Path, ref: str) -> str:
     problems = verify(path)
     lines.append("  verify: " + ("ok" if not problems else "; ".join(problems)))
     return "\n".join(lines)
-
-
-def require_root(root: str | Path) -> Path:
-    root = Path(root)
-    if not root.is_dir():
-        raise ConfigError(f"--zoo {root}: no such folder")
-    return root

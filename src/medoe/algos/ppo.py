@@ -41,7 +41,7 @@ from ..core.nets import Activation, Net, NetConfig, inverse
 from ..core.optim import adam
 from . import medoe, tabular
 from .doe import DEFAULT_HIDDEN
-from .medoe import ModulationConfig  # noqa: F401  (algo.medoe's config; it lived here before)
+from .medoe import ModulationConfig
 
 
 @dataclasses.dataclass

@@ -33,9 +33,9 @@ from ..core.curves import mean_curve, steps_to_level
 from ..core.io import read_tree, write_json, write_text
 from ..core.records import read_curriculum
 from ..core.stats import mean_ci95
-from .paper import table1
+from ..core.paper import table1
 
-#: Paper Table 1 (Naive STC, 48 runs), from ``data/paper.yaml`` (``analysis.paper.table1``)
+#: Paper Table 1 (Naive STC, 48 runs), from ``data/paper.yaml`` (``core.paper.table1``)
 PAPER_TABLE1 = table1()
 ROW_TITLES = {"suboptimal": "Sub-optimal", "pd_ne": "PD NE", "pd_eps_ne": "PD eps-NE"}
 LEVEL = 0.9

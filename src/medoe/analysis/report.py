@@ -44,7 +44,7 @@ from ..core.io import atomic_write, save_figure, write_text
 from ..core.records import CurriculumRecord, read_curriculum, read_summary
 from ..core.style import (ABLATION_LEGEND, ARM_NAMES, arm_colour, arm_label, arm_sort_key, band)
 from ..core.stats import mean_ci95
-from .paper import paper_data
+from ..core.paper import paper_data
 from .tables import _stage_dir, fit_markdown, table_fit, table_seed_of
 from .verdicts import VERDICTS, verdict, welch
 
@@ -55,12 +55,6 @@ PAPER_ARM_NAMES = ARM_NAMES
 
 def env_family(env_id: str) -> str:
     return env_id.split("-")[0]
-
-
-def ablation_label(arm: str) -> str:
-    """An arm's name in the report (``core.style.arm_label``): the paper's for the main arms, ``medoe-XYZ`` for
-    the ablation cells (``ABLATION_LEGEND``)."""
-    return arm_label(arm)
 
 
 # ---- the tidy table -----------------------------------------------------------------------------------------
@@ -134,19 +128,6 @@ def write_csv(rows: list[dict], path: str | Path) -> None:
     atomic_write(path, buf.getvalue().encode())
 
 
-def read_csv(path: str | Path) -> list[dict]:
-    with open(path, newline="") as f:
-        out = []
-        for r in csv.DictReader(f):
-            for k in ("subtask_steps", "step", "n_tot"):
-                r[k] = int(r[k])
-            r["table_seed"] = int(r["table_seed"]) if r.get("table_seed") not in (None, "") else ""
-            for k in ("team_return", "normalised_return"):
-                r[k] = float(r[k])
-            out.append(r)
-        return out
-
-
 # ---- per arm -----------------------------------------------------------------------------------------------
 def env_metrics(rows: list[dict]) -> dict[str, str]:
     """env -> the return the report reads: ``normalised_return`` where the env defines its return bounds
@@ -203,12 +184,6 @@ def summarise(rows: list[dict], walls: dict | None = None, levels: dict | None =
 
 
 # ---- the claims ledger -------------------------------------------------------------------------------------
-def welch_ci(a: list[float], b: list[float]) -> tuple[float, float]:
-    """Mean difference a - b and its Welch 95% CI half-width (``verdicts.welch``)."""
-    d, h, _ = welch(a, b)
-    return d, h
-
-
 def ledger(summary: dict, claims: list[dict] | None = None, forgetting: dict | None = None) -> list[dict]:
     """Per claim of ``paper.yaml`` (or ``claims``): its verdict on ``summary`` (``verdicts.verdict``), our
     numbers and effect, the paper's value ("direction only" where it states none), and for an inconclusive

@@ -26,7 +26,7 @@ import numpy as np
 from ..core.config import load_yaml
 from ..core.records import read_curriculum
 from ..core.stats import t_quantile_975
-from .paper import paper_data
+from ..core.paper import paper_data
 
 #: the arm whose Table 1 row the rule compares with the paper's "Naive STC" row (docs/chainball.md)
 FIT_ARM = "bp"

@@ -339,12 +339,6 @@ def dump_yaml(obj: Any) -> str:
     return yaml.safe_dump(to_dict(obj), sort_keys=False, default_flow_style=None, width=100)
 
 
-def get_dotted(obj: Any, dotted: str) -> Any:
-    for part in dotted.split("."):
-        obj = getattr(obj, part)
-    return obj
-
-
 def field_info(cls, dotted: str) -> tuple[Any, Mapping]:
     """(type, metadata) of the field at ``dotted`` inside dataclass ``cls``."""
     parts = dotted.split(".")

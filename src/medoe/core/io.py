@@ -24,7 +24,7 @@ import socket
 import sys
 import time
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 import jax
 import numpy as np
@@ -181,10 +181,6 @@ def read_jsonl(path: str | Path) -> list[dict]:
         except json.JSONDecodeError:
             break
     return rows
-
-
-def write_rows(path: str | Path, rows: Iterable[dict]) -> None:
-    write_text(path, "".join(json.dumps(r) + "\n" for r in rows))
 
 
 def unflatten(flat: dict[str, Any]) -> dict:

@@ -30,7 +30,7 @@ from vmas.scenarios.football import Scenario as VmasFootball
 from vmas.simulator.environment.environment import Environment, local_seed
 
 from ..core.config import ConfigError
-from .arrays import to_jax, to_torch, torch_device  # noqa: F401  (where they were before envs.arrays)
+from .arrays import torch_device
 from .football import FootballConfig, FootballTask
 from .pettingzoo import finish_step, joint_action
 

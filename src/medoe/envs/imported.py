@@ -90,10 +90,6 @@ def _episode_limit(value, path: str) -> int | None:
     return int(value)
 
 
-def is_import_path(env_id: str) -> bool:
-    return ":" in env_id
-
-
 def resolve(env_id: str, path: str = "env") -> Callable:
     module_name, _, attr = env_id.partition(":")
     if not module_name or not attr:

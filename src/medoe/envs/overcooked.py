@@ -222,18 +222,6 @@ def spawn_factors(cfg: OvercookedConfig) -> tuple[int, int, list[tuple[int, int,
     return world, layout, [f for f in factors if f[0] > 1]
 
 
-def spawn_table(cfg: OvercookedConfig) -> list[dict]:
-    """Every equally likely initial layout of ``cfg``'s task, as ``unpack_state`` dicts, in draw order."""
-    world0, layout0, factors = spawn_factors(cfg)
-    rows = []
-    for idx in range(int(np.prod([f[0] for f in factors]))):
-        w, lay = world0, layout0
-        for n, dw, dl in factors:
-            w, lay, idx = w + (idx % n) * dw, lay + (idx % n) * dl, idx // n
-        rows.append(unpack_state(OvercookedState(np.int32(w), np.int32(lay), np.int32(0))))
-    return rows
-
-
 def key_bits(key) -> jax.Array:
     """32 random bits from a key's data by a murmur3-style mix (no threefry: the caller's keys already come
     from ``jax.random.split``, and the mix spreads even structured keys such as ``PRNGKey(i)``)."""

@@ -129,7 +129,6 @@ def flop_fractions(algo_cfg, env, training_rows) -> list[dict]:
         print(flop_line(f"P = {row['P']:>3}", row["env_steps_per_s"], work["flop_per_env_step"], limits), flush=True)
         out.append({"P": row["P"], "useful_flop_per_s": row["env_steps_per_s"] * work["flop_per_env_step"], **limits})
     return out
-    return rows
 
 
 if __name__ == "__main__":

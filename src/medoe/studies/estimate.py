@@ -205,7 +205,7 @@ def scales(cfg: TrainConfig, runs: int, timed: int, cpus: int, exponent: float |
 
 
 def _blocks_per_core(cfg: TrainConfig, runs: int, cpus: int) -> int:
-    """Blocks (``runner.resolve_block``'s size; one run for networks) the busiest core computes: its cost
+    """Blocks (``train.devices.resolve_block``'s size; one run for networks) the busiest core computes: its cost
     (runs in one block cost about as much as one)."""
     from types import SimpleNamespace
 

@@ -4,7 +4,7 @@ information for source tasks" / "for MAPPO and QMIX baselines").
 1. **Search.** The config's sweep (``medoe.train.search``: sampled ranges, choices, ties, grids) gives the points;
    each point is one run (seed ``cfg.seed``: every point sees the same seed, so their differences are not
    seed luck of one against another). Points that differ in a field that changes the compiled program (PPO
-   epochs, network sizes: ``runner.static_keys``) are grouped, one population per distinct combination of
+   epochs, network sizes: ``train.config.static_keys``) are grouped, one population per distinct combination of
    those values, run one after another in ``OUT/search/<group>``.
 2. **Metric** per run from its evaluations (``metrics.jsonl``): ``final`` the last evaluation, ``auc`` the
    mean over all evaluations (the area under the learning curve over the budget, evaluations being evenly
