@@ -166,9 +166,9 @@ def cmd_curriculum_run(args) -> int:
         return 0
     record = Curriculum(cfg, base, progress=args.progress).run()
     print(f"\ncurriculum {cfg.name}: results in {cfg.out_dir}/{cfg.name}/ (curriculum.json)")
-    from .core.paper import paper_data
+    from .core.paper import paper_level
     metric = record["finetune"]["summary"]["final"]["metric"]
-    level = (paper_data()["levels"].get(record["finetune"]["summary"]["env"].split("-")[0])
+    level = (paper_level(record["finetune"]["summary"]["env"])
              if metric == "eval/normalised_return" else None)          # a level only where the paper gives one
     head = f"steps to {level:g}" if level is not None else ""
     what = metric.split("/", 1)[1].replace("_", " ")

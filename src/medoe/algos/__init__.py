@@ -14,13 +14,15 @@ from typing import Any, Mapping
 
 from ..core.config import ConfigError, build_dataclass
 
-#: algo.name -> (module, config class)
-_NAMES = {"ippo": ("ppo", "PPOConfig"), "mappo": ("ppo", "PPOConfig"), "qmix": ("qmix", "QMIXConfig")}
+#: algo.name -> (module, config class, algorithm class). Each config class declares what its algorithm needs
+#: (``replay``, ``fine_tunes``, ``centralised_critic``, ``exploration_anneal_steps``): callers ask it, not the name
+_NAMES = {"ippo": ("ppo", "PPOConfig", "PPO"), "mappo": ("ppo", "PPOConfig", "PPO"),
+          "qmix": ("qmix", "QMIXConfig", "QMIX")}
 
 
 def config_class(name: str) -> type:
     import importlib
-    module, cls = _NAMES[name]
+    module, cls, _ = _NAMES[name]
     return getattr(importlib.import_module(f"{__name__}.{module}"), cls)
 
 
@@ -52,14 +54,15 @@ def make_algo(cfg, env, start=None, total_steps: int | None = None):
     """The algorithm object for config ``cfg`` (a PPOConfig or QMIXConfig) on ``env``; ``start``
     (``medoe.FineTuneStart``, PPO only) says which fine-tuning pieces its runs carry; ``total_steps`` (the
     run's env steps) is what PPO's ``anneal_lr`` anneals over."""
-    if cfg.name == "qmix":
-        from .qmix import QMIX
+    import importlib
+    module, _, cls = _NAMES[cfg.name]
+    algo = getattr(importlib.import_module(f"{__name__}.{module}"), cls)
+    if not cfg.fine_tunes:
         if start is not None:
-            raise ConfigError("algo.name: got 'qmix' for fine-tuning; QMIX is a from-scratch baseline (fine-tuning "
-                              "from the zoo uses 'ippo')")
-        return QMIX(cfg, env)
-    from .ppo import PPO
-    return PPO(cfg, env, total_steps=total_steps, **({} if start is None else start.algo_options()))
+            raise ConfigError(f"algo.name: got {cfg.name!r} for fine-tuning; {cls} is a from-scratch baseline "
+                              f"(fine-tuning from the zoo uses 'ippo')")
+        return algo(cfg, env)
+    return algo(cfg, env, total_steps=total_steps, **({} if start is None else start.algo_options()))
 
 
 def eval_temperature(algo, temperature: float | None, hp):

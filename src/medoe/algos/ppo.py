@@ -29,7 +29,7 @@ sample over the whole of training, or the reference code's first-N, for the zoo'
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Literal, NamedTuple
+from typing import Any, ClassVar, Literal, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -54,6 +54,12 @@ class ExperienceConfig:
 
 @dataclasses.dataclass
 class PPOConfig:
+    """What a PPO run trains; the class also declares what the algorithm needs of the trainer (``replay``,
+    ``fine_tunes``, ``centralised_critic``, ``exploration_anneal_steps``), so that no caller tests its name."""
+    #: an episode replay buffer and the host stepper that fills it (QMIX); PPO learns from its own rollouts
+    replay: ClassVar[bool] = False
+    #: starts from zoo teams (sub-task curricula, MEDoE)
+    fine_tunes: ClassVar[bool] = True
     name: Literal["ippo", "mappo"] = param("ippo", doc="ippo: a critic per agent; mappo: one critic on the state")
     actor: NetConfig = param(default_factory=NetConfig)
     critic: NetConfig = param(default_factory=NetConfig)
@@ -96,6 +102,16 @@ class PPOConfig:
     advantage_norm: Literal["batch", "minibatch"] = param(
         "batch", added="0.2", doc="with normalize_advantages: per agent over the whole batch; or over each "
                                   "minibatch, all agents together (CleanRL, JaxMARL)")
+
+    @property
+    def centralised_critic(self) -> bool:
+        """One critic on the environment's global state (MAPPO) rather than one per agent on its observation."""
+        return self.name == "mappo"
+
+    @property
+    def exploration_anneal_steps(self) -> int | None:
+        """Env steps before exploration reaches its final setting: none for PPO (its entropy bonus is fixed)."""
+        return None
 
     def validate(self, path: str) -> None:
         batch = self.n_envs * self.n_steps
@@ -320,7 +336,7 @@ def member_templates(cfg: PPOConfig, env) -> tuple[dict, dict]:
     """The structure and shapes (``jax.ShapeDtypeStruct`` leaves) of one agent's actor parameters and one
     critic's: what a zoo member's weights load into (the networks ``PPO`` builds for ``cfg`` on ``env``)."""
     actor = Net(cfg.actor, env.obs_dim, env.n_actions)
-    critic = Net(cfg.critic, env.state_dim if cfg.name == "mappo" else env.obs_dim, 1)
+    critic = Net(cfg.critic, env.state_dim if cfg.centralised_critic else env.obs_dim, 1)
     key = jax.random.PRNGKey(0)
     return jax.eval_shape(actor.init, key), jax.eval_shape(critic.init, key)
 
@@ -337,7 +353,7 @@ class PPO:
                  total_steps: int | None = None):
         self.cfg, self.env = cfg, env
         self.n_agents = env.n_agents
-        self.central = cfg.name == "mappo"
+        self.central = cfg.centralised_critic
         self.n_critics = 1 if self.central else self.n_agents
         #: one network shared by all agents (and by IPPO's critics): its parameters carry no agent axis
         self.shared_actor = cfg.share_parameters

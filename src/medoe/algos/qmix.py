@@ -41,7 +41,7 @@ at a small fraction of the arithmetic; ``joint_table: false`` keeps the per-samp
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Literal, NamedTuple
+from typing import Any, ClassVar, Literal, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -55,6 +55,13 @@ from .ppo import EpisodeStats, split_step_key
 
 @dataclasses.dataclass
 class QMIXConfig:
+    """What a QMIX run trains, and what the algorithm needs of the trainer (as ``PPOConfig`` declares it)."""
+    #: an episode replay buffer, filled by the host stepper's QMIX loop where the env is host-stepped
+    replay: ClassVar[bool] = True
+    #: a from-scratch baseline only: it does not start from zoo teams
+    fine_tunes: ClassVar[bool] = False
+    #: value decomposition (a mixer), no critic
+    centralised_critic: ClassVar[bool] = False
     name: Literal["qmix"] = param("qmix", doc="qmix: per-agent Q-networks and a monotonic mixer")
     agent: NetConfig = param(default_factory=lambda: NetConfig(kind="mlp", hidden=[256, 256], init="torch"),
                              doc="each agent's Q-network (mlp; torch's default init, as in EPyMARL)")
@@ -87,6 +94,11 @@ class QMIXConfig:
     max_grad_norm: float | None = param(10.0, gt=0, doc="clip the global gradient norm (null = off)")
     joint_table: bool = param(True, doc="where every agent observes the one-hot state, compute Q_tot once per "
                                         "(state, joint action) rather than per sample (the same loss)")
+
+    @property
+    def exploration_anneal_steps(self) -> int | None:
+        """Env steps before epsilon reaches its floor (``epsilon_finish``)."""
+        return self.epsilon_anneal_steps
 
     def validate(self, path: str) -> None:
         if self.agent.kind != "mlp":

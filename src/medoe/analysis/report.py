@@ -44,17 +44,13 @@ from ..core.io import atomic_write, save_figure, write_text
 from ..core.records import CurriculumRecord, read_curriculum, read_summary
 from ..core.style import (ABLATION_LEGEND, ARM_NAMES, arm_colour, arm_label, arm_sort_key, band)
 from ..core.stats import mean_ci95
-from ..core.paper import paper_data
+from ..core.paper import env_family, paper_data
 from .tables import _stage_dir, fit_markdown, table_fit, table_seed_of
 from .verdicts import VERDICTS, verdict, welch
 
 COLUMNS = ["study", "env", "arm", "kind", "team", "seed", "run", "subtask_steps", "step", "n_tot", "team_return",
            "normalised_return", "table_seed"]
 PAPER_ARM_NAMES = ARM_NAMES
-
-
-def env_family(env_id: str) -> str:
-    return env_id.split("-")[0]
 
 
 # ---- the tidy table -----------------------------------------------------------------------------------------
@@ -111,7 +107,7 @@ def unfinished_exploration(results: str | Path) -> dict:
             if not saved.is_file():
                 continue
             cfg = load_config(saved)
-            anneal = getattr(cfg.algo, "epsilon_anneal_steps", None)
+            anneal = cfg.algo.exploration_anneal_steps
             if anneal and cfg.total_steps < anneal:
                 env = env_family(b.get("summary", {}).get("env", cfg.env.id))
                 out[(env, b["label"])] = (f"{arm_label(b['label'])} stops at {cfg.total_steps:,} steps, before its "

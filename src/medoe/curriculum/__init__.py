@@ -42,7 +42,7 @@ from pathlib import Path
 
 from ..core.io import write_json
 from ..core.records import CurriculumRecord, read_curriculum, read_stage
-from ..core.paper import paper_data
+from ..core.paper import paper_level
 from ..core.runtime import code_version
 from .config import (ABLATION_CELLS, REFERENCE_CLASSIFIER, REFERENCE_MEDOE_CLIP, REFERENCE_SWITCHES,
                      SWITCH_TASK_OVERRIDES, ArmConfig, BaselineConfig, CurriculumConfig, ExecutorConfig,
@@ -99,7 +99,7 @@ class Curriculum:
         from ..envs.build import build_env
         target = plan.target_cfg.env.id
         plot_arm_curves(record, self.out / "curves.png", f"{cfg.name}: {build_env(plan.target_cfg).name}",
-                        level=paper_data()["levels"].get(target.split("-")[0]))
+                        level=paper_level(target))
         return record
 
     def _earlier_wall_s(self) -> float:

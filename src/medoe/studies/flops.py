@@ -28,7 +28,7 @@ def dense_flops(sizes: list[int]) -> int:
 def ppo_flops_per_update(algo_cfg, env) -> dict:
     """Dense-layer FLOP of one PPO update of one run (rollout of ``n_envs x n_steps`` steps, then
     ``n_epochs`` passes over it), and the same per env step."""
-    central = algo_cfg.name == "mappo"
+    central = algo_cfg.centralised_critic
     actor = mlp_sizes(algo_cfg.actor, env.obs_dim, env.n_actions)
     critic = mlp_sizes(algo_cfg.critic, env.state_dim if central else env.obs_dim, 1)
     steps = algo_cfg.n_envs * algo_cfg.n_steps

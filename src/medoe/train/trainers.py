@@ -25,7 +25,7 @@ def stepper_for(cfg: TrainConfig) -> type:
     """The stepper class of ``cfg``: compiled for JAX environments, host-stepped (per algorithm) otherwise."""
     if is_host_config(cfg):
         from .steppers.host import HostQMIXStepper, HostStepper
-        return HostQMIXStepper if cfg.algo.name == "qmix" else HostStepper
+        return HostQMIXStepper if cfg.algo.replay else HostStepper
     return CompiledStepper
 
 
