@@ -110,16 +110,18 @@ class Deadline:
     """Sends this process SIGINT (which medoe handles as Ctrl-C: the run checkpoints and stops) at ``at``."""
 
     def __init__(self, at: float):
-        self.at, self.fired = at, False
+        self.at, self.fired, self.cancelled = at, False, False
         self._timer = threading.Timer(max(0.0, at - time.monotonic()), self._fire)
         self._timer.daemon = True
         self._timer.start()
 
     def _fire(self):
-        self.fired = True
-        signal.raise_signal(signal.SIGINT)
+        if not self.cancelled:
+            self.fired = True
+            signal.raise_signal(signal.SIGINT)
 
     def cancel(self):
+        self.cancelled = True
         self._timer.cancel()
 
 
@@ -169,6 +171,10 @@ def main(argv=None) -> int:
             not_reached.append(name)
             continue
         left = deadline - time.monotonic()
+        if left <= 0:
+            note(f"step {name}: no time left before the limit: not started")
+            not_reached.append(name)
+            continue
         need = _estimate(curricula)
         need = None if need is None else need + (30.0 if name == "forgetting" else 0.0)
         if need is not None and need > left:
@@ -177,16 +183,17 @@ def main(argv=None) -> int:
             continue
         note(f"step {name}: " + ("not estimated" if need is None else f"estimated {fmt_duration(need)}")
              + f", {fmt_duration(left)} left: started" + (" (the limit stops it)" if need is None else ""))
-        t = time.monotonic()
-        timer = Deadline(deadline)
+        t, timer = time.monotonic(), None
         try:
+            timer = Deadline(deadline)
             ft_dir = _run_step(name, curricula, root, ft_dir)
+            timer.cancel()
         except KeyboardInterrupt:
+            if timer is not None:
+                timer.cancel()
             note(f"step {name}: stopped at the limit after {fmt_duration(time.monotonic() - t)} (checkpointed)")
             not_reached.append(name)
             continue
-        finally:
-            timer.cancel()
         reached.append(name)
         note(f"step {name}: done in {fmt_duration(time.monotonic() - t)}")
     note("reached: " + (", ".join(reached) or "none"))

@@ -140,8 +140,9 @@ def test_the_gpu_study_stops_before_any_work_without_its_wheels(machine, tmp_pat
 
 
 def test_the_gpu_study_runs_offline_and_stops_cleanly_at_its_limit(machine, wheel_folder, tmp_path):
-    # 5 s of work (a 50 s limit less the report's 45 s), nothing timed: the first step is started, stopped at
-    # the limit, and every step is named as not reached, in the ledger's order, for a second call
+    # 5 s of work (a 50 s limit less the report's 45 s), nothing timed: the first step is started and stopped at
+    # the limit (or, where the set-up took longer, not started), and every step is named as not reached, in the
+    # ledger's order, for a second call
     done = _study(machine, wheel_folder, tmp_path / "out", tmp_path / "site", "overcooked", "--budget", "quick")
     log = done.stdout + done.stderr
     assert done.returncode == 0, log
@@ -149,7 +150,8 @@ def test_the_gpu_study_runs_offline_and_stops_cleanly_at_its_limit(machine, whee
     assert files == ["environment.json", "log.txt", "plan.txt"] and len(files) <= 8
     plan = (tmp_path / "out" / "plan.txt").read_text()
     assert "steps, in the order the claims ledger needs them: finetune, forgetting, baseline:" in plan
-    assert "step finetune: not estimated" in plan and "reached: none" in plan
+    assert "reached: none" in plan               # started and stopped, or (on a loaded machine) not started
+    assert "step finetune: not estimated" in plan or "step finetune: no time left" in plan
     assert ("not reached: finetune, forgetting, baseline:ippo, baseline:mappo, ablation (a second call: --steps "
             "finetune,forgetting,baseline:ippo,baseline:mappo,ablation)") in plan
     assert "nothing to report" in plan
