@@ -132,7 +132,7 @@ def test_an_environment_without_return_bounds_is_summarised_by_its_team_return()
 
 
 def test_chainball_claims_are_given_table_by_table():
-    from medoe.analysis.report import _ranges, per_table, per_table_markdown
+    from medoe.analysis.report import ranges, per_table, per_table_markdown
     from medoe.core.paper import paper_data
     rng = np.random.default_rng(3)
     rows = []
@@ -147,7 +147,7 @@ def test_chainball_claims_are_given_table_by_table():
     assert got == ["reproduced", "contradicted", "inconclusive"]
     text = "\n".join(per_table_markdown(tables, {"best_fitting": [2]}))
     assert "| Chainball: MEDoE beats STC + BP | 1 of 3 | 1 | 1 | 0 | 2: contradicted |" in text
-    assert _ranges([1, 2, 3, 5, 7, 8]) == "1–3, 5, 7–8"
+    assert ranges([1, 2, 3, 5, 7, 8]) == "1–3, 5, 7–8"
     assert per_table([r for r in rows if r["table_seed"] == 1], {}, paper_data()["claims"]) is None
 
 

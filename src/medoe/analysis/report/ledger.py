@@ -1,0 +1,77 @@
+"""The claims ledger (each claim of ``data/paper.yaml`` with its verdict) and the claims table by table."""
+
+from __future__ import annotations
+
+from ...core.paper import paper_data
+from ..verdicts import VERDICTS, verdict
+from .provenance import ranges
+from .rows import summarise
+
+
+# ---- the claims ledger -------------------------------------------------------------------------------------
+def ledger(summary: dict, claims: list[dict] | None = None, forgetting: dict | None = None) -> list[dict]:
+    """Per claim of ``paper.yaml`` (or ``claims``): its verdict on ``summary`` (``verdicts.verdict``), our
+    numbers and effect, the paper's value ("direction only" where it states none), and for an inconclusive
+    comparison the runs per arm it would need."""
+    claims = claims if claims is not None else paper_data()["claims"]
+    out = []
+    for claim in claims:
+        v = verdict(claim, summary, (forgetting or {}).get(claim["env"]))
+        out.append({"id": claim["id"], "env": claim["env"], "claim": claim["claim"], "section": claim["section"],
+                    "paper": claim.get("paper", "direction only"), "verdict": v.verdict,
+                    "ours": v.ours or v.why, "effect": v.effect, "runs_needed": v.runs_needed, "why": v.why})
+    return out
+
+
+def ledger_markdown(entries: list[dict]) -> list[str]:
+    lines = ["| claim | section | paper | ours | our effect | verdict | runs per arm to decide |",
+             "|---|---|---|---|---|---|---:|"]
+    for e in entries:
+        need = (f"{e['runs_needed']:,}" if e["runs_needed"] is not None else
+                "never (no effect seen)" if e["verdict"] == "inconclusive" else "")
+        ours = e["ours"] + (f" ({e['why']})" if e["why"] and e["why"] not in e["ours"] else "")
+        lines.append(f"| {e['claim']} | {e['section']} | {e['paper']} | {ours} | {e['effect']} | "
+                     f"**{e['verdict']}** | {need} |")
+    counts = {v: sum(e["verdict"] == v for e in entries) for v in VERDICTS}
+    return lines + ["", ", ".join(f"{n} {v}" for v, n in counts.items() if n) + "."]
+
+
+LEDGER_NOTE = ("Verdicts: **reproduced** when the 95% CI of the difference the claim is about excludes 0 in the "
+               "claimed direction (for a level: the CI of the arm's mean lies on the claimed side of it), "
+               "**contradicted** when it excludes 0 the other way, **inconclusive** when it holds 0, **not run** "
+               "when an arm or study the claim needs is absent, **nothing learned at this budget** when every "
+               "run of the arms compared ends below 0.1. Differences: Welch's CI (unequal variances); our "
+               "effect: the difference ± its CI and Cohen's d. *Runs per arm to decide*: the least n per arm at "
+               "which a Welch 95% CI would exclude 0 if the observed difference and per-arm standard deviations "
+               "held (t at Welch's degrees of freedom for n runs each; against a level, Student t at n - 1). "
+               "The paper column gives the value the paper states, or *direction only* where it states none.")
+
+# ---- many tables ---------------------------------------------------------------------------------------------
+def per_table(rows: list[dict], levels: dict, claims: list[dict]) -> dict | None:
+    """Chainball over several table seeds: per claim, its verdict on each table; None with one table or none."""
+    seeds = sorted({r["table_seed"] for r in rows if r["env"] == "chainball" and r.get("table_seed") not in ("", None)})
+    if len(seeds) < 2:
+        return None
+    chainball = [c for c in claims if c["env"] == "chainball"]
+    verdicts, summaries = {}, {}
+    for ts in seeds:
+        summaries[ts] = summarise([r for r in rows if r["env"] == "chainball" and r.get("table_seed") == ts],
+                                  None, levels)
+        verdicts[ts] = {e["id"]: e for e in ledger(summaries[ts], chainball)}
+    return {"seeds": seeds, "claims": chainball, "verdicts": verdicts, "summaries": summaries}
+
+
+def per_table_markdown(tables: dict, fit: dict | None) -> list[str]:
+    seeds, best = tables["seeds"], (fit or {}).get("best_fitting") or []
+    lines = [f"Each Chainball claim's verdict on each of the {len(seeds)} target tables (table seeds "
+             f"{ranges(seeds)}), and on the best-fitting tables by the declared rule (below).", "",
+             "| claim | reproduced | contradicted | inconclusive | other | on the best-fitting tables |",
+             "|---|---:|---:|---:|---:|---|"]
+    for c in tables["claims"]:
+        got = [tables["verdicts"][ts][c["id"]]["verdict"] for ts in seeds]
+        count = {v: got.count(v) for v in VERDICTS}
+        other = len(got) - count["reproduced"] - count["contradicted"] - count["inconclusive"]
+        on_best = ", ".join(f"{ts}: {tables['verdicts'][ts][c['id']]['verdict']}" for ts in best) or "–"
+        lines.append(f"| {c['claim']} | {count['reproduced']} of {len(seeds)} | {count['contradicted']} | "
+                     f"{count['inconclusive']} | {other} | {on_best} |")
+    return lines

@@ -1,0 +1,135 @@
+"""The provenance at the top of ``report.md``: versions, commits, date, budget, machine, wall time."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from pathlib import Path
+
+from ...core.records import CurriculumRecord, read_summary
+from ...core.style import arm_label
+from ...core.paper import env_family, paper_data
+from ..tables import _stage_dir
+
+
+# ---- provenance --------------------------------------------------------------------------------------------
+def _training_seconds(records: list[tuple[Path, CurriculumRecord]]) -> float:
+    """compile_s + train_s summed over every population a curriculum record names (its source stages, the
+    fine-tuning, the baselines), each counted once: the machine time of the training itself, which a
+    curriculum re-run that skips finished stages does not change."""
+    seen, total = set(), 0.0
+    for path, r in records:
+        dirs = [s.get("dir") for s in r.stages] + [(r.finetune or {}).get("dir")] + [b.get("dir") for b in r.baselines]
+        for d in dirs:
+            if not d:
+                continue
+            folder = _stage_dir(d, path)
+            if folder in seen or not (folder / "summary.json").is_file():
+                continue
+            seen.add(folder)
+            timing = read_summary(folder).timing
+            total += float(timing.get("compile_s", 0.0)) + float(timing.get("train_s", 0.0))
+    return total
+
+
+def provenance(results: Path, records: list[tuple[Path, CurriculumRecord]], rows: list[dict]) -> list[str]:
+    """The report's first lines: what wrote it and the results, when, at which budget, on what machine, how
+    long, and per stage our steps and runs beside the paper's."""
+    from ...core.runtime import code_version
+    import datetime
+    me = code_version()
+    lines = ["## Provenance", "",
+             f"* This report: medoe {me['medoe']}, commit {_commit_text(me)}, written "
+             f"{datetime.datetime.now().astimezone().strftime('%Y-%m-%d %H:%M %Z')}."]
+    written = {(r.provenance or {}).get("commit") for _, r in records}
+    produced = [f"{r.name}: medoe {r.provenance.get('medoe', '?')}, commit {_commit_text(r.provenance)}, "
+                f"{r.provenance.get('finished', '?')}" for _, r in records if r.provenance]
+    if produced:
+        more = f"; and {len(produced) - 4} more" if len(produced) > 4 else ""
+        lines.append(f"* The results: {'; '.join(produced[:4])}{more}.")
+    if len(produced) < len(records):
+        lines.append(f"* {len(records) - len(produced)} of {len(records)} curriculum records do not say which "
+                     f"medoe wrote them (written before records carried it).")
+    if len(written - {None}) > 1:
+        lines.append("* **The results come from more than one commit.**")
+    budgets = sorted({r.budget or "not recorded" for _, r in records})
+    lines.append(f"* Budget: {', '.join(budgets)}.")
+    machines = _machines(records)
+    if machines:
+        lines.append(f"* Machine: {'; '.join(machines)}.")
+    wall = sum(r.wall_s or 0.0 for _, r in records)
+    train = _training_seconds(records)
+    lines.append(f"* Wall time of the curricula: {wall:,.0f} s ({wall / 3600:.2f} h) over {len(records)} "
+                 f"curriculum record(s); their populations' own compile and training time (summary.json): "
+                 f"{train:,.0f} s ({train / 3600:.2f} h).")
+    seeds = sorted({r["table_seed"] for r in rows if r.get("table_seed") not in ("", None)})
+    if seeds:
+        lines.append(f"* Chainball table seeds: {ranges(seeds)} ({len(seeds)} table{'s' if len(seeds) > 1 else ''}).")
+    lines += ["", "| curriculum | stage | env steps per run (ours) | paper | runs (ours) | paper |",
+              "|---|---|---:|---:|---:|---:|"]
+    paper = paper_data().get("budgets", {})
+    for _, r in records[:40]:
+        env = env_family((r.finetune or (r.baselines or [{}])[0]).get("summary", {}).get("env", "?"))
+        pb = paper.get(env, {})
+        for s in r.stages:
+            lines.append(f"| {r.name} | source {s['stage']} | {_steps_of(s):,} | {_fmt(pb.get('sources'))} | "
+                         f"{len(s.get('teams', []))} | {_fmt(pb.get('source_seeds'))} |")
+        if r.finetune:
+            per_arm = defaultdict(int)
+            for run in r.finetune["summary"]["per_run"]:
+                per_arm[run.get("arm", "?")] += 1
+            steps = r.finetune["summary"].get("steps_per_run", 0)
+            cells = any(a.startswith("medoe-") for a in per_arm)
+            lines.append(f"| {r.name} | fine-tuning ({len(per_arm)} arms) | {steps:,} | {_fmt(pb.get('finetune'))} | "
+                         f"{_span(per_arm.values())} per arm | "
+                         f"{_fmt(pb.get('ablation_runs_per_cell' if cells else 'finetune_runs_per_arm'))} |")
+        for b in r.baselines:
+            lines.append(f"| {r.name} | {arm_label(b['label'])} from scratch | "
+                         f"{b['summary'].get('steps_per_run', 0):,} | {_fmt(pb.get('from_scratch'))} | "
+                         f"{len(b['summary']['per_run'])} | {_fmt(pb.get('from_scratch_seeds'))} |")
+    if len(records) > 40:
+        lines.append(f"| ... | {len(records) - 40} more curricula | | | | |")
+    return lines + [""]
+
+
+def _span(values) -> str:
+    lo, hi = min(values), max(values)
+    return f"{lo}" if lo == hi else f"{lo}–{hi}"
+
+
+def _commit_text(v: dict) -> str:
+    if not v.get("commit"):
+        return "unknown (not a git checkout)"
+    return v["commit"][:10] + (" with uncommitted changes" if v.get("dirty") else " (clean)")
+
+
+def _steps_of(stage: dict) -> int:
+    steps = stage.get("steps", 0)
+    return steps if isinstance(steps, int) else int(steps or 0)
+
+
+def _fmt(v) -> str:
+    return "–" if v is None else f"{v:,}" if isinstance(v, int) else str(v)
+
+
+def ranges(values: list[int]) -> str:
+    out, start = [], values[0]
+    for a, b in zip(values, values[1:] + [None]):
+        if b != a + 1:
+            out.append(f"{start}" if start == a else f"{start}–{a}")
+            start = b
+    return ", ".join(out)
+
+
+def _machines(records) -> list[str]:
+    seen = []
+    for _, r in records:
+        for s in [r.finetune["summary"]] if r.finetune else []:
+            m = s.get("machine") or {}
+            device = m.get("backend", "?")
+            if m.get("device_kind") and m.get("device_kind") != device:
+                device += f" ({m['device_kind']})"
+            text = (f"{m.get('cpu', '?')} ({m.get('cpu_vector_isa', '?')}, {m.get('cpu_cores', '?')} cores), "
+                    f"trained on {device}, JAX {m.get('jax', '?')}")
+            if text not in seen:
+                seen.append(text)
+    return seen
