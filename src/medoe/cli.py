@@ -381,8 +381,38 @@ def _out_and_progress(p, out_help: str) -> None:
     p.add_argument("--progress", choices=["auto", "bar", "lines", "off"], help="progress display")
 
 
+class Parser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` that remembers, through argparse's public calls only, what it was given: its
+    arguments (``arguments``: the ``Action`` objects ``add_argument`` returned, a parent parser's included) and
+    its subcommands (``subcommands``: name -> parser, under ``subcommand_dest``), so that ``_parse`` can say
+    what a command takes without reading argparse's internals."""
+
+    def __init__(self, *args, parents=(), **kwargs):
+        self.arguments: list[argparse.Action] = [a for p in parents for a in getattr(p, "arguments", [])]
+        self.subcommands: dict[str, "Parser"] = {}
+        self.subcommand_dest: str | None = None
+        super().__init__(*args, parents=list(parents), **kwargs)
+
+    def add_argument(self, *args, **kwargs):
+        action = super().add_argument(*args, **kwargs)
+        self.arguments.append(action)
+        return action
+
+    def add_subparsers(self, **kwargs):
+        kwargs.setdefault("parser_class", Parser)
+        group = super().add_subparsers(**kwargs)
+        self.subcommand_dest = kwargs.get("dest")
+        add, subcommands = group.add_parser, self.subcommands
+
+        def add_parser(name, **kw):
+            subcommands[name] = child = add(name, **kw)
+            return child
+        group.add_parser = add_parser
+        return group
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="medoe", description="Sub-task curricula and MEDoE for cooperative "
+    parser = Parser(prog="medoe", description="Sub-task curricula and MEDoE for cooperative "
                                      "multi-agent RL (Fosong et al., AAMAS 2024), in JAX.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for add in (_add_train, _add_config, _add_env, _add_curriculum, _add_zoo, _add_doe, _add_forgetting, _add_analyse,
@@ -446,7 +476,7 @@ def _add_curriculum(sub) -> None:
 def _add_zoo(sub) -> None:
     zsub = _group(sub, "zoo", "list, show, verify and remove zoo teams", "The agent zoo.", zoo_option=True)
     # --zoo works before or after the subcommand (SUPPRESS keeps the subcommand from resetting it)
-    zoo_flag = argparse.ArgumentParser(add_help=False)
+    zoo_flag = Parser(add_help=False)
     zoo_flag.add_argument("--zoo", default=argparse.SUPPRESS, help="zoo folder (default ./zoo)")
     zsub.add_parser("ls", help="every entry", parents=[zoo_flag]).set_defaults(func=cmd_zoo)
     q = zsub.add_parser("show", help="one entry's manifest", parents=[zoo_flag])
@@ -601,19 +631,18 @@ def _add_bench(sub) -> None:
     p.set_defaults(func=cmd_bench)
 
 
-def _leaf(parser: argparse.ArgumentParser, args) -> tuple[argparse.ArgumentParser, str]:
+def _leaf(parser: Parser, args) -> tuple[Parser, str]:
     """The (sub)parser of the command ``args`` names, and that command's words (e.g. ``curriculum run``)."""
     words = []
     while True:
-        sub = next((a for a in parser._actions if isinstance(a, argparse._SubParsersAction)), None)
-        name = getattr(args, sub.dest, None) if sub is not None else None
+        name = getattr(args, parser.subcommand_dest, None) if parser.subcommand_dest else None
         if name is None:
             return parser, " ".join(words)
         words.append(name)
-        parser = sub.choices[name]
+        parser = parser.subcommands[name]
 
 
-def _parse(parser: argparse.ArgumentParser, argv: list[str] | None):
+def _parse(parser: Parser, argv: list[str] | None):
     """Parse ``argv``; KEY=VALUE overrides may come before, between and after a subcommand's options
     (argparse fills a positional list once, from the first run of positionals: the rest come back unparsed and
     join it here). An unknown option, or an extra word that is not KEY=VALUE, is refused in one line."""
@@ -621,8 +650,8 @@ def _parse(parser: argparse.ArgumentParser, argv: list[str] | None):
     if not extra:
         return args
     leaf, command = _leaf(parser, args)
-    options = sorted({o for a in leaf._actions for o in a.option_strings if o.startswith("--") and o != "--help"})
-    lists = [a for a in leaf._actions if not a.option_strings and a.nargs in ("*", "+")]
+    options = sorted({o for a in leaf.arguments for o in a.option_strings if o.startswith("--") and o != "--help"})
+    lists = [a for a in leaf.arguments if not a.option_strings and a.nargs in ("*", "+")]
     kv = next((a for a in lists if "KEY=VALUE" in str(a.metavar or "")), None)      # overrides (CONFIG first)
     plain = next((a for a in lists if a is not kv), None)                           # e.g. forgetting's RUN_DIRs
     for word in extra:
