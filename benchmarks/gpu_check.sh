@@ -28,21 +28,10 @@ while [ $# -gt 0 ]; do
     *) args+=("$1"); shift ;;
   esac
 done
-py=${PYTHON:-}
-if [ -z "$py" ]; then
-  if [ -x .venv/bin/python ]; then py=.venv/bin/python; else py=python3; fi
-fi
+source benchmarks/offline_env.sh
 mkdir -p "$out" || exit 1
 rm -f "$out"/gpu-check.json "$out"/gpu-check.md "$out"/plan-*.txt "$out"/environment.json
 log="$out/log.txt"
-# offline from here on: no pip configuration (its index and find-links), no index, proxies on a closed port
-export PIP_CONFIG_FILE=/dev/null PIP_NO_INDEX=1 PIP_FIND_LINKS= PIP_DISABLE_PIP_VERSION_CHECK=1
-export http_proxy=http://127.0.0.1:9 https_proxy=http://127.0.0.1:9 HTTP_PROXY=http://127.0.0.1:9 \
-       HTTPS_PROXY=http://127.0.0.1:9 no_proxy= NO_PROXY=
-export PYTHONUNBUFFERED=1 PYTHONDONTWRITEBYTECODE=1
-# JAX would take 75% of the GPU's memory at start; vmas (torch) shares the GPU in the football section
-export XLA_PYTHON_CLIENT_PREALLOCATE=false
-site=${MEDOE_GPU_SITE:-${TMPDIR:-/tmp}/medoe-gpu-site}
 {
   echo "gpu check: $(date -u '+%Y-%m-%d %H:%M:%S UTC') on $(hostname), interpreter $py ($("$py" -c 'import sys; print(sys.version.split()[0])' 2>&1))"
   if [ "$device" = gpu ]; then

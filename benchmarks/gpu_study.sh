@@ -31,18 +31,10 @@ while [ $# -gt 0 ]; do
     *) args+=("$1"); shift ;;
   esac
 done
-py=${PYTHON:-}
-if [ -z "$py" ]; then
-  if [ -x .venv/bin/python ]; then py=.venv/bin/python; else py=python3; fi
-fi
+source benchmarks/offline_env.sh
 mkdir -p "$out" || exit 1
 log="$out/log.txt"
-export PIP_CONFIG_FILE=/dev/null PIP_NO_INDEX=1 PIP_FIND_LINKS= PIP_DISABLE_PIP_VERSION_CHECK=1
-export http_proxy=http://127.0.0.1:9 https_proxy=http://127.0.0.1:9 HTTP_PROXY=http://127.0.0.1:9 \
-       HTTPS_PROXY=http://127.0.0.1:9 no_proxy= NO_PROXY=
-export PYTHONUNBUFFERED=1 PYTHONDONTWRITEBYTECODE=1 XLA_PYTHON_CLIENT_PREALLOCATE=false
 export MEDOE_CALIBRATION_S=${MEDOE_CALIBRATION_S:-90}
-site=${MEDOE_GPU_SITE:-${TMPDIR:-/tmp}/medoe-gpu-site}
 {
   echo "gpu study: $(date -u '+%Y-%m-%d %H:%M:%S UTC') on $(hostname), interpreter $py ($("$py" -c 'import sys; print(sys.version.split()[0])' 2>&1))"
   command -v nvidia-smi >/dev/null && nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
