@@ -1,5 +1,7 @@
 """MEDoE on one screen: how the domain-of-expertise classifier D(o) in [0, 1] modulates one PPO step (paper
-section 5, Eq. 5). ``ppo.PPO`` calls these functions; nothing else of MEDoE lives elsewhere, except the
+section 5, Eq. 5), and Eq. 5 itself, the actor loss of every PPO run (``sample_actor_loss``: Naive STC, STC +
+BP and MEDoE differ only in its coefficients). ``ppo.PPO`` calls these functions; nothing else of MEDoE lives
+elsewhere, except the
 classifier itself (``algos.doe``), the per-cell form of the loss for tables (``algos.tabular``), and what a
 fine-tuning run starts from (``FineTuneStart``, below).
 
@@ -48,6 +50,10 @@ class ModulationConfig:
         "base", doc="T of the learned and evaluated policy: T_base (paper) or algo.temperature (reference: 1)")
 
 
+#: the per-run boosts of the rule below (b_T, b_alpha, b_kappa, b_eps): 1 everywhere is plain PPO
+BOOSTS = ("temp_boost", "ent_boost", "kl_boost", "clip_boost")
+
+
 class Coefficients(NamedTuple):
     """The loss's per-sample coefficients (arrays shaped like D, or scalars without a classifier)."""
     alpha: object       # entropy bonus
@@ -88,6 +94,36 @@ def reference_behaviour_temperature(hp, d):
 def importance_weight(logp_policy, logp_behaviour):
     """w = pi_old(a | o; T_pol) / pi_old(a | o; T_act), from the two log-probabilities."""
     return jnp.exp(logp_policy - logp_behaviour)
+
+
+def sample_actor_loss(log_pi, action, adv, logp_old, eps, alpha, kappa=None, prior_log_pi=None, weight=None,
+                      modulated: bool = False) -> dict:
+    """One agent's actor loss over a batch of samples, the paper's Eq. (5) averaged over the batch:
+
+        L(theta) = mean[ w * PPOClip(A, pi_theta(a|o), eps) ] - mean[ alpha * H(pi_theta(.|o)) ]
+                   + mean[ kappa * KL(pi_theta(.|o) || pi_BP(.|o)) ]
+
+    ``log_pi`` [B, A]: log pi_theta(.|o) at the learned policy's temperature; ``action``, ``adv`` (normalised
+    advantages), ``logp_old`` (log pi_old(a|o), the ratio's denominator) [B]; ``eps``, ``alpha``, ``kappa``:
+    constants, or per sample [B] under MEDoE (``modulated``: alpha_i = alpha_base b_alpha^(1 - D), kappa_i =
+    kappa_base b_kappa^D, eps_i likewise); ``weight`` [B]: MEDoE's importance weights pi(a|o; T_base) /
+    pi(a|o; T_i), else None (w = 1); ``prior_log_pi`` [B, A]: the frozen behaviour prior, or None (no KL term).
+    Returns the three terms (``surrogate`` = -mean w PPOClip, ``ent_bonus``, ``kl_penalty``) and diagnostics."""
+    logp = jnp.take_along_axis(log_pi, action[..., None], axis=-1)[..., 0]
+    entropy = -jnp.sum(jnp.exp(log_pi) * log_pi, axis=-1)
+    log_ratio = logp - logp_old
+    ratio = jnp.exp(log_ratio)
+    surrogate = jnp.minimum(ratio * adv, jnp.clip(ratio, 1 - eps, 1 + eps) * adv)
+    if weight is not None:
+        surrogate = weight * surrogate
+    terms = {"surrogate": -surrogate.mean(), "entropy": entropy.mean(), "approx_kl": jnp.mean(ratio - 1 - log_ratio),
+             "clip_frac": jnp.mean((jnp.abs(ratio - 1) > eps).astype(jnp.float32))}
+    terms["ent_bonus"] = jnp.mean(alpha * entropy) if modulated else alpha * terms["entropy"]
+    if prior_log_pi is not None:
+        kl = jnp.sum(jnp.exp(log_pi) * (log_pi - prior_log_pi), axis=-1)
+        terms["prior_kl"] = kl.mean()
+        terms["kl_penalty"] = jnp.mean(kappa * kl) if modulated else kappa * terms["prior_kl"]
+    return terms
 
 
 @dataclasses.dataclass(frozen=True)

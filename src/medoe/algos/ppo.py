@@ -41,7 +41,7 @@ from ..core.nets import Activation, Net, NetConfig, inverse
 from ..core.optim import adam
 from . import medoe, tabular
 from .doe import DEFAULT_HIDDEN
-from .medoe import ModulationConfig
+from .medoe import ModulationConfig, sample_actor_loss
 
 
 @dataclasses.dataclass
@@ -133,7 +133,6 @@ HYPER_PATHS = {"lr_actor": "lr_actor", "lr_critic": "lr_critic", "ent_coef": "en
                "temp_boost": "medoe.temp_boost", "ent_boost": "medoe.ent_boost", "kl_boost": "medoe.kl_boost",
                "clip_boost": "medoe.clip_boost"}
 HYPER_FIELDS = tuple(HYPER_PATHS)
-BOOSTS = ("temp_boost", "ent_boost", "kl_boost", "clip_boost")
 
 
 def hyper_default(cfg: PPOConfig, name: str) -> float:
@@ -271,36 +270,6 @@ def gae(rewards, values, next_values, dones, terminals, gamma, lam, leak: bool =
 
 def _bcast(mask, like):
     return jnp.reshape(mask, mask.shape + (1,) * (like.ndim - mask.ndim))
-
-
-def sample_actor_loss(log_pi, action, adv, logp_old, eps, alpha, kappa=None, prior_log_pi=None, weight=None,
-                      modulated: bool = False) -> dict:
-    """One agent's actor loss over a batch of samples, the paper's Eq. (5) averaged over the batch:
-
-        L(theta) = mean[ w * PPOClip(A, pi_theta(a|o), eps) ] - mean[ alpha * H(pi_theta(.|o)) ]
-                   + mean[ kappa * KL(pi_theta(.|o) || pi_BP(.|o)) ]
-
-    ``log_pi`` [B, A]: log pi_theta(.|o) at the learned policy's temperature; ``action``, ``adv`` (normalised
-    advantages), ``logp_old`` (log pi_old(a|o), the ratio's denominator) [B]; ``eps``, ``alpha``, ``kappa``:
-    constants, or per sample [B] under MEDoE (``modulated``: alpha_i = alpha_base b_alpha^(1 - D), kappa_i =
-    kappa_base b_kappa^D, eps_i likewise); ``weight`` [B]: MEDoE's importance weights pi(a|o; T_base) /
-    pi(a|o; T_i), else None (w = 1); ``prior_log_pi`` [B, A]: the frozen behaviour prior, or None (no KL term).
-    Returns the three terms (``surrogate`` = -mean w PPOClip, ``ent_bonus``, ``kl_penalty``) and diagnostics."""
-    logp = jnp.take_along_axis(log_pi, action[..., None], axis=-1)[..., 0]
-    entropy = -jnp.sum(jnp.exp(log_pi) * log_pi, axis=-1)
-    log_ratio = logp - logp_old
-    ratio = jnp.exp(log_ratio)
-    surrogate = jnp.minimum(ratio * adv, jnp.clip(ratio, 1 - eps, 1 + eps) * adv)
-    if weight is not None:
-        surrogate = weight * surrogate
-    terms = {"surrogate": -surrogate.mean(), "entropy": entropy.mean(), "approx_kl": jnp.mean(ratio - 1 - log_ratio),
-             "clip_frac": jnp.mean((jnp.abs(ratio - 1) > eps).astype(jnp.float32))}
-    terms["ent_bonus"] = jnp.mean(alpha * entropy) if modulated else alpha * terms["entropy"]
-    if prior_log_pi is not None:
-        kl = jnp.sum(jnp.exp(log_pi) * (log_pi - prior_log_pi), axis=-1)
-        terms["prior_kl"] = kl.mean()
-        terms["kl_penalty"] = jnp.mean(kappa * kl) if modulated else kappa * terms["prior_kl"]
-    return terms
 
 
 def sample_actions(key: jax.Array, logp_all: jax.Array) -> tuple[jax.Array, jax.Array]:

@@ -1,4 +1,4 @@
-"""PPO's losses for tabular networks, from per-cell sums of a batch: an optimisation of ``ppo.sample_actor_loss``
+"""PPO's losses for tabular networks, from per-cell sums of a batch: an optimisation of ``medoe.sample_actor_loss``
 and the critic's squared error, exactly equal to them (``tests/test_ppo.py`` compares the two forms).
 
 For a tabular actor, all samples of one (state, action) cell share their probability ratio r, and the clipped

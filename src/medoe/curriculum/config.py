@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from ..algos import doe as doe_lib
-from ..algos.ppo import BOOSTS
+from ..algos.medoe import BOOSTS
 from ..core.style import ABLATION_CELLS  # noqa: F401  (the cells medoe-XYZ, named in one place)
 from ..core.config import ConfigError, apply_overrides, config_hash, from_dict, load_yaml, param
 from ..train.config import TrainConfig

@@ -33,7 +33,8 @@ import numpy as np
 
 from .. import __version__
 from ..algos.medoe import FineTuneStart
-from ..algos.ppo import BOOSTS, PPOConfig
+from ..algos.medoe import BOOSTS
+from ..algos.ppo import PPOConfig
 from ..core.config import ConfigError, config_hash, dump_yaml
 from ..core.io import (BackgroundWrites, CheckpointError, JsonlWriter, check_folder_free, flatten_named, folder_lock,
                        load_pytree, read_tree, save_pytree, write_json, write_text)
