@@ -400,6 +400,15 @@ def test_render_draws_the_episodes_the_evaluator_plays(done, tmp_path):
     ref = record["stages"][0]["teams"][0]
     team_dir = zoo_lib.team_dir(folder / "zoo", ref)
     gif, frames, _ = render(team_dir, episodes=2, seed=5, out=tmp_path / "team.gif", mp4=False)
+    import os
+    here = os.getcwd()
+    os.chdir(tmp_path)
+    try:                          # a zoo team's GIF goes to the working directory, never into the zoo
+        default, _, _ = render(team_dir, episodes=1, seed=5, mp4=False)
+    finally:
+        os.chdir(here)
+    assert default == Path(f"render-{team_dir.parent.name}-{team_dir.name}-seed5.gif")
+    assert (tmp_path / default).is_file() and not list(team_dir.glob("*.gif"))
     policy = load_target(team_dir)
     played = policy.rollout(jax.random.PRNGKey(5), episodes=2)
     assert len(frames) == int(played.length.sum())                       # a frame per step of each episode

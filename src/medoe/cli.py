@@ -545,7 +545,8 @@ def _add_render(sub) -> None:
     p.add_argument("--episodes", type=int, default=1, help="episodes to play (default 1)")
     p.add_argument("--seed", type=int, default=0, help="the evaluation key's seed (default 0)")
     p.add_argument("--greedy", action="store_true", help="act greedily (default: as the run evaluates)")
-    p.add_argument("--out", default=None, help="the GIF (default TARGET/render-runK-seedS.gif)")
+    p.add_argument("--out", default=None, help="the GIF, a .gif path (default: a run folder's "
+                   "TARGET/render-runK-seedS.gif; a zoo team's render-TASK-TEAM-seedS.gif here)")
     p.add_argument("--mp4", action=argparse.BooleanOptionalAction, default=None,
                    help="also write an MP4 beside the GIF (default: where ffmpeg or medoe[video] is installed)")
     p.set_defaults(func=cmd_render)
@@ -678,7 +679,12 @@ def _parse(parser: Parser, argv: list[str] | None):
 
 
 def _refuse_files_as_folders(args) -> None:
-    """--out / --out-dir naming an existing file (or a path inside one) is refused before any work starts."""
+    """Outputs checked before any work starts, each mistake in one line: --out / --out-dir naming an existing
+    file (or a path inside one), or a place this user cannot write; ``medoe render``'s --out is a GIF file (a
+    ``.gif`` path, not an existing folder) and its --episodes at least 1."""
+    if getattr(args, "func", None) is cmd_render:
+        _check_render_args(args)
+        return
     for flag in ("out", "out_dir"):
         value = getattr(args, flag, None)
         if not value:
@@ -690,7 +696,41 @@ def _refuse_files_as_folders(args) -> None:
                     what = "an existing file" if part == path else f"{part} is a file"
                     raise ConfigError(f"--{flag.replace('_', '-')} {value}: {what}, not a folder; expected a folder "
                                       f"(a new one, or one medoe wrote)")
+                _check_writable(part, f"--{flag.replace('_', '-')} {value}")
                 break
+
+
+def _check_writable(folder: Path, what: str) -> None:
+    """Refuse, in one line, a folder this user cannot create files in (permissions, a read-only or virtual
+    file system such as /proc): a file is made there and removed at once."""
+    import os
+    import tempfile
+    try:
+        fd, name = tempfile.mkstemp(dir=folder, prefix=".medoe-write-check-")
+        os.close(fd)
+        os.unlink(name)
+    except OSError as err:
+        raise ConfigError(f"{what}: cannot write in {folder} ({err.strerror or err}); expected a folder you can "
+                          f"write") from None
+
+
+def _check_render_args(args) -> None:
+    if args.episodes < 1:
+        raise ConfigError(f"render --episodes: got {args.episodes}; expected a whole number >= 1")
+    if args.out is None:
+        return
+    out = Path(args.out)
+    if out.is_dir():
+        raise ConfigError(f"render --out {args.out}: an existing folder; expected the GIF's path, e.g. "
+                          f"{out / 'episode.gif'}")
+    if out.suffix.lower() != ".gif":
+        raise ConfigError(f"render --out {args.out}: expected a .gif path (the MP4, where written, goes beside it "
+                          f"with .mp4)")
+    parent = next((p for p in out.absolute().parents if p.exists()), None)
+    if parent is not None and not parent.is_dir():
+        raise ConfigError(f"render --out {args.out}: {parent} is a file, not a folder")
+    if parent is not None:
+        _check_writable(parent, f"render --out {args.out}")
 
 
 def _sigterm_as_ctrl_c():

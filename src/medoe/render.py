@@ -240,13 +240,18 @@ class Rendered(NamedTuple):
 
 def render(target: str | Path, run: int = 0, episodes: int = 1, seed: int = 0, greedy: bool | None = None,
            out: str | Path | None = None, mp4: bool | None = None) -> Rendered:
-    """Play ``episodes`` episodes of ``target`` with key ``seed`` and write the GIF ``out`` (default
-    ``TARGET/render-runK-seedS.gif``); ``mp4``: also an MP4 beside it (True: or fail; None: where an encoder
-    is installed, warning if it fails; False: no)."""
+    """Play ``episodes`` episodes of ``target`` with key ``seed`` and write the GIF ``out`` (default: a run
+    folder's ``TARGET/render-runK-seedS.gif``; for a zoo team ``render-TASK-TEAM-seedS.gif`` in the working
+    directory, so that the zoo holds only what the zoo wrote); ``mp4``: also an MP4 beside it (True: or fail;
+    None: where an encoder is installed, warning if it fails; False: no)."""
     policy = load_target(target, run, greedy)
     played = policy.rollout(jax.random.PRNGKey(seed), episodes=episodes, env_pictures=_draws_itself(policy))
     frames = frames_of(policy, played)
-    out = Path(out) if out else Path(target) / f"render-run{run}-seed{seed}.gif"
+    if out is None:
+        team = Path(target)
+        out = (Path(f"render-{team.parent.name}-{team.name}-seed{seed}.gif") if (team / "team.json").is_file()
+               else team / f"render-run{run}-seed{seed}.gif")
+    out = Path(out)
     gif, video = write_gif(frames, out), None
     encoder = mp4_encoder() if mp4 is not False else None
     if mp4 or (mp4 is None and encoder is not None):

@@ -131,7 +131,10 @@ def tune(config: str | Path, overrides=(), out: str | Path | None = None, sample
     for flag, value in (("--seeds", seeds), ("--top", top), ("--last-k", k)):
         if value < 1:
             raise ConfigError(f"{flag}: got {value}; expected an integer >= 1")
-    extra = [*overrides, *([f"samples={samples}"] if samples else [])]
+    if samples is not None and samples < 1:
+        raise ConfigError(f"tune --samples: got {samples}; expected a whole number >= 1 (leave it out for the "
+                          f"config's samples)")
+    extra = [*overrides, *([f"samples={samples}"] if samples is not None else [])]
     cfg = load_config(config, extra)
     if not cfg.sweep:
         raise ConfigError(f"{config}: sweep: empty; tune needs dimensions to search (e.g. algo.ent_coef: "
