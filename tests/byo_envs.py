@@ -118,3 +118,8 @@ def relay(max_steps: int = 8):
                     {"shaped_reward": {a: 0.5 * acts[i] for i, a in enumerate(self.agents)}})
 
     return Relay()
+
+
+def broken_factory(size: int = 3):
+    """A factory that fails as users' factories do (a bad argument deep in their own code)."""
+    raise ValueError(f"no map of size {size}")

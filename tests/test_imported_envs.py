@@ -38,6 +38,11 @@ def test_import_path_arguments_are_checked_against_the_signature():
             load_config(None, [f"env={section}"])
     with pytest.raises(ConfigError, match=r"returned a builtins\.object; expected an environment"):
         build_env(load_config(None, ["env={id: 'byo_envs:not_an_env'}"]))
+    with pytest.raises(ConfigError) as raised:             # the user's exception as one line of ours
+        build_env(load_config(None, ["env={id: 'byo_envs:broken_factory', size: 7}"]))
+    line = str(raised.value)
+    assert "\n" not in line and line.startswith("env.id 'byo_envs:broken_factory': the factory raised ValueError: "
+                                                "no map of size 7 (at ") and "byo_envs.py:" in line
 
 
 def test_a_duck_typed_env_trains_in_the_compiled_loop(tmp_path):

@@ -61,6 +61,28 @@ def test_a_newer_or_foreign_schema_is_refused_naming_the_file_and_the_field(tmp_
         read_summary({k: v for k, v in SUMMARY.items() if k != "per_run"})
 
 
+def test_a_truncated_record_or_checkpoint_is_one_line_naming_the_file(tmp_path):
+    path = tmp_path / "summary.json"
+    path.write_text(json.dumps(SUMMARY)[:40])                      # a write cut short
+    with pytest.raises(ConfigError) as raised:
+        read_summary(tmp_path)
+    assert "\n" not in str(raised.value) and str(raised.value).startswith(f"{path}: not a readable summary.json")
+    from medoe.core.io import save_pytree
+    from medoe.train.loop import load_checkpoint
+    folder = tmp_path / "run" / "checkpoints"
+    folder.mkdir(parents=True)
+    save_pytree(folder / "update-000000001.npz", {"w": np.ones(3)})
+    save_pytree(folder / "update-000000002.npz", {"w": np.zeros(3)})
+    (folder / "update-000000002.npz").write_bytes((folder / "update-000000002.npz").read_bytes()[:30])
+    with pytest.warns(UserWarning, match=r"skipped the damaged checkpoint\(s\) update-000000002\.npz"):
+        update, tree = load_checkpoint(tmp_path / "run")          # the newest readable one, the damaged one named
+    assert update == 1 and np.array_equal(tree["w"], np.ones(3))
+    (folder / "update-000000001.npz").write_bytes(b"PK")
+    damaged = r"every checkpoint is damaged: update-000000002\.npz \(BadZipFile.*; update-000000001\.npz"
+    with pytest.raises(ConfigError, match=damaged):
+        load_checkpoint(tmp_path / "run")
+
+
 def test_steps_to_level_and_the_mean_curves():
     assert steps_to_level([10, 20, 30], [0.1, 0.9, 0.95], 0.9) == 20
     assert steps_to_level(np.array([10, 20]), np.array([0.1, 0.2]), 0.9) is None

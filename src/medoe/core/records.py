@@ -92,7 +92,13 @@ class _Record:
         path = Path(source)
         if path.is_dir():
             path = path / cls.FILE
-        return cls.from_json(json.loads(path.read_text()), str(path))
+        try:
+            data = json.loads(path.read_text())
+        except json.JSONDecodeError as err:
+            raise ConfigError(f"{path}: not a readable {cls.FILE} ({err.msg} at line {err.lineno}, column "
+                              f"{err.colno}: cut short or edited?); restore it, or remove it and its stage is "
+                              f"trained again") from None
+        return cls.from_json(data, str(path))
 
 
 @dataclasses.dataclass(kw_only=True)

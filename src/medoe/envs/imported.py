@@ -111,6 +111,19 @@ def resolve(env_id: str, path: str = "env") -> Callable:
     return target
 
 
+def call(env_id: str, kwargs: dict):
+    """The user's callable ``env_id`` called with ``kwargs``; an exception it raises becomes one line of ours
+    that names the factory, the arguments and where in the user's code it was raised."""
+    fn = resolve(env_id)
+    try:
+        return fn(**kwargs)
+    except Exception as err:          # noqa: BLE001  (whatever the user's code raises)
+        import traceback
+        where = traceback.extract_tb(err.__traceback__)[-1]
+        raise ConfigError(f"env.id {env_id!r}: the factory raised {type(err).__name__}: {err} (at {where.filename}:"
+                          f"{where.lineno}, called with {kwargs or 'no arguments'})") from err
+
+
 def config_from(data: dict, path: str) -> ImportedEnvConfig:
     """The config of an import-path section, its arguments checked against the callable's signature."""
     env_id = data["id"]
@@ -156,7 +169,7 @@ def config_from(data: dict, path: str) -> ImportedEnvConfig:
 def make(cfg: ImportedEnvConfig):
     """A JAX environment from the callable (``make_env`` gives a PettingZoo ``ParallelEnv``'s factory its host
     task, ``envs.host.task_of``, before it comes here)."""
-    return adapt(resolve(cfg.id)(**cfg.kwargs), cfg.id, cfg.episode_limit, cfg.shaping)
+    return adapt(call(cfg.id, cfg.kwargs), cfg.id, cfg.episode_limit, cfg.shaping)
 
 
 def _is_parallel_env(obj) -> bool:
@@ -175,7 +188,7 @@ def returns_parallel_env(cfg: ImportedEnvConfig) -> bool:
     per id and arguments."""
     key = config_hash(cfg)
     if key not in _KINDS:
-        obj = resolve(cfg.id)(**cfg.kwargs)
+        obj = call(cfg.id, cfg.kwargs)
         _KINDS[key] = _is_parallel_env(obj)
         if _KINDS[key] and hasattr(obj, "close"):
             obj.close()

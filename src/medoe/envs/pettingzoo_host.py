@@ -55,13 +55,13 @@ class PettingZooTask:
     batch_name = "PettingZoo copies stepped in turn"
 
     def __init__(self, cfg, obs_pad_to: int | None = None):
-        from .imported import agent_spaces, resolve
+        from .imported import agent_spaces, call, resolve
         if getattr(cfg, "shaping", None) is not None:
             raise ConfigError(f"env.shaping: {cfg.id} is a PettingZoo env, stepped on the host, where medoe does not "
                               f"read shaped rewards yet; shaping works for JaxMARL envs (leave env.shaping out, or "
                               f"add the shaped reward to the env's own reward)")
         self.cfg, self.factory = cfg, resolve(cfg.id)
-        probe = self.factory(**cfg.kwargs)
+        probe = call(cfg.id, cfg.kwargs)
         self.name = cfg.id
         self.agents = tuple(probe.possible_agents)
         sizes, self.n_actions = agent_spaces(probe, self.agents, cfg.id)

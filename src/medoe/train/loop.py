@@ -565,7 +565,19 @@ def load_checkpoint(run_dir: str | Path, update: int | None = None) -> tuple[int
         paths = [p for p in paths if p.name == f"update-{update:09d}.npz"]
     if not paths:
         raise CheckpointError(f"{folder}: no checkpoint{'' if update is None else f' at update {update}'}")
-    return int(paths[-1].stem.split("-")[1]), read_tree(paths[-1])[0]
+    damaged = []
+    for path in reversed(paths):                # the newest readable one; a damaged one is named, never used
+        try:
+            tree = read_tree(path)[0]
+        except Exception as err:                # noqa: BLE001  (zipfile, numpy and OS errors alike)
+            damaged.append(f"{path.name} ({unreadable_reason(err, path)})")
+            continue
+        if damaged:
+            import warnings
+            warnings.warn(f"{folder}: skipped the damaged checkpoint(s) {', '.join(damaged)}; using {path.name}",
+                          stacklevel=2)
+        return int(path.stem.split("-")[1]), tree
+    raise ConfigError(f"{folder}: every checkpoint is damaged: {'; '.join(damaged)}")
 
 
 
