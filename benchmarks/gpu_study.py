@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import argparse
 import gzip
+import os
 import shutil
 import signal
 import sys
@@ -107,22 +108,29 @@ def _estimate(curricula: list) -> float | None:
 
 
 class Deadline:
-    """Sends this process SIGINT (which medoe handles as Ctrl-C: the run checkpoints and stops) at ``at``."""
+    """Sends this process SIGINT at ``at``, as Ctrl-C: a training loop takes it as a request to checkpoint and
+    stop at its next chunk boundary; elsewhere it is a KeyboardInterrupt. A KeyboardInterrupt can be lost where
+    Python ignores exceptions (a garbage-collection callback, a ``__del__``), so while no training loop's handler
+    has taken the request, SIGINT is sent again every 2 s until the step ends (``cancel``); once a handler other
+    than Python's default has received it, it is never sent twice (a second Ctrl-C stops a run at once)."""
 
     def __init__(self, at: float):
-        self.at, self.fired, self.cancelled = at, False, False
-        self._timer = threading.Timer(max(0.0, at - time.monotonic()), self._fire)
-        self._timer.daemon = True
-        self._timer.start()
+        self.at, self.fired, self.cancelled = at, False, threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
 
-    def _fire(self):
-        if not self.cancelled:
+    def _run(self):
+        if self.cancelled.wait(max(0.0, self.at - time.monotonic())):
+            return
+        while not self.cancelled.is_set():
+            taken = signal.getsignal(signal.SIGINT) is not signal.default_int_handler
             self.fired = True
             signal.raise_signal(signal.SIGINT)
+            if taken or self.cancelled.wait(2.0):
+                return
 
     def cancel(self):
-        self.cancelled = True
-        self._timer.cancel()
+        self.cancelled.set()
 
 
 def main(argv=None) -> int:
@@ -240,4 +248,9 @@ def _report(env: str, root: Path, out: Path, note) -> None:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    # every file is written (atomically) by now; skip the interpreter's teardown, where XLA can crash after a
+    # compile that a step's stop interrupted (seen: a segmentation fault at exit, after all was written)
+    os._exit(code)
