@@ -88,8 +88,6 @@ def steps(env: str, budget: str, device: str | None, root: Path) -> list[tuple[s
 def _estimate(curricula: list) -> float | None:
     """Estimated seconds of what is left of ``curricula``, from cached calibrations only (nothing is timed
     here); None when a population still to run has no estimate."""
-    import os
-
     from medoe.studies.reproduce import print_plan
     if not curricula:
         return 0.0

@@ -689,15 +689,19 @@ def _refuse_files_as_folders(args) -> None:
         value = getattr(args, flag, None)
         if not value:
             continue
+        what = f"--{flag.replace('_', '-')} {value}"
         path = Path(value)
-        for part in (path, *path.parents):
-            if part.exists():
-                if not part.is_dir():
-                    what = "an existing file" if part == path else f"{part} is a file"
-                    raise ConfigError(f"--{flag.replace('_', '-')} {value}: {what}, not a folder; expected a folder "
-                                      f"(a new one, or one medoe wrote)")
-                _check_writable(part, f"--{flag.replace('_', '-')} {value}")
-                break
+        folder = _nearest_existing(path)
+        if folder is not None and not folder.is_dir():
+            where = "an existing file" if folder == path else f"{folder} is a file"
+            raise ConfigError(f"{what}: {where}, not a folder; expected a folder (a new one, or one medoe wrote)")
+        if folder is not None:
+            _check_writable(folder, what)
+
+
+def _nearest_existing(path: Path) -> Path | None:
+    """``path`` itself, or its nearest ancestor, that exists (None: none does)."""
+    return next((part for part in (path, *path.parents) if part.exists()), None)
 
 
 def _check_writable(folder: Path, what: str) -> None:
@@ -726,7 +730,7 @@ def _check_render_args(args) -> None:
     if out.suffix.lower() != ".gif":
         raise ConfigError(f"render --out {args.out}: expected a .gif path (the MP4, where written, goes beside it "
                           f"with .mp4)")
-    parent = next((p for p in out.absolute().parents if p.exists()), None)
+    parent = _nearest_existing(out.absolute().parent)
     if parent is not None and not parent.is_dir():
         raise ConfigError(f"render --out {args.out}: {parent} is a file, not a folder")
     if parent is not None:

@@ -27,7 +27,7 @@ def report(results: str | Path, render_episodes: bool = True) -> dict:
     records = [(p, read_curriculum(p)) for p in sorted(results.rglob("curriculum.json"))]
     data = paper_data()
     summary = summarise(rows, walls, data["levels"])
-    for key, why in unfinished_exploration(results).items():
+    for key, why in unfinished_exploration(records).items():
         if key in summary:
             summary[key]["unfinished"] = why
     forgetting = forgetting_curves(results)

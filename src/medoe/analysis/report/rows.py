@@ -27,7 +27,6 @@ COLUMNS = ["study", "env", "arm", "kind", "team", "seed", "run", "subtask_steps"
 PAPER_ARM_NAMES = ARM_NAMES
 
 
-
 # ---- the tidy table -----------------------------------------------------------------------------------------
 def _runs_of(record: CurriculumRecord, record_path: Path):
     """(kind, arm, run dir, per-run summary, sub-task steps, stage wall s) of every run of a curriculum record."""
@@ -70,13 +69,13 @@ def tidy_rows(results: str | Path) -> tuple[list[dict], dict]:
     return rows, {k: sum(v) for k, v in walls.items()}
 
 
-def unfinished_exploration(results: str | Path) -> dict:
+def unfinished_exploration(records: list[tuple[Path, CurriculumRecord]]) -> dict:
     """(env, arm) -> why, for from-scratch arms whose runs stop before their exploration schedule ends (QMIX:
-    epsilon still above its floor at the last step): a comparison with them is not a test of the claim."""
+    epsilon still above its floor at the last step): a comparison with them is not a test of the claim.
+    ``records``: (path, record) of every curriculum the report reads."""
     from ...train.config import load_config
-    out, results = {}, Path(results)
-    for path in sorted(results.rglob("curriculum.json")):
-        record = read_curriculum(path)
+    out = {}
+    for path, record in records:
         for b in record.baselines:
             saved = _stage_dir(b["dir"], path) / "config.yaml"
             if not saved.is_file():
