@@ -86,7 +86,7 @@ def test_envs_that_cannot_be_drawn_are_refused_saying_what_they_must_offer(tmp_p
         frames_of(matrix, Episodes(*[None] * 8))          # (refused before any episode is read)
 
 
-def test_mp4_has_a_frame_per_step(tmp_path):
+def test_mp4_has_a_frame_per_step(tmp_path, monkeypatch):
     encoder = mp4_encoder()
     if encoder is None:            # README's install (and CI's) has the video extra; a bare install may not
         pytest.skip("no MP4 encoder: pip install 'medoe[video]'")
@@ -98,8 +98,9 @@ def test_mp4_has_a_frame_per_step(tmp_path):
     decoded = subprocess.run([encoder, "-i", str(path), "-f", "null", "-"], capture_output=True, text=True).stderr
     assert int(re.findall(r"frame=\s*(\d+)", decoded)[-1]) == len(frames) == 9
     # an encoder that fails leaves nothing behind, and the MP4 already written stands
+    monkeypatch.setenv("IMAGEIO_FFMPEG_EXE", "false")        # imageio-ffmpeg's writer runs an ffmpeg that fails
     with pytest.raises(RuntimeError, match="could not write"):
-        write_mp4(frames, path, encoder="false")
+        write_mp4(frames, path)
     assert path.read_bytes()[4:8] == b"ftyp" and sorted(p.name for p in tmp_path.iterdir()) == ["kitchen.gif",
                                                                                                 "kitchen.mp4"]
 

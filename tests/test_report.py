@@ -10,7 +10,7 @@ from scipy import stats
 from medoe.cli import main
 from medoe.analysis.report import figure3, report, summarise, tidy_rows
 from medoe.analysis.verdicts import welch
-from medoe.core.stats import mean_ci95
+from medoe.core.stats import mean_ci95, t_quantile_975
 
 
 def test_confidence_intervals_match_scipy():
@@ -23,6 +23,9 @@ def test_confidence_intervals_match_scipy():
     d, h, _ = welch(x, y)
     ci = stats.ttest_ind(x, y, equal_var=False).confidence_interval(0.95)
     assert np.isclose(d - h, ci.low) and np.isclose(d + h, ci.high)
+    # one Student t for both (scipy's), exact at few runs, where a rounded table was off in the 4th digit
+    assert t_quantile_975(1) == stats.t.ppf(0.975, 1) and t_quantile_975(2.5) == stats.t.ppf(0.975, 2.5)
+    assert np.isnan(t_quantile_975(0)) and t_quantile_975(float("inf")) == 1.959964
 
 
 def test_the_report_names_every_arm_one_way():

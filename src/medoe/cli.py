@@ -526,7 +526,7 @@ def cmd_render(args) -> int:
     shows the step, the team's reward so far and every agent's action (Chainball: the chain, the ball, the
     kick-off and whether the joint action is the state's optimum; Overcooked: the kitchen, cooks and items;
     VMAS football: the pitch, both teams by role and the ball; a PettingZoo env: its own rgb_array picture).
-    An MP4 is written beside the GIF where an encoder is installed (ffmpeg, or medoe[video])."""
+    An MP4 is written beside the GIF where medoe[video] (imageio-ffmpeg) is installed."""
     import time
     from .render import render
     t0 = time.perf_counter()
@@ -548,7 +548,7 @@ def _add_render(sub) -> None:
     p.add_argument("--out", default=None, help="the GIF, a .gif path (default: a run folder's "
                    "TARGET/render-runK-seedS.gif; a zoo team's render-TASK-TEAM-seedS.gif here)")
     p.add_argument("--mp4", action=argparse.BooleanOptionalAction, default=None,
-                   help="also write an MP4 beside the GIF (default: where ffmpeg or medoe[video] is installed)")
+                   help="also write an MP4 beside the GIF (default: where medoe[video] is installed)")
     p.set_defaults(func=cmd_render)
 
 

@@ -189,35 +189,37 @@ def write_gif(frames: list[Frame], path: str | Path, ms_per_frame: int = 150) ->
 
 
 def mp4_encoder() -> str | None:
-    """An ffmpeg to encode MP4 with: imageio-ffmpeg's (the ``video`` extra; built with libx264), else ``ffmpeg``
-    on PATH; None when there is neither."""
+    """The ffmpeg that imageio-ffmpeg (the ``video`` extra) writes MP4 with: its bundled build, or an ffmpeg on
+    PATH, or ``IMAGEIO_FFMPEG_EXE``; None without imageio-ffmpeg or any ffmpeg."""
     try:
         import imageio_ffmpeg
         return imageio_ffmpeg.get_ffmpeg_exe()
     except (ImportError, RuntimeError):
-        import shutil
-        return shutil.which("ffmpeg")
+        return None
 
 
-def write_mp4(frames: list[Frame], path: str | Path, ms_per_frame: int = 150, encoder: str | None = None) -> Path:
-    """An H.264 MP4 of the frames with ffmpeg (``mp4_encoder()``), written atomically (``core.io.atomic_output``);
-    a ConfigError without an encoder, a RuntimeError with ffmpeg's message if it fails."""
-    import subprocess
+def write_mp4(frames: list[Frame], path: str | Path, ms_per_frame: int = 150) -> Path:
+    """An H.264 MP4 of the frames through imageio-ffmpeg's writer, written atomically
+    (``core.io.atomic_output``); a ConfigError without an encoder, a RuntimeError with ffmpeg's message if it
+    fails (the MP4 already at ``path``, if any, stands)."""
     from .core.io import atomic_output
-    encoder = encoder or mp4_encoder()
-    if encoder is None:
+    if mp4_encoder() is None:
         raise ConfigError("mp4: no encoder; install medoe's video extra (pip install 'medoe[video]': imageio-ffmpeg) "
-                          "or an ffmpeg on PATH, or write the GIF only (--no-mp4)")
+                          "or write the GIF only (--no-mp4)")
+    import imageio_ffmpeg
     images = _even_frames(frames)
     height, width = images[0].shape[:2]
     with atomic_output(path) as tmp:
-        command = [encoder, "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24", "-s",
-                   f"{width}x{height}", "-r", f"{1000 / ms_per_frame:g}", "-i", "-", "-an", "-c:v", "libx264",
-                   "-pix_fmt", "yuv420p", "-movflags", "+faststart", "-f", "mp4", str(tmp)]
-        done = subprocess.run(command, input=b"".join(x.tobytes() for x in images), capture_output=True)
-        if done.returncode != 0:
-            raise RuntimeError(f"ffmpeg ({encoder}) could not write {path}: "
-                               f"{done.stderr.decode(errors='replace').strip()}")
+        writer = imageio_ffmpeg.write_frames(
+            str(tmp), (width, height), fps=1000 / ms_per_frame, codec="libx264", quality=None,
+            macro_block_size=1, ffmpeg_log_level="error", output_params=["-movflags", "+faststart", "-f", "mp4"])
+        try:
+            writer.send(None)                  # start ffmpeg
+            for image in images:
+                writer.send(np.ascontiguousarray(image))
+            writer.close()
+        except (OSError, RuntimeError, StopIteration) as error:
+            raise RuntimeError(f"ffmpeg ({mp4_encoder()}) could not write {path}: {error}") from None
     return Path(path)
 
 
@@ -256,7 +258,7 @@ def render(target: str | Path, run: int = 0, episodes: int = 1, seed: int = 0, g
     encoder = mp4_encoder() if mp4 is not False else None
     if mp4 or (mp4 is None and encoder is not None):
         try:
-            video = write_mp4(frames, gif.with_suffix(".mp4"), encoder=encoder)
+            video = write_mp4(frames, gif.with_suffix(".mp4"))
         except RuntimeError as err:
             if mp4:
                 raise

@@ -66,15 +66,7 @@ def welch(a, b) -> tuple[float, float, float]:
         return diff, 0.0, float("inf")
     den = (va ** 2 / (a.size - 1) if a.size > 1 else 0.0) + (vb ** 2 / (b.size - 1) if b.size > 1 else 0.0)
     dof = (va + vb) ** 2 / den if den > 0 else float("inf")
-    return diff, _t(dof) * se, dof
-
-
-def _t(dof: float) -> float:
-    """The two-sided 95% Student t quantile at ``dof`` degrees of freedom (real-valued: Welch's)."""
-    if dof == float("inf") or dof > 1e6:
-        return 1.959964
-    from scipy import stats
-    return float(stats.t.ppf(0.975, dof))
+    return diff, t_quantile_975(dof) * se, dof
 
 
 def cohens_d(a, b) -> float | None:
@@ -105,7 +97,7 @@ def runs_needed(a, b=None, level: float | None = None) -> int | None:
         def half(n):
             den = (va ** 2 + vb ** 2) / (n ** 2 * (n - 1))
             dof = ((va + vb) / n) ** 2 / den if den > 0 else float("inf")
-            return _t(dof) * math.sqrt((va + vb) / n)
+            return t_quantile_975(dof) * math.sqrt((va + vb) / n)
     else:
         d = abs(float(a.mean()) - level)
         v = a.var(ddof=1) if a.size > 1 else 0.0

@@ -7,19 +7,15 @@ from typing import Sequence
 
 import numpy as np
 
-# Two-sided 97.5% quantiles of Student's t for 1..30 degrees of freedom.
-_T975 = [12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145,
-         2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048,
-         2.045, 2.042]
-
-
-def t_quantile_975(df: int) -> float:
-    if df < 1:
+def t_quantile_975(df: float) -> float:
+    """The 97.5% quantile of Student's t at ``df`` degrees of freedom (real-valued for Welch's; nan below 1 and
+    the normal's 1.959964 at infinity): the one Student t of medoe, scipy's (a dependency of jax; declared)."""
+    if not df >= 1:
         return float("nan")
-    if df <= len(_T975):
-        return _T975[df - 1]
-    z = 1.959964
-    return z + (z ** 3 + z) / (4 * df) + (5 * z ** 5 + 16 * z ** 3 + 3 * z) / (96 * df ** 2)
+    if df > 1e6:                       # (infinity included)
+        return 1.959964
+    from scipy import stats
+    return float(stats.t.ppf(0.975, df))
 
 
 def mean_ci95(values: Sequence[float] | np.ndarray, axis: int = 0) -> tuple[np.ndarray, np.ndarray]:
