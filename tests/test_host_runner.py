@@ -216,7 +216,7 @@ def test_the_host_loop_makes_the_compiled_loops_medoe_update(tmp_path):
     import jax
     import jax.numpy as jnp
     from medoe.algos.medoe import FineTuneStart
-    from medoe.algos.ppo import Transition, split_step_key
+    from medoe.algos.rollout import Transition, split_step_key
     from medoe.core.nets import Net, NetConfig
     from medoe.train.config import RunSpec
 

@@ -7,7 +7,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from medoe.algos.ppo import PPO, Hyper, PPOConfig, gae
+from medoe.algos.ppo import PPO, Hyper, PPOConfig
+from medoe.algos.rollout import gae
 from medoe.envs import env_config, make_env
 from medoe.core.nets import NetConfig
 
@@ -237,9 +238,9 @@ def test_modulated_cell_losses_equal_per_sample_losses(behaviour):
     flat = lambda x: x.reshape((fast.batch_size,) + x.shape[2:])
     s = dict(actor_in=flat(traj.actor_in), action=flat(traj.action), logp=flat(traj.logp), adv=flat(adv),
              critic_in=flat(traj.critic_in), returns=flat(ret))
-    s["doe"] = fast.expertise(frozen["doe"], s["actor_in"])
+    s["doe"] = fast.modulation.expertise(frozen["doe"], s["actor_in"])
     s["prior_log_pi"] = fast.log_policy(frozen["prior"], s["actor_in"], fast.policy_temperature(hp))
-    s["logp"], s["weight"] = fast.importance(params["actor"], s, hp)
+    s["logp"], s["weight"] = fast.modulation.importance(params["actor"], s, hp)
     assert float(s["weight"].min()) < 0.95 and float(s["weight"].max()) > 1.05      # weights really vary
     moved = jax.tree_util.tree_map(lambda x: x + 0.3 * jax.random.normal(jax.random.PRNGKey(4), x.shape), params)
     results = []
@@ -268,7 +269,7 @@ def test_modulation_with_unit_boosts_is_plain_ppo(kind):
     params = jax.tree_util.tree_map(lambda x: x + 0.3 * jax.random.normal(key, x.shape), state.params)
     state = state._replace(params=params)
     doe = ({"table": jax.random.uniform(key, (env.n_agents, env.obs_dim))} if kind == "tabular" else
-           {"mlp": jax.vmap(modulated.doe_net.init)(jax.random.split(key, env.n_agents))})
+           {"mlp": jax.vmap(modulated.modulation.doe_net.init)(jax.random.split(key, env.n_agents))})
     hp = Hyper.from_config(cfg)
     new_plain, _ = jax.jit(plain.train_step)(state, hp)
     new_mod, stats = jax.jit(modulated.train_step)(state._replace(frozen={"prior": params["actor"], "doe": doe}), hp)
@@ -295,7 +296,7 @@ def test_medoe_coefficients_follow_the_paper():
 
 @pytest.mark.parametrize("mode", ["reservoir", "first"])
 def test_experience_buffer(mode):
-    from medoe.algos.ppo import Experience, reservoir_add
+    from medoe.algos.rollout import Experience, reservoir_add
     size, n = 50, 2000
     buf = Experience(jnp.full((size,), -1, jnp.int32), jnp.int32(0))
     items = jnp.arange(n, dtype=jnp.int32)

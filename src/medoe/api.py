@@ -225,7 +225,7 @@ def load_team(zoo: str | Path, name: str, greedy: bool | None = None) -> Policy:
     """A zoo team (``task/name`` or a bare name), its agents in the order of the env it was trained on, acting as
     its training run's evaluation did."""
     from . import zoo as zoo_lib
-    from .algos.ppo import member_templates
+    from .algos.team import member_templates
     manifest = zoo_lib.read_manifest(zoo_lib.team_dir(zoo, name))
     if "train_config" not in manifest:
         raise ConfigError(f"zoo team {name}: its manifest has no train_config (a combined team?); load one of "

@@ -1,9 +1,9 @@
 """MEDoE on one screen: how the domain-of-expertise classifier D(o) in [0, 1] modulates one PPO step (paper
 section 5, Eq. 5), and Eq. 5 itself, the actor loss of every PPO run (``sample_actor_loss``: Naive STC, STC +
-BP and MEDoE differ only in its coefficients). ``ppo.PPO`` calls these functions; nothing else of MEDoE lives
-elsewhere, except the
-classifier itself (``algos.doe``), the per-cell form of the loss for tables (``algos.tabular``), and what a
-fine-tuning run starts from (``FineTuneStart``, below).
+BP and MEDoE differ only in its coefficients), and ``Modulation``, the rule applied to one team's networks.
+``ppo.PPO`` calls these; nothing else of MEDoE lives elsewhere, except the classifier itself (``algos.doe``),
+the per-cell form of the loss for tables (``algos.tabular``), and what a fine-tuning run starts from
+(``FineTuneStart``, below).
 
 Every coefficient c with boost b >= 1 has a base c / sqrt(b) and is modulated per sample by its exponent::
 
@@ -28,10 +28,11 @@ from __future__ import annotations
 import dataclasses
 from typing import Any, Literal, NamedTuple
 
+import jax
 import jax.numpy as jnp
 
-from ..core.config import param
-from ..core.nets import inverse
+from ..core.config import ConfigError, param
+from ..core.nets import Net, NetConfig, inverse
 from .doe import DEFAULT_HIDDEN
 
 
@@ -124,6 +125,49 @@ def sample_actor_loss(log_pi, action, adv, logp_old, eps, alpha, kappa=None, pri
         terms["prior_kl"] = kl.mean()
         terms["kl_penalty"] = jnp.mean(kappa * kl) if modulated else kappa * terms["prior_kl"]
     return terms
+
+
+class Modulation:
+    """The rule above applied to one team (``nets``: an ``algos.team.TeamNetworks``) with DoE classifiers of
+    form ``kind``: ``"table"`` (D per state, for tabular actors) or ``"mlp"`` (an MLP per agent on the
+    observation, hidden layers ``hidden``). ``ppo.PPO`` holds one for a modulated run (``PPO.modulation``)."""
+
+    def __init__(self, nets, kind: Literal["table", "mlp"], hidden: tuple[int, ...], cfg: ModulationConfig):
+        if nets.central:
+            raise ConfigError("algo.name: got 'mappo' with DoE modulation; MEDoE fine-tunes with 'ippo'")
+        if kind == "table" and not nets.actor.tabular:
+            raise ConfigError("DoE classifiers as tables need tabular actors; use the 'mlp' form")
+        self.nets, self.kind, self.cfg = nets, kind, cfg
+        self.doe_net = Net(NetConfig(kind="mlp", hidden=list(hidden)), nets.env.obs_dim, 1) if kind == "mlp" else None
+
+    def expertise(self, doe_params, actor_in):
+        """D_i(o) in [0, 1] for prepared actor inputs [..., n, ...] -> [..., n]."""
+        if self.kind == "table":       # doe_params["table"]: [n, D], D of every state
+            return jax.vmap(lambda t, x: t[x], in_axes=(0, actor_in.ndim - 1), out_axes=-1)(
+                doe_params["table"], actor_in)
+        axis = self.nets._agent_axis(actor_in)
+        logits = jax.vmap(self.doe_net.apply, in_axes=(0, axis), out_axes=axis)(doe_params["mlp"], actor_in)
+        return jax.nn.sigmoid(logits[..., 0])
+
+    def acting_log_policy(self, actor_params, doe_params, hp, actor_in):
+        """log pi(. | o) [..., n, A] at each agent's T_act = T_base * b_T^(1 - D(o))."""
+        t_act = acting_temperature(hp, self.expertise(doe_params, actor_in))
+        return self.nets.log_policy_each(actor_params, actor_in, t_act)
+
+    def importance(self, old_actor_params, samples, hp):
+        """(log pi_old(a | o; T_policy), importance weight w) per sample [B, n] (``samples["doe"]`` holds D of
+        every sample)."""
+        actor_in, action = samples["actor_in"], samples["action"]
+        logp_prox, _ = self.nets.action_terms(old_actor_params, actor_in, action, policy_temperature(hp, self.cfg))
+        if not self.cfg.importance_weights:
+            return logp_prox, jnp.ones_like(logp_prox)
+        if self.cfg.behaviour_temperature == "stored":
+            logp_behaviour = samples["logp"]
+        else:   # the authors' update: T_base * (b + (1 - b) D), linear in D
+            log_all = self.nets.log_policy_each(old_actor_params, actor_in,
+                                                reference_behaviour_temperature(hp, samples["doe"]))
+            logp_behaviour = jnp.take_along_axis(log_all, action[..., None], axis=-1)[..., 0]
+        return logp_prox, importance_weight(logp_prox, logp_behaviour)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -29,7 +29,7 @@ sample over the whole of training, or the reference code's first-N, for the zoo'
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, ClassVar, Literal, NamedTuple
+from typing import ClassVar, Literal, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -37,11 +37,14 @@ import optax
 
 from ..core.config import ConfigError, param
 from ..envs.base import episode_returns
-from ..core.nets import Activation, Net, NetConfig, inverse
+from ..core.nets import Activation, NetConfig, inverse
 from ..core.optim import adam
 from . import medoe, tabular
 from .doe import DEFAULT_HIDDEN
 from .medoe import ModulationConfig, sample_actor_loss
+from .rollout import (EpisodeStats, Experience, InitKeys, RunState, Transition, gae, reservoir_add,
+                      sample_actions, split_step_key)
+from .team import TeamNetworks
 
 
 @dataclasses.dataclass
@@ -162,183 +165,22 @@ class Hyper(NamedTuple):
         return cls(**{k: jnp.float32(v) for k, v in values.items()})
 
 
-class EpisodeStats(NamedTuple):
-    running_return: jax.Array   # [E, n] return so far of each environment's current episode
-    running_length: jax.Array   # [E]
-    return_sum: jax.Array       # [n] summed returns of the episodes completed since the stats were cleared
-    length_sum: jax.Array       # []
-    count: jax.Array            # [] completed episodes
-
-    @classmethod
-    def zeros(cls, n_envs: int, n_agents: int) -> "EpisodeStats":
-        return cls(jnp.zeros((n_envs, n_agents)), jnp.zeros((n_envs,), jnp.int32), jnp.zeros((n_agents,)),
-                   jnp.zeros(()), jnp.zeros(()))
-
-    def cleared(self) -> "EpisodeStats":
-        return self._replace(return_sum=jnp.zeros_like(self.return_sum), length_sum=jnp.zeros_like(self.length_sum),
-                             count=jnp.zeros_like(self.count))
-
-    def record(self, reward: jax.Array, done: jax.Array) -> "EpisodeStats":
-        ret = self.running_return + reward
-        length = self.running_length + 1
-        d = done.astype(jnp.float32)
-        return EpisodeStats(
-            running_return=jnp.where(done[:, None], 0.0, ret),
-            running_length=jnp.where(done, 0, length),
-            return_sum=self.return_sum + jnp.sum(ret * d[:, None], axis=0),
-            length_sum=self.length_sum + jnp.sum(length * d),
-            count=self.count + jnp.sum(d),
-        )
-
-
-class Experience(NamedTuple):
-    data: jax.Array         # [size, n, ...] actor inputs (a state index per agent for tables)
-    seen: jax.Array         # [] observations offered so far
-
-
-class RunState(NamedTuple):
-    params: dict            # {"actor": stacked over agents, "critic": stacked over critics}
-    opt_state: Any
-    env_state: Any          # batched over n_envs
-    obs: jax.Array          # [E, n, obs_dim]
-    key: jax.Array
-    update: jax.Array       # updates done
-    episodes: EpisodeStats
-    frozen: dict            # fine-tuning only: {"prior": source actors, "doe": expertise classifiers}
-    experience: Any         # Experience, or None without a buffer
-
-
-class Transition(NamedTuple):
-    """One step of ``n_envs`` environments, with observations already in the networks' input form
-    (``Net.prepare``: a state index per agent for tables), which keeps tabular rollouts small."""
-    actor_in: jax.Array       # [E, n, ...] each actor's input
-    critic_in: jax.Array      # [E, C, ...] each critic's input (own observation, or the global state)
-    action: jax.Array         # [E, n]
-    logp: jax.Array           # [E, n] log-probability under the acting policy
-    reward: jax.Array         # [E, n]
-    done: jax.Array           # [E] episode ended (terminated or truncated)
-    terminated: jax.Array     # [E]
-    final_critic_in: Any      # [E, C, ...] critic input of the final observation (only to bootstrap truncation)
-
-
-class InitKeys(NamedTuple):
-    """What a run's key is split into at the start (``PPO.init``; the host-stepped loop uses the same)."""
-    actor: jax.Array
-    critic: jax.Array
-    env: jax.Array
-    train: jax.Array
-
-
-class StepKeys(NamedTuple):
-    """What a run's key is split into at every update (``train_step``; QMIX's and the host loop's too)."""
-    next: jax.Array           # the run's key after this update
-    rollout: jax.Array
-    update: jax.Array
-
-
-def split_step_key(key: jax.Array) -> StepKeys:
-    return StepKeys(*jax.random.split(key, 3))
-
-
-def gae(rewards, values, next_values, dones, terminals, gamma, lam, leak: bool = False):
-    """GAE(lambda) advantages and n-step bootstrapped returns over a window, all arrays ``[T, ...]``.
-
-    ``next_values[t]`` is the value of the observation that followed step ``t`` (at an episode end, of its
-    final observation); it is not used where ``terminals[t]`` (no bootstrapping past a true end).
-    ``dones[t]`` cuts both recursions at an episode end; with ``leak`` the advantage recursion is not
-    cut, as in the authors' code. Returns ``(advantages, returns)``: ``returns[t]`` is the discounted
-    reward sum to the end of the window or episode, bootstrapped with the value where it stops.
-    """
-    dones = _bcast(dones.astype(values.dtype), values)
-    not_terminal = _bcast(1.0 - terminals.astype(values.dtype), values)
-    deltas = rewards + gamma * not_terminal * next_values - values
-
-    def backwards(carry, step):
-        adv_next, ret_next = carry
-        delta, done, cont_ok, next_value, reward = step
-        adv = delta + gamma * lam * (adv_next if leak else (1.0 - done) * adv_next)
-        ret = reward + gamma * cont_ok * jnp.where(done > 0, next_value, ret_next)
-        return (adv, ret), (adv, ret)
-
-    init = (jnp.zeros_like(values[-1]), next_values[-1])
-    _, (advantages, returns) = jax.lax.scan(
-        backwards, init, (deltas, jnp.broadcast_to(dones, values.shape), jnp.broadcast_to(not_terminal, values.shape),
-                          next_values, rewards),
-        reverse=True)
-    return advantages, returns
-
-
-def _bcast(mask, like):
-    return jnp.reshape(mask, mask.shape + (1,) * (like.ndim - mask.ndim))
-
-
-def sample_actions(key: jax.Array, logp_all: jax.Array) -> tuple[jax.Array, jax.Array]:
-    """Sample from log-probabilities [..., A] by inverting the CDF with one uniform per draw."""
-    cdf = jnp.cumsum(jnp.exp(logp_all), axis=-1)
-    u = jax.random.uniform(key, logp_all.shape[:-1])
-    action = jnp.minimum(jnp.sum(cdf <= u[..., None], axis=-1), logp_all.shape[-1] - 1).astype(jnp.int32)
-    return action, jnp.take_along_axis(logp_all, action[..., None], axis=-1)[..., 0]
-
-
-def reservoir_add(buffer: Experience, items: jax.Array, key: jax.Array, mode: str) -> Experience:
-    """Offer ``items`` [B, ...] to the buffer one by one (Algorithm R: item t replaces a uniform slot with
-    probability size / (t + 1)); ``mode="first"`` keeps the first ``size`` items only."""
-    size = buffer.data.shape[0]
-
-    def offer(carry, item):
-        data, seen = carry
-        if mode == "first":
-            slot = seen
-        else:
-            drawn = jax.random.randint(jax.random.fold_in(key, seen), (), 0, seen + 1)
-            slot = jnp.where(seen < size, seen, drawn)
-        keep = slot < size
-        slot = jnp.minimum(slot, size - 1)
-        data = data.at[slot].set(jnp.where(keep, item, data[slot]))
-        return (data, seen + 1), None
-
-    (data, seen), _ = jax.lax.scan(offer, (buffer.data, buffer.seen), items)
-    return Experience(data, seen)
-
-
-def member_templates(cfg: PPOConfig, env) -> tuple[dict, dict]:
-    """The structure and shapes (``jax.ShapeDtypeStruct`` leaves) of one agent's actor parameters and one
-    critic's: what a zoo member's weights load into (the networks ``PPO`` builds for ``cfg`` on ``env``)."""
-    actor = Net(cfg.actor, env.obs_dim, env.n_actions)
-    critic = Net(cfg.critic, env.state_dim if cfg.centralised_critic else env.obs_dim, 1)
-    key = jax.random.PRNGKey(0)
-    return jax.eval_shape(actor.init, key), jax.eval_shape(critic.init, key)
-
-
-class PPO:
-    """IPPO / MAPPO for one run of ``env``; all methods are pure and jit-able.
+class PPO(TeamNetworks):
+    """IPPO / MAPPO for one run of ``env``; all methods are pure and jit-able. The team's networks (critic
+    input, parameter sharing, tabular or MLP) are ``TeamNetworks``'; this class is the PPO update on them.
 
     ``prior``: runs carry frozen source actors (behaviour prior); ``doe``: runs carry DoE classifiers in the
-    form ``"table"`` (D per state, for tabular actors) or ``"mlp"`` (an MLP per agent on the observation).
+    form ``"table"`` (D per state, for tabular actors) or ``"mlp"`` (an MLP per agent on the observation),
+    and ``modulation`` (``algos.medoe.Modulation``) applies MEDoE's rule with them (None without).
     """
 
     def __init__(self, cfg: PPOConfig, env, cell_losses: bool = True, prior: bool = False,
                  doe: Literal["table", "mlp"] | None = None, doe_hidden: tuple[int, ...] = DEFAULT_HIDDEN,
                  total_steps: int | None = None):
-        self.cfg, self.env = cfg, env
-        self.n_agents = env.n_agents
-        self.central = cfg.centralised_critic
-        self.n_critics = 1 if self.central else self.n_agents
-        #: one network shared by all agents (and by IPPO's critics): its parameters carry no agent axis
-        self.shared_actor = cfg.share_parameters
-        self.shared_critic = cfg.share_parameters and not self.central
         if cfg.share_parameters and (prior or doe is not None):
             raise ConfigError("algo.share_parameters: true in fine-tuning; every agent of a curriculum's target "
                               "team comes from its own zoo team, so each keeps its own network (set it false)")
-        for role, net, one_hot in (("actor", cfg.actor, env.one_hot_obs),
-                                   ("critic", cfg.critic, env.one_hot_state if self.central else env.one_hot_obs)):
-            if net.kind == "tabular" and not one_hot:
-                raise ConfigError(f"algo.{role}.kind: got 'tabular' but {env.name}'s "
-                                  f"{'state' if role == 'critic' and self.central else 'observation'} is not "
-                                  f"one-hot; expected 'mlp'")
-        ids = self.n_agents if cfg.agent_id else 0
-        self.actor = Net(cfg.actor, env.obs_dim + ids, env.n_actions, cfg.activation)
-        self.critic = Net(cfg.critic, env.state_dim if self.central else env.obs_dim + ids, 1, cfg.activation)
+        super().__init__(cfg, env)
         # Tabular networks take their losses per table cell (see "losses" below); cell_losses=False keeps the
         # per-sample form, which is equal and slower (the tests compare the two). A clipped value loss needs
         # each sample's old value, so it keeps the per-sample form.
@@ -351,11 +193,7 @@ class PPO:
         #: (None where the algorithm only acts or is analysed: then no update may anneal)
         self.total_updates = None if total_steps is None else max(1, total_steps // self.batch_size)
         self.prior, self.doe = prior, doe
-        if doe is not None and self.central:
-            raise ConfigError("algo.name: got 'mappo' with DoE modulation; MEDoE fine-tunes with 'ippo'")
-        if doe == "table" and not self.actor.tabular:
-            raise ConfigError("DoE classifiers as tables need tabular actors; use the 'mlp' form")
-        self.doe_net = Net(NetConfig(kind="mlp", hidden=list(doe_hidden)), env.obs_dim, 1) if doe == "mlp" else None
+        self.modulation = None if doe is None else medoe.Modulation(self, doe, doe_hidden, cfg.medoe)
         # the Trainer's interface (shared with QMIX)
         self.Hyper, self.hyper_paths = Hyper, HYPER_PATHS
         self.matmul_free = self.actor.tabular and self.critic.tabular
@@ -366,98 +204,21 @@ class PPO:
     def default_hyper(self) -> Hyper:
         return Hyper.from_config(self.cfg)
 
-    # ---- networks over agents ---------------------------------------------------------------------------
-    # Inputs here are *prepared* (``Net.prepare``: a state index for a table); agents are the axis before
-    # the input's own dimensions. Parameters are stacked over agents, or (``share_parameters``) one network
-    # that every agent's vmap lane reads (``in_axes`` None), so its gradient sums over the agents.
-    def _agent_axis(self, x, net=None):
-        return x.ndim - 1 - (net or self.actor).input_ndim
-
-    def _param_axis(self, critic: bool = False):
-        return None if (self.shared_critic if critic else self.shared_actor) else 0
-
-    def actor_input(self, obs):
-        """The actors' prepared inputs of observations [..., n, obs_dim]: the observation (a state index for a
-        table), with a one-hot agent id appended under ``agent_id``."""
-        return self._with_id(self.actor.prepare(obs))
-
-    def _with_id(self, x):
-        if not self.cfg.agent_id:
-            return x
-        ids = jnp.broadcast_to(jnp.eye(self.n_agents, dtype=x.dtype), x.shape[:-1] + (self.n_agents,))
-        return jnp.concatenate([x, ids], axis=-1)
-
-    def log_policy(self, actor_params, actor_in, temperature):
-        """log pi(. | o) [..., n, A], each agent with its own (or the shared) actor, at one temperature."""
-        axis = self._agent_axis(actor_in)
-        return jax.vmap(self.actor.log_policy, in_axes=(self._param_axis(), axis, None), out_axes=axis)(
-            actor_params, actor_in, temperature)
-
-    def log_policy_each(self, actor_params, actor_in, temperature):
-        """log pi(. | o) [..., n, A] with a temperature per sample and agent (``temperature`` [..., n])."""
-        axis = self._agent_axis(actor_in)
-        logits = jax.vmap(self.actor.apply, in_axes=(self._param_axis(), axis), out_axes=axis)(actor_params,
-                                                                                                actor_in)
-        return jax.nn.log_softmax(logits * inverse(temperature)[..., None], axis=-1)
-
-    def action_terms(self, actor_params, actor_in, action, temperature):
-        """(log pi(action | o), entropy of pi(. | o)), each [..., n]."""
-        axis = self._agent_axis(actor_in)
-        return jax.vmap(self.actor.action_terms, in_axes=(self._param_axis(), axis, axis, None), out_axes=axis)(
-            actor_params, actor_in, action, temperature)
-
-    def critic_input(self, obs, global_state):
-        """The critics' prepared inputs: own observations (IPPO, with the agent id under ``agent_id``) or the
-        global state (MAPPO), [..., C, ...]."""
-        if self.central:
-            return self.critic.prepare(global_state[..., None, :])
-        return self._with_id(self.critic.prepare(obs))
-
-    def values(self, critic_params, critic_in):
-        """[..., C] values."""
-        axis = self._agent_axis(critic_in, self.critic)
-        return jax.vmap(self.critic.apply, in_axes=(self._param_axis(critic=True), axis), out_axes=axis)(
-            critic_params, critic_in)[..., 0]
-
-    def team_rewards(self, rewards):
-        return rewards.mean(axis=-1, keepdims=True) if self.central else rewards
-
-    # ---- domain of expertise ------------------------------------------------------------------------------
-    def expertise(self, doe_params, actor_in):
-        """D_i(o) in [0, 1] for prepared actor inputs [..., n, ...] -> [..., n]."""
-        if self.doe == "table":       # doe_params["table"]: [n, D], D of every state
-            return jax.vmap(lambda t, x: t[x], in_axes=(0, actor_in.ndim - 1), out_axes=-1)(
-                doe_params["table"], actor_in)
-        axis = self._agent_axis(actor_in)
-        logits = jax.vmap(self.doe_net.apply, in_axes=(0, axis), out_axes=axis)(doe_params["mlp"], actor_in)
-        return jax.nn.sigmoid(logits[..., 0])
-
+    # ---- MEDoE's modulation (algos/medoe.py) -----------------------------------------------------------
     def policy_temperature(self, hp: Hyper):
         """The temperature of the learned (and evaluated) policy: ``medoe.policy_temperature`` for a modulated
         run, else algo.temperature."""
-        if self.doe is None:
-            return hp.temperature
-        return medoe.policy_temperature(hp, self.cfg.medoe)
+        return hp.temperature if self.doe is None else medoe.policy_temperature(hp, self.cfg.medoe)
 
     def coefficients(self, hp: Hyper, d) -> medoe.Coefficients:
         """Per-sample (alpha, kappa, eps) for expertise ``d`` (``medoe.coefficients``); constants without a
         classifier."""
-        if self.doe is None:
-            return medoe.Coefficients(hp.ent_coef, hp.kl_coef, hp.clip_eps)
-        return medoe.coefficients(hp, d)
+        return medoe.Coefficients(hp.ent_coef, hp.kl_coef, hp.clip_eps) if self.doe is None else medoe.coefficients(hp, d)
 
     # ---- state --------------------------------------------------------------------------------------------
     @staticmethod
     def split_init_key(key: jax.Array) -> InitKeys:
         return InitKeys(*jax.random.split(key, 4))
-
-    def fresh_params(self, keys: InitKeys) -> dict:
-        """Newly initialised actors and critics (one of each for all agents with ``share_parameters``)."""
-        actor = (self.actor.init(keys.actor) if self.shared_actor
-                 else jax.vmap(self.actor.init)(jax.random.split(keys.actor, self.n_agents)))
-        critic = (self.critic.init(keys.critic) if self.shared_critic
-                  else jax.vmap(self.critic.init)(jax.random.split(keys.critic, self.n_critics)))
-        return {"actor": actor, "critic": critic}
 
     def init(self, key: jax.Array, start: dict | None = None) -> RunState:
         """A fresh run; ``start`` (fine-tuning) gives its initial ``params`` and its ``frozen`` pieces."""
@@ -487,8 +248,7 @@ class PPO:
         if self.doe is None:
             log_pi = self.log_policy(actor_params, actor_in, hp.temperature)
         else:
-            t_act = medoe.acting_temperature(hp, self.expertise(frozen["doe"], actor_in))
-            log_pi = self.log_policy_each(actor_params, actor_in, t_act)
+            log_pi = self.modulation.acting_log_policy(actor_params, frozen["doe"], hp, actor_in)
         action, logp = sample_actions(key, log_pi)
         return actor_in, action, logp
 
@@ -561,23 +321,6 @@ class PPO:
             returns = adv + values
         adv = jnp.broadcast_to(adv, traj.action.shape)   # MAPPO: every actor gets the shared advantage
         return adv, returns, values
-
-    def importance(self, old_actor_params, samples, hp: Hyper):
-        """(log pi_old(a | o; T_policy), importance weight w) per sample [B, n] for a modulated run
-        (``samples["doe"]`` holds D of every sample)."""
-        t_policy = self.policy_temperature(hp)
-        actor_in, action = samples["actor_in"], samples["action"]
-        logp_prox, _ = self.action_terms(old_actor_params, actor_in, action, t_policy)
-        mcfg = self.cfg.medoe
-        if not mcfg.importance_weights:
-            return logp_prox, jnp.ones_like(logp_prox)
-        if mcfg.behaviour_temperature == "stored":
-            logp_behaviour = samples["logp"]
-        else:   # the authors' update: T_base * (b + (1 - b) D), linear in D
-            t_upd = medoe.reference_behaviour_temperature(hp, samples["doe"])
-            log_all = self.log_policy_each(old_actor_params, actor_in, t_upd)
-            logp_behaviour = jnp.take_along_axis(log_all, action[..., None], axis=-1)[..., 0]
-        return logp_prox, medoe.importance_weight(logp_prox, logp_behaviour)
 
     # ---- losses -------------------------------------------------------------------------------------------
     # Each loss is a mean over the batch's samples: ``sample_actor_loss`` (Eq. 5) and the critic's squared
@@ -693,8 +436,8 @@ class PPO:
         samples = jax.tree_util.tree_map(lambda x: x.reshape((self.batch_size,) + x.shape[2:]), samples)
         weight_stats = {}
         if self.doe is not None:   # decoupled objective: ratios against pi_old at T_policy, weights to behaviour
-            samples["doe"] = self.expertise(frozen["doe"], samples["actor_in"])          # D, once per update
-            samples["logp"], samples["weight"] = self.importance(params["actor"], samples, hp)
+            samples["doe"] = self.modulation.expertise(frozen["doe"], samples["actor_in"])   # D, once per update
+            samples["logp"], samples["weight"] = self.modulation.importance(params["actor"], samples, hp)
             weight_stats = {"imp_weight_mean": samples["weight"].mean(), "imp_weight_min": samples["weight"].min(),
                             "imp_weight_max": samples["weight"].max(), "doe_mean": samples["doe"].mean()}
         if self.prior and not self.actor_cells:    # the frozen prior's policy, once per update

@@ -50,7 +50,7 @@ from ..core.config import ConfigError, param
 from ..envs.base import episode_returns
 from ..core.nets import Activation, Net, NetConfig, inverse, one_hot_index
 from ..core.optim import adam
-from .ppo import EpisodeStats, split_step_key
+from .rollout import EpisodeStats, split_step_key
 
 
 @dataclasses.dataclass

@@ -31,7 +31,7 @@ from .. import zoo as zoo_lib
 from ..algos import doe as doe_lib
 from ..algos.doe import DEFAULT_HIDDEN
 from ..algos.medoe import FineTuneStart, classifier_form
-from ..algos.ppo import member_templates
+from ..algos.team import member_templates
 from ..core.config import config_hash, to_dict
 from ..core.records import StageRecord, read_stage, read_summary
 from ..core.io import folder_lock, save_pytree, unflatten, write_json, write_text

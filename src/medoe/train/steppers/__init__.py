@@ -41,7 +41,7 @@ class Stepper(Protocol):
 
     def advance(self, states, hp, update: int, n_updates: int) -> Iterator[tuple]:
         """Run updates ``update`` .. ``update + n_updates``; yields ``(states, updates done, summed
-        statistics [slots], episodes)`` per piece, ``episodes`` (``ppo.EpisodeStats``) having the summed
+        statistics [slots], episodes)`` per piece, ``episodes`` (``rollout.EpisodeStats``) having the summed
         returns, lengths and count of the episodes the piece finished."""
 
     def evaluate(self, states, hp, eval_roots, update: int):

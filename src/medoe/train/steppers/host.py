@@ -48,7 +48,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from ...algos import eval_temperature, make_algo
-from ...algos.ppo import EpisodeStats, Experience, PPOConfig, Transition, split_step_key
+from ...algos.ppo import PPOConfig
+from ...algos.rollout import EpisodeStats, Experience, Transition, split_step_key
 from ...core.config import ConfigError
 from ...envs.host import host_task
 from ..devices import select_devices
