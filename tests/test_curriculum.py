@@ -15,7 +15,7 @@ from medoe.cli import main
 from medoe.core.config import ConfigError
 from medoe.curriculum import (ABLATION_CELLS, REFERENCE_SWITCHES, Curriculum, arm_hyper, arm_preset,
                               load_curriculum)
-from medoe.train.loop import load_checkpoint
+from medoe.train.checkpoints import load_checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
 CB = ROOT / "configs" / "chainball"

@@ -17,7 +17,7 @@ from medoe.train.steppers.host import HostStepper  # noqa: E402
 from medoe.train.trainers import HostTrainer  # noqa: E402
 from medoe.train.trainers import make_trainer  # noqa: E402
 from medoe.core.io import read_jsonl  # noqa: E402
-from medoe.train.loop import load_checkpoint  # noqa: E402
+from medoe.train.checkpoints import load_checkpoint  # noqa: E402
 from medoe.train.config import load_config  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from medoe.algos.ppo import PPO, Hyper, PPOConfig
+from medoe.algos.ppo import PPO, Hyper, PPOConfig, lr_scale
 from medoe.algos.rollout import gae
 from medoe.envs import env_config, make_env
 from medoe.core.nets import NetConfig
@@ -166,7 +166,7 @@ def test_linear_lr_annealing_follows_the_run_update_count():
     env = make_env(env_config("chainball-11"))
     cfg = PPOConfig(anneal_lr="linear", n_envs=4, n_steps=5)            # 20 steps per update
     algo = PPO(cfg, env, total_steps=200)                                # 10 updates
-    assert [float(algo.lr_scale(u)) for u in (0, 5, 9, 10)] == pytest.approx([1.0, 0.5, 0.1, 0.0])
+    assert [float(lr_scale(algo.cfg, algo.total_updates, u)) for u in (0, 5, 9, 10)] == pytest.approx([1.0, 0.5, 0.1, 0.0])
     state, hp = algo.init(jax.random.PRNGKey(0)), Hyper.from_config(cfg)
     last = state._replace(update=jnp.int32(10))       # a resumed run knows its update count: at the end lr is 0
     new, stats = jax.jit(algo.train_step)(last, hp)

@@ -68,7 +68,7 @@ def test_a_truncated_record_or_checkpoint_is_one_line_naming_the_file(tmp_path):
         read_summary(tmp_path)
     assert "\n" not in str(raised.value) and str(raised.value).startswith(f"{path}: not a readable summary.json")
     from medoe.core.io import save_pytree
-    from medoe.train.loop import load_checkpoint
+    from medoe.train.checkpoints import load_checkpoint
     folder = tmp_path / "run" / "checkpoints"
     folder.mkdir(parents=True)
     save_pytree(folder / "update-000000001.npz", {"w": np.ones(3)})

@@ -21,7 +21,7 @@ from medoe.cli import main
 from medoe.core.io import FolderBusy, read_jsonl, read_tree
 from medoe.core.config import ConfigError
 from medoe.train.trainers import Trainer
-from medoe.train.loop import load_checkpoint
+from medoe.train.checkpoints import load_checkpoint
 from medoe.train.config import load_config
 from medoe.train.devices import map_runs, resolve_batching
 

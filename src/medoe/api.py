@@ -194,7 +194,7 @@ def _fit(named: dict[str, np.ndarray], prefix: str, template: Any, where: str, i
 def load_run(path: str | Path, run: int = 0, greedy: bool | None = None) -> Policy:
     """Run ``run`` of the population in run folder ``path`` (its ``config.yaml``, ``population.json`` and latest
     checkpoint), acting as its evaluation does."""
-    from .train.loop import load_checkpoint
+    from .train.checkpoints import load_checkpoint
     folder = Path(path)
     if not (folder / "config.yaml").is_file() or not (folder / "population.json").is_file():
         raise ConfigError(f"{folder}: not a run folder (expected config.yaml, population.json and checkpoints/ "

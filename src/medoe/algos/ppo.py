@@ -36,13 +36,12 @@ import jax.numpy as jnp
 import optax
 
 from ..core.config import ConfigError, param
-from ..envs.base import episode_returns
 from ..core.nets import Activation, NetConfig, inverse
 from ..core.optim import adam
 from . import medoe, tabular
 from .doe import DEFAULT_HIDDEN
 from .medoe import ModulationConfig, sample_actor_loss
-from .rollout import (EpisodeStats, Experience, InitKeys, RunState, Transition, gae, reservoir_add,
+from .rollout import (EpisodeStats, Experience, InitKeys, RunState, Transition, gae, record_experience,
                       sample_actions, split_step_key)
 from .team import TeamNetworks
 
@@ -165,6 +164,18 @@ class Hyper(NamedTuple):
         return cls(**{k: jnp.float32(v) for k, v in values.items()})
 
 
+def lr_scale(cfg: PPOConfig, total_updates: int | None, update):
+    """The learning rates' factor in update ``update`` (0-based): None (1), or with ``anneal_lr: linear``
+    1 - update / total_updates (CleanRL's and JaxMARL's schedule), from the run's own update count, so it is
+    per run and survives a resume."""
+    if not cfg.anneal_lr:
+        return None
+    if total_updates is None:
+        raise ConfigError("algo.anneal_lr: 'linear' needs the run's total_steps to anneal over (PPO(..., "
+                          "total_steps=N); medoe train and the curricula pass it)")
+    return jnp.maximum(0.0, 1.0 - jnp.asarray(update, jnp.float32) * inverse(jnp.float32(total_updates)))
+
+
 class PPO(TeamNetworks):
     """IPPO / MAPPO for one run of ``env``; all methods are pure and jit-able. The team's networks (critic
     input, parameter sharing, tabular or MLP) are ``TeamNetworks``'; this class is the PPO update on them.
@@ -251,23 +262,6 @@ class PPO(TeamNetworks):
             log_pi = self.modulation.acting_log_policy(actor_params, frozen["doe"], hp, actor_in)
         action, logp = sample_actions(key, log_pi)
         return actor_in, action, logp
-
-    def eval_action(self, actor_params, obs, key, greedy: bool, temperature):
-        """Evaluation actions [..., n] for observations [..., n, obs_dim]: greedy, or sampled at ``temperature``
-        (the runners pass ``policy_temperature``, or the config's ``eval.temperature``)."""
-        log_pi = self.log_policy(actor_params, self.actor_input(obs), temperature)
-        if greedy:
-            return jnp.argmax(log_pi, axis=-1).astype(jnp.int32)
-        return sample_actions(key, log_pi)[0]
-
-    def record_experience(self, experience, actor_in, key):
-        """Offer one update's prepared actor inputs ``[T, E, n, ...]`` to the experience buffer (or None)."""
-        if experience is None:
-            return None
-        items = actor_in.reshape((self.batch_size,) + actor_in.shape[2:])
-        if self.cfg.agent_id:          # the buffer keeps observations, not the appended ids
-            items = items[..., :self.env.obs_dim]
-        return reservoir_add(experience, items, jax.random.fold_in(key, 7), self.cfg.experience.mode)
 
     # ---- rollout ------------------------------------------------------------------------------------------
     def shaping_coefficient(self, update):
@@ -410,17 +404,6 @@ class PPO(TeamNetworks):
         return total, stats
 
     # ---- update -------------------------------------------------------------------------------------------
-    def lr_scale(self, update):
-        """The learning rates' factor in update ``update`` (0-based): 1, or with ``anneal_lr: linear``
-        1 - update / total_updates (CleanRL's and JaxMARL's schedule), from the run's own update count, so it
-        is per run and survives a resume."""
-        if not self.cfg.anneal_lr:
-            return None
-        if self.total_updates is None:
-            raise ConfigError("algo.anneal_lr: 'linear' needs the run's total_steps to anneal over (PPO(..., "
-                              "total_steps=N); medoe train and the curricula pass it)")
-        return jnp.maximum(0.0, 1.0 - jnp.asarray(update, jnp.float32) * inverse(jnp.float32(self.total_updates)))
-
     def update(self, params, opt_state, frozen, traj: Transition, last_obs, last_global_state, hp: Hyper, key,
                update_index=0):
         cfg = self.cfg
@@ -446,7 +429,7 @@ class PPO(TeamNetworks):
         grad_fn = jax.grad(lambda *args: self.loss(*args)[0])
         mb_size = self.batch_size // cfg.n_minibatches
         lr_actor, lr_critic = hp.lr_actor, hp.lr_critic
-        scale = self.lr_scale(update_index)
+        scale = lr_scale(cfg, self.total_updates, update_index)
         if scale is not None:
             lr_actor, lr_critic = lr_actor * scale, lr_critic * scale
 
@@ -508,13 +491,8 @@ class PPO(TeamNetworks):
         NamedTuple with ``params``, ``opt_state``, ``frozen``, ``experience``, ``key`` and ``update``."""
         params, opt_state, stats = self.update(state.params, state.opt_state, state.frozen, traj, last_obs,
                                                last_global_state, hp, k_update, state.update)
-        experience = self.record_experience(state.experience, traj.actor_in, k_update)
+        experience = None if state.experience is None else record_experience(
+            state.experience, traj.actor_in, k_update, self.cfg.experience.mode,
+            self.env.obs_dim if self.cfg.agent_id else None)      # the buffer keeps observations, not the ids
         return state._replace(params=params, opt_state=opt_state, key=next_key, update=state.update + 1,
                               experience=experience), stats
-
-    # ---- evaluation ---------------------------------------------------------------------------------------
-    def evaluate(self, actor_params, hp: Hyper, key: jax.Array, n_episodes: int, greedy: bool,
-                 temperature: jax.Array):
-        """Returns of ``n_episodes`` episodes run side by side: ``[n_episodes, n_agents]``."""
-        return episode_returns(self.env, key, n_episodes,
-                               lambda obs, k: self.eval_action(actor_params, obs, k, greedy, temperature))

@@ -148,3 +148,13 @@ def reservoir_add(buffer: Experience, items: jax.Array, key: jax.Array, mode: st
 
     (data, seen), _ = jax.lax.scan(offer, (buffer.data, buffer.seen), items)
     return Experience(data, seen)
+
+
+def record_experience(buffer: Experience, actor_in: jax.Array, key: jax.Array, mode: str,
+                      obs_dim: int | None = None) -> Experience:
+    """Offer one update's prepared actor inputs ``[T, E, n, ...]`` to the experience buffer (``mode`` as
+    ``reservoir_add``), each cut to its first ``obs_dim`` features where given (dropping appended agent ids)."""
+    items = actor_in.reshape((actor_in.shape[0] * actor_in.shape[1],) + actor_in.shape[2:])
+    if obs_dim is not None:
+        items = items[..., :obs_dim]
+    return reservoir_add(buffer, items, jax.random.fold_in(key, 7), mode)

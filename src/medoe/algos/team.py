@@ -17,6 +17,8 @@ import jax.numpy as jnp
 
 from ..core.config import ConfigError
 from ..core.nets import Net, inverse
+from ..envs.base import episode_returns
+from .rollout import sample_actions
 
 
 def member_templates(cfg, env) -> tuple[dict, dict]:
@@ -110,3 +112,16 @@ class TeamNetworks:
         critic = (self.critic.init(keys.critic) if self.shared_critic
                   else jax.vmap(self.critic.init)(jax.random.split(keys.critic, self.n_critics)))
         return {"actor": actor, "critic": critic}
+
+    def eval_action(self, actor_params, obs, key, greedy: bool, temperature):
+        """Evaluation actions [..., n] for observations [..., n, obs_dim]: greedy, or sampled at ``temperature``
+        (the runners pass ``policy_temperature``, or the config's ``eval.temperature``)."""
+        log_pi = self.log_policy(actor_params, self.actor_input(obs), temperature)
+        if greedy:
+            return jnp.argmax(log_pi, axis=-1).astype(jnp.int32)
+        return sample_actions(key, log_pi)[0]
+
+    def evaluate(self, actor_params, hp, key: jax.Array, n_episodes: int, greedy: bool, temperature: jax.Array):
+        """Returns of ``n_episodes`` episodes run side by side: ``[n_episodes, n_agents]``."""
+        return episode_returns(self.env, key, n_episodes,
+                               lambda obs, k: self.eval_action(actor_params, obs, k, greedy, temperature))

@@ -158,7 +158,7 @@ class TabularPopulation:
         self.bounds = (lo, hi)
 
     def _final_state(self):
-        from ..train.loop import load_checkpoint
+        from ..train.checkpoints import load_checkpoint
         update, tree = load_checkpoint(self.dir)
         return update, tree["state"]
 

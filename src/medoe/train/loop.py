@@ -16,11 +16,12 @@ Output directory::
     run-000/metrics.jsonl, ...                     tensorboard/run-000/, ...
     checkpoints/update-000031250.npz               summary.json      final evaluation of every run
     snapshots/update-000031250.npz  (checkpoint.snapshots > 0: the acting parameters, never pruned)
+
+Checkpoints and snapshots are ``train.checkpoints``'; metrics.jsonl and TensorBoard ``train.logs``'.
 """
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import math
 import time
@@ -31,18 +32,17 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import __version__
-from ..algos.medoe import FineTuneStart
-from ..algos.medoe import BOOSTS
+from ..algos.medoe import BOOSTS, FineTuneStart
 from ..algos.ppo import PPOConfig
-from ..core.config import ConfigError, config_hash, dump_yaml
-from ..core.io import (BackgroundWrites, CheckpointError, JsonlWriter, check_folder_free, flatten_named, folder_lock,
-                       load_pytree, read_tree, save_pytree, write_json, write_text)
-from ..core.monitor import Progress, TensorBoardWriter
+from ..core.config import ConfigError, dump_yaml
+from ..core.io import check_folder_free, folder_lock, write_json, write_text
+from ..core.monitor import Progress
 from ..core.records import SummaryRecord, read_summary
 from ..core.runtime import machine_info, setup_jax
 from ..core.stats import mean_ci95
-from .config import RunSpec, TrainConfig, load_config, per_point, point_label, population, run_hashes, run_identity
+from .checkpoints import Checkpoints
+from .logs import RunLogs
+from .config import RunSpec, TrainConfig, load_config, per_point, point_label, population, run_identity
 
 
 def algo_config(cfg: TrainConfig, keep_experience: bool):
@@ -88,12 +88,6 @@ def population_tables(algo, specs: list[RunSpec], start: FineTuneStart | None) -
     init_keys = np.asarray(jax.vmap(lambda k: jax.random.fold_in(k, 0))(roots))
     eval_roots = np.asarray(jax.vmap(lambda k: jax.random.fold_in(k, 1))(roots))
     return PopulationTables(hyper, trees, init_keys, eval_roots)
-
-
-def _host_copy(tree):
-    """``tree`` in host memory, as arrays of its own: ``np.array`` copies once, where ``device_get`` could
-    return views (on a CPU) of device buffers that the next chunk, which donates them, overwrites."""
-    return jax.tree_util.tree_map(np.array, tree)
 
 
 def _next_multiple(u: int, period: int) -> int:
@@ -168,6 +162,7 @@ class PopulationTrainer:
         self.tables = population_tables(self.algo, specs, start)
         self.fresh_states, self.stat_names = self.stepper.build(self.tables)
         self.compile_time = self.stepper.compile_time
+        self.checkpoints = Checkpoints(self.out, cfg, self.stepper, self.n_runs, self.steps_per_update, self._say)
 
     def _schedule(self) -> None:
         """Updates in all, and the periods (in updates) of evaluation, checkpoints, snapshots and logging."""
@@ -194,87 +189,6 @@ class PopulationTrainer:
         return {"updates": np.zeros((), np.int64), "stats": {k: np.zeros(self.padded) for k in self.stat_names},
                 "ep_return": np.zeros((self.padded, n)), "ep_length": np.zeros(self.padded),
                 "ep_count": np.zeros(self.padded)}
-
-    def _checkpoint_path(self, update: int) -> Path:
-        return self.out / "checkpoints" / f"update-{update:09d}.npz"
-
-    @property
-    def _writes(self) -> BackgroundWrites:
-        if getattr(self, "_background", None) is None:
-            self._background = BackgroundWrites()
-        return self._background
-
-    def _save_checkpoint(self, update: int, states, acc) -> None:
-        """Checkpoint ``update`` (then the oldest beyond ``checkpoint.keep`` pruned), written in the background:
-        the state is copied to host memory first (its device buffers are donated to the next chunk)."""
-        tree = {"state": _host_copy(states), "acc": copy.deepcopy(acc)}
-        meta = {"update": update, "config_hash": config_hash(self.cfg), "version": __version__,
-                **self.stepper.checkpoint_meta}
-        path, folder, keep = self._checkpoint_path(update), self.out / "checkpoints", self.cfg.checkpoint.keep
-
-        def write():
-            save_pytree(path, tree, meta)
-            for old in sorted(folder.glob("update-*.npz"))[:-keep]:
-                old.unlink(missing_ok=True)
-        self._writes.submit(write)
-
-    def _save_snapshot(self, update: int, states) -> None:
-        """The acting parameters of every run (padded runs included) at ``update``: snapshots/update-N.npz
-        (written in the background, as checkpoints)."""
-        path = self.out / "snapshots" / f"update-{update:09d}.npz"
-        tree = {"actor": _host_copy(states.params["actor"])}
-        meta = {"update": update, "step": update * self.steps_per_update, "config_hash": config_hash(self.cfg)}
-        self._writes.submit(lambda: save_pytree(path, tree, meta))
-
-    def _load_latest(self):
-        template = {"state": jax.device_get(self.fresh_states), "acc": self._zero_acc()}
-        self._unreadable: list[str] = []
-        for path in sorted((self.out / "checkpoints").glob("update-*.npz"), reverse=True):
-            try:
-                tree, meta = self._load_repadded(path, template)
-                int(meta["update"])
-            except (CheckpointError, ValueError, KeyError, TypeError, OSError, EOFError) as err:
-                self._unreadable.append(path.name)
-                aside = path.with_name(path.name + ".unreadable")     # kept, but out of pruning's way
-                self._say(f"skipping unreadable checkpoint {path}: {unreadable_reason(err, path)}; kept as "
-                          f"{aside.name}")
-                try:
-                    path.rename(aside)
-                except OSError:
-                    pass
-                continue
-            if meta.get("config_hash") not in run_hashes(self.cfg):
-                raise ConfigError(f"{path} was written by a different config; resume with the run's own "
-                                  f"config.yaml")
-            return int(meta["update"]), tree
-        return 0, None
-
-    def _load_repadded(self, path: Path, template):
-        """``load_pytree``; a checkpoint whose population was padded to another number of slots (written before
-        blocks, or with another ``block_size``) is loaded as it is and re-padded: its real runs come first,
-        the padding copies after them, in either layout."""
-        try:
-            return load_pytree(path, template)
-        except CheckpointError as err:
-            try:
-                with np.load(path, allow_pickle=False) as data:
-                    key = next(k for k in flatten_named(template) if k.startswith("state/"))
-                    slots = data[key].shape[0] if key in data.files and data[key].ndim else None
-            except Exception:                # unreadable: the original error says why
-                raise err from None
-            if slots is None or slots == self.padded or slots < self.n_runs:
-                raise
-        with_slots = lambda n: (lambda x: np.zeros((n,) + x.shape[1:], x.dtype) if np.ndim(x) else x)  # noqa: E731
-        tree, meta = load_pytree(path, jax.tree_util.tree_map(with_slots(slots), template))
-        extra = self.padded - self.n_runs
-        tree = jax.tree_util.tree_map(
-            lambda x: np.concatenate([x[:self.n_runs]] + [x[self.n_runs - 1:self.n_runs]] * extra) if np.ndim(x) else x,
-            tree)
-        self._say(f"{path.name}: its population was padded to {slots} slots, now {self.padded} "
-                  f"(batching {getattr(self.stepper, 'batching', '?')}); re-padded. The runs continue from it exactly, but "
-                  f"their later updates are computed by this code's program, so they match an uninterrupted run "
-                  f"of the old code only to float rounding")
-        return tree, meta
 
     def _say(self, text: str) -> None:
         if self.progress_mode != "off":
@@ -324,7 +238,7 @@ class PopulationTrainer:
             try:
                 return self._run()
             finally:
-                self._writes.close()              # every checkpoint and snapshot on disk before the lock goes
+                self.checkpoints.close()          # every checkpoint and snapshot on disk before the lock goes
 
     def _run(self) -> dict:
         spu = self.steps_per_update
@@ -334,7 +248,7 @@ class PopulationTrainer:
         else:
             states, acc = self.fresh_states, self._zero_acc()
         keep_step = start * spu if loaded is not None else (-1 if self.resume else None)
-        self._open_logs(keep_step)
+        self.logs = RunLogs(self.out, self.runs, self.cfg.log, keep_step)
         self._hp = self.stepper.place(self.tables.hyper)
         self._eval_keys = self.stepper.place(self.tables.eval_roots)
         progress = Progress(self.total_updates * spu, self.n_runs, self.progress_mode, start * spu)
@@ -343,30 +257,30 @@ class PopulationTrainer:
         update = start
         if update == 0 and self.cfg.eval.at_start and loaded is None:
             rows = self._evaluate(0, states)
-            self._emit(0, rows, None)
+            self.logs.emit(0, 0, rows, None)
             progress.message(f"[step 0] {self._summary_text(rows)}")
         if update == 0 and self.snapshot_every:
-            self._save_snapshot(0, states)
+            self.checkpoints.snapshot(0, states)
         progress.restart_clock()
         stop = StopRequest(lambda what: progress.message(f"{what}: stopping at the next chunk boundary to save a "
                                                          f"checkpoint (Ctrl-C or SIGTERM again to stop at once)"))
         with stop:
             update, states, acc, final_eval = self._train_loop(update, states, acc, progress, stop)
         if stop.requested and update < self.total_updates:      # (a stop in the last chunk just finishes)
-            self._save_checkpoint(update, states, acc)
-            self._writes.wait()
+            self.checkpoints.save(update, states, acc)
+            self.checkpoints.wait()
             progress.message(f"interrupted: checkpoint saved at update {update:,} (step {update * spu:,}); "
                              f"resume continues from there")
             progress.close()
-            self._close_logs()
+            self.logs.close()
             raise KeyboardInterrupt
         progress.close()
         self.final_states = states
         wall = time.perf_counter() - t_start
-        self._close_logs()
+        self.logs.close()
         if not any(final_eval) and loaded is not None:      # resumed an already finished run
             final_eval = self._evaluate(update, states)
-        self._writes.wait()                      # the last checkpoint on disk before the summary says done
+        self.checkpoints.wait()                      # the last checkpoint on disk before the summary says done
         return self._write_summary(final_eval, wall, (update - start) * spu)
 
     def _open_folder(self) -> tuple[int, dict | None, bool]:
@@ -383,7 +297,8 @@ class PopulationTrainer:
                     run_identity(load_config(saved)) != run_identity(cfg)):
                 raise ConfigError(f"{saved} differs from the config given; resume without a config or with "
                                   f"the same one")
-            start, loaded = self._load_latest()
+            start, loaded = self.checkpoints.load_latest(
+                {"state": jax.device_get(self.fresh_states), "acc": self._zero_acc()})
         write_text(out / "config.yaml", dump_yaml(cfg))
         write_json(out / "population.json", self._population_info())
         return start, loaded, had_run
@@ -393,41 +308,14 @@ class PopulationTrainer:
         if loaded is not None:
             progress.message(f"resuming from update {start:,} (step {start * spu:,}){self.stepper.resume_note}"
                              + ("; already complete" if start == self.total_updates else ""))
-        elif self.resume and getattr(self, "_unreadable", None):
-            names = self._unreadable
+        elif self.resume and self.checkpoints.unreadable:
+            names = self.checkpoints.unreadable
             progress.message(f"resume: none of {out}'s {len(names)} checkpoint(s) is readable "
                              f"({', '.join(names[:3])}{', ...' if len(names) > 3 else ''}); starting from step 0")
         elif self.resume and had_run:
             progress.message(f"resume: {out} has no readable checkpoint (none was written before it stopped); "
                              f"starting from step 0")
         progress.message(f"compiled in {self.compile_time:.1f}s; {self.stepper.describe()}")
-
-    # ---- logs ----------------------------------------------------------------------------------------------
-    def _open_logs(self, keep_step: int | None) -> None:
-        """Every run's metrics.jsonl (and TensorBoard), kept up to ``keep_step`` (a resume; -1: nothing kept)."""
-        out = self.out
-        self._jsonl = [JsonlWriter(out / r.name / "metrics.jsonl", keep_step) for r in self.runs]
-        self._tboards = ([TensorBoardWriter(out / "tensorboard" / r.name,
-                                            keep_step + 1 if keep_step is not None else None)
-                          for r in self.runs] if self.cfg.log.tensorboard else [])
-
-    def _close_logs(self) -> None:
-        for w in [*self._jsonl, *self._tboards]:
-            w.close()
-
-    def _emit(self, update: int, eval_rows, train_rows) -> None:
-        step = update * self.steps_per_update
-        for i, r in enumerate(self.runs):
-            row = {"step": step, "update": update}
-            if train_rows:
-                row.update(train_rows[i])
-            if eval_rows:
-                row.update(eval_rows[i])
-            self._jsonl[i].write(row)
-            if self._tboards:
-                self._tboards[i].scalars(step, {k: v for k, v in row.items() if k not in ("step", "update")})
-        for tb in self._tboards:
-            tb.flush()
 
     def _evaluate(self, update: int, states) -> list[dict]:
         return self._eval_rows(self.stepper.evaluate(states, self._hp, self._eval_keys, update))
@@ -484,15 +372,15 @@ class PopulationTrainer:
                 pieces["evaluation_s"] += clock() - t
                 pieces["evaluations"] += 1
             if train_rows or eval_rows:
-                self._emit(update, eval_rows, train_rows)
+                self.logs.emit(update * self.steps_per_update, update, eval_rows, train_rows)
             if self.snapshot_every and (update % self.snapshot_every == 0 or done):
                 t = clock()
-                self._save_snapshot(update, states)
+                self.checkpoints.snapshot(update, states)
                 pieces["snapshot_s"] += clock() - t
                 pieces["snapshots"] += 1
             if update % self.ckpt_every == 0 or done:
                 t = clock()
-                self._save_checkpoint(update, states, acc)
+                self.checkpoints.save(update, states, acc)
                 pieces["checkpoint_s"] += clock() - t
                 pieces["checkpoints"] += 1
             progress.update(update * spu, self._summary_text(eval_rows) if eval_rows else "")
@@ -543,44 +431,4 @@ class PopulationTrainer:
         return per_point([{"name": r.name, "seed": r.seed, "hyper": r.hyper} for r in self.runs], values)
 
 
-def unreadable_reason(err: BaseException, path: Path | None = None, limit: int = 160) -> str:
-    """Why a file could not be read, in one short line: the underlying exception's type and the start of its
-    message (a damaged npz can make numpy quote kilobytes of the file's raw bytes), the path not repeated."""
-    cause = err.__context__ if isinstance(err, CheckpointError) and err.__context__ is not None else err
-    text = str(err) if cause is err else str(cause)
-    if path is not None:
-        text = text.replace(f"{path}: ", "", 1).replace(str(path), path.name)
-    text = " ".join("".join(c if c.isprintable() else " " for c in text).split())
-    if len(text) > limit:
-        text = text[:limit - 3].rstrip() + "..."
-    return f"{type(cause).__name__}: {text}" if text else type(cause).__name__
-
-
-def load_checkpoint(run_dir: str | Path, update: int | None = None) -> tuple[int, dict]:
-    """(update, state) of a run directory's latest (or given) checkpoint, as numpy arrays with a leading run
-    axis (padded runs included; population.json says which are real)."""
-    folder = Path(run_dir) / "checkpoints"
-    paths = sorted(folder.glob("update-*.npz"))
-    if update is not None:
-        paths = [p for p in paths if p.name == f"update-{update:09d}.npz"]
-    if not paths:
-        raise CheckpointError(f"{folder}: no checkpoint{'' if update is None else f' at update {update}'}")
-    damaged = []
-    for path in reversed(paths):                # the newest readable one; a damaged one is named, never used
-        try:
-            tree = read_tree(path)[0]
-        except Exception as err:                # noqa: BLE001  (zipfile, numpy and OS errors alike)
-            damaged.append(f"{path.name} ({unreadable_reason(err, path)})")
-            continue
-        if damaged:
-            import warnings
-            warnings.warn(f"{folder}: skipped the damaged checkpoint(s) {', '.join(damaged)}; using {path.name}",
-                          stacklevel=2)
-        return int(path.stem.split("-")[1]), tree
-    raise ConfigError(f"{folder}: every checkpoint is damaged: {'; '.join(damaged)}")
-
-
-
-
-__all__ = ["PopulationTrainer", "PopulationTables", "population_tables", "StopRequest", "load_checkpoint",
-           "unreadable_reason", "algo_config"]
+__all__ = ["PopulationTrainer", "PopulationTables", "population_tables", "StopRequest", "algo_config"]
