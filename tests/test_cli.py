@@ -128,8 +128,9 @@ def test_train_and_resume_from_the_command_line(tmp_path, capsys):
     (["forgetting", "a", "--episodes", "3", "b"], "run_dirs", ["a", "b"]),
 ])
 def test_overrides_are_accepted_before_and_after_options(argv, field, expected):
-    from medoe.cli import _parse, build_parser
-    assert getattr(_parse(build_parser(), argv), field) == expected
+    from medoe.cli import build_parser
+    from medoe.cli_parse import parse
+    assert getattr(parse(build_parser(), argv), field) == expected
 
 
 @pytest.mark.parametrize("argv, message", [

@@ -24,6 +24,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from .cli_parse import (Parser, check_outputs, choices, executor_args, group, out_and_progress, parse,
+                        sigterm_as_ctrl_c)
 from .core.config import ConfigError
 
 
@@ -114,24 +116,10 @@ def cmd_env_describe(args) -> int:
     worst case and the optimal joint action per state. Overrides are KEY=VALUE on the env's fields."""
     import numpy as np
     from .core.config import apply_overrides
-    from .envs import env_config, make_env
+    from .envs import describe, env_config, make_env
     cfg = env_config(args.name, apply_overrides({}, args.overrides))
     env = make_env(cfg)
-    print(f"{cfg.id}")
-    print(f"  agents:        {', '.join(env.agents)}")
-    bounds = (env.obs_low, env.obs_high)
-    print(f"  observation:   Box({bounds[0]}, {bounds[1]}, ({env.obs_dim},), float32) per agent"
-          f"{' (one-hot)' if env.one_hot_obs else ''}")
-    print(f"  global state:  ({env.state_dim},)")
-    print(f"  actions:       Discrete({env.n_actions}) per agent")
-    print(f"  episode limit: {env.max_steps} steps")
-    for key, value in env.describe().items():
-        if isinstance(value, list) and value and isinstance(value[0], str):
-            print(f"  {key}:")
-            for line in value:
-                print(f"    {line}")
-        else:
-            print(f"  {key}: {value}")
+    print("\n".join(describe(env, cfg.id)))
     if args.export_table:
         table = getattr(env, "table", None)
         if table is None:
@@ -337,8 +325,8 @@ def cmd_bench(args) -> int:
                           f"chainball-identify, chainball-curriculum, chainball-switches and parity do")
     if args.which == "parity":
         from .studies import parity
-        tasks = _choices("--tasks", args.tasks, parity.TASKS)
-        learners = _choices("--learners", args.learners, parity.LEARNERS)
+        tasks = choices("--tasks", args.tasks, parity.TASKS)
+        learners = choices("--learners", args.learners, parity.LEARNERS)
         parity.parity(tasks, learners, out=args.out, overrides=args.overrides)
     elif args.which == "chainball-identify":
         bench.chainball_identify(out=args.out, overrides=args.overrides, quick=args.quick)
@@ -370,47 +358,6 @@ def cmd_bench(args) -> int:
     return 0
 
 
-def _executor_args(p, default: str) -> None:
-    p.add_argument("--executor", choices=["local", "ray"], help=f"where the tasks run (default: {default}); ray: "
-                   f"pip install 'medoe[ray]' (docs/cluster.md)")
-    p.add_argument("--address", help="ray: the cluster's address (default: RAY_ADDRESS, else a Ray started here)")
-
-
-def _out_and_progress(p, out_help: str) -> None:
-    p.add_argument("--out", default=None, help=out_help)
-    p.add_argument("--progress", choices=["auto", "bar", "lines", "off"], help="progress display")
-
-
-class Parser(argparse.ArgumentParser):
-    """An ``ArgumentParser`` that remembers, through argparse's public calls only, what it was given: its
-    arguments (``arguments``: the ``Action`` objects ``add_argument`` returned, a parent parser's included) and
-    its subcommands (``subcommands``: name -> parser, under ``subcommand_dest``), so that ``_parse`` can say
-    what a command takes without reading argparse's internals."""
-
-    def __init__(self, *args, parents=(), **kwargs):
-        self.arguments: list[argparse.Action] = [a for p in parents for a in getattr(p, "arguments", [])]
-        self.subcommands: dict[str, "Parser"] = {}
-        self.subcommand_dest: str | None = None
-        super().__init__(*args, parents=list(parents), **kwargs)
-
-    def add_argument(self, *args, **kwargs):
-        action = super().add_argument(*args, **kwargs)
-        self.arguments.append(action)
-        return action
-
-    def add_subparsers(self, **kwargs):
-        kwargs.setdefault("parser_class", Parser)
-        group = super().add_subparsers(**kwargs)
-        self.subcommand_dest = kwargs.get("dest")
-        add, subcommands = group.add_parser, self.subcommands
-
-        def add_parser(name, **kw):
-            subcommands[name] = child = add(name, **kw)
-            return child
-        group.add_parser = add_parser
-        return group
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = Parser(prog="medoe", description="Sub-task curricula and MEDoE for cooperative "
                                      "multi-agent RL (Fosong et al., AAMAS 2024), in JAX.")
@@ -419,14 +366,6 @@ def build_parser() -> argparse.ArgumentParser:
                 _add_render, _add_reproduce, _add_report, _add_tune, _add_bench):
         add(sub)
     return parser
-
-
-def _group(sub, name: str, help: str, description: str, zoo_option: bool = False):
-    """A command with subcommands (``medoe NAME SUBCOMMAND``): their subparsers, dest ``NAME_command``."""
-    p = sub.add_parser(name, help=help, description=description)
-    if zoo_option:
-        p.add_argument("--zoo", default="zoo", help="zoo folder (default ./zoo)")
-    return p.add_subparsers(dest=f"{name}_command", metavar="SUBCOMMAND", required=True)
 
 
 def _add_train(sub) -> None:
@@ -439,7 +378,7 @@ def _add_train(sub) -> None:
 
 
 def _add_config(sub) -> None:
-    csub = _group(sub, "config", "inspect configs", "Inspect configs.")
+    csub = group(sub, "config", "inspect configs", "Inspect configs.")
     q = csub.add_parser("show", help="print the resolved config", description=(
         "Print CONFIG with the overrides applied and every default filled in, as it would be saved."))
     q.add_argument("items", nargs="*", metavar="CONFIG [KEY=VALUE ...]")
@@ -447,7 +386,7 @@ def _add_config(sub) -> None:
 
 
 def _add_env(sub) -> None:
-    esub = _group(sub, "env", "list and describe environments", "Environments.")
+    esub = group(sub, "env", "list and describe environments", "Environments.")
     q = esub.add_parser("list", help="environment ids", description="List the environment ids.")
     q.set_defaults(func=cmd_env_list)
     q = esub.add_parser("describe", help="agents, spaces, optimum", description=cmd_env_describe.__doc__)
@@ -458,13 +397,13 @@ def _add_env(sub) -> None:
 
 
 def _add_curriculum(sub) -> None:
-    csub = _group(sub, "curriculum", "run sub-task curricula", "Sub-task curricula.")
+    csub = group(sub, "curriculum", "run sub-task curricula", "Sub-task curricula.")
     q = csub.add_parser("run", help="run every stage of a curriculum", description=cmd_curriculum_run.__doc__)
     q.add_argument("file", help="curriculum YAML, e.g. configs/chainball/curriculum.yaml")
     q.add_argument("overrides", nargs="*", metavar="KEY=VALUE", help="e.g. finetune.seeds=1")
     q.add_argument("--zoo", help="zoo folder (default: the file's zoo:, ./zoo)")
     q.add_argument("--out-dir", help="results folder (default: the file's out_dir:, ./runs)")
-    _executor_args(q, "the file's executor.kind, local")
+    executor_args(q, "the file's executor.kind, local")
     q.add_argument("--progress", choices=["auto", "bar", "lines", "off"])
     q.add_argument("--plan", action="store_true", help="print the stages, runs, env steps and estimated time "
                    "(stages already done: skipped), then stop")
@@ -474,7 +413,7 @@ def _add_curriculum(sub) -> None:
 
 
 def _add_zoo(sub) -> None:
-    zsub = _group(sub, "zoo", "list, show, verify and remove zoo teams", "The agent zoo.", zoo_option=True)
+    zsub = group(sub, "zoo", "list, show, verify and remove zoo teams", "The agent zoo.", zoo_option=True)
     # --zoo works before or after the subcommand (SUPPRESS keeps the subcommand from resetting it)
     zoo_flag = Parser(add_help=False)
     zoo_flag.add_argument("--zoo", default=argparse.SUPPRESS, help="zoo folder (default ./zoo)")
@@ -492,7 +431,7 @@ def _add_zoo(sub) -> None:
 
 
 def _add_doe(sub) -> None:
-    dsub = _group(sub, "doe", "inspect DoE classifiers", "DoE classifiers.", zoo_option=True)
+    dsub = group(sub, "doe", "inspect DoE classifiers", "DoE classifiers.", zoo_option=True)
     q = dsub.add_parser("show", help="D(o) per state and agent (tabular tasks)")
     q.add_argument("team", help="a classifier entry, e.g. chainball-11/combined/<team>.doe-<hash>")
     q.set_defaults(func=cmd_doe_show)
@@ -512,7 +451,7 @@ def _add_forgetting(sub) -> None:
 
 
 def _add_analyse(sub) -> None:
-    asub = _group(sub, "analyse", "analyses of finished runs", "Analyses of finished runs.")
+    asub = group(sub, "analyse", "analyses of finished runs", "Analyses of finished runs.")
     q = asub.add_parser("equilibrium", help="Chainball: the paper's equilibrium table and exact returns",
                         description=cmd_analyse_equilibrium.__doc__)
     q.add_argument("run_dir", help="a run directory (population.json) or a curriculum's results (curriculum.json)")
@@ -558,12 +497,12 @@ def _add_reproduce(sub) -> None:
     p.add_argument("env", choices=["chainball", "overcooked", "football"])
     p.add_argument("--budget", default="paper", help="paper (default), or a budgets: name of the curriculum file "
                    "(quick in every shipped one); checked before any work")
-    _out_and_progress(p, "output folder (default reproduce/ENV-BUDGET)")
+    out_and_progress(p, "output folder (default reproduce/ENV-BUDGET)")
     p.add_argument("--plan", action="store_true", help="print the work and its estimated time (stages already "
                    "done: skipped), then stop")
     p.add_argument("--device", choices=["cpu", "gpu", "auto"], default=None, help="where every stage trains "
                    "(and the plan is calibrated): task_overrides=[device=...]; default: the files' own (cpu)")
-    _executor_args(p, "local")
+    executor_args(p, "local")
     p.add_argument("--no-estimate", dest="estimate", action="store_false",
                    help="skip the start's calibration (at most about MEDOE_CALIBRATION_S, 30 s; kept for reruns)")
     p.set_defaults(func=cmd_reproduce)
@@ -589,17 +528,8 @@ def _add_tune(sub) -> None:
     p.add_argument("--last-k", type=int, default=5, help="evaluations averaged by --metric last-k (default 5)")
     p.add_argument("--seeds", type=int, default=3, help="fresh seeds per re-evaluated point (default 3)")
     p.add_argument("--top", type=int, default=5, help="points re-evaluated (default 5)")
-    _out_and_progress(p, "output folder (default out_dir/tune-NAME)")
+    out_and_progress(p, "output folder (default out_dir/tune-NAME)")
     p.set_defaults(func=cmd_tune)
-
-
-def _choices(flag: str, text: str | None, allowed) -> list[str]:
-    """A comma-separated option's values, each checked against ``allowed`` (all of them when not given)."""
-    values = list(allowed) if not text else [v.strip() for v in text.split(",") if v.strip()]
-    for v in values:
-        if v not in allowed:
-            raise ConfigError(f"{flag}: got {v!r}; expected a comma-separated list of {', '.join(allowed)}")
-    return values
 
 
 def _add_bench(sub) -> None:
@@ -632,132 +562,12 @@ def _add_bench(sub) -> None:
     p.set_defaults(func=cmd_bench)
 
 
-def _leaf(parser: Parser, args) -> tuple[Parser, str]:
-    """The (sub)parser of the command ``args`` names, and that command's words (e.g. ``curriculum run``)."""
-    words = []
-    while True:
-        name = getattr(args, parser.subcommand_dest, None) if parser.subcommand_dest else None
-        if name is None:
-            return parser, " ".join(words)
-        words.append(name)
-        parser = parser.subcommands[name]
-
-
-def _parse(parser: Parser, argv: list[str] | None):
-    """Parse ``argv``; KEY=VALUE overrides may come before, between and after a subcommand's options
-    (argparse fills a positional list once, from the first run of positionals: the rest come back unparsed and
-    join it here). An unknown option, or an extra word that is not KEY=VALUE, is refused in one line."""
-    args, extra = parser.parse_known_args(argv)
-    if not extra:
-        return args
-    leaf, command = _leaf(parser, args)
-    options = sorted({o for a in leaf.arguments for o in a.option_strings if o.startswith("--") and o != "--help"})
-    lists = [a for a in leaf.arguments if not a.option_strings and a.nargs in ("*", "+")]
-    kv = next((a for a in lists if "KEY=VALUE" in str(a.metavar or "")), None)      # overrides (CONFIG first)
-    plain = next((a for a in lists if a is not kv), None)                           # e.g. forgetting's RUN_DIRs
-    for word in extra:
-        if word.startswith("-"):
-            raise ConfigError(f"{command}: unknown option {word.split('=', 1)[0]!r}; its options: "
-                              f"{', '.join(options) or '(none)'}" + (", and KEY=VALUE overrides" if kv else ""))
-    items = getattr(args, kv.dest) if kv else None
-    for word in extra:
-        if items is not None and "=" in word:
-            items.append(word)
-        elif items is not None and not items and str(kv.metavar).startswith("CONFIG"):
-            items.append(word)                   # the config file itself, after the options
-        elif plain is not None and "=" not in word:
-            getattr(args, plain.dest).append(word)
-        elif items is None:
-            key, _, value = word.partition("=")
-            hint = f" (did you mean --{key} {value}?)" if f"--{key}" in options else ""
-            raise ConfigError(f"{command}: takes no KEY=VALUE overrides (got {word!r}){hint}; its options: "
-                              f"{', '.join(options) or '(none)'}")
-        else:
-            raise ConfigError(f"{command}: unexpected argument {word!r}; expected KEY=VALUE overrides "
-                              f"(e.g. seeds=4)")
-    return args
-
-
-def _refuse_files_as_folders(args) -> None:
-    """Outputs checked before any work starts, each mistake in one line: --out / --out-dir naming an existing
-    file (or a path inside one), or a place this user cannot write; ``medoe render``'s --out is a GIF file (a
-    ``.gif`` path, not an existing folder) and its --episodes at least 1."""
-    if getattr(args, "func", None) is cmd_render:
-        _check_render_args(args)
-        return
-    for flag in ("out", "out_dir"):
-        value = getattr(args, flag, None)
-        if not value:
-            continue
-        what = f"--{flag.replace('_', '-')} {value}"
-        path = Path(value)
-        folder = _nearest_existing(path)
-        if folder is not None and not folder.is_dir():
-            where = "an existing file" if folder == path else f"{folder} is a file"
-            raise ConfigError(f"{what}: {where}, not a folder; expected a folder (a new one, or one medoe wrote)")
-        if folder is not None:
-            _check_writable(folder, what)
-
-
-def _nearest_existing(path: Path) -> Path | None:
-    """``path`` itself, or its nearest ancestor, that exists (None: none does)."""
-    return next((part for part in (path, *path.parents) if part.exists()), None)
-
-
-def _check_writable(folder: Path, what: str) -> None:
-    """Refuse, in one line, a folder this user cannot create files in (permissions, a read-only or virtual
-    file system such as /proc): a file is made there and removed at once."""
-    import os
-    import tempfile
-    try:
-        fd, name = tempfile.mkstemp(dir=folder, prefix=".medoe-write-check-")
-        os.close(fd)
-        os.unlink(name)
-    except OSError as err:
-        raise ConfigError(f"{what}: cannot write in {folder} ({err.strerror or err}); expected a folder you can "
-                          f"write") from None
-
-
-def _check_render_args(args) -> None:
-    if args.episodes < 1:
-        raise ConfigError(f"render --episodes: got {args.episodes}; expected a whole number >= 1")
-    if args.out is None:
-        return
-    out = Path(args.out)
-    if out.is_dir():
-        raise ConfigError(f"render --out {args.out}: an existing folder; expected the GIF's path, e.g. "
-                          f"{out / 'episode.gif'}")
-    if out.suffix.lower() != ".gif":
-        raise ConfigError(f"render --out {args.out}: expected a .gif path (the MP4, where written, goes beside it "
-                          f"with .mp4)")
-    parent = _nearest_existing(out.absolute().parent)
-    if parent is not None and not parent.is_dir():
-        raise ConfigError(f"render --out {args.out}: {parent} is a file, not a folder")
-    if parent is not None:
-        _check_writable(parent, f"render --out {args.out}")
-
-
-def _sigterm_as_ctrl_c():
-    """SIGTERM (what SLURM and Kubernetes send before a kill) acts as Ctrl-C: training stops at its next
-    consistent point with a checkpoint (``train.loop.StopRequest``), elsewhere a KeyboardInterrupt unwinds (no
-    half-written file or stale lock). Returns the previous handler (None: nothing installed)."""
-    import signal
-    import threading
-    if threading.current_thread() is not threading.main_thread():
-        return None
-
-    def interrupt(signum, frame):
-        raise KeyboardInterrupt
-    previous = signal.signal(signal.SIGTERM, interrupt)
-    return signal.SIG_DFL if previous is None else previous
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    previous_sigterm = _sigterm_as_ctrl_c()
+    previous_sigterm = sigterm_as_ctrl_c()
     try:
-        args = _parse(parser, argv)
-        _refuse_files_as_folders(args)
+        args = parse(parser, argv)
+        check_outputs(args)
         return args.func(args)
     except ConfigError as err:
         print(f"medoe: error: {err}", file=sys.stderr)

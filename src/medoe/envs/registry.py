@@ -44,6 +44,21 @@ def make_env(cfg: EnvConfig, obs_pad_to: int | None = None):
     return factory(cfg)
 
 
+def describe(env, env_id: str) -> list[str]:
+    """``medoe env describe``'s lines for ``env``: agents, spaces, episode length and ``env.describe()``."""
+    lines = [env_id, f"  agents:        {', '.join(env.agents)}",
+             f"  observation:   Box({env.obs_low}, {env.obs_high}, ({env.obs_dim},), float32) per agent"
+             f"{' (one-hot)' if env.one_hot_obs else ''}",
+             f"  global state:  ({env.state_dim},)", f"  actions:       Discrete({env.n_actions}) per agent",
+             f"  episode limit: {env.max_steps} steps"]
+    for key, value in env.describe().items():
+        if isinstance(value, list) and value and isinstance(value[0], str):
+            lines += [f"  {key}:"] + [f"    {line}" for line in value]
+        else:
+            lines.append(f"  {key}: {value}")
+    return lines
+
+
 def _load_builtin() -> None:
     from . import chainball  # noqa: F401  (registers its presets)
     from . import overcooked  # noqa: F401
