@@ -135,10 +135,10 @@ def test_overrides_are_accepted_before_and_after_options(argv, field, expected):
 
 @pytest.mark.parametrize("argv, message", [
     (["train", "configs/chainball/ippo.yaml", "--out", "X", "--bogus", "seeds=1"],
-     "train: unknown option '--bogus'; its options: --out, --progress, --resume"),
+     "train: unknown option '--bogus'; its options: --mlflow, --out, --progress, --resume, --wandb"),
     (["curriculum", "run", "configs/chainball/curriculum.yaml", "--budget=quick"],
-     "curriculum run: unknown option '--budget'; its options: --address, --executor, --no-estimate, --out-dir, "
-     "--plan"),
+     "curriculum run: unknown option '--budget'; its options: --address, --executor, --mlflow, --no-estimate, "
+     "--out-dir, --plan"),
     (["reproduce", "chainball", "budget=quick"],
      "reproduce: takes no KEY=VALUE overrides (got 'budget=quick') (did you mean --budget quick?); its options: "
      "--address, --budget"),

@@ -470,3 +470,22 @@ def test_the_report_links_a_medoe_and_a_naive_episode_of_the_same_team(done, tmp
     ablation = dataclasses.replace(record, finetune={**record.finetune, "dir": str(grid)})
     lines, _ = episode_gifs([(grid.parent / "curriculum.json", ablation), (record_path, record)], tmp_path)
     assert len(lines) == 1 and "episode-chainball-medoe.gif" in lines[0]
+
+
+def test_trackers_added_to_a_finished_curriculum_reuse_every_stage_and_log_the_curriculum(done):
+    """(Last in this file: it rewrites the fixture's curriculum.json.) Trackers are no part of a stage's
+    identity: every stage is reused, none trained again, and MLflow gets the curriculum's own run."""
+    pytest.importorskip("mlflow", reason="pip install 'medoe[mlflow]'")
+    from mlflow.tracking import MlflowClient
+    folder, path, record = done
+    cfg, base = load_curriculum(path)
+    uri = f"sqlite:///{folder / 'mlflow.db'}"
+    cfg.task_overrides = [*cfg.task_overrides, "log.trackers=[tensorboard, mlflow]", f"log.mlflow.tracking_uri={uri}"]
+    again = Curriculum(cfg, base, progress="off", log=lambda *_: None).run()
+    assert again["finetune"]["dir"] == record["finetune"]["dir"]
+    ledgers = list((folder / "runs").rglob("trackers.json"))                  # no population trained again:
+    assert ledgers == [folder / "runs" / cfg.name / "trackers.json"]           # the curriculum's own run only
+    client = MlflowClient(tracking_uri=uri)
+    runs = client.search_runs([client.get_experiment_by_name(cfg.name).experiment_id])
+    child = next(r for r in runs if r.info.run_name == "curriculum")
+    assert {a.path for a in client.list_artifacts(child.info.run_id)} == {"curriculum.json", "curves.png"}

@@ -25,7 +25,7 @@ import sys
 from pathlib import Path
 
 from .cli_parse import (Parser, check_outputs, choices, executor_args, group, out_and_progress, parse,
-                        sigterm_as_ctrl_c)
+                        sigterm_as_ctrl_c, tracker_args, tracker_overrides)
 from .core.config import ConfigError
 
 
@@ -41,7 +41,9 @@ def cmd_train(args) -> int:
     --out is given."""
     from .train.trainers import make_trainer
     from .train.config import default_out_dir, load_config
+    tracking = tracker_overrides(args, args.items)
     config_path, overrides = _split_config_and_overrides(args.items)
+    overrides = [*overrides, *tracking]
     if args.resume:
         run_dir = Path(args.resume)
         saved = run_dir / "config.yaml"
@@ -59,7 +61,9 @@ def cmd_train(args) -> int:
         if (out / "checkpoints").exists() and any((out / "checkpoints").iterdir()):
             raise ConfigError(f"--out {out}: holds a run already; use --resume {out} to continue it, or "
                               f"another --out")
-    trainer = make_trainer(cfg, out, resume=bool(args.resume), progress=args.progress)   # host loop for football
+    from .curriculum import plot_population
+    trainer = make_trainer(cfg, out, resume=bool(args.resume), progress=args.progress,   # host loop for football
+                           artefacts=lambda folder, summary: [plot_population(folder, summary)])
     print(f"{'resuming' if args.resume else 'training'} {trainer.n_runs} run(s); results in {out}/", flush=True)
     try:
         summary = trainer.run()
@@ -67,9 +71,7 @@ def cmd_train(args) -> int:
         print(f"\ninterrupted; continue with: medoe train --resume {out}", file=sys.stderr)
         return 130
     from .core.records import read_summary
-    from .curriculum import plot_population
     summary = read_summary(summary)
-    plot_population(out, summary)
     final = summary.final
     label = "normalised return" if final["metric"] == "eval/normalised_return" else "team return"
     rate = summary.timing["env_steps_per_s"]
@@ -139,7 +141,9 @@ def cmd_curriculum_run(args) -> int:
     """Train the source teams into the zoo, combine them, train DoE classifiers, fine-tune every arm, run
     the baselines. Stages already done for the same config are skipped; an interrupted stage resumes."""
     from .curriculum import Curriculum, arm_table, load_curriculum
+    tracking = tracker_overrides(args, args.overrides)
     cfg, base = load_curriculum(args.file, args.overrides)
+    cfg.task_overrides = [*cfg.task_overrides, *tracking]
     if args.zoo:
         cfg.zoo = args.zoo
     if args.out_dir:
@@ -267,7 +271,8 @@ def cmd_reproduce(args) -> int:
     quick, a preset for a 2-core laptop CPU)."""
     from .studies.reproduce import reproduce
     reproduce(args.env, budget=args.budget, out=args.out, progress=args.progress, estimate=args.estimate,
-              plan_only=args.plan, executor=args.executor, address=args.address, device=args.device)
+              plan_only=args.plan, executor=args.executor, address=args.address, device=args.device,
+              tracking=tracker_overrides(args))
     return 0
 
 
@@ -294,7 +299,9 @@ def cmd_tune(args) -> int:
     best.yaml (a config fragment) and tune-<field>.png per dimension. Resumable: a rerun skips finished
     populations."""
     from .studies.tune import tune
+    tracking = tracker_overrides(args, args.items)
     config_path, overrides = _split_config_and_overrides(args.items)
+    overrides = [*overrides, *tracking]
     if config_path is None:
         raise ConfigError("tune: expected a config file with a sweep, e.g. medoe tune configs/chainball/tune-att.yaml")
     tune(config_path, overrides, out=args.out, samples=args.samples, metric=args.metric, k=args.last_k,
@@ -374,6 +381,7 @@ def _add_train(sub) -> None:
     p.add_argument("--out", help="output directory (default: out_dir/name/<date-time>)")
     p.add_argument("--resume", metavar="RUN_DIR", help="continue the run in RUN_DIR from its last checkpoint")
     p.add_argument("--progress", choices=["auto", "bar", "lines", "off"], help="progress display (log.progress)")
+    tracker_args(p)
     p.set_defaults(func=cmd_train)
 
 
@@ -409,6 +417,7 @@ def _add_curriculum(sub) -> None:
                    "(stages already done: skipped), then stop")
     q.add_argument("--no-estimate", dest="estimate", action="store_false",
                    help="--plan without the calibration (which takes up to MEDOE_CALIBRATION_S, 30 s)")
+    tracker_args(q)
     q.set_defaults(func=cmd_curriculum_run)
 
 
@@ -505,6 +514,7 @@ def _add_reproduce(sub) -> None:
     executor_args(p, "local")
     p.add_argument("--no-estimate", dest="estimate", action="store_false",
                    help="skip the start's calibration (at most about MEDOE_CALIBRATION_S, 30 s; kept for reruns)")
+    tracker_args(p)
     p.set_defaults(func=cmd_reproduce)
 
 
@@ -529,6 +539,7 @@ def _add_tune(sub) -> None:
     p.add_argument("--seeds", type=int, default=3, help="fresh seeds per re-evaluated point (default 3)")
     p.add_argument("--top", type=int, default=5, help="points re-evaluated (default 5)")
     out_and_progress(p, "output folder (default out_dir/tune-NAME)")
+    tracker_args(p)
     p.set_defaults(func=cmd_tune)
 
 

@@ -186,3 +186,38 @@ def sigterm_as_ctrl_c():
         raise KeyboardInterrupt
     previous = signal.signal(signal.SIGTERM, interrupt)
     return signal.SIG_DFL if previous is None else previous
+
+
+def tracker_args(p) -> None:
+    """``--wandb PROJECT`` and ``--mlflow [URI]``: the common case of ``log.trackers`` (``tracker_overrides``)."""
+    p.add_argument("--wandb", metavar="PROJECT", help="also log every run to this Weights & Biases project "
+                   "(offline without an API key); pip install 'medoe[wandb]'")
+    p.add_argument("--mlflow", metavar="URI", nargs="?", const="", default=None,
+                   help="also log every run to MLflow (URI: its tracking URI; default MLFLOW_TRACKING_URI, else "
+                        "mlruns/ beside the run folders); pip install 'medoe[mlflow]'")
+
+
+def tracker_overrides(args, items: list[str] | None = None) -> list[str]:
+    """The ``log.*`` overrides that ``--wandb`` / ``--mlflow`` stand for (tensorboard kept), their packages
+    checked now. A word that argparse took for --mlflow's URI but is a ``KEY=VALUE`` override or a config file
+    (``.yaml``) goes back to ``items`` (the config file first)."""
+    wandb, mlflow = getattr(args, "wandb", None), getattr(args, "mlflow", None)
+    if mlflow and items is not None:
+        if mlflow.endswith((".yaml", ".yml")) and (not items or "=" in items[0]):
+            items.insert(0, mlflow)
+            mlflow = ""
+        elif "=" in mlflow and ":" not in mlflow.split("=", 1)[0]:
+            items.append(mlflow)
+            mlflow = ""
+    if wandb is None and mlflow is None:
+        return []
+    names = ["tensorboard", *(["wandb"] if wandb is not None else []), *(["mlflow"] if mlflow is not None else [])]
+    overrides = [f"log.trackers=[{','.join(names)}]"]
+    if wandb:
+        overrides.append(f"log.wandb.project={wandb}")
+    if mlflow:
+        overrides.append(f"log.mlflow.tracking_uri={mlflow}")
+    from .train.config import LogConfig
+    from .train.trackers import require_packages
+    require_packages(LogConfig(trackers=names))
+    return overrides

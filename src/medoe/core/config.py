@@ -54,13 +54,15 @@ class ConfigError(ValueError):
 
 
 def param(default: Any = dataclasses.MISSING, *, ge=None, gt=None, le=None, lt=None, doc: str = "",
-          default_factory: Any = dataclasses.MISSING, added: str | None = None):
+          default_factory: Any = dataclasses.MISSING, added: str | None = None, identity: bool = True):
     """A dataclass field with an optional numeric range and a one-line description.
 
     ``added`` (the medoe version that added the field): at its default the field is left out of the config's
     hash form (``hash_form``, ``config_hash``), so run folders, zoo teams and curriculum stages written before
-    the field existed keep their hashes, resume and are reused; set to anything else it counts."""
-    meta = {"ge": ge, "gt": gt, "le": le, "lt": lt, "doc": doc, "added": added}
+    the field existed keep their hashes, resume and are reused; set to anything else it counts.
+    ``identity=False``: the field never counts (where results are *sent*, e.g. ``log.trackers``: a run resumed
+    with another tracker is the same run)."""
+    meta = {"ge": ge, "gt": gt, "le": le, "lt": lt, "doc": doc, "added": added, "identity": identity}
     if default_factory is not dataclasses.MISSING:
         return dataclasses.field(default_factory=default_factory, metadata=meta)
     if isinstance(default, (list, dict, set)):
@@ -254,13 +256,14 @@ def _field_default(f: dataclasses.Field) -> Any:
 
 
 def hash_form(obj: Any) -> Any:
-    """``to_dict`` less every field marked ``added`` (``param``) that is at its default: what identifies a
-    config, the same before and after a field is added."""
+    """``to_dict`` less every field marked ``added`` (``param``) that is at its default, and every field marked
+    ``identity=False``: what identifies a config, the same before and after a field is added."""
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         if getattr(obj, "_config_to_dict", None) is not None:
             return to_dict(obj)
         return {f.name: hash_form(getattr(obj, f.name)) for f in dataclasses.fields(obj)
-                if not (f.metadata.get("added") and getattr(obj, f.name) == _field_default(f))}
+                if f.metadata.get("identity", True)
+                and not (f.metadata.get("added") and getattr(obj, f.name) == _field_default(f))}
     if isinstance(obj, (list, tuple)):
         return [hash_form(v) for v in obj]
     if isinstance(obj, Mapping):

@@ -100,6 +100,9 @@ class Curriculum:
         target = plan.target_cfg.env.id
         plot_arm_curves(record, self.out / "curves.png", f"{cfg.name}: {build_env(plan.target_cfg).name}",
                         level=paper_level(target))
+        from ..train.trackers import track_files
+        track_files(plan.target_cfg.log, cfg.name, self.out, "curriculum",
+                    [self.out / "curriculum.json", self.out / "curves.png"], say=self.log)
         return record
 
     def _earlier_wall_s(self) -> float:

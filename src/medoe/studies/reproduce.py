@@ -275,9 +275,10 @@ def _calibration_note(estimator, tally: _PlanTally) -> str:
 
 def reproduce(env: str, budget: str = "paper", out: str | Path | None = None, progress: str | None = None,
               estimate: bool = True, plan_only: bool = False, executor: str | None = None,
-              address: str | None = None, device: str | None = None) -> dict:
+              address: str | None = None, device: str | None = None, tracking: list[str] = ()) -> dict:
     """``device`` (cpu, gpu, auto): every stage's task config's ``device`` (``task_overrides``), so that the
-    plan is calibrated, and the study run, there; None: the files' own (cpu)."""
+    plan is calibrated, and the study run, there; None: the files' own (cpu). ``tracking``: ``log.*``
+    overrides of every task (``--wandb``, ``--mlflow``); the report's files go to the trackers at the end."""
     if env not in ENVS:
         raise ConfigError(f"reproduce: env got {env!r}; allowed: {', '.join(ENVS)}")
     check_budget(env, budget)                  # before any output or work
@@ -299,6 +300,7 @@ def reproduce(env: str, budget: str = "paper", out: str | Path | None = None, pr
             cfg.executor.address = address
         if device:
             cfg.task_overrides = [*cfg.task_overrides, f"device={device}"]
+        cfg.task_overrides = [*cfg.task_overrides, *tracking]
         cfgs.append((name, cfg, base))
     print(f"medoe reproduce {env} --budget {budget}: results in {root}/", flush=True)
     eta = print_plan([(name, cfg, base, i > 0) for i, (name, cfg, base) in enumerate(cfgs)], estimate=estimate,
@@ -310,8 +312,17 @@ def reproduce(env: str, budget: str = "paper", out: str | Path | None = None, pr
     if executor == "ray":                    # one Ray session for every curriculum of the study
         from ..curriculum.execute import ray_session
         with ray_session(cfgs[0][1].executor):
-            return _run(env, root, cfgs, eta, progress)
-    return _run(env, root, cfgs, eta, progress)
+            result = _run(env, root, cfgs, eta, progress)
+    else:
+        result = _run(env, root, cfgs, eta, progress)
+    if tracking:                             # the report, its figures and episodes: one tracker run
+        from ..train.config import load_config
+        from ..train.trackers import track_files
+        runs = root / "runs"
+        track_files(load_config(None, list(tracking)).log, f"reproduce-{env}-{budget}", runs, "reproduction",
+                    [runs / "report.md", runs / "results.csv", *sorted(runs.glob("figure*.png")),
+                     *sorted(runs.glob("episode-*.gif"))])
+    return result
 
 
 def _run(env, root, cfgs, eta, progress) -> dict:

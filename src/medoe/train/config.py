@@ -35,12 +35,38 @@ class CheckpointConfig:
                                         "never pruned")
 
 
+TRACKERS = ("tensorboard", "wandb", "mlflow")
+
+
+@dataclasses.dataclass
+class WandbConfig:
+    project: str | None = param(None, doc="W&B project (null: the population's name)")
+    entity: str | None = param(None, doc="W&B entity (team or user; null: the API key's default)")
+    group: str | None = param(None, doc="W&B group of the population's runs (null: the population: NAME/FOLDER)")
+    tags: list[str] = param([], doc="W&B tags of every run (the arm, team and sweep point are added)")
+    mode: Literal["online", "offline", "disabled"] | None = param(
+        None, doc="null: online with an API key (WANDB_API_KEY or wandb login), else offline (said at the start)")
+
+
+@dataclasses.dataclass
+class MlflowConfig:
+    tracking_uri: str | None = param(None, doc="null: MLFLOW_TRACKING_URI if set, else a local store beside the run "
+                                               "folder (mlruns/mlflow.db, artefacts in mlruns/)")
+    experiment: str | None = param(None, doc="MLflow experiment (null: the config's name)")
+
+
 @dataclasses.dataclass
 class LogConfig:
     period: int | None = param(None, ge=1, doc="log training statistics every this many steps (null = eval period)")
     tensorboard: bool = param(True, doc="write TensorBoard event files")
     progress: Literal["auto", "bar", "lines", "off"] = param("auto", doc="auto: a bar on a terminal, else lines")
     max_chunk_updates: int = param(2000, ge=1, doc="at most this many updates per compiled call")
+    trackers: list[Literal["tensorboard", "wandb", "mlflow"]] = param(
+        ["tensorboard"], identity=False, doc="where metrics go besides metrics.jsonl: tensorboard (with "
+                                             "log.tensorboard), wandb, mlflow (pip install 'medoe[wandb]' / "
+                                             "'medoe[mlflow]'); never part of a run's identity")
+    wandb: WandbConfig = param(default_factory=WandbConfig, identity=False)
+    mlflow: MlflowConfig = param(default_factory=MlflowConfig, identity=False)
 
 
 @dataclasses.dataclass

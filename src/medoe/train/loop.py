@@ -26,7 +26,7 @@ import dataclasses
 import math
 import time
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any, Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -42,6 +42,7 @@ from ..core.runtime import machine_info, setup_jax
 from ..core.stats import mean_ci95
 from .checkpoints import Checkpoints
 from .logs import RunLogs
+from .trackers import population_of, require_packages
 from .config import RunSpec, TrainConfig, load_config, per_point, point_label, population, run_identity
 
 
@@ -145,10 +146,13 @@ class PopulationTrainer:
 
     def __init__(self, cfg: TrainConfig, out: str | Path, stepper: type, resume: bool = False,
                  progress: str | None = None, runs: list[RunSpec] | None = None,
-                 start: FineTuneStart | None = None, keep_experience: bool = False):
+                 start: FineTuneStart | None = None, keep_experience: bool = False,
+                 artefacts: Callable[[Path, dict], list[Path]] | None = None):
         setup_jax()
         self.cfg, self.out, self.resume = cfg, Path(out), resume
         check_folder_free(self.out, "run folder")      # refused before compiling; run() takes the lock
+        require_packages(cfg.log)                      # a tracker's missing package, before compiling
+        self.artefacts = artefacts
         self.progress_mode = progress or cfg.log.progress
         self.runs = runs if runs is not None else population(cfg)
         self.n_runs = len(self.runs)
@@ -237,6 +241,10 @@ class PopulationTrainer:
         with folder_lock(self.out, "run folder"):
             try:
                 return self._run()
+            except BaseException:
+                if getattr(self, "logs", None) is not None:   # the trackers' runs closed as not finished
+                    self.logs.finish_tracking(interrupted=True)
+                raise
             finally:
                 self.checkpoints.close()          # every checkpoint and snapshot on disk before the lock goes
 
@@ -248,7 +256,8 @@ class PopulationTrainer:
         else:
             states, acc = self.fresh_states, self._zero_acc()
         keep_step = start * spu if loaded is not None else (-1 if self.resume else None)
-        self.logs = RunLogs(self.out, self.runs, self.cfg.log, keep_step)
+        self.logs = RunLogs(self.out, self.runs, self.cfg.log, keep_step,
+                            population_of(self.cfg, self.out, machine_info()), self._say)
         self._hp = self.stepper.place(self.tables.hyper)
         self._eval_keys = self.stepper.place(self.tables.eval_roots)
         progress = Progress(self.total_updates * spu, self.n_runs, self.progress_mode, start * spu)
@@ -281,7 +290,10 @@ class PopulationTrainer:
         if not any(final_eval) and loaded is not None:      # resumed an already finished run
             final_eval = self._evaluate(update, states)
         self.checkpoints.wait()                      # the last checkpoint on disk before the summary says done
-        return self._write_summary(final_eval, wall, (update - start) * spu)
+        summary = self._write_summary(final_eval, wall, (update - start) * spu)
+        files = [self.out / "summary.json", *(self.artefacts(self.out, summary) if self.artefacts else [])]
+        self.logs.finish_tracking(files)
+        return summary
 
     def _open_folder(self) -> tuple[int, dict | None, bool]:
         """The run folder made ready: on resume its config checked and its latest readable checkpoint loaded;
