@@ -254,27 +254,52 @@ def _lock_of(pid: int) -> str:
                        "token": "theirs"})
 
 
-def test_a_second_writer_of_a_run_folder_is_refused_naming_the_holder(tmp_path, capsys):
+HOLD = """
+import sys, time
+from pathlib import Path
+from medoe.core.io import folder_lock
+with folder_lock(sys.argv[1], "run folder"):
+    Path(sys.argv[2]).write_text("held")
+    time.sleep(120)
+"""
+
+
+def _hold(folder: Path, tmp_path: Path) -> subprocess.Popen:
+    """Another process holding ``folder``'s lock (returns once it holds it)."""
+    flag = tmp_path / f"held-{folder.name}"
+    holder = subprocess.Popen([sys.executable, "-c", HOLD, str(folder), str(flag)])
+    deadline = time.time() + 60
+    while not flag.exists() and time.time() < deadline:
+        time.sleep(0.02)
+    assert flag.exists()
+    return holder
+
+
+def test_a_second_writer_of_a_run_folder_is_refused_naming_the_holder_before_compiling(tmp_path, capsys):
     out = tmp_path / "busy"
-    early = Trainer(small("seeds=1"), out)                          # set up before the other writer started
-    holder = subprocess.Popen(["sleep", "120"])                   # a live process of this host holds the folder
+    holder = _hold(out, tmp_path)                                   # a live process of this host holds the folder
     try:
-        out.mkdir()
-        (out / ".lock").write_text(_lock_of(holder.pid))
         line = (f"run folder {out} is in use by another medoe process (host {socket.gethostname()}, pid "
                 f"{holder.pid}, since ")
         assert main(["train", str(ROOT / "configs/chainball/ippo.yaml"), *SMALL, "--out", str(out)]) == 2
         errors = [e for e in capsys.readouterr().err.splitlines() if e.startswith("medoe:")]
         assert len(errors) == 1 and errors[0].startswith(f"medoe: error: {line}") and str(out / ".lock") in errors[0]
+        t = time.perf_counter()
         with pytest.raises(FolderBusy, match=re.escape(line)):
             Trainer(small(), out, resume=True)                      # refused before compiling
-        with pytest.raises(FolderBusy, match=re.escape(line)):
-            early.run()
+        assert time.perf_counter() - t < 1.0
+        assert [p.name for p in out.iterdir()] == [".lock"]        # nothing written, the holder's lock kept
+        holder.kill()                                                # kill -9: the kernel frees the lock at once
+        holder.wait()
+        summary = Trainer(small("seeds=1"), out).run()
+        assert summary["runs"] == 1 and not (out / ".lock").exists()
     finally:
         holder.kill()
         holder.wait()
-    assert [p.name for p in out.iterdir()] == [".lock"]            # nothing written, the holder's lock kept
-    assert json.loads((out / ".lock").read_text())["token"] == "theirs"
+    early = Trainer(small("seeds=1"), tmp_path / "early")           # a trainer holds its folder from set-up on
+    with pytest.raises(FolderBusy, match="is in use by another medoe process"):
+        Trainer(small("seeds=1"), tmp_path / "early")
+    assert early.run()["runs"] == 1
 
 
 def test_a_lock_left_by_a_dead_process_on_this_host_is_taken_over(tmp_path, capsys):

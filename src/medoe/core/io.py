@@ -5,8 +5,9 @@
   metadata record; loading checks the saved structure, shapes and dtypes against a template.
 * ``JsonlWriter``: an append-only metrics log that, on resume, drops the rows after a given step and
   any torn last line;
-* ``folder_lock``: one writer per folder (a run folder, a zoo stage, a tune folder), by a lock file naming
-  the holder's host and pid; a lock left by a dead process on this host is taken over.
+* ``folder_lock``: one writer per folder (a run folder, a zoo stage, a tune folder), by ``flock`` on a lock
+  file naming the holder's host and pid (the kernel frees it when the holder dies); a lock-file fallback
+  where the file system has no flock.
 
 Files come out as ``open`` makes them: mode 0o666 less the umask (0644 under umask 022, 0640 under 027), or
 as the folder's default ACL says, so a zoo or results folder on a shared file system is readable by whoever
@@ -26,7 +27,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-import jax
 import numpy as np
 
 from .config import ConfigError
@@ -102,6 +102,7 @@ def _path_key(path) -> str:
 
 
 def flatten_named(tree: Any) -> dict[str, np.ndarray]:
+    import jax                       # (here: a lock or a JSON file needs no JAX)
     leaves, _ = jax.tree_util.tree_flatten_with_path(tree)
     return {_path_key(path) or "<root>": np.asarray(leaf) for path, leaf in leaves}
 
@@ -126,6 +127,7 @@ def load_pytree(path: str | Path, template: Any) -> tuple[Any, dict]:
     except Exception as err:   # truncated or not an npz
         raise CheckpointError(f"{path}: cannot be read ({err})") from None
     meta = json.loads(bytes(stored.pop("__meta__")).decode()) if "__meta__" in stored else {}
+    import jax
     leaves, treedef = jax.tree_util.tree_flatten_with_path(template)
     out = []
     for p, leaf in leaves:
@@ -289,23 +291,113 @@ def _busy(folder: Path, what: str, lock: Path, info: dict) -> FolderBusy:
 
 
 def check_folder_free(folder: str | Path, what: str = "run folder", name: str = LOCK_FILE) -> None:
-    """Raise ``FolderBusy`` now when a live process holds ``folder``'s lock (before hours of set-up and
-    compiling); acquiring it (``folder_lock``) is what guards the writes."""
+    """Raise ``FolderBusy`` now when another process holds ``folder``'s lock; acquiring it (``folder_lock``) is
+    what guards the writes."""
     lock = Path(folder) / name
-    try:
-        info = _read_lock(lock) if lock.is_file() else None
-    except FileNotFoundError:
-        info = None
-    if info is None:
-        return
-    if not _holder_gone(info):
-        raise _busy(Path(folder), what, lock, info)
+    if lock.is_file():
+        FolderLock(folder, what, name).acquire().release()
+
+
+_warned_no_flock: list[str] = []
 
 
 class FolderLock:
-    """The lock file ``folder/name`` (JSON: host, pid, its start time, when, what, a token), made atomically
-    (written aside, then hard-linked into place, which fails if one exists; O_EXCL where links are not
-    supported) and removed on ``release`` if it is still this one."""
+    """``folder/name`` locked with ``fcntl.flock`` (the kernel releases it when its holder dies, kill -9
+    included), holding the holder's identity (JSON: host, pid, its start time, when, what, a token) for the
+    refusal's message. On a file system without flock it falls back to ``_LinkLock`` and warns once. The file
+    is removed on ``release``; an acquirer that locked a file removed meanwhile tries again."""
+
+    def __init__(self, folder: str | Path, what: str = "run folder", name: str = LOCK_FILE):
+        self.folder, self.what = Path(folder), what
+        self.path = self.folder / name
+        self.token = secrets.token_hex(8)
+        self.held, self._fd, self._fallback = False, None, None
+
+    def _body(self) -> bytes:
+        return json.dumps({"host": socket.gethostname(), "pid": os.getpid(),
+                           "pid_start": _process_start(os.getpid()), "started": time.time(), "what": self.what,
+                           "owner": _lock_owner, "token": self.token}).encode()
+
+    def acquire(self) -> "FolderLock":
+        import fcntl
+        self.folder.mkdir(parents=True, exist_ok=True)
+        for _ in range(20):
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                info = {}
+                for _ in range(20):              # (a holder that has just locked writes who it is at once)
+                    info = _parse_lock(os.pread(fd, 65536, 0).decode(errors="replace"))
+                    if info:
+                        break
+                    time.sleep(0.01)
+                os.close(fd)
+                if _lock_owner is not None and info.get("owner") == _lock_owner:
+                    print(f"medoe: {self.what} {self.folder}: taking over the lock left by pid {info.get('pid')} on "
+                          f"{info.get('host')} (a retry of the same job, {_lock_owner})", file=sys.stderr, flush=True)
+                    self.held = True                 # its holder was this job's earlier attempt, on a lost node
+                    return self
+                raise _busy(self.folder, self.what, self.path, info) from None
+            except OSError as err:           # no flock on this file system: the link-based lock
+                os.close(fd)
+                if str(self.folder) not in _warned_no_flock:
+                    _warned_no_flock.append(str(self.folder))
+                    print(f"medoe: warning: {self.path}: no flock on this file system ({err.strerror}); using a "
+                          f"lock file checked by host and pid instead", file=sys.stderr, flush=True)
+                self._fallback = _LinkLock(self.folder, self.what, self.path.name).acquire()
+                self.held = True
+                return self
+            try:
+                same = os.fstat(fd).st_ino == os.stat(self.path).st_ino
+            except FileNotFoundError:
+                same = False
+            if not same:                     # released and removed between our open and our lock: again
+                os.close(fd)
+                continue
+            left = _parse_lock(os.pread(fd, 65536, 0).decode(errors="replace"))
+            if left.get("pid") not in (None, os.getpid()) or left.get("host") not in (None, socket.gethostname()):
+                print(f"medoe: {self.what} {self.folder}: taking over the lock left by pid {left.get('pid')} on "
+                      f"{left.get('host')} (that process is gone)", file=sys.stderr, flush=True)
+            body = self._body()
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, body, 0)
+            self._fd, self.held = fd, True
+            return self
+        raise _busy(self.folder, self.what, self.path, {})
+
+    def release(self) -> None:
+        if not self.held:
+            return
+        self.held = False
+        if self._fallback is not None:
+            self._fallback.release()
+            self._fallback = None
+            return
+        if self._fd is not None:
+            try:
+                self.path.unlink(missing_ok=True)      # still ours: we hold its lock
+            finally:
+                os.close(self._fd)                     # (closing releases the lock)
+                self._fd = None
+
+    def __enter__(self) -> "FolderLock":
+        return self.acquire()
+
+    def __exit__(self, *exc) -> bool:
+        self.release()
+        return False
+
+    def __del__(self):
+        if getattr(self, "_fd", None) is not None:
+            self.release()
+
+
+class _LinkLock:
+    """The lock of a file system without ``flock``: the lock file made atomically (written aside, then
+    hard-linked into place, which fails if one exists; O_EXCL where links are not supported), taken over when
+    its holder is gone (a dead pid on this host, a retry of the same job), removed on ``release`` if it is
+    still this one."""
 
     def __init__(self, folder: str | Path, what: str = "run folder", name: str = LOCK_FILE):
         self.folder, self.what = Path(folder), what
@@ -396,20 +488,13 @@ class FolderLock:
         if isinstance(info, dict) and info.get("token") == self.token:
             self.path.unlink(missing_ok=True)
 
-    def __enter__(self) -> "FolderLock":
-        return self.acquire()
-
-    def __exit__(self, *exc) -> bool:
-        self.release()
-        return False
 
 
 def folder_lock(folder: str | Path, what: str = "run folder", name: str = LOCK_FILE) -> FolderLock:
     """``with folder_lock(folder, what):`` -- the block is the folder's only writer: a second process is
-    refused with one line naming the folder and the holder's host and pid (``FolderBusy``, a ``ConfigError``);
-    a lock left by a process that is gone (a dead pid on this host) is taken over, saying so on stderr. The
-    lock is released when the block ends, by an exception or Ctrl-C too (a kill -9 leaves it for the next
-    writer to take over)."""
+    refused with one line naming the folder and the holder's host and pid (``FolderBusy``, a ``ConfigError``).
+    The lock is released when the block ends, by an exception or Ctrl-C too, and by the kernel when its
+    holder dies (kill -9): the next writer takes it at once, saying on stderr whose lock file it found."""
     return FolderLock(folder, what, name)
 
 

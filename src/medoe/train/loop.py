@@ -35,7 +35,7 @@ import numpy as np
 from ..algos.medoe import BOOSTS, FineTuneStart
 from ..algos.ppo import PPOConfig
 from ..core.config import ConfigError, dump_yaml
-from ..core.io import check_folder_free, folder_lock, write_json, write_text
+from ..core.io import folder_lock, write_json, write_text
 from ..core.monitor import Progress
 from ..core.records import SummaryRecord, read_summary
 from ..core.runtime import machine_info, setup_jax
@@ -150,8 +150,20 @@ class PopulationTrainer:
                  artefacts: Callable[[Path, dict], list[Path]] | None = None):
         setup_jax()
         self.cfg, self.out, self.resume = cfg, Path(out), resume
-        check_folder_free(self.out, "run folder")      # refused before compiling; run() takes the lock
-        require_packages(cfg.log)                      # a tracker's missing package, before compiling
+        require_packages(cfg.log)                      # a tracker's missing package, before any work
+        # the run folder's lock, taken before any compiling (a second writer is refused at once) and held until
+        # run() ends; a set-up that fails releases it and leaves no folder it made
+        made = not self.out.exists()
+        self._lock = folder_lock(self.out, "run folder").acquire()
+        try:
+            self._set_up(cfg, stepper, progress, runs, start, keep_experience, artefacts)
+        except BaseException:
+            self._lock.release()
+            if made and self.out.is_dir() and not any(self.out.iterdir()):
+                self.out.rmdir()
+            raise
+
+    def _set_up(self, cfg, stepper, progress, runs, start, keep_experience, artefacts) -> None:
         self.artefacts = artefacts
         self.progress_mode = progress or cfg.log.progress
         self.runs = runs if runs is not None else population(cfg)
@@ -238,15 +250,19 @@ class PopulationTrainer:
     def run(self) -> dict:
         """Train (or resume) the population; the run folder is locked meanwhile (``io.folder_lock``: a second
         writer is refused, naming this process's host and pid)."""
-        with folder_lock(self.out, "run folder"):
+        if not self._lock.held:
+            self._lock.acquire()                  # a second run() of this trainer
+        try:
+            return self._run()
+        except BaseException:
+            if getattr(self, "logs", None) is not None:   # the trackers' runs closed as not finished
+                self.logs.finish_tracking(interrupted=True)
+            raise
+        finally:
             try:
-                return self._run()
-            except BaseException:
-                if getattr(self, "logs", None) is not None:   # the trackers' runs closed as not finished
-                    self.logs.finish_tracking(interrupted=True)
-                raise
-            finally:
                 self.checkpoints.close()          # every checkpoint and snapshot on disk before the lock goes
+            finally:
+                self._lock.release()
 
     def _run(self) -> dict:
         spu = self.steps_per_update

@@ -151,9 +151,11 @@ class WandbTracker:
         mode = settings.mode
         if mode is None:
             mode = "online" if _wandb_key() else "offline"
-            if mode == "offline":
-                say(f"wandb: no API key (WANDB_API_KEY or wandb login), so logging offline to {pop.folder}/wandb; "
-                    f"upload later with: wandb sync {pop.folder}/wandb/offline-run-*")
+            if mode == "offline" and not _said_offline:
+                _said_offline.append(True)           # once per process (a curriculum has many populations)
+                print(f"medoe: wandb: no API key (WANDB_API_KEY or wandb login), so W&B runs offline, in each run "
+                      f"folder's wandb/ (here {pop.folder}/wandb); upload later with: wandb sync "
+                      f"RUN_DIR/wandb/offline-run-*", file=sys.stderr, flush=True)
         section = ledger.section(self.name)
         self.members, self.ledger, self.runs = members, ledger, []
         self.group = settings.group or pop.title
@@ -197,6 +199,9 @@ class WandbTracker:
             run.finish(exit_code=1 if interrupted else 0)
             self.ledger.section(self.name)["runs"][m.name]["closed"] = True
         self.ledger.save()
+
+
+_said_offline: list[bool] = []
 
 
 def _wandb_key() -> bool:

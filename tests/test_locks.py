@@ -1,0 +1,76 @@
+"""Folder locks on flock: one writer among processes that race for a folder, freed at once by kill -9."""
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+RACER = r"""
+import os, sys, time
+from pathlib import Path
+from medoe.core.io import FolderBusy, folder_lock
+folder, signals, index, n = Path(sys.argv[1]), Path(sys.argv[2]), sys.argv[3], int(sys.argv[4])
+(signals / f"ready-{index}").touch()
+while not (signals / "go").exists():
+    time.sleep(0.0005)
+try:
+    with folder_lock(folder, "run folder"):
+        (folder / f"written-by-{os.getpid()}").write_text("once")
+        deadline = time.time() + 30
+        while len(list(signals.glob("tried-*"))) < n - 1 and time.time() < deadline:
+            time.sleep(0.005)      # hold it until every other racer has tried
+    print("trained")
+except FolderBusy as err:
+    print(f"medoe: error: {err}")
+    (signals / f"tried-{index}").touch()
+    sys.exit(2)
+"""
+
+
+def _race(tmp_path: Path, n: int = 8) -> tuple[Path, list[subprocess.Popen]]:
+    folder, signals = tmp_path / "run", tmp_path / "signals"
+    signals.mkdir()
+    procs = [subprocess.Popen([sys.executable, "-c", RACER, str(folder), str(signals), str(i), str(n)],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for i in range(n)]
+    deadline = time.time() + 120
+    while len(list(signals.glob("ready-*"))) < n and time.time() < deadline:
+        time.sleep(0.01)
+    (signals / "go").touch()                    # every racer imported and waiting: all start at once
+    return folder, procs
+
+
+def test_eight_processes_racing_for_a_folder_leave_exactly_one_writer(tmp_path):
+    folder, procs = _race(tmp_path)
+    results = [(p.wait(timeout=120), p.stdout.read(), p.stderr.read(), p.pid) for p in procs]
+    winners = [r for r in results if r[0] == 0]
+    losers = [r for r in results if r[0] != 0]
+    assert len(winners) == 1 and winners[0][1].strip() == "trained", results
+    holder = winners[0][3]
+    line = (f"medoe: error: run folder {folder} is in use by another medoe process (host {socket.gethostname()}, "
+            f"pid {holder}, since ")
+    assert len(losers) == 7 and all(code == 2 and out.count("\n") == 1 and out.startswith(line) and not err
+                                    for code, out, err, _ in losers), losers
+    assert sorted(p.name for p in folder.iterdir()) == [f"written-by-{holder}"]     # written once; lock gone
+
+
+def test_a_holder_killed_with_kill_9_frees_the_lock_at_once(tmp_path):
+    from medoe.core.io import folder_lock
+    folder, flag = tmp_path / "run", tmp_path / "held"
+    holder = subprocess.Popen([sys.executable, "-c", "import sys, time\nfrom pathlib import Path\n"
+                               "from medoe.core.io import folder_lock\n"
+                               "with folder_lock(sys.argv[1]):\n    Path(sys.argv[2]).touch()\n    time.sleep(300)\n",
+                               str(folder), str(flag)])
+    while not flag.exists():
+        assert holder.poll() is None
+        time.sleep(0.01)
+    assert json.loads((folder / ".lock").read_text())["pid"] == holder.pid
+    os.kill(holder.pid, signal.SIGKILL)
+    holder.wait()
+    t = time.perf_counter()
+    with folder_lock(folder) as lock:           # no waiting, no pid heuristics: the kernel released it
+        assert lock.held and json.loads((folder / ".lock").read_text())["pid"] == os.getpid()
+    assert time.perf_counter() - t < 1.0 and not (folder / ".lock").exists()
