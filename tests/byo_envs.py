@@ -123,3 +123,34 @@ def relay(max_steps: int = 8):
 def broken_factory(size: int = 3):
     """A factory that fails as users' factories do (a bad argument deep in their own code)."""
     raise ValueError(f"no map of size {size}")
+
+
+class SlowChainball(Duck):
+    """Chainball whose every step takes ``seconds`` of wall time (a host callback that sleeps): a learner as
+    slow per update as a big network on a CPU, for the stop-within-the-grace test."""
+
+    def __init__(self, seconds: float, episode_limit: int):
+        self._inner = make_env(env_config("chainball-11", {"max_steps": episode_limit}))
+        for a in ("agents", "n_actions", "obs_dim", "state_dim", "max_steps"):
+            setattr(self, a, getattr(self._inner, a))
+        self.seconds = seconds
+
+    def step_env(self, key, state, actions):
+        import time
+        import numpy as np
+        import jax
+        import jax.numpy as jnp
+
+        def sleep(t):
+            time.sleep(self.seconds)
+            return np.zeros(t.shape, np.float32)
+
+        # (its input is the step's own state, so XLA can neither hoist nor merge it: one sleep per step)
+        waited = jax.pure_callback(sleep, jax.ShapeDtypeStruct((), jnp.float32), state.t,
+                                   vmap_method="broadcast_all")
+        out = self._inner.step_env(key, state, actions)
+        return (out[0], out[1], out[2] + waited, *out[3:])
+
+
+def slow_chainball(seconds: float = 0.01, episode_limit: int = 90):
+    return SlowChainball(seconds, episode_limit)

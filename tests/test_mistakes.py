@@ -17,10 +17,16 @@ def _cases(tmp_path):
         (["render", str(tmp_path / "run"), "--out", "/proc/medoe-no-such.gif"], "cannot write in /proc"),
         (["tune", "configs/chainball/tune-att.yaml", "--samples", "0"], "tune --samples: got 0; expected a whole "
                                                                          "number >= 1"),
+        (["train", "configs/chainball/quickstart.yaml", "--stop-grace", "0"],
+         "--stop-grace: got '0'; expected a number of seconds > 0"),
+        (["train", "configs/chainball/quickstart.yaml", "--stop-grace=-5"],
+         "--stop-grace: got '-5'; expected a number of seconds > 0"),
+        (["curriculum", "run", "configs/chainball/curriculum.yaml", "--stop-grace", "soon"],
+         "--stop-grace: got 'soon'; expected a number of seconds > 0"),
     ]
 
 
-@pytest.mark.parametrize("case", range(6))
+@pytest.mark.parametrize("case", range(9))
 def test_each_mistake_is_one_line_before_any_work(case, tmp_path, capsys, monkeypatch):
     from pathlib import Path
     monkeypatch.chdir(Path(__file__).resolve().parents[1])

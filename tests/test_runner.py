@@ -1,6 +1,7 @@
 """The population runner: determinism, population independence, sweeps, kill-and-resume."""
 
 import json
+import os
 import re
 import signal
 import socket
@@ -415,3 +416,50 @@ def test_background_writes_keep_their_order_and_raise_their_errors(tmp_path):
     writes.submit(lambda: seen.append(5))          # usable again after an error
     writes.close()
     assert seen[-1] == 5
+
+
+SLOW = ["env={id: 'byo_envs:slow_chainball', seconds: 0.05, episode_limit: 4}", "algo.actor.kind=mlp",
+        "algo.critic.kind=mlp", "seeds=1", "total_steps=768", "eval.period=384", "eval.episodes=2",
+        "eval.at_start=false", "checkpoint.period=384", "checkpoint.snapshots=0", "log.tensorboard=false"]
+
+
+def test_sigterm_inside_a_long_chunk_stops_within_the_grace_and_resumes_byte_identically(tmp_path, monkeypatch):
+    """A learner at ~0.2 s per update, chunks of 12 updates (2.4 s) and a 1.5 s grace: the chunk runs in pieces
+    of at most ~0.75 s, SIGTERM 1 s into it stops the run within the grace, and the resume ends with the
+    metrics and parameters of an uninterrupted run computed in one piece per chunk."""
+    monkeypatch.syspath_prepend(str(ROOT / "tests"))
+    ref = tmp_path / "ref"
+    Trainer(load_config(ROOT / "configs/chainball/ippo.yaml", [*SLOW, "log.stop_grace=1000000", "log.progress=off"]),
+            ref).run()
+    out = tmp_path / "stopped"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT / "tests"), os.environ.get("PYTHONPATH", "")])}
+    cmd = [sys.executable, "-m", "medoe.cli", "train", str(ROOT / "configs/chainball/ippo.yaml"), *SLOW,
+           "--stop-grace", "1.5", "--progress", "lines", "--out", str(out)]
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    lines = []
+    for line in proc.stdout:                    # training starts right after this line
+        lines.append(line)
+        if line.startswith("compiled in"):
+            break
+    time.sleep(1.0)
+    sent = time.perf_counter()
+    proc.send_signal(signal.SIGTERM)
+    saved = None
+    for line in proc.stdout:
+        lines.append(line)
+        if line.startswith("interrupted: checkpoint saved") and saved is None:
+            saved = time.perf_counter() - sent           # the checkpoint on disk: what the grace is for
+    code = proc.wait(timeout=60)
+    took = time.perf_counter() - sent
+    text = "".join(lines)
+    stopped = re.search(r"interrupted: checkpoint saved at update ([\d,]+)", text)
+    assert code == 130 and stopped, text
+    print(f"checkpoint saved {saved:.2f} s and process ended {took:.2f} s after SIGTERM (grace 1.5 s), at "
+          f"update {stopped.group(1)} of the first 12-update chunk")
+    assert 0 < int(stopped.group(1)) < 12 and saved < 1.5 and took < 5, (saved, took, text)
+    assert main(["train", "--resume", str(out), "--progress", "off"]) == 0
+    assert _metrics(out, 1) == _metrics(ref, 1)
+    _, a = load_checkpoint(out)
+    _, b = load_checkpoint(ref)
+    fa, fb = _flat(a["state"]), _flat(b["state"])
+    assert all(np.array_equal(fa[k], fb[k]) for k in fa)

@@ -160,6 +160,6 @@ def test_a_missing_tracker_package_is_refused_before_any_work(monkeypatch):
 ])
 def test_the_tracker_flags_stand_for_log_overrides_in_any_order(argv, items, overrides):
     from medoe.cli import build_parser
-    from medoe.cli_parse import parse, tracker_overrides
+    from medoe.cli_parse import parse, log_overrides
     args = parse(build_parser(), argv)
-    assert tracker_overrides(args, args.items) == overrides and args.items == items
+    assert log_overrides(args, args.items) == overrides and args.items == items

@@ -25,7 +25,7 @@ import sys
 from pathlib import Path
 
 from .cli_parse import (Parser, check_outputs, choices, executor_args, group, out_and_progress, parse,
-                        sigterm_as_ctrl_c, tracker_args, tracker_overrides)
+                        sigterm_as_ctrl_c, log_args, log_overrides)
 from .core.config import ConfigError
 
 
@@ -41,7 +41,7 @@ def cmd_train(args) -> int:
     --out is given."""
     from .train.trainers import make_trainer
     from .train.config import default_out_dir, load_config
-    tracking = tracker_overrides(args, args.items)
+    tracking = log_overrides(args, args.items)
     config_path, overrides = _split_config_and_overrides(args.items)
     overrides = [*overrides, *tracking]
     if args.resume:
@@ -141,7 +141,7 @@ def cmd_curriculum_run(args) -> int:
     """Train the source teams into the zoo, combine them, train DoE classifiers, fine-tune every arm, run
     the baselines. Stages already done for the same config are skipped; an interrupted stage resumes."""
     from .curriculum import Curriculum, arm_table, load_curriculum
-    tracking = tracker_overrides(args, args.overrides)
+    tracking = log_overrides(args, args.overrides)
     cfg, base = load_curriculum(args.file, args.overrides)
     cfg.task_overrides = [*cfg.task_overrides, *tracking]
     if args.zoo:
@@ -272,7 +272,7 @@ def cmd_reproduce(args) -> int:
     from .studies.reproduce import reproduce
     reproduce(args.env, budget=args.budget, out=args.out, progress=args.progress, estimate=args.estimate,
               plan_only=args.plan, executor=args.executor, address=args.address, device=args.device,
-              tracking=tracker_overrides(args))
+              tracking=log_overrides(args))
     return 0
 
 
@@ -299,7 +299,7 @@ def cmd_tune(args) -> int:
     best.yaml (a config fragment) and tune-<field>.png per dimension. Resumable: a rerun skips finished
     populations."""
     from .studies.tune import tune
-    tracking = tracker_overrides(args, args.items)
+    tracking = log_overrides(args, args.items)
     config_path, overrides = _split_config_and_overrides(args.items)
     overrides = [*overrides, *tracking]
     if config_path is None:
@@ -381,7 +381,7 @@ def _add_train(sub) -> None:
     p.add_argument("--out", help="output directory (default: out_dir/name/<date-time>)")
     p.add_argument("--resume", metavar="RUN_DIR", help="continue the run in RUN_DIR from its last checkpoint")
     p.add_argument("--progress", choices=["auto", "bar", "lines", "off"], help="progress display (log.progress)")
-    tracker_args(p)
+    log_args(p)
     p.set_defaults(func=cmd_train)
 
 
@@ -417,7 +417,7 @@ def _add_curriculum(sub) -> None:
                    "(stages already done: skipped), then stop")
     q.add_argument("--no-estimate", dest="estimate", action="store_false",
                    help="--plan without the calibration (which takes up to MEDOE_CALIBRATION_S, 30 s)")
-    tracker_args(q)
+    log_args(q)
     q.set_defaults(func=cmd_curriculum_run)
 
 
@@ -514,7 +514,7 @@ def _add_reproduce(sub) -> None:
     executor_args(p, "local")
     p.add_argument("--no-estimate", dest="estimate", action="store_false",
                    help="skip the start's calibration (at most about MEDOE_CALIBRATION_S, 30 s; kept for reruns)")
-    tracker_args(p)
+    log_args(p)
     p.set_defaults(func=cmd_reproduce)
 
 
@@ -539,7 +539,7 @@ def _add_tune(sub) -> None:
     p.add_argument("--seeds", type=int, default=3, help="fresh seeds per re-evaluated point (default 3)")
     p.add_argument("--top", type=int, default=5, help="points re-evaluated (default 5)")
     out_and_progress(p, "output folder (default out_dir/tune-NAME)")
-    tracker_args(p)
+    log_args(p)
     p.set_defaults(func=cmd_tune)
 
 

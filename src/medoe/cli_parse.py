@@ -188,8 +188,11 @@ def sigterm_as_ctrl_c():
     return signal.SIG_DFL if previous is None else previous
 
 
-def tracker_args(p) -> None:
-    """``--wandb PROJECT`` and ``--mlflow [URI]``: the common case of ``log.trackers`` (``tracker_overrides``)."""
+def log_args(p) -> None:
+    """``--wandb PROJECT``, ``--mlflow [URI]`` (the common case of ``log.trackers``) and ``--stop-grace S``
+    (``log.stop_grace``): see ``log_overrides``."""
+    p.add_argument("--stop-grace", metavar="SECONDS", help="after SIGTERM or Ctrl-C, checkpoint and exit within "
+                   "about this many seconds (default 20; a batch scheduler's grace period)")
     p.add_argument("--wandb", metavar="PROJECT", help="also log every run to this Weights & Biases project "
                    "(offline without an API key); pip install 'medoe[wandb]'")
     p.add_argument("--mlflow", metavar="URI", nargs="?", const="", default=None,
@@ -197,9 +200,9 @@ def tracker_args(p) -> None:
                         "mlruns/ beside the run folders); pip install 'medoe[mlflow]'")
 
 
-def tracker_overrides(args, items: list[str] | None = None) -> list[str]:
-    """The ``log.*`` overrides that ``--wandb`` / ``--mlflow`` stand for (tensorboard kept), their packages
-    checked now. A word that argparse took for --mlflow's URI but is a ``KEY=VALUE`` override or a config file
+def log_overrides(args, items: list[str] | None = None) -> list[str]:
+    """The ``log.*`` overrides that ``--stop-grace``, ``--wandb`` and ``--mlflow`` stand for (tensorboard
+    kept), the grace and the trackers' packages checked now. A word that argparse took for --mlflow's URI but is a ``KEY=VALUE`` override or a config file
     (``.yaml``) goes back to ``items`` (the config file first)."""
     wandb, mlflow = getattr(args, "wandb", None), getattr(args, "mlflow", None)
     if mlflow and items is not None:
@@ -209,8 +212,9 @@ def tracker_overrides(args, items: list[str] | None = None) -> list[str]:
         elif "=" in mlflow and ":" not in mlflow.split("=", 1)[0]:
             items.append(mlflow)
             mlflow = ""
+    grace = _stop_grace(getattr(args, "stop_grace", None))
     if wandb is None and mlflow is None:
-        return []
+        return grace
     names = ["tensorboard", *(["wandb"] if wandb is not None else []), *(["mlflow"] if mlflow is not None else [])]
     overrides = [f"log.trackers=[{','.join(names)}]"]
     if wandb:
@@ -220,4 +224,16 @@ def tracker_overrides(args, items: list[str] | None = None) -> list[str]:
     from .train.config import LogConfig
     from .train.trackers import require_packages
     require_packages(LogConfig(trackers=names))
-    return overrides
+    return grace + overrides
+
+
+def _stop_grace(text: str | None) -> list[str]:
+    if text is None:
+        return []
+    try:
+        seconds = float(text)
+    except ValueError:
+        seconds = float("nan")
+    if not (seconds > 0 and seconds < float("inf")):
+        raise ConfigError(f"--stop-grace: got {text!r}; expected a number of seconds > 0 (e.g. 20, the default)")
+    return [f"log.stop_grace={seconds:g}"]

@@ -54,12 +54,16 @@ class Checkpoints:
         if self._background is not None:
             self._background.close()
 
-    def save(self, update: int, states, acc) -> None:
+    def save(self, update: int, states, acc, carry=None, chunk_end: int | None = None) -> None:
         """Checkpoint ``update`` (then the oldest beyond ``checkpoint.keep`` pruned), written in the background:
-        the state is copied to host memory first (its device buffers are donated to the next chunk)."""
+        the state is copied to host memory first (its device buffers are donated to the next chunk). A stop
+        inside a chunk also keeps what its pieces have summed (``carry``) and where it ends (``chunk_end``)."""
         tree = {"state": _host_copy(states), "acc": copy.deepcopy(acc)}
         meta = {"update": update, "config_hash": config_hash(self.cfg), "version": __version__,
                 **self.stepper.checkpoint_meta}
+        if carry is not None:
+            tree["carry"] = _host_copy(carry)
+            meta["chunk_end"] = int(chunk_end)
         path, folder, keep = self.path(update), self.out / "checkpoints", self.cfg.checkpoint.keep
 
         def write():
@@ -84,6 +88,10 @@ class Checkpoints:
             try:
                 tree, meta = self._load_repadded(path, template)
                 int(meta["update"])
+                if "chunk_end" in meta:      # taken inside a chunk: its carried sums, shaped as acc's
+                    carry = {"carry": {k: np.zeros(self.padded, np.float32) for k in template["acc"]["stats"]}}
+                    tree = {**tree, "carry": load_pytree(path, carry)[0]["carry"],
+                            "chunk_end": int(meta["chunk_end"])}
             except (CheckpointError, ValueError, KeyError, TypeError, OSError, EOFError) as err:
                 self.unreadable.append(path.name)
                 aside = path.with_name(path.name + ".unreadable")     # kept, but out of pruning's way

@@ -61,6 +61,9 @@ class LogConfig:
     tensorboard: bool = param(True, doc="write TensorBoard event files")
     progress: Literal["auto", "bar", "lines", "off"] = param("auto", doc="auto: a bar on a terminal, else lines")
     max_chunk_updates: int = param(2000, ge=1, doc="at most this many updates per compiled call")
+    stop_grace: float = param(20.0, gt=0, identity=False,
+                              doc="seconds a run may take to checkpoint and exit after SIGTERM / Ctrl-C: compiled "
+                                  "work comes in pieces of at most half of it (--stop-grace); changes no number")
     trackers: list[Literal["tensorboard", "wandb", "mlflow"]] = param(
         ["tensorboard"], identity=False, doc="where metrics go besides metrics.jsonl: tensorboard (with "
                                              "log.tensorboard), wandb, mlflow (pip install 'medoe[wandb]' / "

@@ -238,8 +238,7 @@ class PopulationTrainer:
             rows.append(row)
         return rows
 
-    def _accumulate(self, acc: dict, n_updates: int, sums: dict, episodes) -> None:
-        acc["updates"] = acc["updates"] + n_updates
+    def _accumulate(self, acc: dict, sums: dict, episodes) -> None:
         for k in self.stat_names:
             acc["stats"][k] = acc["stats"][k] + sums[k]
         acc["ep_return"] = acc["ep_return"] + episodes.return_sum
@@ -267,8 +266,12 @@ class PopulationTrainer:
     def _run(self) -> dict:
         spu = self.steps_per_update
         start, loaded, had_run = self._open_folder()
+        self._chunk_end = None
         if loaded is not None:
             states, acc = self.stepper.restore(loaded["state"]), loaded["acc"]
+            if loaded.get("carry") is not None:   # a checkpoint taken inside a chunk: that chunk goes on
+                self.stepper.resume_carry(loaded["carry"])
+                self._chunk_end = loaded["chunk_end"]
         else:
             states, acc = self.fresh_states, self._zero_acc()
         keep_step = start * spu if loaded is not None else (-1 if self.resume else None)
@@ -287,12 +290,15 @@ class PopulationTrainer:
         if update == 0 and self.snapshot_every:
             self.checkpoints.snapshot(0, states)
         progress.restart_clock()
-        stop = StopRequest(lambda what: progress.message(f"{what}: stopping at the next chunk boundary to save a "
-                                                         f"checkpoint (Ctrl-C or SIGTERM again to stop at once)"))
+        grace = self.cfg.log.stop_grace
+        stop = StopRequest(lambda what: progress.message(
+            f"{what}: stopping at the next chunk boundary to save a checkpoint, within about {grace:g} s "
+            f"(log.stop_grace; Ctrl-C or SIGTERM again to stop at once)"))
         with stop:
             update, states, acc, final_eval = self._train_loop(update, states, acc, progress, stop)
         if stop.requested and update < self.total_updates:      # (a stop in the last chunk just finishes)
-            self.checkpoints.save(update, states, acc)
+            carry = self.stepper.carry()          # a stop inside a chunk: what its pieces summed so far
+            self.checkpoints.save(update, states, acc, carry, self._chunk_end if carry is not None else None)
             self.checkpoints.wait()
             progress.message(f"interrupted: checkpoint saved at update {update:,} (step {update * spu:,}); "
                              f"resume continues from there")
@@ -373,15 +379,21 @@ class PopulationTrainer:
         clock = time.perf_counter
         t_loop = clock()
         while update < self.total_updates:
-            target = min(self.total_updates, update + cfg.log.max_chunk_updates,
-                         _next_multiple(update, self.eval_every), _next_multiple(update, self.ckpt_every),
-                         _next_multiple(update, self.snapshot_every or self.total_updates),
-                         _next_multiple(update, self.log_every))
+            # a chunk ends where the next evaluation, checkpoint, snapshot or log row falls (or where the
+            # unfinished chunk of a checkpoint taken mid-chunk ended); its pieces last at most half the grace
+            target = self._chunk_end or min(
+                self.total_updates, update + cfg.log.max_chunk_updates, _next_multiple(update, self.eval_every),
+                _next_multiple(update, self.ckpt_every), _next_multiple(update, self.snapshot_every or self.total_updates),
+                _next_multiple(update, self.log_every))
+            self._chunk_end = target
             t = clock()
-            for states, n_done, sums, episodes in self.stepper.advance(states, hp, update, target - update):
+            for states, n_done, sums, episodes in self.stepper.advance(states, hp, update, target - update,
+                                                                       cfg.log.stop_grace / 2):
                 pieces["chunks_s"] += clock() - t              # the device's work, to its results on the host
                 pieces["chunks"] += 1
-                self._accumulate(acc, n_done, sums, episodes)
+                acc["updates"] = acc["updates"] + n_done
+                if sums is not None:                           # the chunk's last piece: its sums
+                    self._accumulate(acc, sums, episodes)
                 update += n_done
                 if update < target and progress.mode == "bar":
                     progress.update(update * spu)
@@ -390,6 +402,7 @@ class PopulationTrainer:
                 t = clock()
             if stop.requested and update < target:
                 break
+            self._chunk_end = None
             done = update == self.total_updates
             train_rows = eval_rows = None
             if update % self.log_every == 0 or done:

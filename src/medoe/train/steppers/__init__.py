@@ -39,10 +39,17 @@ class Stepper(Protocol):
     def restore(self, state) -> Any:
         """A checkpoint's population state (numpy), placed for training."""
 
-    def advance(self, states, hp, update: int, n_updates: int) -> Iterator[tuple]:
-        """Run updates ``update`` .. ``update + n_updates``; yields ``(states, updates done, summed
-        statistics [slots], episodes)`` per piece, ``episodes`` (``rollout.EpisodeStats``) having the summed
-        returns, lengths and count of the episodes the piece finished."""
+    def advance(self, states, hp, update: int, n_updates: int, seconds: float | None = None) -> Iterator[tuple]:
+        """Run updates ``update`` .. ``update + n_updates`` in pieces of about ``seconds`` at most (where it
+        can); yields ``(states, updates done, summed statistics [slots], episodes)`` per piece, ``episodes``
+        (``rollout.EpisodeStats``) having the summed returns, lengths and count of the episodes the piece
+        finished; a piece whose statistics are carried into the next yields None for both."""
+
+    def carry(self) -> Any:
+        """What an unfinished chunk has carried so far (numpy), for a checkpoint; None between chunks."""
+
+    def resume_carry(self, sums) -> None:
+        """Continue the unfinished chunk a checkpoint's ``carry`` came from."""
 
     def evaluate(self, states, hp, eval_roots, update: int):
         """``[runs, eval.episodes, n_agents]`` returns of the population's evaluation at ``update`` (numpy)."""

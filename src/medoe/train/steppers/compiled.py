@@ -42,6 +42,7 @@ class CompiledStepper:
         self.sharding = NamedSharding(self.mesh, PartitionSpec("pop"))
         self._n_local = jax.device_put(np.array(split.real, np.int32), self.sharding)
         self.compile_time = 0.0
+        self._carry, self._per_update = None, None
 
     def place(self, tree):
         return jax.device_put(tree, self.sharding)
@@ -57,24 +58,27 @@ class CompiledStepper:
             first_start)
         stat_names = sorted(stat_shapes)
 
-        def run_chunk(state, h, n_updates):
-            """``n_updates`` updates of one run, with its statistics summed."""
+        def run_chunk(state, h, n_updates, sums, fresh):
+            """``n_updates`` updates of one run, its statistics added to ``sums``; ``fresh``: a chunk's first
+            piece (its episode sums start from zero; a later piece carries them on, as it carries ``sums``,
+            so a chunk cut into pieces adds exactly as in one piece)."""
             def body(_, carry):
                 s, acc = carry
                 s, stats = algo.train_step(s, h)
                 return s, {k: acc[k] + stats[k] for k in acc}
-            state = state._replace(episodes=state.episodes.cleared())
-            return jax.lax.fori_loop(0, n_updates, body, (state, {k: jnp.zeros(()) for k in stat_names}))
+            episodes = jax.tree_util.tree_map(lambda zero, kept: jnp.where(fresh, zero, kept),
+                                              state.episodes.cleared(), state.episodes)
+            return jax.lax.fori_loop(0, n_updates, body, (state._replace(episodes=episodes), sums))
 
         def evaluate_run(params, h, root, update):
             return algo.evaluate(params, h, jax.random.fold_in(root, update), cfg.eval.episodes,
                                  cfg.eval.greedy, eval_temperature(algo, cfg.eval.temperature, h))
 
-        def unchanged_with_zero_sums(states, hp, n_updates):
-            return states, {k: jnp.zeros(jax.tree_util.tree_leaves(hp)[0].shape) for k in stat_names}
+        def unchanged(states, hp, n_updates, sums, fresh):
+            return states, sums
 
         runs = functools.partial(map_runs, batching=self.batching, mesh=self.mesh, block=self.block)
-        chunk = runs(run_chunk, in_axes=(0, 0, None), initial=unchanged_with_zero_sums)
+        chunk = runs(run_chunk, in_axes=(0, 0, None, 0, None), initial=unchanged)
         evaluate = runs(evaluate_run, in_axes=(0, 0, 0, None))
         init = runs(algo.init, in_axes=(0, 0 if tables.start is not None else None))
 
@@ -82,18 +86,49 @@ class CompiledStepper:
         states = jax.jit(init, out_shardings=self.sharding)(place(tables.init_keys), place(tables.start), n_local)
         hp = place(tables.hyper)
         t0 = time.perf_counter()
-        chunk_fn = jax.jit(chunk, donate_argnums=0).lower(states, hp, np.int32(1), n_local).compile()
+        self._zero_sums = place({k: np.zeros(self.padded, np.float32) for k in stat_names})
+        chunk_fn = jax.jit(chunk, donate_argnums=0).lower(states, hp, np.int32(1), self._zero_sums, np.bool_(True),
+                                                          n_local).compile()
         eval_fn = jax.jit(evaluate).lower(states.params["actor"], hp, place(tables.eval_roots), np.int32(0),
                                           n_local).compile()
-        self._chunk_fn = lambda states, hp, n_updates: chunk_fn(states, hp, n_updates, n_local)
+        self._chunk_fn = lambda states, hp, n, sums, fresh: chunk_fn(states, hp, n, sums, fresh, n_local)
         self._eval_fn = lambda params, hp, roots, update: eval_fn(params, hp, roots, update, n_local)
         self.programs = (chunk_fn, eval_fn)         # the compiled programs themselves (their text: tests)
         self.compile_time = time.perf_counter() - t0
         return states, stat_names
 
-    def advance(self, states, hp, update: int, n_updates: int):
-        states, sums = self._chunk_fn(states, hp, np.int32(n_updates))
-        yield states, n_updates, jax.device_get(sums), jax.device_get(states.episodes)
+    def advance(self, states, hp, update: int, n_updates: int, seconds: float | None = None):
+        """The chunk ``update`` .. ``update + n_updates`` in pieces of about ``seconds`` at most (by the measured
+        time per update; the first piece of a trainer is one update, to measure it), or in one piece. A piece
+        before the chunk's last yields no statistics: they are carried on the device into the next piece
+        (``carry`` while the chunk is unfinished), so the chunk's sums are those of one piece."""
+        sums, fresh = (self._carry, False) if self._carry is not None else (self._zero_sums, True)
+        left = n_updates
+        while left > 0:
+            n = left
+            if seconds is not None:
+                n = 1 if self._per_update is None else min(left, max(1, int(seconds / self._per_update)))
+            t = time.perf_counter()
+            states, sums = self._chunk_fn(states, hp, np.int32(n), sums, np.bool_(fresh))
+            fresh, left = False, left - n
+            if left == 0:
+                self._carry = None
+                out = jax.device_get(sums), jax.device_get(states.episodes)
+                self._per_update = (time.perf_counter() - t) / n
+                yield (states, n, *out)
+            else:
+                jax.block_until_ready(sums)
+                self._per_update = (time.perf_counter() - t) / n
+                self._carry = sums               # what a stop here must checkpoint
+                yield states, n, None, None
+
+    def carry(self):
+        """The statistics summed so far of an unfinished chunk (numpy; None between chunks)."""
+        return None if self._carry is None else jax.device_get(self._carry)
+
+    def resume_carry(self, sums) -> None:
+        """Continue an unfinished chunk from a checkpoint's ``carry``."""
+        self._carry = None if sums is None else self.place(sums)
 
     def evaluate(self, states, hp, eval_roots, update: int) -> np.ndarray:
         returns = np.asarray(self._eval_fn(states.params["actor"], hp, eval_roots, np.int32(update)))

@@ -223,7 +223,13 @@ class HostStepper:
     def computation(self) -> dict:
         return {"backend": self.device.platform, "device_kind": self.device.device_kind}
 
-    def advance(self, states, hp, update: int, n_updates: int):
+    def carry(self):
+        return None                  # every piece is one whole update: nothing is carried between pieces
+
+    def resume_carry(self, sums) -> None:
+        pass
+
+    def advance(self, states, hp, update: int, n_updates: int, seconds: float | None = None):
         if self._train_env is None:
             self._train_env = self._make_env(self.n_runs * self.cfg.algo.n_envs, _seed_of(*self._seeds, update))
             self._obs, self._gs = self._train_env.reset(), self._train_env.state()
