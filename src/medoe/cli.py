@@ -25,14 +25,8 @@ import sys
 from pathlib import Path
 
 from .cli_parse import (Parser, check_outputs, choices, executor_args, group, out_and_progress, parse,
-                        sigterm_as_ctrl_c, log_args, log_overrides)
+                        sigterm_as_ctrl_c, log_args, log_overrides, split_config)
 from .core.config import ConfigError
-
-
-def _split_config_and_overrides(items: list[str]) -> tuple[str | None, list[str]]:
-    if items and "=" not in items[0]:
-        return items[0], items[1:]
-    return None, items
 
 
 def cmd_train(args) -> int:
@@ -42,7 +36,7 @@ def cmd_train(args) -> int:
     from .train.trainers import make_trainer
     from .train.config import default_out_dir, load_config
     tracking = log_overrides(args, args.items)
-    config_path, overrides = _split_config_and_overrides(args.items)
+    config_path, overrides = split_config(args.items)
     overrides = [*overrides, *tracking]
     if args.resume:
         run_dir = Path(args.resume)
@@ -101,7 +95,7 @@ def cmd_train(args) -> int:
 def cmd_config_show(args) -> int:
     from .core.config import dump_yaml
     from .train.config import load_config
-    config_path, overrides = _split_config_and_overrides(args.items)
+    config_path, overrides = split_config(args.items)
     print(dump_yaml(load_config(config_path, overrides)), end="")
     return 0
 
@@ -300,7 +294,7 @@ def cmd_tune(args) -> int:
     populations."""
     from .studies.tune import tune
     tracking = log_overrides(args, args.items)
-    config_path, overrides = _split_config_and_overrides(args.items)
+    config_path, overrides = split_config(args.items)
     overrides = [*overrides, *tracking]
     if config_path is None:
         raise ConfigError("tune: expected a config file with a sweep, e.g. medoe tune configs/chainball/tune-att.yaml")

@@ -237,3 +237,10 @@ def _stop_grace(text: str | None) -> list[str]:
     if not (seconds > 0 and seconds < float("inf")):
         raise ConfigError(f"--stop-grace: got {text!r}; expected a number of seconds > 0 (e.g. 20, the default)")
     return [f"log.stop_grace={seconds:g}"]
+
+
+def split_config(items: list[str]) -> tuple[str | None, list[str]]:
+    """(the config file, the KEY=VALUE overrides) of a command's positional words."""
+    if items and "=" not in items[0]:
+        return items[0], items[1:]
+    return None, items

@@ -6,9 +6,58 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from ..core.io import JsonlWriter, read_jsonl
 from ..core.monitor import TensorBoardWriter
 from .trackers import Member, Population, Trackers, external_trackers
+
+
+def zero_acc(stat_names, padded: int, n_agents: int) -> dict:
+    """The loop's running sums between log rows, per slot: updates, each statistic, episodes' returns,
+    lengths and count (what a checkpoint keeps as ``acc``)."""
+    return {"updates": np.zeros((), np.int64), "stats": {k: np.zeros(padded) for k in stat_names},
+            "ep_return": np.zeros((padded, n_agents)), "ep_length": np.zeros(padded), "ep_count": np.zeros(padded)}
+
+
+def accumulate(acc: dict, stat_names, sums: dict, episodes) -> None:
+    """A chunk's summed statistics and finished episodes (``rollout.EpisodeStats``) added to ``acc``."""
+    for k in stat_names:
+        acc["stats"][k] = acc["stats"][k] + sums[k]
+    acc["ep_return"] = acc["ep_return"] + episodes.return_sum
+    acc["ep_length"] = acc["ep_length"] + episodes.length_sum
+    acc["ep_count"] = acc["ep_count"] + episodes.count
+
+
+def eval_rows(returns: np.ndarray, n_runs: int, agents, bounds) -> list[dict]:
+    """Each run's evaluation row from its returns ``[P, episodes, n_agents]``."""
+    team = returns.sum(axis=-1)                 # [P, episodes]
+    rows = []
+    for i in range(n_runs):
+        row = {"eval/team_return": float(team[i].mean()), "eval/team_return_std": float(team[i].std()),
+               "eval/team_return_min": float(team[i].min()), "eval/team_return_max": float(team[i].max())}
+        for a, agent in enumerate(agents):
+            row[f"eval/return/{agent}"] = float(returns[i, :, a].mean())
+        if bounds is not None:
+            lo, hi = bounds
+            row["eval/normalised_return"] = (row["eval/team_return"] - lo) / (hi - lo)
+        rows.append(row)
+    return rows
+
+
+def training_rows(acc: dict, stat_names, n_runs: int) -> list[dict]:
+    """Each run's training row: its statistics' means over the updates since the last row, and its episodes."""
+    rows = []
+    n_upd = max(int(acc["updates"]), 1)
+    for i in range(n_runs):
+        row = {f"train/{k}": float(acc["stats"][k][i] / n_upd) for k in stat_names}
+        count = acc["ep_count"][i]
+        row["train/episodes"] = int(count)
+        if count > 0:
+            row["train/team_return"] = float(acc["ep_return"][i].sum() / count)
+            row["train/episode_length"] = float(acc["ep_length"][i] / count)
+        rows.append(row)
+    return rows
 
 
 class RunLogs:

@@ -41,7 +41,7 @@ from ..core.records import SummaryRecord, read_summary
 from ..core.runtime import machine_info, setup_jax
 from ..core.stats import mean_ci95
 from .checkpoints import Checkpoints
-from .logs import RunLogs
+from .logs import RunLogs, accumulate, eval_rows, training_rows, zero_acc
 from .trackers import population_of, require_packages
 from .config import RunSpec, TrainConfig, load_config, per_point, point_label, population, run_identity
 
@@ -201,49 +201,11 @@ class PopulationTrainer:
 
     # ---- checkpoints ---------------------------------------------------------------------------------------
     def _zero_acc(self) -> dict:
-        n = self.env.n_agents
-        return {"updates": np.zeros((), np.int64), "stats": {k: np.zeros(self.padded) for k in self.stat_names},
-                "ep_return": np.zeros((self.padded, n)), "ep_length": np.zeros(self.padded),
-                "ep_count": np.zeros(self.padded)}
+        return zero_acc(self.stat_names, self.padded, self.env.n_agents)
 
     def _say(self, text: str) -> None:
         if self.progress_mode != "off":
             print(text, flush=True)
-
-    # ---- metrics -------------------------------------------------------------------------------------------
-    def _eval_rows(self, returns: np.ndarray) -> list[dict]:
-        team = returns.sum(axis=-1)                 # [P, episodes]
-        rows = []
-        for i in range(self.n_runs):
-            row = {"eval/team_return": float(team[i].mean()), "eval/team_return_std": float(team[i].std()),
-                   "eval/team_return_min": float(team[i].min()), "eval/team_return_max": float(team[i].max())}
-            for a, agent in enumerate(self.env.agents):
-                row[f"eval/return/{agent}"] = float(returns[i, :, a].mean())
-            if self.bounds is not None:
-                lo, hi = self.bounds
-                row["eval/normalised_return"] = (row["eval/team_return"] - lo) / (hi - lo)
-            rows.append(row)
-        return rows
-
-    def _train_rows(self, acc: dict) -> list[dict]:
-        rows = []
-        n_upd = max(int(acc["updates"]), 1)
-        for i in range(self.n_runs):
-            row = {f"train/{k}": float(acc["stats"][k][i] / n_upd) for k in self.stat_names}
-            count = acc["ep_count"][i]
-            row["train/episodes"] = int(count)
-            if count > 0:
-                row["train/team_return"] = float(acc["ep_return"][i].sum() / count)
-                row["train/episode_length"] = float(acc["ep_length"][i] / count)
-            rows.append(row)
-        return rows
-
-    def _accumulate(self, acc: dict, sums: dict, episodes) -> None:
-        for k in self.stat_names:
-            acc["stats"][k] = acc["stats"][k] + sums[k]
-        acc["ep_return"] = acc["ep_return"] + episodes.return_sum
-        acc["ep_length"] = acc["ep_length"] + episodes.length_sum
-        acc["ep_count"] = acc["ep_count"] + episodes.count
 
     # ---- a run ---------------------------------------------------------------------------------------------
     def run(self) -> dict:
@@ -352,7 +314,8 @@ class PopulationTrainer:
         progress.message(f"compiled in {self.compile_time:.1f}s; {self.stepper.describe()}")
 
     def _evaluate(self, update: int, states) -> list[dict]:
-        return self._eval_rows(self.stepper.evaluate(states, self._hp, self._eval_keys, update))
+        return eval_rows(self.stepper.evaluate(states, self._hp, self._eval_keys, update), self.n_runs,
+                         self.env.agents, self.bounds)
 
     def _summary_text(self, rows) -> str:
         key = "eval/normalised_return" if self.bounds is not None else "eval/team_return"
@@ -373,7 +336,8 @@ class PopulationTrainer:
         Returns (the update reached, states, acc, the last evaluation's rows)."""
         cfg, spu, hp = self.cfg, self.steps_per_update, self._hp
         final_eval: list[dict] = [{} for _ in self.runs]
-        pieces = self.loop_timing = {"chunks": 0, "chunks_s": 0.0, "evaluations": 0, "evaluation_s": 0.0,
+        pieces = self.loop_timing = {"chunks": 0, "pieces": 0, "chunks_s": 0.0, "evaluations": 0,
+                                     "evaluation_s": 0.0,
                                      "checkpoints": 0, "checkpoint_s": 0.0, "snapshots": 0, "snapshot_s": 0.0,
                                      "host_s": 0.0}
         clock = time.perf_counter
@@ -390,10 +354,11 @@ class PopulationTrainer:
             for states, n_done, sums, episodes in self.stepper.advance(states, hp, update, target - update,
                                                                        cfg.log.stop_grace / 2):
                 pieces["chunks_s"] += clock() - t              # the device's work, to its results on the host
-                pieces["chunks"] += 1
+                pieces["pieces"] += 1
                 acc["updates"] = acc["updates"] + n_done
                 if sums is not None:                           # the chunk's last piece: its sums
-                    self._accumulate(acc, sums, episodes)
+                    pieces["chunks"] += 1
+                    accumulate(acc, self.stat_names, sums, episodes)
                 update += n_done
                 if update < target and progress.mode == "bar":
                     progress.update(update * spu)
@@ -406,7 +371,7 @@ class PopulationTrainer:
             done = update == self.total_updates
             train_rows = eval_rows = None
             if update % self.log_every == 0 or done:
-                train_rows, acc = self._train_rows(acc), self._zero_acc()
+                train_rows, acc = training_rows(acc, self.stat_names, self.n_runs), self._zero_acc()
             if update % self.eval_every == 0 or done:
                 t = clock()
                 eval_rows = self._evaluate(update, states)
