@@ -1,6 +1,7 @@
 """What W&B and MLflow cost a population: the same run without trackers and with both, back to back.
 
     python benchmarks/tracker_overhead.py [--repeats 2] [--chainball-steps 200000] [--overcooked-steps 40000]
+                                          [--cases chainball,overcooked]
 
 Two populations, as issue 37 asks: Chainball tabular IPPO, P = 48 (configs/chainball/ippo.yaml) and Overcooked
 MLP IPPO, P = 16 (configs/overcooked/ippo.yaml), each at its eval period of 10 rows per run. Each repeat
@@ -50,10 +51,14 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--chainball-steps", type=int, default=200_000)
     parser.add_argument("--overcooked-steps", type=int, default=40_000)
+    parser.add_argument("--cases", default="chainball,overcooked", help="which populations (comma-separated)")
     args = parser.parse_args()
+    chosen = args.cases.split(",")
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for case, (config, seeds, steps_arg) in CASES.items():
+            if case.split()[0] not in chosen:
+                continue
             steps = getattr(args, steps_arg)
             times = {"off": [], "on": []}
             for r in range(args.repeats):

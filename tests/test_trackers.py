@@ -82,10 +82,11 @@ def test_mlflow_and_wandb_hold_every_member_and_step_once_across_a_kill_and_resu
     children = {r.info.run_name: r for r in runs if "mlflow.parentRunId" in r.data.tags}
     assert len(parents) == 1 and sorted(children) == RUNS
     assert {r.data.tags["mlflow.parentRunId"] for r in children.values()} == {parents[0].info.run_id}
+    assert parents[0].data.params["config.algo.lr_actor"] == "0.02"        # the resolved config, once
     for name, run in children.items():
         assert run.info.status == "FINISHED"
         assert run.data.params["seed"] == str(RUNS.index(name)) and len(run.data.params["config_hash"]) == 16
-        assert run.data.params["medoe_version"] and "config.algo.lr_actor" in run.data.params
+        assert run.data.params["medoe_version"] and run.data.params["git_dirty"] in ("True", "False", "")
         for key in sorted(keys):
             history = client.get_metric_history(run.info.run_id, key)
             assert sorted(m.step for m in history) == expected[name][key], (name, key)

@@ -237,8 +237,9 @@ class MlflowTracker:
         if not section.get("parent"):
             parent = client.create_run(self.experiment, run_name=pop.title, tags={"medoe.population": pop.title})
             section["parent"] = parent.info.run_id
-            self._params(section["parent"], {"config_hash": pop.config_hash, "medoe_version": pop.code.get("medoe"),
-                                             "git_commit": pop.code.get("commit")})
+            self._params(section["parent"], _flat("", {"config_hash": pop.config_hash,
+                                                       "medoe_version": pop.code.get("medoe"),
+                                                       "git_commit": pop.code.get("commit"), "config": pop.config}, {}))
             client.log_dict(section["parent"], pop.machine, "machine.json")
             client.log_dict(section["parent"], pop.config, "config.json")
         self.parent, self.members, self.ledger, self.ids = section["parent"], members, ledger, []
@@ -257,8 +258,9 @@ class MlflowTracker:
             self.ids.append(known["id"])
             self.held[known["id"]] = None if new and new[-1][1] == known["id"] else {}
         ledger.save()
-        for m, run_id in new:
-            self._params(run_id, _flat("", pop.member_config(m), {}))
+        for m, run_id in new:                # the config is the parent's (the same for every member)
+            self._params(run_id, _flat("", {k: v for k, v in pop.member_config(m).items()
+                                            if k not in ("config", "machine")}, {}))
 
     def _params(self, run_id: str, values: dict) -> None:
         from mlflow.entities import Param
@@ -329,6 +331,10 @@ class Trackers:
             self._log(step, [next((r for r in rows if r["step"] == step), {"step": step}) for rows in history])
 
     def _work(self) -> None:
+        try:        # the lowest CPU priority (Linux: per thread; W&B's service process inherits it): a tracker
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 19)     # takes only what training leaves
+        except (AttributeError, OSError):
+            pass
         while True:
             job = self._jobs.get()
             if job is None:
