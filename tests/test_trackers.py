@@ -46,17 +46,18 @@ def test_mlflow_and_wandb_hold_every_member_and_step_once_across_a_kill_and_resu
     gap and no duplicate step; W&B with no gap, a step sent twice only with the same values."""
     from mlflow.tracking import MlflowClient
     out, uri = tmp_path / "run", f"file:{tmp_path / 'mlruns'}"
-    config = [str(ROOT / "configs/chainball/ippo.yaml"), "seeds=4", "total_steps=200000", "eval.period=5000",
+    config = [str(ROOT / "configs/chainball/ippo.yaml"), "seeds=4", "total_steps=400000", "eval.period=5000",
               "checkpoint.period=20000", "eval.episodes=20"]
     proc = subprocess.Popen(_train(out, uri, *config), env=_env(tmp_path), stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
-    deadline, sent = time.time() + 300, 0
-    while time.time() < deadline and proc.poll() is None:        # kill once MLflow holds steps past a checkpoint
-        try:
+    deadline, sent, trained = time.time() + 300, 0, 0
+    while time.time() < deadline and proc.poll() is None:
+        try:        # kill once MLflow holds steps past a checkpoint (or, its thread being the lowest priority,
             sent = json.loads((out / "trackers.json").read_text())["mlflow"]["runs"]["run-000"].get("step", 0)
-        except (OSError, ValueError, KeyError):
+            trained = len((out / "run-000" / "metrics.jsonl").read_text().splitlines()) * 5000
+        except (OSError, ValueError, KeyError):   # once training is well past one)
             pass
-        if sent >= 45000:
+        if sent >= 45000 or trained >= 200000:
             break
         time.sleep(0.01)
     assert proc.poll() is None, f"the run ended before it could be killed:\n{proc.stdout.read()}"

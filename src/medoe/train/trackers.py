@@ -237,11 +237,14 @@ class MlflowTracker:
         if not section.get("parent"):
             parent = client.create_run(self.experiment, run_name=pop.title, tags={"medoe.population": pop.title})
             section["parent"] = parent.info.run_id
+            ledger.save()
+        if not section.get("parent_params"):
             self._params(section["parent"], _flat("", {"config_hash": pop.config_hash,
                                                        "medoe_version": pop.code.get("medoe"),
                                                        "git_commit": pop.code.get("commit"), "config": pop.config}, {}))
             client.log_dict(section["parent"], pop.machine, "machine.json")
             client.log_dict(section["parent"], pop.config, "config.json")
+            section["parent_params"] = True
         self.parent, self.members, self.ledger, self.ids = section["parent"], members, ledger, []
         #: per run that existed before (a resume), {key: the last step MLflow holds}, each key asked once;
         #: None for a run made now, which holds nothing
@@ -257,10 +260,15 @@ class MlflowTracker:
                 new.append((m, known["id"]))
             self.ids.append(known["id"])
             self.held[known["id"]] = None if new and new[-1][1] == known["id"] else {}
+        del new
         ledger.save()
-        for m, run_id in new:                # the config is the parent's (the same for every member)
-            self._params(run_id, _flat("", {k: v for k, v in pop.member_config(m).items()
-                                            if k not in ("config", "machine")}, {}))
+        for m, run_id in zip(members, self.ids):     # params once per run, even if a kill came between
+            known = section["runs"][m.name]             # its creation and its params
+            if not known.get("params"):               # (the config is the parent's: the same for every member)
+                self._params(run_id, _flat("", {k: v for k, v in pop.member_config(m).items()
+                                                if k not in ("config", "machine")}, {}))
+                known["params"] = True
+        ledger.save()
 
     def _params(self, run_id: str, values: dict) -> None:
         from mlflow.entities import Param
