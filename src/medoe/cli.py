@@ -27,6 +27,7 @@ from pathlib import Path
 from .cli_parse import (Parser, check_outputs, choices, executor_args, group, out_and_progress, parse,
                         sigterm_as_ctrl_c, log_args, log_overrides, split_config)
 from .core.config import ConfigError
+from .core.io import WriteError
 
 
 def cmd_train(args) -> int:
@@ -110,24 +111,13 @@ def cmd_env_list(args) -> int:
 def cmd_env_describe(args) -> int:
     """Print an environment's agents, spaces and episode length; for Chainball also the exact optimum and
     worst case and the optimal joint action per state. Overrides are KEY=VALUE on the env's fields."""
-    import numpy as np
     from .core.config import apply_overrides
-    from .envs import describe, env_config, make_env
+    from .envs import describe, env_config, export_table, make_env
     cfg = env_config(args.name, apply_overrides({}, args.overrides))
     env = make_env(cfg)
     print("\n".join(describe(env, cfg.id)))
     if args.export_table:
-        table = getattr(env, "table", None)
-        if table is None:
-            raise ConfigError(f"--export-table: {cfg.id} has no transition table")
-        path = Path(args.export_table)
-        from .core.io import atomic_write
-        import io
-        buf = io.BytesIO()
-        np.save(buf, np.asarray(table, np.float64))
-        atomic_write(path, buf.getvalue())
-        print(f"wrote the forward-probability table, shape {tuple(table.shape)} indexed "
-              f"[location 0..{table.shape[0] - 1}, a_1, ..., a_{table.ndim - 1}], to {path}")
+        print(export_table(env, cfg.id, args.export_table))
     return 0
 
 
@@ -583,6 +573,10 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"medoe: zoo error: {err}", file=sys.stderr)
         return 2
+    except WriteError as err:                # a full disk, say: the files before it are whole
+        print(f"medoe: error: {err}; what was written before it is whole: free the space (or fix the cause) "
+              f"and run the same command again to continue", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("medoe: interrupted; finished work is kept: run the same command again to continue (a run: medoe "
               "train --resume RUN_DIR)", file=sys.stderr)

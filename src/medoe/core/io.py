@@ -32,6 +32,18 @@ import numpy as np
 from .config import ConfigError
 
 
+class WriteError(OSError):
+    """A file could not be written (a full disk, a quota, an I/O error): its message names the file and the
+    system's error; what was written before it is whole (every write is atomic), and the same command resumes
+    once the cause is gone."""
+
+    def __init__(self, path: str | Path, err: OSError):
+        super().__init__(err.errno, f"cannot write {path}: {err.strerror or err}", str(path))
+
+    def __str__(self) -> str:
+        return self.strerror
+
+
 def _create_temp(path: Path) -> tuple[int, str]:
     """A new, uniquely named file beside ``path``, open for writing. Created with mode 0o666 for the kernel
     to apply the umask (or the folder's default ACL) to, as ``open`` does: ``tempfile.mkstemp`` would give
@@ -69,9 +81,12 @@ def atomic_output(path: str | Path):
     ffmpeg), made with mode 0o666 less the umask; on success it is synced, renamed into place and the rename made
     durable, on any error removed."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = _create_temp(path)
-    os.close(fd)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = _create_temp(path)
+        os.close(fd)
+    except OSError as err:
+        raise (err if isinstance(err, WriteError) else WriteError(path, err)) from err
     try:
         yield Path(tmp)
         fd = os.open(tmp, os.O_RDONLY)
@@ -80,11 +95,13 @@ def atomic_output(path: str | Path):
         finally:
             os.close(fd)
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as err:
         try:
             os.unlink(tmp)
         except FileNotFoundError:
             pass
+        if isinstance(err, OSError) and not isinstance(err, WriteError):   # a full disk, say: named, one line
+            raise WriteError(path, err) from err
         raise
     _fsync_dir(path.parent)     # make the rename itself durable
 
@@ -168,8 +185,11 @@ class JsonlWriter:
         write_text(self.path, "".join(line + "\n" for line in kept))
 
     def write(self, row: dict) -> None:
-        self._file.write(json.dumps(row) + "\n")
-        self._file.flush()
+        try:
+            self._file.write(json.dumps(row) + "\n")
+            self._file.flush()
+        except OSError as err:       # (a resume drops a torn last line)
+            raise WriteError(self.path, err) from err
 
     def close(self) -> None:
         self._file.close()

@@ -59,6 +59,21 @@ def describe(env, env_id: str) -> list[str]:
     return lines
 
 
+def export_table(env, env_id: str, path) -> str:
+    """Write ``env``'s forward-probability table to ``path`` (``.npy``, atomically); the line that says so."""
+    import io
+    import numpy as np
+    from ..core.io import atomic_write
+    table = getattr(env, "table", None)
+    if table is None:
+        raise ConfigError(f"--export-table: {env_id} has no transition table")
+    buf = io.BytesIO()
+    np.save(buf, np.asarray(table, np.float64))
+    atomic_write(path, buf.getvalue())
+    return (f"wrote the forward-probability table, shape {tuple(table.shape)} indexed "
+            f"[location 0..{table.shape[0] - 1}, a_1, ..., a_{table.ndim - 1}], to {path}")
+
+
 def _load_builtin() -> None:
     from . import chainball  # noqa: F401  (registers its presets)
     from . import overcooked  # noqa: F401
