@@ -366,7 +366,7 @@ def test_unreadable_checkpoints_are_named_in_one_short_line_each(tmp_path, capsy
     Trainer(load_config(out / "config.yaml"), out, resume=True, progress="lines").run()
     captured = capsys.readouterr()
     lines = (captured.out + captured.err).splitlines()
-    skipped = [ln for ln in lines if ln.startswith("skipping unreadable checkpoint")]
+    skipped = [ln for ln in captured.err.splitlines() if ln.startswith("skipping unreadable checkpoint")]
     assert len(skipped) == 2 and all(len(ln) < 400 for ln in skipped), skipped
     # numpy's own words for a damaged header change between versions (2.4: "ValueError: Cannot parse header",
     # 2.5: "TokenError: ..."): the line names the file and the exception's type, whatever they are

@@ -54,8 +54,11 @@ def test_mlflow_and_wandb_hold_every_member_and_step_once_across_a_kill_and_resu
     while time.time() < deadline and proc.poll() is None:
         try:        # kill once MLflow holds steps past a checkpoint (or, its thread being the lowest priority,
             sent = json.loads((out / "trackers.json").read_text())["mlflow"]["runs"]["run-000"].get("step", 0)
-            trained = len((out / "run-000" / "metrics.jsonl").read_text().splitlines()) * 5000
         except (OSError, ValueError, KeyError):   # once training is well past one)
+            pass
+        try:
+            trained = len((out / "run-000" / "metrics.jsonl").read_text().splitlines()) * 5000
+        except OSError:
             pass
         if sent >= 45000 or trained >= 200000:
             break

@@ -44,8 +44,8 @@ def test_ctrl_c_saves_a_checkpoint_and_resume_ends_where_an_uninterrupted_run_do
     def advance_then_interrupt(*args):
         for item in advance(*args):
             yield item
-            calls.append(1)
-            if len(calls) == 3:
+            calls.append(item[2] is not None)                  # a chunk's last piece (the first chunk has two)
+            if sum(calls) == 3 and calls[-1]:
                 os.kill(os.getpid(), signal.SIGINT)          # as Ctrl-C in a terminal
     trainer.stepper.advance = advance_then_interrupt
     with pytest.raises(KeyboardInterrupt):

@@ -8,6 +8,7 @@ loop's running sums (``acc``), so a resume continues exactly where it left off.
 from __future__ import annotations
 
 import copy
+import sys
 import warnings
 from pathlib import Path
 from typing import Callable
@@ -95,8 +96,8 @@ class Checkpoints:
             except (CheckpointError, ValueError, KeyError, TypeError, OSError, EOFError) as err:
                 self.unreadable.append(path.name)
                 aside = path.with_name(path.name + ".unreadable")     # kept, but out of pruning's way
-                self.say(f"skipping unreadable checkpoint {path}: {unreadable_reason(err, path)}; kept as "
-                         f"{aside.name}")
+                print(f"skipping unreadable checkpoint {path}: {unreadable_reason(err, path)}; kept as "
+                      f"{aside.name}", file=sys.stderr, flush=True)     # said whatever the progress mode
                 try:
                     path.rename(aside)
                 except OSError:

@@ -165,10 +165,13 @@ class WandbTracker:
                      if section["runs"].get(m.name, {}).get("closed") else -1 for m in members}
         run_settings = wandb.Settings(silent=True, console="off", x_disable_stats=True, save_code=False,
                                       disable_git=True, disable_job_creation=True)
-        for m in members:
+        for m in members:                    # ids on disk before the runs exist: a kill between keeps them
             known = section["runs"].setdefault(m.name, {})
             known.setdefault("id", secrets.token_hex(4))
             known["closed"] = False
+        ledger.save()
+        for m in members:
+            known = section["runs"][m.name]
             self.runs.append(wandb.init(
                 project=settings.project or "medoe", entity=settings.entity, group=self.group,
                 job_type=m.kind(), name=m.name, id=known["id"], resume="allow", mode=mode,
@@ -250,14 +253,22 @@ class MlflowTracker:
         #: None for a run made now, which holds nothing
         self.held: dict[str, dict | None] = {}
         new = []
+        orphans = None                       # children made but not recorded (a kill between the two)
         for m in members:
             known = section["runs"].setdefault(m.name, {})
             if not known.get("id"):
-                run = client.create_run(self.experiment, run_name=m.name,
-                                        tags={"mlflow.parentRunId": self.parent, "medoe.population": pop.title,
-                                              **m.tags()})
-                known["id"] = run.info.run_id
-                new.append((m, known["id"]))
+                if orphans is None:
+                    orphans = {r.info.run_name: r.info.run_id for r in client.search_runs(
+                        [self.experiment], filter_string=f"tags.mlflow.parentRunId = '{self.parent}'")}
+                if m.name in orphans:
+                    known["id"] = orphans[m.name]
+                else:
+                    run = client.create_run(self.experiment, run_name=m.name,
+                                            tags={"mlflow.parentRunId": self.parent, "medoe.population": pop.title,
+                                                  **m.tags()})
+                    known["id"] = run.info.run_id
+                    new.append((m, known["id"]))
+                ledger.save()
             self.ids.append(known["id"])
             self.held[known["id"]] = None if new and new[-1][1] == known["id"] else {}
         del new
