@@ -107,7 +107,7 @@ def test_mlflow_and_wandb_hold_every_member_and_step_once_across_a_kill_and_resu
     assert sorted(by_id) == sorted(ledger["wandb"]["runs"][r]["id"] for r in RUNS)
     groups = set()
     for run_id, parts in by_id.items():
-        assert len(parts) == 2, parts                     # the first attempt and the resume
+        assert 1 <= len(parts) <= 2, parts    # the first attempt (unless killed before it began) and the resume
         name = next(r for r in RUNS if ledger["wandb"]["runs"][r]["id"] == run_id)
         history: dict[int, dict] = {}
         artifacts = []

@@ -220,6 +220,9 @@ def write_mp4(frames: list[Frame], path: str | Path, ms_per_frame: int = 150) ->
             writer.close()
         except (OSError, RuntimeError, StopIteration) as error:
             raise RuntimeError(f"ffmpeg ({mp4_encoder()}) could not write {path}: {error}") from None
+        with open(tmp, "rb") as f:             # an ffmpeg that died after taking every frame (a full pipe
+            if f.read(8)[4:8] != b"ftyp":      # buffer hides it) leaves no MP4
+                raise RuntimeError(f"ffmpeg ({mp4_encoder()}) could not write {path}: it wrote no MP4")
     return Path(path)
 
 
