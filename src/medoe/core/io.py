@@ -310,14 +310,6 @@ def _busy(folder: Path, what: str, lock: Path, info: dict) -> FolderBusy:
                       f"{lock}")
 
 
-def check_folder_free(folder: str | Path, what: str = "run folder", name: str = LOCK_FILE) -> None:
-    """Raise ``FolderBusy`` now when another process holds ``folder``'s lock; acquiring it (``folder_lock``) is
-    what guards the writes."""
-    lock = Path(folder) / name
-    if lock.is_file():
-        FolderLock(folder, what, name).acquire().release()
-
-
 _warned_no_flock: list[str] = []
 
 

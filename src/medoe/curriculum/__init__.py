@@ -102,7 +102,7 @@ class Curriculum:
                         level=paper_level(target))
         from ..train.trackers import track_files
         track_files(plan.target_cfg.log, cfg.name, self.out, "curriculum",
-                    [self.out / "curriculum.json", self.out / "curves.png"], say=self.log)
+                    [self.out / "curriculum.json", self.out / "curves.png"])
         return record
 
     def _earlier_wall_s(self) -> float:

@@ -63,20 +63,20 @@ def training_rows(acc: dict, stat_names, n_runs: int) -> list[dict]:
 class RunLogs:
     """The logs of a population's ``runs`` in ``out``, kept up to env step ``keep_step`` (a resume; -1:
     nothing kept; None: a fresh folder), under the config section ``log``; ``population`` (with external
-    trackers) is what their runs carry, ``say`` prints a line."""
+    trackers) is what their runs carry."""
 
-    def __init__(self, out: Path, runs, log, keep_step: int | None, population: Population | None = None,
-                 say=print):
+    def __init__(self, out: Path, runs, log, keep_step: int | None, population: Population | None = None):
         self.runs = runs
         self.jsonl = [JsonlWriter(out / r.name / "metrics.jsonl", keep_step) for r in runs]
         self.tensorboard = ([TensorBoardWriter(out / "tensorboard" / r.name,
                                                keep_step + 1 if keep_step is not None else None)
                              for r in runs] if log.tensorboard and "tensorboard" in log.trackers else [])
-        history = ([read_jsonl(w.path) for w in self.jsonl] if keep_step is not None and keep_step >= 0
-                   else [[] for _ in runs])
-        members = [Member(r.name, r.seed, dict(r.hyper), dict(r.labels)) for r in runs]
-        self.trackers = (Trackers(log, population, members, history, say)
-                         if external_trackers(log) and population is not None else None)
+        self.trackers = None
+        if external_trackers(log) and population is not None:      # (the rows kept: for a tracker lacking them)
+            history = ([read_jsonl(w.path) for w in self.jsonl] if keep_step is not None and keep_step >= 0
+                       else [[] for _ in runs])
+            members = [Member(r.name, r.seed, dict(r.hyper), dict(r.labels)) for r in runs]
+            self.trackers = Trackers(log, population, members, history)
 
     def emit(self, step: int, update: int, eval_rows, train_rows) -> None:
         """One row per run at ``step`` (update ``update``): its training and evaluation metrics, where given."""

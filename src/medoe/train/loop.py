@@ -42,7 +42,7 @@ from ..core.runtime import machine_info, setup_jax
 from ..core.stats import mean_ci95
 from .checkpoints import Checkpoints
 from .logs import RunLogs, accumulate, eval_rows, training_rows, zero_acc
-from .trackers import population_of, require_packages
+from .trackers import external_trackers, population_of, require_packages
 from .config import RunSpec, TrainConfig, load_config, per_point, point_label, population, run_identity
 
 
@@ -237,8 +237,9 @@ class PopulationTrainer:
         else:
             states, acc = self.fresh_states, self._zero_acc()
         keep_step = start * spu if loaded is not None else (-1 if self.resume else None)
+        tracked = external_trackers(self.cfg.log)           # (the git commit is asked only for a tracker)
         self.logs = RunLogs(self.out, self.runs, self.cfg.log, keep_step,
-                            population_of(self.cfg, self.out, machine_info()), self._say)
+                            population_of(self.cfg, self.out, machine_info()) if tracked else None)
         self._hp = self.stepper.place(self.tables.hyper)
         self._eval_keys = self.stepper.place(self.tables.eval_roots)
         progress = Progress(self.total_updates * spu, self.n_runs, self.progress_mode, start * spu)

@@ -35,7 +35,7 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from ..core.config import ConfigError, config_hash, to_dict
 from ..core.io import write_json
@@ -98,15 +98,14 @@ class Population:
 
     def member_config(self, m: Member) -> dict:
         """A member's config for a tracker: its hyperparameters first, then who it is, then the config."""
-        return {"hyper": dict(m.hyper), "seed": m.seed, **{k: v for k, v in m.labels.items()},
+        return {"hyper": dict(m.hyper), "seed": m.seed, **m.labels,
                 "config_hash": self.config_hash, "medoe_version": self.code.get("medoe"),
                 "git_commit": self.code.get("commit"), "git_dirty": self.code.get("dirty"),
                 "population": self.title, "machine": self.machine, "config": self.config}
 
 
 def population_of(cfg, out: Path, machine: dict) -> Population:
-    from ..core.runtime import code_version
-    return Population(cfg.name, Path(out), to_dict(cfg), config_hash(cfg), code_version(), machine)
+    return Population(cfg.name, Path(out), to_dict(cfg), config_hash(cfg), _code(), machine)
 
 
 class Ledger:
@@ -146,7 +145,7 @@ class WandbTracker:
     """One W&B run per member (``wandb.init(reinit="create_new")``), files under ``FOLDER/wandb/``."""
     name = "wandb"
 
-    def __init__(self, settings, pop: Population, members: list[Member], ledger: Ledger, say):
+    def __init__(self, settings, pop: Population, members: list[Member], ledger: Ledger):
         import wandb
         mode = settings.mode
         if mode is None:
@@ -221,7 +220,7 @@ class MlflowTracker:
     """A parent MLflow run per population and a child run per member, through ``MlflowClient``."""
     name = "mlflow"
 
-    def __init__(self, settings, pop: Population, members: list[Member], ledger: Ledger, say):
+    def __init__(self, settings, pop: Population, members: list[Member], ledger: Ledger):
         from mlflow.tracking import MlflowClient
         uri = settings.tracking_uri or os.environ.get("MLFLOW_TRACKING_URI")
         artefacts = None
@@ -252,27 +251,22 @@ class MlflowTracker:
         #: per run that existed before (a resume), {key: the last step MLflow holds}, each key asked once;
         #: None for a run made now, which holds nothing
         self.held: dict[str, dict | None] = {}
-        new = []
         orphans = None                       # children made but not recorded (a kill between the two)
         for m in members:
             known = section["runs"].setdefault(m.name, {})
+            made = False
             if not known.get("id"):
                 if orphans is None:
                     orphans = {r.info.run_name: r.info.run_id for r in client.search_runs(
                         [self.experiment], filter_string=f"tags.mlflow.parentRunId = '{self.parent}'")}
-                if m.name in orphans:
-                    known["id"] = orphans[m.name]
-                else:
-                    run = client.create_run(self.experiment, run_name=m.name,
-                                            tags={"mlflow.parentRunId": self.parent, "medoe.population": pop.title,
-                                                  **m.tags()})
-                    known["id"] = run.info.run_id
-                    new.append((m, known["id"]))
+                made = m.name not in orphans
+                known["id"] = (client.create_run(self.experiment, run_name=m.name,
+                                                 tags={"mlflow.parentRunId": self.parent,
+                                                       "medoe.population": pop.title, **m.tags()}).info.run_id
+                               if made else orphans[m.name])
                 ledger.save()
             self.ids.append(known["id"])
-            self.held[known["id"]] = None if new and new[-1][1] == known["id"] else {}
-        del new
-        ledger.save()
+            self.held[known["id"]] = None if made else {}
         for m, run_id in zip(members, self.ids):     # params once per run, even if a kill came between
             known = section["runs"][m.name]             # its creation and its params
             if not known.get("params"):               # (the config is the parent's: the same for every member)
@@ -323,12 +317,11 @@ class Trackers:
     """The external trackers of one population, on one background thread in the order they were asked.
 
     ``history``: per member, the metrics.jsonl rows already on disk (a resume), sent to any tracker that has
-    not had them; ``say`` prints one line."""
+    not had them."""
 
-    def __init__(self, log, pop: Population, members: list[Member], history: list[list[dict]],
-                 say: Callable[[str], None]):
+    def __init__(self, log, pop: Population, members: list[Member], history: list[list[dict]]):
         self.names = external_trackers(log)
-        self.say, self.active, self._warned = say, [], set()
+        self.active, self._warned = [], set()
         self._jobs: queue.Queue = queue.Queue()
         self._thread = None
         if not self.names:
@@ -342,12 +335,12 @@ class Trackers:
         ledger = Ledger(pop.folder)
         for name in self.names:
             try:
-                self.active.append(TRACKER_CLASSES[name](getattr(log, name), pop, members, ledger, self.say))
+                self.active.append(TRACKER_CLASSES[name](getattr(log, name), pop, members, ledger))
             except Exception as err:       # noqa: BLE001  (a tracker's own errors: network, URI, disk)
                 self._warn(name, err)
-        steps = sorted({row["step"] for rows in history for row in rows})
-        for step in steps:                  # what metrics.jsonl holds, to every tracker that lacks it
-            self._log(step, [next((r for r in rows if r["step"] == step), {"step": step}) for rows in history])
+        by_step = [{row["step"]: row for row in rows} for rows in history]
+        for step in sorted({step for rows in by_step for step in rows}):   # metrics.jsonl, to a tracker lacking it
+            self._log(step, [rows.get(step, {"step": step}) for rows in by_step])
 
     def _work(self) -> None:
         try:        # the lowest CPU priority (Linux: per thread; W&B's service process inherits it): a tracker
@@ -399,14 +392,14 @@ class Trackers:
         self._thread = None
 
 
-def track_files(log, name: str, folder: Path, kind: str, files: list[Path], say=print) -> None:
+def track_files(log, name: str, folder: Path, kind: str, files: list[Path]) -> None:
     """One tracker run of kind ``kind`` (``curriculum``, ``reproduction``) named ``name`` holding ``files``
     (a curriculum's record and curves; a reproduction's report, figures and episode GIFs)."""
     names = external_trackers(log)
     if not names:
         return
     pop = Population(name, Path(folder), {}, "", _code(), {})
-    trackers = Trackers(log, pop, [Member(kind, 0, {}, {"kind": kind})], [], say)
+    trackers = Trackers(log, pop, [Member(kind, 0, {}, {"kind": kind})], [])
     trackers.finish(files)
 
 
