@@ -71,7 +71,7 @@ def main():
             cfg = load_config(ROOT / config, [f"seeds={p}", f"total_steps={steps}", "log.progress=off",
                                               *extra, *mode_overrides(mode)])
             summary = Trainer(cfg, root / f"P{p}-{mode.replace(':', '')}", progress="off").run()
-            rates.append(summary["timing"]["env_steps_per_s"])
+            rates.append(summary.env_steps_per_s)
         print(f"{p:>5} {steps:>10,} " + " ".join(f"{r:>12,.0f}" for r in rates), flush=True)
 
 

@@ -36,7 +36,7 @@ def main() -> None:
                                  "eval.episodes=1", "checkpoint.period=0", "log.tensorboard=false"])
         with tempfile.TemporaryDirectory() as tmp:
             summary = make_trainer(cfg, tmp, progress="off").run()
-        t = summary["timing"]
+        t = summary.timing
         rates[label] = t.get("training_env_steps_per_s") or t["env_steps_per_s"]
         print(f"{label:45s} {rates[label]:>10,.0f} env-steps/s  (compile {t['compile_s']:.1f} s, "
               f"{args.runs} runs x {args.envs} envs)", flush=True)

@@ -3,6 +3,7 @@ each kill, and compare the final folder with an uninterrupted run's (benchmarks/
 differences expected).
 
     python benchmarks/chaos.py OUT [--kills 12] [--seed 0] [--env chainball] [--budget quick]
+    python benchmarks/chaos.py OUT --ray --kills 4 [--seed 0] [--budget quick]      # Ray workers killed
 
 The job is ``medoe reproduce ENV --budget BUDGET --no-estimate`` (zoo, classifiers, three arms, baselines,
 ablation, report). It runs once uninterrupted into OUT/reference, timing it (W). Then, into OUT/chaos: for each
@@ -87,6 +88,71 @@ def chaos(out: Path, kills: int, seed: int, env: str, budget: str, log=print) ->
     return compare.returncode if code == 0 else 1
 
 
+def ray_command(out: Path, budget: str, kills: int) -> list[str]:
+    """The Chainball curriculum on the Ray executor (Ray started on this machine), with enough retries for the
+    kills (a task whose worker dies is run again by Ray and resumes from its population's last checkpoint)."""
+    return [sys.executable, "-m", "medoe.cli", "curriculum", "run", str(ROOT / "configs" / "chainball" /
+            "curriculum.yaml"), f"budget={budget}", "executor.kind=ray", f"executor.max_retries={kills + 1}",
+            "--zoo", str(out / "zoo"), "--out-dir", str(out / "runs"), "--progress", "lines"]
+
+
+def _live_worker(results: Path, killed: set[int]) -> tuple[int, str] | None:
+    """(pid, task) of the newest task a Ray worker has started (its ``task.json``) that is still alive."""
+    import json
+    newest = None
+    for path in results.rglob("task.json"):
+        try:
+            info = json.loads(path.read_text())
+        except (OSError, ValueError):
+            continue
+        pid = info.get("pid")
+        if pid in killed or not pid:
+            continue
+        try:
+            os.kill(pid, 0)
+        except OSError:
+            continue
+        if newest is None or info.get("started", 0) > newest[2]:
+            newest = (pid, info.get("task", "?"), info.get("started", 0))
+    return None if newest is None else newest[:2]
+
+
+def ray_chaos(out: Path, kills: int, seed: int, budget: str, log=print) -> int:
+    """The curriculum on Ray, once uninterrupted (W), then once more with a Ray worker killed (SIGKILL) at each
+    of ``kills`` moments drawn over W (seeded, sorted): at each, the newest task still running. The driver is
+    never killed; Ray runs each killed task again. The two folders are compared."""
+    out.mkdir(parents=True, exist_ok=True)
+    code, _, wall, _ = run_until(ray_command(out / "reference", budget, kills), None, out / "reference.log")
+    if code != 0:
+        raise SystemExit(f"the uninterrupted Ray run failed (exit {code}); see {out / 'reference.log'}")
+    log(f"uninterrupted on Ray: {wall:.0f} s")
+    moments = list(np.sort(np.random.default_rng(seed).uniform(0, wall, kills)))
+    target = out / "chaos"
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    killed: set[int] = set()
+    with open(out / "chaos.log", "ab") as sink:
+        proc = subprocess.Popen(ray_command(target, budget, kills), stdout=sink, stderr=subprocess.STDOUT, env=env,
+                                start_new_session=True)
+        t = time.perf_counter()
+        while proc.poll() is None:
+            now = time.perf_counter() - t
+            if moments and now >= moments[0]:
+                worker = _live_worker(target / "runs", killed)
+                if worker is not None:                  # else: between tasks; the next poll tries again
+                    moment = moments.pop(0)
+                    os.kill(worker[0], signal.SIGKILL)
+                    killed.add(worker[0])
+                    log(f"kill {kills - len(moments):2d} at {moment:6.1f} s ({now:5.1f} s in): worker {worker[0]} "
+                        f"running {worker[1]}")
+            time.sleep(0.05)
+    log(f"Ray run: exit {proc.returncode}, {time.perf_counter() - t:.0f} s; {len(killed)} workers killed"
+        + (f", {len(moments)} moments after its end" if moments else ""))
+    compare = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "compare_outputs.py"), "diff",
+                              str(out / "reference"), str(target)], capture_output=True, text=True)
+    log(compare.stdout.strip())
+    return compare.returncode if proc.returncode == 0 else 1
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("out", type=Path)
@@ -94,8 +160,13 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--env", default="chainball")
     parser.add_argument("--budget", default="quick")
+    parser.add_argument("--ray", action="store_true", help="kill Ray workers of the Chainball curriculum instead "
+                        "(the driver runs on; --kills moments, default 12)")
     args = parser.parse_args()
-    sys.exit(chaos(args.out, args.kills, args.seed, args.env, args.budget, log=lambda s: print(s, flush=True)))
+    say = lambda s: print(s, flush=True)  # noqa: E731
+    if args.ray:
+        sys.exit(ray_chaos(args.out, args.kills, args.seed, args.budget, log=say))
+    sys.exit(chaos(args.out, args.kills, args.seed, args.env, args.budget, log=say))
 
 
 if __name__ == "__main__":

@@ -36,7 +36,7 @@ from pathlib import Path
 #: keys dropped from JSON records before comparing: when, where and how fast something ran
 TIMING_KEYS = {"timing", "machine", "machine_per_shard", "wall", "walls", "wall_s", "seconds", "elapsed_s",
                "compile_s", "train_s", "started", "finished", "written", "created", "host", "pid", "time",
-               "duration_s", "estimates", "estimated_s", "measured"}
+               "duration_s", "estimates", "estimated_s", "measured", "ray_task_id"}
 SKIPPED_SUFFIXES = (".png", ".md", ".lock", ".pyc")
 #: keys a JSON record may gain on purpose (``diff --added schema``): ignored where only the AFTER side has them,
 #: and counted. ``schema``: the records' version (``core.records``, issue 25)

@@ -85,7 +85,7 @@ def main(steps, seeds, envs, epochs, hidden, episodes):
                 return float(ret.mean()), float(np.concatenate(agree).mean())
             own_ret, agreement = play(False, 100 + r)
             view_ret, _ = play(True, 100 + r)
-            drill_ret = summary["per_run"][r]["eval/team_return"] / 2
+            drill_ret = summary.per_run[r].value("eval/team_return") / 2
             print(f"{layout:8} {r:>4} {drill_ret:>12.3f} {agreement:>10.3f} {own_ret:>21.3f} {view_ret:>21.3f}",
                   flush=True)
     print("drill return: per agent, final evaluation; P(score): LB and RB stand still in the target")

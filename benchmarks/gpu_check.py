@@ -119,7 +119,7 @@ def train(config: str, overrides: list[str], out: Path):
 
 
 def rate_of(summary: dict) -> float:
-    t = summary["timing"]
+    t = summary.timing
     return t.get("training_env_steps_per_s") or t["env_steps_per_s"]
 
 
@@ -150,9 +150,9 @@ def compat(check: Check) -> dict:
     s2, _ = train("overcooked/ippo.yaml", [f"device={dev}", "seeds=1", "algo.n_envs=4", "total_steps=64",
                                            "eval.episodes=2"], check.work / "compat-oc")
     say(f"[compat] medoe's {len(names)} modules import ({len(skipped)} optional left out: "
-        f"{', '.join(skipped) or 'none'}); a tabular and an MLP update ran on {s2['machine'].get('device_kind')}")
+        f"{', '.join(skipped) or 'none'}); a tabular and an MLP update ran on {s2.machine.get('device_kind')}")
     return {"modules": len(names), "optional_not_installed": skipped, "jax": jax.__version__,
-            "tabular_batching": s1["machine"].get("batching"), "mlp_batching": s2["machine"].get("batching")}
+            "tabular_batching": s1.machine.get("batching"), "mlp_batching": s2.machine.get("batching")}
 
 
 def overcooked_shapes(P: int):
@@ -217,10 +217,10 @@ def overcooked_ppo(check: Check) -> dict:
     for P in populations:
         summary, trainer = train("overcooked/ippo.yaml", [f"device={dev}", f"seeds={P}", f"total_steps={updates * spu}",
                                                           "checkpoint.snapshots=1"], check.work / f"oc-P{P}")
-        loop = summary["timing"]["loop"]
+        loop = summary.timing["loop"]
         rate = rate_of(summary)
-        row = {"P": P, "updates": updates, "batching": summary["machine"].get("batching"),
-               "compile_s": round(trainer.compile_time, 2), "train_s": summary["timing"]["train_s"],
+        row = {"P": P, "updates": updates, "batching": summary.machine.get("batching"),
+               "compile_s": round(trainer.compile_time, 2), "train_s": summary.train_s,
                "env_steps_per_s": rate, "per_update_s": loop["chunks_s"] / max(updates, 1), "loop": loop,
                "useful_tflop_per_s": rate * work["flop_per_env_step"] / 1e12}
         for precision, r in rates.items():
@@ -313,7 +313,7 @@ def football(check: Check) -> dict:
     summary, _ = train("football/attack.yaml", [f"device={dev}", f"seeds={seeds}", f"algo.n_envs={per_run}",
                                                 f"total_steps={2 * per_run * 64}", "eval.episodes=8"],
                        check.work / "football")
-    t = summary["timing"]
+    t = summary.timing
     say(f"[football] host-loop PPO (paper settings, {seeds} runs x {per_run} envs = {seeds * per_run:,} envs): "
         f"{rate_of(summary):,.0f} training env-steps/s (rollout {t.get('rollout_s', 0):.1f} s, update "
         f"{t.get('update_s', 0):.1f} s for 2 updates)")
@@ -328,10 +328,10 @@ def chainball(check: Check) -> dict:
     runs, steps = (32, 20_000) if check.quick else (256, 200_000)
     summary, trainer = train("chainball/ippo.yaml", [f"device={check.args.device}", f"seeds={runs}",
                                                      f"total_steps={steps}"], check.work / "chainball")
-    say(f"[chainball] tabular IPPO, {runs} runs x {steps:,} steps ({summary['machine'].get('batching')}): "
+    say(f"[chainball] tabular IPPO, {runs} runs x {steps:,} steps ({summary.machine.get('batching')}): "
         f"{rate_of(summary):,.0f} env-steps/s, compile {trainer.compile_time:.1f} s")
     return {"runs": runs, "steps_per_run": steps, "env_steps_per_s": rate_of(summary),
-            "batching": summary["machine"].get("batching"), "compile_s": trainer.compile_time}
+            "batching": summary.machine.get("batching"), "compile_s": trainer.compile_time}
 
 
 def agreement(check: Check) -> dict:
@@ -348,8 +348,8 @@ def agreement(check: Check) -> dict:
         for d in ("cpu", dev):
             summary, trainer = train(config, [f"device={d}", *overrides], check.work / f"agree-{label}-{d}")
             leaves = jax.tree_util.tree_leaves(jax.device_get(trainer.final_states.params["actor"]))
-            finals[d] = ([np.asarray(x, np.float64) for x in leaves], summary["machine"].get("batching"),
-                         [r.get("eval/normalised_return") for r in summary["per_run"]])
+            finals[d] = ([np.asarray(x, np.float64) for x in leaves], summary.machine.get("batching"),
+                         summary.values("eval/normalised_return"))
         diff = max(float(np.abs(a - b).max()) for a, b in zip(finals["cpu"][0], finals[dev][0]))
         scale = max(float(np.abs(a).max()) for a in finals["cpu"][0])
         out[label] = {"max_abs_actor_difference": diff, "max_abs_actor_value": scale,

@@ -222,7 +222,7 @@ def _run_step(name: str, curricula: list, root: Path, ft_dir):
     for _, cfg, base, _reused in curricula:
         record = Curriculum(cfg, base, progress="lines").run()
         if name == "finetune":
-            ft_dir = record["finetune"]["dir"]
+            ft_dir = record.finetune.dir
     return ft_dir
 
 

@@ -7,7 +7,8 @@ Nothing of JaxMARL's is copied here: its script is imported from the checkout an
 unchanged, at its published config (``baselines/IPPO/config/*.yaml``; Overcooked on cramped_room, as issue 27
 measured). Three of the script's imports are supplied only when they cannot be imported:
 
-* ``wandb`` and ``hydra`` (logging and the command line; the script's training code does not use them);
+* ``wandb``, ``hydra`` and ``omegaconf`` (logging, the command line and its config; the script's training code
+  does not use them), and ``jax.debug.callback``, through which the script logs each update to W&B, a no-op;
 * ``distrax``, whose ``Categorical`` the network returns: the PyPI build of distrax needs a
   tensorflow-probability that does not import on JAX 0.10. The stand-in samples with
   ``jax.random.categorical`` and gives ``log_prob`` and ``entropy`` from ``log_softmax``: the same
@@ -36,12 +37,20 @@ import yaml
 def _stand_ins() -> None:
     for name in ("wandb", "hydra"):
         try:
+            if name == "wandb":              # always the stand-in: the script logs to W&B from its callbacks,
+                raise ImportError(name)      # and a real wandb refuses a log before an init (main() does that)
             __import__(name)
         except Exception:                                   # noqa: BLE001 - any import failure: stand in
             module = types.ModuleType(name)
             module.init = module.log = module.finish = lambda *a, **k: None
             module.main = lambda *a, **k: (lambda fn: fn)
             sys.modules[name] = module
+    try:
+        import omegaconf  # noqa: F401
+    except Exception:                                       # noqa: BLE001 - used only by the script's main()
+        module = types.ModuleType("omegaconf")
+        module.OmegaConf = type("OmegaConf", (), {"to_container": staticmethod(lambda config, **_: config)})
+        sys.modules["omegaconf"] = module
     try:
         import distrax  # noqa: F401
     except Exception:                                       # noqa: BLE001
@@ -68,6 +77,10 @@ def _stand_ins() -> None:
 
 def load(repo: Path, task: str, steps: int, seeds: int, seed: int):
     _stand_ins()
+    # the script hands every update's metrics to W&B through jax.debug.callback (a stand-in here): a host
+    # callback under vmap over seeds deadlocks on a CPU split into devices, and it times nothing of the
+    # training; it is made a no-op for the script's make_train
+    jax.debug.callback = lambda *args, **kwargs: None
     sys.path.insert(0, str(repo / "baselines" / "IPPO"))
     script = "ippo_ff_mpe" if task == "mpe" else "ippo_ff_overcooked"
     peer = __import__(script)

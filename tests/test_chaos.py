@@ -1,8 +1,9 @@
 """The chaos test (benchmarks/chaos.py): a whole reproduction killed with SIGKILL at seeded moments and rerun
-each time ends equal to an uninterrupted one under benchmarks/compare_outputs.py. `slow`: the Chainball quick
-reproduction takes about 2 minutes here, uninterrupted, before any kill."""
+each time ends equal to an uninterrupted one under benchmarks/compare_outputs.py. In the default suite, 3 kills
+of the Chainball reproduction at its smoke budget (every stage: zoo, classifiers, three arms, baselines,
+ablation, report; 8k steps each); `slow`, the 12 kills of issue 38 on the quick budget (about 2 minutes here
+uninterrupted, before any kill)."""
 
-import sys
 from pathlib import Path
 
 import pytest
@@ -10,10 +11,18 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
-@pytest.mark.slow
-def test_a_reproduction_killed_three_times_ends_as_an_uninterrupted_one(tmp_path, monkeypatch):
+def _chaos(tmp_path, monkeypatch, kills, budget, seed):
     monkeypatch.syspath_prepend(str(ROOT / "benchmarks"))
     import chaos
     lines = []
-    assert chaos.chaos(tmp_path, kills=3, seed=1, env="chainball", budget="quick", log=lines.append) == 0, lines
+    assert chaos.chaos(tmp_path, kills=kills, seed=seed, env="chainball", budget=budget, log=lines.append) == 0, lines
     assert sum("killed" in line for line in lines) >= 1 and lines[-1].split()[3] == "0", lines
+
+
+def test_a_smoke_reproduction_killed_three_times_ends_as_an_uninterrupted_one(tmp_path, monkeypatch):
+    _chaos(tmp_path, monkeypatch, 3, "smoke", 1)
+
+
+@pytest.mark.slow
+def test_a_reproduction_killed_twelve_times_ends_as_an_uninterrupted_one(tmp_path, monkeypatch):
+    _chaos(tmp_path, monkeypatch, 12, "quick", 0)

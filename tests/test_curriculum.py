@@ -58,21 +58,21 @@ def done(tmp_path_factory):
 
 def test_curriculum_runs_every_stage(done):
     folder, _, record = done
-    ft = record["finetune"]
-    assert ft["arms"] == ["naive", "bp", "medoe"] and len(ft["teams"]) == 4        # 2 x 2 pairings
-    per_run = ft["summary"]["per_run"]
-    assert len(per_run) == 12 and {r["arm"] for r in per_run} == {"naive", "bp", "medoe"}
-    assert all(np.isfinite(r["eval/normalised_return"]) for r in per_run)
-    assert ft["offset_steps"] == record["source_steps"] == 8000                     # N_tot counts the sources
-    assert record["baselines"][0]["summary"]["runs"] == 2
+    ft = record.finetune
+    assert ft.arms == ["naive", "bp", "medoe"] and len(ft.teams) == 4        # 2 x 2 pairings
+    per_run = ft.summary.per_run
+    assert len(per_run) == 12 and {r.arm for r in per_run} == {"naive", "bp", "medoe"}
+    assert all(np.isfinite(r.value("eval/normalised_return")) for r in per_run)
+    assert ft.offset_steps == record.source_steps == 8000                     # N_tot counts the sources
+    assert record.baselines[0].summary.runs == 2
     kinds = sorted(t["manifest"]["kind"] for t in zoo_lib.list_teams(folder / "zoo"))
     assert kinds == ["doe"] * 4 + ["team"] * 4
-    stage = json.loads((Path(ft["dir"]) / "stage.json").read_text())
+    stage = json.loads((Path(ft.dir) / "stage.json").read_text())
     assert len(stage["classifiers"]) == 4
-    warned = {(w["team"], w["validation_accuracy"]) for w in ft["classifier_warnings"]}   # equal sources: < 0.6
+    warned = {(w["team"], w["validation_accuracy"]) for w in ft.classifier_warnings}   # equal sources: < 0.6
     assert warned == {(c["team"], a) for c in stage["classifiers"] for a in c["validation_accuracy"] if a < 0.6}
-    assert ft["classifier_warnings"] == stage["classifier_warnings"]
-    pop = json.loads((Path(ft["dir"]) / "population.json").read_text())
+    assert ft.classifier_warnings == stage["classifier_warnings"]
+    pop = json.loads((Path(ft.dir) / "population.json").read_text())
     medoe_hyper = [r["hyper"] for r in pop["runs"] if r["labels"]["arm"] == "medoe"][0]
     assert medoe_hyper["temp_boost"] == 4 and medoe_hyper["kl_boost"] == 36 and medoe_hyper["kl_coef"] == 0.005
     assert [r["hyper"]["kl_coef"] for r in pop["runs"] if r["labels"]["arm"] == "naive"] == [0.0] * 4
@@ -86,7 +86,7 @@ def test_equilibrium_analysis_of_a_curriculum(done, capsys):
     out = capsys.readouterr().out
     assert "## medoe (4 runs; evaluated at T = 0.5)" in out and "## naive (4 runs; evaluated at T = 1.0)" in out
     assert "Sub-optimal (paper) | 90 | 63" in out
-    eq = json.loads((Path(record["finetune"]["dir"]) / "equilibrium.json").read_text())
+    eq = json.loads((Path(record.finetune.dir) / "equilibrium.json").read_text())
     for arm, e in eq["arms"].items():
         assert e["runs"] == 4 and len(e["table1"]["suboptimal"]) == 11
         assert all(0.0 <= v <= 1.0 for v in e["exact_per_run"]["t1"])
@@ -94,7 +94,7 @@ def test_equilibrium_analysis_of_a_curriculum(done, capsys):
     # MEDoE learns and is evaluated at T_base = 0.5: its own-temperature return differs from its T = 1 one
     assert eq["arms"]["medoe"]["exact"]["own"] != eq["arms"]["medoe"]["exact"]["t1"]
     assert eq["arms"]["naive"]["exact"]["own"] == eq["arms"]["naive"]["exact"]["t1"]
-    baseline = Path(record["baselines"][0]["dir"]) / "equilibrium.json"
+    baseline = Path(record.baselines[0].dir) / "equilibrium.json"
     assert json.loads(baseline.read_text())["arms"]["tiny-ippo"]["runs"] == 2
 
 
@@ -103,14 +103,14 @@ def test_rerun_skips_every_stage(done):
     lines = []
     again = run_curriculum(path, log=lines.append)
     assert all("skipped" in line for line in lines), lines
-    assert again["finetune"]["summary"]["per_run"] == record["finetune"]["summary"]["per_run"]
+    assert again.finetune.summary.per_run == record.finetune.summary.per_run
 
 
 def test_zoo_round_trip_is_exact(done):
     folder, _, record = done
-    stage = next(s for s in record["stages"] if s["stage"] == "att")
-    _, state = load_checkpoint(stage["dir"])
-    team = zoo_lib.load_team(folder / "zoo", stage["teams"][1])
+    stage = next(s for s in record.stages if s.stage == "att")
+    _, state = load_checkpoint(stage.dir)
+    team = zoo_lib.load_team(folder / "zoo", stage.teams[1])
     body = team["manifest"]
     assert body["seed"] == 1 and body["steps"] == 4000 and body["schema"] == zoo_lib.SCHEMA_VERSION
     assert body["task"]["config"]["id"] == "chainball-11-att" and "hash" in body["task"]
@@ -128,7 +128,7 @@ def test_zoo_round_trip_is_exact(done):
 def test_a_zoo_can_be_copied(done, tmp_path):
     folder, _, record = done
     shutil.copytree(folder / "zoo", tmp_path / "elsewhere")
-    ref = record["stages"][0]["teams"][0]
+    ref = record.stages[0].teams[0]
     assert zoo_lib.verify(tmp_path / "elsewhere" / ref) == []
     zoo_lib.load_team(tmp_path / "elsewhere", ref)
 
@@ -137,7 +137,7 @@ def test_corrupted_zoo_files_are_reported_not_loaded(done, tmp_path, capsys):
     folder, _, record = done
     root = tmp_path / "zoo"
     shutil.copytree(folder / "zoo", root)
-    ref = record["stages"][0]["teams"][0]
+    ref = record.stages[0].teams[0]
     entry = root / ref
     weights = entry / "alice.safetensors"
     weights.write_bytes(weights.read_bytes()[:-7])                          # truncated
@@ -164,7 +164,7 @@ def test_zoo_cli_and_doe_show(done, capsys):
     assert main(["zoo", "--zoo", root, "ls"]) == 0
     listing = capsys.readouterr().out
     assert listing.count("chainball-11-def/") == 2 and listing.count("combined/") == 4
-    assert main(["zoo", "--zoo", root, "show", record["stages"][0]["teams"][0]]) == 0
+    assert main(["zoo", "--zoo", root, "show", record.stages[0].teams[0]]) == 0
     assert "verify: ok" in capsys.readouterr().out
     doe_ref = next(t["ref"] for t in zoo_lib.list_teams(root) if t["manifest"]["kind"] == "doe")
     assert main(["doe", "--zoo", root, "show", doe_ref]) == 0
@@ -176,8 +176,8 @@ def test_zoo_cli_and_doe_show(done, capsys):
         assert table[s][0] < 0.5 and table[s][2] > 0.5
     tmp = folder / "removed"
     shutil.copytree(folder / "zoo", tmp)
-    assert main(["zoo", "--zoo", str(tmp), "rm", record["stages"][0]["teams"][0]]) == 0
-    assert not (tmp / record["stages"][0]["teams"][0]).exists()
+    assert main(["zoo", "--zoo", str(tmp), "rm", record.stages[0].teams[0]]) == 0
+    assert not (tmp / record.stages[0].teams[0]).exists()
 
 
 def test_a_zoo_stage_trained_elsewhere_is_refused(tmp_path, capsys):
@@ -218,11 +218,11 @@ def test_depth_two_curriculum(tmp_path):
                             finetune={"task": str(CB / "finetune.yaml"), "arms": ["medoe"], "seeds": 1,
                                       "overrides": ["total_steps=4000", "eval.period=2000", "eval.episodes=10"]})
     record = run_curriculum(path)
-    att = next(s for s in record["stages"] if s["stage"] == "att")
-    assert att["steps"] == 8000 and record["source_steps"] == 12000       # N_tot is recursive
-    body = zoo_lib.load_team(tmp_path / "zoo", att["teams"][0])["manifest"]
+    att = next(s for s in record.stages if s.stage == "att")
+    assert att.steps == 8000 and record.source_steps == 12000       # N_tot is recursive
+    body = zoo_lib.load_team(tmp_path / "zoo", att.teams[0])["manifest"]
     assert body["sources"][0].startswith("chainball-11-att/att0-") and body["labels"]["arm"] == "bp"
-    assert len(record["finetune"]["summary"]["per_run"]) == 1
+    assert len(record.finetune.summary.per_run) == 1
 
 
 def test_killed_curriculum_resumes_to_the_same_result(done, tmp_path):
@@ -237,7 +237,7 @@ def test_killed_curriculum_resumes_to_the_same_result(done, tmp_path):
     lines = []
     record = run_curriculum(path, log=lines.append)
     assert any("def" in line and "skipped" in line for line in lines)
-    assert record["finetune"]["summary"]["per_run"] == reference["finetune"]["summary"]["per_run"]
+    assert record.finetune.summary.per_run == reference.finetune.summary.per_run
 
 
 def test_arms_and_reference_profile(tmp_path):
@@ -343,7 +343,7 @@ def load_config_text(overrides):
 
 def test_forgetting_evaluates_snapshots_back_in_the_source_tasks(done, capsys):
     folder, _, record = done
-    run_dir = Path(record["finetune"]["dir"])
+    run_dir = Path(record.finetune.dir)
     snaps = sorted((run_dir / "snapshots").glob("update-*.npz"))
     assert len(snaps) == 5                                    # the start and every quarter
     assert main(["forgetting", str(run_dir), "--zoo", str(folder / "zoo"), "--episodes", "20"]) == 0
@@ -365,7 +365,7 @@ def test_the_python_api_loads_a_zoo_team_and_a_fine_tuned_run(done, tmp_path):
     from medoe.algos import make_algo, run_eval_temperatures
     from medoe.envs.base import episode_returns
     folder, _, record = done
-    ref = record["stages"][0]["teams"][0]
+    ref = record.stages[0].teams[0]
     team = medoe.load_team(folder / "zoo", ref)
     env = team.make_env()
     assert team.agents == env.agents == ("alice", "bob")
@@ -376,7 +376,7 @@ def test_the_python_api_loads_a_zoo_team_and_a_fine_tuned_run(done, tmp_path):
     assert episodes.action.shape == (5, env.max_steps, 2) and 1 <= int(episodes.length.min())
     assert jax.jit(team.act)(episodes.obs[:, 0], jax.random.PRNGKey(0)).shape == (5, 2)      # batched, jit-able
 
-    ft = Path(record["finetune"]["dir"])
+    ft = Path(record.finetune.dir)
     population = json.loads((ft / "population.json").read_text())["runs"]
     k = next(i for i, r in enumerate(population) if r["labels"]["arm"] == "medoe")
     run = medoe.load_run(ft, run=k)
@@ -397,7 +397,7 @@ def test_render_draws_the_episodes_the_evaluator_plays(done, tmp_path):
     import medoe
     from medoe.render import frames_of, load_target, render
     folder, _, record = done
-    ref = record["stages"][0]["teams"][0]
+    ref = record.stages[0].teams[0]
     team_dir = zoo_lib.team_dir(folder / "zoo", ref)
     gif, frames, _ = render(team_dir, episodes=2, seed=5, out=tmp_path / "team.gif", mp4=False)
     import os
@@ -467,7 +467,7 @@ def test_the_report_links_a_medoe_and_a_naive_episode_of_the_same_team(done, tmp
     grid = tmp_path / "grid" / "stage"
     grid.mkdir(parents=True)
     (grid / "population.json").write_text(json.dumps({"runs": [{"labels": {"arm": "medoe-Tak", "team": "x"}}]}))
-    ablation = dataclasses.replace(record, finetune={**record.finetune, "dir": str(grid)})
+    ablation = dataclasses.replace(record, finetune=dataclasses.replace(record.finetune, dir=str(grid)))
     lines, _ = episode_gifs([(grid.parent / "curriculum.json", ablation), (record_path, record)], tmp_path)
     assert len(lines) == 1 and "episode-chainball-medoe.gif" in lines[0]
 
@@ -482,7 +482,7 @@ def test_trackers_added_to_a_finished_curriculum_reuse_every_stage_and_log_the_c
     uri = f"sqlite:///{folder / 'mlflow.db'}"
     cfg.task_overrides = [*cfg.task_overrides, "log.trackers=[tensorboard, mlflow]", f"log.mlflow.tracking_uri={uri}"]
     again = Curriculum(cfg, base, progress="off", log=lambda *_: None).run()
-    assert again["finetune"]["dir"] == record["finetune"]["dir"]
+    assert again.finetune.dir == record.finetune.dir
     ledgers = list((folder / "runs").rglob("trackers.json"))                  # no population trained again:
     assert ledgers == [folder / "runs" / cfg.name / "trackers.json"]           # the curriculum's own run only
     client = MlflowClient(tracking_uri=uri)

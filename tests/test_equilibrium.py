@@ -30,8 +30,8 @@ def test_stage_game_classifies_optimal_nash_and_eps_nash():
     # (0,0) at state 2 with eps 0.35 becomes an eps-NE
     assert stage_game(t, joint, eps=0.35)["eps_nash"][0, 2]
     rows = table1_rows(g, np.ones(3, bool), range(1, 3))
-    assert rows["suboptimal"] == pytest.approx([200 / 3, 200 / 3])
-    assert rows["pd_ne"][0] == pytest.approx(50.0)                  # of the 2 sub-optimal runs, 1 is an NE
+    assert rows.suboptimal == pytest.approx([200 / 3, 200 / 3])
+    assert rows.pd_ne[0] == pytest.approx(50.0)                  # of the 2 sub-optimal runs, 1 is an NE
 
 
 def test_ties_read_as_the_first_action_and_distances():

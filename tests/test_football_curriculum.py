@@ -31,7 +31,7 @@ def test_football_curriculum_runs_on_the_host_loop(tmp_path):
     record = Curriculum(cfg, base, log=lambda *_: None).run()
 
     # one defence and one attack team in the zoo, each with its agents' experience
-    defence, attack = (s["teams"] for s in record["stages"])
+    defence, attack = (s.teams for s in record.stages)
     assert defence[0].startswith("football-defence/") and attack[0].startswith("football-attack/")
     for ref, agents in ((defence[0], ["LB", "RB"]), (attack[0], ["LF", "RF"])):
         entry = zoo_lib.load_team(cfg.zoo, ref)
@@ -41,12 +41,12 @@ def test_football_curriculum_runs_on_the_host_loop(tmp_path):
             assert exp.shape[1] == 36 and 0 < len(exp) <= 64 and np.isfinite(exp).all()
 
     # the target team: LB, RB from the defence team and LF, RF from the attack team, fine-tuned with both arms
-    ft = record["finetune"]
-    assert ft["arms"] == ["naive", "medoe"] and len(ft["teams"]) == 1
-    population = json.loads((Path(ft["dir"]) / "population.json").read_text())
+    ft = record.finetune
+    assert ft.arms == ["naive", "medoe"] and len(ft.teams) == 1
+    population = json.loads((Path(ft.dir) / "population.json").read_text())
     assert [r["labels"]["arm"] for r in population["runs"]] == ["naive", "medoe"]
-    assert ft["summary"]["env"] == "football" and ft["summary"]["runs"] == 2
-    start = json.loads((Path(ft["dir"]) / "stage.json").read_text())
+    assert ft.summary.env == "football" and ft.summary.runs == 2
+    start = json.loads((Path(ft.dir) / "stage.json").read_text())
     assert start["team_mappings"]
     assert (Path(cfg.out_dir) / cfg.name / "curves.png").is_file()
 

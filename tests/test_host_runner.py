@@ -40,8 +40,8 @@ def run_and_check_outputs(cfg, out, cls):
         assert (out / name).is_file()
     assert load_config(out / "config.yaml") == cfg
     assert list((out / "tensorboard").iterdir())
-    assert summary["runs"] == 2 and summary["algo"] == cfg.algo.name and summary["env"] == cfg.env.id
-    assert summary["timing"]["training_env_steps_per_s"] > 0
+    assert summary.runs == 2 and summary.algo == cfg.algo.name and summary.env == cfg.env.id
+    assert summary.timing["training_env_steps_per_s"] > 0
     return trainer, summary
 
 
@@ -123,7 +123,7 @@ def test_mappo_and_a_given_start(tmp_path):
     cfg = tiny("total_steps=32", "eval.at_start=false", config="configs/football/mappo.yaml")
     first = make_trainer(cfg, tmp_path / "m")
     summary = first.run()
-    assert summary["algo"] == "mappo" and summary["env"] == "football"
+    assert summary.algo == "mappo" and summary.env == "football"
     critic = first.final_states.params["critic"]["layers"][0]["w"]
     assert critic.shape == (2, 1, 36, 32)               # one centralised critic on the 36-feature state
     # fine-tuning path: runs start from given parameters
@@ -200,7 +200,7 @@ def test_qmix_on_football_resumes_with_a_half_precision_ring(tmp_path):
     (out / "summary.json").unlink()
     resumed = make_trainer(load_config(out / "config.yaml"), out, resume=True, progress="off")
     summary = resumed.run()
-    assert summary["steps_per_run"] == 64 and load_checkpoint(out)[0] == 2
+    assert summary.steps_per_run == 64 and load_checkpoint(out)[0] == 2
     for run, ref_rows in ref.items():
         rows = read_jsonl(out / run / "metrics.jsonl")
         assert [r["step"] for r in rows] == [0, 32, 64]

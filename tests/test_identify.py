@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 from medoe.core.config import ConfigError
-from medoe.analysis.equilibrium import PAPER_TABLE1
-from medoe.studies.identify import Candidate, candidate_curriculum, candidates, load_spec, rank, welch
+from medoe.analysis.equilibrium import PAPER_TABLE1, ArmEquilibrium, Equilibrium, Table1Rows
+from medoe.studies.identify import (ArmResult, Candidate, CandidateRun, Drill, Scratch, candidate_curriculum, candidates,
+                                    load_spec, rank, welch)
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEC = ROOT / "configs" / "chainball" / "identify.yaml"
@@ -42,23 +43,23 @@ def test_spec_refuses_medoe_and_bad_factors():
 def test_welch_matches_a_hand_computation():
     w = welch([1.0, 2.0, 3.0, 4.0], [2.0, 2.0, 3.0, 3.0])
     va, vb = np.var([1, 2, 3, 4], ddof=1) / 4, np.var([2, 2, 3, 3], ddof=1) / 4
-    assert w["t"] == pytest.approx(0.0)
-    assert w["df"] == pytest.approx((va + vb) ** 2 / (va ** 2 / 3 + vb ** 2 / 3))
+    assert w.t == pytest.approx(0.0)
+    assert w.df == pytest.approx((va + vb) ** 2 / (va ** 2 / 3 + vb ** 2 / 3))
     far = welch([5.0, 5.1, 4.9, 5.0], [1.0, 1.2, 0.9, 1.1])
-    assert far["t"] > 20 and not far["consistent"]
+    assert far.t > 20 and not far.consistent
 
 
 def _row(cand, profile, seed, att, dfn, sub_naive, sub_bp, final_naive, final_bp):
     def arm(sub, final):
         n = 16
-        table1 = {"suboptimal": sub, "n_suboptimal": [round(v * n / 100) for v in sub],
-                  "pd_ne": [0.0 if v else None for v in sub], "pd_eps_ne": [0.0 if v else None for v in sub]}
-        return {"table1": table1, "exact": [final] * n}
+        table1 = Table1Rows(sub, [0.0 if v else None for v in sub], [0.0 if v else None for v in sub],
+                            [round(v * n / 100) for v in sub])
+        return ArmResult(table1, [final] * n)
     arms = {"naive": arm(sub_naive, final_naive), "bp": arm(sub_bp, final_bp)}
-    analysis = {"states": list(range(1, 12)), "arms": {k: {"runs": 16, "table1": v["table1"]} for k, v in arms.items()}}
-    return {"candidate": cand, "profile": profile, "table_seed": seed, "arms": arms, "analysis": analysis,
-            "drills": {"att": {"team_return": list(att), "optimum": 1.54},
-                       "def": {"team_return": list(dfn), "optimum": -0.44}}}
+    analysis = Equilibrium("", "chainball", seed, 0.05, 0, 0, list(range(1, 12)), None,
+                           {k: ArmEquilibrium(16, v.table1, [], None, None, None) for k, v in arms.items()}, [])
+    return CandidateRun(cand, profile, seed, {"att": Drill("", list(att), 1.54), "def": Drill("", list(dfn), -0.44)},
+                        "", arms, analysis)
 
 
 def test_ranking_puts_consistent_candidates_first_then_the_closest_table():
@@ -71,34 +72,35 @@ def test_ranking_puts_consistent_candidates_first_then_the_closest_table():
         _row("far", "paper", 1, good_att, good_def, [100] * 11, [90] * 11, 0.7, 0.6),
         _row("below-scratch", "paper", 1, good_att, good_def, paper, [50] * 11, 0.4, 0.4),
     ]
-    scratch = {("paper", 1): {"ippo": {"exact_own": [0.55] * 16}, "mappo": {"exact_own": [0.4] * 16}}}
-    cands = [Candidate(r["candidate"], {}, {"att": [], "def": []}) for r in rows]
+    scratch = {("paper", 1): {"ippo": Scratch("", [0.55] * 16), "mappo": Scratch("", [0.4] * 16)}}
+    cands = [Candidate(r.candidate, {}, {"att": [], "def": []}) for r in rows]
     result = rank(spec, cands, rows, scratch)
-    order = [e["candidate"] for e in result["ranking"]["paper"]["candidates"]]
-    assert order == ["close", "far", "below-scratch", "closer-but-bad-zoo"]
-    top = result["ranking"]["paper"]["candidates"][0]
+    ranked = result.ranking["paper"].candidates
+    assert [e.candidate for e in ranked] == ["close", "far", "below-scratch", "closer-but-bad-zoo"]
+    top = ranked[0]
     pooled = [round(min(100, v + 5) * 16 / 100) * 100 / 16 for v in paper]      # counts of 16 runs
-    assert top["fit_arm"] == "naive" and top["b_distance"] == pytest.approx(np.mean(np.abs(np.subtract(pooled, paper))))
-    assert top["c"]["best_scratch"] == "ippo" and top["c"]["consistent"]
-    below = next(e for e in result["ranking"]["paper"]["candidates"] if e["candidate"] == "below-scratch")
-    assert not below["c"]["above_scratch"]
-    far = next(e for e in result["ranking"]["paper"]["candidates"] if e["candidate"] == "far")
-    assert far["fit_arm"] == "bp"                     # its bp row is the closer one
-    assert result["ranking"]["paper"]["fit_arm_votes"] == {"naive": 3, "bp": 1}
+    assert top.fit_arm == "naive" and top.b_distance == pytest.approx(np.mean(np.abs(np.subtract(pooled, paper))))
+    assert top.c.best_scratch == "ippo" and top.c.consistent
+    assert not next(e for e in ranked if e.candidate == "below-scratch").c.above_scratch
+    assert next(e for e in ranked if e.candidate == "far").fit_arm == "bp"       # its bp row is the closer one
+    assert result.ranking["paper"].fit_arm_votes == {"naive": 3, "bp": 1}
+    written = result.to_json()["ranking"]["paper"]["candidates"][0]
+    assert list(written) == ["candidate", "choice", "a", "a_score", "a_consistent", "b", "fit_arm", "b_distance", "c",
+                             "table_seeds", "rank"] and written["c"]["consistent"] and "rows" in written["b"]["naive"]
 
 
 @pytest.mark.slow
 def test_a_reduced_identification_runs_end_to_end(tmp_path):
     from medoe.studies.bench import chainball_identify
     result = chainball_identify(str(tmp_path), quick=True)
-    entries = result["ranking"]["paper"]["candidates"]
-    assert sorted(e["candidate"] for e in entries) == ["differ-appendix-9-3-code", "share-appendix-9-3-code"]
+    entries = result.ranking["paper"].candidates
+    assert sorted(e.candidate for e in entries) == ["differ-appendix-9-3-code", "share-appendix-9-3-code"]
     for e in entries:
-        assert e["a"]["att"]["n"] == 3 and e["b"]["naive"]["rows"]["runs"] == 4
+        assert e.a["att"].n == 3 and e.b["naive"].rows.runs == 4
     lines = (tmp_path / "identify.md").read_text().splitlines()
     assert sum(line.startswith("| 1 | ") for line in lines) == 1 and sum(line.startswith("| 2 | ") for line in lines) == 1
     saved = json.loads((tmp_path / "identify.json").read_text())
     assert saved["ranking"]["paper"]["candidates"][0]["rank"] == 1
     # rerunning skips every stage and gives the same ranking
     again = chainball_identify(str(tmp_path), quick=True)
-    assert [e["b_distance"] for e in again["ranking"]["paper"]["candidates"]] == [e["b_distance"] for e in entries]
+    assert [e.b_distance for e in again.ranking["paper"].candidates] == [e.b_distance for e in entries]

@@ -50,7 +50,7 @@ def test_a_duck_typed_env_trains_in_the_compiled_loop(tmp_path):
                              "algo.critic={kind: mlp, hidden: [8]}", "total_steps=2000", "seeds=2",
                              "eval.episodes=4", "eval.period=0", "log.tensorboard=false"])
     summary = Trainer(cfg, tmp_path / "duck", progress="off").run()
-    assert summary["env"] == "byo_envs:Duck" and len(summary["per_run"]) == 2
+    assert summary.env == "byo_envs:Duck" and len(summary.per_run) == 2
 
 
 needs_jaxmarl = pytest.mark.skipif(importlib.util.find_spec("jaxmarl") is None, reason="pip install -e '.[jaxmarl]'")
@@ -151,11 +151,11 @@ def test_a_curriculum_on_jaxmarl_environments(tmp_path):
     """Sources, zoo, classifiers, Naive STC and MEDoE, all inside the compiled loop; then a target whose
     observation is larger than the drill agents' (padded) one is refused, naming both signatures."""
     record = tiny_curriculum(tmp_path, JAXMARL_TARGET, JAXMARL_DRILL, baselines=False)
-    assert [r["arm"] for r in record["finetune"]["summary"]["per_run"]] == ["naive", "medoe"]
-    assert np.isfinite(record["finetune"]["summary"]["final"]["mean"])
+    assert [r.arm for r in record.finetune.summary.per_run] == ["naive", "medoe"]
+    assert np.isfinite(record.finetune.summary.final.mean)
     manifest = next((tmp_path / "zoo").glob("jaxmarl:make/left-*/team.json")).read_text()
     assert '"env_id": "MPE_simple_v3"' in manifest           # the zoo records the import path and arguments
-    assert "env_id: MPE_simple_spread_v3" in (Path(record["finetune"]["dir"]) / "config.yaml").read_text()
+    assert "env_id: MPE_simple_spread_v3" in (Path(record.finetune.dir) / "config.yaml").read_text()
     from medoe import zoo as zoo_lib
     wider = JAXMARL_TARGET.replace("num_landmarks: 2", "num_landmarks: 3")          # observation 14, not 12
     with pytest.raises(zoo_lib.ZooError, match=r"cannot fill role 'agent_0': the agent has \[obs \(12,\).*the "
@@ -180,7 +180,7 @@ def test_a_pettingzoo_env_is_taken_onto_the_host_loop():
 def test_a_pettingzoo_env_trains_on_the_host_in_a_curriculum(tmp_path):
     pytest.importorskip("mpe2")
     record = tiny_curriculum(tmp_path / "curriculum", PZ_TARGET, PZ_DRILL)
-    assert len(record["finetune"]["summary"]["per_run"]) == 2 and record["baselines"][0]["summary"]["runs"] == 1
+    assert len(record.finetune.summary.per_run) == 2 and record.baselines[0].summary.runs == 1
 
 
 def test_a_pettingzoo_env_with_its_length_under_another_name_takes_env_episode_limit(tmp_path):
@@ -205,7 +205,7 @@ def test_a_pettingzoo_env_with_its_length_under_another_name_takes_env_episode_l
     out = tmp_path / "countdown"
     trainer = make_trainer(cfg, out, progress="off")
     summary = trainer.run()                         # (one compile: the host loop's resume message is below)
-    assert np.isfinite(summary["final"]["mean"])
+    assert np.isfinite(summary.final.mean)
     assert "episode_limit: 4" in (out / "config.yaml").read_text()
     assert load_config(out / "config.yaml").env == cfg.env
     # what "resuming from update N" says on the host loop (a ParallelEnv cannot be restored: it is reset)

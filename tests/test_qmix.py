@@ -166,8 +166,7 @@ def test_qmix_populations_are_deterministic_and_resumable(tmp_path):
     (b / "summary.json").unlink()
     cfg = load_config(b / "config.yaml")
     resumed = Trainer(cfg, b, resume=True).run()
-    assert [r["eval/normalised_return"] for r in resumed["per_run"]] == \
-        [r["eval/normalised_return"] for r in sa["per_run"]]
+    assert resumed.values("eval/normalised_return") == sa.values("eval/normalised_return")
     assert (a / "run-003" / "metrics.jsonl").read_bytes() == (b / "run-003" / "metrics.jsonl").read_bytes()
 
 

@@ -59,14 +59,14 @@ def metrics(path: Path, key: str) -> list[dict]:
     return rows
 
 
-def outcome(folder: Path, record: dict) -> dict:
+def outcome(folder: Path, record) -> dict:
     """What must not depend on the executor: every run's metrics, every zoo team's weights and buffers, and
     the classifiers."""
-    out = {"per_run": [r["summary"]["per_run"] for r in [record["finetune"], *record["baselines"]]]}
-    for part in [record["finetune"], *record["baselines"]]:
-        for r in part["summary"]["per_run"]:
-            key = f"{Path(part['dir']).name}/{r['name']}"
-            out[key] = metrics(Path(part["dir"]) / r["name"] / "metrics.jsonl", f"{folder}:{key}")
+    out = {"per_run": [part.summary.per_run for part in [record.finetune, *record.baselines]]}
+    for part in [record.finetune, *record.baselines]:
+        for r in part.summary.per_run:
+            key = f"{Path(part.dir).name}/{r.name}"
+            out[key] = metrics(Path(part.dir) / r.name / "metrics.jsonl", f"{folder}:{key}")
     for entry in sorted((folder / "zoo").rglob("*.safetensors")) + sorted((folder / "zoo").rglob("*.npz")):
         out[str(entry.relative_to(folder))] = entry.read_bytes()
     return out
@@ -81,7 +81,7 @@ def test_ray_executor_with_shards_gives_the_local_results(local_cluster, referen
     assert ours.keys() == theirs.keys() and sum(len(v) for v in ours.values()) > 0
     for key in ours:
         assert np.allclose(ours[key], theirs[key], rtol=1e-6, atol=0)
-    ft = Path(record["finetune"]["dir"])
+    ft = Path(record.finetune.dir)
     assert sorted(p.name for p in (ft / "shards").iterdir()) == ["runs-000-002", "runs-002-004"]
     info = json.loads((ft / "population.json").read_text())
     assert [r["name"] for r in info["runs"]] == ["run-000", "run-001", "run-002", "run-003"]
@@ -89,7 +89,7 @@ def test_ray_executor_with_shards_gives_the_local_results(local_cluster, referen
     assert not zoo_lib.verify(next((tmp_path / "zoo").glob("*/combined/*")))
     # a rerun finds everything done
     again = run(write_curriculum(tmp_path), "executor.kind=ray", "executor.max_runs_per_task=2")
-    assert again["finetune"]["summary"]["per_run"] == record["finetune"]["summary"]["per_run"]
+    assert again.finetune.summary.per_run == record.finetune.summary.per_run
 
 
 @pytest.mark.slow     # ~45 s; a killed local run and curriculum resume: test_runner.py, test_curriculum.py
@@ -113,9 +113,9 @@ def test_a_killed_worker_is_replaced_and_its_task_resumes(local_cluster, tmp_pat
     thread.join(timeout=300)
     assert killed is not None, "the fine-tuning task finished before the kill"
     record = box["record"]
-    ft = Path(record["finetune"]["dir"])
+    ft = Path(record.finetune.dir)
     assert json.loads((ft / "task.json").read_text())["pid"] != killed          # a second attempt ran it
-    assert record["finetune"]["summary"]["per_run"] == expected["finetune"]["summary"]["per_run"]
-    for r in record["finetune"]["summary"]["per_run"]:
-        theirs = Path(expected["finetune"]["dir"]) / r["name"] / "metrics.jsonl"
-        assert (ft / r["name"] / "metrics.jsonl").read_text() == theirs.read_text()
+    assert record.finetune.summary.per_run == expected.finetune.summary.per_run
+    for r in record.finetune.summary.per_run:
+        theirs = Path(expected.finetune.dir) / r.name / "metrics.jsonl"
+        assert (ft / r.name / "metrics.jsonl").read_text() == theirs.read_text()

@@ -22,8 +22,9 @@ STAGE = {"label": "toy-finetune", "arms": [{"name": "naive"}], "teams": ["a+b"],
          "classifier_warnings": [{"message": "at chance"}], "profile": "paper", "switches": []}
 CURRICULUM = {"name": "toy", "profile": "paper", "switches": [], "stages": [{"stage": "att", "teams": ["t/a"],
               "dir": "d", "steps": 10}], "finetune": {"label": "toy-finetune", "dir": "f", "arms": ["naive"],
-              "teams": ["a+b"], "summary": SUMMARY, "offset_steps": 10, "classifier_warnings": []},
-              "baselines": [{"label": "ippo", "dir": "b", "summary": SUMMARY}], "source_steps": 10, "wall_s": 3.5}
+              "teams": ["a+b"], "summary": {**SUMMARY, "schema": "medoe.summary/1"}, "offset_steps": 10,
+              "classifier_warnings": []}, "baselines": [{"label": "ippo", "dir": "b", "summary": {
+                  **SUMMARY, "schema": "medoe.summary/1"}}], "source_steps": 10, "wall_s": 3.5}
 
 
 @pytest.mark.parametrize("cls, read, data, schema", [

@@ -47,6 +47,14 @@ def read_csv(path: Path) -> list[dict]:
     return rows
 
 
+def _row(**fields):
+    """An evaluation row (the analysis's ``EvalRow``) with these fields, the rest neutral."""
+    from medoe.analysis.records import EvalRow
+    base = dict(study="toy", env="chainball", arm="naive", kind="curriculum", team="", seed=0, run="r",
+                subtask_steps=0, step=0, n_tot=0, team_return=0.0, normalised_return=0.0, table_seed="")
+    return EvalRow(**{**base, **fields})
+
+
 def _fake_results(root: Path) -> Path:
     """A curriculum record with 3 arms x 2 runs and one baseline x 3 runs, evaluations every 100 steps."""
     rng = np.random.default_rng(1)
@@ -68,7 +76,9 @@ def _fake_results(root: Path) -> Path:
             json.dumps({"step": t * 200, "eval/team_return": 0.0, "eval/normalised_return": 0.0}) + "\n"
             for t in range(5)))
         b_runs.append({"name": f"run-{s:03d}", "seed": s})
-    summary = lambda runs: {"env": "overcooked", "per_run": runs, "timing": {"train_s": 12.0}}  # noqa: E731
+    summary = lambda runs: {"name": "toy", "env": "overcooked", "algo": "ippo", "steps_per_run": 800,  # noqa: E731
+                            "runs": len(runs), "final": {"metric": "eval/normalised_return", "mean": 0.0, "ci95": 0.0},
+                            "per_run": runs, "timing": {"train_s": 12.0}}
     record = {"name": "toy", "finetune": {"dir": str(ft_dir), "arms": ["naive", "medoe", "medoe-T--"],
                                           "summary": summary(per_run), "offset_steps": 400},
               "baselines": [{"label": "ippo", "dir": str(b_dir), "summary": summary(b_runs)}], "source_steps": 400}
@@ -89,8 +99,8 @@ def test_report_from_results_on_disk(tmp_path, capsys):
         assert next(csv.reader(f))[:4] == ["study", "env", "arm", "kind"]
     tidy, walls = tidy_rows(results)
     summary = summarise(tidy, walls)
-    assert summary[("overcooked", "medoe")]["runs"] == 2 and summary[("overcooked", "ippo")]["final"] == 0.0
-    assert summary[("overcooked", "medoe")]["steps_to_level"] == 800          # 0.9 first reached at step 400
+    assert summary[("overcooked", "medoe")].runs == 2 and summary[("overcooked", "ippo")].final == 0.0
+    assert summary[("overcooked", "medoe")].steps_to_level == 800          # 0.9 first reached at step 400
     # one line per main arm in Figure 3, the ablation cell in Figure 5
     assert figure3(tidy, tmp_path / "f3.png", {"overcooked": 0.9}) == {"overcooked": ["ippo", "medoe", "naive"]}
     assert (results / "figure3.png").stat().st_size > 0 and (results / "figure5-overcooked.png").exists()
@@ -99,7 +109,7 @@ def test_report_from_results_on_disk(tmp_path, capsys):
     assert "| MEDoE | curriculum | 2 |" in text and "| medoe-T-- | curriculum | 2 |" in text
     assert "## Provenance" in text and "Budget: not recorded" in text and "medoe-XYZ" in text
     out = report(results)
-    verdicts = {e["id"]: e["verdict"] for e in out["ledger"]}
+    verdicts = {e.id: e.verdict for e in out.ledger}
     assert verdicts["oc-medoe-beats-bp"] == "not run"
     assert verdicts["oc-naive-above-ppo"] == "reproduced"
 
@@ -125,12 +135,12 @@ def test_reproduce_plans_the_curriculum_and_its_ablation():
 
 def test_an_environment_without_return_bounds_is_summarised_by_its_team_return():
     from medoe.analysis.report import aggregate_iqm, summarise
-    rows = [{"env": "mypkg:make", "arm": arm, "kind": "curriculum", "subtask_steps": 0, "run": f"{arm}{k}",
-             "n_tot": step, "team_return": -10.0 + k + step / 1000, "normalised_return": float("nan")}
+    rows = [_row(env="mypkg:make", arm=arm, run=f"{arm}{k}", n_tot=step, team_return=-10.0 + k + step / 1000,
+                 normalised_return=float("nan"))
             for arm in ("naive", "medoe") for k in range(3) for step in (0, 1000)]
     summary = summarise(rows, levels={})
-    assert summary[("mypkg:make", "naive")]["metric"] == "team_return"
-    assert summary[("mypkg:make", "naive")]["final"] == -8.0           # mean of -9, -8, -7
+    assert summary[("mypkg:make", "naive")].metric == "team_return"
+    assert summary[("mypkg:make", "naive")].final == -8.0           # mean of -9, -8, -7
     assert "no environment here has a normalised return" in aggregate_iqm(summary)
 
 
@@ -142,16 +152,15 @@ def test_chainball_claims_are_given_table_by_table():
     for ts, gap in ((1, 0.2), (2, -0.2), (3, 0.0)):          # MEDoE ahead of STC + BP, behind, level
         for arm, mean in (("medoe", 0.7 + gap), ("bp", 0.7), ("naive", 0.6), ("ippo", 0.4)):
             for k in range(6):
-                rows.append({"env": "chainball", "table_seed": ts, "arm": arm, "kind": "curriculum",
-                             "subtask_steps": 0, "run": f"t{ts}-{arm}-{k}", "n_tot": 100, "team_return": 0.0,
-                             "normalised_return": mean + (rng.normal(0, 0.3) if ts == 3 else rng.normal(0, 0.01))})
+                rows.append(_row(env="chainball", table_seed=ts, arm=arm, run=f"t{ts}-{arm}-{k}", n_tot=100,
+                                 normalised_return=mean + (rng.normal(0, 0.3) if ts == 3 else rng.normal(0, 0.01))))
     tables = per_table(rows, {"chainball": 0.9}, paper_data()["claims"])
-    got = [tables["verdicts"][ts]["cb-medoe-beats-bp"]["verdict"] for ts in (1, 2, 3)]
+    got = [tables.verdicts[ts]["cb-medoe-beats-bp"].verdict for ts in (1, 2, 3)]
     assert got == ["reproduced", "contradicted", "inconclusive"]
-    text = "\n".join(per_table_markdown(tables, {"best_fitting": [2]}))
+    text = "\n".join(per_table_markdown(tables, [2]))
     assert "| Chainball: MEDoE beats STC + BP | 1 of 3 | 1 | 1 | 0 | 2: contradicted |" in text
     assert ranges([1, 2, 3, 5, 7, 8]) == "1–3, 5, 7–8"
-    assert per_table([r for r in rows if r["table_seed"] == 1], {}, paper_data()["claims"]) is None
+    assert per_table([r for r in rows if r.table_seed == 1], {}, paper_data()["claims"]) is None
 
 
 def test_the_chainball_policy_picture_is_table_1_at_a_glance(tmp_path):

@@ -70,16 +70,16 @@ def test_outputs_and_metrics(tmp_path):
     assert [r["step"] for r in rows] == [0, 1600, 3200]
     assert "eval/normalised_return" in rows[0] and "train/actor_loss" in rows[1]
     assert 0.0 <= rows[-1]["eval/normalised_return"] <= 1.0
-    assert summary["runs"] == 3 and len(summary["per_run"]) == 3
+    assert summary.runs == 3 and len(summary.per_run) == 3
     assert list((out / "tensorboard").iterdir())
     saved = load_config(out / "config.yaml")
     assert saved == small("seeds=3")
     # the host takes the device's results once per chunk, never per update: chunks end at evaluations and
     # checkpoints (every 50 of the 100 updates) and at snapshots (50 in the config: every 2 updates)
-    loop = summary["timing"]["loop"]
+    loop = summary.timing["loop"]
     assert (loop["chunks"], loop["evaluations"], loop["checkpoints"], loop["snapshots"]) == (50, 2, 2, 50)
     _, fewer = train(tmp_path, "b", "seeds=3", "checkpoint.snapshots=0")
-    assert fewer["timing"]["loop"]["chunks"] == 2
+    assert fewer.timing["loop"]["chunks"] == 2
     assert all(loop[k] >= 0 for k in ("chunks_s", "evaluation_s", "checkpoint_s", "host_s"))
 
 
@@ -101,11 +101,31 @@ def test_same_config_and_seed_give_identical_metrics(tmp_path):
                                                   "algo.actor.hidden=[64, 64]", "algo.critic.hidden=[64, 64]"],
                  marks=pytest.mark.slow)])   # the MLP variant compiles for a minute; -m slow runs it
 def test_a_run_does_not_depend_on_its_population(tmp_path, config, extra):
-    alone, _ = train(tmp_path, "alone", "seed=3", "seeds=1", *extra, config=config)
-    crowd, _ = train(tmp_path, "crowd", "seed=0", "seeds=5", *extra, config=config)   # 5 runs, padded
-    assert (alone / "run-000" / "metrics.jsonl").read_bytes() == (crowd / "run-003" / "metrics.jsonl").read_bytes()
-    pa, pc = params_of(alone, 0), params_of(crowd, 3)
+    # 5 runs on 2 cores, padded; networks (loop) rotate between the cores within a chunk (devices.rotation), and
+    # run 2 is the one whose updates each chunk splits between them
+    alone, _ = train(tmp_path, "alone", "seed=2", "seeds=1", *extra, config=config)
+    crowd, _ = train(tmp_path, "crowd", "seed=0", "seeds=5", *extra, config=config)
+    assert (alone / "run-000" / "metrics.jsonl").read_bytes() == (crowd / "run-002" / "metrics.jsonl").read_bytes()
+    pa, pc = params_of(alone, 0), params_of(crowd, 2)
     assert all(np.array_equal(pa[k], pc[k]) for k in pa)
+
+
+@pytest.mark.parametrize("runs,devices,updates", [(3, 2, 10), (3, 2, 1), (5, 2, 7), (7, 4, 9), (5, 4, 3), (9, 2, 40)])
+def test_an_uneven_population_rotates_so_every_core_works_alike(runs, devices, updates):
+    from medoe.train.devices import rotation
+    share = -(-runs // devices)
+    calls = rotation(runs, devices, share, updates)
+    made, span = [0] * runs, 0
+    for slots, counts in calls:
+        held = [k for k in slots if k >= 0]
+        assert sorted(held) == list(range(runs))                # each run in one slot: never on two cores at once
+        loads = [sum(counts[d * share:(d + 1) * share]) for d in range(devices)]
+        span += max(loads)
+        for k, n in zip(slots, counts):
+            made[k if k >= 0 else 0] += n if k >= 0 else 0
+            assert k >= 0 or n == 0
+    assert made == [updates] * runs
+    assert span <= -(-runs * updates // devices) + len(calls)   # the busiest core: the even share, to a few updates
 
 
 def test_a_tabular_run_does_not_depend_on_its_block_or_its_place_in_it(tmp_path):
@@ -113,7 +133,7 @@ def test_a_tabular_run_does_not_depend_on_its_block_or_its_place_in_it(tmp_path)
     # (2 devices x 2 blocks of 8) run 12 is the 5th of the second block of the first device
     alone, _ = train(tmp_path, "alone", "seed=12", "seeds=1")
     crowd, summary = train(tmp_path, "crowd", "seed=0", "seeds=20")
-    assert summary["machine"]["batching"] == "blocks" and summary["machine"]["block"] == 8
+    assert summary.machine["batching"] == "blocks" and summary.machine["block"] == 8
     assert (alone / "run-000" / "metrics.jsonl").read_bytes() == (crowd / "run-012" / "metrics.jsonl").read_bytes()
     pa, pc = params_of(alone, 0), params_of(crowd, 12)
     assert all(np.array_equal(pa[k], pc[k]) for k in pa)
@@ -177,19 +197,19 @@ def test_batching_is_validated_and_auto_picks_loop_for_networks_and_blocks_for_t
 
 def test_sweep_gives_each_run_its_hyperparameters(tmp_path, capsys):
     out, summary = train(tmp_path, "sweep", "seeds=2", "sweep={algo.lr_actor: [0.01, 0.05]}", "log.progress=lines")
-    assert [r["hyper"] for r in summary["per_run"]] == [{"lr_actor": 0.01}] * 2 + [{"lr_actor": 0.05}] * 2
-    assert [r["seed"] for r in summary["per_run"]] == [0, 1, 0, 1]
+    assert [r.hyper for r in summary.per_run] == [{"lr_actor": 0.01}] * 2 + [{"lr_actor": 0.05}] * 2
+    assert [r.seed for r in summary.per_run] == [0, 1, 0, 1]
     import json
     from medoe.core.stats import mean_ci95
-    finals = [r["eval/normalised_return"] for r in summary["per_run"]]
-    points = summary["per_point"]                   # a row per sweep point; "final" still pools them
+    finals = summary.values("eval/normalised_return")
+    points = summary.per_point                      # a row per sweep point; "final" still pools them
     assert [(p["hyper"], p["runs"], p["names"], p["seeds"]) for p in points] == [
         ({"lr_actor": 0.01}, 2, ["run-000", "run-001"], [0, 1]),
         ({"lr_actor": 0.05}, 2, ["run-002", "run-003"], [0, 1])]
     for p, vals in zip(points, (finals[:2], finals[2:])):
         m, ci = mean_ci95(vals)
         assert p["mean"] == pytest.approx(float(m)) and p["ci95"] == pytest.approx(float(ci))
-    assert summary["final"]["mean"] == pytest.approx(float(np.mean(finals)))
+    assert summary.final.mean == pytest.approx(float(np.mean(finals)))
     assert json.loads((out / "summary.json").read_text())["per_point"] == points
     last = capsys.readouterr().err.strip().splitlines()[-1]          # the console's line: a row per point
     assert last.endswith(f"normalised return lr_actor=0.01: {points[0]['mean']:.3f} ± {points[0]['ci95']:.3f}; "
@@ -293,14 +313,14 @@ def test_a_second_writer_of_a_run_folder_is_refused_naming_the_holder_before_com
         holder.kill()                                                # kill -9: the kernel frees the lock at once
         holder.wait()
         summary = Trainer(small("seeds=1"), out).run()
-        assert summary["runs"] == 1 and not (out / ".lock").exists()
+        assert summary.runs == 1 and not (out / ".lock").exists()
     finally:
         holder.kill()
         holder.wait()
     early = Trainer(small("seeds=1"), tmp_path / "early")           # a trainer holds its folder from set-up on
     with pytest.raises(FolderBusy, match="is in use by another medoe process"):
         Trainer(small("seeds=1"), tmp_path / "early")
-    assert early.run()["runs"] == 1
+    assert early.run().runs == 1
 
 
 def test_a_lock_left_by_a_dead_process_on_this_host_is_taken_over(tmp_path, capsys):
@@ -310,7 +330,7 @@ def test_a_lock_left_by_a_dead_process_on_this_host_is_taken_over(tmp_path, caps
     dead.wait()
     (out / ".lock").write_text(_lock_of(dead.pid))
     summary = Trainer(small("seeds=1"), out).run()
-    assert summary["runs"] == 1 and (out / "summary.json").is_file()
+    assert summary.runs == 1 and (out / "summary.json").is_file()
     assert (f"medoe: run folder {out}: taking over the lock left by pid {dead.pid} on {socket.gethostname()} "
             f"(that process is gone)") in capsys.readouterr().err
     assert not (out / ".lock").exists()                            # released when the run ended
@@ -392,7 +412,7 @@ def test_greedy_evaluation_and_a_missing_gpu(tmp_path):
     import jax
     from medoe.core.config import ConfigError
     _, summary = train(tmp_path, "greedy", "eval.greedy=true", "eval.temperature=0.5")
-    assert 0.0 <= summary["final"]["mean"] <= 1.2
+    assert 0.0 <= summary.final.mean <= 1.2
     try:
         jax.devices("gpu")
     except RuntimeError:

@@ -140,7 +140,7 @@ def test_a_tracker_that_fails_warns_once_and_the_run_goes_on(tmp_path, capsys):
     summary = make_trainer(cfg, tmp_path / "run", progress="off").run()
     err = capsys.readouterr().err
     assert err.count("medoe: warning: mlflow:") == 1 and "the run goes on" in err
-    assert summary["final"]["mean"] == summary["final"]["mean"] and (tmp_path / "run" / "summary.json").is_file()
+    assert summary.final.mean == summary.final.mean and (tmp_path / "run" / "summary.json").is_file()
 
 
 def test_a_missing_tracker_package_is_refused_before_any_work(monkeypatch):

@@ -53,8 +53,7 @@ def test_ctrl_c_saves_a_checkpoint_and_resume_ends_where_an_uninterrupted_run_do
     saved = sorted((tmp_path / "cut" / "checkpoints").glob("update-*.npz"))
     assert [p.name for p in saved] == ["update-000000030.npz"]       # 3 chunks of 10 updates
     resumed = Trainer(cfg, tmp_path / "cut", resume=True, progress="off").run()
-    assert [r["eval/normalised_return"] for r in resumed["per_run"]] == \
-        [r["eval/normalised_return"] for r in whole["per_run"]]
+    assert resumed.values("eval/normalised_return") == whole.values("eval/normalised_return")
 
 
 @pytest.mark.parametrize("umask", [0o022, 0o027], ids=["umask-022", "umask-027"])

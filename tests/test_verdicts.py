@@ -5,14 +5,16 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from medoe.analysis.records import ArmSummary, ForgettingCurve as Curve
 from medoe.analysis.verdicts import runs_needed, verdict, welch
 from medoe.core.stats import mean_ci95
 
 
 def _summary(env, arms):
-    return {(env, arm): {"env": env, "arm": arm, "kind": "curriculum", "runs": len(v), "finals": list(v),
-                         "final": float(np.mean(v)), "final_ci95": float(mean_ci95(v)[1]),
-                         "steps_to_level": reach, "level": 0.9}
+    return {(env, arm): ArmSummary(env=env, arm=arm, kind="curriculum", runs=len(v), metric="normalised_return",
+                                   final=float(np.mean(v)), final_ci95=float(mean_ci95(v)[1]), finals=list(v),
+                                   auc=0.0, auc_ci95=0.0, level=0.9, steps_to_level=reach, subtask_steps=0,
+                                   wall_s=None)
             for arm, (v, reach) in arms.items()}
 
 
@@ -68,11 +70,11 @@ def test_the_forgetting_claims():
     forgets = claim("forgets", arm="naive")
     less = claim("forgets_less", arm="medoe", other="bp")
     assert verdict(forgets, {}, None).verdict == "not run"
-    drop = {"naive": {"mean": [0.9, 0.5], "first": [0.9, 0.92, 0.88], "last": [0.5, 0.45, 0.55]}}
+    drop = {"naive": Curve([0.9, 0.5], [0.9, 0.92, 0.88], [0.5, 0.45, 0.55])}
     assert verdict(forgets, {}, drop).verdict == "reproduced"
-    assert verdict(forgets, {}, {"naive": {"mean": [0.9, 0.5]}}).verdict == "inconclusive"   # no per-run values
-    both = {"medoe": {"mean": [0.9, 0.8], "first": [0.9] * 3, "last": [0.8, 0.79, 0.81]},
-            "bp": {"mean": [0.9, 0.5], "first": [0.9] * 3, "last": [0.5, 0.45, 0.55]}}
+    assert verdict(forgets, {}, {"naive": Curve([0.9, 0.5])}).verdict == "inconclusive"   # no per-run values
+    both = {"medoe": Curve([0.9, 0.8], [0.9] * 3, [0.8, 0.79, 0.81]),
+            "bp": Curve([0.9, 0.5], [0.9] * 3, [0.5, 0.45, 0.55])}
     assert verdict(less, {}, both).verdict == "reproduced"
 
 
@@ -107,7 +109,7 @@ def test_a_qmix_stopped_before_its_epsilon_floor_is_no_test_of_a_claim():
     arms = _summary("chainball", {"naive": (MID, None), "qmix": (LOW, None), "ippo": (LOW, None)})
     why = "QMIX stops at 500,000 steps, before its epsilon schedule reaches its floor at 1,000,000"
     assert verdict(claim("above", arm="qmix", other="naive"), arms).verdict == "contradicted"
-    arms[("chainball", "qmix")]["unfinished"] = why
+    arms[("chainball", "qmix")].unfinished = why
     v = verdict(claim("above", arm="qmix", other="naive"), arms)
     assert v.verdict == "inconclusive" and v.why == why and v.runs_needed is None
     v = verdict(claim("above_all", arm="naive", others=["ippo", "qmix"]), arms)

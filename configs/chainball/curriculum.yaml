@@ -27,7 +27,22 @@ baselines:
 # --budget quick`, `medoe bench chainball-curriculum --quick`): the study on a 2-core laptop CPU in about a
 # minute: 2 teams per drill (2 x 2 = 4 target teams), 1 fine-tuning seed of 200k steps per arm and team,
 # IPPO, MAPPO and QMIX from scratch with 4 seeds of 200k steps.
+# budget=smoke: the same stages at toy budgets (8k steps everywhere), for tests that kill and rerun a whole
+# reproduction (tests/test_chaos.py); nothing learns.
 budgets:
+  smoke:
+    sources.0.seeds: 2
+    sources.1.seeds: 2
+    sources.0.overrides: [total_steps=8000, eval.period=4000, checkpoint.period=4000]
+    sources.1.overrides: [total_steps=8000, eval.period=4000, checkpoint.period=4000]
+    finetune.seeds: 1
+    finetune.overrides: [total_steps=8000, eval.period=4000, checkpoint.period=4000, checkpoint.snapshots=2]
+    baselines.0.seeds: 2
+    baselines.0.overrides: [total_steps=8000, eval.period=4000, checkpoint.period=4000]
+    baselines.1.seeds: 2
+    baselines.1.overrides: [total_steps=8000, eval.period=4000, checkpoint.period=4000]
+    baselines.2.seeds: 2
+    baselines.2.overrides: [total_steps=8000, eval.period=4000, checkpoint.period=4000]
   quick:
     sources.0.seeds: 2
     sources.1.seeds: 2

@@ -65,13 +65,11 @@ def cmd_train(args) -> int:
     except KeyboardInterrupt:
         print(f"\ninterrupted; continue with: medoe train --resume {out}", file=sys.stderr)
         return 130
-    from .core.records import read_summary
-    summary = read_summary(summary)
     final = summary.final
-    label = "normalised return" if final["metric"] == "eval/normalised_return" else "team return"
-    rate = summary.timing["env_steps_per_s"]
-    spread = (f"{final['mean']:.3f} ± {final['ci95']:.3f} (95% CI over runs)" if summary.runs > 1
-              else f"{final['mean']:.3f} (one run: no confidence interval)")
+    label = "normalised return" if final.metric == "eval/normalised_return" else "team return"
+    rate = summary.env_steps_per_s
+    spread = (f"{final.mean:.3f} ± {final.ci95:.3f} (95% CI over runs)" if summary.runs > 1
+              else f"{final.mean:.3f} (one run: no confidence interval)")
     print(f"\n{summary.runs} run(s) of {summary.algo} on {summary.env}, "
           f"{summary.steps_per_run:,} steps each: final {label} {spread}")
     from .train.config import point_label
@@ -81,7 +79,7 @@ def cmd_train(args) -> int:
         print(f"  {point_label(point['hyper'])}: {point['mean']:.3f} ± {point['ci95']:.3f} "
               f"({point['runs']} run(s): {', '.join(point['names'])})")
     if rate:
-        print(f"{rate:,.0f} env-steps/s in total (compile {summary.timing['compile_s']:.1f}s)")
+        print(f"{rate:,.0f} env-steps/s in total (compile {summary.compile_s:.1f}s)")
     import importlib.util
     board = (f"tensorboard --logdir {out}/tensorboard" if importlib.util.find_spec("tensorboard")
              else "TensorBoard event files (pip install tensorboard to view them)")
@@ -143,17 +141,17 @@ def cmd_curriculum_run(args) -> int:
     record = Curriculum(cfg, base, progress=args.progress).run()
     print(f"\ncurriculum {cfg.name}: results in {cfg.out_dir}/{cfg.name}/ (curriculum.json)")
     from .core.paper import paper_level
-    metric = record["finetune"]["summary"]["final"]["metric"]
-    level = (paper_level(record["finetune"]["summary"]["env"])
+    metric = record.finetune.summary.metric
+    level = (paper_level(record.finetune.summary.env)
              if metric == "eval/normalised_return" else None)          # a level only where the paper gives one
     head = f"steps to {level:g}" if level is not None else ""
     what = metric.split("/", 1)[1].replace("_", " ")
     print(f"{'arm':14s} {'runs':>5s} {'final (95% CI)':>18s} {head:>14s}   ({what})")
     for row in arm_table(record, level):
-        reach = ("" if level is None else f"{row['steps_to_level']:,}" if row["steps_to_level"] is not None
+        reach = ("" if level is None else f"{row.steps_to_level:,}" if row.steps_to_level is not None
                  else "never")
-        print(f"{row['arm']:14s} {row['runs']:5d} {row['final_mean']:8.3f} ± {row['final_ci95']:.3f}  {reach:>14s}")
-    print(f"(curriculum arms' steps include the {record['source_steps']:,} source-task steps)")
+        print(f"{row.arm:14s} {row.runs:5d} {row.final_mean:8.3f} ± {row.final_ci95:.3f}  {reach:>14s}")
+    print(f"(curriculum arms' steps include the {record.source_steps:,} source-task steps)")
     return 0
 
 
@@ -242,8 +240,8 @@ def cmd_analyse_equilibrium(args) -> int:
     equilibrium.md."""
     from .analysis.equilibrium import analyse_any
     for result in analyse_any(args.run_dir, eps=args.eps):
-        print((Path(result["run_dir"]) / "equilibrium.md").read_text())
-        print(f"written: {Path(result['run_dir']) / 'equilibrium.json'}, {Path(result['run_dir']) / 'equilibrium.md'}\n")
+        print((Path(result.run_dir) / "equilibrium.md").read_text())
+        print(f"written: {Path(result.run_dir) / 'equilibrium.json'}, {Path(result.run_dir) / 'equilibrium.md'}\n")
     return 0
 
 
@@ -268,9 +266,9 @@ def cmd_report(args) -> int:
     from .analysis.report import report
     result = report(args.dir, render_episodes=not args.no_render)
     counts = {}
-    for e in result["ledger"]:
-        counts[e["verdict"]] = counts.get(e["verdict"], 0) + 1
-    print(f"{Path(args.dir) / 'report.md'}: {result['rows']:,} evaluations; claims: "
+    for e in result.ledger:
+        counts[e.verdict] = counts.get(e.verdict, 0) + 1
+    print(f"{Path(args.dir) / 'report.md'}: {result.rows:,} evaluations; claims: "
           + ", ".join(f"{n} {v}" for v, n in counts.items()))
     return 0
 

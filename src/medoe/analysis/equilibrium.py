@@ -22,6 +22,7 @@ same exact returns over training, and the steps at which each arm's mean reaches
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -72,32 +73,107 @@ def stage_game(table: np.ndarray, joint: np.ndarray, eps: float, tol: float = 1e
             "forward": value}
 
 
-def table1_rows(game: dict, runs: np.ndarray, states: range) -> dict:
+@dataclasses.dataclass
+class Table1Rows:
+    """Table 1's rows for some runs, one value per chain state: % sub-optimal, and of those % PD NE and % PD
+    eps-NE (None: no sub-optimal run); ``n_suboptimal``: the count behind the first row (one population's);
+    ``runs``: how many runs (rows pooled over populations)."""
+    suboptimal: list[float]
+    pd_ne: list[float | None]
+    pd_eps_ne: list[float | None]
+    n_suboptimal: list[int] | None = None
+    runs: int | None = None
+
+    def row(self, key: str) -> list:
+        """A row by its key in ``ROW_TITLES`` (suboptimal, pd_ne, pd_eps_ne)."""
+        return getattr(self, key)
+
+    def to_json(self) -> dict:
+        """A population's rows (with ``n_suboptimal``) or pooled ones (``runs`` first), as written."""
+        rows = {"suboptimal": self.suboptimal, "pd_ne": self.pd_ne, "pd_eps_ne": self.pd_eps_ne}
+        if self.runs is not None:
+            return {"runs": self.runs, **rows}
+        return {**rows, "n_suboptimal": self.n_suboptimal}
+
+
+@dataclasses.dataclass
+class ExactReturns:
+    """Exact expected normalised returns at each run's own evaluation temperature, at T = 1 and greedily (per
+    run, or their mean ± CI)."""
+    own: object
+    t1: object
+    greedy: object
+
+    def items(self):
+        return (("own", self.own), ("t1", self.t1), ("greedy", self.greedy))
+
+
+@dataclasses.dataclass
+class ArmEquilibrium:
+    """One arm of a population: its runs, Table 1 rows, evaluation temperatures, exact returns (mean ± CI and
+    per run), distance of its rows to the paper's, and the exact curves from snapshots (None: no snapshots)."""
+    runs: int
+    table1: Table1Rows
+    eval_temperature: list
+    exact: ExactReturns              # of {"mean", "ci95"}
+    exact_per_run: ExactReturns      # of [per run]
+    distance_to_paper: dict | None
+    exact_curve: dict | None = None  # {"steps", "own", "steps_to_<level>_own", "t1", ..., "greedy", ...}
+
+    def to_json(self) -> dict:
+        out = {"runs": self.runs, "table1": self.table1.to_json(), "eval_temperature": self.eval_temperature,
+               "exact": dict(self.exact.items()), "exact_per_run": dict(self.exact_per_run.items()),
+               "distance_to_paper": self.distance_to_paper}
+        if self.exact_curve is not None:
+            out["exact_curve"] = self.exact_curve
+        return out
+
+
+@dataclasses.dataclass
+class Equilibrium:
+    """``equilibrium.json``: a Chainball population's Table 1 and exact returns, per arm, and per run."""
+    run_dir: str
+    env: str
+    table_seed: int | None
+    eps: float
+    update: int
+    step: int
+    states: list[int]
+    paper: dict | None
+    arms: dict[str, ArmEquilibrium]
+    per_run: list[dict]
+
+    def to_json(self) -> dict:
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        out["arms"] = {arm: e.to_json() for arm, e in self.arms.items()}
+        return out
+
+
+def table1_rows(game: dict, runs: np.ndarray, states: range) -> Table1Rows:
     """The three Table 1 rows (percentages per state) over the runs selected by the boolean mask ``runs``."""
     sub = game["suboptimal"][runs]
-    rows = {"suboptimal": [], "pd_ne": [], "pd_eps_ne": [], "n_suboptimal": []}
+    rows = Table1Rows([], [], [], [])
     for s in states:
         k = int(sub[:, s].sum())
-        rows["n_suboptimal"].append(k)
-        rows["suboptimal"].append(100.0 * k / max(int(runs.sum()), 1))
-        for key, flag in (("pd_ne", "nash"), ("pd_eps_ne", "eps_nash")):
-            rows[key].append(None if k == 0 else 100.0 * int((sub[:, s] & game[flag][runs][:, s]).sum()) / k)
+        rows.n_suboptimal.append(k)
+        rows.suboptimal.append(100.0 * k / max(int(runs.sum()), 1))
+        for row, flag in ((rows.pd_ne, "nash"), (rows.pd_eps_ne, "eps_nash")):
+            row.append(None if k == 0 else 100.0 * int((sub[:, s] & game[flag][runs][:, s]).sum()) / k)
     return rows
 
 
-def pool_table1(analyses: list[dict], arm: str) -> dict:
+def pool_table1(analyses: list[Equilibrium], arm: str) -> Table1Rows:
     """Table 1 rows of ``arm`` pooled over several populations' analyses (counts re-weighted by runs)."""
-    runs = [a["arms"][arm]["runs"] for a in analyses]
-    n = sum(runs)
-    pooled = {"suboptimal": [], "pd_ne": [], "pd_eps_ne": []}
-    for s in range(len(analyses[0]["states"])):
-        sub = [a["arms"][arm]["table1"]["n_suboptimal"][s] for a in analyses]
-        pooled["suboptimal"].append(100.0 * sum(sub) / n)
+    n = sum(a.arms[arm].runs for a in analyses)
+    pooled = Table1Rows([], [], [], runs=n)
+    for s in range(len(analyses[0].states)):
+        sub = [a.arms[arm].table1.n_suboptimal[s] for a in analyses]
+        pooled.suboptimal.append(100.0 * sum(sub) / n)
         for key in ("pd_ne", "pd_eps_ne"):
             k = sum(sub)
-            hits = sum(a["arms"][arm]["table1"][key][s] * c / 100.0 for a, c in zip(analyses, sub) if c)
-            pooled[key].append(None if k == 0 else 100.0 * hits / k)
-    return {"runs": n, **pooled}
+            hits = sum(a.arms[arm].table1.row(key)[s] * c / 100.0 for a, c in zip(analyses, sub) if c)
+            pooled.row(key).append(None if k == 0 else 100.0 * hits / k)
+    return pooled
 
 
 def row_distance(ours: list, paper: list) -> float | None:
@@ -183,7 +259,7 @@ class TabularPopulation:
         lo, hi = self.bounds
         return (np.asarray(team_return) - lo) / (hi - lo)
 
-    def exact_returns(self, logits: np.ndarray) -> dict:
+    def exact_returns(self, logits: np.ndarray) -> ExactReturns:
         """Normalised exact expected returns ``[R]`` of the runs' policies with these logits: at each run's
         evaluation temperature (``own``), at T = 1 (``t1``), and greedily (``greedy``)."""
         from ..envs.chainball import joint_action_forward, policy_values, product_forward
@@ -194,7 +270,7 @@ class TabularPopulation:
         own_t = np.where(np.isnan(self.eval_temperature), 1.0, self.eval_temperature)
         own = self.normalise(team(product_forward(env.table, softmax_probs(logits, own_t[:, None]))))
         own = np.where(np.isnan(self.eval_temperature), greedy, own)
-        return {"own": own, "t1": t1, "greedy": greedy}
+        return ExactReturns(own, t1, greedy)
 
 
 def _summarise(values: np.ndarray) -> dict:
@@ -202,7 +278,11 @@ def _summarise(values: np.ndarray) -> dict:
     return {"mean": float(m), "ci95": float(ci)}
 
 
-def analyse(run_dir: str | Path, eps: float = 0.05) -> dict:
+def _over(exact: ExactReturns, fn) -> ExactReturns:
+    return ExactReturns(*(fn(v) for _, v in exact.items()))
+
+
+def analyse(run_dir: str | Path, eps: float = 0.05) -> Equilibrium:
     """The equilibrium table and exact returns, per arm, of one Chainball population; writes
     ``equilibrium.json`` and ``equilibrium.md`` into the run directory and returns the JSON's content."""
     pop = TabularPopulation(run_dir)
@@ -219,27 +299,29 @@ def analyse(run_dir: str | Path, eps: float = 0.05) -> dict:
     for arm in dict.fromkeys(pop.labels):
         mask = labels == arm
         rows = table1_rows(game, mask, states)
-        entry = {"runs": int(mask.sum()), "table1": rows,
-                 "eval_temperature": sorted({("greedy" if math.isnan(t) else float(t))
-                                             for t in pop.eval_temperature[mask]}, key=str),
-                 "exact": {k: _summarise(v[mask]) for k, v in exact.items()},
-                 "exact_per_run": {k: [float(x) for x in v[mask]] for k, v in exact.items()},
-                 "distance_to_paper": ({k: row_distance(rows[k], paper[k]) for k in paper} if paper else None)}
+        entry = ArmEquilibrium(
+            runs=int(mask.sum()), table1=rows,
+            eval_temperature=sorted({("greedy" if math.isnan(t) else float(t)) for t in pop.eval_temperature[mask]},
+                                    key=str),
+            exact=_over(exact, lambda v: _summarise(v[mask])),
+            exact_per_run=_over(exact, lambda v: [float(x) for x in v[mask]]),
+            distance_to_paper=({k: row_distance(rows.row(k), paper[k]) for k in paper} if paper else None))
         if curves:
             steps = [s for s, _ in curves]
-            entry["exact_curve"] = {"steps": steps}
-            for k in ("own", "t1", "greedy"):
-                mean = [float(m) for m in mean_curve(np.stack([c[k][mask] for _, c in curves], axis=1))[0]]
-                entry["exact_curve"][k] = mean
-                entry["exact_curve"][f"steps_to_{LEVEL}_{k}"] = steps_to_level(steps, mean, LEVEL)
+            entry.exact_curve = {"steps": steps}
+            for k, _ in exact.items():
+                mean = [float(m) for m in mean_curve(np.stack([dict(c.items())[k][mask] for _, c in curves],
+                                                              axis=1))[0]]
+                entry.exact_curve[k] = mean
+                entry.exact_curve[f"steps_to_{LEVEL}_{k}"] = steps_to_level(steps, mean, LEVEL)
         arms[arm] = entry
-    result = {"run_dir": str(pop.dir), "env": pop.cfg.env.id, "table_seed": getattr(pop.env.cfg, "table_seed", None),
-              "eps": eps, "update": pop.update, "step": pop.update * pop.steps_per_update,
-              "states": list(states), "paper": paper, "arms": arms,
-              "per_run": [{"name": r["name"], "arm": a, "most_likely": most_likely_actions(pop.final_logits)[i].T[
-                  1:chain + 1].tolist(), **{f"exact_{k}": float(v[i]) for k, v in exact.items()}}
-                          for i, (r, a) in enumerate(zip(pop.runs, pop.labels))]}
-    write_json(pop.dir / "equilibrium.json", result)
+    result = Equilibrium(
+        run_dir=str(pop.dir), env=pop.cfg.env.id, table_seed=getattr(pop.env.cfg, "table_seed", None), eps=eps,
+        update=pop.update, step=pop.update * pop.steps_per_update, states=list(states), paper=paper, arms=arms,
+        per_run=[{"name": r["name"], "arm": a, "most_likely": most_likely_actions(pop.final_logits)[i].T[
+            1:chain + 1].tolist(), **{f"exact_{k}": float(v[i]) for k, v in exact.items()}}
+                 for i, (r, a) in enumerate(zip(pop.runs, pop.labels))])
+    write_json(pop.dir / "equilibrium.json", result.to_json())
     write_text(pop.dir / "equilibrium.md", markdown(result))
     return result
 
@@ -248,34 +330,33 @@ def _cell(v) -> str:
     return "-" if v is None else f"{v:.0f}"
 
 
-def markdown(result: dict) -> str:
+def markdown(result: Equilibrium) -> str:
     """The analysis as Markdown: per arm the three Table 1 rows beside the paper's, and the exact returns."""
-    states, paper = result["states"], result["paper"]
+    states, paper = result.states, result.paper
     head = ("| row | " + " | ".join(str(s) for s in states) + (" | distance |" if paper else " |") + "\n|---|"
             + "---:|" * (len(states) + bool(paper)))
-    lines = [f"# Chainball equilibrium analysis: {result['env']} (table seed {result['table_seed']})", "",
-             f"{result['run_dir']}, final policies at step {result['step']:,}; eps = {result['eps']} (forward "
+    lines = [f"# Chainball equilibrium analysis: {result.env} (table seed {result.table_seed})", "",
+             f"{result.run_dir}, final policies at step {result.step:,}; eps = {result.eps} (forward "
              f"probability). Percent of runs whose most likely joint action is sub-optimal, and of those the percent "
              f"that are Pareto-dominated Nash / eps-Nash equilibria."
              + (" Distance: mean absolute difference to the paper's row (Naive STC, 48 runs) in percentage points."
                 if paper else ""), ""]
-    for arm, e in result["arms"].items():
-        lines += [f"## {arm} ({e['runs']} runs; evaluated at T = "
-                  f"{', '.join(str(t) for t in e['eval_temperature'])})", "", head]
+    for arm, e in result.arms.items():
+        lines += [f"## {arm} ({e.runs} runs; evaluated at T = "
+                  f"{', '.join(str(t) for t in e.eval_temperature)})", "", head]
         for key, title in ROW_TITLES.items():
-            ours = " | ".join(_cell(v) for v in e["table1"][key])
+            ours = " | ".join(_cell(v) for v in e.table1.row(key))
             if not paper:
                 lines.append(f"| {title} | {ours} |")
                 continue
-            lines.append(f"| {title} (ours) | {ours} | {_cell(e['distance_to_paper'][key])} |")
+            lines.append(f"| {title} (ours) | {ours} | {_cell(e.distance_to_paper[key])} |")
             lines.append(f"| {title} (paper) | " + " | ".join(_cell(v) for v in paper[key]) + " | |")
-        ex = e["exact"]
+        text = {k: f"{v['mean']:.3f} ± {v['ci95']:.3f}" for k, v in e.exact.items()}
         lines += ["", "Exact expected normalised return of the final policies (mean ± 95% CI over runs): "
-                  f"at the arm's evaluation temperature {ex['own']['mean']:.3f} ± {ex['own']['ci95']:.3f}; "
-                  f"at T = 1 {ex['t1']['mean']:.3f} ± {ex['t1']['ci95']:.3f}; "
-                  f"greedy {ex['greedy']['mean']:.3f} ± {ex['greedy']['ci95']:.3f}."]
-        if "exact_curve" in e:
-            c = e["exact_curve"]
+                  f"at the arm's evaluation temperature {text['own']}; at T = 1 {text['t1']}; "
+                  f"greedy {text['greedy']}."]
+        if e.exact_curve is not None:
+            c = e.exact_curve
             reach = lambda k: f"{c[f'steps_to_{LEVEL}_{k}']:,}" if c[f"steps_to_{LEVEL}_{k}"] is not None else "never"
             lines.append(f"Steps at which the exact mean first reaches {LEVEL} (fine-tuning steps, from snapshots): "
                          f"own temperature {reach('own')}, T = 1 {reach('t1')}, greedy {reach('greedy')}.")
@@ -283,7 +364,7 @@ def markdown(result: dict) -> str:
     return "\n".join(lines)
 
 
-def analyse_any(path: str | Path, eps: float = 0.05) -> list[dict]:
+def analyse_any(path: str | Path, eps: float = 0.05) -> list[Equilibrium]:
     """``analyse`` a population directory, or every tabular Chainball population of a curriculum's results
     directory (the one holding ``curriculum.json``)."""
     path = Path(path)
@@ -294,7 +375,7 @@ def analyse_any(path: str | Path, eps: float = 0.05) -> list[dict]:
         raise ConfigError(f"{path}: neither a run directory (population.json) nor a curriculum's results "
                           f"(curriculum.json)")
     rec = read_curriculum(record)
-    dirs = [rec.finetune["dir"]] + [b["dir"] for b in rec.baselines]
+    dirs = [rec.finetune.dir] + [b.dir for b in rec.baselines]
     out = []
     for d in dirs:
         try:

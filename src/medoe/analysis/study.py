@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core.curves import run_mean, steps_to_level
+from ..core.curves import NORMALISED_RETURN, run_mean, steps_to_level
 from ..core.records import read_curriculum
 from ..core.stats import mean_ci95
 from ..curriculum.results import curves
@@ -25,24 +25,21 @@ def seed_rows(record, exact: dict) -> dict:
     """One table seed's rows, per fine-tuning arm and baseline, from its curriculum record and the exact analyses
     of its populations (``equilibrium.analyse_any``: arm, or ``<curriculum>-<baseline>``, -> the arm's entry)."""
     record = read_curriculum(record)
-    ft = record.finetune
-    groups = [(arm, ft["dir"], [r for r in ft["summary"]["per_run"] if r.get("arm") == arm], ft["offset_steps"],
-               arm) for arm in ft["arms"]]
-    groups += [(b["label"], b["dir"], b["summary"]["per_run"], 0, f"{record.name}-{b['label']}")
-               for b in record.baselines]
+    n_arms = len(record.finetune.arms)
     rows = {}
-    for arm_label, run_dir, runs, offset, exact_key in groups:
+    for i, (arm_label, run_dir, runs, offset) in enumerate(record.populations()):
+        exact_key = arm_label if i < n_arms else f"{record.name}-{arm_label}"
         steps, values = curves(run_dir, runs)
         e = exact.get(exact_key)
-        row = {"runs": len(runs), "offset": offset, "mc_final": [r["eval/normalised_return"] for r in runs],
+        row = {"runs": len(runs), "offset": offset, "mc_final": [r.value(NORMALISED_RETURN) for r in runs],
                "mc_steps": [int(x) + offset for x in steps], "mc_curve": run_mean(values).tolist()}
         if e is not None:
-            row.update({f"exact_{k}": e["exact_per_run"][k] for k in ("own", "t1", "greedy")})
-            row["eval_temperature"] = e["eval_temperature"]
-            if "exact_curve" in e:
-                row["exact_steps"] = [int(x) + offset for x in e["exact_curve"]["steps"]]
-                row["exact_curve_t1"] = e["exact_curve"]["t1"]
-                row["exact_curve_own"] = e["exact_curve"]["own"]
+            row.update({f"exact_{k}": v for k, v in e.exact_per_run.items()})
+            row["eval_temperature"] = e.eval_temperature
+            if e.exact_curve is not None:
+                curve = e.exact_curve
+                row.update(exact_steps=[int(x) + offset for x in curve["steps"]], exact_curve_t1=curve["t1"],
+                           exact_curve_own=curve["own"])
         rows[arm_label] = row
     return rows
 

@@ -30,8 +30,10 @@ import math
 import numpy as np
 
 from ..core.config import ConfigError
+from ..core.paper import Check, Claim
 from ..core.stats import t_quantile_975
 from ..core.style import arm_label
+from .records import ArmSummary, ForgettingCurve
 
 VERDICTS = ("reproduced", "contradicted", "inconclusive", "not run", "nothing learned at this budget")
 
@@ -121,39 +123,53 @@ def runs_needed(a, b=None, level: float | None = None) -> int | None:
 
 
 # ---- the claims --------------------------------------------------------------------------------------------
-def _arm_text(s: dict) -> str:
-    return f"{arm_label(s['arm'])} {s['final']:.3f} ± {s['final_ci95']:.3f} ({s['runs']})"
+@dataclasses.dataclass
+class Sample:
+    """What a comparison reads of an arm (an ``ArmSummary`` has it all): its name, final mean ± CI, finals, runs."""
+    arm: str
+    final: float
+    final_ci95: float
+    finals: list[float]
+    runs: int
+
+    @classmethod
+    def of(cls, arm: str, values) -> "Sample":
+        return cls(arm, float(np.mean(values)), 0.0, values, len(values))
 
 
-def _compare(a: dict, b: dict, claimed: str) -> Verdict:
+def _arm_text(s) -> str:
+    return f"{arm_label(s.arm)} {s.final:.3f} ± {s.final_ci95:.3f} ({s.runs})"
+
+
+def _compare(a, b, claimed: str) -> Verdict:
     """``claimed``: "above" (a's finals above b's) or "not_above"."""
-    d, h, _ = welch(a["finals"], b["finals"])
-    cd = cohens_d(a["finals"], b["finals"])
+    d, h, _ = welch(a.finals, b.finals)
+    cd = cohens_d(a.finals, b.finals)
     effect = f"{d:+.3f} ± {h:.3f}" + (f" (d = {cd:+.2f})" if cd is not None else "")
     ours = f"{_arm_text(a)} vs {_arm_text(b)}"
-    if min(a["runs"], b["runs"]) < 2:
+    if min(a.runs, b.runs) < 2:
         return Verdict("inconclusive", ours, effect, None, "fewer than 2 runs: no confidence interval")
     above, below = d - h > 0, d + h < 0
     if claimed == "above":
         verdict = "reproduced" if above else "contradicted" if below else "inconclusive"
     else:                                    # "a does not improve on b": shown when the CI's top is at or below 0
         verdict = "contradicted" if above else "reproduced" if d + h <= 0 else "inconclusive"
-    need = runs_needed(a["finals"], b["finals"]) if verdict == "inconclusive" else None
+    need = runs_needed(a.finals, b.finals) if verdict == "inconclusive" else None
     return Verdict(verdict, ours, effect, need, "the CI holds 0" if verdict == "inconclusive" else "")
 
 
-def _against_level(a: dict, level: float, claimed: str) -> Verdict:
+def _against_level(a: ArmSummary, level: float, claimed: str) -> Verdict:
     """``claimed``: "at_least" (the arm's mean reaches the level) or "below" (falls short of it)."""
-    m, h = a["final"], a["final_ci95"]
+    m, h = a.final, a.final_ci95
     effect = f"{m - level:+.3f} ± {h:.3f} from {level:g}"
     ours = f"{_arm_text(a)} (level {level:g})"
-    if a["runs"] < 2:
+    if a.runs < 2:
         return Verdict("inconclusive", ours, effect, None, "fewer than 2 runs: no confidence interval")
     if claimed == "at_least":
         verdict = "reproduced" if m - h >= level else "contradicted" if m + h < level else "inconclusive"
     else:
         verdict = "reproduced" if m + h < level else "contradicted" if m - h >= level else "inconclusive"
-    need = runs_needed(a["finals"], level=level) if verdict == "inconclusive" else None
+    need = runs_needed(a.finals, level=level) if verdict == "inconclusive" else None
     return Verdict(verdict, ours, effect, need, "the CI holds the level" if verdict == "inconclusive" else "")
 
 
@@ -165,103 +181,100 @@ def _worst(verdicts: list[Verdict]) -> str:
     return "inconclusive"
 
 
-def verdict(claim: dict, summary: dict, forgetting: dict | None = None) -> Verdict:
-    """The verdict of one claim (``paper.yaml``'s ``claims``) on ``summary`` ((env, arm) -> per-arm summary:
-    ``runs``, ``final``, ``final_ci95``, ``finals``, ``steps_to_level``, ``level``) and, for the forgetting
-    claims, ``forgetting`` (arm -> {"first": [per run], "last": [per run]} or mean curves)."""
-    c, env = claim["check"], claim["env"]
-    kind = c["kind"]
+def verdict(claim, summary: dict[tuple[str, str], ArmSummary],
+            forgetting: dict[str, ForgettingCurve] | None = None) -> Verdict:
+    """The verdict of one claim (a ``core.paper.Claim``, or its ``paper.yaml`` entry) on ``summary`` ((env, arm)
+    -> ``ArmSummary``) and, for the forgetting claims, ``forgetting`` (arm -> its forgetting curve)."""
+    claim = Claim.of(claim)
+    c, env = claim.check, claim.env
+    kind = c.kind
     get = lambda arm: summary.get((env, arm))  # noqa: E731
-    named = [c[k] for k in ("arm", "other") if k in c] + list(c.get("others", [])) + list(c.get("arms", []))
+    named = c.named
     if kind in ("forgets", "forgets_less"):
         return _forgetting(c, forgetting)
     missing = [a for a in named if get(a) is None]
     present = [get(a) for a in named if get(a) is not None]
-    required = [a for a in named if a not in c.get("others", [])] if kind in ("above_all", "faster") else named
+    required = [a for a in named if a not in c.others] if kind in ("above_all", "faster") else named
     if any(a in missing for a in required) or not present or (kind in ("above_all", "faster")
                                                                and len(present) < 2):
         return Verdict("not run", "", why=f"missing: {', '.join(missing)}")
-    if kind in ("above", "not_above", "above_all") and all(max(s["finals"]) < NOTHING_LEARNED for s in present):
+    if kind in ("above", "not_above", "above_all") and all(max(s.finals) < NOTHING_LEARNED for s in present):
         return Verdict("nothing learned at this budget", "",
                        why=f"every run of {', '.join(a for a in named if get(a) is not None)} ends below "
                            f"{NOTHING_LEARNED}")
     note = f" (not run: {', '.join(arm_label(a) for a in missing)})" if missing else ""
-    unfinished = [get(a)["unfinished"] for a in named if get(a) is not None and get(a).get("unfinished")]
+    unfinished = [get(a).unfinished for a in named if get(a) is not None and get(a).unfinished]
     if kind in ("above", "not_above"):
-        v = _compare(get(c["arm"]), get(c["other"]), kind)
+        v = _compare(get(c.arm), get(c.other), kind)
         return dataclasses.replace(v, verdict="inconclusive", runs_needed=None, why=unfinished[0]) if unfinished else v
     if kind == "above_all":
-        early = [o for o in c["others"] if get(o) is not None and get(o).get("unfinished")]
-        if get(c["arm"]).get("unfinished") or len(early) == len([o for o in c["others"] if get(o) is not None]):
-            return Verdict("inconclusive", _arm_text(get(c["arm"])), why="; ".join(unfinished))
+        early = [o for o in c.others if get(o) is not None and get(o).unfinished]
+        if get(c.arm).unfinished or len(early) == len([o for o in c.others if get(o) is not None]):
+            return Verdict("inconclusive", _arm_text(get(c.arm)), why="; ".join(unfinished))
         if early:                         # left out as if not run, and said so
-            note += "".join(f" (left out: {get(o)['unfinished']})" for o in early)
-        parts = [(o, _compare(get(c["arm"]), get(o), "above")) for o in c["others"]
+            note += "".join(f" (left out: {get(o).unfinished})" for o in early)
+        parts = [(o, _compare(get(c.arm), get(o), "above")) for o in c.others
                  if get(o) is not None and o not in early]
         worst = _worst([v for _, v in parts])
         need = [v.runs_needed for _, v in parts if v.verdict == "inconclusive"]
-        return Verdict(worst, f"{_arm_text(get(c['arm']))}; vs " + ", ".join(_arm_text(get(o)) for o, _ in parts)
+        return Verdict(worst, f"{_arm_text(get(c.arm))}; vs " + ", ".join(_arm_text(get(o)) for o, _ in parts)
                        + note, "; ".join(f"{arm_label(o)} {v.effect}" for o, v in parts),
                        (None if None in need else max(need)) if need else None,
                        "a CI holds 0" if worst == "inconclusive" else "")
     if kind in ("below", "at_least"):
-        return _against_level(get(c["arm"]), c["level"], kind)
+        return _against_level(get(c.arm), c.level, kind)
     if kind == "never":
-        best = {o: max(get(o)["finals"]) for o in c["arms"]}
-        ok = all(v <= c["level"] for v in best.values())
+        best = {o: max(get(o).finals) for o in c.arms}
+        ok = all(v <= c.level for v in best.values())
         return Verdict("reproduced" if ok else "contradicted",
-                       ", ".join(f"{arm_label(o)}: best run {v:.3f} of {get(o)['runs']}" for o, v in best.items()),
-                       f"level {c['level']:g}")
+                       ", ".join(f"{arm_label(o)}: best run {v:.3f} of {get(o).runs}" for o, v in best.items()),
+                       f"level {c.level:g}")
     if kind == "faster":
-        return _faster(c, get, [o for o in c["others"] if get(o) is not None], note)
+        return _faster(c, get, [o for o in c.others if get(o) is not None], note)
     raise ConfigError(f"claims: check kind {kind!r} unknown; expected above, not_above, above_all, below, "
                       f"at_least, never, faster, forgets, forgets_less")
 
 
-def _faster(c: dict, get, others: list[str], note: str) -> Verdict:
+def _faster(c: Check, get, others: list[str], note: str) -> Verdict:
     """Steps for each arm's mean curve to reach the level (never = infinitely late). The steps have no CI
     here: reaching first is reproduced, another arm reaching first (or alone) contradicted, no arm reaching
     the level "nothing learned at this budget"."""
-    a = get(c["arm"])
+    a = get(c.arm)
     inf = float("inf")
-    steps = {o: get(o)["steps_to_level"] for o in [c["arm"], *others]}
+    steps = {o: get(o).steps_to_level for o in [c.arm, *others]}
     show = lambda v: f"{v:,}" if v is not None else "never"  # noqa: E731
-    ours = ", ".join(f"{arm_label(o)} {show(v)}" for o, v in steps.items()) + f" (level {a['level']}){note}"
+    ours = ", ".join(f"{arm_label(o)} {show(v)}" for o, v in steps.items()) + f" (level {a.level}){note}"
     if all(v is None for v in steps.values()):
-        return Verdict("nothing learned at this budget", ours, why=f"no arm reaches {a['level']}")
-    mine = steps[c["arm"]] if steps[c["arm"]] is not None else inf
-    rivals = [v if v is not None else inf for o, v in steps.items() if o != c["arm"]]
+        return Verdict("nothing learned at this budget", ours, why=f"no arm reaches {a.level}")
+    mine = steps[c.arm] if steps[c.arm] is not None else inf
+    rivals = [v if v is not None else inf for o, v in steps.items() if o != c.arm]
     return Verdict("reproduced" if all(mine < r for r in rivals) else "contradicted", ours,
                    "steps to the level of the mean curve (no CI)")
 
 
-def _forgetting(c: dict, forgetting: dict | None) -> Verdict:
+def _forgetting(c: Check, forgetting: dict[str, ForgettingCurve] | None) -> Verdict:
     """``forgets``: the arm's source-task return falls from the first snapshot to the last; ``forgets_less``:
     its last is above the other arm's. With per-run values the differences get Welch CIs; with mean curves
     only (older forgetting.json) the direction alone decides, marked as such."""
     if not forgetting:
         return Verdict("not run", "", why="no forgetting study (medoe forgetting)")
-    arm = forgetting.get(c["arm"])
-    other = forgetting.get(c.get("other")) if c["kind"] == "forgets_less" else None
-    if arm is None or (c["kind"] == "forgets_less" and other is None):
+    arm = forgetting.get(c.arm)
+    other = forgetting.get(c.other) if c.kind == "forgets_less" else None
+    if arm is None or (c.kind == "forgets_less" and other is None):
         return Verdict("not run", "", why="arm missing from the forgetting study")
-    if "first" not in arm or (other is not None and "last" not in other):
-        curve = arm["mean"]
-        return Verdict("inconclusive", f"{c['arm']}: {curve[0]:.3f} -> {curve[-1]:.3f} (mean curves)",
+    if arm.first is None or (other is not None and other.last is None):
+        curve = arm.mean
+        return Verdict("inconclusive", f"{c.arm}: {curve[0]:.3f} -> {curve[-1]:.3f} (mean curves)",
                        why="forgetting.json has mean curves only (written by an older medoe): rerun medoe "
                            "forgetting for per-run values")
-    if c["kind"] == "forgets":
-        a, b = arm["first"], arm["last"]
-        ours = f"{c['arm']}: {np.mean(a):.3f} -> {np.mean(b):.3f}"
-        pseudo = {"arm": "first", "final": float(np.mean(a)), "final_ci95": 0.0, "finals": a, "runs": len(a)}
-        last = {"arm": "last", "final": float(np.mean(b)), "final_ci95": 0.0, "finals": b, "runs": len(b)}
-        v = _compare(pseudo, last, "above")
+    if c.kind == "forgets":
+        a, b = arm.first, arm.last
+        ours = f"{c.arm}: {np.mean(a):.3f} -> {np.mean(b):.3f}"
+        v = _compare(Sample.of("first", a), Sample.of("last", b), "above")
     else:
-        a, b = arm["last"], other["last"]
-        ours = f"last snapshot {c['arm']} {np.mean(a):.3f} vs {c['other']} {np.mean(b):.3f}"
-        v = _compare({"arm": c["arm"], "final": float(np.mean(a)), "final_ci95": 0.0, "finals": a, "runs": len(a)},
-                     {"arm": c["other"], "final": float(np.mean(b)), "final_ci95": 0.0, "finals": b,
-                      "runs": len(b)}, "above")
+        a, b = arm.last, other.last
+        ours = f"last snapshot {c.arm} {np.mean(a):.3f} vs {c.other} {np.mean(b):.3f}"
+        v = _compare(Sample.of(c.arm, a), Sample.of(c.other, b), "above")
     return dataclasses.replace(v, ours=ours)
 
 

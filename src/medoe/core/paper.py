@@ -4,6 +4,7 @@ curriculum's plots read them from here."""
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import yaml
@@ -15,6 +16,48 @@ TABLE1_ROWS = ("suboptimal", "pd_ne", "pd_eps_ne")
 def paper_data() -> dict:
     """``paper.yaml`` as data (read afresh at every call: callers may change what they get)."""
     return yaml.safe_load((Path(__file__).resolve().parents[1] / "data" / "paper.yaml").read_text())
+
+
+@dataclasses.dataclass(frozen=True)
+class Check:
+    """How a claim is checked: its ``kind`` (above, not_above, above_all, below, at_least, never, faster,
+    forgets, forgets_less), the arm it concerns, the arm or arms it is compared with, the level."""
+    kind: str
+    arm: str | None = None
+    other: str | None = None
+    others: tuple[str, ...] = ()
+    arms: tuple[str, ...] = ()
+    level: float | None = None
+
+    @property
+    def named(self) -> list[str]:
+        """Every arm the check names: its arm, the other, the others, the arms."""
+        return [a for a in (self.arm, self.other) if a is not None] + list(self.others) + list(self.arms)
+
+
+@dataclasses.dataclass(frozen=True)
+class Claim:
+    """A claim of the paper that the report's ledger checks (``paper.yaml``'s ``claims``)."""
+    id: str
+    env: str
+    section: str
+    claim: str
+    check: Check
+    paper: str = "direction only"        # the value the paper states, or "direction only"
+
+    @classmethod
+    def of(cls, entry) -> "Claim":
+        """A claim from its ``paper.yaml`` entry (a dict), or the claim itself."""
+        if isinstance(entry, cls):
+            return entry
+        check = dict(entry["check"])
+        check = Check(**{**check, **{k: tuple(check[k]) for k in ("others", "arms") if k in check}})
+        return cls(**{**entry, "check": check})
+
+
+def claims(data: dict | None = None) -> list[Claim]:
+    """The claims of ``paper.yaml`` (or of ``data``, its contents), typed."""
+    return [Claim.of(c) for c in (data or paper_data())["claims"]]
 
 
 def env_family(env_id: str) -> str:

@@ -35,13 +35,24 @@ def _empty(factory=dict):
     return dataclasses.field(default_factory=factory)
 
 
-@dataclasses.dataclass(kw_only=True)
-class _Record:
-    #: ``medoe.<kind>/<version>`` written; the versions this code reads; the file's usual name
-    SCHEMA: ClassVar[str]
-    READS: ClassVar[tuple[int, ...]] = (1,)
-    FILE: ClassVar[str]
+def _part(cls):
+    """A field holding a typed part (a dict on disk), or a list of them."""
+    return {"part": cls}
 
+
+def _json(value):
+    if isinstance(value, _Part):
+        return value.to_json()
+    if isinstance(value, list):
+        return [_json(v) for v in value]
+    return value
+
+
+@dataclasses.dataclass(kw_only=True)
+class _Part:
+    """A typed piece of a record: ``to_json()`` gives the dict written (the fields in order, a field marked
+    ``omit_none`` only when set, nested parts as dicts, then the keys the reader did not know, ``extra``);
+    ``from_json`` reads it back, nested parts typed."""
     extra: dict = _empty()
 
     def to_json(self) -> dict:
@@ -50,25 +61,63 @@ class _Record:
             value = getattr(self, f.name)
             if f.name == "extra" or (value is None and f.metadata.get("omit_none")):
                 continue
-            out[f.name] = value
+            out[f.name] = _json(value)
         out.update(self.extra)
+        return out
+
+    @classmethod
+    def _from_fields(cls, data: dict, source: str):
+        names = {f.name for f in dataclasses.fields(cls)} - {"extra"}
+        missing = [f.name for f in dataclasses.fields(cls) if f.name in names and f.name not in data
+                   and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]
+        if missing:
+            raise ConfigError(f"{source}: the {cls.__name__} lacks {', '.join(map(repr, missing))}")
+        known = {}
+        for f in dataclasses.fields(cls):
+            if f.name not in names or f.name not in data:
+                continue
+            value, part = data[f.name], f.metadata.get("part")
+            if part is not None and value is not None:
+                value = ([part.from_json(v, f"{source}: {f.name}") for v in value] if isinstance(value, list)
+                         else part.from_json(value, f"{source}: {f.name}"))
+            known[f.name] = value
+        return cls(**known, extra={k: v for k, v in data.items() if k not in names})
+
+    @classmethod
+    def from_json(cls, data, source: str | None = None):
+        if isinstance(data, cls):
+            return data
+        source = source or f"<{cls.__name__}>"
+        if not isinstance(data, dict):
+            raise ConfigError(f"{source}: expected a JSON object (a {cls.__name__}), got {type(data).__name__}")
+        return cls._from_fields(data, source)
+
+
+@dataclasses.dataclass(kw_only=True)
+class _Record(_Part):
+    #: ``medoe.<kind>/<version>`` written; the versions this code reads; the file's usual name
+    SCHEMA: ClassVar[str]
+    READS: ClassVar[tuple[int, ...]] = (1,)
+    FILE: ClassVar[str]
+
+    def to_json(self) -> dict:
+        out = super().to_json()
         out["schema"] = self.SCHEMA
         return out
 
     @classmethod
-    def from_json(cls, data: dict, source: str | None = None):
+    def from_json(cls, data, source: str | None = None):
+        if isinstance(data, cls):
+            return data
         source = source or f"<{cls.FILE} record>"
         if not isinstance(data, dict):
             raise ConfigError(f"{source}: expected a JSON object (a {cls.FILE} record), got {type(data).__name__}")
         data = dict(data)
         cls._check_schema(data.pop("schema", None), source)
-        names = {f.name for f in dataclasses.fields(cls)} - {"extra"}
-        missing = [f.name for f in dataclasses.fields(cls) if f.name in names and f.name not in data
-                   and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]
-        if missing:
-            raise ConfigError(f"{source}: the {cls.FILE} record lacks {', '.join(map(repr, missing))}")
-        known = {k: v for k, v in data.items() if k in names}
-        return cls(**known, extra={k: v for k, v in data.items() if k not in names})
+        try:
+            return cls._from_fields(data, source)
+        except ConfigError as err:
+            raise ConfigError(str(err).replace(f"the {cls.__name__} lacks", f"the {cls.FILE} record lacks")) from None
 
     @classmethod
     def _check_schema(cls, schema, source: str) -> None:
@@ -102,6 +151,42 @@ class _Record:
 
 
 @dataclasses.dataclass(kw_only=True)
+class Final(_Part):
+    """A population's final evaluation: the metric, its mean and 95% CI over runs."""
+    metric: str
+    mean: float
+    ci95: float
+
+
+@dataclasses.dataclass(kw_only=True)
+class RunRow(_Part):
+    """One run's row of ``per_run``: name, seed, hyperparameters, then (in ``extra``, in the order written) its
+    labels (a fine-tuning run's arm, team, finetune_seed) and final evaluation (``eval/...``)."""
+    name: str
+    seed: int
+    hyper: dict = _empty()
+
+    def value(self, metric: str, default: float = float("nan")) -> float:
+        """The run's final ``metric`` (an ``eval/...`` key); ``default`` when it has none."""
+        return self.extra.get(metric, default)
+
+    def label(self, key: str):
+        return self.extra.get(key)
+
+    @property
+    def arm(self) -> str | None:
+        return self.extra.get("arm")
+
+    @property
+    def team(self) -> str | None:
+        return self.extra.get("team")
+
+    @property
+    def evaluation(self) -> dict:
+        return {k: v for k, v in self.extra.items() if k.startswith("eval/")}
+
+
+@dataclasses.dataclass(kw_only=True)
 class SummaryRecord(_Record):
     """``summary.json``: a population's final evaluation (``final``: its metric, mean and 95% CI over runs), every
     run's row (``per_run``: name, seed, hyper, labels, final evaluation), timing and machine; ``per_point`` for
@@ -115,12 +200,32 @@ class SummaryRecord(_Record):
     steps_per_run: int
     runs: int
     return_bounds: dict | None = None          # {"worst", "best"}; None (null) for an env without them
-    final: dict                                # {"metric", "mean", "ci95"}
-    timing: dict = _empty()
-    per_run: list[dict]
+    final: Final = dataclasses.field(metadata=_part(Final))
+    timing: dict = _empty()                    # compile_s, train_s, env_steps_per_s, loop, the stepper's own
+    per_run: list[RunRow] = dataclasses.field(metadata=_part(RunRow))
     machine: dict = _empty()
     per_point: list[dict] | None = _optional()
     machine_per_shard: list[dict | None] | None = _optional()
+
+    @property
+    def metric(self) -> str:
+        return self.final.metric
+
+    def values(self, metric: str | None = None) -> list[float]:
+        """Every run's final ``metric`` (default: the population's), in run order."""
+        return [r.value(metric or self.final.metric) for r in self.per_run]
+
+    @property
+    def compile_s(self) -> float | None:
+        return self.timing.get("compile_s")
+
+    @property
+    def train_s(self) -> float | None:
+        return self.timing.get("train_s")
+
+    @property
+    def env_steps_per_s(self) -> float | None:
+        return self.timing.get("env_steps_per_s")
 
 
 @dataclasses.dataclass(kw_only=True)
@@ -143,26 +248,66 @@ class StageRecord(_Record):
 
 
 @dataclasses.dataclass(kw_only=True)
+class SourceEntry(_Part):
+    """A source stage of ``curriculum.json``: its name, the zoo teams it made, its folder, N_tot of one team."""
+    stage: str
+    teams: list[str]
+    dir: str
+    steps: int
+
+
+@dataclasses.dataclass(kw_only=True)
+class FinetuneEntry(_Part):
+    """The fine-tuning population of ``curriculum.json``: its label, folder, arms, target teams (and the zoo
+    teams it saved, for a nested stage), its summary, the sub-task steps it starts after, classifier warnings."""
+    label: str = ""                  # (absent from some early records)
+    dir: str
+    arms: list[str] = _empty(list)
+    teams: list[str] = _empty(list)
+    zoo_teams: list[str] | None = _optional()
+    summary: SummaryRecord = dataclasses.field(metadata=_part(SummaryRecord))
+    offset_steps: int = 0
+    classifier_warnings: list[dict] = _empty(list)
+
+    def runs_of(self, arm: str) -> list[RunRow]:
+        return [r for r in self.summary.per_run if r.arm == arm]
+
+
+@dataclasses.dataclass(kw_only=True)
+class BaselineEntry(_Part):
+    """A from-scratch baseline of ``curriculum.json``: its name, folder and summary."""
+    label: str
+    dir: str
+    summary: SummaryRecord = dataclasses.field(metadata=_part(SummaryRecord))
+
+
+@dataclasses.dataclass(kw_only=True)
 class CurriculumRecord(_Record):
-    """``curriculum.json``: the stages (``{"stage", "teams", "dir", "steps"}``), the fine-tuning population
-    (``{"label", "dir", "arms", "teams", "zoo_teams"?, "summary", "offset_steps", "classifier_warnings"}``), the
-    baselines (``{"label", "dir", "summary"}``), the sub-task steps and the wall time (``wall_s``, summed over
-    every invocation that wrote the record, so a resumed curriculum keeps its earlier time); the summaries are
-    ``summary.json`` records (``read_summary`` reads them). ``budget`` and ``provenance`` are absent from
-    records written before they were recorded."""
+    """``curriculum.json``: the source stages (``SourceEntry``), the fine-tuning population (``FinetuneEntry``),
+    the baselines (``BaselineEntry``), the sub-task steps and the wall time (``wall_s``, summed over every
+    invocation that wrote the record, so a resumed curriculum keeps its earlier time). ``budget`` and
+    ``provenance`` are absent from records written before they were recorded."""
     SCHEMA: ClassVar[str] = CURRICULUM_SCHEMA
     FILE: ClassVar[str] = "curriculum.json"
 
     name: str
     profile: str | None = None
     switches: list[str] = _empty(list)
-    stages: list[dict] = _empty(list)
-    finetune: dict | None = None
-    baselines: list[dict] = _empty(list)
+    stages: list[SourceEntry] = dataclasses.field(default_factory=list, metadata=_part(SourceEntry))
+    finetune: FinetuneEntry | None = dataclasses.field(default=None, metadata=_part(FinetuneEntry))
+    baselines: list[BaselineEntry] = dataclasses.field(default_factory=list, metadata=_part(BaselineEntry))
     source_steps: int = 0
     wall_s: float | None = None
     budget: str | None = _optional()          # the curriculum file's budget: paper, or a budgets: name
     provenance: dict | None = _optional()     # {"medoe", "commit", "dirty", "finished"}: what wrote it, and when
+
+    def populations(self) -> list[tuple[str, str, list[RunRow], int]]:
+        """(label, folder, runs, steps before its first update) of every fine-tuning arm, then every baseline."""
+        out = []
+        if self.finetune is not None:
+            ft = self.finetune
+            out += [(arm, ft.dir, ft.runs_of(arm), ft.offset_steps) for arm in ft.arms]
+        return out + [(b.label, b.dir, b.summary.per_run, 0) for b in self.baselines]
 
 
 def read_summary(source: Any) -> SummaryRecord:
@@ -180,5 +325,6 @@ def read_curriculum(source: Any) -> CurriculumRecord:
     return CurriculumRecord.read(source)
 
 
-__all__ = ["CURRICULUM_SCHEMA", "STAGE_SCHEMA", "SUMMARY_SCHEMA", "CurriculumRecord", "StageRecord", "SummaryRecord",
+__all__ = ["CURRICULUM_SCHEMA", "STAGE_SCHEMA", "SUMMARY_SCHEMA", "BaselineEntry", "CurriculumRecord", "Final",
+           "FinetuneEntry", "RunRow", "SourceEntry", "StageRecord", "SummaryRecord",
            "read_curriculum", "read_stage", "read_summary"]

@@ -41,7 +41,7 @@ import time
 from pathlib import Path
 
 from ..core.io import write_json
-from ..core.records import CurriculumRecord, read_curriculum, read_stage
+from ..core.records import BaselineEntry, CurriculumRecord, FinetuneEntry, SourceEntry, read_curriculum, read_stage
 from ..core.paper import paper_level
 from ..core.runtime import code_version
 from .config import (ABLATION_CELLS, REFERENCE_CLASSIFIER, REFERENCE_MEDOE_CLIP, REFERENCE_SWITCHES,
@@ -75,31 +75,28 @@ class Curriculum:
     def plan(self) -> Plan:
         return Planner(self.cfg, self.base).plan()
 
-    def run(self) -> dict:
+    def run(self) -> CurriculumRecord:
         t0 = time.perf_counter()
         cfg = self.cfg
         plan = self.plan()
         results = execute(plan.tasks, cfg.executor, Context(self.progress, self.log))
-        stages = [{"stage": s["stage"], "teams": s["teams"], "dir": results[s["task"]]["dir"], "steps": s["steps"]}
+        stages = [SourceEntry(stage=s.stage, teams=s.teams, dir=results[s.task].dir, steps=s.steps)
                   for s in plan.stages]
-        ft = {k: v for k, v in plan.finetune.items() if k not in ("task", "offset_steps")}
-        ft["summary"] = results[plan.finetune["task"]]["summary"]
-        ft["offset_steps"] = plan.finetune["offset_steps"]
-        stage = Path(results[plan.finetune["task"]]["dir"]) / "stage.json"     # DoE classifiers at chance
-        ft["classifier_warnings"] = read_stage(stage).classifier_warnings if stage.is_file() else []
-        for w in ft["classifier_warnings"]:
+        planned, made = plan.finetune, results[plan.finetune.task]
+        stage = Path(made.dir) / "stage.json"     # DoE classifiers at chance
+        ft = FinetuneEntry(label=planned.label, dir=planned.dir, arms=planned.arms, teams=planned.teams,
+                           zoo_teams=planned.zoo_teams, summary=made.summary, offset_steps=planned.offset_steps,
+                           classifier_warnings=read_stage(stage).classifier_warnings if stage.is_file() else [])
+        for w in ft.classifier_warnings:
             self.log(w["message"])
-        baselines = [{"label": b["label"], "dir": b["dir"], "summary": results[b["task"]]["summary"]}
-                     for b in plan.baselines]
+        baselines = [self._baseline_entry(b, results) for b in plan.baselines]
         record = CurriculumRecord(name=cfg.name, profile=cfg.profile, switches=self.switches, stages=stages,
                                   finetune=ft, baselines=baselines, source_steps=plan.source_steps,
                                   wall_s=self._earlier_wall_s() + time.perf_counter() - t0, budget=cfg.budget,
-                                  provenance={**code_version(), "finished": _now()}).to_json()
-        write_json(self.out / "curriculum.json", record)
-        from ..envs.build import build_env
-        target = plan.target_cfg.env.id
-        plot_arm_curves(record, self.out / "curves.png", f"{cfg.name}: {build_env(plan.target_cfg).name}",
-                        level=paper_level(target))
+                                  provenance={**code_version(), "finished": _now()})
+        write_json(self.out / "curriculum.json", record.to_json())
+        plot_arm_curves(record, self.out / "curves.png", f"{cfg.name}: {plan.target_title}",
+                        level=paper_level(plan.target_cfg.env.id))
         from ..train.trackers import track_files
         track_files(plan.target_cfg.log, cfg.name, self.out, "curriculum",
                     [self.out / "curriculum.json", self.out / "curves.png"])
@@ -114,12 +111,16 @@ class Curriculum:
         except (ValueError, OSError):        # an unreadable old record: count from here
             return 0.0
 
-    def baseline(self, b: BaselineConfig, i: int) -> dict:
-        """Run (or find) one baseline of the curriculum alone: {"label", "dir", "summary"}."""
+    def baseline(self, b: BaselineConfig, i: int) -> BaselineEntry:
+        """Run (or find) one baseline of the curriculum alone."""
         planner = Planner(self.cfg, self.base)
-        info = planner.baseline(b, i)
-        results = execute(planner.tasks, self.cfg.executor, Context(self.progress, self.log))
-        return {"label": info["label"], "dir": info["dir"], "summary": results[info["task"]]["summary"]}
+        planned = planner.baseline(b, i)
+        return self._baseline_entry(planned, execute(planner.tasks, self.cfg.executor,
+                                                     Context(self.progress, self.log)))
+
+    @staticmethod
+    def _baseline_entry(planned, results) -> BaselineEntry:
+        return BaselineEntry(label=planned.label, dir=planned.dir, summary=results[planned.task].summary)
 
 
 __all__ = ["ABLATION_CELLS", "REFERENCE_CLASSIFIER", "REFERENCE_MEDOE_CLIP", "REFERENCE_SWITCHES",

@@ -22,7 +22,7 @@ from pathlib import Path
 
 from ..algos.ppo import PPOConfig
 from ..core.config import ConfigError, config_hash, to_dict
-from ..train.config import TrainConfig, load_config, population
+from ..train.config import TrainConfig, config_of, population, read_config
 from ..train.trainers import is_host_config
 from .config import (SWITCH_TASK_OVERRIDES, ArmConfig, BaselineConfig, CurriculumConfig, StageConfig, TeamRef,
                      _arms, active_switches, arm_preset, task_hash)
@@ -30,13 +30,43 @@ from .tasks import ClassifierTask, FinetuneSpec, MergeTask, PopulationTask, Task
 
 
 @dataclasses.dataclass
+class PlannedSource:
+    """A source stage: its name, the zoo teams it makes, the task whose result they are, N_tot of one team."""
+    stage: str
+    teams: list[str]
+    task: str
+    steps: int
+
+
+@dataclasses.dataclass
+class PlannedFinetune:
+    """A fine-tuning population: its label, folder, arms, target teams, task; a nested stage's zoo teams; the
+    sub-task steps before it (set for the curriculum's own fine-tuning population)."""
+    label: str
+    dir: str
+    arms: list[str]
+    teams: list[str]
+    task: str
+    zoo_teams: list[str] | None = None
+    offset_steps: int = 0
+
+
+@dataclasses.dataclass
+class PlannedBaseline:
+    label: str
+    dir: str
+    task: str
+
+
+@dataclasses.dataclass
 class Plan:
     tasks: list[Task]
-    stages: list[dict]               # the record's stages: {"stage", "teams", "steps", "task"}
-    finetune: dict                   # {"label", "arms", "teams", "task", "offset_steps"}
-    baselines: list[dict]            # {"label", "task"}
+    stages: list[PlannedSource]
+    finetune: PlannedFinetune
+    baselines: list[PlannedBaseline]
     source_steps: int
     target_cfg: TrainConfig
+    target_title: str = ""           # the target environment's name (its plots' titles)
 
     def task(self, key: str) -> Task:
         return next(t for t in self.tasks if t.key == key)
@@ -49,7 +79,7 @@ class Planner:
         self.out = Path(cfg.out_dir) / cfg.name
         self.switches = active_switches(cfg)
         self.tasks: list[Task] = []
-        self.stages: list[dict] = []
+        self.stages: list[PlannedSource] = []
 
     # ---- configs --------------------------------------------------------------------------------------------
     def task_config(self, task: str, overrides: list[str], where: str, name: str, kinds=("finetune",)) -> TrainConfig:
@@ -59,7 +89,8 @@ class Planner:
         if not path.is_file():
             raise ConfigError(f"{where}.task: {str(path)!r} does not exist")
         extra = [*self.cfg.task_overrides, *overrides, f"name={name}"]
-        cfg = load_config(path, extra)
+        data = read_config(path)                 # the file read once, whatever the switches
+        cfg = config_of(data, extra)
         if getattr(cfg.algo, "share_parameters", False) and set(kinds) & {"source", "finetune"}:
             raise ConfigError(f"{where}: {task} sets algo.share_parameters: true; in a curriculum every agent of "
                               f"the target team comes from its own zoo team and keeps its own network, so drills "
@@ -72,7 +103,7 @@ class Planner:
             kinds.add("scratch-tabular-ippo")
         switched = [o for s in self.switches if s in SWITCH_TASK_OVERRIDES and SWITCH_TASK_OVERRIDES[s][0] & kinds
                     for o in SWITCH_TASK_OVERRIDES[s][1]]
-        return load_config(path, [*switched, *extra])
+        return config_of(data, [*switched, *extra])
 
     # ---- the walk -------------------------------------------------------------------------------------------
     def plan(self) -> Plan:
@@ -93,7 +124,8 @@ class Planner:
         ft = self.finetune(label, ft_cfg, cfg.agents, source_teams, deps, cfg.combine, "combine", _arms(cfg),
                            cfg.finetune.seeds, cfg.finetune.seed, cfg.finetune.kl_coef)
         baselines = [self.baseline(b, i) for i, b in enumerate(cfg.baselines)]
-        return Plan(self.tasks, self.stages, {**ft, "offset_steps": source_steps}, baselines, source_steps, ft_cfg)
+        return Plan(self.tasks, self.stages, dataclasses.replace(ft, offset_steps=source_steps), baselines,
+                    source_steps, ft_cfg, target_env.name)
 
     def stage(self, stage: StageConfig, where: str, parent_agents: list[str]) -> tuple[list[TeamRef], int, str]:
         """Plan a source stage. Returns (its teams, N_tot of one team, the key of the task that makes them)."""
@@ -120,10 +152,9 @@ class Planner:
             result = self.finetune(stage.name, cfg, list(env.agents), sub_teams, sub_deps, stage.combine,
                                    f"{where}.combine", [arm_preset(stage.arm)], stage.seeds, stage.seed,
                                    self.cfg.finetune.kl_coef, save_to_zoo=True)
-            refs = [TeamRef(r, mapping) for r in result["zoo_teams"]]
-            self.stages.append({"stage": stage.name, "teams": result["zoo_teams"], "task": result["task"],
-                                "steps": cfg.total_steps + sub_steps})
-            return refs, cfg.total_steps + sub_steps, result["task"]
+            refs = [TeamRef(r, mapping) for r in result.zoo_teams]
+            self.stages.append(PlannedSource(stage.name, result.zoo_teams, result.task, cfg.total_steps + sub_steps))
+            return refs, cfg.total_steps + sub_steps, result.task
 
         h = task_hash(cfg)
         names = [f"{stage.name}-{h}-s{stage.seed + s}" for s in range(stage.seeds)]
@@ -134,7 +165,7 @@ class Planner:
                               note=f"[{stage.name}] training {stage.seeds} teams of {cfg.env.id}, "
                                    f"{cfg.total_steps:,} steps each")
         teams = [f"{cfg.env.id}/{n}" for n in names]
-        self.stages.append({"stage": stage.name, "teams": teams, "task": key, "steps": cfg.total_steps})
+        self.stages.append(PlannedSource(stage.name, teams, key, cfg.total_steps))
         return [TeamRef(t, mapping) for t in teams], cfg.total_steps, key
 
     def population(self, kind: str, key: str, deps: list[str], label: str, cfg: TrainConfig, out: Path, n_runs: int,
@@ -174,7 +205,7 @@ class Planner:
 
     def finetune(self, label: str, cfg: TrainConfig, agents: list[str], source_teams, source_keys: list[str],
                  combine, where: str, arms: list[ArmConfig], seeds: int, seed: int, kl_default: float,
-                 save_to_zoo: bool = False) -> dict:
+                 save_to_zoo: bool = False) -> PlannedFinetune:
         combos = self.combinations(source_teams, combine, where)
         covered = [a for t in combos[0] for a in t.mapping.values()] if combos else []
         if sorted(covered) != sorted(agents):
@@ -213,13 +244,10 @@ class Planner:
                                      for n, r in zip(names, runs)}
             zoo_teams = [f"{cfg.env.id}/{n}" for n in names]
         key = self.population("finetune", f"finetune:{label}-{stage_hash}", deps, label, cfg, out, n_runs, **fields)
-        result = {"label": label, "dir": str(out), "arms": [a.name for a in arms], "teams": team_names, "task": key}
-        if zoo_teams is not None:
-            result["zoo_teams"] = zoo_teams
-        return result
+        return PlannedFinetune(label, str(out), [a.name for a in arms], team_names, key, zoo_teams)
 
     # ---- baselines ------------------------------------------------------------------------------------------
-    def baseline(self, b: BaselineConfig, i: int) -> dict:
+    def baseline(self, b: BaselineConfig, i: int) -> PlannedBaseline:
         cfg = self.task_config(b.task, b.overrides, f"baselines[{i}]", f"{self.cfg.name}-{b.name}", ("scratch",))
         cfg = dataclasses.replace(cfg, seeds=b.seeds, seed=b.seed)
         n_runs = len(population(cfg))
@@ -229,7 +257,7 @@ class Planner:
         out = self.out / f"baseline-{b.name}-{h}"
         key = self.population("baseline", f"baseline:{b.name}-{h}", [], b.name, cfg, out, n_runs,
                               note=f"[{b.name}] {b.seeds} runs from scratch, {cfg.total_steps:,} steps each")
-        return {"label": b.name, "dir": str(out), "task": key}
+        return PlannedBaseline(b.name, str(out), key)
 
     def _shard_layout(self, cfg: TrainConfig, n_runs: int) -> dict:
         """The shard layout, where it changes results (host-stepped populations), for the stage's hash."""
@@ -243,4 +271,4 @@ def plan(cfg: CurriculumConfig, base: Path) -> Plan:
     return Planner(cfg, base).plan()
 
 
-__all__ = ["Plan", "Planner", "plan"]
+__all__ = ["Plan", "PlannedBaseline", "PlannedFinetune", "PlannedSource", "Planner", "plan"]

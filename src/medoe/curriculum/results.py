@@ -2,21 +2,22 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
 
 from ..core.curves import NORMALISED_RETURN, align, eval_curve, mean_curve, run_mean, steps_to_level
-from ..core.records import read_curriculum, read_summary
+from ..core.records import RunRow, read_curriculum, read_summary
 from ..core.stats import mean_ci95
 from ..core.style import MIN_RUNS_FOR_CI, arm_colour, arm_label, arm_sort_key, band
 
 BAND_NOTE = f"bands: 95% CI with {MIN_RUNS_FOR_CI}+ runs, else min–max"
 
 
-def curves(run_dir: str | Path, runs: list[dict], metric: str = "eval/normalised_return"):
+def curves(run_dir: str | Path, runs: list[RunRow], metric: str = "eval/normalised_return"):
     """(steps, values [runs, evals]) of the given runs' evaluation curves."""
-    return align(eval_curve(Path(run_dir) / r["name"], metric) for r in runs)
+    return align(eval_curve(Path(run_dir) / r.name, metric) for r in runs)
 
 
 def steps_to_reach(steps: np.ndarray, values: np.ndarray, level: float) -> int | None:
@@ -26,50 +27,60 @@ def steps_to_reach(steps: np.ndarray, values: np.ndarray, level: float) -> int |
     return steps_to_level(steps, run_mean(values), level)
 
 
-def arm_table(record, level: float | None = 0.9) -> list[dict]:
+@dataclasses.dataclass
+class ArmRow:
+    """One arm or baseline of a curriculum: runs, final return mean and 95% CI, N_tot to reach a level."""
+    arm: str
+    kind: str                        # "curriculum" | "from scratch"
+    runs: int
+    final_mean: float
+    final_ci95: float
+    steps_to_level: int | None
+    offset_steps: int
+
+
+@dataclasses.dataclass
+class ArmCurve:
+    """An arm's or baseline's evaluation curve over runs: steps (shifted by the sub-task steps), mean, 95% CI,
+    and the band drawn (``core.style.band``: ``lo``, ``hi``, ``what``)."""
+    steps: list[int]
+    mean: list[float]
+    ci95: list[float]
+    runs: int
+    metric: str
+    lo: list[float]
+    hi: list[float]
+    band: str
+
+
+def arm_table(record, level: float | None = 0.9) -> list[ArmRow]:
     """Per arm and baseline: runs, final return mean and 95% CI, steps (N_tot) to reach ``level`` (None: no
     level, e.g. a raw team return; every ``steps_to_level`` is then None)."""
     record = read_curriculum(record)
     rows = []
-    ft = record.finetune
-    per_run = ft["summary"]["per_run"]
-    metric = ft["summary"]["final"]["metric"]
-    for arm in ft["arms"]:
-        runs = [r for r in per_run if r.get("arm") == arm]
-        steps, values = curves(ft["dir"], runs, metric)
-        m, ci = mean_ci95([r[metric] for r in runs])
+    metric = record.finetune.summary.metric
+    n_arms = len(record.finetune.arms)
+    for i, (label, run_dir, runs, offset) in enumerate(record.populations()):
+        steps, values = curves(run_dir, runs, metric)
+        m, ci = mean_ci95([r.value(metric) for r in runs])
         reach = steps_to_reach(steps, values, level) if level is not None else None
-        rows.append({"arm": arm, "kind": "curriculum", "runs": len(runs), "final_mean": m, "final_ci95": ci,
-                     "steps_to_level": None if reach is None else reach + ft["offset_steps"],
-                     "offset_steps": ft["offset_steps"]})
-    for b in record.baselines:
-        per_run = b["summary"]["per_run"]
-        steps, values = curves(b["dir"], per_run, metric)
-        m, ci = mean_ci95([r[metric] for r in per_run])
-        rows.append({"arm": b["label"], "kind": "from scratch", "runs": len(per_run), "final_mean": m,
-                     "final_ci95": ci, "steps_to_level": steps_to_reach(steps, values, level) if level is not None
-                     else None, "offset_steps": 0})
+        rows.append(ArmRow(label, "curriculum" if i < n_arms else "from scratch", len(runs), m, ci,
+                           None if reach is None else reach + offset, offset))
     return rows
 
 
-def arm_curves(record) -> dict:
-    """Per fine-tuning arm and baseline: {"steps": steps shifted by the sub-task steps (N_tot), "mean", "ci95",
-    "runs"} of the normalised-return evaluation curve over runs."""
+def arm_curves(record) -> dict[str, ArmCurve]:
+    """Per fine-tuning arm and baseline, its evaluation curve over runs (steps shifted by the sub-task steps)."""
     record = read_curriculum(record)
     out = {}
-    ft = record.finetune
-    metric = ft["summary"]["final"]["metric"]
-    groups = [(arm, ft["dir"], [r for r in ft["summary"]["per_run"] if r.get("arm") == arm], ft["offset_steps"])
-              for arm in ft["arms"]]
-    groups += [(b["label"], b["dir"], b["summary"]["per_run"], 0) for b in record.baselines]
+    metric = record.finetune.summary.metric
     bounds = (0.0, 1.0) if metric == NORMALISED_RETURN else None
-    for label, run_dir, runs, offset in groups:
+    for label, run_dir, runs, offset in record.populations():
         steps, values = curves(run_dir, runs, metric)
         mean, ci = mean_curve(values)
         _, lo, hi, what = band(values, bounds)
-        out[label] = {"steps": [int(s) + offset for s in steps], "mean": [float(m) for m in mean],
-                      "ci95": [float(c) for c in ci], "runs": len(runs), "metric": metric,
-                      "band": {"lo": [float(x) for x in lo], "hi": [float(x) for x in hi], "what": what}}
+        out[label] = ArmCurve([int(s) + offset for s in steps], [float(m) for m in mean], [float(c) for c in ci],
+                              len(runs), metric, [float(x) for x in lo], [float(x) for x in hi], what)
     return out
 
 
@@ -82,10 +93,10 @@ def plot_population(run_dir: str | Path, summary) -> Path:
 
     from ..core.io import save_figure
     summary = read_summary(summary)
-    metric = summary.final["metric"]
-    groups: dict[str, list[dict]] = {}
+    metric = summary.metric
+    groups: dict[str, list[RunRow]] = {}
     for r in summary.per_run:
-        label = ", ".join(f"{k} {v:.4g}" for k, v in sorted(r.get("hyper", {}).items())) or summary.name
+        label = ", ".join(f"{k} {v:.4g}" for k, v in sorted(r.hyper.items())) or summary.name
         groups.setdefault(label, []).append(r)
     fig, ax = plt.subplots(figsize=(7, 4.2))
     bounds = (0.0, 1.0) if metric == NORMALISED_RETURN else None
@@ -122,13 +133,13 @@ def plot_arm_curves(record, path: str | Path, title: str = "", level: float | No
     fig, ax = plt.subplots(figsize=(7, 4.2))
     metric = NORMALISED_RETURN
     for label, c in sorted(data.items(), key=lambda kv: arm_sort_key(kv[0])):
-        steps, m = np.array(c["steps"]), np.array(c["mean"])
+        steps, m = np.array(c.steps), np.array(c.mean)
         if not steps.size:
             continue
-        metric = c["metric"]
+        metric = c.metric
         colour = arm_colour(label)
-        ax.plot(steps, m, color=colour, label=f"{arm_label(label)} ({c['runs']} runs)")
-        ax.fill_between(steps, c["band"]["lo"], c["band"]["hi"], alpha=0.2, color=colour)
+        ax.plot(steps, m, color=colour, label=f"{arm_label(label)} ({c.runs} runs)")
+        ax.fill_between(steps, c.lo, c.hi, alpha=0.2, color=colour)
     if record.source_steps:
         ax.axvline(record.source_steps, color="grey", lw=0.8, ls="--", label="sub-task steps")
     if metric == NORMALISED_RETURN and level is not None:

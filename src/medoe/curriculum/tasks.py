@@ -33,7 +33,7 @@ from ..algos.doe import DEFAULT_HIDDEN
 from ..algos.medoe import FineTuneStart, classifier_form
 from ..algos.team import member_templates
 from ..core.config import config_hash, to_dict
-from ..core.records import StageRecord, read_stage, read_summary
+from ..core.records import Final, StageRecord, SummaryRecord, read_stage, read_summary
 from ..core.io import folder_lock, save_pytree, unflatten, write_json, write_text
 from ..train.loop import PopulationTrainer
 from ..train.config import RunSpec, TrainConfig, per_point, population
@@ -50,12 +50,20 @@ class Context:
 
 
 @dataclasses.dataclass
+class TaskResult:
+    """What a task made: a population's folder and summary, or a classifier's zoo entry."""
+    dir: str | None = None
+    summary: SummaryRecord | None = None
+    entry: str | None = None
+
+
+@dataclasses.dataclass
 class Task:
     key: str                         # unique within a plan, e.g. "source:def-1a2b3c4d"
     kind: str                        # source | classifier | finetune | baseline | merge
     deps: list[str]                  # keys of the tasks whose outputs this one reads
 
-    def run(self, ctx: Context) -> dict:
+    def run(self, ctx: Context) -> TaskResult:
         raise NotImplementedError
 
 
@@ -133,7 +141,7 @@ class PopulationTask(Task):
         return not self.zoo_names or (folder / "zoo_teams.json").exists()
 
     # ---- the work -----------------------------------------------------------------------------------------
-    def run(self, ctx: Context) -> dict:
+    def run(self, ctx: Context) -> TaskResult:
         folder = self.dir
         if self.done():
             return self._skipped(ctx, folder)
@@ -150,18 +158,18 @@ class PopulationTask(Task):
         stage = self.key.split(":", 1)[-1].replace("#", ".")
         return folder_lock(Path(self.zoo) / self.cfg.env.id, f"zoo stage {stage} in", name=f".{stage}.lock")
 
-    def _train(self, ctx: Context, folder: Path) -> dict:
+    def _train(self, ctx: Context, folder: Path) -> TaskResult:
         runs, indices = self.my_runs()
-        start = None
+        start = env = None
         if self.finetune is not None:
-            start = self._finetune_start(indices, folder)
+            start, env = self._finetune_start(indices, folder)
             for w in read_stage(folder / "stage.json").classifier_warnings:
                 ctx.log(f"[{self.label}] {w['message']}")
         ctx.log(self.note)
         trainer = make_trainer(self.cfg, folder, resume=True, progress=ctx.progress, runs=runs, start=start,
-                               keep_experience=bool(self.zoo_names))
+                               keep_experience=bool(self.zoo_names), env=env)
         summary = trainer.run()
-        result = {"dir": str(folder), "summary": summary}
+        result = TaskResult(dir=str(folder), summary=summary)
         if self.zoo_names:
             names = [self.zoo_names[i] for i in indices]
             save_population(trainer, summary, Path(self.zoo), names,
@@ -171,20 +179,20 @@ class PopulationTask(Task):
                 write_json(folder / "zoo_teams.json", [f"{self.cfg.env.id}/{n}" for n in names])
         return result
 
-    def _skipped(self, ctx: Context, folder: Path) -> dict:
+    def _skipped(self, ctx: Context, folder: Path) -> TaskResult:
         if self.whole_source:
             ctx.log(f"[{self.label}] {len(self.zoo_names)} zoo teams present; skipped")
             # the teams may have been trained by another curriculum: its run directory is in their provenance
             entry = Path(self.zoo) / self.cfg.env.id / self.zoo_names[0]
             trained_in = zoo_lib.read_manifest(entry).get("provenance", {}).get("run_dir")
-            return {"dir": trained_in if trained_in and Path(trained_in).is_dir() else str(folder)}
+            return TaskResult(dir=trained_in if trained_in and Path(trained_in).is_dir() else str(folder))
         if self.shard is None:
             ctx.log(f"[{self.label}] results present in {folder}; skipped")
-        return {"dir": str(folder), "summary": read_summary(folder / "summary.json").to_json()}
+        return TaskResult(dir=str(folder), summary=read_summary(folder / "summary.json"))
 
-    def _finetune_start(self, indices: list[int], folder: Path) -> FineTuneStart:
-        """What the given runs start from (team parameters, behaviour prior, classifiers), from the zoo; writes
-        the stage's ``stage.json``."""
+    def _finetune_start(self, indices: list[int], folder: Path):
+        """What the given runs start from (team parameters, behaviour prior, classifiers), from the zoo, and the
+        stage's environment (built here once, and handed to the trainer); writes the stage's ``stage.json``."""
         spec, cfg, zoo = self.finetune, self.cfg, Path(self.zoo)
         from ..envs.build import build_env
         env = build_env(cfg)
@@ -238,7 +246,7 @@ class PopulationTask(Task):
             team_mappings=[[{"ref": t.ref, "mapping": t.mapping} for t in c] for c in spec.combos],
             seeds=spec.seeds, classifiers=doe_reports, classifier_warnings=doe_warnings,
             profile=spec.profile, switches=spec.switches).to_json())
-        return start
+        return start, env
 
 
 def shard_dir(out: Path, shard: tuple[int, int]) -> Path:
@@ -256,13 +264,13 @@ class ClassifierTask(Task):
     classifier: doe_lib.ClassifierConfig
     curriculum_agents: list[str]
 
-    def run(self, ctx: Context) -> dict:
+    def run(self, ctx: Context) -> TaskResult:
         zoo = Path(self.zoo)
         groups_of = {dst: g for g, t in enumerate(self.combo) for dst in t.mapping.values()}
         groups = [groups_of[a] for a in self.agents]
         path = classifier_path(zoo, self.cfg.env.id, self.combo_name, self.combo, groups, self.classifier)
         if not zoo_lib.verify(path):          # present and intact: reuse
-            return {"entry": str(path)}
+            return TaskResult(entry=str(path))
         from ..envs.build import build_env
         env = build_env(self.cfg)
         template = member_templates(self.cfg.algo, env)
@@ -290,7 +298,7 @@ class ClassifierTask(Task):
         chance = doe_lib.chance_accuracy([len(buffers[a]) for a in self.agents], groups)
         for w in doe_lib.chance_warnings(self.combo_name, self.agents, report["validation_accuracy"], chance):
             ctx.log(f"  {w['message']}")
-        return {"entry": str(path)}
+        return TaskResult(entry=str(path))
 
 
 def load_member(zoo: Path, team: TeamRef, template: tuple, need: dict) -> dict:
@@ -321,18 +329,18 @@ class MergeTask(Task):
     shards: list[tuple[int, int]]
     zoo_teams: bool = False          # the population saved zoo teams (write zoo_teams.json)
 
-    def run(self, ctx: Context) -> dict:
+    def run(self, ctx: Context) -> TaskResult:
         out = Path(self.out)
         if (out / "summary.json").exists() and (not self.zoo_teams or (out / "zoo_teams.json").exists()):
             ctx.log(f"[{self.label}] results present in {out}; skipped")
-            return {"dir": str(out), "summary": read_summary(out / "summary.json").to_json()}
+            return TaskResult(dir=str(out), summary=read_summary(out / "summary.json"))
         parts = [shard_dir(out, s) for s in self.shards]
-        summaries = [read_summary(p / "summary.json").to_json() for p in parts]
+        summaries = [read_summary(p / "summary.json") for p in parts]
         runs, per_run = [], []
         for part, summary in zip(parts, summaries):
             info = json.loads((part / "population.json").read_text())
             runs += info["runs"]
-            per_run += summary["per_run"]
+            per_run += summary.per_run
             for r in info["runs"]:
                 _copy_tree(part / r["name"], out / r["name"])
                 if (part / "tensorboard" / r["name"]).is_dir():
@@ -345,28 +353,23 @@ class MergeTask(Task):
                                              "shards": [str(p.relative_to(out)) for p in parts]})
         if (parts[0] / "stage.json").exists():
             write_text(out / "stage.json", (parts[0] / "stage.json").read_text())
-        _merge_snapshots(parts, [len(s["per_run"]) for s in summaries], out / "snapshots")
+        _merge_snapshots(parts, [len(s.per_run) for s in summaries], out / "snapshots")
         if self.zoo_teams:
             write_json(out / "zoo_teams.json", [t for p in parts for t in json.loads((p / "zoo_teams.json").read_text())])
-        metric = summaries[0]["final"]["metric"]
-        m, ci = mean_ci95([r.get(metric, float("nan")) for r in per_run])
-        walls = [s["timing"]["train_s"] for s in summaries]
-        summary = {**summaries[0], "runs": len(per_run), "final": {"metric": metric, "mean": float(m), "ci95": float(ci)},
-                   "timing": {"compile_s": max(s["timing"]["compile_s"] for s in summaries),
-                              "train_s": max(walls), "train_s_per_shard": walls,
-                              "env_steps_per_s": sum(s["timing"]["env_steps_per_s"] or 0 for s in summaries)},
-                   "per_run": per_run}
-        summary.pop("per_point", None)               # a sweep's rows are the whole population's, not shard 0's
-        points = [] if (parts[0] / "stage.json").exists() else per_point(per_run, [r.get(metric, float("nan"))
-                                                                                  for r in per_run])
-        if points:
-            summary["per_point"] = points
-        machines = [s.get("machine") for s in summaries]
-        if any(m != machines[0] for m in machines):        # shards computed on different kinds of machine
-            summary["machine_per_shard"] = machines
-        summary = read_summary(summary).to_json()
-        write_json(out / "summary.json", summary)
-        return {"dir": str(out), "summary": summary}
+        metric = summaries[0].metric
+        values = [r.value(metric) for r in per_run]
+        m, ci = mean_ci95(values)
+        walls = [s.train_s for s in summaries]
+        machines = [s.machine for s in summaries]
+        points = [] if (parts[0] / "stage.json").exists() else per_point([r.to_json() for r in per_run], values)
+        summary = dataclasses.replace(
+            summaries[0], runs=len(per_run), final=Final(metric=metric, mean=float(m), ci95=float(ci)),
+            timing={"compile_s": max(s.compile_s for s in summaries), "train_s": max(walls),
+                    "train_s_per_shard": walls, "env_steps_per_s": sum(s.env_steps_per_s or 0 for s in summaries)},
+            per_run=per_run, per_point=points or None,     # a sweep's rows are the whole population's, not shard 0's
+            machine_per_shard=machines if any(m != machines[0] for m in machines) else None)  # other kinds of machine
+        write_json(out / "summary.json", summary.to_json())
+        return TaskResult(dir=str(out), summary=summary)
 
 
 def _copy_tree(src: Path, dst: Path) -> None:
@@ -394,7 +397,7 @@ def _merge_snapshots(parts: list[Path], real_runs: list[int], into: Path) -> Non
         save_pytree(into / name, unflatten(tree), meta)
 
 
-def save_population(trainer: PopulationTrainer, summary: dict, root: Path, names: list[str], provenance: dict,
+def save_population(trainer: PopulationTrainer, summary: SummaryRecord, root: Path, names: list[str], provenance: dict,
                     sources: dict | None = None) -> None:
     """One zoo team per run of a finished population."""
     states = jax.device_get(trainer.final_states)
@@ -414,10 +417,10 @@ def save_population(trainer: PopulationTrainer, summary: dict, root: Path, names
                              "experience": experience, "signature": sig}
         hyper = to_dict(cfg.algo)
         hyper.update(run.hyper)
-        evaluation = {k: v for k, v in summary["per_run"][i].items() if k.startswith("eval/")}
+        evaluation = summary.per_run[i].evaluation
         manifest = {"task": {"config": to_dict(cfg.env), "hash": config_hash(cfg.env)},
                     "config_hash": config_hash(cfg), "train_config": to_dict(cfg), "algorithm": cfg.algo.name,
-                    "hyperparameters": hyper, "seed": run.seed, "steps": summary["steps_per_run"],
+                    "hyperparameters": hyper, "seed": run.seed, "steps": summary.steps_per_run,
                     "evaluation": evaluation, "labels": run.labels,
                     "experience": {"size": cfg.algo.experience.size, "mode": cfg.algo.experience.mode,
                                    "seen": int(exp.seen[i]) if exp is not None else 0},
@@ -427,5 +430,5 @@ def save_population(trainer: PopulationTrainer, summary: dict, root: Path, names
         zoo_lib.save_team(root, cfg.env.id, name, agents, manifest, overwrite=True)
 
 
-__all__ = ["Context", "Task", "PopulationTask", "FinetuneSpec", "ClassifierTask", "MergeTask", "save_population",
+__all__ = ["Context", "Task", "TaskResult", "PopulationTask", "FinetuneSpec", "ClassifierTask", "MergeTask", "save_population",
            "classifier_path", "shard_dir"]

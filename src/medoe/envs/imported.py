@@ -43,7 +43,7 @@ import numpy as np
 
 from ..core.config import ConfigError, config_hash, convert, param
 from .base import JaxEnv
-from .spec import EnvConfig, register
+from .spec import EnvConfig, register, register_ids
 
 _SIMPLE = (int, float, bool, str)
 
@@ -355,3 +355,5 @@ class JaxMarlEnv(JaxEnv):
 
 register("module:callable", ImportedEnvConfig, make, {}, "any importable callable returning an environment "
          "(our contract, a JaxMARL MultiAgentEnv, a PettingZoo ParallelEnv): env: {id: 'mypkg.tasks:make', ...}")
+
+register_ids(lambda env_id: ":" in env_id, config_from)        # module:callable ids

@@ -14,26 +14,23 @@ from __future__ import annotations
 from typing import Mapping
 
 from ..core.config import ConfigError
-from . import spec
+from . import chainball, football, imported, matrix, overcooked  # noqa: F401  (each registers its presets)
 from .spec import _FACTORIES, _PRESETS, EnvConfig, register  # noqa: F401  (register: the modules' way in)
 
 
 def env_ids() -> dict[str, str]:
     """id -> one-line description."""
-    _load_builtin()
     return {k: v[2] for k, v in sorted(_PRESETS.items())}
 
 
 def env_config(env_id: str, overrides: Mapping | None = None, path: str = "env"):
     """The validated config of preset ``env_id`` with ``overrides`` applied."""
-    _load_builtin()
     return EnvConfig._config_from_dict({**(overrides or {}), "id": env_id}, path)
 
 
 def make_env(cfg: EnvConfig, obs_pad_to: int | None = None):
     """The environment of ``cfg``: a JAX environment, or for a host-stepped one (VMAS football, a PettingZoo
     ``ParallelEnv``) its task (``envs.host.task_of``)."""
-    _load_builtin()
     from .host import is_host_env, task_of
     if is_host_env(cfg):
         return task_of(cfg, obs_pad_to)
@@ -73,18 +70,3 @@ def export_table(env, env_id: str, path) -> str:
     return (f"wrote the forward-probability table, shape {tuple(table.shape)} indexed "
             f"[location 0..{table.shape[0] - 1}, a_1, ..., a_{table.ndim - 1}], to {path}")
 
-
-def _load_builtin() -> None:
-    from . import chainball  # noqa: F401  (registers its presets)
-    from . import overcooked  # noqa: F401
-    from . import matrix  # noqa: F401
-    from . import football  # noqa: F401  (config only; torch and vmas load when an env is made)
-    from . import imported  # noqa: F401  (module:callable ids)
-
-
-def _from_import_path(data: dict, path: str):
-    from .imported import config_from
-    return config_from(data, path)
-
-
-spec._HOOKS.update(load=_load_builtin, import_path=_from_import_path)

@@ -47,11 +47,11 @@ def chainball_speed(populations=(1, 16, 48, 256), steps_per_run: int | None = No
                                                               "log.progress=off"])
         trainer = Trainer(cfg, root / f"P{p}", progress="off")
         summary = trainer.run()
-        rate = summary["timing"]["env_steps_per_s"]
+        rate = summary.env_steps_per_s
         raw = raw_env_rate(make_env(cfg.env), p * cfg.algo.n_envs)
         rows.append({"P": p, "steps_per_run": steps, "compile_s": trainer.compile_time,
-                     "train_s": summary["timing"]["train_s"], "env_steps_per_s": rate, "raw_env_steps_per_s": raw})
-        print(f"{p:>5} {steps:>10,} {trainer.compile_time:>10.1f} {summary['timing']['train_s']:>8.1f} "
+                     "train_s": summary.train_s, "env_steps_per_s": rate, "raw_env_steps_per_s": raw})
+        print(f"{p:>5} {steps:>10,} {trainer.compile_time:>10.1f} {summary.train_s:>8.1f} "
               f"{rate:>27,.0f} {rate / p:>9,.0f} {raw:>16,.0f}", flush=True)
     print(f"(runs written to {root})")
     return rows
@@ -85,10 +85,10 @@ def _arm(label: str, config: str, overrides: list[str], root: Path) -> dict:
     name = "".join(c if c.isalnum() else "_" for c in label)
     summary = Trainer(cfg, root / name, progress="off").run()
     wall = time.perf_counter() - t0
-    values = [r["eval/normalised_return"] for r in summary["per_run"]]
+    values = summary.values("eval/normalised_return")
     m, ci = mean_ci95(values)
-    m5, ci5 = mean_ci95(last_evaluations(root / name, [r["name"] for r in summary["per_run"]]))
-    row = {"arm": label, "runs": len(values), "steps": summary["steps_per_run"], "mean": float(m),
+    m5, ci5 = mean_ci95(last_evaluations(root / name, [r.name for r in summary.per_run]))
+    row = {"arm": label, "runs": len(values), "steps": summary.steps_per_run, "mean": float(m),
            "ci95": float(ci), "min": float(np.min(values)), "max": float(np.max(values)), "last5_mean": float(m5),
            "last5_ci95": float(ci5), "wall_s": wall}
     print(f"{label:<48} {row['runs']:>4} {row['steps']:>10,} {m:>7.3f} ± {ci:.3f}  "
@@ -136,8 +136,8 @@ def qmix_learning(env: str = "chainball", out: str | None = None, quick: bool = 
     for label, extra in arms:
         row = _arm(label, f"{env}/qmix.yaml", [*budget, *extra], root)
         summary = read_summary(root / "".join(c if c.isalnum() else "_" for c in label))
-        row["env_steps_per_s"] = summary.timing["env_steps_per_s"]
-        row["compile_s"] = summary.timing["compile_s"]
+        row["env_steps_per_s"] = summary.env_steps_per_s
+        row["compile_s"] = summary.compile_s
         print(f"    {row['env_steps_per_s']:,.0f} env-steps/s over {row['runs']} runs "
               f"(compile {row['compile_s']:.1f}s)", flush=True)
         rows.append(row)
@@ -183,22 +183,19 @@ def chainball_study(out: str | None, table_seeds: list[int], overrides=(), confi
         records[ts] = record
         exact, finetune_analysis = {}, None
         for a in analyse_any(root / "runs" / cfg.name):
-            for arm, e in a["arms"].items():
-                exact[arm] = e
-            if a["run_dir"] == record["finetune"]["dir"]:
+            exact.update(a.arms)
+            if a.run_dir == record.finetune.dir:
                 finetune_analysis = a
         rows = seed_rows(record, exact)
         per_seed[ts] = {"arms": rows, "wall_s": time.perf_counter() - t_seed, "analysis": finetune_analysis}
-    analyses = [s["analysis"] for s in per_seed.values() if s["analysis"] is not None]
-    table1 = {arm: pool_table1(analyses, arm) for arm in records[table_seeds[0]]["finetune"]["arms"]} \
-        if analyses else {}
-    for s in per_seed.values():
-        s.pop("analysis")
+    analyses = [s.pop("analysis") for s in per_seed.values()]
+    analyses = [a for a in analyses if a is not None]
+    first = records[table_seeds[0]]
+    table1 = {arm: pool_table1(analyses, arm).to_json() for arm in first.finetune.arms} if analyses else {}
     result = {"table_seeds": list(table_seeds), "overrides": list(overrides), "per_seed": per_seed,
-              "pooled": pool(per_seed, LEVEL), "paired": paired(per_seed, records[table_seeds[0]]["finetune"]["arms"]),
-              "table1": table1, "wall_s": time.perf_counter() - t0,
-              "switches": records[table_seeds[0]].get("switches", []),
-              "source_steps": records[table_seeds[0]]["source_steps"]}
+              "pooled": pool(per_seed, LEVEL), "paired": paired(per_seed, first.finetune.arms),
+              "table1": table1, "wall_s": time.perf_counter() - t0, "switches": first.switches,
+              "source_steps": first.source_steps}
     stem = f"study-{label}" if label else "study"
     write_json(root / f"{stem}.json", result)
     text = study_markdown(result, f"{title} ({label})" if label else title, LEVEL)
@@ -337,20 +334,17 @@ def curriculum_study(config: str, overrides: list[str], out: str | None, title: 
     print(f"\n{title} curriculum ({cfg.profile} profile), results in {root}")
     print(f"{'arm':12s} {'kind':13s} {'runs':>4s} {'final normalised return':>24s} {f'steps to {level}':>13s}")
     for r in rows:
-        reach = f"{r['steps_to_level']:,}" if r["steps_to_level"] is not None else "never"
-        print(f"{r['arm']:12s} {r['kind']:13s} {r['runs']:4d} {r['final_mean']:15.3f} ± {r['final_ci95']:.3f} "
-              f"{reach:>13s}")
+        reach = f"{r.steps_to_level:,}" if r.steps_to_level is not None else "never"
+        print(f"{r.arm:12s} {r.kind:13s} {r.runs:4d} {r.final_mean:15.3f} ± {r.final_ci95:.3f} {reach:>13s}")
     print("normalised return over training (mean; steps include the sub-task steps):")
     for label, c in arm_curves(record).items():
-        picks = np.unique(np.linspace(0, len(c["steps"]) - 1, 6).astype(int)) if c["steps"] else []
-        print(f"  {label:12s} " + "  ".join(f"{c['steps'][j]:>10,}: {c['mean'][j]:.3f}" for j in picks))
-    fts = record["finetune"]["summary"]["timing"]
-    print(f"curriculum steps include {record['source_steps']:,} sub-task steps (N_tot); "
-          f"fine-tuning population: {record['finetune']['summary']['runs']} runs, "
-          f"{fts['train_s'] + fts['compile_s']:.0f} s; whole study {wall:.0f} s")
-    for b in record["baselines"]:
-        t = b["summary"]["timing"]
-        print(f"  {b['label']}: {b['summary']['runs']} runs, {t['train_s'] + t['compile_s']:.0f} s")
+        picks = np.unique(np.linspace(0, len(c.steps) - 1, 6).astype(int)) if c.steps else []
+        print(f"  {label:12s} " + "  ".join(f"{c.steps[j]:>10,}: {c.mean[j]:.3f}" for j in picks))
+    fts = record.finetune.summary
+    print(f"curriculum steps include {record.source_steps:,} sub-task steps (N_tot); "
+          f"fine-tuning population: {fts.runs} runs, {fts.train_s + fts.compile_s:.0f} s; whole study {wall:.0f} s")
+    for b in record.baselines:
+        print(f"  {b.label}: {b.summary.runs} runs, {b.summary.train_s + b.summary.compile_s:.0f} s")
     print(f"curves: {Path(cfg.out_dir) / cfg.name / 'curves.png'}")
     return rows
 

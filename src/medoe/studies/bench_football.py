@@ -136,12 +136,12 @@ def training_speed(runs: int = 4, envs: int = 256, updates: int = 2, env_id: str
     root = Path(out) if out else Path(tempfile.mkdtemp(prefix="medoe-bench-football-"))
     trainer = HostTrainer(cfg, root / f"P{runs}xE{envs}", progress="off")
     summary = trainer.run()
-    t = summary["timing"]
-    steps = summary["steps_per_run"] * runs
+    t = summary.timing
+    steps = summary.steps_per_run * runs
     row = {"task": env_id, "runs": runs, "envs_per_run": envs, "env_steps": steps, "compile_s": t["compile_s"],
            "rollout_s": t["rollout_s"], "update_s": t["update_s"], "env_steps_per_s": t["training_env_steps_per_s"],
            "rollout_env_steps_per_s": steps / t["rollout_s"], "overrides": list(overrides)}
-    row["update_flop_per_s"] = update_flop_rate(trainer.cfg.algo, trainer.env, summary["steps_per_run"], runs,
+    row["update_flop_per_s"] = update_flop_rate(trainer.cfg.algo, trainer.env, summary.steps_per_run, runs,
                                                 t["update_s"])
     print(f"{env_id:<18} P={runs:<3} E={envs:<5} {steps:>9,} steps  rollout {t['rollout_s']:6.1f}s  update "
           f"{t['update_s']:6.1f}s  -> {row['env_steps_per_s']:>8,.0f} env-steps/s training "

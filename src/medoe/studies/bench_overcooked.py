@@ -104,10 +104,10 @@ def overcooked(env_counts=(1, 32, 1024, 4096, 8192), populations=(1, 4, 16), ste
                            "log.progress=off", "log.tensorboard=false"])
         trainer = Trainer(cfg, root / f"P{p}", progress="off")
         summary = trainer.run()
-        rate = summary["timing"]["env_steps_per_s"]
+        rate = summary.env_steps_per_s
         rows["training"].append({"P": p, "steps_per_run": steps, "compile_s": trainer.compile_time,
-                                 "train_s": summary["timing"]["train_s"], "env_steps_per_s": rate})
-        print(f"{p:>4} {steps:>10,} {trainer.compile_time:>10.1f} {summary['timing']['train_s']:>8.1f} "
+                                 "train_s": summary.train_s, "env_steps_per_s": rate})
+        print(f"{p:>4} {steps:>10,} {trainer.compile_time:>10.1f} {summary.train_s:>8.1f} "
               f"{rate:>12,.0f} {rate / p:>9,.0f}", flush=True)
     print(f"(runs written to {root})")
     rows["flops"] = flop_fractions(cfg.algo, env, rows["training"])

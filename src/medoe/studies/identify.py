@@ -36,9 +36,10 @@ from typing import Any, Literal
 import numpy as np
 
 from ..core.config import ConfigError, apply_overrides, from_dict, load_yaml, param
-from ..analysis.equilibrium import (PAPER_TABLE1, TabularPopulation, analyse, distance_spread, noise_floor, pool_table1,
-                                    row_distance)
-from ..analysis.tables import welch_t
+from ..analysis.equilibrium import (PAPER_TABLE1, ROW_TITLES, Equilibrium, TabularPopulation, Table1Rows, analyse,
+                                    distance_spread, noise_floor, pool_table1, row_distance)
+from ..analysis.tables import WelchT, welch_t
+from ..core.curves import NORMALISED_RETURN
 from ..core.io import write_json, write_text
 from ..core.stats import mean_ci95
 
@@ -137,6 +138,134 @@ def candidate_curriculum(spec: IdentifyConfig, base: Path, cand: Candidate) -> d
 welch = welch_t
 
 
+@dataclasses.dataclass
+class Drill:
+    """A drill's zoo teams in one candidate curriculum: the stage's folder, each team's exact final return."""
+    dir: str
+    team_return: list[float]
+    optimum: float
+
+
+@dataclasses.dataclass
+class ArmResult:
+    """A fine-tuned arm of one candidate curriculum: its Table 1 rows and each run's exact final return."""
+    table1: Table1Rows
+    exact: list[float]
+
+
+@dataclasses.dataclass
+class CandidateRun:
+    """One candidate curriculum (candidate, profile, table seed): its drills, fine-tuned arms and analysis."""
+    candidate: str
+    profile: str
+    table_seed: int
+    drills: dict[str, Drill]
+    finetune_dir: str = ""
+    arms: dict[str, ArmResult] = dataclasses.field(default_factory=dict)
+    analysis: Equilibrium | None = None
+
+    def to_json(self) -> dict:
+        """As ``identify.json``'s ``runs`` hold it (without the analysis, which is in the stage's folder)."""
+        return {"candidate": self.candidate, "profile": self.profile, "table_seed": self.table_seed,
+                "drills": {d: dataclasses.asdict(v) for d, v in self.drills.items()},
+                "finetune_dir": self.finetune_dir,
+                "arms": {arm: {"table1": r.table1.to_json(), "exact": r.exact} for arm, r in self.arms.items()}}
+
+
+@dataclasses.dataclass
+class Scratch:
+    """A from-scratch baseline of one profile and table seed: its folder, exact (own T) and MC final returns."""
+    dir: str
+    exact_own: list[float]
+    mc_final: list[float] = dataclasses.field(default_factory=list)
+
+
+@dataclasses.dataclass
+class MeanCI:
+    mean: float
+    ci95: float
+    n: int
+
+
+@dataclasses.dataclass
+class ArmFit:
+    """(b) of one arm: its pooled Table 1 rows, their distance to the paper's, the noise floor and the spread of
+    the distance; its exact final return over runs and per table seed."""
+    rows: Table1Rows
+    distance: dict[str, float | None]
+    noise_floor: float
+    distance_sd: float
+    final: MeanCI
+    final_per_seed: dict[int, float]
+
+
+@dataclasses.dataclass
+class ScratchCheck:
+    """(c): the fitting arm's final return against the best from-scratch baseline and ``short_of``."""
+    arm: str
+    final: float
+    best_scratch: str
+    best_scratch_mean: float
+    above_scratch: bool
+    short_of_one: bool
+
+    @property
+    def consistent(self) -> bool:
+        return self.above_scratch and self.short_of_one
+
+
+@dataclasses.dataclass
+class Ranked:
+    """A candidate under one profile: (a), (b), (c) and its rank."""
+    candidate: str
+    choice: dict[str, str]
+    a: dict[str, WelchT]
+    a_score: float
+    a_consistent: bool
+    b: dict[str, ArmFit]
+    fit_arm: str
+    b_distance: float
+    c: ScratchCheck
+    table_seeds: list[int]
+    rank: int = 0
+
+    def to_json(self) -> dict:
+        return {"candidate": self.candidate, "choice": self.choice, "a": {d: w.to_json() for d, w in self.a.items()},
+                "a_score": self.a_score, "a_consistent": self.a_consistent,
+                "b": {arm: {**dataclasses.asdict(f), "rows": f.rows.to_json()} for arm, f in self.b.items()},
+                "fit_arm": self.fit_arm, "b_distance": self.b_distance,
+                "c": {**dataclasses.asdict(self.c), "consistent": self.c.consistent},
+                "table_seeds": self.table_seeds, "rank": self.rank}
+
+
+@dataclasses.dataclass
+class Ranking:
+    candidates: list[Ranked]
+    scratch: dict[str, MeanCI]
+    fit_arm_votes: dict[str, int]
+
+
+@dataclasses.dataclass
+class Identified:
+    """The identification: its spec, the paper's Table 1, the ranking per profile, every candidate curriculum."""
+    spec: IdentifyConfig
+    paper_table1: dict
+    ranking: dict[str, Ranking]
+    runs: list[CandidateRun]
+    wall_s: float | None = None
+
+    def to_json(self) -> dict:
+        """``identify.json``."""
+        out = {"spec": dataclasses.asdict(self.spec), "paper_table1": self.paper_table1,
+               "ranking": {p: {"candidates": [e.to_json() for e in r.candidates],
+                               "scratch": {k: dataclasses.asdict(v) for k, v in r.scratch.items()},
+                               "fit_arm_votes": r.fit_arm_votes} for p, r in self.ranking.items()},
+               "runs": [r.to_json() for r in self.runs]}
+        if self.wall_s is not None:
+            out["wall_s"] = self.wall_s
+        return out
+
+
 class Identification:
     def __init__(self, spec: IdentifyConfig, base: Path, out: Path, progress: str | None = "lines", log=print):
         self.spec, self.base, self.out, self.progress, self.log = spec, base, Path(out), progress, log
@@ -150,7 +279,7 @@ class Identification:
                                             f"zoo={self.out / 'zoo'}", f"out_dir={self.out / 'runs'}", f"name={name}"])
         return Curriculum(cfg, cbase, progress=self.progress, log=self.log)
 
-    def baselines(self, profile: str, table_seed: int) -> dict:
+    def baselines(self, profile: str, table_seed: int) -> dict[str, Scratch]:
         """The from-scratch baselines of one profile and table seed: exact final returns (T = 1) per run."""
         cur = self._curriculum(self.base / self.spec.curriculum, profile, table_seed, f"scratch-{profile}-t{table_seed}",
                                self.spec.curriculum_overrides)
@@ -159,33 +288,28 @@ class Identification:
             if b.name not in self.spec.baselines:
                 continue
             res = cur.baseline(b, i)
-            eq = analyse(res["dir"])
-            arm = next(iter(eq["arms"].values()))
-            out[b.name] = {"dir": res["dir"], "exact_own": arm["exact_per_run"]["own"],
-                           "mc_final": [r["eval/normalised_return"] for r in res["summary"]["per_run"]]}
+            arm = next(iter(analyse(res.dir).arms.values()))
+            out[b.name] = Scratch(res.dir, arm.exact_per_run.own, res.summary.values(NORMALISED_RETURN))
         missing = [b for b in self.spec.baselines if b not in out]
         if missing:
             raise ConfigError(f"baselines: {missing} are not baselines of {self.spec.curriculum}")
         return out
 
-    def candidate(self, cand: Candidate, profile: str, table_seed: int) -> dict:
+    def candidate(self, cand: Candidate, profile: str, table_seed: int) -> CandidateRun:
         path = self.out / "candidates" / f"{cand.name}.yaml"
         cur = self._curriculum(path, profile, table_seed, f"{cand.name}-{profile}-t{table_seed}")
         record = cur.run()
         drills = {}
-        for stage in record["stages"]:
-            pop = TabularPopulation(stage["dir"])
+        for stage in record.stages:
+            pop = TabularPopulation(stage.dir)
             lo, hi = pop.bounds
-            norm = pop.exact_returns(pop.final_logits)["own"]
-            drills[stage["stage"]] = {"dir": stage["dir"], "team_return": [float(v) for v in norm * (hi - lo) + lo],
-                                      "optimum": hi}
-        eq = analyse(record["finetune"]["dir"])
-        return {"candidate": cand.name, "profile": profile, "table_seed": table_seed, "drills": drills,
-                "finetune_dir": record["finetune"]["dir"],
-                "arms": {arm: {"table1": e["table1"], "exact": e["exact_per_run"]["own"]}
-                         for arm, e in eq["arms"].items()}, "analysis": eq}
+            norm = pop.exact_returns(pop.final_logits).own
+            drills[stage.stage] = Drill(stage.dir, [float(v) for v in norm * (hi - lo) + lo], hi)
+        eq = analyse(record.finetune.dir)
+        return CandidateRun(cand.name, profile, table_seed, drills, record.finetune.dir,
+                            {arm: ArmResult(e.table1, e.exact_per_run.own) for arm, e in eq.arms.items()}, eq)
 
-    def run(self) -> dict:
+    def run(self) -> Identified:
         import yaml
         spec, t0 = self.spec, time.perf_counter()
         (self.out / "candidates").mkdir(parents=True, exist_ok=True)
@@ -208,118 +332,113 @@ class Identification:
                     self.log(f"[identify] {done}/{total} done ({cand.name}, {profile}, table seed {ts}); "
                              f"{elapsed:.0f} s so far, about {elapsed / done * (total - done):.0f} s to go")
         result = rank(spec, self.cands, rows, scratch)
-        result["wall_s"] = time.perf_counter() - t0
-        write_json(self.out / "identify.json", result)
+        result.wall_s = time.perf_counter() - t0
+        write_json(self.out / "identify.json", result.to_json())
         write_text(self.out / "identify.md", markdown(result))
         return result
 
 
-def rank(spec: IdentifyConfig, cands: list[Candidate], rows: list[dict], scratch: dict) -> dict:
+def rank(spec: IdentifyConfig, cands: list[Candidate], rows: list[CandidateRun],
+         scratch: dict[tuple[str, int], dict[str, Scratch]]) -> Identified:
     """(a), (b), (c) per candidate and profile, and the ranking (see the module's docstring)."""
-    by = {(r["candidate"], r["profile"]): [] for r in rows}
+    by = {(r.candidate, r.profile): [] for r in rows}
     for r in rows:
-        by[(r["candidate"], r["profile"])].append(r)
+        by[(r.candidate, r.profile)].append(r)
     ranking = {}
     for profile in spec.profiles:
         best_scratch = {}
         for name in spec.baselines:
-            values = [v for ts in spec.table_seeds for v in scratch[(profile, ts)][name]["exact_own"]]
-            best_scratch[name] = _ci(values)
-        best_name = max(best_scratch, key=lambda k: best_scratch[k]["mean"])
+            best_scratch[name] = _ci([v for ts in spec.table_seeds for v in scratch[(profile, ts)][name].exact_own])
+        best_name = max(best_scratch, key=lambda k: best_scratch[k].mean)
         entries = []
         for cand in cands:
             group = by.get((cand.name, profile), [])
             if not group:
                 continue
-            a = {d: welch([v for g in group for v in g["drills"][d]["team_return"]], spec.recorded_zoo_returns[d])
+            a = {d: welch([v for g in group for v in g.drills[d].team_return], spec.recorded_zoo_returns[d])
                  for d in DRILLS}
             for d in DRILLS:
-                a[d]["optimum"] = float(np.mean([g["drills"][d]["optimum"] for g in group]))
-            a_score = math.sqrt(np.mean([a[d]["t"] ** 2 for d in DRILLS]))
+                a[d].optimum = float(np.mean([g.drills[d].optimum for g in group]))
+            a_score = math.sqrt(np.mean([a[d].t ** 2 for d in DRILLS]))
             b = {}
             for arm in spec.finetune_arms:
-                pooled = pool_table1([g["analysis"] for g in group], arm)
-                b[arm] = {"rows": pooled,
-                          "distance": {k: row_distance(pooled[k], PAPER_TABLE1[k]) for k in PAPER_TABLE1},
-                          "noise_floor": noise_floor(pooled["suboptimal"], pooled["runs"]),
-                          "distance_sd": distance_spread(pooled["suboptimal"], pooled["runs"], PAPER_TABLE1["suboptimal"]),
-                          "final": _ci([v for g in group for v in g["arms"][arm]["exact"]]),
-                          "final_per_seed": {g["table_seed"]: float(np.mean(g["arms"][arm]["exact"])) for g in group}}
-            fit = min(b, key=lambda arm: b[arm]["distance"]["suboptimal"])
-            final = b[fit]["final"]["mean"]
-            c = {"arm": fit, "final": final, "best_scratch": best_name,
-                 "best_scratch_mean": best_scratch[best_name]["mean"],
-                 "above_scratch": final > best_scratch[best_name]["mean"], "short_of_one": final < spec.short_of}
-            c["consistent"] = c["above_scratch"] and c["short_of_one"]
-            entries.append({"candidate": cand.name, "choice": cand.choice, "a": a, "a_score": a_score,
-                            "a_consistent": all(a[d]["consistent"] for d in DRILLS), "b": b, "fit_arm": fit,
-                            "b_distance": b[fit]["distance"]["suboptimal"], "c": c,
-                            "table_seeds": sorted(g["table_seed"] for g in group)})
-        entries.sort(key=lambda e: (not e["a_consistent"], not e["c"]["consistent"], e["b_distance"]))
+                pooled = pool_table1([g.analysis for g in group], arm)
+                b[arm] = ArmFit(pooled, {k: row_distance(pooled.row(k), PAPER_TABLE1[k]) for k in PAPER_TABLE1},
+                                noise_floor(pooled.suboptimal, pooled.runs),
+                                distance_spread(pooled.suboptimal, pooled.runs, PAPER_TABLE1["suboptimal"]),
+                                _ci([v for g in group for v in g.arms[arm].exact]),
+                                {g.table_seed: float(np.mean(g.arms[arm].exact)) for g in group})
+            fit = min(b, key=lambda arm: b[arm].distance["suboptimal"])
+            final = b[fit].final.mean
+            best = best_scratch[best_name].mean
+            c = ScratchCheck(fit, final, best_name, best, final > best, final < spec.short_of)
+            entries.append(Ranked(cand.name, cand.choice, a, a_score, all(a[d].consistent for d in DRILLS), b, fit,
+                                  b[fit].distance["suboptimal"], c, sorted(g.table_seed for g in group)))
+        entries.sort(key=lambda e: (not e.a_consistent, not e.c.consistent, e.b_distance))
         for i, e in enumerate(entries):
-            e["rank"] = i + 1
-        arm_votes = {arm: sum(e["fit_arm"] == arm for e in entries) for arm in spec.finetune_arms}
-        ranking[profile] = {"candidates": entries, "scratch": best_scratch, "fit_arm_votes": arm_votes}
-    return {"spec": dataclasses.asdict(spec), "paper_table1": PAPER_TABLE1, "ranking": ranking,
-            "runs": [{k: v for k, v in r.items() if k != "analysis"} for r in rows]}
+            e.rank = i + 1
+        arm_votes = {arm: sum(e.fit_arm == arm for e in entries) for arm in spec.finetune_arms}
+        ranking[profile] = Ranking(entries, best_scratch, arm_votes)
+    return Identified(spec, PAPER_TABLE1, ranking, rows)
 
 
-def _ci(values) -> dict:
+def _ci(values) -> MeanCI:
     m, ci = mean_ci95(values)
-    return {"mean": float(m), "ci95": float(ci), "n": len(values)}
+    return MeanCI(float(m), float(ci), len(values))
 
 
 def _num(v) -> str:
     return "-" if v is None else f"{v:.0f}"
 
 
-def markdown(result: dict) -> str:
-    spec = result["spec"]
-    rec = spec["recorded_zoo_returns"]
+def markdown(result: Identified) -> str:
+    spec = result.spec
+    rec = spec.recorded_zoo_returns
     lines = ["# Chainball drill identification", "",
-             f"{len(spec['table_seeds'])} table seeds ({', '.join(map(str, spec['table_seeds']))}); per candidate and "
-             f"table seed {spec['source_seeds']} teams per drill and {spec['pairs'] ** 2} target teams x "
-             f"{spec['finetune_seeds']} seed(s) per arm. (a): exact final drill team returns, Welch's t against the "
+             f"{len(spec.table_seeds)} table seeds ({', '.join(map(str, spec.table_seeds))}); per candidate and "
+             f"table seed {spec.source_seeds} teams per drill and {spec.pairs ** 2} target teams x "
+             f"{spec.finetune_seeds} seed(s) per arm. (a): exact final drill team returns, Welch's t against the "
              f"recorded (Att mean {np.mean(rec['att']):.2f}, Def mean {np.mean(rec['def']):.2f}); (b): Table 1 "
              f"sub-optimal row, mean |ours - paper| in points over states 1-11, ± its bootstrap standard deviation "
              f"(noise floor: what two samples of the same policies differ by; the PD NE / eps-NE rows' distances are shown for the fitting arm, not ranked "
              f"on: they are percentages of the few sub-optimal runs of a state); (c): the fitting arm's exact final normalised return against the best "
-             f"from-scratch baseline and {spec['short_of']}. Ranked: (a) and (c) consistent first, then by (b).", ""]
-    for profile, r in result["ranking"].items():
-        sc = ", ".join(f"{k} {v['mean']:.3f} ± {v['ci95']:.3f}" for k, v in r["scratch"].items())
+             f"from-scratch baseline and {spec.short_of}. Ranked: (a) and (c) consistent first, then by (b).", ""]
+    for profile, r in result.ranking.items():
+        sc = ", ".join(f"{k} {v.mean:.3f} ± {v.ci95:.3f}" for k, v in r.scratch.items())
         lines += [f"## {profile} profile", "", f"From scratch (exact final, T = 1): {sc}. The paper's Naive STC "
-                  f"row fits better: " + ", ".join(f"{k} in {v} candidates" for k, v in r["fit_arm_votes"].items())
+                  f"row fits better: " + ", ".join(f"{k} in {v} candidates" for k, v in r.fit_arm_votes.items())
                   + ".", "",
                   "| rank | candidate | Att return (t) | Def return (t) | (a) | (b) naive | (b) bp | floor | fit | "
                   "NE / eps-NE rows | (c) final | (c) |", "|---:|---|---:|---:|:-:|---:|---:|---:|---|---:|---:|:-:|"]
-        for e in r["candidates"]:
-            a, b, c = e["a"], e["b"], e["c"]
-            bd = lambda arm: (f"{b[arm]['distance']['suboptimal']:.1f} ± {b[arm]['distance_sd']:.1f}" if arm in b
+        for e in r.candidates:
+            a, b, c = e.a, e.b, e.c
+            fit = b[e.fit_arm]
+            bd = lambda arm: (f"{b[arm].distance['suboptimal']:.1f} ± {b[arm].distance_sd:.1f}" if arm in b
                               else "-")
+            att, dfn = a["att"], a["def"]
             lines.append(
-                f"| {e['rank']} | {e['candidate']} | {a['att']['mean']:.2f} ({a['att']['t']:+.1f}) | "
-                f"{a['def']['mean']:.2f} ({a['def']['t']:+.1f}) | {'yes' if e['a_consistent'] else 'no'} | "
-                f"{bd('naive')} | {bd('bp')} | {b[e['fit_arm']]['noise_floor']:.1f} | {e['fit_arm']} | "
-                f"{_num(b[e['fit_arm']]['distance']['pd_ne'])} / {_num(b[e['fit_arm']]['distance']['pd_eps_ne'])} | "
-                f"{c['final']:.3f} ± {b[e['fit_arm']]['final']['ci95']:.3f} | {'yes' if c['consistent'] else 'no'} |")
-        top = r["candidates"][0] if r["candidates"] else None
+                f"| {e.rank} | {e.candidate} | {att.mean:.2f} ({att.t:+.1f}) | {dfn.mean:.2f} ({dfn.t:+.1f}) | "
+                f"{'yes' if e.a_consistent else 'no'} | {bd('naive')} | {bd('bp')} | {fit.noise_floor:.1f} | "
+                f"{e.fit_arm} | {_num(fit.distance['pd_ne'])} / {_num(fit.distance['pd_eps_ne'])} | "
+                f"{c.final:.3f} ± {fit.final.ci95:.3f} | {'yes' if c.consistent else 'no'} |")
+        top = r.candidates[0] if r.candidates else None
         if top:
-            rows = top["b"][top["fit_arm"]]["rows"]
-            lines += ["", f"Table 1 of the first-ranked candidate ({top['candidate']}, {top['fit_arm']} arm, "
-                      f"{rows['runs']} runs) beside the paper's:", "",
+            rows = top.b[top.fit_arm].rows
+            lines += ["", f"Table 1 of the first-ranked candidate ({top.candidate}, {top.fit_arm} arm, "
+                      f"{rows.runs} runs) beside the paper's:", "",
                       "| row | " + " | ".join(str(s) for s in range(1, 12)) + " |", "|---|" + "---:|" * 11]
-            for key, title in (("suboptimal", "Sub-optimal"), ("pd_ne", "PD NE"), ("pd_eps_ne", "PD eps-NE")):
+            for key, title in ROW_TITLES.items():
                 cell = lambda v: "-" if v is None else f"{v:.0f}"
-                lines.append(f"| {title}, ours | " + " | ".join(cell(v) for v in rows[key]) + " |")
-                lines.append(f"| {title}, paper | " + " | ".join(cell(v) for v in result["paper_table1"][key]) + " |")
+                lines.append(f"| {title}, ours | " + " | ".join(cell(v) for v in rows.row(key)) + " |")
+                lines.append(f"| {title}, paper | " + " | ".join(cell(v) for v in result.paper_table1[key]) + " |")
         lines.append("")
-    if "wall_s" in result:
-        lines.append(f"Wall time: {result['wall_s']:.0f} s.")
+    if result.wall_s is not None:
+        lines.append(f"Wall time: {result.wall_s:.0f} s.")
     return "\n".join(lines)
 
 
 def identify(spec_path: str | Path, overrides=(), out: str | Path | None = None, progress: str | None = "lines",
-             log=print) -> dict:
+             log=print) -> "Identified":
     spec, base = load_spec(spec_path, overrides)
     out = Path(out) if out else Path("runs") / "chainball-identify"
     return Identification(spec, base, out, progress=progress, log=log).run()

@@ -84,7 +84,7 @@ def run_one(task: str, learner: str, root: Path, overrides: list[str]) -> dict:
     record = read_summary(out)
     runs = sorted(p for p in out.glob("run-*") if p.is_dir())
     row = {"task": task, "learner": learner, "seeds": cfg.seeds, "total_steps": cfg.total_steps,
-           "env_steps_per_s": float(record.timing["env_steps_per_s"]), "compile_s": float(record.timing["compile_s"]),
+           "env_steps_per_s": float(record.env_steps_per_s), "compile_s": float(record.compile_s),
            "machine": record.machine, "at": {}}
     for steps in REPORT_AT:
         got = at_steps(runs, steps) if steps <= cfg.total_steps else None

@@ -341,7 +341,7 @@ def _run(env, root, cfgs, eta, progress) -> dict:
         from ..analysis.forgetting import forgetting
         t = time.perf_counter()
         print(f"\n[{len(cfgs) + 1}/{len(cfgs) + 2}] forgetting", flush=True)
-        ft_dir = records[env]["finetune"]["dir"]
+        ft_dir = records[env].finetune.dir
         forgetting([ft_dir], zoo=root / "zoo")
         walls["forgetting"] = time.perf_counter() - t
     print("\n[report]", flush=True)

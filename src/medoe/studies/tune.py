@@ -118,7 +118,7 @@ def _populations(cfg: TrainConfig, points: list[dict], seeds: int, seed: int, ro
         name = _group_label(static)
         print(f"[{label} {g}/{len(groups)}] {name}: {len(idx)} point(s) x {seeds} seed(s)", flush=True)
         summary = _train(gcfg, root / label / name, progress)
-        names = [r["name"] for r in summary.per_run]
+        names = [r.name for r in summary.per_run]
         for j, i in enumerate(idx):
             dirs[i] = [root / label / name / names[j * seeds + s] for s in range(seeds)]
     return dirs

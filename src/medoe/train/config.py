@@ -201,15 +201,26 @@ def sweep_points(cfg: "TrainConfig") -> list[dict]:
     return points(sweep_dimensions(cfg), cfg.samples, cfg.sample_seed, lambda k: config_value(cfg, k), check)
 
 
-def load_config(path: str | Path | None, overrides=()) -> TrainConfig:
-    from ..core.config import apply_overrides, load_yaml
+def read_config(path: str | Path | None) -> dict:
+    """A config file's contents as data (its ``name`` the file's stem when it sets none); {} for no file."""
+    from ..core.config import load_yaml
     data = load_yaml(path) if path is not None else {}
     if path is not None and not data:
         raise ConfigError(f"{path}: empty; expected a config with at least env and algo (e.g. "
                           f"configs/chainball/ippo.yaml, or `medoe config show` on one)")
     if path is not None and "name" not in data:
         data["name"] = Path(path).stem
+    return data
+
+
+def config_of(data: dict, overrides=()) -> TrainConfig:
+    """The typed, validated config of ``read_config``'s data with ``overrides`` applied (``data`` unchanged)."""
+    from ..core.config import apply_overrides
     return from_dict(TrainConfig, apply_overrides(data, overrides))
+
+
+def load_config(path: str | Path | None, overrides=()) -> TrainConfig:
+    return config_of(read_config(path), overrides)
 
 
 @dataclasses.dataclass
@@ -264,6 +275,7 @@ def default_out_dir(cfg: TrainConfig) -> Path:
 
 
 
-__all__ = ["TrainConfig", "EvalConfig", "CheckpointConfig", "LogConfig", "RunSpec", "load_config", "population",
+__all__ = ["TrainConfig", "EvalConfig", "CheckpointConfig", "LogConfig", "RunSpec", "config_of", "load_config",
+           "population", "read_config",
            "sweep_points", "sweep_dimensions", "static_keys", "per_run_keys", "run_identity", "run_hashes",
            "per_point", "point_label", "default_out_dir"]

@@ -147,7 +147,7 @@ class PopulationTrainer:
     def __init__(self, cfg: TrainConfig, out: str | Path, stepper: type, resume: bool = False,
                  progress: str | None = None, runs: list[RunSpec] | None = None,
                  start: FineTuneStart | None = None, keep_experience: bool = False,
-                 artefacts: Callable[[Path, dict], list[Path]] | None = None):
+                 artefacts: Callable[[Path, SummaryRecord], list[Path]] | None = None, env=None):
         setup_jax()
         self.cfg, self.out, self.resume = cfg, Path(out), resume
         require_packages(cfg.log)                      # a tracker's missing package, before any work
@@ -156,19 +156,19 @@ class PopulationTrainer:
         made = not self.out.exists()
         self._lock = folder_lock(self.out, "run folder").acquire()
         try:
-            self._set_up(cfg, stepper, progress, runs, start, keep_experience, artefacts)
+            self._set_up(cfg, stepper, progress, runs, start, keep_experience, artefacts, env)
         except BaseException:
             self._lock.release()
             if made and self.out.is_dir() and not any(self.out.iterdir()):
                 self.out.rmdir()
             raise
 
-    def _set_up(self, cfg, stepper, progress, runs, start, keep_experience, artefacts) -> None:
+    def _set_up(self, cfg, stepper, progress, runs, start, keep_experience, artefacts, env) -> None:
         self.artefacts = artefacts
         self.progress_mode = progress or cfg.log.progress
         self.runs = runs if runs is not None else population(cfg)
         self.n_runs = len(self.runs)
-        self.stepper = stepper(cfg, self.runs, start, algo_config(cfg, keep_experience))
+        self.stepper = stepper(cfg, self.runs, start, algo_config(cfg, keep_experience), env)
         self.env, self.algo, self.padded = self.stepper.env, self.stepper.algo, self.stepper.padded
         if isinstance(cfg.algo, PPOConfig):
             check_fine_tuning_pieces(self.algo, self.runs, cfg.algo.kl_coef, start)
@@ -208,8 +208,8 @@ class PopulationTrainer:
             print(text, flush=True)
 
     # ---- a run ---------------------------------------------------------------------------------------------
-    def run(self) -> dict:
-        """Train (or resume) the population; the run folder is locked meanwhile (``io.folder_lock``: a second
+    def run(self) -> SummaryRecord:
+        """Train (or resume) the population (its ``summary.json`` record); the run folder is locked meanwhile (``io.folder_lock``: a second
         writer is refused, naming this process's host and pid)."""
         if not self._lock.held:
             self._lock.acquire()                  # a second run() of this trainer
@@ -225,7 +225,7 @@ class PopulationTrainer:
             finally:
                 self._lock.release()
 
-    def _run(self) -> dict:
+    def _run(self) -> SummaryRecord:
         spu = self.steps_per_update
         start, loaded, had_run = self._open_folder()
         self._chunk_end = None
@@ -399,7 +399,7 @@ class PopulationTrainer:
                                - pieces["checkpoint_s"] - pieces["snapshot_s"])
         return update, states, acc, final_eval
 
-    def _write_summary(self, final_eval: list[dict], wall: float, steps_done: int) -> dict:
+    def _write_summary(self, final_eval: list[dict], wall: float, steps_done: int) -> SummaryRecord:
         key = "eval/normalised_return" if self.bounds is not None else "eval/team_return"
         values = [r.get(key, float("nan")) for r in final_eval]
         m, ci = mean_ci95(values)
@@ -426,8 +426,8 @@ class PopulationTrainer:
         points = self._per_point(values)
         if points:                       # a sweep: "final" pools its points; each point's own row
             summary["per_point"] = points
-        summary = SummaryRecord(**summary).to_json()
-        write_json(self.out / "summary.json", summary)
+        summary = SummaryRecord.from_json(summary)
+        write_json(self.out / "summary.json", summary.to_json())
         return summary
 
     def _per_point(self, values: list[float]) -> list[dict]:

@@ -31,7 +31,8 @@ def stepper_for(cfg: TrainConfig) -> type:
 
 def make_trainer(cfg: TrainConfig, out, **kwargs) -> PopulationTrainer:
     """The trainer of ``cfg`` writing to ``out``; keyword arguments are ``PopulationTrainer``'s (``resume``,
-    ``progress``, ``runs``, ``start``, ``keep_experience``)."""
+    ``progress``, ``runs``, ``start``, ``keep_experience``, ``artefacts``, and ``env``: the environment, when the
+    caller has built it already)."""
     return PopulationTrainer(cfg, out, stepper_for(cfg), **kwargs)
 
 

@@ -16,7 +16,7 @@ from ..tables import _stage_dir
 
 # ---- aggregate ---------------------------------------------------------------------------------------------
 def summary_is_raw(summary: dict, env: str) -> bool:
-    return any(s["metric"] == "team_return" for (e, _), s in summary.items() if e == env)
+    return any(s.metric == "team_return" for (e, _), s in summary.items() if e == env)
 
 
 def aggregate_iqm(summary: dict, reps: int = 2000, seed: int = 0) -> dict | str:
@@ -32,7 +32,7 @@ def aggregate_iqm(summary: dict, reps: int = 2000, seed: int = 0) -> dict | str:
     arms = sorted({arm for e, arm in summary if not arm.startswith("medoe-") and e in envs}, key=arm_sort_key)
     scores = {}
     for arm in arms:
-        cols = [summary[(env, arm)]["finals"] for env in envs if (env, arm) in summary]
+        cols = [summary[(env, arm)].finals for env in envs if (env, arm) in summary]
         if len(cols) != len(envs):
             continue
         n = min(len(c) for c in cols)
@@ -58,7 +58,7 @@ TABLE1_ROWS_NOTE = ["Rows, per state of the chain (1–11):",
 def analyse_once():
     """``equilibrium.analyse`` remembering its result per population folder, for one report."""
     from ..equilibrium import analyse
-    done: dict[Path, dict] = {}
+    done: dict = {}
 
     def once(run_dir):
         key = Path(run_dir).resolve()
@@ -79,15 +79,15 @@ def table1(results: Path, figure: Path | None = None, analyse=None) -> str | Non
     analyses = []
     for path in sorted(results.rglob("curriculum.json")):
         ft = read_curriculum(path).finetune
-        if ft and env_family(ft["summary"]["env"]) == "chainball":
+        if ft and env_family(ft.summary.env) == "chainball":
             try:
-                analyses.append(analyse(_stage_dir(ft["dir"], path)))
+                analyses.append(analyse(_stage_dir(ft.dir, path)))
             except (ConfigError, OSError, KeyError):      # not a tabular population, or files missing
                 continue
     if not analyses:
         return None
     paper = paper_data()["table1"]
-    arms = sorted(dict.fromkeys(a for an in analyses for a in an["arms"]), key=arm_sort_key)
+    arms = sorted(dict.fromkeys(a for an in analyses for a in an.arms), key=arm_sort_key)
     n = len(paper["suboptimal"])
     lines = ["| arm | row | " + " | ".join(str(i) for i in range(1, n + 1)) + " |",
              "|---|---|" + "---:|" * n]
@@ -98,11 +98,11 @@ def table1(results: Path, figure: Path | None = None, analyse=None) -> str | Non
         lines.append(f"| paper, Naive STC (48) | {title} | " + " | ".join(cell(v) for v in paper[key]) + " |")
     optimal = {}
     for arm in arms:
-        pooled = pool_table1([an for an in analyses if arm in an["arms"]], arm)
-        optimal[arm] = ([100.0 - v for v in pooled["suboptimal"]], pooled["runs"])
+        pooled = pool_table1([an for an in analyses if arm in an.arms], arm)
+        optimal[arm] = ([100.0 - v for v in pooled.suboptimal], pooled.runs)
         for key, title in ROW_TITLES.items():
-            lines.append(f"| {arm_label(arm)} ({pooled['runs']}) | {title} | "
-                         + " | ".join(cell(v) for v in pooled[key]) + " |")
+            lines.append(f"| {arm_label(arm)} ({pooled.runs}) | {title} | "
+                         + " | ".join(cell(v) for v in pooled.row(key)) + " |")
     if figure is not None:
         policy_picture(optimal, [100.0 - v for v in paper["suboptimal"]], figure)
     return "\n".join(lines)
@@ -145,8 +145,8 @@ def arm_summary_lines(summary: dict, env: str, levels: dict) -> list[str]:
     for (e, arm), s in sorted(summary.items(), key=lambda kv: arm_sort_key(kv[0][1])):
         if e != env:
             continue
-        reach = ("-" if level is None else f"{s['steps_to_level']:,}" if s["steps_to_level"] is not None else "never")
-        wall = f"{s['wall_s']:.0f}" if s["wall_s"] else "-"
-        lines.append(f"| {arm_label(arm)} | {s['kind']} | {s['runs']} | {s['final']:.3f} ± {s['final_ci95']:.3f} | "
-                     f"{s['auc']:.3f} ± {s['auc_ci95']:.3f} | {reach} | {wall} |")
+        reach = ("-" if level is None else f"{s.steps_to_level:,}" if s.steps_to_level is not None else "never")
+        wall = f"{s.wall_s:.0f}" if s.wall_s else "-"
+        lines.append(f"| {arm_label(arm)} | {s.kind} | {s.runs} | {s.final:.3f} ± {s.final_ci95:.3f} | "
+                     f"{s.auc:.3f} ± {s.auc_ci95:.3f} | {reach} | {wall} |")
     return lines

@@ -20,11 +20,11 @@ def episode_gifs(records: list[tuple[Path, CurriculumRecord]], results: Path) ->
     from ...render import render
     t0, lines, done = time.perf_counter(), [], set()
     for path, r in records:
-        ft = r.finetune or {}
-        env = env_family(ft.get("summary", {}).get("env", "")) if ft else ""
+        ft = r.finetune
+        env = env_family(ft.summary.env) if ft else ""
         if not ft or env in done:
             continue
-        folder = _stage_dir(ft["dir"], path)
+        folder = _stage_dir(ft.dir, path)
         try:
             runs = json.loads((folder / "population.json").read_text())["runs"]
         except (OSError, ValueError, KeyError):

@@ -10,6 +10,7 @@ from ...core.curves import align
 from ...core.io import save_figure
 from ...core.style import arm_colour, arm_label, arm_sort_key, band
 from ..verdicts import welch
+from ..records import ArmRuns, EvalRow
 from .rows import arm_runs, env_metrics
 
 
@@ -18,8 +19,8 @@ BAND_RULE = ("bands: the 95% CI of the mean (Student t) with 5 or more runs, the
              "for one run; clipped to [0, 1] for the normalised return")
 
 
-def _band_of(entry: dict, bounds) -> tuple:
-    steps, values = align(([s for s, _ in v], [x for _, x in v]) for v in entry["runs"].values())
+def _band_of(entry: ArmRuns, bounds) -> tuple:
+    steps, values = align(([s for s, _ in v], [x for _, x in v]) for v in entry.runs.values())
     mean, lo, hi, what = band(values, bounds)
     return steps, mean, lo, hi, what
 
@@ -29,7 +30,7 @@ def _level_line(ax, level) -> None:
         ax.axhline(level, color="grey", lw=0.6, ls=":", label=f"level {level:g} (steps to the level)")
 
 
-def figure3(rows: list[dict], path: Path, levels: dict) -> dict:
+def figure3(rows: list[EvalRow], path: Path, levels: dict) -> dict:
     """One panel per environment; every main arm's mean and band (``BAND_RULE``) in the arm's colour; returns
     env -> the arms drawn."""
     import matplotlib
@@ -49,10 +50,10 @@ def figure3(rows: list[dict], path: Path, levels: dict) -> dict:
                 continue
             steps, m, lo, hi, _ = _band_of(entry, (0.0, 1.0) if normalised else None)
             colour = arm_colour(arm)
-            ax.plot(steps, m, color=colour, label=f"{arm_label(arm)} ({len(entry['runs'])})")
+            ax.plot(steps, m, color=colour, label=f"{arm_label(arm)} ({len(entry.runs)})")
             ax.fill_between(steps, lo, hi, alpha=0.2, color=colour)
             drawn[env].append(arm)
-            shift = max(shift, entry["subtask_steps"])
+            shift = max(shift, entry.subtask_steps)
         if shift:
             ax.axvline(shift, color="grey", lw=0.8, ls="--", label="sub-task steps")
         if normalised:
@@ -79,7 +80,7 @@ def _dress(ax, title: str, xlabel: str, ylabel: str, steps_axis: bool = True, **
     ax.legend(fontsize=7, **legend)
 
 
-def figure5(rows: list[dict], env: str, path: Path) -> list[str] | None:
+def figure5(rows: list[EvalRow], env: str, path: Path) -> list[str] | None:
     """The ablation cells of ``env`` (arms ``medoe-XYZ``), one line each; None when it has none."""
     per = {arm: e for (en, arm), e in arm_runs(rows).items() if en == env and arm.startswith("medoe-")}
     if not per:
@@ -90,7 +91,7 @@ def figure5(rows: list[dict], env: str, path: Path) -> list[str] | None:
     fig, ax = plt.subplots(figsize=(6, 3.8))
     for arm, entry in sorted(per.items(), key=lambda kv: arm_sort_key(kv[0])):
         steps, m, _, _, _ = _band_of(entry, None)
-        ax.plot(steps, m, color=arm_colour(arm), label=f"{arm_label(arm)} ({len(entry['runs'])})")
+        ax.plot(steps, m, color=arm_colour(arm), label=f"{arm_label(arm)} ({len(entry.runs)})")
     _dress(ax, f"{env}: MEDoE ablation (no bands, as the paper)", "N_tot", "normalised return", ncol=2)
     fig.tight_layout()
     save_figure(fig, path)
@@ -106,24 +107,24 @@ def figure4(forgetting: dict, path: Path) -> bool:
     fig, axes = plt.subplots(1, len(forgetting), figsize=(5.2 * len(forgetting), 3.6), squeeze=False)
     for ax, (env, arms) in zip(axes[0], sorted(forgetting.items())):
         for arm, entry in sorted(arms.items(), key=lambda kv: arm_sort_key(kv[0])):
-            ax.plot(range(len(entry["mean"])), entry["mean"], color=arm_colour(arm), label=arm_label(arm))
+            ax.plot(range(len(entry.mean)), entry.mean, color=arm_colour(arm), label=arm_label(arm))
         _dress(ax, f"{env}: source-task return during fine-tuning", "snapshot", "normalised return in the source task",
                steps_axis=False)
     fig.tight_layout()
     save_figure(fig, path)
     return True
 
-def figure_tables(tables: dict, path: Path, best: list | tuple = ()) -> bool:
+def figure_tables(tables, path: Path, best: list | tuple = ()) -> bool:
     """Per table seed, sorted: MEDoE − STC + BP (final return, Welch 95% CI) and MEDoE's final return (95% CI);
     the ``best`` (best-fitting) tables marked."""
     rows = []
-    for ts in tables["seeds"]:
-        s = tables["summaries"][ts]
+    for ts in tables.seeds:
+        s = tables.summaries[ts]
         medoe, bp = s.get(("chainball", "medoe")), s.get(("chainball", "bp"))
         if medoe is None or bp is None:
             continue
-        d, h, _ = welch(medoe["finals"], bp["finals"])
-        rows.append((ts, d, h, medoe["final"], medoe["final_ci95"]))
+        d, h, _ = welch(medoe.finals, bp.finals)
+        rows.append((ts, d, h, medoe.final, medoe.final_ci95))
     if not rows:
         return False
     import matplotlib

@@ -2,37 +2,39 @@
 
 from __future__ import annotations
 
-from ...core.paper import paper_data
+import dataclasses
+
+from ...core.paper import Claim, claims as paper_claims
+from ..records import ArmSummary, EvalRow, LedgerEntry
 from ..verdicts import VERDICTS, verdict
 from .provenance import ranges
 from .rows import summarise
 
 
 # ---- the claims ledger -------------------------------------------------------------------------------------
-def ledger(summary: dict, claims: list[dict] | None = None, forgetting: dict | None = None) -> list[dict]:
-    """Per claim of ``paper.yaml`` (or ``claims``): its verdict on ``summary`` (``verdicts.verdict``), our
-    numbers and effect, the paper's value ("direction only" where it states none), and for an inconclusive
-    comparison the runs per arm it would need."""
-    claims = claims if claims is not None else paper_data()["claims"]
+def ledger(summary: dict[tuple[str, str], ArmSummary], claims: list | None = None,
+           forgetting: dict | None = None) -> list[LedgerEntry]:
+    """Per claim of ``paper.yaml`` (or ``claims``: ``Claim`` or their entries): its verdict on ``summary``
+    (``verdicts.verdict``), our numbers and effect, the paper's value ("direction only" where it states none),
+    and for an inconclusive comparison the runs per arm it would need."""
+    claims = [Claim.of(c) for c in claims] if claims is not None else paper_claims()
     out = []
     for claim in claims:
-        v = verdict(claim, summary, (forgetting or {}).get(claim["env"]))
-        out.append({"id": claim["id"], "env": claim["env"], "claim": claim["claim"], "section": claim["section"],
-                    "paper": claim.get("paper", "direction only"), "verdict": v.verdict,
-                    "ours": v.ours or v.why, "effect": v.effect, "runs_needed": v.runs_needed, "why": v.why})
+        v = verdict(claim, summary, (forgetting or {}).get(claim.env))
+        out.append(LedgerEntry(claim.id, claim.env, claim.claim, claim.section, claim.paper, v.verdict,
+                               v.ours or v.why, v.effect, v.runs_needed, v.why))
     return out
 
 
-def ledger_markdown(entries: list[dict]) -> list[str]:
+def ledger_markdown(entries: list[LedgerEntry]) -> list[str]:
     lines = ["| claim | section | paper | ours | our effect | verdict | runs per arm to decide |",
              "|---|---|---|---|---|---|---:|"]
     for e in entries:
-        need = (f"{e['runs_needed']:,}" if e["runs_needed"] is not None else
-                "never (no effect seen)" if e["verdict"] == "inconclusive" else "")
-        ours = e["ours"] + (f" ({e['why']})" if e["why"] and e["why"] not in e["ours"] else "")
-        lines.append(f"| {e['claim']} | {e['section']} | {e['paper']} | {ours} | {e['effect']} | "
-                     f"**{e['verdict']}** | {need} |")
-    counts = {v: sum(e["verdict"] == v for e in entries) for v in VERDICTS}
+        need = (f"{e.runs_needed:,}" if e.runs_needed is not None else
+                "never (no effect seen)" if e.verdict == "inconclusive" else "")
+        ours = e.ours + (f" ({e.why})" if e.why and e.why not in e.ours else "")
+        lines.append(f"| {e.claim} | {e.section} | {e.paper} | {ours} | {e.effect} | **{e.verdict}** | {need} |")
+    counts = {v: sum(e.verdict == v for e in entries) for v in VERDICTS}
     return lines + ["", ", ".join(f"{n} {v}" for v, n in counts.items() if n) + "."]
 
 
@@ -47,31 +49,41 @@ LEDGER_NOTE = ("Verdicts: **reproduced** when the 95% CI of the difference the c
                "The paper column gives the value the paper states, or *direction only* where it states none.")
 
 # ---- many tables ---------------------------------------------------------------------------------------------
-def per_table(rows: list[dict], levels: dict, claims: list[dict]) -> dict | None:
+@dataclasses.dataclass
+class PerTable:
+    """Chainball's claims table by table: the table seeds, the claims, per seed each claim's ledger entry (by
+    id) and the per-arm summary the entries read."""
+    seeds: list[int]
+    claims: list[Claim]
+    verdicts: dict[int, dict[str, LedgerEntry]]
+    summaries: dict[int, dict[tuple[str, str], ArmSummary]]
+
+
+def per_table(rows: list[EvalRow], levels: dict, claims: list) -> PerTable | None:
     """Chainball over several table seeds: per claim, its verdict on each table; None with one table or none."""
-    seeds = sorted({r["table_seed"] for r in rows if r["env"] == "chainball" and r.get("table_seed") not in ("", None)})
+    seeds = sorted({r.table_seed for r in rows if r.env == "chainball" and r.has_table_seed})
     if len(seeds) < 2:
         return None
-    chainball = [c for c in claims if c["env"] == "chainball"]
+    chainball = [c for c in map(Claim.of, claims) if c.env == "chainball"]
     verdicts, summaries = {}, {}
     for ts in seeds:
-        summaries[ts] = summarise([r for r in rows if r["env"] == "chainball" and r.get("table_seed") == ts],
-                                  None, levels)
-        verdicts[ts] = {e["id"]: e for e in ledger(summaries[ts], chainball)}
-    return {"seeds": seeds, "claims": chainball, "verdicts": verdicts, "summaries": summaries}
+        summaries[ts] = summarise([r for r in rows if r.env == "chainball" and r.table_seed == ts], None, levels)
+        verdicts[ts] = {e.id: e for e in ledger(summaries[ts], chainball)}
+    return PerTable(seeds, chainball, verdicts, summaries)
 
 
-def per_table_markdown(tables: dict, fit: dict | None) -> list[str]:
-    seeds, best = tables["seeds"], (fit or {}).get("best_fitting") or []
+def per_table_markdown(tables: PerTable, best: list[int]) -> list[str]:
+    """The claims table by table; ``best``: the best-fitting tables (``tables.table_fit``), marked."""
+    seeds = tables.seeds
     lines = [f"Each Chainball claim's verdict on each of the {len(seeds)} target tables (table seeds "
              f"{ranges(seeds)}), and on the best-fitting tables by the declared rule (below).", "",
              "| claim | reproduced | contradicted | inconclusive | other | on the best-fitting tables |",
              "|---|---:|---:|---:|---:|---|"]
-    for c in tables["claims"]:
-        got = [tables["verdicts"][ts][c["id"]]["verdict"] for ts in seeds]
+    for c in tables.claims:
+        got = [tables.verdicts[ts][c.id].verdict for ts in seeds]
         count = {v: got.count(v) for v in VERDICTS}
         other = len(got) - count["reproduced"] - count["contradicted"] - count["inconclusive"]
-        on_best = ", ".join(f"{ts}: {tables['verdicts'][ts][c['id']]['verdict']}" for ts in best) or "–"
-        lines.append(f"| {c['claim']} | {count['reproduced']} of {len(seeds)} | {count['contradicted']} | "
+        on_best = ", ".join(f"{ts}: {tables.verdicts[ts][c.id].verdict}" for ts in best) or "–"
+        lines.append(f"| {c.claim} | {count['reproduced']} of {len(seeds)} | {count['contradicted']} | "
                      f"{count['inconclusive']} | {other} | {on_best} |")
     return lines

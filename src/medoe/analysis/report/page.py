@@ -2,23 +2,44 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
 from ...core.io import atomic_write, write_text
 from ...core.records import read_curriculum
 from ...core.style import ABLATION_LEGEND, ARM_NAMES, arm_label
-from ...core.paper import paper_data
-from ..tables import fit_markdown, table_fit
+from ...core.paper import claims as paper_claims, paper_data
+from ..tables import Fit, fit_markdown, table_fit
 from .aggregate import TABLE1_ROWS_NOTE, analyse_once, arm_summary_lines, aggregate_iqm, table1
 from .episodes import episode_gifs
 from .figures import BAND_RULE, figure3, figure4, figure5, figure_tables
-from .ledger import LEDGER_NOTE, ledger, ledger_markdown, per_table, per_table_markdown
+from ..records import ArmSummary, LedgerEntry
+from .ledger import LEDGER_NOTE, PerTable, ledger, ledger_markdown, per_table, per_table_markdown
 from .provenance import provenance
 from .rows import forgetting_curves, summarise, tidy_rows, unfinished_exploration, write_csv
 
 
-def report(results: str | Path, render_episodes: bool = True) -> dict:
+@dataclasses.dataclass
+class Report:
+    """What ``medoe report`` found (``report.json`` is its ``to_json()``)."""
+    rows: int                                      # evaluations read (results.csv's rows)
+    summary: dict[tuple[str, str], ArmSummary]
+    ledger: list[LedgerEntry]
+    iqm: dict | str
+    figures: dict[str, list[str]]                  # env -> the arms Figure 3 draws
+    per_table: PerTable | None
+    table_fit: Fit | None
+
+    def to_json(self) -> dict:
+        return {"rows": self.rows, "summary": {f"{e}/{a}": s.to_json() for (e, a), s in self.summary.items()},
+                "ledger": [dataclasses.asdict(e) for e in self.ledger], "iqm": self.iqm, "figures": self.figures,
+                "per_table": ({str(ts): {k: e.verdict for k, e in v.items()} for ts, v in self.per_table.verdicts.items()}
+                              if self.per_table else None),
+                "table_fit": self.table_fit.to_json() if self.table_fit else None}
+
+
+def report(results: str | Path, render_episodes: bool = True) -> Report:
     """Everything ``medoe report`` writes under ``results``; ``render_episodes`` False skips the episode GIFs
     (``--no-render``)."""
     results = Path(results)
@@ -26,41 +47,43 @@ def report(results: str | Path, render_episodes: bool = True) -> dict:
     write_csv(rows, results / "results.csv")
     records = [(p, read_curriculum(p)) for p in sorted(results.rglob("curriculum.json"))]
     data = paper_data()
+    claims = paper_claims(data)
     summary = summarise(rows, walls, data["levels"])
     for key, why in unfinished_exploration(records).items():
         if key in summary:
-            summary[key]["unfinished"] = why
+            summary[key].unfinished = why
     forgetting = forgetting_curves(results)
     drawn = figure3(rows, results / "figure3.png", data["levels"])
     ablations = {env: figure5(rows, env, results / f"figure5-{env}.png") for env in drawn}
     has_fig4 = figure4(forgetting, results / "figure4.png")
-    entries = ledger(summary, data["claims"], forgetting)
+    entries = ledger(summary, claims, forgetting)
     iqm = aggregate_iqm(summary)
     analyse = analyse_once()       # Table 1 and the table fit read the same populations: each analysed once
     t1 = table1(results, results / "figure-policy.png", analyse) if "chainball" in drawn else None
-    tables = per_table(rows, data["levels"], data["claims"])
+    tables = per_table(rows, data["levels"], claims)
     fit = table_fit(results, analyse=analyse) if tables else None
-    has_tables_fig = (figure_tables(tables, results / "figure-tables.png", (fit or {}).get("best_fitting", ()))
+    best = fit.best_fitting if fit else []
+    has_tables_fig = (figure_tables(tables, results / "figure-tables.png", best)
                       if tables else False)
 
     lines = [f"# Reproduction report: {results}", "", *provenance(results, records, rows),
-             f"From {len(rows):,} evaluations of {sum(s['runs'] for s in summary.values())} runs "
+             f"From {len(rows):,} evaluations of {sum(s.runs for s in summary.values())} runs "
              f"(`results.csv`). Final = a run's last evaluation; AUC = the mean of its evaluations; 95% CIs "
              f"over runs (Student t); steps to the level: the first N_tot at which the arm's mean curve reaches "
              f"it (curriculum arms include their sub-task steps). Figures: one colour per arm throughout; "
              f"{BAND_RULE}.", "", f"Names: {', '.join(f'{k} = {v}' for k, v in ARM_NAMES.items())}. "
              f"{ABLATION_LEGEND}", "", "## Claims ledger", ""]
-    paper_envs = {c["env"] for c in data["claims"]}
+    paper_envs = {c.env for c in claims}
     if paper_envs & {env for env, _ in summary}:
         if tables:
-            lines += [f"Pooled over every run of the {len(tables['seeds'])} Chainball tables (each table is its own "
+            lines += [f"Pooled over every run of the {len(tables.seeds)} Chainball tables (each table is its own "
                       f"task: see *Chainball over many tables* for the claims table by table).", ""]
         lines += [*ledger_markdown(entries), "", LEDGER_NOTE]
     else:
         lines.append(f"The paper's claims concern {', '.join(sorted(paper_envs))}; none of them is in these "
                      f"results, so there is no ledger.")
     if tables:
-        lines += ["", "## Chainball over many tables", "", *per_table_markdown(tables, fit), ""]
+        lines += ["", "## Chainball over many tables", "", *per_table_markdown(tables, best), ""]
         if has_tables_fig:
             lines += ["![per table](figure-tables.png)", ""]
         if fit:
@@ -95,11 +118,6 @@ def report(results: str | Path, render_episodes: bool = True) -> dict:
             lines.append(f"| {arm_label(arm)} | {v['runs']} | {v['iqm']:.3f} | [{v['lo']:.3f}, {v['hi']:.3f}] |")
     text = "\n".join(lines) + "\n"
     write_text(results / "report.md", text)
-    out = {"rows": len(rows), "summary": {f"{e}/{a}": {k: v for k, v in s.items() if k != "finals"}
-                                         for (e, a), s in summary.items()},
-           "ledger": entries, "iqm": iqm, "figures": drawn,
-           "per_table": ({str(ts): {k: e["verdict"] for k, e in v.items()} for ts, v in tables["verdicts"].items()}
-                         if tables else None),
-           "table_fit": fit}
-    atomic_write(results / "report.json", (json.dumps(out, indent=1, default=str) + "\n").encode())
+    out = Report(len(rows), summary, entries, iqm, drawn, tables, fit)
+    atomic_write(results / "report.json", (json.dumps(out.to_json(), indent=1, default=str) + "\n").encode())
     return out

@@ -6,6 +6,7 @@ from collections import defaultdict
 from pathlib import Path
 
 from ...core.records import CurriculumRecord, read_summary
+from ..records import EvalRow
 from ...core.style import arm_label
 from ...core.paper import env_family, paper_data
 from ..tables import _stage_dir
@@ -18,7 +19,7 @@ def _training_seconds(records: list[tuple[Path, CurriculumRecord]]) -> float:
     curriculum re-run that skips finished stages does not change."""
     seen, total = set(), 0.0
     for path, r in records:
-        dirs = [s.get("dir") for s in r.stages] + [(r.finetune or {}).get("dir")] + [b.get("dir") for b in r.baselines]
+        dirs = [s.dir for s in r.stages] + [r.finetune.dir if r.finetune else None] + [b.dir for b in r.baselines]
         for d in dirs:
             if not d:
                 continue
@@ -26,12 +27,12 @@ def _training_seconds(records: list[tuple[Path, CurriculumRecord]]) -> float:
             if folder in seen or not (folder / "summary.json").is_file():
                 continue
             seen.add(folder)
-            timing = read_summary(folder).timing
-            total += float(timing.get("compile_s", 0.0)) + float(timing.get("train_s", 0.0))
+            summary = read_summary(folder)
+            total += float(summary.compile_s or 0.0) + float(summary.train_s or 0.0)
     return total
 
 
-def provenance(results: Path, records: list[tuple[Path, CurriculumRecord]], rows: list[dict]) -> list[str]:
+def provenance(results: Path, records: list[tuple[Path, CurriculumRecord]], rows: list[EvalRow]) -> list[str]:
     """The report's first lines: what wrote it and the results, when, at which budget, on what machine, how
     long, and per stage our steps and runs beside the paper's."""
     from ...core.runtime import code_version
@@ -61,31 +62,32 @@ def provenance(results: Path, records: list[tuple[Path, CurriculumRecord]], rows
     lines.append(f"* Wall time of the curricula: {wall:,.0f} s ({wall / 3600:.2f} h) over {len(records)} "
                  f"curriculum record(s); their populations' own compile and training time (summary.json): "
                  f"{train:,.0f} s ({train / 3600:.2f} h).")
-    seeds = sorted({r["table_seed"] for r in rows if r.get("table_seed") not in ("", None)})
+    seeds = sorted({r.table_seed for r in rows if r.has_table_seed})
     if seeds:
         lines.append(f"* Chainball table seeds: {ranges(seeds)} ({len(seeds)} table{'s' if len(seeds) > 1 else ''}).")
     lines += ["", "| curriculum | stage | env steps per run (ours) | paper | runs (ours) | paper |",
               "|---|---|---:|---:|---:|---:|"]
     paper = paper_data().get("budgets", {})
     for _, r in records[:40]:
-        env = env_family((r.finetune or (r.baselines or [{}])[0]).get("summary", {}).get("env", "?"))
+        main = r.finetune or (r.baselines[0] if r.baselines else None)
+        env = env_family(main.summary.env if main else "?")
         pb = paper.get(env, {})
         for s in r.stages:
-            lines.append(f"| {r.name} | source {s['stage']} | {_steps_of(s):,} | {_fmt(pb.get('sources'))} | "
-                         f"{len(s.get('teams', []))} | {_fmt(pb.get('source_seeds'))} |")
+            lines.append(f"| {r.name} | source {s.stage} | {int(s.steps or 0):,} | {_fmt(pb.get('sources'))} | "
+                         f"{len(s.teams)} | {_fmt(pb.get('source_seeds'))} |")
         if r.finetune:
             per_arm = defaultdict(int)
-            for run in r.finetune["summary"]["per_run"]:
-                per_arm[run.get("arm", "?")] += 1
-            steps = r.finetune["summary"].get("steps_per_run", 0)
+            for run in r.finetune.summary.per_run:
+                per_arm[run.arm or "?"] += 1
+            steps = r.finetune.summary.steps_per_run
             cells = any(a.startswith("medoe-") for a in per_arm)
             lines.append(f"| {r.name} | fine-tuning ({len(per_arm)} arms) | {steps:,} | {_fmt(pb.get('finetune'))} | "
                          f"{_span(per_arm.values())} per arm | "
                          f"{_fmt(pb.get('ablation_runs_per_cell' if cells else 'finetune_runs_per_arm'))} |")
         for b in r.baselines:
-            lines.append(f"| {r.name} | {arm_label(b['label'])} from scratch | "
-                         f"{b['summary'].get('steps_per_run', 0):,} | {_fmt(pb.get('from_scratch'))} | "
-                         f"{len(b['summary']['per_run'])} | {_fmt(pb.get('from_scratch_seeds'))} |")
+            lines.append(f"| {r.name} | {arm_label(b.label)} from scratch | "
+                         f"{b.summary.steps_per_run:,} | {_fmt(pb.get('from_scratch'))} | "
+                         f"{len(b.summary.per_run)} | {_fmt(pb.get('from_scratch_seeds'))} |")
     if len(records) > 40:
         lines.append(f"| ... | {len(records) - 40} more curricula | | | | |")
     return lines + [""]
@@ -100,11 +102,6 @@ def _commit_text(v: dict) -> str:
     if not v.get("commit"):
         return "unknown (not a git checkout)"
     return v["commit"][:10] + (" with uncommitted changes" if v.get("dirty") else " (clean)")
-
-
-def _steps_of(stage: dict) -> int:
-    steps = stage.get("steps", 0)
-    return steps if isinstance(steps, int) else int(steps or 0)
 
 
 def _fmt(v) -> str:
@@ -123,8 +120,8 @@ def ranges(values: list[int]) -> str:
 def _machines(records) -> list[str]:
     seen = []
     for _, r in records:
-        for s in [r.finetune["summary"]] if r.finetune else []:
-            m = s.get("machine") or {}
+        for s in [r.finetune.summary] if r.finetune else []:
+            m = s.machine or {}
             device = m.get("backend", "?")
             if m.get("device_kind") and m.get("device_kind") != device:
                 device += f" ({m['device_kind']})"

@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import json
 from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from ...core.config import ConfigError
 from ...core import curves as curves_lib
@@ -19,30 +19,31 @@ from ...core.records import CurriculumRecord, read_curriculum
 from ...core.style import ARM_NAMES, arm_label
 from ...core.stats import mean_ci95
 from ...core.paper import env_family, paper_data
-from ..tables import _stage_dir, table_seed_of
+from ..records import COLUMNS, ArmRuns, ArmSummary, EvalRow, ForgettingCurve
+from ..tables import _stage_dir, saved_config, table_seed_of
 
-
-COLUMNS = ["study", "env", "arm", "kind", "team", "seed", "run", "subtask_steps", "step", "n_tot", "team_return",
-           "normalised_return", "table_seed"]
 PAPER_ARM_NAMES = ARM_NAMES
 
 
 # ---- the tidy table -----------------------------------------------------------------------------------------
 def _runs_of(record: CurriculumRecord, record_path: Path):
-    """(kind, arm, run dir, per-run summary, sub-task steps, stage wall s) of every run of a curriculum record."""
+    """(kind, arm, run dir, per-run row, sub-task steps, stage wall s) of every run of a curriculum record."""
     ft = record.finetune
     if ft:
-        wall = ft["summary"].get("timing", {}).get("train_s")
-        for r in ft["summary"]["per_run"]:
-            yield ("curriculum", r.get("arm", "?"), _stage_dir(ft["dir"], record_path) / r["name"], r,
-                   ft["offset_steps"], wall)
+        for r in ft.summary.per_run:
+            yield ("curriculum", r.arm or "?", _stage_dir(ft.dir, record_path) / r.name, r, ft.offset_steps,
+                   ft.summary.train_s)
     for b in record.baselines:
-        wall = b["summary"].get("timing", {}).get("train_s")
-        for r in b["summary"]["per_run"]:
-            yield "from scratch", b["label"], _stage_dir(b["dir"], record_path) / r["name"], r, 0, wall
+        for r in b.summary.per_run:
+            yield "from scratch", b.label, _stage_dir(b.dir, record_path) / r.name, r, 0, b.summary.train_s
 
 
-def tidy_rows(results: str | Path) -> tuple[list[dict], dict]:
+def _main_population(record: CurriculumRecord):
+    """The fine-tuning population of a record, else its first baseline (None: neither)."""
+    return record.finetune or (record.baselines[0] if record.baselines else None)
+
+
+def tidy_rows(results: str | Path) -> tuple[list[EvalRow], dict]:
     """The tidy rows of every curriculum under ``results``, and per (env, arm) the stage wall times."""
     rows, walls = [], defaultdict(set)
     results = Path(results)
@@ -52,20 +53,19 @@ def tidy_rows(results: str | Path) -> tuple[list[dict], dict]:
                           f"`medoe curriculum run` or `medoe reproduce`")
     for path in records:
         record = read_curriculum(path)
-        ft = record.finetune or (record.baselines or [{}])[0]
-        env = env_family(ft.get("summary", {}).get("env", "unknown"))
-        table_seed = table_seed_of(_stage_dir(ft["dir"], path)) if ft.get("dir") else None
+        main = _main_population(record)
+        env = env_family(main.summary.env if main else "unknown")
+        table_seed = table_seed_of(_stage_dir(main.dir, path)) if main and main.dir else None
         for kind, arm, run_dir, run, offset, wall in _runs_of(record, path):
             if wall is not None:
                 walls[(env, arm)].add(round(float(wall), 1))
             for m in read_evaluations(run_dir, TEAM_RETURN):
-                rows.append({"study": record.name, "env": env, "table_seed": "" if table_seed is None else table_seed,
-                             "arm": arm, "kind": kind,
-                             "team": run.get("team", ""), "seed": run.get("seed", ""),
-                             "run": str(run_dir.relative_to(results)) if run_dir.is_relative_to(results)
-                             else str(run_dir), "subtask_steps": offset,
-                             "step": m["step"], "n_tot": m["step"] + offset, "team_return": m["eval/team_return"],
-                             "normalised_return": m.get("eval/normalised_return", float("nan"))})
+                rows.append(EvalRow(
+                    study=record.name, env=env, arm=arm, kind=kind, team=run.label("team") or "", seed=run.seed,
+                    run=str(run_dir.relative_to(results)) if run_dir.is_relative_to(results) else str(run_dir),
+                    subtask_steps=offset, step=m["step"], n_tot=m["step"] + offset,
+                    team_return=m["eval/team_return"], normalised_return=m.get("eval/normalised_return", float("nan")),
+                    table_seed="" if table_seed is None else table_seed))
     return rows, {k: sum(v) for k, v in walls.items()}
 
 
@@ -77,52 +77,50 @@ def unfinished_exploration(records: list[tuple[Path, CurriculumRecord]]) -> dict
     out = {}
     for path, record in records:
         for b in record.baselines:
-            saved = _stage_dir(b["dir"], path) / "config.yaml"
+            saved = _stage_dir(b.dir, path) / "config.yaml"
             if not saved.is_file():
                 continue
             cfg = load_config(saved)
             anneal = cfg.algo.exploration_anneal_steps
             if anneal and cfg.total_steps < anneal:
-                env = env_family(b.get("summary", {}).get("env", cfg.env.id))
-                out[(env, b["label"])] = (f"{arm_label(b['label'])} stops at {cfg.total_steps:,} steps, before its "
+                env = env_family(b.summary.env)
+                out[(env, b.label)] = (f"{arm_label(b.label)} stops at {cfg.total_steps:,} steps, before its "
                                           f"epsilon schedule reaches its floor at {anneal:,}: not tested at this "
                                           f"budget")
     return out
 
 
-def write_csv(rows: list[dict], path: str | Path) -> None:
+def write_csv(rows: list[EvalRow], path: str | Path) -> None:
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=COLUMNS)
     w.writeheader()
-    w.writerows(rows)
+    w.writerows(dataclasses.asdict(r) for r in rows)
     atomic_write(path, buf.getvalue().encode())
 
 
 # ---- per arm -----------------------------------------------------------------------------------------------
-def env_metrics(rows: list[dict]) -> dict[str, str]:
+def env_metrics(rows: list[EvalRow]) -> dict[str, str]:
     """env -> the return the report reads: ``normalised_return`` where the env defines its return bounds
     (ours), else ``team_return`` (e.g. a user's environment)."""
     out = {}
     for r in rows:
-        if r["normalised_return"] == r["normalised_return"]:          # not NaN
-            out[r["env"]] = "normalised_return"
+        if r.normalised:
+            out[r.env] = "normalised_return"
         else:
-            out.setdefault(r["env"], "team_return")
+            out.setdefault(r.env, "team_return")
     return out
 
 
-def arm_runs(rows: list[dict]) -> dict:
-    """(env, arm) -> {"kind", "subtask_steps", "runs": {run key: [(n_tot, return), ...]}}, the return being
-    ``env_metrics``' choice for the env."""
+def arm_runs(rows: list[EvalRow]) -> dict[tuple[str, str], ArmRuns]:
+    """(env, arm) -> its runs' curves of ``env_metrics``' return for the env."""
     out: dict = {}
     metric = env_metrics(rows)
     for r in rows:
-        entry = out.setdefault((r["env"], r["arm"]), {"kind": r["kind"], "subtask_steps": r["subtask_steps"],
-                                                      "runs": defaultdict(list)})
-        entry["runs"][r["run"]].append((r["n_tot"], r[metric[r["env"]]]))
+        entry = out.setdefault((r.env, r.arm), ArmRuns(r.kind, r.subtask_steps, defaultdict(list)))
+        entry.runs[r.run].append((r.n_tot, r.value(metric[r.env])))
     for entry in out.values():
-        for key in entry["runs"]:
-            entry["runs"][key].sort()
+        for key in entry.runs:
+            entry.runs[key].sort()
     return out
 
 
@@ -133,47 +131,45 @@ def mean_curve(runs: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return (steps, *curves_lib.mean_curve(values))
 
 
-def summarise(rows: list[dict], walls: dict | None = None, levels: dict | None = None) -> dict:
+def summarise(rows: list[EvalRow], walls: dict | None = None,
+              levels: dict | None = None) -> dict[tuple[str, str], ArmSummary]:
     """(env, arm) -> runs, final mean ± CI, the finals, AUC mean ± CI, steps to the level, wall s."""
     levels = levels or paper_data()["levels"]
     out, metric = {}, env_metrics(rows)
     for (env, arm), entry in arm_runs(rows).items():
-        finals = [v[-1][1] for v in entry["runs"].values()]
-        aucs = [last_k_mean([x for _, x in v]) for v in entry["runs"].values()]
+        finals = [v[-1][1] for v in entry.runs.values()]
+        aucs = [last_k_mean([x for _, x in v]) for v in entry.runs.values()]
         m, ci = mean_ci95(finals)
         am, aci = mean_ci95(aucs)
-        steps, curve, _ = mean_curve(entry["runs"])
+        steps, curve, _ = mean_curve(entry.runs)
         level = levels.get(env) if metric[env] == "normalised_return" else None   # a level only where given
-        out[(env, arm)] = {"env": env, "arm": arm, "kind": entry["kind"], "runs": len(finals), "metric": metric[env],
-                           "final": float(m), "final_ci95": float(ci), "finals": finals, "auc": float(am),
-                           "auc_ci95": float(aci), "level": level,
-                           "steps_to_level": steps_to_level(steps, curve, level) if level is not None else None,
-                           "subtask_steps": entry["subtask_steps"],
-                           "wall_s": (walls or {}).get((env, arm))}
+        out[(env, arm)] = ArmSummary(
+            env=env, arm=arm, kind=entry.kind, runs=len(finals), metric=metric[env], final=float(m),
+            final_ci95=float(ci), finals=finals, auc=float(am), auc_ci95=float(aci), level=level,
+            steps_to_level=steps_to_level(steps, curve, level) if level is not None else None,
+            subtask_steps=entry.subtask_steps, wall_s=(walls or {}).get((env, arm)))
     return out
 
 # ---- forgetting --------------------------------------------------------------------------------------------
-def forgetting_curves(results: Path) -> dict:
-    """env -> arm -> {"mean": the source-task normalised return per snapshot, averaged over the source tasks,
-    "first" / "last": per run, at the first and last snapshot (averaged over the source tasks; absent in a
-    forgetting.json written before they were recorded)}, from every ``forgetting.json`` found (the env is
-    that of the fine-tuning stage it sits in)."""
+def forgetting_curves(results: Path) -> dict[str, dict[str, ForgettingCurve]]:
+    """env -> arm -> its forgetting curve, averaged over the source tasks, from every ``forgetting.json`` found
+    (the env is that of the fine-tuning stage it sits in)."""
     out: dict = {}
     for path in sorted(results.rglob("forgetting.json")):
         data = json.loads(path.read_text())
         env = "overcooked"
         if (path.parent / "config.yaml").exists():
-            env = env_family((yaml.safe_load((path.parent / "config.yaml").read_text()) or {})
-                             .get("env", {}).get("id", env))
+            env = env_family(saved_config(path.parent / "config.yaml").env.id)
         per_arm = defaultdict(list)
         for arms in data.get("curves", {}).values():
             for arm, entry in arms.items():
                 per_arm[arm].append(entry)
         for arm, entries in per_arm.items():
-            n = min(len(e["mean"]) for e in entries)
-            got = {"mean": [float(np.mean([e["mean"][i] for e in entries])) for i in range(n)]}
-            if all("first" in e and "last" in e for e in entries):
-                got["first"] = [float(x) for x in np.mean([e["first"] for e in entries], axis=0)]
-                got["last"] = [float(x) for x in np.mean([e["last"] for e in entries], axis=0)]
+            curves = [ForgettingCurve(**{k: e[k] for k in ("mean", "first", "last") if k in e}) for e in entries]
+            n = min(len(c.mean) for c in curves)
+            got = ForgettingCurve([float(np.mean([c.mean[i] for c in curves])) for i in range(n)])
+            if all(c.first is not None and c.last is not None for c in curves):
+                got.first = [float(x) for x in np.mean([c.first for c in curves], axis=0)]
+                got.last = [float(x) for x in np.mean([c.last for c in curves], axis=0)]
             out.setdefault(env, {})[arm] = got
     return out

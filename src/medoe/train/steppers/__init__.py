@@ -18,8 +18,9 @@ from typing import Any, Iterator, Protocol
 
 class Stepper(Protocol):
     """What ``loop.PopulationTrainer`` needs of a stepper. It is constructed as
-    ``Stepper(cfg, runs, start, algo_cfg)`` (the config, the population's ``RunSpec`` list, the fine-tuning
-    start or None, the algorithm's config with or without its experience buffer) and then sets:"""
+    ``Stepper(cfg, runs, start, algo_cfg, env)`` (the config, the population's ``RunSpec`` list, the fine-tuning
+    start or None, the algorithm's config with or without its experience buffer, and the environment
+    ``envs.build.build_env(cfg)`` if the caller has it already, else None) and then sets:"""
 
     env: Any                 # the environment or host task: agents, n_agents, return_bounds()
     algo: Any                # the algorithm object (PPO, QMIX)

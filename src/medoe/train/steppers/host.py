@@ -80,9 +80,9 @@ class HostStepper:
     resume_note = ("; environments reset (a host-stepped simulator is not checkpointed: episodes in progress "
                    "are dropped, so the resumed run is not bit-identical to an uninterrupted one)")
 
-    def __init__(self, cfg, runs, start, algo_cfg):
+    def __init__(self, cfg, runs, start, algo_cfg, env=None):
         self.cfg, self.n_runs, self.compile_time = cfg, len(runs), 0.0
-        self.task = self.env = host_task(cfg)
+        self.task = self.env = env if env is not None else host_task(cfg)
         self.algo = self._make_algo(algo_cfg, start)
         self.padded = self.n_runs
         self.device = select_devices(cfg)[0]
