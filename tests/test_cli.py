@@ -146,9 +146,9 @@ def test_overrides_are_accepted_before_and_after_options(argv, field, expected):
     (["train", "configs/chainball/ippo.yaml", "--out", "X", "other.yaml"],
      "train: unexpected argument 'other.yaml'; expected KEY=VALUE overrides (e.g. seeds=4)"),
     (["reproduce", "chainball", "--budget", "nonsense", "--plan"],
-     "reproduce --budget: got 'nonsense'; allowed for chainball: paper, quick"),
+     "reproduce --budget: got 'nonsense'; allowed for chainball: paper, smoke, quick"),
     (["curriculum", "run", "configs/chainball/curriculum.yaml", "budget=fast", "--plan"],
-     "budget: got 'fast'; expected paper or one of this file's budgets: quick"),
+     "budget: got 'fast'; expected paper or one of this file's budgets: smoke, quick"),
 ])
 def test_refusals_are_one_line_before_any_work(tmp_path, monkeypatch, capsys, argv, message):
     monkeypatch.chdir(tmp_path)
