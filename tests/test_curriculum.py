@@ -486,6 +486,8 @@ def test_trackers_added_to_a_finished_curriculum_reuse_every_stage_and_log_the_c
     ledgers = list((folder / "runs").rglob("trackers.json"))                  # no population trained again:
     assert ledgers == [folder / "runs" / cfg.name / "trackers.json"]           # the curriculum's own run only
     client = MlflowClient(tracking_uri=uri)
-    runs = client.search_runs([client.get_experiment_by_name(cfg.name).experiment_id])
+    experiment = client.get_experiment_by_name(cfg.name)       # artefacts beside the database, not in the cwd
+    assert experiment.artifact_location.startswith((folder / "artifacts").as_uri())
+    runs = client.search_runs([experiment.experiment_id])
     child = next(r for r in runs if r.info.run_name == "curriculum")
     assert {a.path for a in client.list_artifacts(child.info.run_id)} == {"curriculum.json", "curves.png"}

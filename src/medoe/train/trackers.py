@@ -228,6 +228,8 @@ class MlflowTracker:
             store = pop.folder.parent / "mlruns"
             store.mkdir(parents=True, exist_ok=True)
             uri, artefacts = f"sqlite:///{(store / 'mlflow.db').absolute()}", (store / "artifacts").absolute().as_uri()
+        elif uri.startswith("sqlite:///"):    # the artefacts beside the database, not in the working directory
+            artefacts = (Path(uri[len("sqlite:///"):]).absolute().parent / "artifacts").as_uri()
         if uri.startswith("file:") or "://" not in uri:      # MLflow 3 keeps its file store only on request
             os.environ.setdefault("MLFLOW_ALLOW_FILE_STORE", "true")
         self.client = client = MlflowClient(tracking_uri=uri)
