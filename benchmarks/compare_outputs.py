@@ -33,10 +33,11 @@ import sys
 import zipfile
 from pathlib import Path
 
-#: keys dropped from JSON records before comparing: when, where and how fast something ran
+#: keys dropped from JSON records before comparing: when, where and how fast something ran, and which checkout
+#: wrote it (a record's ``provenance``: ``commit``, ``dirty``; before and after are other commits by design)
 TIMING_KEYS = {"timing", "machine", "machine_per_shard", "wall", "walls", "wall_s", "seconds", "elapsed_s",
                "compile_s", "train_s", "started", "finished", "written", "created", "host", "pid", "time",
-               "duration_s", "estimates", "estimated_s", "measured", "ray_task_id"}
+               "duration_s", "estimates", "estimated_s", "measured", "ray_task_id", "commit", "dirty"}
 SKIPPED_SUFFIXES = (".png", ".md", ".lock", ".pyc")
 #: keys a JSON record may gain on purpose (``diff --added schema``): ignored where only the AFTER side has them,
 #: and counted. ``schema``: the records' version (``core.records``, issue 25)
