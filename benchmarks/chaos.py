@@ -76,7 +76,7 @@ def chaos(out: Path, kills: int, seed: int, env: str, budget: str, log=print) ->
     for i, moment in enumerate(moments, 1):
         gap = float(moment - before) + startup
         before = float(moment)
-        code, last, took, _ = run_until(command(target, env, budget), gap, out / "chaos.log")
+        code, last, _, _ = run_until(command(target, env, budget), gap, out / "chaos.log")
         what = ("finished before the kill" if code is not None else
                 f"killed inside: {last[:150]}" if last else "killed before its first line")
         log(f"kill {i:2d} at {moment:6.1f} s of the study ({gap:5.1f} s into run {i}): {what}")

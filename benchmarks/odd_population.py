@@ -35,7 +35,7 @@ def ours(src: Path, runs: int, steps: int, out: Path) -> float:
 
 def peer(repo: Path, seeds: int, steps: int, out: Path, tries: int = 4, limit_s: float = 240) -> tuple[float, int]:
     """The peer's rate, and how many of its tries hung: on this CPU its program now and then never finishes (it
-    waits with the cores idle; seen at 65,536 and 245,760 steps and not at 131,072), so a try that passes
+    waits with the cores idle; seen at 65,536, 131,072 and 245,760 steps per seed), so a try that passes
     ``limit_s`` is stopped and the script run again."""
     cmd = [sys.executable, str(ROOT / "benchmarks" / "jaxmarl_peer.py"), "--repo", str(repo), "--task", "overcooked",
            "--steps", str(steps), "--seeds", str(seeds), "--episodes", "1", "--json", str(out)]

@@ -22,9 +22,8 @@ STAGE = {"label": "toy-finetune", "arms": [{"name": "naive"}], "teams": ["a+b"],
          "classifier_warnings": [{"message": "at chance"}], "profile": "paper", "switches": []}
 CURRICULUM = {"name": "toy", "profile": "paper", "switches": [], "stages": [{"stage": "att", "teams": ["t/a"],
               "dir": "d", "steps": 10}], "finetune": {"label": "toy-finetune", "dir": "f", "arms": ["naive"],
-              "teams": ["a+b"], "summary": {**SUMMARY, "schema": "medoe.summary/1"}, "offset_steps": 10,
-              "classifier_warnings": []}, "baselines": [{"label": "ippo", "dir": "b", "summary": {
-                  **SUMMARY, "schema": "medoe.summary/1"}}], "source_steps": 10, "wall_s": 3.5}
+              "teams": ["a+b"], "summary": SUMMARY, "offset_steps": 10, "classifier_warnings": []},
+              "baselines": [{"label": "ippo", "dir": "b", "summary": SUMMARY}], "source_steps": 10, "wall_s": 3.5}
 
 
 @pytest.mark.parametrize("cls, read, data, schema", [
@@ -35,6 +34,10 @@ def test_a_record_round_trips_and_writes_todays_keys_then_its_schema(tmp_path, c
     assert isinstance(record, cls)
     written = record.to_json()
     assert list(written) == [*data, "schema"] and written["schema"] == schema
+    if cls is CurriculumRecord:       # its nested summaries, written without a schema then, gain theirs
+        stamped = {**SUMMARY, "schema": "medoe.summary/1"}
+        data = {**data, "finetune": {**data["finetune"], "summary": stamped},
+                "baselines": [{**b, "summary": stamped} for b in data["baselines"]]}
     assert {k: v for k, v in written.items() if k != "schema"} == data
     path = tmp_path / cls.FILE
     path.write_text(json.dumps(written))

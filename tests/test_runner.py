@@ -122,7 +122,8 @@ def test_an_uneven_population_rotates_so_every_core_works_alike(runs, devices, u
         loads = [sum(counts[d * share:(d + 1) * share]) for d in range(devices)]
         span += max(loads)
         for k, n in zip(slots, counts):
-            made[k if k >= 0 else 0] += n if k >= 0 else 0
+            if k >= 0:
+                made[k] += n
             assert k >= 0 or n == 0
     assert made == [updates] * runs
     assert span <= -(-runs * updates // devices) + len(calls)   # the busiest core: the even share, to a few updates

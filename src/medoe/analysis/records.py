@@ -40,8 +40,7 @@ class EvalRow:
 
 
 #: results.csv's columns, in their order on disk
-COLUMNS = ["study", "env", "arm", "kind", "team", "seed", "run", "subtask_steps", "step", "n_tot", "team_return",
-           "normalised_return", "table_seed"]
+COLUMNS = [f.name for f in dataclasses.fields(EvalRow)]
 
 
 @dataclasses.dataclass

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.config import load_yaml
 from ..core.records import read_curriculum
 from ..core.stats import t_quantile_975
 from ..core.paper import paper_data
@@ -37,14 +38,8 @@ def table_seed_of(stage_dir: Path) -> int | None:
     path = Path(stage_dir) / "config.yaml"
     if not path.is_file():
         return None
-    env = saved_config(path).env
-    return getattr(env, "table_seed", None) if env.id.startswith("chainball") else None
-
-
-def saved_config(path: Path):
-    """The typed config a population saved (its ``config.yaml``)."""
-    from ..train.config import load_config
-    return load_config(path)
+    env = (load_yaml(path) or {}).get("env", {})      # as data: a report must not fail on a config this medoe
+    return env.get("table_seed") if str(env.get("id", "")).startswith("chainball") else None   # cannot build
 
 
 @dataclasses.dataclass

@@ -66,12 +66,22 @@ class _Part:
         return out
 
     @classmethod
+    def _name(cls) -> str:
+        """What the messages call it."""
+        return cls.__name__
+
+    @classmethod
+    def _opened(cls, data: dict, source: str) -> dict:
+        """The fields of ``data`` (a copy) once anything around them is checked and taken off."""
+        return data
+
+    @classmethod
     def _from_fields(cls, data: dict, source: str):
         names = {f.name for f in dataclasses.fields(cls)} - {"extra"}
         missing = [f.name for f in dataclasses.fields(cls) if f.name in names and f.name not in data
                    and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]
         if missing:
-            raise ConfigError(f"{source}: the {cls.__name__} lacks {', '.join(map(repr, missing))}")
+            raise ConfigError(f"{source}: the {cls._name()} lacks {', '.join(map(repr, missing))}")
         known = {}
         for f in dataclasses.fields(cls):
             if f.name not in names or f.name not in data:
@@ -87,10 +97,10 @@ class _Part:
     def from_json(cls, data, source: str | None = None):
         if isinstance(data, cls):
             return data
-        source = source or f"<{cls.__name__}>"
+        source = source or f"<{cls._name()}>"
         if not isinstance(data, dict):
-            raise ConfigError(f"{source}: expected a JSON object (a {cls.__name__}), got {type(data).__name__}")
-        return cls._from_fields(data, source)
+            raise ConfigError(f"{source}: expected a JSON object (a {cls._name()}), got {type(data).__name__}")
+        return cls._from_fields(cls._opened(dict(data), source), source)
 
 
 @dataclasses.dataclass(kw_only=True)
@@ -106,18 +116,13 @@ class _Record(_Part):
         return out
 
     @classmethod
-    def from_json(cls, data, source: str | None = None):
-        if isinstance(data, cls):
-            return data
-        source = source or f"<{cls.FILE} record>"
-        if not isinstance(data, dict):
-            raise ConfigError(f"{source}: expected a JSON object (a {cls.FILE} record), got {type(data).__name__}")
-        data = dict(data)
+    def _name(cls) -> str:
+        return f"{cls.FILE} record"
+
+    @classmethod
+    def _opened(cls, data: dict, source: str) -> dict:
         cls._check_schema(data.pop("schema", None), source)
-        try:
-            return cls._from_fields(data, source)
-        except ConfigError as err:
-            raise ConfigError(str(err).replace(f"the {cls.__name__} lacks", f"the {cls.FILE} record lacks")) from None
+        return data
 
     @classmethod
     def _check_schema(cls, schema, source: str) -> None:
@@ -300,6 +305,11 @@ class CurriculumRecord(_Record):
     wall_s: float | None = None
     budget: str | None = _optional()          # the curriculum file's budget: paper, or a budgets: name
     provenance: dict | None = _optional()     # {"medoe", "commit", "dirty", "finished"}: what wrote it, and when
+
+    @property
+    def main(self) -> FinetuneEntry | BaselineEntry | None:
+        """The fine-tuning population, else the first baseline (None: neither)."""
+        return self.finetune or (self.baselines[0] if self.baselines else None)
 
     def populations(self) -> list[tuple[str, str, list[RunRow], int]]:
         """(label, folder, runs, steps before its first update) of every fine-tuning arm, then every baseline."""

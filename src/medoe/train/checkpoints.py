@@ -89,10 +89,10 @@ class Checkpoints:
             try:
                 tree, meta = self._load_repadded(path, template)
                 int(meta["update"])
-                if "chunk_end" in meta:      # taken inside a chunk: its carried sums, shaped as acc's
-                    carry = {"carry": {k: np.zeros(self.padded, np.float32) for k in template["acc"]["stats"]}}
-                    tree = {**tree, "carry": load_pytree(path, carry)[0]["carry"],
-                            "chunk_end": int(meta["chunk_end"])}
+                if "chunk_end" in meta:      # taken inside a chunk: its carried sums, shaped as acc's (and
+                    carry = {k: np.zeros(self.padded, np.float32) for k in template["acc"]["stats"]}   # re-padded)
+                    tree, _ = self._load_repadded(path, {**template, "carry": carry})
+                    tree = {**tree, "chunk_end": int(meta["chunk_end"])}
             except (CheckpointError, ValueError, KeyError, TypeError, OSError, EOFError) as err:
                 self.unreadable.append(path.name)
                 aside = path.with_name(path.name + ".unreadable")     # kept, but out of pruning's way

@@ -4,6 +4,7 @@ population-wide form of a one-run function (``map_runs``)."""
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import math
 from typing import TYPE_CHECKING
@@ -158,19 +159,12 @@ def rotation(n_runs: int, n_devices: int, share: int, n_updates: int) -> list[tu
     pieces: list[list[tuple[int, int, int]]] = [[] for _ in range(n_devices)]      # (run, start, end) per device
     for k in range(n_runs):
         a, b = k * n_updates, (k + 1) * n_updates
-        for d in range(n_devices):
+        for d in range(n_devices):          # the part of the run on device d, in that device's own time
             lo, hi = max(a, edges[d]), min(b, edges[d + 1])
-            if lo >= hi:
-                continue
-            length = edges[d + 1] - edges[d]
-            if a < edges[d]:                     # the run's later part on this device: its first updates
-                pieces[d].append((k, 0, hi - lo))
-            elif b > edges[d + 1]:               # its earlier part, cut at the end: done last on this device
-                pieces[d].append((k, length - (hi - lo), length))
-            else:
+            if lo < hi:
                 pieces[d].append((k, lo - edges[d], hi - edges[d]))
-    split = {k for d in range(n_devices) for k, _, _ in pieces[d]
-             if sum(1 for e in range(n_devices) for j, _, _ in pieces[e] if j == k) > 1}
+    shares = collections.Counter(k for device in pieces for k, _, _ in device)
+    split = {k for k, n in shares.items() if n > 1}
     cuts = sorted({0, max(edges[d + 1] - edges[d] for d in range(n_devices))}
                   | {t for d in range(n_devices) for k, s, e in pieces[d] if k in split for t in (s, e)})
     calls = []

@@ -69,7 +69,7 @@ def provenance(results: Path, records: list[tuple[Path, CurriculumRecord]], rows
               "|---|---|---:|---:|---:|---:|"]
     paper = paper_data().get("budgets", {})
     for _, r in records[:40]:
-        main = r.finetune or (r.baselines[0] if r.baselines else None)
+        main = r.main
         env = env_family(main.summary.env if main else "?")
         pb = paper.get(env, {})
         for s in r.stages:

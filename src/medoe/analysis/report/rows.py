@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import csv
-import dataclasses
 import io
 import json
 from collections import defaultdict
@@ -11,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ...core.config import ConfigError
+from ...core.config import ConfigError, load_yaml
 from ...core import curves as curves_lib
 from ...core.curves import TEAM_RETURN, align, last_k_mean, read_evaluations, steps_to_level
 from ...core.io import atomic_write
@@ -20,7 +19,7 @@ from ...core.style import ARM_NAMES, arm_label
 from ...core.stats import mean_ci95
 from ...core.paper import env_family, paper_data
 from ..records import COLUMNS, ArmRuns, ArmSummary, EvalRow, ForgettingCurve
-from ..tables import _stage_dir, saved_config, table_seed_of
+from ..tables import _stage_dir, table_seed_of
 
 PAPER_ARM_NAMES = ARM_NAMES
 
@@ -38,11 +37,6 @@ def _runs_of(record: CurriculumRecord, record_path: Path):
             yield "from scratch", b.label, _stage_dir(b.dir, record_path) / r.name, r, 0, b.summary.train_s
 
 
-def _main_population(record: CurriculumRecord):
-    """The fine-tuning population of a record, else its first baseline (None: neither)."""
-    return record.finetune or (record.baselines[0] if record.baselines else None)
-
-
 def tidy_rows(results: str | Path) -> tuple[list[EvalRow], dict]:
     """The tidy rows of every curriculum under ``results``, and per (env, arm) the stage wall times."""
     rows, walls = [], defaultdict(set)
@@ -53,7 +47,7 @@ def tidy_rows(results: str | Path) -> tuple[list[EvalRow], dict]:
                           f"`medoe curriculum run` or `medoe reproduce`")
     for path in records:
         record = read_curriculum(path)
-        main = _main_population(record)
+        main = record.main
         env = env_family(main.summary.env if main else "unknown")
         table_seed = table_seed_of(_stage_dir(main.dir, path)) if main and main.dir else None
         for kind, arm, run_dir, run, offset, wall in _runs_of(record, path):
@@ -94,7 +88,7 @@ def write_csv(rows: list[EvalRow], path: str | Path) -> None:
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=COLUMNS)
     w.writeheader()
-    w.writerows(dataclasses.asdict(r) for r in rows)
+    w.writerows(vars(r) for r in rows)
     atomic_write(path, buf.getvalue().encode())
 
 
@@ -159,7 +153,7 @@ def forgetting_curves(results: Path) -> dict[str, dict[str, ForgettingCurve]]:
         data = json.loads(path.read_text())
         env = "overcooked"
         if (path.parent / "config.yaml").exists():
-            env = env_family(saved_config(path.parent / "config.yaml").env.id)
+            env = env_family((load_yaml(path.parent / "config.yaml") or {}).get("env", {}).get("id", env))
         per_arm = defaultdict(list)
         for arms in data.get("curves", {}).values():
             for arm, entry in arms.items():
