@@ -1,4 +1,4 @@
-"""VMAS football: spawn boxes, ball placement, drills' half restriction, rewards, observation layouts, the
+"""VMAS football on the vmas backend (PyPI vmas 1.5.2): spawn boxes, ball placement, drills' half restriction, rewards, observation layouts, the
 batched host env (auto-reset, seeding, DLPack) and the PettingZoo adapter. Few envs: the file runs in well
 under a minute on two cores."""
 
@@ -12,16 +12,16 @@ from pettingzoo.test import parallel_api_test  # noqa: E402
 
 from medoe.core.config import ConfigError  # noqa: E402
 from medoe.envs import env_config, make_env  # noqa: E402
-from medoe.envs.football_host import VmasFootballTask  # noqa: E402
+from medoe.envs.football.vmas_task import VmasFootballTask  # noqa: E402
 from medoe.envs.arrays import to_jax, to_torch  # noqa: E402
-from medoe.envs.football_vmas import FootballParallelEnv  # noqa: E402
+from medoe.envs.football.vmas_backend import FootballParallelEnv  # noqa: E402
 
 PRESETS = ["football", "football-attack", "football-defence"]
 REACH = 0.02 + 0.025        # ball radius + agent radius
 
 
 def task(env_id, **kw):
-    return make_env(env_config(env_id, kw))
+    return make_env(env_config(env_id, {"backend": "vmas", **kw}))
 
 
 def world_pos(env):

@@ -1,4 +1,4 @@
-"""The host-stepped training loop on VMAS football: outputs, determinism, kill-and-resume, MAPPO, starting
+"""The host-stepped training loop on VMAS football's vmas backend: outputs, determinism, kill-and-resume, MAPPO, starting
 from given parameters (the curriculum's fine-tuning path), and ``medoe train`` choosing it."""
 
 import json
@@ -23,7 +23,7 @@ from medoe.train.config import load_config  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 # 2 runs x 4 envs x 8 steps = 32 steps per run per update; small networks, short episodes
 TINY = ["seeds=2", "algo.n_envs=4", "algo.n_steps=8", "algo.actor.hidden=[32]", "algo.critic.hidden=[32]",
-        "env.max_steps=40", "eval.episodes=2", "log.progress=off"]
+        "env.max_steps=40", "eval.episodes=2", "log.progress=off", "env.backend=vmas"]
 
 
 def tiny(*overrides, config="configs/football/attack.yaml"):
@@ -151,7 +151,7 @@ def test_make_trainer_keeps_the_jax_runner_for_jax_envs(tmp_path):
 QMIX_TINY = ["seeds=2", "algo.agent.hidden=[16]", "algo.hypernet_embed=8", "algo.mixer_embed=8", "algo.n_envs=2",
              "algo.n_steps=16", "algo.train_steps=1", "algo.batch_episodes=2", "algo.buffer_episodes=8",
              "env.max_steps=12", "eval.episodes=2", "log.progress=off", "total_steps=64", "eval.period=32",
-             "checkpoint.period=32"]
+             "checkpoint.period=32", "env.backend=vmas"]
 
 
 def qmix_tiny(*overrides):

@@ -22,7 +22,8 @@ SMALL = ["algo.actor.hidden=[16]", "algo.critic.hidden=[16]"]      # what is dra
 
 
 def test_football_frames_show_the_simulators_positions_step_by_step():
-    cfg = load_config(ROOT / "configs/football/attack.yaml", ["env.max_steps=30", *SMALL])
+    pytest.importorskip("vmas")
+    cfg = load_config(ROOT / "configs/football/attack.yaml", ["env.max_steps=30", "env.backend=vmas", *SMALL])
     policy = Policy.untrained(cfg)
     key = jax.random.PRNGKey(4)
     played = policy.rollout(key, episodes=2)
@@ -45,7 +46,7 @@ def test_football_frames_show_the_simulators_positions_step_by_step():
     image = frames[0].image
     assert image.dtype == np.uint8 and image.shape[1] == 460         # the 2 x 1 pitch at 200 px per unit
     # the ParallelEnv draws the same picture
-    from medoe.envs.football_vmas import FootballParallelEnv
+    from medoe.envs.football.vmas_backend import FootballParallelEnv
     env = FootballParallelEnv(task, render_mode="rgb_array")
     env.reset(seed=0)
     assert env.render().shape == task.render_rgb(env.state()).shape

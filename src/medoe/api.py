@@ -77,7 +77,8 @@ class Policy:
 
     @property
     def host(self) -> bool:
-        """Whether the env is stepped from Python (VMAS football, a PettingZoo env) rather than in JAX."""
+        """Whether the env is stepped from Python (VMAS football's vmas backend, a PettingZoo env) rather than in
+        JAX."""
         return bool(getattr(self.env, "host", False))
 
     def make_env(self):
@@ -87,7 +88,7 @@ class Policy:
             return build_env(self.config)
         if hasattr(self.env, "make_one"):
             return self.env.make_one()
-        from .envs.football_vmas import FootballParallelEnv
+        from .envs.football.vmas_backend import FootballParallelEnv
         return FootballParallelEnv(self.env)
 
     def act(self, obs: jax.Array, key: jax.Array, greedy: bool | None = None) -> jax.Array:

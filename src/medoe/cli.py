@@ -299,8 +299,9 @@ def cmd_bench(args) -> int:
     KEY=VALUE overrides of that file, --quick a smoke run); chainball-switches: the study in the paper and
     the reference profile and with each reference switch alone (--table-seeds), the paired difference per
     switch and arm; qmix: QMIX from scratch on a target (--env), final normalised return and env-steps/s;
-    football: VMAS football env-steps/s of our layer against raw vmas at 32/256/1024 envs, and host-loop PPO
-    training env-steps/s; overcooked: raw env-steps/s at 1/32/1024/4096/8192 envs (--envs) and MLP IPPO
+    football: VMAS football raw env-steps/s of the jax backend, the vmas backend and (--fork DIR) the paper's
+    fork at 1024/4096 envs, training env-steps/s at P = 4 (--host: the vmas backend's host loop too), the
+    paper's learner's share of the matmul rate, compile times; overcooked: raw env-steps/s at 1/32/1024/4096/8192 envs (--envs) and MLP IPPO
     training env-steps/s at P = 1, 4, 16 runs (--populations, --steps per run); overcooked-curriculum,
     football-curriculum: the paper's Overcooked / VMAS football study, per arm the normalised return over
     training (--quick: the presets that run on a laptop CPU in about an hour); parity: IPPO at JaxMARL's
@@ -336,8 +337,9 @@ def cmd_bench(args) -> int:
     elif args.which == "qmix":
         bench.qmix_learning(args.env or "chainball", out=args.out, quick=args.quick)
     elif args.which == "football":
-        sizes = [int(e) for e in (args.envs or "32,256,1024").split(",")]
-        bench.football_speed(sizes, training=not args.no_training, out=args.out, quick=args.quick)
+        sizes = [int(e) for e in (args.envs or "1024,4096").split(",")]
+        bench.football_speed(sizes, training=not args.no_training, out=args.out, quick=args.quick, fork=args.fork,
+                             host=args.host, train_steps=args.steps or 1_000_000)
     elif args.which == "overcooked":
         counts = [int(e) for e in (args.envs or "1,32,1024,4096,8192").split(",")]
         pops = [int(p) for p in (args.populations or "1,4,16").split(",")]
@@ -540,14 +542,17 @@ def _add_bench(sub) -> None:
     p.add_argument("--env", default=None, help="qmix: the environment's configs (chainball, overcooked)")
     p.add_argument("--tasks", default=None, help="parity: mpe, overcooked (default both)")
     p.add_argument("--learners", default=None, help="parity: ippo, mappo, qmix (default all three)")
-    p.add_argument("--envs", default=None, help="football: numbers of environments (default 32,256,1024); "
+    p.add_argument("--envs", default=None, help="football: numbers of environments (default 1024,4096); "
                    "overcooked: default 1,32,1024,4096,8192")
+    p.add_argument("--fork", default=None, help="football: the fork's side venv folder "
+                   "(benchmarks/football_fork_venv.sh DIR), to time the paper's fork too")
+    p.add_argument("--host", action="store_true", help="football: also train on the vmas backend's host loop")
     p.add_argument("--no-training", action="store_true", help="football, overcooked: environment speed only")
     p.add_argument("--ablation", action="store_true", help="chainball-curriculum: also the 8 MEDoE ablation cells")
     p.add_argument("--populations", default=None, help="chainball: population sizes (default 1,16,48,256); "
                    "overcooked: default 1,4,16")
     p.add_argument("--steps", type=int, default=None, help="chainball: env steps per run (default: by size); "
-                   "overcooked: default 20480 (40 updates)")
+                   "overcooked: default 20480 (40 updates); football: training steps per run (default 1M)")
     p.add_argument("--quick", action="store_true", help="chainball-learning: fewer seeds and steps; "
                    "chainball-identify: two candidates, one table seed, tiny budgets; "
                    "overcooked-curriculum, football-curriculum: the preset that runs on a laptop CPU in an hour")

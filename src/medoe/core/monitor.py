@@ -15,8 +15,25 @@ import sys
 import time
 from pathlib import Path
 
-from tensorboardX.event_file_writer import EventsWriter
-from tensorboardX.proto import event_pb2, summary_pb2
+
+
+def _import_tensorboardx_without_torch():
+    """tensorboardX's package imports torch when it is installed (1.6 s and ~300 MB, to recognise torch
+    tensors); medoe writes numpy scalars only, so a process that has not imported torch does not for it. The
+    block is lifted at once: a later ``import torch`` (the vmas backend) works as usual."""
+    if "torch" in sys.modules:
+        import tensorboardX  # noqa: F401
+        return
+    sys.modules["torch"] = None          # makes "import torch" raise ImportError, which tensorboardX catches
+    try:
+        import tensorboardX  # noqa: F401
+    finally:
+        del sys.modules["torch"]
+
+
+_import_tensorboardx_without_torch()
+from tensorboardX.event_file_writer import EventsWriter  # noqa: E402
+from tensorboardX.proto import event_pb2, summary_pb2  # noqa: E402
 
 
 class TensorBoardWriter:

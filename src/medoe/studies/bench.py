@@ -57,11 +57,13 @@ def chainball_speed(populations=(1, 16, 48, 256), steps_per_run: int | None = No
     return rows
 
 
-def football_speed(sizes=(32, 256, 1024), training: bool = True, out: str | None = None, quick: bool = False):
-    """``medoe bench football``: our VMAS football layer against raw vmas at each number of environments, and
-    host-loop training env-steps/s (``bench_football`` says what each column measures)."""
+def football_speed(sizes=(1024, 4096), training: bool = True, out: str | None = None, quick: bool = False,
+                   fork: str | None = None, host: bool = False, train_steps: int = 1_000_000):
+    """``medoe bench football``: the football backends side by side (``bench_football`` says what each column
+    measures)."""
     from .bench_football import football
-    return football(sizes=sizes, training=training, out=out, quick=quick)
+    return football(sizes=sizes, training=training, out=out, quick=quick, fork=fork, host=host,
+                    train_steps=train_steps)
 
 
 def overcooked_speed(env_counts=(1, 32, 1024, 4096, 8192), populations=(1, 4, 16), steps_per_run: int | None = None,

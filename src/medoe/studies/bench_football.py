@@ -1,24 +1,32 @@
-"""``medoe bench football``: the cost of our football layer against raw vmas, and host-loop training speed.
+"""``medoe bench football``: the football backends side by side, in one run.
 
-Environment speed, per task (the 2v2 drills and the 4v4 target) and number of environments: env-steps/s of
+1. **Raw env-steps/s** of the 4v4 target with the AI playing, uniformly random blue actions and auto-reset,
+   at each number of environments (``--envs``, default 1,024 and 4,096):
 
-* **raw vmas**: vmas 1.5.2's own ``football`` scenario through ``vmas.make_env`` with the same numbers of
-  agents, a 2 x 1 pitch, sparse reward, discrete actions from ``env.get_random_actions()``, finished
-  environments reset with ``reset_at``, as a user of vmas would step it (its own 40/72-feature observations,
-  2 physics substeps);
-* **ours, substeps 2**: ``FootballVecEnv`` with uniformly random actions, auto-reset, and observations and
-  global state built every step, at vmas's 2 substeps: the like-for-like cost of our layer;
-* **ours**: the same at the config's default 1 substep (the fork's physics);
-* **ours + DLPack**: the default, with the actions drawn in JAX and handed over, and the observations handed
-  back, through DLPack: what the training loop does around the simulator.
+   * **jax**: the default backend (the fork in JAX), the whole loop compiled (``lax.scan`` of ``vmap``-ped
+     steps), observations built every step;
+   * **vmas 1.5.2**: the ``vmas`` backend as the host loop steps it (``FootballVecEnv``: vmas 1.5.2's own
+     AI, observations and global state built every step, auto-reset), torch on 1 thread; only when the
+     ``vmas`` extra is installed;
+   * **fork**: the paper's fork itself (``--fork DIR``: a side venv made by
+     ``benchmarks/football_fork_venv.sh``), through ``benchmarks/football_fork_driver.py speed``.
 
-Training speed: ``HostTrainer`` on the attack drill (2v2) with the paper's PPO settings (MLP [256, 256, 128],
-n_steps 64, 8 epochs, full batch), P runs x E envs; env-steps/s over all runs of the rollouts and updates
-(evaluation excluded), split into the rollout and the update.
+2. **Training env-steps/s** on the attack drill at P = 4 runs, MLP [64, 64], 2 epochs, 256 envs x 64 steps
+   per update, ``--train-steps`` per run (default 1M), evaluation off: the compiled loop on the jax backend,
+   and (``--host``) the host loop on the vmas backend, which was the only way before.
+
+3. **The paper's learner** ([256, 256, 128], 8 epochs) on the attack drill at P = 4: env-steps/s, and its
+   useful dense-layer FLOP/s as a share of this CPU's float32 matmul rate (2048^3, measured in the same run):
+   over the whole training time, and over the time left once the environment's own share (its raw rate at
+   P x 256 envs) is taken out.
+
+4. **Compile time** of each 4-run population above.
 """
 
 from __future__ import annotations
 
+import json
+import subprocess
 import tempfile
 import time
 from pathlib import Path
@@ -27,153 +35,125 @@ import numpy as np
 
 from ..core.config import ConfigError
 
-TASKS = {"football-attack": "2v2 attack drill", "football-defence": "2v2 defence drill", "football": "4v4 target"}
+ROOT = Path(__file__).resolve().parents[3]
 
 
-def _steps_for(num_envs: int, n_agents: int) -> int:
-    return int(np.clip(6000 // max(num_envs, 1) * 8 // n_agents, 40, 200))
-
-
-def raw_vmas_stepper(n_agents: int, num_envs: int, seed: int = 0):
-    """One step of raw vmas football (random actions; finished environments reset with ``reset_at``)."""
-    import torch
-    import vmas
-    env = vmas.make_env("football", num_envs=num_envs, device="cpu", continuous_actions=False, max_steps=1024,
-                        seed=seed, n_blue_agents=n_agents, n_red_agents=n_agents, pitch_length=2.0,
-                        pitch_width=1.0, dense_reward=False)
-    env.reset()
-
-    def step(t):
-        _, _, done, _ = env.step(env.get_random_actions())
-        if done.any():
-            for i in torch.nonzero(done).flatten().tolist():
-                env.reset_at(i)
-    return step
-
-
-def our_stepper(env_id: str, num_envs: int, substeps: int | None = None, dlpack: bool = False, seed: int = 0):
-    """One step of our ``FootballVecEnv`` (random actions, auto-reset, observations and state every step)."""
-    import torch
+def jax_rate(env_id: str, num_envs: int, steps: int = 200) -> float:
+    """Raw env-steps/s of the jax backend (compiled loop, random blue actions, auto-reset, observations)."""
     from ..envs import env_config, make_env
-    task = make_env(env_config(env_id, {} if substeps is None else {"substeps": substeps}))
-    env = task.make_vec(num_envs, device="cpu", seed=seed)
+    from .rates import raw_env_rate
+    env = make_env(env_config(env_id))
+    return raw_env_rate(env, num_envs, n_steps=steps, repeats=2, with_obs=True)
+
+
+def vmas_rate(env_id: str, num_envs: int, steps: int = 20) -> float | None:
+    """Raw env-steps/s of the vmas backend's batched env as the host loop steps it; None without the extra."""
+    try:
+        import torch
+        import vmas  # noqa: F401
+    except ImportError:
+        return None
+    from ..envs import env_config, make_env
+    task = make_env(env_config(env_id, {"backend": "vmas"}))
+    env = task.make_vec(num_envs, device="cpu", seed=0)
     env.reset()
-    n = task.n_agents
-    if dlpack:
-        import jax
-        from ..envs.arrays import to_jax, to_torch
-        draw = jax.jit(lambda k, t: jax.random.randint(jax.random.fold_in(k, t), (num_envs, n), 0, task.n_actions))
-        key = jax.random.PRNGKey(seed)
-        cpu = torch.device("cpu")
-
-        def step(t):
-            out = env.step(to_torch(draw(key, np.int32(t)), cpu))
-            jax.block_until_ready((to_jax(out.obs), to_jax(out.state)))
-        return step
-    g = torch.Generator().manual_seed(seed)
-
-    def step(t):
-        env.step(torch.randint(0, task.n_actions, (num_envs, n), generator=g))
-    return step
-
-
-def _rate(step, num_envs: int, steps: int, offset: int) -> float:
+    g = torch.Generator().manual_seed(0)
+    for _ in range(3):
+        env.step(torch.randint(0, task.n_actions, (num_envs, task.n_agents), generator=g))
     t0 = time.perf_counter()
-    for t in range(steps):
-        step(offset + t)
+    for _ in range(steps):
+        env.step(torch.randint(0, task.n_actions, (num_envs, task.n_agents), generator=g))
     return num_envs * steps / (time.perf_counter() - t0)
 
 
-VARIANTS = ("raw_vmas", "ours_substeps2", "ours", "ours_dlpack")
+def fork_rate(fork: Path, task: str, num_envs: int, steps: int) -> float | None:
+    """Raw env-steps/s of the paper's fork (its side venv and driver), None when ``fork`` is not given."""
+    if fork is None:
+        return None
+    py = Path(fork) / "venv" / "bin" / "python"
+    if not py.exists():
+        raise ConfigError(f"--fork {fork}: no venv there; make it with bash benchmarks/football_fork_venv.sh {fork}")
+    out = subprocess.run([str(py), str(ROOT / "benchmarks" / "football_fork_driver.py"), "speed", "--task", task,
+                          "--envs", str(num_envs), "--steps", str(steps)], check=True, capture_output=True, text=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])["env_steps_per_s"]
 
 
-def env_speed(sizes=(32, 256, 1024), tasks=tuple(TASKS), steps: int | None = None, repeats: int = 3) -> list[dict]:
-    """Per (task, envs): the four variants timed in turn, ``repeats`` rounds of ``steps`` steps each (rounds
-    interleave the variants, so a busy machine slows them alike); each rate is its best round, and the ratio
-    is the median over rounds of ours at 2 substeps / raw vmas."""
-    import torch
-    torch.set_num_threads(1)
-    print(f"VMAS football env-steps/s, random actions, auto-reset; torch {torch.__version__} on 1 CPU thread; "
-          f"best of {repeats} interleaved rounds")
-    print(f"{'task':<20} {'envs':>5} {'steps':>5} {'raw vmas':>10} {'ours sub2':>10} {'ours':>10} {'ours+DLPack':>12}"
-          f" {'sub2/raw':>9}")
-    rows = []
-    from ..envs import env_config
-    for env_id in tasks:
-        n = len(env_config(env_id).agents)
-        for e in sizes:
-            k = steps or _steps_for(e, n)
-            steppers = {"raw_vmas": raw_vmas_stepper(n, e), "ours_substeps2": our_stepper(env_id, e, substeps=2),
-                        "ours": our_stepper(env_id, e), "ours_dlpack": our_stepper(env_id, e, dlpack=True)}
-            for v in VARIANTS:          # warm up
-                for t in range(5):
-                    steppers[v](t)
-            rates = {v: [] for v in VARIANTS}
-            for r in range(repeats):
-                for v in VARIANTS:
-                    rates[v].append(_rate(steppers[v], e, k, 5 + r * k))
-            best = {v: max(rates[v]) for v in VARIANTS}
-            ratio = float(np.median([a / b for a, b in zip(rates["ours_substeps2"], rates["raw_vmas"])]))
-            rows.append({"task": env_id, "envs": e, "steps": k, **best, "ratio_substeps2_to_raw": ratio,
-                         "rounds": rates})
-            print(f"{env_id:<20} {e:>5} {k:>5} {best['raw_vmas']:>10,.0f} {best['ours_substeps2']:>10,.0f} "
-                  f"{best['ours']:>10,.0f} {best['ours_dlpack']:>12,.0f} {ratio:>9.2f}", flush=True)
-    return rows
-
-
-def training_speed(runs: int = 4, envs: int = 256, updates: int = 2, env_id: str = "football-attack",
-                   overrides=(), out: str | None = None) -> dict:
-    from ..train.trainers import HostTrainer
+def train_rate(env_id: str, runs: int, steps_per_run: int, hidden, epochs: int, backend: str, out: Path) -> dict:
     from ..train.config import load_config
-    config = Path(__file__).resolve().parents[3] / "configs" / "football" / \
-        {"football-attack": "attack.yaml", "football-defence": "defence.yaml"}.get(env_id, "ippo.yaml")
+    from ..train.trainers import make_trainer
+    config = ROOT / "configs" / "football" / "attack.yaml"
     if not config.is_file():
         raise ConfigError(f"benchmark config {config} not found: run the benchmarks from a clone of the repository")
-    n_steps = 64
-    cfg = load_config(config, [f"seeds={runs}", f"algo.n_envs={envs}", f"total_steps={updates * n_steps * envs}",
-                               "eval.period=0", "eval.at_start=false", "eval.episodes=1", "env.max_steps=1024",
-                               "checkpoint.period=0", "log.progress=off", f"env.id={env_id}", *overrides])
-    root = Path(out) if out else Path(tempfile.mkdtemp(prefix="medoe-bench-football-"))
-    trainer = HostTrainer(cfg, root / f"P{runs}xE{envs}", progress="off")
+    net = "[" + ", ".join(str(h) for h in hidden) + "]"
+    cfg = load_config(config, [f"seeds={runs}", f"total_steps={steps_per_run}", "eval.period=0", "eval.at_start=false",
+                               "checkpoint.period=0", "log.progress=off", f"env.id={env_id}",
+                               f"env.backend={backend}", f"algo.actor.hidden={net}", f"algo.critic.hidden={net}",
+                               f"algo.n_epochs={epochs}"])
+    trainer = make_trainer(cfg, out / f"{backend}-{'x'.join(map(str, hidden))}-e{epochs}", progress="off")
     summary = trainer.run()
     t = summary.timing
-    steps = summary.steps_per_run * runs
-    row = {"task": env_id, "runs": runs, "envs_per_run": envs, "env_steps": steps, "compile_s": t["compile_s"],
-           "rollout_s": t["rollout_s"], "update_s": t["update_s"], "env_steps_per_s": t["training_env_steps_per_s"],
-           "rollout_env_steps_per_s": steps / t["rollout_s"], "overrides": list(overrides)}
-    row["update_flop_per_s"] = update_flop_rate(trainer.cfg.algo, trainer.env, summary.steps_per_run, runs,
-                                                t["update_s"])
-    print(f"{env_id:<18} P={runs:<3} E={envs:<5} {steps:>9,} steps  rollout {t['rollout_s']:6.1f}s  update "
-          f"{t['update_s']:6.1f}s  -> {row['env_steps_per_s']:>8,.0f} env-steps/s training "
-          f"({row['rollout_env_steps_per_s']:,.0f} rollout only; compile {t['compile_s']:.0f}s) "
-          f"{' '.join(overrides)}", flush=True)
-    return row
+    return {"backend": backend, "runs": runs, "steps_per_run": summary.steps_per_run, "hidden": list(hidden),
+            "epochs": epochs, "compile_s": t["compile_s"], "train_s": t["train_s"],
+            "env_steps_per_s": t.get("env_steps_per_s") or t.get("training_env_steps_per_s"),
+            "cfg": cfg}
 
 
-def update_flop_rate(algo_cfg, env, steps_per_run: int, runs: int, update_s: float) -> float:
-    """Useful dense-layer FLOP/s of the PPO updates alone (``flops.ppo_flops_per_update`` less the rollout's
-    forward passes, which run in the rollout phase)."""
-    from .flops import ppo_flops_per_update
-    work = ppo_flops_per_update(algo_cfg, env)["flop_per_update"]
-    update_work = work * 3 * algo_cfg.n_epochs / (1 + 3 * algo_cfg.n_epochs)
-    updates = steps_per_run / (algo_cfg.n_envs * algo_cfg.n_steps)
-    return update_work * updates * runs / update_s
-
-
-def football(sizes=(32, 256, 1024), training: bool = True, out: str | None = None, quick: bool = False):
-    rows = {"env": env_speed(sizes=(32, 256) if quick else sizes)}
-    if training:
-        print("\nHost-loop PPO training on the attack drill, paper settings (MLP [256, 256, 128], n_steps 64, "
-              "8 epochs, full batch), evaluation excluded")
-        rows["training"] = [training_speed(4, 256, 1 if quick else 2, out=out),
-                            training_speed(4, 256, 1 if quick else 2, out=out,
-                                           overrides=("algo.actor.hidden=[64, 64]", "algo.critic.hidden=[64, 64]",
-                                                      "algo.n_epochs=1"))]
-        from .flops import matmul_rate
-        large = matmul_rate(2048, 2048, 2048, inner=2)
-        for row in rows["training"]:
-            row["large_flop_per_s"] = large
-            print(f"update phase, {' '.join(row['overrides']) or 'paper settings'}: "
-                  f"{row['update_flop_per_s'] / 1e9:.1f} GFLOP/s useful = {row['update_flop_per_s'] / large:.1%} "
-                  f"of this CPU's large-matmul rate ({large / 1e9:.0f} GFLOP/s, float32 2048^3, measured now)")
+def football(sizes=(1024, 4096), training: bool = True, out: str | None = None, quick: bool = False,
+             fork: str | None = None, host: bool = False, train_steps: int = 1_000_000):
+    from ..core.runtime import setup_jax
+    setup_jax()
+    root = Path(out) if out else Path(tempfile.mkdtemp(prefix="medoe-bench-football-"))
+    import platform
+    import jax
+    print(f"VMAS football, 4v4 target, the AI playing, random blue actions, auto-reset; {platform.processor() or ''}"
+          f" {len(jax.devices('cpu'))} CPU device(s), JAX {jax.__version__}")
+    print(f"{'envs':>6} {'jax':>12} {'vmas 1.5.2':>12} {'fork':>10} {'jax / vmas':>11} {'jax / fork':>11}")
+    rows = {"env": [], "training": []}
+    for e in sizes:
+        steps = 40 if quick else 200
+        r_jax = jax_rate("football", e, steps)
+        r_vmas = vmas_rate("football", e, 5 if quick else 20)
+        r_fork = fork_rate(fork, "target", e, 3 if quick else 8) if fork else None
+        row = {"envs": e, "jax": r_jax, "vmas": r_vmas, "fork": r_fork,
+               "jax_over_vmas": r_jax / r_vmas if r_vmas else None, "jax_over_fork": r_jax / r_fork if r_fork else None}
+        rows["env"].append(row)
+        cell = lambda v, f="{:>12,.0f}": f.format(v) if v else f"{'-':>12}"     # noqa: E731
+        print(f"{e:>6} {r_jax:>12,.0f} {cell(r_vmas)} {cell(r_fork, '{:>10,.0f}')} "
+              f"{cell(row['jax_over_vmas'], '{:>10.1f}x')} {cell(row['jax_over_fork'], '{:>10.0f}x')}", flush=True)
+    if not training:
+        return rows
+    steps = 131_072 if quick else train_steps
+    print(f"\nTraining on the attack drill, P = 4 runs x 256 envs x 64 steps per update, {steps:,} steps per run, "
+          f"evaluation off")
+    print(f"{'learner':<34} {'backend':<8} {'env-steps/s':>12} {'compile s':>10}")
+    cases = [((64, 64), 2, "jax")] + ([((64, 64), 2, "vmas")] if host else []) + [((256, 256, 128), 8, "jax")]
+    for hidden, epochs, backend in cases:
+        n = steps if hidden == (64, 64) else max(steps // 8, 65_536)
+        r = train_rate("football-attack", 4, n, hidden, epochs, backend, root)
+        label = f"MLP {list(hidden)} x {epochs} epochs"
+        print(f"{label:<34} {backend:<8} {r['env_steps_per_s']:>12,.0f} {r['compile_s']:>10.1f}", flush=True)
+        rows["training"].append(r)
+    from ..envs import env_config, make_env
+    from .flops import matmul_rate, ppo_flops_per_update
+    paper = rows["training"][-1]
+    cfg = paper.pop("cfg")
+    for r in rows["training"]:
+        r.pop("cfg", None)
+    env = make_env(cfg.env)
+    work = ppo_flops_per_update(cfg.algo, env)["flop_per_update"]
+    updates = paper["steps_per_run"] / (cfg.algo.n_envs * cfg.algo.n_steps) * paper["runs"]
+    useful = work * updates / paper["train_s"]
+    env_alone = paper["steps_per_run"] * paper["runs"] / jax_rate("football-attack", 4 * cfg.algo.n_envs, 100)
+    useful_learner = work * updates / max(paper["train_s"] - env_alone, 1e-9)
+    large = matmul_rate(2048, 2048, 2048, inner=2)
+    paper.update(useful_flop_per_s=useful, useful_flop_per_s_without_env=useful_learner, matmul_flop_per_s=large)
+    print(f"\nthe paper's learner: {useful / 1e9:.1f} GFLOP/s useful = {useful / large:.0%} of this CPU's float32 "
+          f"matmul rate ({large / 1e9:.0f} GFLOP/s, 2048^3, measured now); without the environment's "
+          f"{env_alone:.0f} s of {paper['train_s']:.0f} s: {useful_learner / large:.0%}")
+    if host and len(rows["training"]) > 2:
+        jax_small, host_small = rows["training"][0], rows["training"][1]
+        print(f"compiled loop (jax) / host loop (vmas), MLP [64, 64] x 2: "
+              f"{jax_small['env_steps_per_s'] / host_small['env_steps_per_s']:.1f}x")
+    (root / "bench-football.json").write_text(json.dumps(rows, indent=1, default=float) + "\n")
+    print(f"(numbers in {root / 'bench-football.json'})")
     return rows

@@ -1,7 +1,7 @@
 """VMAS football (paper section 6 and appendix E; reference spec part B): the 4v4 target and its drills.
 
 Blue is ours: learning agents named by role (``LB``, ``RB``, ``LF``, ``RF``) on a 2 x 1 pitch, attacking
-+x, against red agents played by vmas's own heuristic AI, no goalkeepers. The reward is sparse and shared by
++x, against red agents played by a heuristic AI, no goalkeepers. The reward is sparse and shared by
 the team: ``score_reward`` (+1) for a goal, ``concede_reward`` (-1) for conceding; an episode ends on a goal
 or after ``max_steps`` (1024) steps. Five discrete actions: 0 no-op, 1 -x, 2 +x, 3 -y, 4 +y.
 
@@ -30,8 +30,16 @@ is empty its four features are 0. ``obs_layout``:
 The global state (MAPPO's critic) is ``[p, v]`` absolute of every role in ``blue_roles`` then ``red_roles``
 order, then the ball: 36 features, zeros for absent roles, in both layouts.
 
-This module holds the config and the environment's description; the simulator itself (torch and vmas, the
-``football`` extra) is imported only when environments are made (``football_vmas``).
+Two simulators (``backend``):
+
+* ``jax`` (default): the paper's fork (vmas 1.2.11 physics with the fork's settings, and its heuristic AI,
+  which shoots, passes, dribbles and positions off the ball) written in JAX (``physics.py``, ``ai.py``,
+  ``env.py``): a ``JaxEnv`` that trains in the compiled stepper like Chainball and Overcooked;
+* ``vmas``: PyPI's vmas 1.5.2 with its own AI (which only dribbles; red never shoots) in torch, stepped from
+  Python on the host (``vmas_backend.py``; the ``vmas`` extra). Not the paper's opponent: kept for users who
+  want upstream VMAS.
+
+This module holds the config and the environment's description, shared by both.
 """
 
 from __future__ import annotations
@@ -42,8 +50,8 @@ from typing import Literal
 
 import numpy as np
 
-from ..core.config import ConfigError, param
-from .spec import EnvConfig, register
+from ...core.config import ConfigError, param
+from ..spec import EnvConfig, register
 
 BLUE_ROLES = ["LB", "RB", "LF", "RF"]
 RED_ROLES = ["RedLB", "RedRB", "RedLF", "RedRF"]
@@ -58,9 +66,19 @@ N_ACTIONS = 5
 ACTION_NAMES = ("no-op", "-x", "+x", "-y", "+y")
 
 
+BACKENDS = ("jax", "vmas")
+#: keys only one backend reads: refused on the other when set (their default, None, is the backend's own)
+VMAS_ONLY = ("torch_threads", "substeps", "ai_strength", "ai_decision_strength", "ai_precision_strength")
+JAX_ONLY = ("ai_start_vel_mag", "ai_dribble_speed", "ai_behind_frac")
+VMAS_INSTALL = "pip install 'medoe[vmas]'"
+
+
 @dataclasses.dataclass
 class FootballConfig(EnvConfig):
     id: str = "football"
+    backend: Literal["jax", "vmas"] = param(
+        "jax", doc="jax: the paper's fork (vmas 1.2.11 physics and its AI) in JAX, compiled; vmas: PyPI vmas "
+                   "1.5.2 and its dribble-only AI in torch on the host (not the paper's opponent; the vmas extra)")
     agents: list[str] = param(list(BLUE_ROLES), doc="learning (blue) agents, by role; their order is the agent order")
     opponents: list[str] = param(list(RED_ROLES), doc="red agents played by vmas's heuristic AI, by role")
     blue_roles: list[str] = param(list(BLUE_ROLES), doc="every blue role of the target: one observation slot each")
@@ -88,12 +106,19 @@ class FootballConfig(EnvConfig):
     u_multiplier: float = param(0.1, gt=0, doc="force per unit action")
     max_speed: float = param(0.15, gt=0, doc="agent speed limit")
     ball_max_speed: float = param(0.3, gt=0, doc="ball speed limit")
-    substeps: int = param(1, ge=1, doc="physics substeps per step (fork / vmas 1.2.11: 1; vmas 1.5.2: 2)")
-    ai_strength: float = param(1.0, ge=0, le=1, doc="vmas AI speed strength")
-    ai_decision_strength: float = param(1.0, ge=0, le=1, doc="vmas AI decision strength")
-    ai_precision_strength: float = param(1.0, ge=0, le=1, doc="vmas AI precision strength")
-    torch_threads: int | None = param(1, ge=1, doc="torch.set_num_threads when an environment is made "
-                                                   "(null = leave torch's setting)")
+    ai_start_vel_mag: float | None = param(None, gt=0, doc="jax: the fork's AI start_vel_mag (null = 1.5, "
+                                                           "the paper's builtin_ai)")
+    ai_dribble_speed: float | None = param(None, gt=0, doc="jax: the fork's AI dribble_speed (null = 0.75)")
+    ai_behind_frac: float | None = param(None, ge=0, le=1, doc="jax: the fork's AI initial_vel_dist_behind_"
+                                                               "target_frac (null = 0.3)")
+    substeps: int | None = param(None, ge=1, doc="vmas: physics substeps per step (null = 1, as the fork and "
+                                                 "vmas 1.2.11; vmas 1.5.2's own is 2)")
+    ai_strength: float | None = param(None, ge=0, le=1, doc="vmas: 1.5.2's AI speed strength (null = 1)")
+    ai_decision_strength: float | None = param(None, ge=0, le=1, doc="vmas: 1.5.2's AI decision strength (null = 1)")
+    ai_precision_strength: float | None = param(None, ge=0, le=1,
+                                                doc="vmas: 1.5.2's AI precision strength (null = 1)")
+    torch_threads: int | None = param(None, ge=1, doc="vmas: torch.set_num_threads when an environment is made "
+                                                      "(null = 1)")
 
     @property
     def n_agents(self) -> int:
@@ -101,6 +126,20 @@ class FootballConfig(EnvConfig):
 
     def validate(self, path: str) -> None:
         p = f"{path}." if path else ""
+        if self.backend not in BACKENDS:
+            raise ConfigError(f"{p}backend: got {self.backend!r}; expected one of {', '.join(BACKENDS)}")
+        unused = JAX_ONLY if self.backend == "vmas" else VMAS_ONLY
+        for key in unused:
+            if getattr(self, key) is not None:
+                other = "jax" if self.backend == "vmas" else "vmas"
+                raise ConfigError(f"{p}{key}: got {getattr(self, key)!r}; only the {other} backend reads it "
+                                  f"(this config's backend is {self.backend}); remove it or set {p}backend: {other}")
+        if self.backend == "vmas":
+            import importlib.util
+            missing = [m for m in ("torch", "vmas") if importlib.util.find_spec(m) is None]
+            if missing:
+                raise ConfigError(f"{p}backend: vmas needs {' and '.join(missing)}, which are not installed; "
+                                  f"install them with: {VMAS_INSTALL}")
         for name, roles in (("blue_roles", self.blue_roles), ("red_roles", self.red_roles)):
             if not roles or len(set(roles)) != len(roles):
                 raise ConfigError(f"{p}{name}: got {roles!r}; expected at least one role, all distinct")
@@ -125,14 +164,11 @@ class FootballConfig(EnvConfig):
 
 
 class FootballTask:
-    """What a trainer needs to know of a football config (agents, spaces, layouts), without the simulator.
-
-    The simulator's side (``make_vec``, the torch arrays) is ``football_host.VmasFootballTask``'s, which
-    ``make_env`` gives for a football config.
+    """What both backends share of a football config (agents, spaces, layouts, spawn boxes, drawing),
+    without a simulator: ``env.FootballEnv`` (jax) and ``vmas_backend.VmasFootballTask`` (vmas) build on it.
     Observations are zero-padded at the end to ``obs_pad_to`` features when it is given.
     """
 
-    host = True                 # stepped from Python (the runner's "Host" environment kind)
     one_hot_obs = one_hot_state = False
     action_names = ACTION_NAMES
     obs_low, obs_high = -math.inf, math.inf
@@ -230,7 +266,8 @@ class FootballTask:
         draw = ImageDraw.Draw(img)
         shaded = {"red": ", blue's half shaded (the drill ends there)",
                   "blue": ", red's half shaded (the drill ends there)"}.get(cfg.restrict_half, "")
-        draw.text((6, 4), f"blue: ours, attacking ->   red: vmas AI{shaded}", fill=(20, 20, 20))
+        ai = "the fork's AI" if cfg.backend == "jax" else "vmas 1.5.2's AI"
+        draw.text((6, 4), f"blue: ours, attacking ->   red: {ai}{shaded}", fill=(20, 20, 20))
         draw.rectangle([*px(-half_l, half_w), *px(half_l, -half_w)], fill=(70, 150, 70))
         if cfg.restrict_half != "none":       # play ends when the ball leaves this half: shade the other one
             x0, x1 = (0.0, half_l) if cfg.restrict_half == "blue" else (-half_l, 0.0)
@@ -267,8 +304,11 @@ class FootballTask:
         for role in [*cfg.agents, *cfg.opponents]:
             (x0, x1), (y0, y1) = self.spawn_bounds(role)
             lines.append(f"{role}: x [{x0:.3f}, {x1:.3f}], y [{y0:.3f}, {y1:.3f}]")
+        ai = ("the fork's heuristic AI (vmas 1.2.11 era), in JAX" if cfg.backend == "jax"
+              else "vmas 1.5.2's AI, dribble only (not the paper's opponent)")
         return {
-            "opponents (vmas heuristic AI)": ", ".join(cfg.opponents),
+            "backend": cfg.backend,
+            f"opponents ({ai})": ", ".join(cfg.opponents),
             "actions": ", ".join(f"{i} {n}" for i, n in enumerate(ACTION_NAMES)),
             "reward": f"{cfg.score_reward:+g} scoring, {cfg.concede_reward:+g} conceding (shared by the team)",
             "ball spawn": cfg.ball_at_feet if cfg.ball_at_feet == "centre" else f"at the feet of {cfg.ball_at_feet}",
@@ -283,6 +323,11 @@ class FootballTask:
 
 
 
+def make_football(cfg: FootballConfig):
+    """The jax backend's environment (the vmas backend's task is made by ``envs.host.task_of``)."""
+    from .env import FootballEnv
+    return FootballEnv(cfg)
+
 
 _COMMON = dict(blue_roles=list(BLUE_ROLES), red_roles=list(RED_ROLES))
 _ATTACK = dict(_COMMON, agents=["LF", "RF"], opponents=["RedLB", "RedRB"], ball_at_feet="blue", restrict_half="red",
@@ -291,9 +336,9 @@ _DEFENCE = dict(_COMMON, agents=["LB", "RB"], opponents=["RedLF", "RedRF"], ball
                 spawn={"LB": TARGET_SPAWN["LB"], "RB": TARGET_SPAWN["RB"],
                        "RedLF": DRILL_FORWARD_SPAWN["LF"], "RedRF": DRILL_FORWARD_SPAWN["RF"]})
 
-register("football", FootballConfig, None, {},
-         "VMAS football target: LB, RB, LF, RF vs 4 vmas AI, 2x1 pitch, +-1 per goal, 1024 steps")
-register("football-attack", FootballConfig, None, _ATTACK,
+register("football", FootballConfig, make_football, {},
+         "VMAS football target: LB, RB, LF, RF vs 4 AI (the fork's), 2x1 pitch, +-1 per goal, 1024 steps")
+register("football-attack", FootballConfig, make_football, _ATTACK,
          "VMAS football attack drill: LF, RF vs 2 AI defenders, ball at blue's feet, ends when it enters blue's half")
-register("football-defence", FootballConfig, None, _DEFENCE,
+register("football-defence", FootballConfig, make_football, _DEFENCE,
          "VMAS football defence drill: LB, RB vs 2 AI attackers in blue's half, ends when the ball is cleared")

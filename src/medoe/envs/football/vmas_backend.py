@@ -1,5 +1,7 @@
-"""The VMAS football simulator behind ``football.FootballTask``: a vmas scenario, a batched host environment,
-DLPack hand-over to JAX, and a PettingZoo ``ParallelEnv``.
+"""The ``vmas`` backend of football (``env.backend: vmas``): PyPI's vmas 1.5.2 simulator and its own AI behind
+``FootballTask``: a vmas scenario, a batched host environment, DLPack hand-over to JAX, and a PettingZoo
+``ParallelEnv``. Its AI is not the paper's opponent (it only dribbles; red never shoots); the default
+``jax`` backend (``env.py``) is.
 
 * ``DrillScenario`` subclasses vmas 1.5.2's own football ``Scenario`` (used through ``vmas.make_env``) and
   adds what its keyword arguments cannot express (spec B.6): per-role spawn boxes, the ball at a team's or
@@ -29,10 +31,14 @@ import vmas
 from vmas.scenarios.football import Scenario as VmasFootball
 from vmas.simulator.environment.environment import Environment, local_seed
 
-from ..core.config import ConfigError
-from .arrays import torch_device
-from .football import FootballConfig, FootballTask
-from .pettingzoo import finish_step, joint_action
+from ...core.config import ConfigError
+from ..arrays import torch_device
+from ..pettingzoo import finish_step, joint_action
+from .config import FootballConfig, FootballTask
+
+def _or(value, default):
+    return default if value is None else value
+
 
 #: Our action a -> vmas's flat discrete index: 1.5.2 flattens (x, y) choices in {stay, -, +} as 3 * x + y.
 VMAS_ACTION = (0, 3, 6, 1, 2)
@@ -54,9 +60,9 @@ class DrillScenario(VmasFootball):
                     ai_blue_agents=False, pitch_length=cfg.pitch_length, pitch_width=cfg.pitch_width,
                     goal_size=cfg.goal_size, goal_depth=cfg.goal_depth, agent_size=cfg.agent_size,
                     ball_size=cfg.ball_size, ball_mass=cfg.ball_mass, u_multiplier=cfg.u_multiplier,
-                    max_speed=cfg.max_speed, ball_max_speed=cfg.ball_max_speed, ai_strength=cfg.ai_strength,
-                    ai_decision_strength=cfg.ai_decision_strength,
-                    ai_precision_strength=cfg.ai_precision_strength, dense_reward=False,
+                    max_speed=cfg.max_speed, ball_max_speed=cfg.ball_max_speed,
+                    ai_strength=_or(cfg.ai_strength, 1.0), ai_decision_strength=_or(cfg.ai_decision_strength, 1.0),
+                    ai_precision_strength=_or(cfg.ai_precision_strength, 1.0), dense_reward=False,
                     scoring_reward=cfg.score_reward)
 
     def make_world(self, batch_dim: int, device: torch.device, **kwargs):
@@ -88,7 +94,7 @@ class DrillScenario(VmasFootball):
 
     def init_world(self, batch_dim: int, device: torch.device):
         world = super().init_world(batch_dim, device)
-        world._substeps = self.task.cfg.substeps          # vmas 1.5.2 builds its football world with 2
+        world._substeps = _or(self.task.cfg.substeps, 1)      # vmas 1.5.2 builds its football world with 2
         world._sub_dt = world._dt / world._substeps
         return world
 
@@ -223,8 +229,9 @@ class FootballVecEnv:
     """``num_envs`` football environments of one ``FootballTask``, batched in one vmas world."""
 
     def __init__(self, task: FootballTask, num_envs: int, device: str | torch.device = "cpu", seed: int = 0):
-        if task.cfg.torch_threads is not None and torch.get_num_threads() != task.cfg.torch_threads:
-            torch.set_num_threads(task.cfg.torch_threads)
+        threads = _or(task.cfg.torch_threads, 1)
+        if torch.get_num_threads() != threads:
+            torch.set_num_threads(threads)
         self.task, self.num_envs = task, num_envs
         self.device = device if isinstance(device, torch.device) else torch_device(device)
         self.agents = task.agents

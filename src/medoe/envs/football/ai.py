@@ -1,0 +1,367 @@
+"""The paper's opponent: the heuristic football AI of vmas 1.2.11 (``AgentPolicy``) as the fork runs it, in JAX.
+
+Written from what the fork's code does (it is GPL-3.0; none of its lines are here). Red attacks -x. Every
+step, each red agent in world order:
+
+1. **possession**: the red agent nearest the ball, looking 0.5 s ahead (``|ball - p + (v_ball - v) * 0.5|``),
+   is "in possession" (whether or not a blue agent is nearer);
+2. **shoot**: in possession, within 0.6 of the goal's centre, and with at least 3 of 128 lidar beams from the
+   ball to the goal mouth unblocked by any other agent, it shoots at the mean unblocked beam, 0.4 beyond the
+   goal. Shooting is a two-phase move: *pre-shooting* (get behind the ball on the line of the shot) until the
+   agent is behind, level and moving the right way, then *shooting* (run through the ball at a speed that
+   grows with the distance); either ends when the ball is touched, reached its target or after 100 timer
+   ticks;
+3. **pass** to each teammate it can see (within 0.6, a beam unblocked) whose attack value (lane to the goal,
+   distance to goal, distance to the nearest opponent) beats the ball's own by more than 0.1;
+4. otherwise, **dribble** toward the goal's centre when in possession, or **move** off the ball to the
+   better of its current target and one Gaussian sample (sigma 1) around itself, valued by its lanes to the
+   ball and goal (weighted by its role, ``linspace(0.5, 1)`` over the team), its separation from teammates
+   and the touchlines, and how well it blocks the opponents' lanes to its own goal (weighted by 1 - role);
+5. it **stays still** while a teammate shoots (teammates earlier in world order with this step's decision,
+   later ones with last step's, as the fork's sequential scripts see them);
+6. **control** follows a cubic Hermite spline from where it was when it last chose a target (with a start
+   velocity aimed 30% of the way behind the target) to the target and its velocity, 0.01 of the way along:
+   ``u = clip(0.5 (p* - p) + 0.5 (v* - v), -1, 1) * u_multiplier``.
+
+The random sample of step 4 comes from the caller's key (``noise`` ``[n_red, 2]``, standard normal), so runs
+are deterministic. The fork's quirks are kept: an angular interval that wraps past +-pi covers no beam, the
+shooting timer ticks once per shoot/pass evaluation (1 + n_red - 1 times a step while shooting), and the
+shot's angle interpolates the beams the wrong way round (``(1 - frac) * beam[ceil] + frac * beam[floor]``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .physics import Pitch
+
+f32 = np.float32
+BEAMS = 128
+
+
+def torch_linspace(start: float, end: float, steps: int) -> np.ndarray:
+    """``torch.linspace`` as torch 2.x computes it in float32 on a CPU (from both ends, with a fused
+    multiply-add): the beams' angles and the roles, bit for bit."""
+    start32, end32 = f32(start), f32(end)
+    step = f32((end32 - start32) / f32(steps - 1))
+    i = np.arange(steps)
+    lo = (np.float64(start32) + np.float64(step) * i).astype(np.float32)
+    hi = (np.float64(end32) - np.float64(step) * (steps - 1 - i)).astype(np.float32)
+    return np.where(i < steps // 2, lo, hi).astype(np.float32)
+
+
+#: the fork's lidar beams, [-pi, pi)
+LIDAR = torch_linspace(-math.pi, math.pi - 2 * math.pi / BEAMS, BEAMS)
+
+
+class AIParams(NamedTuple):
+    """The controller's settings (the fork's ``builtin_ai`` sets the first three; the rest are fixed)."""
+
+    start_vel_mag: float = 1.5
+    dribble_speed: float = 0.75
+    behind_frac: float = 0.3                 # initial_vel_dist_behind_target_frac
+    pos_lookahead: float = 0.01
+    vel_lookahead: float = 0.01
+    dribble_slowdown_dist: float = 0.25
+    ball_pos_eps: float = 0.08
+    max_shoot_time: int = 100
+    max_shoot_dist: float = 0.6
+    valid_start_cos: float = math.cos(math.pi / 4)
+    valid_start_dist: float = 0.12
+    dist_to_hit_speed: float = 1.7
+    touch_eps: float = 0.01
+    shoot_on_goal_dist: float = 0.4
+    possession_lookahead: float = 0.5
+    separation_weight: float = 0.01
+    attack_goal_dist_weight: float = 0.35
+    attack_defender_dist_weight: float = 0.25
+    pass_margin: float = 0.1
+    sigma: float = 1.0
+
+
+class AIState(NamedTuple):
+    """What the controller carries between steps, per red agent ``[n_red, ...]``."""
+
+    shooting: jax.Array      # bool
+    preshoot: jax.Array      # bool
+    target_pos: jax.Array    # [2] the spline's end
+    target_vel: jax.Array
+    start_pos: jax.Array     # [2] the spline's start
+    start_vel: jax.Array
+    timer: jax.Array         # int32: ticks since the shot began
+
+    @staticmethod
+    def zeros(n_red: int) -> "AIState":
+        b, v = jnp.zeros((n_red,), bool), jnp.zeros((n_red, 2), jnp.float32)
+        return AIState(b, b, v, v, v, v, jnp.zeros((n_red,), jnp.int32))
+
+
+def _norm(v):
+    return jnp.sqrt(jnp.sum(v * v, axis=-1))
+
+
+def _unit(v):
+    return v / _norm(v)[..., None]
+
+
+def _beams_between(pos, side1, side2):
+    """The beams (``[..., 128]`` bool) from ``pos`` inside the angle between the directions to two points,
+    angles measured as ``atan2(x, y)``; an interval that wraps past +-pi covers none (the fork's rule)."""
+    d1, d2 = _unit(side1 - pos), _unit(side2 - pos)
+    a1, a2 = jnp.arctan2(d1[..., 0], d1[..., 1]), jnp.arctan2(d2[..., 0], d2[..., 1])
+    less, greater = jnp.minimum(a1, a2)[..., None], jnp.maximum(a1, a2)[..., None]
+    wrap = (greater > f32(math.pi / 2)) & (less < f32(-math.pi / 2))
+    covered = (less <= LIDAR) & (greater >= LIDAR)
+    covered_wrap = (less >= LIDAR) & (greater <= LIDAR)
+    return jnp.where(wrap, covered_wrap, covered)
+
+
+def sphere_beams(pos, obj_pos, radius):
+    """Beams from ``pos`` covering a sphere at ``obj_pos``; none when the two coincide (the fork's NaN)."""
+    disp = obj_pos - pos
+    dist = _norm(disp)
+    same = dist == 0
+    direction = disp / jnp.where(same, f32(1.0), dist)[..., None]
+    normal = jnp.stack([-direction[..., 1], direction[..., 0]], axis=-1)
+    beams = _beams_between(pos, obj_pos + normal * radius, obj_pos - normal * radius)
+    return beams & ~same[..., None]
+
+
+class FootballAI:
+    """The red controller for one pitch: ``act(pos, vel, state, noise) -> (force [n_red, 2], state)`` for one
+    environment, with ``pos``/``vel`` ``[N, 2]`` in world order (blue, red, ball)."""
+
+    def __init__(self, pitch: Pitch, n_blue: int, n_red: int, params: AIParams, u_multiplier: float):
+        self.pitch, self.n_blue, self.n_red, self.p = pitch, n_blue, n_red, params
+        self.u_multiplier = u_multiplier
+        a = pitch.agent_size
+        self.r_agent, self.r_ball = f32(a), f32(pitch.ball_size)
+        self.reach = f32(pitch.ball_size + a)
+        net_x = f32(pitch.half_length + pitch.goal_depth / 2 - a / 2)
+        self.target_net = np.array([-net_x, 0], np.float32)               # blue's net: red attacks -x
+        self.own_net = np.array([net_x, 0], np.float32)
+        self.target_inner = np.array([-net_x + f32(pitch.goal_depth / 2), 0], np.float32)
+        self.own_inner = np.array([net_x - f32(pitch.goal_depth / 2), 0], np.float32)
+        self.roles = np.array([1.0], np.float32) if n_red == 1 else torch_linspace(0.5, 1.0, n_red)
+        self.pitch_x, self.pitch_y = f32(pitch.half_length - a), f32(pitch.half_width - a)
+        self.goal_x, self.goal_y = f32(pitch.half_length - a + pitch.goal_depth), f32(pitch.goal_half - a)
+        # the Hermite spline's weights of (p0, p1, v0, v1) at u = lookahead, position and velocity
+        A = np.array([[2, -2, 1, 1], [-3, 3, -2, -1], [0, 0, 1, 0], [1, 0, 0, 0]], np.float32)
+        u, w = f32(params.pos_lookahead), f32(params.vel_lookahead)
+        self.h_pos = np.array([u ** 3, u ** 2, u, 1], np.float32) @ A
+        self.h_vel = np.array([3 * w ** 2, 2 * w, 1, 0], np.float32) @ A
+
+    # ---- geometry ----------------------------------------------------------------------------------------------
+    def net_beams(self, pos, inner):
+        half = np.array([0, self.pitch.goal_half], np.float32)
+        return _beams_between(pos, inner + half, inner - half)
+
+    def clamp(self, pos):
+        """The fork's ``clamp_pos``: inside the pitch, or the goal's depth where |y| is within the mouth; and
+        whether it moved."""
+        y = jnp.clip(pos[..., 1], -self.pitch_y, self.pitch_y)
+        inside = jnp.abs(y) < self.goal_y
+        x = jnp.where(inside, jnp.clip(pos[..., 0], -self.goal_x, self.goal_x),
+                      jnp.clip(pos[..., 0], -self.pitch_x, self.pitch_x))
+        out = jnp.stack([x, y], axis=-1)
+        return out, jnp.any(out != pos, axis=-1)
+
+    @staticmethod
+    def _ratio(unblocked, desired):
+        return jnp.sum(unblocked, -1).astype(jnp.float32) / jnp.sum(desired, -1).astype(jnp.float32)
+
+    # ---- the spline go-to ----------------------------------------------------------------------------------------
+    def start_vel(self, target, target_vel, start, magnitude):
+        goal_dist = _norm(target - start)
+        speed = _norm(target_vel)
+        vel_dir = jnp.where((speed > 0)[..., None], target_vel / jnp.where(speed > 0, speed, 1)[..., None], target_vel)
+        aim = target - vel_dir * (f32(self.p.behind_frac) * goal_dist)[..., None]
+        disp = aim - start
+        dist = _norm(disp)
+        aim_dir = jnp.where((dist > 0)[..., None], disp / jnp.where(dist > 0, dist, 1)[..., None], disp)
+        return aim_dir * magnitude
+
+    def go_to(self, s: AIState, me, target, target_vel, start_vel, active) -> AIState:
+        if start_vel is None:
+            start_vel = self.start_vel(target, target_vel, me, f32(self.p.start_vel_mag))
+        pick = lambda new, old: jnp.where(active, new, old)          # noqa: E731
+        return s._replace(target_pos=pick(target, s.target_pos), target_vel=pick(target_vel, s.target_vel),
+                          start_pos=pick(me, s.start_pos), start_vel=pick(start_vel, s.start_vel))
+
+    def update_dribble(self, s, me, ball, target, active):
+        disp = target - ball
+        dist = _norm(disp)
+        direction = disp / dist
+        hit_pos = ball - direction * self.reach
+        hit_vel = direction * f32(self.p.dribble_speed)
+        start_vel = self.start_vel(hit_pos, hit_vel, me, f32(self.p.start_vel_mag))
+        slow = f32(self.p.dribble_slowdown_dist)
+        hit_vel = jnp.where(dist <= slow, hit_vel * (dist / slow), hit_vel)
+        return self.go_to(s, me, hit_pos, hit_vel, start_vel, active)
+
+    def dribble(self, s, me, ball, target, active):
+        reached = active & (_norm(target - ball) <= f32(self.p.ball_pos_eps))
+        s = self.go_to(s, me, me, jnp.zeros(2, jnp.float32), None, reached)
+        return self.update_dribble(s, me, ball, target, active & ~reached)
+
+    # ---- shooting and passing ------------------------------------------------------------------------------------
+    def shoot(self, s: AIState, me, me_vel, ball, target, active) -> AIState:
+        """One red agent's state after the fork's ``shoot`` toward ``target`` where ``active``; the timer
+        ticks and the time limit applies whether or not ``active``."""
+        p = self.p
+        disp = target - ball
+        dist = _norm(disp)
+        shot_dir = disp / dist
+        to_ball = ball - me
+        ball_dist = _norm(to_ball)
+        ratio = jnp.minimum(dist, f32(p.max_shoot_dist)) / f32(p.max_shoot_dist)
+        start_dist = f32(p.valid_start_dist) * ratio
+        behind = jnp.sum(shot_dir * (to_ball / ball_dist)) > f32(p.valid_start_cos)
+        moving = jnp.sum(shot_dir * (me_vel / _norm(me_vel))) > f32(p.valid_start_cos)
+        shooting_now = s.shooting | ((ball_dist > start_dist) & behind & moving)
+        pre_now = ~shooting_now
+        started = (~s.shooting & shooting_now) | (~s.preshoot & pre_now)
+        shooting = jnp.where(active, shooting_now, s.shooting)
+        preshoot = jnp.where(active, pre_now, s.preshoot)
+        timer = jnp.where(active & started, 0, s.timer)
+        timer = timer + (shooting | preshoot).astype(jnp.int32)
+        s = s._replace(shooting=shooting, preshoot=preshoot, timer=timer)
+
+        hit_pos = ball - shot_dir * self.reach
+        hit_speed = f32(p.dist_to_hit_speed) * ratio
+        hit_vel = shot_dir * hit_speed
+        start_vel = self.start_vel(hit_pos, hit_vel, me, hit_speed)
+        pre_pos = ball - shot_dir * start_dist
+        _, off_pitch = self.clamp(pre_pos)
+        near_wall = off_pitch & pre_now
+        s = self.update_dribble(s, me, ball, target, active & near_wall)
+        s = self.go_to(s, me, pre_pos, hit_vel, None, active & pre_now & ~near_wall)
+        s = self.go_to(s, me, hit_pos, hit_vel, start_vel, active & shooting_now)
+
+        touched = ball_dist - self.reach < f32(p.touch_eps)
+        shooting = s.shooting & ~(active & shooting_now & touched)
+        reached = active & (dist <= f32(p.ball_pos_eps))
+        over = s.timer > p.max_shoot_time
+        return s._replace(shooting=shooting & ~reached & ~over, preshoot=s.preshoot & ~reached & ~over)
+
+    def can_shoot(self, ball, blocked):
+        """Whether the shot is on (``blocked``: beams from the ball covered by every other agent, ``[128]``),
+        and where it would go."""
+        p = self.p
+        goal_dist = _norm(ball - self.target_net)
+        unblocked = self.net_beams(ball, self.target_inner) & ~blocked
+        unblocked = unblocked.at[0].set(False).at[-1].set(False)
+        n = jnp.sum(unblocked).astype(jnp.int32)
+        nf = n.astype(jnp.float32)
+        index_sum = jnp.sum(jnp.where(unblocked, jnp.arange(BEAMS, dtype=jnp.float32), 0.0))
+        midpt = (index_sum - nf * f32(0.5)) / nf + f32(0.5)        # the fork's run-by-run mean, exactly
+        midpt = jnp.where(jnp.isnan(midpt), f32(0.0), midpt)
+        wide = nf * f32(2 * math.pi / BEAMS) >= f32(2 * math.pi / BEAMS * 3)
+        frac = midpt - jnp.floor(midpt)
+        lidar = jnp.asarray(LIDAR)
+        angle = (1 - frac) * lidar[jnp.ceil(midpt).astype(jnp.int32)] + frac * lidar[jnp.floor(midpt).astype(jnp.int32)]
+        direction = jnp.stack([jnp.sin(angle), jnp.cos(angle)])
+        aim = ball + direction * (goal_dist + f32(p.shoot_on_goal_dist))
+        return (goal_dist < f32(p.max_shoot_dist)) & wide, aim
+
+    # ---- values ------------------------------------------------------------------------------------------------
+    def lane_value(self, ball_beams, goal_beams, blocked):
+        desired = ball_beams | goal_beams
+        ratio = self._ratio(desired & ~blocked, desired)
+        return jnp.where(jnp.isnan(ratio), f32(0.0), ratio)
+
+    def pos_value(self, test, role, k, red, blue, ball, opp_goal_beams):
+        """The fork's ``get_pos_value`` of a test position ``[2]`` for red agent ``k``."""
+        others = jnp.concatenate([red, blue])                               # teammates then opposition
+        keep = jnp.arange(others.shape[0]) != k
+        blocked = jnp.any(sphere_beams(test, others, self.r_agent) & keep[:, None], axis=0)
+        lane = self.lane_value(sphere_beams(test, ball, self.r_ball), self.net_beams(test, self.target_inner), blocked)
+        top, bottom = f32(self.pitch.half_width) - test[1], test[1] + f32(self.pitch.half_width)
+        left, right = test[0] + f32(self.pitch.half_length), f32(self.pitch.half_length) - test[0]
+        walls = jnp.stack([jnp.abs(jnp.minimum(top, bottom)), jnp.abs(jnp.minimum(left, right))])
+        mates = _norm(red - test)
+        inv_sq = jnp.concatenate([walls ** -2, jnp.where(jnp.arange(self.n_red) != k, mates ** -2, 0.0)])
+        separation = -jnp.sum(inv_sq)
+        cover = sphere_beams(blue, test, self.r_agent)                     # [n_blue, 128]: from each opponent
+        opp = f32(0.0)
+        for o in range(self.n_blue):
+            opp = opp - self._ratio(opp_goal_beams[o] & ~cover[o], opp_goal_beams[o])
+        opp = opp / f32(self.n_blue)
+        return f32(self.p.separation_weight) * separation + role * lane + (1 - role) * opp
+
+    def attack_value(self, lane, me, blue):
+        goal = f32(self.p.attack_goal_dist_weight) * -_norm(me - self.target_net)
+        nearest = jnp.min(_norm(blue - me), axis=0)
+        return lane + goal + f32(self.p.attack_defender_dist_weight) * nearest
+
+    # ---- one step ----------------------------------------------------------------------------------------------
+    def act(self, pos, vel, state: AIState, noise) -> tuple[jax.Array, AIState]:
+        nb, nr, p = self.n_blue, self.n_red, self.p
+        blue, red, ball = pos[:nb], pos[nb:nb + nr], pos[-1]
+        blue_vel, red_vel, ball_vel = vel[:nb], vel[nb:nb + nr], vel[-1]
+        agents = jnp.concatenate([red, blue])                               # teammates then opposition
+        n_agents = nr + nb
+
+        look = f32(p.possession_lookahead)
+        nearest_red = jnp.argmin(_norm(ball - red + (ball_vel - red_vel) * look), axis=0)
+        possession = jnp.arange(nr) == nearest_red
+
+        from_ball = sphere_beams(ball, agents, self.r_agent)              # [n_agents, 128]
+        others = ~jnp.eye(n_agents, dtype=bool)                            # [i, j]: j is not i
+        blocked_but = jnp.any(from_ball[None] & others[:, :, None], axis=1)   # [n_agents, 128]
+        ball_value = self.attack_value(
+            self.lane_value(jnp.zeros(BEAMS, bool), self.net_beams(ball, self.target_inner),
+                            jnp.any(from_ball, axis=0)), ball, blue)
+        # each red agent as a pass receiver: its attack value, and whether the pass is on
+        from_red = sphere_beams(red[:, None], agents[None], self.r_agent)  # [nr, n_agents, 128]
+        red_blocked = jnp.any(from_red & others[:nr, :, None], axis=1)
+        red_lane = jax.vmap(self.lane_value)(sphere_beams(red, ball, self.r_ball),
+                                             self.net_beams(red, self.target_inner), red_blocked)
+        red_value = jax.vmap(self.attack_value, (0, 0, None))(red_lane, red, blue)
+        pass_on = ((_norm(ball - red) <= f32(p.max_shoot_dist))
+                   & (jnp.sum(from_ball[:nr] & ~blocked_but[:nr], -1).astype(jnp.float32) * f32(2 * math.pi / BEAMS)
+                      >= f32(2 * math.pi / BEAMS)))
+        pass_better = pass_on & ((red_value - ball_value) > f32(p.pass_margin))
+        shot_on, shot_aim = jax.vmap(self.can_shoot, (None, 0))(ball, blocked_but[:nr])
+        opp_goal_beams = self.net_beams(blue, self.own_inner)              # [nb, 128]
+
+        def decide(k, s: AIState, me, me_vel, role, sample, shot_ok, aim, has_ball):
+            shooting_before = s.shooting | s.preshoot
+            s = self.shoot(s, me, me_vel, ball, aim, (shot_ok & has_ball) | shooting_before)
+            for t in range(nr):                                            # passes, teammates in world order
+                passed = self.shoot(s, me, me_vel, ball, red[t], pass_better[t] & has_ball)
+                s = jax.tree_util.tree_map(lambda a, b: jnp.where(t != k, a, b), passed, s)
+            busy = s.shooting | s.preshoot
+            tests, _ = self.clamp(jnp.stack([s.target_pos, me + sample * f32(p.sigma)]))
+            values = jax.vmap(self.pos_value, (0, None, None, None, None, None, None))(
+                tests, role, k, red, blue, ball, opp_goal_beams)
+            best = tests[jnp.argmax(values)]
+            s = self.go_to(s, me, best, jnp.zeros(2, jnp.float32), None, ~has_ball & ~busy)
+            s = self.dribble(s, me, ball, jnp.asarray(self.target_net), has_ball & ~busy)
+            return s, busy
+
+        was_busy = state.shooting | state.preshoot
+        state, busy = jax.vmap(decide)(jnp.arange(nr), state, red, red_vel, jnp.asarray(self.roles), noise,
+                                       shot_on, shot_aim, possession)
+        # stay still while a teammate shoots: earlier teammates as they decided this step, later ones as they
+        # were (the fork runs the red agents' scripts one after another)
+        order = jnp.arange(nr)
+        earlier, later = order[None, :] < order[:, None], order[None, :] > order[:, None]   # [k, j]
+        teammate_busy = jnp.any((earlier & busy[None]) | (later & was_busy[None]), axis=1)
+        still = teammate_busy & ~busy
+        state = jax.vmap(self.go_to, (0, 0, 0, None, None, 0))(
+            state, red, red, jnp.zeros(2, jnp.float32), None, still)
+        return self.control(state, red, red_vel), state
+
+    def control(self, s: AIState, me, me_vel):
+        """The force of the spline follower ``[n, 2]``, clipped to the action range and scaled."""
+        points = jnp.stack([s.start_pos, s.target_pos, s.start_vel, s.target_vel], axis=-2)   # [n, 4, 2]
+        want_pos = jnp.einsum("j,njd->nd", self.h_pos, points)
+        want_vel = jnp.einsum("j,njd->nd", self.h_vel, points)
+        u = f32(0.5) * (want_pos - me) + f32(0.5) * (want_vel - me_vel)
+        return jnp.clip(u, -1.0, 1.0) * f32(self.u_multiplier)

@@ -1,0 +1,168 @@
+"""The football pitch's physics, as vmas 1.2.11 computes it with the settings of the paper's fork, in JAX.
+
+One environment at a time (callers ``vmap``): the world holds ``N`` spheres in world order (blue agents, red
+agents, the ball), each with a position and a velocity ``[N, 2]`` float32, and the collidable lines of the
+pitch (the four walls beside the goal mouths, and each goal's back, top and bottom). One step:
+
+1. **forces**: every sphere's action force (already scaled: ``u_multiplier`` for the agents, the anti-stick
+   impulse for the ball), plus the contact forces vmas derives for every sphere pair and every sphere-line
+   pair. vmas's contact force is a soft penetration: for distance ``d`` between the two points and
+   ``d_min`` (the radii, or radius + ``LINE_MIN_DIST`` against a line), ``f = c * k * log(1 + exp((d_min -
+   d) / k))`` along the line between them (``c`` = 100, ``k`` = 1e-3), zero when ``d > d_min`` or
+   ``d < 1e-6``;
+2. **integration** (semi-implicit Euler, one substep): drag first (``v *= 1 - drag``), then ``v += F / m *
+   dt``, the speed clamped to the sphere's ``max_speed`` by norm, then ``p += v * dt`` and the position clamped
+   to the world's semidims.
+
+No friction, gravity or torque acts (the agents' rotation never changes, so it is not kept). One difference
+from vmas, by design: vmas skips a pair for the *whole batch* when every environment has the two farther
+apart than their circumscribed radii; here every pair is always evaluated, so an environment's step does not
+depend on the others' (they differ only when a sphere is within ``LINE_MIN_DIST`` beyond a line's end in
+every environment of the batch at once).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+#: vmas 1.2.11's constants (``vmas.simulator.utils``) and World defaults
+LINE_MIN_DIST = 4 / 6e2
+COLLISION_FORCE = 100.0
+CONTACT_MARGIN = 1e-3
+MIN_DIST = 1e-6
+DT = 0.1
+DRAG = 0.05          # the fork's World(drag=0.05)
+
+f32 = np.float32
+
+
+class Pitch(NamedTuple):
+    """The constants of one pitch: sizes, the spheres' radii, masses and speed limits, and the collidable
+    lines (centre, unit direction, half length), all float32 numpy arrays."""
+
+    half_length: float
+    half_width: float
+    goal_half: float          # goal mouth / 2
+    goal_depth: float
+    agent_size: float
+    ball_size: float
+    x_semidim: float
+    y_semidim: float
+    radius: np.ndarray        # [N]
+    mass: np.ndarray          # [N]
+    max_speed: np.ndarray     # [N]
+    line_pos: np.ndarray      # [L, 2]
+    line_dir: np.ndarray      # [L, 2]  (cos rot, sin rot) as float32 computes it
+    line_half: np.ndarray     # [L]
+
+
+def make_pitch(cfg, n_agents: int) -> Pitch:
+    """The pitch of a ``FootballConfig`` with ``n_agents`` agents (blue + red) and the ball last."""
+    L, W, g, depth, a = cfg.pitch_length, cfg.pitch_width, cfg.goal_size, cfg.goal_depth, cfg.agent_size
+    vertical, horizontal = f32(math.pi / 2), f32(0.0)
+    lines = []          # (x, y, rot, length): the fork's collidable landmarks, in the order it adds them
+    wall = W / 2 - a - g / 2            # walls: right top, left top, right bottom, left bottom
+    lines += [(L / 2, W / 4 + g / 4, vertical, wall), (-L / 2, W / 4 + g / 4, vertical, wall),
+              (L / 2, -W / 4 - g / 4, vertical, wall), (-L / 2, -W / 4 - g / 4, vertical, wall)]
+    lines += [(L / 2 + depth - a, 0.0, vertical, g), (-L / 2 - depth + a, 0.0, vertical, g)]        # backs
+    lines += [(L / 2 + depth / 2 - a, g / 2, horizontal, depth), (-L / 2 - depth / 2 + a, g / 2, horizontal, depth),
+              (L / 2 + depth / 2 - a, -g / 2, horizontal, depth),
+              (-L / 2 - depth / 2 + a, -g / 2, horizontal, depth)]                                    # tops, bottoms
+    pos = np.array([[x, y] for x, y, _, _ in lines], np.float32)
+    rot = np.array([r for _, _, r, _ in lines], np.float32)
+    direction = np.stack([np.cos(rot), np.sin(rot)], axis=-1).astype(np.float32)
+    half = np.array([length / 2 for *_, length in lines], np.float32)
+    radius = np.array([a] * n_agents + [cfg.ball_size], np.float32)
+    mass = np.array([1.0] * n_agents + [cfg.ball_mass], np.float32)
+    max_speed = np.array([cfg.max_speed] * n_agents + [cfg.ball_max_speed], np.float32)
+    return Pitch(half_length=L / 2, half_width=W / 2, goal_half=g / 2, goal_depth=depth, agent_size=a,
+                 ball_size=cfg.ball_size, x_semidim=L / 2 + depth - a, y_semidim=W / 2 - a, radius=radius,
+                 mass=mass, max_speed=max_speed, line_pos=pos, line_dir=direction, line_half=half)
+
+
+def _norm(v: jax.Array) -> jax.Array:
+    return jnp.sqrt(jnp.sum(v * v, axis=-1))
+
+
+def _contact(delta: jax.Array, dist_min: jax.Array) -> jax.Array:
+    """vmas's contact force on the first body, along ``delta`` (first minus second) ``[..., 2]``."""
+    dist = _norm(delta)
+    penetration = jnp.logaddexp(f32(0.0), (dist_min - dist) / f32(CONTACT_MARGIN)) * f32(CONTACT_MARGIN)
+    safe = jnp.where(dist < MIN_DIST, f32(1.0), dist)
+    force = f32(COLLISION_FORCE) * delta / safe[..., None] * penetration[..., None]
+    touching = (dist >= MIN_DIST) & (dist <= dist_min)
+    return jnp.where(touching[..., None], force, f32(0.0))
+
+
+def closest_on_lines(pitch: Pitch, pos: jax.Array) -> jax.Array:
+    """The closest point of every collidable line to every sphere: ``[N, L, 2]``."""
+    delta = pitch.line_pos[None] - pos[:, None]                           # [N, L, 2]
+    dot = jnp.sum(delta * pitch.line_dir[None], axis=-1)[..., None]       # [N, L, 1]
+    along = jnp.minimum(jnp.abs(dot), pitch.line_half[None, :, None])
+    return pitch.line_pos[None] - jnp.sign(dot) * along * pitch.line_dir[None]
+
+
+def contact_forces(pitch: Pitch, pos: jax.Array, line_mask: jax.Array | None = None) -> jax.Array:
+    """The sum of every contact force on every sphere ``[N, 2]``: sphere-sphere and sphere-line (only the
+    sphere-line pairs where ``line_mask`` ``[N, L]`` is true, when given: how the fidelity benchmark applies
+    vmas's batch-wide skip)."""
+    n = pos.shape[0]
+    delta = pos[:, None] - pos[None]                                       # [N, N, 2]: a minus b
+    dist_min = pitch.radius[:, None] + pitch.radius[None]
+    pair = _contact(delta, dist_min) * (1.0 - jnp.eye(n, dtype=jnp.float32))[..., None]
+    closest = closest_on_lines(pitch, pos)
+    line = _contact(pos[:, None] - closest, (pitch.radius + f32(LINE_MIN_DIST))[:, None])
+    if line_mask is not None:
+        line = jnp.where(line_mask[..., None], line, f32(0.0))
+    return jnp.sum(line, axis=1) + jnp.sum(pair, axis=1)
+
+
+def ball_impulse(pitch: Pitch, ball_pos: jax.Array, ball_vel: jax.Array) -> jax.Array:
+    """The ball's own action (the fork's anti-stick script): a small push away from a touchline or goal line
+    it is slow beside, scaled down by its |y| speed (for both axes, as the fork writes it); no x push inside
+    the goal mouth's y-range. ``[2]``."""
+    thres, vel_thres, impulse = f32(2 * pitch.agent_size), f32(0.1), f32(0.01)
+
+    def near(gap):
+        return 1 - jnp.minimum(gap, thres) / thres
+
+    x, y = ball_pos[0], ball_pos[1]
+    upper, lower = near(f32(pitch.half_width) - y), near(f32(pitch.half_width) + y)
+    right, left = near(f32(pitch.half_length) - x), near(f32(pitch.half_length) + x)
+    slow = 1 - jnp.minimum(jnp.abs(ball_vel[1]), vel_thres) / vel_thres
+    u = jnp.stack([left - right, lower - upper]) * jnp.stack([slow, slow]) * impulse
+    in_mouth = (y < f32(pitch.goal_half)) & (y > -f32(pitch.goal_half))
+    return u.at[0].set(jnp.where(in_mouth, f32(0.0), u[0]))
+
+
+def integrate(pitch: Pitch, pos: jax.Array, vel: jax.Array, force: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """Drag, acceleration, the speed clamp, the move and the world's bounds, in vmas 1.2.11's order."""
+    vel = vel * f32(1 - DRAG)
+    vel = vel + force / pitch.mass[:, None] * f32(DT)
+    speed = _norm(vel)
+    clamped = vel / jnp.where(speed > 0, speed, f32(1.0))[:, None] * pitch.max_speed[:, None]
+    vel = jnp.where((speed > pitch.max_speed)[:, None], clamped, vel)
+    pos = pos + vel * f32(DT)
+    bound = jnp.array([pitch.x_semidim, pitch.y_semidim], jnp.float32)
+    return jnp.clip(pos, -bound, bound), vel
+
+
+def vmas_line_skip(pitch: Pitch, pos_batch) -> np.ndarray:
+    """vmas's batch-wide skip of sphere-line pairs, for a batch of positions ``[B, N, 2]``: ``[N, L]`` true
+    where vmas computes the pair (some environment of the batch has the sphere within the line's half length
+    plus its radius of the line's centre)."""
+    pos_batch = np.asarray(pos_batch)
+    dist = np.linalg.norm(pos_batch[:, :, None] - pitch.line_pos[None, None], axis=-1)       # [B, N, L]
+    return ~np.all(dist > (pitch.line_half[None, None] + pitch.radius[None, :, None]), axis=0)
+
+
+def step(pitch: Pitch, pos: jax.Array, vel: jax.Array, action_force: jax.Array,
+         line_mask: jax.Array | None = None) -> tuple[jax.Array, jax.Array]:
+    """One physics step: ``action_force`` ``[N, 2]`` is every sphere's action (the ball's included)."""
+    force = contact_forces(pitch, pos, line_mask) + action_force
+    return integrate(pitch, pos, vel, force)

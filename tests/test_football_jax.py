@@ -1,0 +1,207 @@
+"""VMAS football on the jax backend (the paper's fork in JAX): the port against the fork's own numbers (the
+fixture ``benchmarks/football_fidelity.py`` wrote), resets, rewards and episode ends, observation layouts,
+the backend's config checks, and training without torch."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from medoe.core.config import ConfigError
+from medoe.envs import env_config, make_env
+from medoe.envs.football import physics
+from medoe.envs.football.ai import AIState, LIDAR, torch_linspace
+from medoe.envs.football.env import FootballEnv
+
+ROOT = Path(__file__).resolve().parents[1]
+FIXTURE = ROOT / "tests" / "data" / "football_fork.npz"
+TASKS = {"target": "football", "attack": "football-attack", "defence": "football-defence"}
+AI_KEYS = ("shooting", "preshoot", "target_pos", "target_vel", "start_pos", "start_vel", "timer")
+REACH = 0.02 + 0.025
+
+
+def env_of(env_id, **kw):
+    return make_env(env_config(env_id, kw))
+
+
+def fixture_groups():
+    with np.load(FIXTURE) as z:
+        data = {k: z[k] for k in z.files}
+    groups = {}
+    for key, value in data.items():
+        task, source, name = key.split("/", 2)
+        groups.setdefault((task, source), {})[name] = value
+    return groups
+
+
+@pytest.fixture(scope="module")
+def fork_cases():
+    return fixture_groups()
+
+
+def test_one_step_of_physics_matches_the_fork(fork_cases):
+    worst = 0.0
+    for (task, _), case in fork_cases.items():
+        env = env_of(TASKS[task])
+        skip = physics.vmas_line_skip(env.pitch, case["pos"])       # the fork's batch-wide skip, for these states
+        ball_u = jax.vmap(lambda p, v: physics.ball_impulse(env.pitch, p[-1], v[-1]))(case["pos"], case["vel"])
+        np.testing.assert_allclose(ball_u, case["fork_ball_u"], atol=1e-7)
+        force = np.concatenate([env.blue_force[case["blue_action"]], case["fork_red_u"], np.asarray(ball_u)[:, None]],
+                               axis=1)
+        pos, vel = jax.vmap(lambda p, v, f: physics.step(env.pitch, p, v, f, skip))(case["pos"], case["vel"], force)
+        worst = max(worst, float(np.abs(pos - case["fork_next_pos"]).max()),
+                    float(np.abs(vel - case["fork_next_vel"]).max()))
+    assert worst <= 1e-5
+
+
+def test_the_ai_chooses_the_forks_forces_and_memory(fork_cases):
+    same, total = 0, 0
+    for (task, _), case in fork_cases.items():
+        env = env_of(TASKS[task])
+        memory = AIState(*[jnp.asarray(case[k]) for k in AI_KEYS])
+        force, after = jax.vmap(env.ai.act)(case["pos"], case["vel"], memory, case["noise"])
+        agree = np.abs(np.asarray(force) - case["fork_red_u"]).max(axis=(1, 2)) <= 1e-5
+        agree &= np.all(np.asarray(after.shooting) == case["fork_next_shooting"], axis=1)
+        agree &= np.all(np.asarray(after.preshoot) == case["fork_next_preshoot"], axis=1)
+        agree &= np.all(np.asarray(after.timer) == case["fork_next_timer"], axis=1)
+        same, total = same + int(agree.sum()), total + len(agree)
+    assert total >= 500 and same >= 0.99 * total            # a decision exactly at a threshold may go either way
+
+
+def test_the_beams_and_roles_are_torchs_linspace_bit_for_bit():
+    assert LIDAR.dtype == np.float32 and LIDAR.shape == (128,)
+    assert LIDAR[0] == np.float32(-np.pi) and np.all(np.diff(LIDAR) > 0)
+    assert torch_linspace(0.5, 1.0, 4).tolist() == [0.5, np.float32(2 / 3), np.float32(5 / 6), 1.0]
+    torch = pytest.importorskip("torch")
+    expect = torch.linspace(-torch.pi, torch.pi - 2 * torch.pi / 128, 128).numpy()
+    assert np.array_equal(LIDAR, expect)
+
+
+@pytest.mark.parametrize("env_id", list(TASKS.values()))
+def test_resets_draw_spawn_boxes_and_place_the_ball(env_id):
+    env = env_of(env_id)
+    obs, state = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(0), 256))
+    pos = np.asarray(state.pos)
+    for k, role in enumerate([*env.cfg.agents, *env.cfg.opponents]):
+        (x0, x1), (y0, y1) = env.spawn_bounds(role)
+        assert np.all((pos[:, k, 0] >= x0 - 1e-6) & (pos[:, k, 0] <= x1 + 1e-6)), role
+        assert np.all((pos[:, k, 1] >= y0 - 1e-6) & (pos[:, k, 1] <= y1 + 1e-6)), role
+    assert np.all(np.asarray(state.vel) == 0) and not np.any(np.asarray(state.ai.shooting))
+    ball = pos[:, -1]
+    if env.cfg.ball_at_feet == "centre":
+        assert np.all(ball == 0)
+    else:
+        nb = env.n_blue
+        team = pos[:, :nb] if env.cfg.ball_at_feet == "blue" else pos[:, nb:-1]
+        dist = np.linalg.norm(team - ball[:, None], axis=-1)
+        np.testing.assert_allclose(dist.min(axis=1), REACH, atol=1e-5)
+        attacking = 1 if env.cfg.ball_at_feet == "blue" else -1
+        feet = team[np.arange(256), dist.argmin(axis=1)]
+        assert np.all((ball - feet)[:, 0] * attacking >= REACH * np.cos(np.pi / 4) - 1e-5)
+        assert len(set(dist.argmin(axis=1).tolist())) == 2              # the agent is drawn per environment
+    assert obs.shape == (256, env.n_agents, 36)
+
+
+def place(env, ball, ball_vel=(0.0, 0.0)):
+    """A fresh state of ``env`` with the ball at ``ball`` (moving at ``ball_vel``)."""
+    _, state = env.reset(jax.random.PRNGKey(1))
+    pos = state.pos.at[-1].set(jnp.asarray(ball, jnp.float32))
+    return state._replace(pos=pos, vel=state.vel.at[-1].set(jnp.asarray(ball_vel, jnp.float32)))
+
+
+@pytest.mark.parametrize("env_id, ball, vel, reward, done", [
+    ("football", (1.02, 0.0), (0.0, 0.0), 1.0, True),                 # past the goal line: blue scores
+    ("football", (-1.02, 0.05), (0.0, 0.0), -1.0, True),              # red scores
+    ("football", (0.5, 0.2), (0.0, 0.0), 0.0, False),
+    ("football-attack", (0.003, 0.1), (-0.3, 0.0), 0.0, True),        # into blue's half: out of play, 0
+    ("football-defence", (-0.003, 0.1), (0.3, 0.0), 0.0, True),       # cleared past halfway: 0
+    ("football-defence", (-0.5, 0.1), (0.0, 0.0), 0.0, False)])
+def test_goals_score_plus_minus_one_and_drills_end_when_the_ball_leaves_their_half(env_id, ball, vel, reward, done):
+    env = env_of(env_id)
+    _, state, r, terminated, truncated = env.step_env(jax.random.PRNGKey(2), place(env, ball, vel),
+                                                      jnp.zeros(env.n_agents, jnp.int32))
+    assert bool(terminated) == done and not bool(truncated)
+    assert np.all(np.asarray(r) == reward)
+
+
+def test_the_walls_keep_the_ball_out_of_the_goal_but_in_the_mouth():
+    env = env_of("football")
+    state = place(env, (0.97, 0.3), (0.3, 0.0))        # beside the goal, at the wall: bounces, no goal
+    for _ in range(6):
+        _, state, r, term, _ = env.step_env(jax.random.PRNGKey(3), state, jnp.zeros(4, jnp.int32))
+        assert not bool(term)
+    assert float(state.pos[-1, 0]) < 1.0
+
+
+def test_the_episode_is_cut_at_max_steps():
+    env = env_of("football", max_steps=5)
+    _, state = env.reset(jax.random.PRNGKey(4))
+    ends = []
+    for _ in range(5):
+        _, state, _, term, trunc = env.step_env(jax.random.PRNGKey(5), state, jnp.zeros(4, jnp.int32))
+        ends.append(bool(trunc) or bool(term))
+    assert ends == [False] * 4 + [True]
+
+
+@pytest.mark.parametrize("layout", ["roles", "padded"])
+def test_observation_layouts_and_global_state(layout):
+    env = env_of("football-attack", obs_layout=layout)
+    obs, state = env.reset(jax.random.PRNGKey(6))
+    pos, vel = np.asarray(state.pos), np.asarray(state.vel)
+    lf = np.asarray(obs)[0]                                      # LF: [p, v] then 8 slots of [dp, dv]
+    np.testing.assert_allclose(lf[:2], pos[0])
+    slots = lf[4:].reshape(-1, 4)
+    if layout == "roles":       # LB, RB, RF, RedLB, RedRB, RedLF, RedRF, ball
+        present = {2: 1, 3: 2, 4: 3, 7: 4}
+    else:                       # RF, -, -, RedLB, RedRB, -, -, ball
+        present = {0: 1, 3: 2, 4: 3, 7: 4}
+    for slot in range(8):
+        if slot in present:
+            np.testing.assert_allclose(slots[slot, :2], pos[present[slot]] - pos[0], atol=1e-6)
+        else:
+            assert np.all(slots[slot] == 0)
+    gs = np.asarray(env.global_state(state)).reshape(-1, 4)     # LB RB LF RF RedLB RedRB RedLF RedRF ball
+    np.testing.assert_allclose(gs[[2, 3, 4, 5, 8], :2], pos)
+    assert np.all(gs[[0, 1, 6, 7]] == 0)
+    assert env.render_rgb(env.global_state(state)).shape[1] == 460
+
+
+def test_backend_choices_and_the_keys_each_backend_reads(monkeypatch):
+    assert isinstance(env_of("football-attack"), FootballEnv)
+    with pytest.raises(ConfigError, match=r"backend: got 'torch'; expected one of jax, vmas"):
+        env_config("football", {"backend": "torch"})
+    with pytest.raises(ConfigError, match=r"torch_threads: got 2; only the vmas backend reads it"):
+        env_config("football", {"torch_threads": 2})
+    with pytest.raises(ConfigError, match=r"ai_dribble_speed: got 0.5; only the jax backend reads it"):
+        env_config("football", {"backend": "vmas", "ai_dribble_speed": 0.5})
+    import importlib.util
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name in ("torch", "vmas") else
+                        real(name, *a))
+    with pytest.raises(ConfigError, match=r"pip install 'medoe\[vmas\]'"):
+        env_config("football", {"backend": "vmas"})
+
+
+def test_the_ais_settings_reach_it():
+    slow = env_of("football", ai_dribble_speed=0.2, ai_start_vel_mag=0.5, ai_behind_frac=0.1)
+    assert (slow.ai.p.dribble_speed, slow.ai.p.start_vel_mag, slow.ai.p.behind_frac) == (0.2, 0.5, 0.1)
+    assert env_of("football").ai.p.dribble_speed == 0.75
+
+
+def test_medoe_train_on_football_never_imports_torch(tmp_path):
+    code = ("import sys; from medoe.cli import main; "
+            f"rc = main(['train', '{ROOT / 'configs/football/attack.yaml'}', 'seeds=1', 'total_steps=256', "
+            "'algo.n_envs=8', 'algo.n_steps=16', 'algo.actor.hidden=[8]', 'algo.critic.hidden=[8]', "
+            "'algo.n_epochs=1', 'eval.period=256', 'eval.episodes=2', 'env.max_steps=32', 'log.progress=off', "
+            f"'--out', '{tmp_path / 'run'}']); "
+            "print('TORCH' if 'torch' in sys.modules else 'NO-TORCH'); sys.exit(rc)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip().splitlines()[-1] == "NO-TORCH"
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["env"] == "football-attack"
