@@ -29,14 +29,25 @@ def env_of(env_id, **kw):
     return make_env(env_config(env_id, kw))
 
 
+_STEPS = {}
+
+
+def stepper(env_id):
+    """``env_id``'s environment and its jit-compiled ``step_env``, compiled once for the module."""
+    if env_id not in _STEPS:
+        env = env_of(env_id)
+        _STEPS[env_id] = env, jax.jit(env.step_env)
+    return _STEPS[env_id]
+
+
 def fixture_groups():
     with np.load(FIXTURE) as z:
         data = {k: z[k] for k in z.files}
-    groups = {}
-    for key, value in data.items():
+    parts = {}
+    for key, value in data.items():              # task/source/name: the synthetic and played states of a task
         task, source, name = key.split("/", 2)
-        groups.setdefault((task, source), {})[name] = value
-    return groups
+        parts.setdefault(task, {}).setdefault(name, []).append(value)
+    return {task: {name: np.concatenate(values) for name, values in named.items()} for task, named in parts.items()}
 
 
 @pytest.fixture(scope="module")
@@ -46,14 +57,15 @@ def fork_cases():
 
 def test_one_step_of_physics_matches_the_fork(fork_cases):
     worst = 0.0
-    for (task, _), case in fork_cases.items():
+    for task, case in fork_cases.items():
         env = env_of(TASKS[task])
         skip = physics.vmas_line_skip(env.pitch, case["pos"])       # the fork's batch-wide skip, for these states
-        ball_u = jax.vmap(lambda p, v: physics.ball_impulse(env.pitch, p[-1], v[-1]))(case["pos"], case["vel"])
+        ball_u = jax.jit(jax.vmap(lambda p, v: physics.ball_impulse(env.pitch, p[-1], v[-1])))(case["pos"], case["vel"])
         np.testing.assert_allclose(ball_u, case["fork_ball_u"], atol=1e-7)
         force = np.concatenate([env.blue_force[case["blue_action"]], case["fork_red_u"], np.asarray(ball_u)[:, None]],
                                axis=1)
-        pos, vel = jax.vmap(lambda p, v, f: physics.step(env.pitch, p, v, f, skip))(case["pos"], case["vel"], force)
+        pos, vel = jax.jit(jax.vmap(lambda p, v, f: physics.step(env.pitch, p, v, f, skip)))(case["pos"], case["vel"],
+                                                                                               force)
         worst = max(worst, float(np.abs(pos - case["fork_next_pos"]).max()),
                     float(np.abs(vel - case["fork_next_vel"]).max()))
     assert worst <= 1e-5
@@ -61,10 +73,10 @@ def test_one_step_of_physics_matches_the_fork(fork_cases):
 
 def test_the_ai_chooses_the_forks_forces_and_memory(fork_cases):
     same, total = 0, 0
-    for (task, _), case in fork_cases.items():
+    for task, case in fork_cases.items():
         env = env_of(TASKS[task])
         memory = AIState(*[jnp.asarray(case[k]) for k in AI_KEYS])
-        force, after = jax.vmap(env.ai.act)(case["pos"], case["vel"], memory, case["noise"])
+        force, after = jax.jit(jax.vmap(env.ai.act))(case["pos"], case["vel"], memory, case["noise"])
         agree = np.abs(np.asarray(force) - case["fork_red_u"]).max(axis=(1, 2)) <= 1e-5
         agree &= np.all(np.asarray(after.shooting) == case["fork_next_shooting"], axis=1)
         agree &= np.all(np.asarray(after.preshoot) == case["fork_next_preshoot"], axis=1)
@@ -85,7 +97,7 @@ def test_the_beams_and_roles_are_torchs_linspace_bit_for_bit():
 @pytest.mark.parametrize("env_id", list(TASKS.values()))
 def test_resets_draw_spawn_boxes_and_place_the_ball(env_id):
     env = env_of(env_id)
-    obs, state = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(0), 256))
+    obs, state = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), 256))
     pos = np.asarray(state.pos)
     for k, role in enumerate([*env.cfg.agents, *env.cfg.opponents]):
         (x0, x1), (y0, y1) = env.spawn_bounds(role)
@@ -114,38 +126,38 @@ def place(env, ball, ball_vel=(0.0, 0.0)):
     return state._replace(pos=pos, vel=state.vel.at[-1].set(jnp.asarray(ball_vel, jnp.float32)))
 
 
-@pytest.mark.parametrize("env_id, ball, vel, reward, done", [
-    ("football", (1.02, 0.0), (0.0, 0.0), 1.0, True),                 # past the goal line: blue scores
-    ("football", (-1.02, 0.05), (0.0, 0.0), -1.0, True),              # red scores
-    ("football", (0.5, 0.2), (0.0, 0.0), 0.0, False),
-    ("football-attack", (0.003, 0.1), (-0.3, 0.0), 0.0, True),        # into blue's half: out of play, 0
-    ("football-defence", (-0.003, 0.1), (0.3, 0.0), 0.0, True),       # cleared past halfway: 0
-    ("football-defence", (-0.5, 0.1), (0.0, 0.0), 0.0, False)])
-def test_goals_score_plus_minus_one_and_drills_end_when_the_ball_leaves_their_half(env_id, ball, vel, reward, done):
-    env = env_of(env_id)
-    _, state, r, terminated, truncated = env.step_env(jax.random.PRNGKey(2), place(env, ball, vel),
-                                                      jnp.zeros(env.n_agents, jnp.int32))
-    assert bool(terminated) == done and not bool(truncated)
-    assert np.all(np.asarray(r) == reward)
+ENDS = {   # ball position, velocity -> blue's reward, terminated
+    "football": [((1.02, 0.0), (0.0, 0.0), 1.0, True),                 # past the goal line: blue scores
+                 ((-1.02, 0.05), (0.0, 0.0), -1.0, True),              # red scores
+                 ((0.5, 0.2), (0.0, 0.0), 0.0, False)],
+    "football-attack": [((0.003, 0.1), (-0.3, 0.0), 0.0, True),        # into blue's half: out of play, 0
+                        ((0.5, 0.1), (0.0, 0.0), 0.0, False)],
+    "football-defence": [((-0.003, 0.1), (0.3, 0.0), 0.0, True),       # cleared past halfway: 0
+                         ((-0.5, 0.1), (0.0, 0.0), 0.0, False)]}
 
 
-def test_the_walls_keep_the_ball_out_of_the_goal_but_in_the_mouth():
-    env = env_of("football")
+@pytest.mark.parametrize("env_id", list(ENDS))
+def test_goals_score_plus_minus_one_and_drills_end_when_the_ball_leaves_their_half(env_id):
+    env, step = stepper(env_id)
+    for ball, vel, reward, done in ENDS[env_id]:
+        _, state, r, terminated, truncated = step(jax.random.PRNGKey(2), place(env, ball, vel),
+                                                  jnp.zeros(env.n_agents, jnp.int32))
+        assert bool(terminated) == done and not bool(truncated), (ball, vel)
+        assert np.all(np.asarray(r) == reward), (ball, vel)
+
+
+def test_the_walls_keep_the_ball_out_of_the_goal_but_in_the_mouth_and_episodes_end_at_max_steps():
+    env, step = stepper("football")
     state = place(env, (0.97, 0.3), (0.3, 0.0))        # beside the goal, at the wall: bounces, no goal
     for _ in range(6):
-        _, state, r, term, _ = env.step_env(jax.random.PRNGKey(3), state, jnp.zeros(4, jnp.int32))
-        assert not bool(term)
+        _, state, r, term, trunc = step(jax.random.PRNGKey(3), state, jnp.zeros(4, jnp.int32))
+        assert not bool(term) and not bool(trunc)
     assert float(state.pos[-1, 0]) < 1.0
-
-
-def test_the_episode_is_cut_at_max_steps():
-    env = env_of("football", max_steps=5)
-    _, state = env.reset(jax.random.PRNGKey(4))
-    ends = []
-    for _ in range(5):
-        _, state, _, term, trunc = env.step_env(jax.random.PRNGKey(5), state, jnp.zeros(4, jnp.int32))
-        ends.append(bool(trunc) or bool(term))
-    assert ends == [False] * 4 + [True]
+    assert env.max_steps == 1024                       # the paper's limit (the fork cuts after 1,025)
+    _, state, _, term, trunc = step(jax.random.PRNGKey(5), state._replace(t=jnp.int32(1022)), jnp.zeros(4, jnp.int32))
+    assert not bool(trunc)
+    _, state, _, term, trunc = step(jax.random.PRNGKey(5), state, jnp.zeros(4, jnp.int32))
+    assert bool(trunc) and not bool(term) and int(state.t) == 1024
 
 
 @pytest.mark.parametrize("layout", ["roles", "padded"])
@@ -173,9 +185,9 @@ def test_observation_layouts_and_global_state(layout):
 
 def test_backend_choices_and_the_keys_each_backend_reads(monkeypatch):
     assert isinstance(env_of("football-attack"), FootballEnv)
-    with pytest.raises(ConfigError, match=r"backend: got 'torch'; expected one of jax, vmas"):
+    with pytest.raises(ConfigError, match=r"env.backend: got 'torch'; expected one of 'jax', 'vmas'"):
         env_config("football", {"backend": "torch"})
-    with pytest.raises(ConfigError, match=r"torch_threads: got 2; only the vmas backend reads it"):
+    with pytest.raises(ConfigError, match=r"env.torch_threads: got 2; only the vmas backend reads it"):
         env_config("football", {"torch_threads": 2})
     with pytest.raises(ConfigError, match=r"ai_dribble_speed: got 0.5; only the jax backend reads it"):
         env_config("football", {"backend": "vmas", "ai_dribble_speed": 0.5})

@@ -10,15 +10,17 @@ from medoe.analysis.verdicts import runs_needed, verdict, welch
 from medoe.core.stats import mean_ci95
 
 
-def _summary(env, arms):
+def _summary(env, arms, steps=None):
     return {(env, arm): ArmSummary(env=env, arm=arm, kind="curriculum", runs=len(v), metric="normalised_return",
                                    final=float(np.mean(v)), final_ci95=float(mean_ci95(v)[1]), finals=list(v),
                                    auc=0.0, auc_ci95=0.0, level=0.9, steps_to_level=reach, subtask_steps=0,
-                                   wall_s=None)
+                                   wall_s=None, steps=steps)
             for arm, (v, reach) in arms.items()}
 
 
 def claim(kind, **check):
+    if kind == "not_above":
+        check = {"margin": 0.05, "margin_reason": "declared for the test", **check}
     return {"id": kind, "env": "chainball", "claim": kind, "section": "s", "check": {"kind": kind, **check}}
 
 
@@ -93,6 +95,48 @@ def test_an_inconclusive_comparison_says_how_many_runs_would_decide_it():
     assert half(n) < d <= half(n - 1)
     assert runs_needed([0.5, 0.6], [0.5, 0.6]) is None                    # no effect: no n decides it
     assert runs_needed([0.9, 1.0, 0.93, 0.99], level=0.95) > 4
+
+
+def test_a_claim_of_no_difference_is_decided_against_its_margin():
+    rng = np.random.default_rng(1)
+    same = list(0.6 + rng.normal(0, 0.02, 16))
+    also = list(0.6 + rng.normal(0, 0.02, 16))
+    no_better = claim("not_above", arm="medoe", other="naive")
+    # two equal arms: reproduced once the CI lies within the margin, inconclusive with few, noisy runs
+    v = verdict(no_better, _summary("chainball", {"medoe": (same, None), "naive": (also, None)}))
+    assert v.verdict == "reproduced" and "margin 0.05" in v.effect
+    v = verdict(no_better, _summary("chainball", {"medoe": ([0.5, 0.7, 0.6], None), "naive": ([0.55, 0.65, 0.6], None)}))
+    assert v.verdict == "inconclusive" and v.runs_needed is not None and v.runs_needed > 3
+    # better by less than the margin is still "no better"; better with the CI clear of 0 is not
+    v = verdict(no_better, _summary("chainball", {"medoe": ([x + 0.02 for x in same], None), "naive": (also, None)}))
+    assert v.verdict == "reproduced"
+    assert verdict(no_better, _summary("chainball", {"medoe": ([x + 0.1 for x in same], None),
+                                                     "naive": (also, None)})).verdict == "contradicted"
+
+
+def test_a_claim_of_no_difference_without_a_margin_is_refused_naming_it():
+    from medoe.core.config import ConfigError
+    from medoe.core.paper import Claim, claims
+    bare = {"id": "fb-x", "env": "football", "claim": "x", "section": "s",
+            "check": {"kind": "not_above", "arm": "medoe", "other": "naive"}}
+    with pytest.raises(ConfigError, match="claim 'fb-x' is a claim of no difference .* without an equivalence margin"):
+        Claim.of(bare)
+    assert all(c.check.margin for c in claims() if c.check.kind == "not_above")      # the shipped ones have one
+
+
+def test_a_baseline_that_never_learned_at_a_tenth_of_its_budget_decides_nothing():
+    # Overcooked's QMIX: 1.2M of the paper's 30M from-scratch steps, every run below 0.1
+    qmix_beats_naive = {**claim("above", arm="qmix", other="naive"), "env": "overcooked"}
+    early = _summary("overcooked", {"qmix": (FLAT, None), "naive": (MID, None)}, steps=1_200_000)
+    v = verdict(qmix_beats_naive, early)
+    assert v.verdict == "not decided at this budget"
+    assert "QMIX ran 4% of the paper's 30M steps" in v.why and "never learned" in v.why
+    # the same finals at the paper's budget are evidence: contradicted
+    full = _summary("overcooked", {"qmix": (FLAT, None), "naive": (MID, None)}, steps=30_000_000)
+    assert verdict(qmix_beats_naive, full).verdict == "contradicted"
+    # and a baseline that learned something is compared as ever, whatever its budget
+    learned = _summary("overcooked", {"qmix": (LOW, None), "naive": (MID, None)}, steps=1_200_000)
+    assert verdict(qmix_beats_naive, learned).verdict == "contradicted"
 
 
 def test_welch_matches_scipy():

@@ -70,6 +70,7 @@ class ArmSummary:
     subtask_steps: int
     wall_s: float | None
     unfinished: str | None = None
+    steps: int | None = None          # env steps per run (the last evaluation's step)
 
     def to_json(self) -> dict:
         """As ``report.json`` writes it: every field but the finals, ``unfinished`` only when set."""

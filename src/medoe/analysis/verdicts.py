@@ -9,7 +9,16 @@ Every claim of ``data/paper.yaml`` gets one of:
   spread would need for the CI to exclude 0 (``runs_needed``);
 * **not run** -- an arm, or the study (forgetting), the claim needs is absent from the results;
 * **nothing learned at this budget** -- every run of every arm the comparison names ends below
-  ``NOTHING_LEARNED``: comparing arms none of which learned says nothing about the claim.
+  ``NOTHING_LEARNED``: comparing arms none of which learned says nothing about the claim;
+* **not decided at this budget** -- a claim that a from-scratch baseline beats an arm, where every run of that
+  baseline ended below ``NOTHING_LEARNED`` having run under ``BUDGET_SHARE`` (a tenth) of the paper's
+  from-scratch steps: a baseline stopped long before the paper's budget that never learned is no evidence
+  against the paper's claim that it would.
+
+A claim of no difference (``not_above``: "a does not improve on b") is an equivalence claim with a margin
+``delta`` declared in ``paper.yaml`` before the data: reproduced when the CI of the difference lies below
+``+delta``, contradicted when it lies above 0, inconclusive otherwise (with the runs per arm that would bring
+the CI's top under ``+delta`` if the observed difference and spread held).
 
 An arm whose runs stopped before their exploration schedule ended (``unfinished`` in its summary: QMIX with
 epsilon still above its floor) is no test of a claim about the algorithm: a comparison with it is inconclusive,
@@ -30,15 +39,21 @@ import math
 import numpy as np
 
 from ..core.config import ConfigError
-from ..core.paper import Check, Claim
+from ..core.paper import Check, Claim, paper_data
 from ..core.stats import t_quantile_975
 from ..core.style import arm_label
 from .records import ArmSummary, ForgettingCurve
 
-VERDICTS = ("reproduced", "contradicted", "inconclusive", "not run", "nothing learned at this budget")
+VERDICTS = ("reproduced", "contradicted", "inconclusive", "not run", "nothing learned at this budget",
+            "not decided at this budget")
 
 #: a comparison of arms whose every run ends below this normalised return is not evidence either way
 NOTHING_LEARNED = 0.1
+
+#: the from-scratch baselines, and the share of the paper's from-scratch budget below which one that learned
+#: nothing decides no claim that it beats an arm
+FROM_SCRATCH = ("ippo", "mappo", "qmix")
+BUDGET_SHARE = 0.1
 
 #: ``runs_needed`` looks no further than this many runs per arm
 MAX_RUNS = 100_000
@@ -141,8 +156,8 @@ def _arm_text(s) -> str:
     return f"{arm_label(s.arm)} {s.final:.3f} ± {s.final_ci95:.3f} ({s.runs})"
 
 
-def _compare(a, b, claimed: str) -> Verdict:
-    """``claimed``: "above" (a's finals above b's) or "not_above"."""
+def _compare(a, b, claimed: str, margin: float | None = None) -> Verdict:
+    """``claimed``: "above" (a's finals above b's) or "not_above" (no better, within ``margin``)."""
     d, h, _ = welch(a.finals, b.finals)
     cd = cohens_d(a.finals, b.finals)
     effect = f"{d:+.3f} ± {h:.3f}" + (f" (d = {cd:+.2f})" if cd is not None else "")
@@ -152,10 +167,28 @@ def _compare(a, b, claimed: str) -> Verdict:
     above, below = d - h > 0, d + h < 0
     if claimed == "above":
         verdict = "reproduced" if above else "contradicted" if below else "inconclusive"
-    else:                                    # "a does not improve on b": shown when the CI's top is at or below 0
-        verdict = "contradicted" if above else "reproduced" if d + h <= 0 else "inconclusive"
-    need = runs_needed(a.finals, b.finals) if verdict == "inconclusive" else None
-    return Verdict(verdict, ours, effect, need, "the CI holds 0" if verdict == "inconclusive" else "")
+        need = runs_needed(a.finals, b.finals) if verdict == "inconclusive" else None
+        return Verdict(verdict, ours, effect, need, "the CI holds 0" if verdict == "inconclusive" else "")
+    # "a does not improve on b", within the declared margin: the CI's top below +margin
+    effect += f", margin {margin:g}"
+    verdict = "reproduced" if d + h < margin else "contradicted" if above else "inconclusive"
+    need = None
+    if verdict == "inconclusive" and d < margin:        # the n at which the CI's top would fall below the margin
+        need = runs_needed(np.asarray(a.finals, float) - margin, b.finals)
+    why = (f"the CI reaches past the margin {margin:g} (and holds 0)" if verdict == "inconclusive" else "")
+    return Verdict(verdict, ours, effect, need, why)
+
+
+def budget_bound(s: ArmSummary, env: str) -> str | None:
+    """Why a from-scratch arm's runs decide no claim that it beats another arm (it ran under a tenth of the
+    paper's from-scratch steps and never learned), or None when they do."""
+    if s.arm not in FROM_SCRATCH or s.steps is None or max(s.finals) >= NOTHING_LEARNED:
+        return None
+    paper = (paper_data().get("budgets", {}).get(env) or {}).get("from_scratch")
+    if not isinstance(paper, (int, float)) or s.steps >= BUDGET_SHARE * paper:
+        return None
+    return (f"{arm_label(s.arm)} ran {s.steps / paper:.0%} of the paper's {paper / 1e6:g}M steps "
+            f"({s.steps / 1e6:.2g}M) and never learned (every run below {NOTHING_LEARNED})")
 
 
 def _against_level(a: ArmSummary, level: float, claimed: str) -> Verdict:
@@ -204,8 +237,11 @@ def verdict(claim, summary: dict[tuple[str, str], ArmSummary],
                            f"{NOTHING_LEARNED}")
     note = f" (not run: {', '.join(arm_label(a) for a in missing)})" if missing else ""
     unfinished = [get(a).unfinished for a in named if get(a) is not None and get(a).unfinished]
+    if kind == "above" and (bound := budget_bound(get(c.arm), env)):
+        return Verdict("not decided at this budget", f"{_arm_text(get(c.arm))} vs {_arm_text(get(c.other))}",
+                       why=bound)
     if kind in ("above", "not_above"):
-        v = _compare(get(c.arm), get(c.other), kind)
+        v = _compare(get(c.arm), get(c.other), kind, c.margin)
         return dataclasses.replace(v, verdict="inconclusive", runs_needed=None, why=unfinished[0]) if unfinished else v
     if kind == "above_all":
         early = [o for o in c.others if get(o) is not None and get(o).unfinished]

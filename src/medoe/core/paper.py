@@ -9,6 +9,8 @@ from pathlib import Path
 
 import yaml
 
+from .config import ConfigError
+
 #: Table 1's rows, in the paper's order
 TABLE1_ROWS = ("suboptimal", "pd_ne", "pd_eps_ne")
 
@@ -21,13 +23,16 @@ def paper_data() -> dict:
 @dataclasses.dataclass(frozen=True)
 class Check:
     """How a claim is checked: its ``kind`` (above, not_above, above_all, below, at_least, never, faster,
-    forgets, forgets_less), the arm it concerns, the arm or arms it is compared with, the level."""
+    forgets, forgets_less), the arm it concerns, the arm or arms it is compared with, the level; for a claim of
+    no difference (``not_above``) the equivalence margin and why it is that."""
     kind: str
     arm: str | None = None
     other: str | None = None
     others: tuple[str, ...] = ()
     arms: tuple[str, ...] = ()
     level: float | None = None
+    margin: float | None = None
+    margin_reason: str | None = None
 
     @property
     def named(self) -> list[str]:
@@ -52,6 +57,10 @@ class Claim:
             return entry
         check = dict(entry["check"])
         check = Check(**{**check, **{k: tuple(check[k]) for k in ("others", "arms") if k in check}})
+        if check.kind == "not_above" and (check.margin is None or not check.margin > 0 or not check.margin_reason):
+            raise ConfigError(f"paper.yaml: claim {entry.get('id')!r} is a claim of no difference (not_above) "
+                              f"without an equivalence margin: give check.margin (> 0, in the claim's metric) "
+                              f"and check.margin_reason, fixed before the study runs")
         return cls(**{**entry, "check": check})
 
 

@@ -3,7 +3,9 @@
 # decide its verdict (medoe/report.py, `verdict`):
 #   above:      arm's final return > other's (Welch 95% CI of the difference above 0)
 #   above_all:  arm above each of others (those present; at least one must be)
-#   not_above:  arm not above other (the difference's CI reaches 0 or below)
+#   not_above:  arm not above other, an equivalence claim with a margin (check.margin, its reason in
+#               check.margin_reason, fixed before the data): reproduced when the Welch 95% CI of the
+#               difference lies below +margin, contradicted when it lies above 0, else inconclusive
 #   below:      arm's final return < level (CI upper bound below level)
 #   at_least:   arm's mean final return >= level
 #   never:      no run of any of arms ends above level ("do not learn at all in any of their runs")
@@ -87,7 +89,10 @@ claims:
      check: {kind: faster, arm: naive, others: [ippo, mappo, qmix]}}
   - {id: fb-medoe-no-better, env: football, section: "6.3 MEDoE Results",
      claim: "VMAS: MEDoE does not improve on Naive STC",
-     check: {kind: not_above, arm: medoe, other: naive}}
+     check: {kind: not_above, arm: medoe, other: naive, margin: 0.05,
+             margin_reason: "a twentieth of the normalised return's range: below it a difference in final scoring
+               rate is smaller than 100 evaluation episodes resolve for one run (binomial SE up to 0.05);
+               declared 2026-12-23, before any football fine-tuning run of the jax backend"}}
   - {id: fb-temperature-hurts, env: football, section: "6.3 MEDoE Results (Figure 5c)",
      claim: "VMAS: temperature modulation hurts",
      check: {kind: above, arm: medoe--ak, other: medoe-Tak}}

@@ -141,7 +141,8 @@ def summarise(rows: list[EvalRow], walls: dict | None = None,
             env=env, arm=arm, kind=entry.kind, runs=len(finals), metric=metric[env], final=float(m),
             final_ci95=float(ci), finals=finals, auc=float(am), auc_ci95=float(aci), level=level,
             steps_to_level=steps_to_level(steps, curve, level) if level is not None else None,
-            subtask_steps=entry.subtask_steps, wall_s=(walls or {}).get((env, arm)))
+            subtask_steps=entry.subtask_steps, wall_s=(walls or {}).get((env, arm)),
+            steps=max(int(v[-1][0]) for v in entry.runs.values()) - entry.subtask_steps)
     return out
 
 # ---- forgetting --------------------------------------------------------------------------------------------

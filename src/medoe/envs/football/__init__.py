@@ -9,4 +9,19 @@
   ``vmas`` extra), imported only when that backend's simulator is made.
 """
 
-from .config import BACKENDS, FootballConfig, FootballTask  # noqa: F401  (registers the presets)
+from ..spec import register
+from .config import _ATTACK, _DEFENCE, BACKENDS, FootballConfig, FootballTask  # noqa: F401
+from .env import FootballEnv
+
+
+def make_football(cfg: FootballConfig):
+    """The jax backend's environment (the vmas backend's task is made by ``envs.host.task_of``)."""
+    return FootballEnv(cfg)
+
+
+register("football", FootballConfig, make_football, {},
+         "VMAS football target: LB, RB, LF, RF vs 4 AI (the fork's), 2x1 pitch, +-1 per goal, 1024 steps")
+register("football-attack", FootballConfig, make_football, _ATTACK,
+         "VMAS football attack drill: LF, RF vs 2 AI defenders, ball at blue's feet, ends when it enters blue's half")
+register("football-defence", FootballConfig, make_football, _DEFENCE,
+         "VMAS football defence drill: LB, RB vs 2 AI attackers in blue's half, ends when the ball is cleared")

@@ -51,7 +51,7 @@ from typing import Literal
 import numpy as np
 
 from ...core.config import ConfigError, param
-from ..spec import EnvConfig, register
+from ..spec import EnvConfig
 
 BLUE_ROLES = ["LB", "RB", "LF", "RF"]
 RED_ROLES = ["RedLB", "RedRB", "RedLF", "RedRF"]
@@ -322,23 +322,10 @@ class FootballTask:
         }
 
 
-
-def make_football(cfg: FootballConfig):
-    """The jax backend's environment (the vmas backend's task is made by ``envs.host.task_of``)."""
-    from .env import FootballEnv
-    return FootballEnv(cfg)
-
-
+#: the drills' presets (registered in __init__)
 _COMMON = dict(blue_roles=list(BLUE_ROLES), red_roles=list(RED_ROLES))
 _ATTACK = dict(_COMMON, agents=["LF", "RF"], opponents=["RedLB", "RedRB"], ball_at_feet="blue", restrict_half="red",
                spawn={**DRILL_FORWARD_SPAWN, "RedLB": TARGET_SPAWN["RedLB"], "RedRB": TARGET_SPAWN["RedRB"]})
 _DEFENCE = dict(_COMMON, agents=["LB", "RB"], opponents=["RedLF", "RedRF"], ball_at_feet="red", restrict_half="blue",
                 spawn={"LB": TARGET_SPAWN["LB"], "RB": TARGET_SPAWN["RB"],
                        "RedLF": DRILL_FORWARD_SPAWN["LF"], "RedRF": DRILL_FORWARD_SPAWN["RF"]})
-
-register("football", FootballConfig, make_football, {},
-         "VMAS football target: LB, RB, LF, RF vs 4 AI (the fork's), 2x1 pitch, +-1 per goal, 1024 steps")
-register("football-attack", FootballConfig, make_football, _ATTACK,
-         "VMAS football attack drill: LF, RF vs 2 AI defenders, ball at blue's feet, ends when it enters blue's half")
-register("football-defence", FootballConfig, make_football, _DEFENCE,
-         "VMAS football defence drill: LB, RB vs 2 AI attackers in blue's half, ends when the ball is cleared")
