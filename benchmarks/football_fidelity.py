@@ -275,6 +275,8 @@ def main(argv=None) -> int:
     ap.add_argument("--fork-episodes", type=Path, default=None,
                     help="folder of the fork driver's episodes JSON files (fork-TASK-POLICY.json), if run already")
     ap.add_argument("--skip-episodes", action="store_true")
+    ap.add_argument("--episodes-only", action="store_true",
+                    help="keep --out's fidelity.json step comparisons and the fixture; run the episodes only")
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "results" / "football-fidelity")
     ap.add_argument("--fixture", type=Path, default=ROOT / "tests" / "data" / "football_fork.npz")
     ap.add_argument("--seed", type=int, default=0)
@@ -285,7 +287,9 @@ def main(argv=None) -> int:
     share = {"target": 0.5, "attack": 0.25, "defence": 0.25}
     results, fixture = {"steps": {}, "episodes": {}}, {}
     all_rows = []
-    for task, env_id in TASKS.items():
+    if args.episodes_only:
+        results["steps"] = json.loads((args.out / "fidelity.json").read_text())["steps"]
+    for task, env_id in ([] if args.episodes_only else TASKS.items()):
         env = make_env(env_config(env_id))
         n = int(args.states * share[task])
         for source in ("synthetic", "played"):
@@ -324,8 +328,9 @@ def main(argv=None) -> int:
                 results["episodes"][f"{task}/{policy}"] = {"jax": mine, "fork": theirs}
                 print(f"{task:<8} {policy:<7} jax {mine['counts']}  fork {theirs['counts'] if theirs else '-'}",
                       flush=True)
-    args.fixture.parent.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(args.fixture, **fixture)
+    if not args.episodes_only:
+        args.fixture.parent.mkdir(parents=True, exist_ok=True)
+        np.savez_compressed(args.fixture, **fixture)
     (args.out / "fidelity.json").write_text(json.dumps(results, indent=1) + "\n")
     (args.out / "fidelity.md").write_text(markdown(results, args) + "\n")
     figures(all_rows, results, args.out)
@@ -394,6 +399,12 @@ def figures(rows, results, out: Path) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    if rows:
+        steps_figure(rows, out, plt)
+    episodes_figure(results, out, plt)
+
+
+def steps_figure(rows, out: Path, plt) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
     for task, source, c in rows:
         err = np.maximum(np.maximum(c["phys_pos"], c["phys_vel"]), 1e-12)
@@ -407,6 +418,9 @@ def figures(rows, results, out: Path) -> None:
     fig.tight_layout()
     fig.savefig(out / "steps.png", dpi=90)
     plt.close(fig)
+
+
+def episodes_figure(results, out: Path, plt) -> None:
     if results["episodes"]:
         names = list(results["episodes"])
         fig, ax = plt.subplots(figsize=(10, 3.6))
@@ -420,7 +434,8 @@ def figures(rows, results, out: Path) -> None:
                 for j, k in enumerate(kinds):
                     lo, hi = wilson(r["counts"][k], n)
                     x = i * 5 + j + (s - 0.5) * 0.35
-                    ax.errorbar(x, r["counts"][k] / n, yerr=[[r["counts"][k] / n - lo], [hi - r["counts"][k] / n]],
+                    p = r["counts"][k] / n
+                    ax.errorbar(x, p, yerr=[[max(p - lo, 0.0)], [max(hi - p, 0.0)]],
                                 fmt="o" if side == "jax" else "s", color=f"C{j}", ms=4, capsize=2,
                                 label=f"{k} ({side})" if i == 0 else None)
         ax.set_xticks([i * 5 + 1.5 for i in range(len(names))], names, fontsize=8)

@@ -181,6 +181,10 @@ def test_observation_layouts_and_global_state(layout):
     np.testing.assert_allclose(gs[[2, 3, 4, 5, 8], :2], pos)
     assert np.all(gs[[0, 1, 6, 7]] == 0)
     assert env.render_rgb(env.global_state(state)).shape[1] == 460
+    assert env.render_rgb(state).shape == env.render_rgb(env.global_state(state)).shape     # medoe render's way
+    drawn = env.drawn_state(state)
+    np.testing.assert_allclose(drawn["ball"], pos[-1], atol=1e-6)
+    np.testing.assert_allclose(drawn["RedLB"], pos[2], atol=1e-6)
 
 
 def test_backend_choices_and_the_keys_each_backend_reads(monkeypatch):

@@ -39,6 +39,13 @@ class Report:
                 "table_fit": self.table_fit.to_json() if self.table_fit else None}
 
 
+def study_name(results: Path, records) -> str:
+    """What a report's title calls its study: the curricula it read, by name (and budget), else the results
+    folder's own name; never a path of the machine that wrote it."""
+    names = sorted({r.name + (f" (budget {r.budget})" if r.budget else "") for _, r in records})
+    return ", ".join(names) if names else Path(results).resolve().name
+
+
 def report(results: str | Path, render_episodes: bool = True) -> Report:
     """Everything ``medoe report`` writes under ``results``; ``render_episodes`` False skips the episode GIFs
     (``--no-render``)."""
@@ -66,7 +73,7 @@ def report(results: str | Path, render_episodes: bool = True) -> Report:
     has_tables_fig = (figure_tables(tables, results / "figure-tables.png", best)
                       if tables else False)
 
-    lines = [f"# Reproduction report: {results}", "", *provenance(results, records, rows),
+    lines = [f"# Reproduction report: {study_name(results, records)}", "", *provenance(results, records, rows),
              f"From {len(rows):,} evaluations of {sum(s.runs for s in summary.values())} runs "
              f"(`results.csv`). Final = a run's last evaluation; AUC = the mean of its evaluations; 95% CIs "
              f"over runs (Student t); steps to the level: the first N_tot at which the arm's mean curve reaches "

@@ -109,16 +109,77 @@ def _unit(v):
     return v / _norm(v)[..., None]
 
 
+# ---- beam sets: the fork's 128-beam boolean lidars, as 4 words of 32 bits (bit j of word w: beam 32 w + j) ----------
+WORDS = BEAMS // 32
+_PADDED = np.concatenate([[-np.inf], LIDAR, [np.inf]]).astype(np.float32)     # _PADDED[i + 1] = LIDAR[i]
+_STEP = float(LIDAR[1] - LIDAR[0])
+_ALL = np.uint32(0xFFFFFFFF)
+#: the first and last beams (the fork's shot ignores them)
+EDGES = np.array([1, 0, 0, 1 << 31], np.uint32)
+#: bit b of a position index: which bits of a word have it set (for the sum of the set beams' indices)
+_INDEX_BITS = np.array([sum(1 << j for j in range(32) if (j >> b) & 1) for b in range(5)], np.uint32)
+
+
+def _count_below(value, strict: bool):
+    """How many beams lie below ``value`` (``strict``: ``< value``, else ``<= value``): the grid is nearly
+    uniform, so an estimate is corrected by a comparison on each side (exact: every beam is compared with
+    ``value`` as the fork compares them)."""
+    lidar = jnp.asarray(_PADDED)
+    guess = jnp.floor((value - LIDAR[0]) / _STEP).astype(jnp.int32) + 1
+    n = jnp.clip(jnp.where(jnp.isfinite(value), guess, 0), 0, BEAMS)
+    below = (lambda x: x < value) if strict else (lambda x: x <= value)
+    for _ in range(2):
+        n = jnp.where((n > 0) & ~below(lidar[n]), n - 1, n)              # beam n - 1 is not below: fewer
+        n = jnp.where((n < BEAMS) & below(lidar[jnp.minimum(n + 1, BEAMS + 1)]), n + 1, n)   # beam n is: more
+    return n
+
+
+def _ones_from(k):
+    """A word's bits from ``k`` up (all for k <= 0, none for k >= 32)."""
+    shifted = jax.lax.shift_left(jnp.uint32(_ALL), jnp.clip(k, 0, 31).astype(jnp.uint32))
+    return jnp.where(k >= 32, jnp.uint32(0), shifted)
+
+
+def _range_words(lo, hi):
+    """The beams ``lo <= i < hi`` as words ``[..., 4]``."""
+    base = jnp.arange(WORDS, dtype=jnp.int32) * 32
+    lo, hi = lo[..., None] - base, hi[..., None] - base
+    return _ones_from(lo) & ~_ones_from(hi)
+
+
+def count(beams):
+    """How many beams are set: ``[..., 4]`` words -> ``[...]`` int32."""
+    return jnp.sum(jax.lax.population_count(beams).astype(jnp.int32), axis=-1)
+
+
+def index_sum(beams):
+    """The sum of the set beams' indices ``[...]`` int32."""
+    pc = lambda w: jax.lax.population_count(w).astype(jnp.int32)      # noqa: E731
+    base = jnp.arange(WORDS, dtype=jnp.int32) * 32
+    within = sum((1 << b) * pc(beams & _INDEX_BITS[b]) for b in range(5))
+    return jnp.sum(base * pc(beams) + within, axis=-1)
+
+
+def union(beams, axis: int):
+    """The beams set in any of ``beams`` along ``axis``."""
+    return jax.lax.reduce(beams, jnp.uint32(0), jax.lax.bitwise_or, (axis % beams.ndim,))
+
+
+def no_beams(shape=()):
+    return jnp.zeros((*shape, WORDS), jnp.uint32)
+
+
 def _beams_between(pos, side1, side2):
-    """The beams (``[..., 128]`` bool) from ``pos`` inside the angle between the directions to two points,
-    angles measured as ``atan2(x, y)``; an interval that wraps past +-pi covers none (the fork's rule)."""
+    """The beams from ``pos`` inside the angle between the directions to two points (``[..., 4]`` words),
+    angles measured as ``atan2(x, y)``: beam i is in when ``less <= angle_i <= greater``; an interval that
+    wraps past +-pi covers none (the fork's rule), nor does one with an undefined side (NaN)."""
     d1, d2 = _unit(side1 - pos), _unit(side2 - pos)
     a1, a2 = jnp.arctan2(d1[..., 0], d1[..., 1]), jnp.arctan2(d2[..., 0], d2[..., 1])
-    less, greater = jnp.minimum(a1, a2)[..., None], jnp.maximum(a1, a2)[..., None]
+    less, greater = jnp.minimum(a1, a2), jnp.maximum(a1, a2)
     wrap = (greater > f32(math.pi / 2)) & (less < f32(-math.pi / 2))
-    covered = (less <= LIDAR) & (greater >= LIDAR)
-    covered_wrap = (less >= LIDAR) & (greater <= LIDAR)
-    return jnp.where(wrap, covered_wrap, covered)
+    void = wrap | jnp.isnan(less) | jnp.isnan(greater)
+    words = _range_words(_count_below(less, strict=True), _count_below(greater, strict=False))
+    return jnp.where(void[..., None], jnp.uint32(0), words)
 
 
 def sphere_beams(pos, obj_pos, radius):
@@ -129,7 +190,7 @@ def sphere_beams(pos, obj_pos, radius):
     direction = disp / jnp.where(same, f32(1.0), dist)[..., None]
     normal = jnp.stack([-direction[..., 1], direction[..., 0]], axis=-1)
     beams = _beams_between(pos, obj_pos + normal * radius, obj_pos - normal * radius)
-    return beams & ~same[..., None]
+    return jnp.where(same[..., None], jnp.uint32(0), beams)
 
 
 class FootballAI:
@@ -173,7 +234,7 @@ class FootballAI:
 
     @staticmethod
     def _ratio(unblocked, desired):
-        return jnp.sum(unblocked, -1).astype(jnp.float32) / jnp.sum(desired, -1).astype(jnp.float32)
+        return count(unblocked).astype(jnp.float32) / count(desired).astype(jnp.float32)
 
     # ---- the spline go-to ----------------------------------------------------------------------------------------
     def start_vel(self, target, target_vel, start, magnitude):
@@ -250,16 +311,14 @@ class FootballAI:
         return s._replace(shooting=shooting & ~reached & ~over, preshoot=s.preshoot & ~reached & ~over)
 
     def can_shoot(self, ball, blocked):
-        """Whether the shot is on (``blocked``: beams from the ball covered by every other agent, ``[128]``),
+        """Whether the shot is on (``blocked``: beams from the ball covered by every other agent, ``[4]`` words),
         and where it would go."""
         p = self.p
         goal_dist = _norm(ball - self.target_net)
-        unblocked = self.net_beams(ball, self.target_inner) & ~blocked
-        unblocked = unblocked.at[0].set(False).at[-1].set(False)
-        n = jnp.sum(unblocked).astype(jnp.int32)
-        nf = n.astype(jnp.float32)
-        index_sum = jnp.sum(jnp.where(unblocked, jnp.arange(BEAMS, dtype=jnp.float32), 0.0))
-        midpt = (index_sum - nf * f32(0.5)) / nf + f32(0.5)        # the fork's run-by-run mean, exactly
+        unblocked = self.net_beams(ball, self.target_inner) & ~blocked & ~EDGES
+        nf = count(unblocked).astype(jnp.float32)
+        total = index_sum(unblocked).astype(jnp.float32)
+        midpt = (total - nf * f32(0.5)) / nf + f32(0.5)             # the fork's run-by-run mean, exactly
         midpt = jnp.where(jnp.isnan(midpt), f32(0.0), midpt)
         wide = nf * f32(2 * math.pi / BEAMS) >= f32(2 * math.pi / BEAMS * 3)
         frac = midpt - jnp.floor(midpt)
@@ -279,7 +338,7 @@ class FootballAI:
         """The fork's ``get_pos_value`` of a test position ``[2]`` for red agent ``k``."""
         others = jnp.concatenate([red, blue])                               # teammates then opposition
         keep = jnp.arange(others.shape[0]) != k
-        blocked = jnp.any(sphere_beams(test, others, self.r_agent) & keep[:, None], axis=0)
+        blocked = union(jnp.where(keep[:, None], sphere_beams(test, others, self.r_agent), jnp.uint32(0)), 0)
         lane = self.lane_value(sphere_beams(test, ball, self.r_ball), self.net_beams(test, self.target_inner), blocked)
         top, bottom = f32(self.pitch.half_width) - test[1], test[1] + f32(self.pitch.half_width)
         left, right = test[0] + f32(self.pitch.half_length), f32(self.pitch.half_length) - test[0]
@@ -287,7 +346,7 @@ class FootballAI:
         mates = _norm(red - test)
         inv_sq = jnp.concatenate([walls ** -2, jnp.where(jnp.arange(self.n_red) != k, mates ** -2, 0.0)])
         separation = -jnp.sum(inv_sq)
-        cover = sphere_beams(blue, test, self.r_agent)                     # [n_blue, 128]: from each opponent
+        cover = sphere_beams(blue, test, self.r_agent)                     # [n_blue, 4]: from each opponent
         opp = f32(0.0)
         for o in range(self.n_blue):
             opp = opp - self._ratio(opp_goal_beams[o] & ~cover[o], opp_goal_beams[o])
@@ -311,24 +370,23 @@ class FootballAI:
         nearest_red = jnp.argmin(_norm(ball - red + (ball_vel - red_vel) * look), axis=0)
         possession = jnp.arange(nr) == nearest_red
 
-        from_ball = sphere_beams(ball, agents, self.r_agent)              # [n_agents, 128]
+        from_ball = sphere_beams(ball, agents, self.r_agent)              # [n_agents, 4]
         others = ~jnp.eye(n_agents, dtype=bool)                            # [i, j]: j is not i
-        blocked_but = jnp.any(from_ball[None] & others[:, :, None], axis=1)   # [n_agents, 128]
+        blocked_but = union(jnp.where(others[:, :, None], from_ball[None], jnp.uint32(0)), 1)   # [n_agents, 4]
         ball_value = self.attack_value(
-            self.lane_value(jnp.zeros(BEAMS, bool), self.net_beams(ball, self.target_inner),
-                            jnp.any(from_ball, axis=0)), ball, blue)
+            self.lane_value(no_beams(), self.net_beams(ball, self.target_inner), union(from_ball, 0)), ball, blue)
         # each red agent as a pass receiver: its attack value, and whether the pass is on
-        from_red = sphere_beams(red[:, None], agents[None], self.r_agent)  # [nr, n_agents, 128]
-        red_blocked = jnp.any(from_red & others[:nr, :, None], axis=1)
+        from_red = sphere_beams(red[:, None], agents[None], self.r_agent)  # [nr, n_agents, 4]
+        red_blocked = union(jnp.where(others[:nr, :, None], from_red, jnp.uint32(0)), 1)
         red_lane = jax.vmap(self.lane_value)(sphere_beams(red, ball, self.r_ball),
                                              self.net_beams(red, self.target_inner), red_blocked)
         red_value = jax.vmap(self.attack_value, (0, 0, None))(red_lane, red, blue)
         pass_on = ((_norm(ball - red) <= f32(p.max_shoot_dist))
-                   & (jnp.sum(from_ball[:nr] & ~blocked_but[:nr], -1).astype(jnp.float32) * f32(2 * math.pi / BEAMS)
+                   & (count(from_ball[:nr] & ~blocked_but[:nr]).astype(jnp.float32) * f32(2 * math.pi / BEAMS)
                       >= f32(2 * math.pi / BEAMS)))
         pass_better = pass_on & ((red_value - ball_value) > f32(p.pass_margin))
         shot_on, shot_aim = jax.vmap(self.can_shoot, (None, 0))(ball, blocked_but[:nr])
-        opp_goal_beams = self.net_beams(blue, self.own_inner)              # [nb, 128]
+        opp_goal_beams = self.net_beams(blue, self.own_inner)              # [nb, 4]
 
         def decide(k, s: AIState, me, me_vel, role, sample, shot_ok, aim, has_ball):
             shooting_before = s.shooting | s.preshoot

@@ -122,3 +122,15 @@ class FootballEnv(FootballTask, JaxEnv):
     @property
     def n_agents(self) -> int:
         return len(self.agents)
+
+    # ---- drawing (medoe render): the state as ``FootballTask`` draws it, from the global state -------------------
+    def _as_global(self, state):
+        return np.asarray(self.global_state(state)) if isinstance(state, FootballState) else state
+
+    def positions(self, state) -> dict[str, tuple[float, float]]:
+        return FootballTask.positions(self, self._as_global(state))
+
+    drawn_state = positions
+
+    def render_rgb(self, state, px_per_unit: int = 200) -> np.ndarray:
+        return FootballTask.render_rgb(self, self._as_global(state), px_per_unit)

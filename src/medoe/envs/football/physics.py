@@ -89,14 +89,15 @@ def _norm(v: jax.Array) -> jax.Array:
     return jnp.sqrt(jnp.sum(v * v, axis=-1))
 
 
-def _contact(delta: jax.Array, dist_min: jax.Array) -> jax.Array:
-    """vmas's contact force on the first body, along ``delta`` (first minus second) ``[..., 2]``."""
-    dist = _norm(delta)
+def _contact(dx: jax.Array, dy: jax.Array, dist_min: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """vmas's contact force on the first body, along (``dx``, ``dy``) (first minus second), x and y apart."""
+    dist = jnp.sqrt(dx * dx + dy * dy)
     penetration = jnp.logaddexp(f32(0.0), (dist_min - dist) / f32(CONTACT_MARGIN)) * f32(CONTACT_MARGIN)
     safe = jnp.where(dist < MIN_DIST, f32(1.0), dist)
-    force = f32(COLLISION_FORCE) * delta / safe[..., None] * penetration[..., None]
     touching = (dist >= MIN_DIST) & (dist <= dist_min)
-    return jnp.where(touching[..., None], force, f32(0.0))
+    scale = jnp.where(touching, penetration, f32(0.0))
+    return (jnp.where(touching, f32(COLLISION_FORCE) * dx / safe * scale, f32(0.0)),
+            jnp.where(touching, f32(COLLISION_FORCE) * dy / safe * scale, f32(0.0)))
 
 
 def closest_on_lines(pitch: Pitch, pos: jax.Array) -> jax.Array:
@@ -111,15 +112,16 @@ def contact_forces(pitch: Pitch, pos: jax.Array, line_mask: jax.Array | None = N
     """The sum of every contact force on every sphere ``[N, 2]``: sphere-sphere and sphere-line (only the
     sphere-line pairs where ``line_mask`` ``[N, L]`` is true, when given: how the fidelity benchmark applies
     vmas's batch-wide skip)."""
-    n = pos.shape[0]
-    delta = pos[:, None] - pos[None]                                       # [N, N, 2]: a minus b
-    dist_min = pitch.radius[:, None] + pitch.radius[None]
-    pair = _contact(delta, dist_min) * (1.0 - jnp.eye(n, dtype=jnp.float32))[..., None]
-    closest = closest_on_lines(pitch, pos)
-    line = _contact(pos[:, None] - closest, (pitch.radius + f32(LINE_MIN_DIST))[:, None])
+    x, y = pos[:, 0], pos[:, 1]
+    dist_min = pitch.radius[:, None] + pitch.radius[None]                  # [N, N]: a minus b below
+    px, py = _contact(x[:, None] - x[None], y[:, None] - y[None], dist_min)
+    closest = closest_on_lines(pitch, pos)                                 # [N, L, 2]
+    lx, ly = _contact(x[:, None] - closest[..., 0], y[:, None] - closest[..., 1],
+                      (pitch.radius + f32(LINE_MIN_DIST))[:, None])
     if line_mask is not None:
-        line = jnp.where(line_mask[..., None], line, f32(0.0))
-    return jnp.sum(line, axis=1) + jnp.sum(pair, axis=1)
+        lx, ly = jnp.where(line_mask, lx, f32(0.0)), jnp.where(line_mask, ly, f32(0.0))
+    # a sphere's own pair (distance 0) gives no force (``dist < MIN_DIST``)
+    return jnp.stack([jnp.sum(lx, axis=1) + jnp.sum(px, axis=1), jnp.sum(ly, axis=1) + jnp.sum(py, axis=1)], axis=-1)
 
 
 def ball_impulse(pitch: Pitch, ball_pos: jax.Array, ball_vel: jax.Array) -> jax.Array:
