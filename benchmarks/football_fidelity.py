@@ -30,6 +30,7 @@ import argparse
 import json
 import math
 import os
+import platform
 import subprocess
 import sys
 import tempfile
@@ -358,7 +359,8 @@ def contact_counts(env, inputs) -> dict:
 def markdown(results, args) -> str:
     lines = ["# JAX football against the paper's fork (efosong/VectorizedMultiAgentSimulator@aamas24)", "",
              f"`python benchmarks/football_fidelity.py --fork DIR --states {args.states} --episodes {args.episodes}`",
-             "", "## One step: physics (same forces) and the AI's action (same state, memory and draws)", "",
+             "", f"Run {time.strftime('%Y-%m-%d')} on {os.cpu_count()} CPU cores ({platform.processor() or 'x86-64'}), "
+             f"JAX {jax.__version__}; the fork under torch 2.13.0 (CPU, 1 thread).", "", "## One step: physics (same forces) and the AI's action (same state, memory and draws)", "",
              "| task / states | n | contacts (agent-agent, agent-ball, ball-wall, ball-post, agent-line) | "
              "max abs error, positions | velocities | ball impulse | states where vmas's batch-wide skip "
              "changed the step | AI forces agree (1e-5) | AI flags agree |",
@@ -392,6 +394,22 @@ def markdown(results, args) -> str:
                     cells.append(f"{r['counts'][k] / n:.3f} [{lo:.3f}, {hi:.3f}]")
                 lines.append(f"| {name} | {side} | {n} | {' | '.join(cells)} | {r['mean_length']:.0f} | "
                              f"{agree if side == 'jax' else ''} |")
+    lines += ["", "## How to read it", "",
+              "* **Physics**: the port is stepped with the forces the fork's AI chose (so that its decisions do "
+              "not enter) and with vmas's batch-wide collision skip applied (vmas leaves a sphere-line pair out "
+              "for the whole batch when every environment has them farther apart than their circumscribed radii; "
+              "in training the port evaluates every pair, so that an environment does not depend on the others). "
+              "The skip column counts the states where that rule changed the step.",
+              "* **The AI**: the same state, memory and standard-normal draws on both sides; *agree* means every "
+              "red agent's force within 1e-5 (forces are at most 0.1 per axis) and the same shooting, "
+              "pre-shooting and timer memory afterwards.",
+              "* **Episodes**: each side with its own random streams, 500 episodes each, every episode that "
+              "starts counted when it ends (cut at 1,024 steps on both; the fork itself cuts after 1,025); "
+              "*yes* when, for all four outcomes, Newcombe's 95% CI of the difference of the two rates holds 0.",
+              "* The ball-at-feet agent is drawn per environment in the port, once per batch on a full reset "
+              "in the fork; random numbers are JAX's keys in the port, torch's generator in the fork.",
+              "", "Figures: `steps.png` (the errors and force differences, state by state), `episodes.png` "
+              "(the outcome rates with their 95% CIs)."]
     return "\n".join(lines)
 
 

@@ -1,4 +1,4 @@
-"""The football curriculum (configs/football/curriculum.yaml) on the host-stepped loop: drill teams go into
+"""The football curriculum (configs/football/curriculum.yaml) on the jax backend's compiled loop: drill teams go into
 the zoo with experience buffers, target teams take LB, RB from a defence team and LF, RF from an attack team,
 and the fine-tuning arms (MEDoE with its classifiers) run; and the file's named budgets."""
 
@@ -8,12 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytest.importorskip("torch")
-pytest.importorskip("vmas")
-
-from medoe import zoo as zoo_lib  # noqa: E402
-from medoe.core.config import ConfigError  # noqa: E402
-from medoe.curriculum import Curriculum, load_curriculum  # noqa: E402
+from medoe import zoo as zoo_lib
+from medoe.core.config import ConfigError
+from medoe.curriculum import Curriculum, load_curriculum
 
 ROOT = Path(__file__).resolve().parents[1]
 CURRICULUM = ROOT / "configs/football/curriculum.yaml"
@@ -24,8 +21,8 @@ TINY = ["task_overrides=[algo.n_envs=4, algo.n_steps=8, 'algo.actor.hidden=[16]'
         "finetune.overrides=[total_steps=64, eval.period=32, checkpoint.period=32]", "baselines=[]"]
 
 
-@pytest.mark.slow     # ~40 s; the host loop: test_host_runner.py; curricula: test_curriculum.py
-def test_football_curriculum_runs_on_the_host_loop(tmp_path):
+@pytest.mark.slow     # ~60 s; curricula: test_curriculum.py
+def test_football_curriculum_runs_end_to_end(tmp_path):
     cfg, base = load_curriculum(CURRICULUM, TINY)
     cfg.zoo, cfg.out_dir = str(tmp_path / "zoo"), str(tmp_path / "runs")
     record = Curriculum(cfg, base, log=lambda *_: None).run()

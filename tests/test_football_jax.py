@@ -209,15 +209,22 @@ def test_the_ais_settings_reach_it():
     assert env_of("football").ai.p.dribble_speed == 0.75
 
 
+_TINY_TRAIN = ("'seeds=1', 'total_steps=256', 'algo.n_envs=8', 'algo.n_steps=16', 'algo.actor.hidden=[8]', "
+               "'algo.critic.hidden=[8]', 'algo.n_epochs=1', 'eval.period=256', 'eval.episodes=2', "
+               "'env.max_steps=32', 'log.progress=off'")
+
+
+def _without_torch(code: str) -> str:
+    out = subprocess.run([sys.executable, "-c", code + "; print('TORCH' if 'torch' in sys.modules else 'NO-TORCH')"],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    return out.stdout.strip().splitlines()[-1]
+
+
 def test_medoe_train_on_football_never_imports_torch(tmp_path):
     code = ("import sys; from medoe.cli import main; "
-            f"rc = main(['train', '{ROOT / 'configs/football/attack.yaml'}', 'seeds=1', 'total_steps=256', "
-            "'algo.n_envs=8', 'algo.n_steps=16', 'algo.actor.hidden=[8]', 'algo.critic.hidden=[8]', "
-            "'algo.n_epochs=1', 'eval.period=256', 'eval.episodes=2', 'env.max_steps=32', 'log.progress=off', "
-            f"'--out', '{tmp_path / 'run'}']); "
-            "print('TORCH' if 'torch' in sys.modules else 'NO-TORCH'); sys.exit(rc)")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
-    assert out.returncode == 0, out.stderr[-2000:]
-    assert out.stdout.strip().splitlines()[-1] == "NO-TORCH"
+            f"rc = main(['train', '{ROOT / 'configs/football/attack.yaml'}', {_TINY_TRAIN}, "
+            f"'--out', '{tmp_path / 'run'}']); assert rc == 0")
+    assert _without_torch(code) == "NO-TORCH"
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["env"] == "football-attack"

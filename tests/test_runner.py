@@ -97,9 +97,10 @@ def test_same_config_and_seed_give_identical_metrics(tmp_path):
 @pytest.mark.parametrize("config,extra", [
     ("configs/chainball/ippo.yaml", []),
     ("configs/overcooked/ippo.yaml", ["total_steps=1024", "eval.period=512", "checkpoint.period=512"]),  # loop
-    ("configs/football/attack.yaml", ["total_steps=1024", "eval.period=512", "checkpoint.period=512",   # jax backend
-                                      "algo.n_envs=8", "algo.n_steps=16", "algo.actor.hidden=[16]",
-                                      "algo.critic.hidden=[16]", "algo.n_epochs=2", "env.max_steps=64"]),
+    pytest.param("configs/football/attack.yaml",       # the jax backend: the fork's AI compiles for a minute
+                 ["total_steps=1024", "eval.period=512", "checkpoint.period=512", "algo.n_envs=8", "algo.n_steps=16",
+                  "algo.actor.hidden=[16]", "algo.critic.hidden=[16]", "algo.n_epochs=2", "env.max_steps=64"],
+                 marks=pytest.mark.slow),
     pytest.param("configs/chainball/mappo.yaml", ["algo.actor.kind=mlp", "algo.critic.kind=mlp",
                                                   "algo.actor.hidden=[64, 64]", "algo.critic.hidden=[64, 64]"],
                  marks=pytest.mark.slow)])   # the MLP variant compiles for a minute; -m slow runs it
