@@ -164,7 +164,7 @@ def test_the_walls_keep_the_ball_out_of_the_goal_but_in_the_mouth_and_episodes_e
 def test_observation_layouts_and_global_state(layout):
     env = env_of("football-attack", obs_layout=layout)
     obs, state = env.reset(jax.random.PRNGKey(6))
-    pos, vel = np.asarray(state.pos), np.asarray(state.vel)
+    pos = np.asarray(state.pos)
     lf = np.asarray(obs)[0]                                      # LF: [p, v] then 8 slots of [dp, dv]
     np.testing.assert_allclose(lf[:2], pos[0])
     slots = lf[4:].reshape(-1, 4)

@@ -31,8 +31,6 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-
 from ..core.config import ConfigError
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -133,7 +131,7 @@ def football(sizes=(1024, 4096), training: bool = True, out: str | None = None, 
         label = f"MLP {list(hidden)} x {epochs} epochs"
         print(f"{label:<34} {backend:<8} {r['env_steps_per_s']:>12,.0f} {r['compile_s']:>10.1f}", flush=True)
         rows["training"].append(r)
-    from ..envs import env_config, make_env
+    from ..envs import make_env
     from .flops import matmul_rate, ppo_flops_per_update
     paper = rows["training"][-1]
     cfg = paper.pop("cfg")

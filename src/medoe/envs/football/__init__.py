@@ -10,7 +10,7 @@
 """
 
 from ..spec import register
-from .config import _ATTACK, _DEFENCE, BACKENDS, FootballConfig, FootballTask  # noqa: F401
+from .config import _ATTACK, _DEFENCE, BACKENDS, FootballConfig, FootballTask  # noqa: F401  (the names users import)
 from .env import FootballEnv
 
 

@@ -360,9 +360,13 @@ class FootballAI:
 
     # ---- one step ----------------------------------------------------------------------------------------------
     def act(self, pos, vel, state: AIState, noise) -> tuple[jax.Array, AIState]:
+        """Every red agent's force ``[n_red, 2]`` and the controller's memory after this step. What depends only
+        on the positions is computed once for the team; each agent's decision is vmapped over the agents
+        (``decide``); the one thing an agent reads of its teammates' decisions (are they shooting?) is applied
+        after, as the fork's one-after-another scripts see it."""
         nb, nr, p = self.n_blue, self.n_red, self.p
         blue, red, ball = pos[:nb], pos[nb:nb + nr], pos[-1]
-        blue_vel, red_vel, ball_vel = vel[:nb], vel[nb:nb + nr], vel[-1]
+        red_vel, ball_vel = vel[nb:nb + nr], vel[-1]
         agents = jnp.concatenate([red, blue])                               # teammates then opposition
         n_agents = nr + nb
 

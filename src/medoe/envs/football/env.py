@@ -25,7 +25,7 @@ import numpy as np
 from ..base import JaxEnv
 from . import physics
 from .ai import AIParams, AIState, FootballAI
-from .config import N_ACTIONS, FootballConfig, FootballTask
+from .config import FootballConfig, FootballTask
 
 #: action -> unit force: 0 no-op, 1 -x, 2 +x, 3 -y, 4 +y
 ACTION_DIRECTIONS = np.array([[0, 0], [-1, 0], [1, 0], [0, -1], [0, 1]], np.float32)
