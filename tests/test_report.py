@@ -116,7 +116,31 @@ def test_report_from_results_on_disk(tmp_path, capsys):
 
 def test_report_refuses_a_folder_without_results(tmp_path, capsys):
     assert main(["report", str(tmp_path)]) == 2
-    assert "no curriculum.json under it" in capsys.readouterr().err
+    assert "no curriculum.json under it, and no results.csv" in capsys.readouterr().err
+
+
+def test_a_shipped_results_csv_alone_rebuilds_the_ledger_and_keeps_the_table(tmp_path):
+    import lzma
+    import shutil
+    results = _fake_results(tmp_path)
+    first = report(results, render_episodes=False)
+    for packed in (False, True):                       # results.csv, and results.csv.xz
+        shipped = tmp_path / f"shipped-{packed}"
+        shipped.mkdir()
+        table = (results / "results.csv").read_bytes()
+        if packed:
+            (shipped / "results.csv.xz").write_bytes(lzma.compress(table))
+        else:
+            (shipped / "results.csv").write_bytes(table)
+        shutil.copy(results / "figure3.png", shipped / "episode-toy-medoe.gif")   # a GIF the original report had
+        again = report(shipped)
+        assert [(e.id, e.verdict, e.ours) for e in again.ledger] == [(e.id, e.verdict, e.ours) for e in first.ledger]
+        text = (shipped / "report.md").read_text()
+        assert text.startswith(f"# Reproduction report: {shipped.name}\n")
+        assert "rebuilt from `results.csv" in text and "| toy | MEDoE | 400 | 10,000,000 | 2 | 16 |" in text
+        assert "![episode-toy-medoe](episode-toy-medoe.gif)" in text
+        if not packed:
+            assert (shipped / "results.csv").read_bytes() == table           # read, never rewritten
 
 
 def test_reproduce_plans_the_curriculum_and_its_ablation():

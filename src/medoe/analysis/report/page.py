@@ -16,8 +16,8 @@ from .episodes import episode_gifs
 from .figures import BAND_RULE, figure3, figure4, figure5, figure_tables
 from ..records import ArmSummary, LedgerEntry
 from .ledger import LEDGER_NOTE, PerTable, ledger, ledger_markdown, per_table, per_table_markdown
-from .provenance import provenance
-from .rows import forgetting_curves, summarise, tidy_rows, unfinished_exploration, write_csv
+from .provenance import provenance, provenance_of_rows
+from .rows import forgetting_curves, shipped_csv, summarise, tidy_rows, unfinished_exploration, write_csv
 
 
 @dataclasses.dataclass
@@ -50,9 +50,12 @@ def report(results: str | Path, render_episodes: bool = True) -> Report:
     """Everything ``medoe report`` writes under ``results``; ``render_episodes`` False skips the episode GIFs
     (``--no-render``)."""
     results = Path(results)
+    shipped = shipped_csv(results)              # a study shipped without its run folders: its results.csv alone
     rows, walls = tidy_rows(results)
-    write_csv(rows, results / "results.csv")
+    if shipped is None:
+        write_csv(rows, results / "results.csv")
     records = [(p, read_curriculum(p)) for p in sorted(results.rglob("curriculum.json"))]
+    render_episodes = render_episodes and shipped is None
     data = paper_data()
     claims = paper_claims(data)
     summary = summarise(rows, walls, data["levels"])
@@ -66,14 +69,15 @@ def report(results: str | Path, render_episodes: bool = True) -> Report:
     entries = ledger(summary, claims, forgetting)
     iqm = aggregate_iqm(summary)
     analyse = analyse_once()       # Table 1 and the table fit read the same populations: each analysed once
-    t1 = table1(results, results / "figure-policy.png", analyse) if "chainball" in drawn else None
+    t1 = table1(results, results / "figure-policy.png", analyse) if "chainball" in drawn and not shipped else None
     tables = per_table(rows, data["levels"], claims)
-    fit = table_fit(results, analyse=analyse) if tables else None
+    fit = table_fit(results, analyse=analyse) if tables and not shipped else None
     best = fit.best_fitting if fit else []
     has_tables_fig = (figure_tables(tables, results / "figure-tables.png", best)
                       if tables else False)
 
-    lines = [f"# Reproduction report: {study_name(results, records)}", "", *provenance(results, records, rows),
+    lines = [f"# Reproduction report: {study_name(results, records)}", "",
+             *(provenance(results, records, rows) if shipped is None else provenance_of_rows(shipped, rows)),
              f"From {len(rows):,} evaluations of {sum(s.runs for s in summary.values())} runs "
              f"(`results.csv`). Final = a run's last evaluation; AUC = the mean of its evaluations; 95% CIs "
              f"over runs (Student t); steps to the level: the first N_tot at which the arm's mean curve reaches "
@@ -108,6 +112,10 @@ def report(results: str | Path, render_episodes: bool = True) -> Report:
                   "(100 − the sub-optimal row):", "", "![policy picture](figure-policy.png)", ""]
     if has_fig4:
         lines += ["## Figure 4: forgetting", "", "![figure 4](figure4.png)", ""]
+    if shipped is not None and sorted(results.glob("episode-*.gif")):
+        lines += ["## Episodes", "", "As the report that came with the results rendered them (a report rebuilt from "
+                  "`results.csv` renders none: the teams are not here):", "",
+                  *[f"![{p.stem}]({p.name})" for p in sorted(results.glob("episode-*.gif"))], ""]
     if render_episodes:
         gifs, seconds = episode_gifs(records, results)
         if gifs:

@@ -93,6 +93,36 @@ def provenance(results: Path, records: list[tuple[Path, CurriculumRecord]], rows
     return lines + [""]
 
 
+def provenance_of_rows(shipped: Path, rows: list[EvalRow]) -> list[str]:
+    """The provenance of a report rebuilt from a shipped ``results.csv`` alone: what wrote this report, that the
+    table is all it read, and per study and arm our steps per run and runs beside the paper's (from the rows)."""
+    from ...core.runtime import code_version
+    import datetime
+    me = code_version()
+    lines = ["## Provenance", "",
+             f"* This report: medoe {me['medoe']}, commit {_commit_text(me)}, written "
+             f"{datetime.datetime.now().astimezone().strftime('%Y-%m-%d %H:%M %Z')}, rebuilt from "
+             f"`{shipped.name}` alone: the study's run folders are not here, so what wrote the results, the "
+             f"budget's name, the machine, the wall times, Table 1 and the episode GIFs are those of the report "
+             f"that came with the results (this folder's history in git), not recomputed.",
+             "", "| study | arm | env steps per run (ours) | paper | runs (ours) | paper |", "|---|---|---:|---:|---:|---:|"]
+    paper = paper_data().get("budgets", {})
+    seen: dict = {}
+    for r in rows:
+        key = (r.study, r.env, r.arm, r.kind)
+        runs, steps = seen.setdefault(key, (set(), 0))
+        runs.add(r.run)
+        seen[key] = (runs, max(steps, r.step))
+    for (study, env, arm, kind), (runs, steps) in seen.items():
+        pb = paper.get(env, {})
+        scratch = kind == "from scratch"
+        cell = arm.startswith("medoe-")
+        lines.append(f"| {study} | {arm_label(arm)}{' from scratch' if scratch else ''} | {steps:,} | "
+                     f"{_fmt(pb.get('from_scratch' if scratch else 'finetune'))} | {len(runs)} | "
+                     f"{_fmt(pb.get('from_scratch_seeds' if scratch else 'ablation_runs_per_cell' if cell else 'finetune_runs_per_arm'))} |")
+    return lines + [""]
+
+
 def _span(values) -> str:
     lo, hi = min(values), max(values)
     return f"{lo}" if lo == hi else f"{lo}–{hi}"

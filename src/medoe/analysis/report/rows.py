@@ -37,14 +37,48 @@ def _runs_of(record: CurriculumRecord, record_path: Path):
             yield "from scratch", b.label, _stage_dir(b.dir, record_path) / r.name, r, 0, b.summary.train_s
 
 
+def shipped_csv(results: str | Path) -> Path | None:
+    """A results folder's ``results.csv`` (or ``results.csv.xz``) when it holds no curriculum.json: a study
+    shipped without its run folders (``docs/results/``), which the report rebuilds from that table alone."""
+    results = Path(results)
+    if any(results.rglob("curriculum.json")):
+        return None
+    for name in ("results.csv", "results.csv.xz"):
+        if (results / name).is_file():
+            return results / name
+    return None
+
+
+def read_results_csv(path: str | Path) -> list[EvalRow]:
+    """``results.csv`` (``.xz`` too) back as typed rows, in the order written."""
+    import lzma
+    path = Path(path)
+    text = (lzma.open(path, "rt") if path.suffix == ".xz" else open(path, newline="")).read()
+    as_int = lambda v: int(v) if v not in ("", None) else ""          # noqa: E731
+    rows = []
+    for r in csv.DictReader(io.StringIO(text)):
+        missing = [c for c in COLUMNS if c not in r and c != "table_seed"]
+        if missing:
+            raise ConfigError(f"{path}: no column {missing[0]!r}; expected the columns {', '.join(COLUMNS)}")
+        rows.append(EvalRow(study=r["study"], env=r["env"], arm=r["arm"], kind=r["kind"], team=r["team"],
+                            seed=as_int(r["seed"]), run=r["run"], subtask_steps=int(r["subtask_steps"]),
+                            step=int(r["step"]), n_tot=int(r["n_tot"]), team_return=float(r["team_return"]),
+                            normalised_return=float(r["normalised_return"]), table_seed=as_int(r.get("table_seed", ""))))
+    return rows
+
+
 def tidy_rows(results: str | Path) -> tuple[list[EvalRow], dict]:
-    """The tidy rows of every curriculum under ``results``, and per (env, arm) the stage wall times."""
+    """The tidy rows of every curriculum under ``results``, and per (env, arm) the stage wall times; of a
+    shipped study without its run folders, its ``results.csv`` (``shipped_csv``), without wall times."""
     rows, walls = [], defaultdict(set)
     results = Path(results)
     records = sorted(results.rglob("curriculum.json"))
     if not records:
-        raise ConfigError(f"{results}: no curriculum.json under it; expected the results folder of "
-                          f"`medoe curriculum run` or `medoe reproduce`")
+        shipped = shipped_csv(results)
+        if shipped is not None:
+            return read_results_csv(shipped), {}
+        raise ConfigError(f"{results}: no curriculum.json under it, and no results.csv; expected the results "
+                          f"folder of `medoe curriculum run` or `medoe reproduce`, or a study's shipped results.csv")
     for path in records:
         record = read_curriculum(path)
         main = record.main
