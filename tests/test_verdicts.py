@@ -11,7 +11,8 @@ from medoe.core.stats import mean_ci95
 
 
 def _summary(env, arms, steps=None):
-    return {(env, arm): ArmSummary(env=env, arm=arm, kind="curriculum", runs=len(v), metric="normalised_return",
+    return {(env, arm): ArmSummary(env=env, arm=arm, kind="from scratch" if arm in ("ippo", "mappo", "qmix") else
+                                   "curriculum", runs=len(v), metric="normalised_return",
                                    final=float(np.mean(v)), final_ci95=float(mean_ci95(v)[1]), finals=list(v),
                                    auc=0.0, auc_ci95=0.0, level=0.9, steps_to_level=reach, subtask_steps=0,
                                    wall_s=None, steps=steps)

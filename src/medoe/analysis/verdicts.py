@@ -50,9 +50,8 @@ VERDICTS = ("reproduced", "contradicted", "inconclusive", "not run", "nothing le
 #: a comparison of arms whose every run ends below this normalised return is not evidence either way
 NOTHING_LEARNED = 0.1
 
-#: the from-scratch baselines, and the share of the paper's from-scratch budget below which one that learned
-#: nothing decides no claim that it beats an arm
-FROM_SCRATCH = ("ippo", "mappo", "qmix")
+#: the share of the paper's from-scratch budget below which a from-scratch arm that learned nothing decides no
+#: claim that it beats an arm
 BUDGET_SHARE = 0.1
 
 #: ``runs_needed`` looks no further than this many runs per arm
@@ -182,7 +181,7 @@ def _compare(a, b, claimed: str, margin: float | None = None) -> Verdict:
 def budget_bound(s: ArmSummary, env: str) -> str | None:
     """Why a from-scratch arm's runs decide no claim that it beats another arm (it ran under a tenth of the
     paper's from-scratch steps and never learned), or None when they do."""
-    if s.arm not in FROM_SCRATCH or s.steps is None or max(s.finals) >= NOTHING_LEARNED:
+    if s.kind != "from scratch" or s.steps is None or max(s.finals) >= NOTHING_LEARNED:
         return None
     paper = (paper_data().get("budgets", {}).get(env) or {}).get("from_scratch")
     if not isinstance(paper, (int, float)) or s.steps >= BUDGET_SHARE * paper:

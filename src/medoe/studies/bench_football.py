@@ -48,7 +48,7 @@ def vmas_rate(env_id: str, num_envs: int, steps: int = 20) -> float | None:
     """Raw env-steps/s of the vmas backend's batched env as the host loop steps it; None without the extra."""
     try:
         import torch
-        import vmas  # noqa: F401
+        import vmas  # noqa: F401  (whether the extra is installed)
     except ImportError:
         return None
     from ..envs import env_config, make_env

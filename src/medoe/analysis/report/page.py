@@ -50,11 +50,11 @@ def report(results: str | Path, render_episodes: bool = True) -> Report:
     """Everything ``medoe report`` writes under ``results``; ``render_episodes`` False skips the episode GIFs
     (``--no-render``)."""
     results = Path(results)
-    shipped = shipped_csv(results)              # a study shipped without its run folders: its results.csv alone
     rows, walls = tidy_rows(results)
+    records = [(p, read_curriculum(p)) for p in sorted(results.rglob("curriculum.json"))]
+    shipped = None if records else shipped_csv(results)      # shipped without its run folders: the table alone
     if shipped is None:
         write_csv(rows, results / "results.csv")
-    records = [(p, read_curriculum(p)) for p in sorted(results.rglob("curriculum.json"))]
     render_episodes = render_episodes and shipped is None
     data = paper_data()
     claims = paper_claims(data)

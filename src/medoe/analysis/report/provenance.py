@@ -35,12 +35,7 @@ def _training_seconds(records: list[tuple[Path, CurriculumRecord]]) -> float:
 def provenance(results: Path, records: list[tuple[Path, CurriculumRecord]], rows: list[EvalRow]) -> list[str]:
     """The report's first lines: what wrote it and the results, when, at which budget, on what machine, how
     long, and per stage our steps and runs beside the paper's."""
-    from ...core.runtime import code_version
-    import datetime
-    me = code_version()
-    lines = ["## Provenance", "",
-             f"* This report: medoe {me['medoe']}, commit {_commit_text(me)}, written "
-             f"{datetime.datetime.now().astimezone().strftime('%Y-%m-%d %H:%M %Z')}."]
+    lines = ["## Provenance", "", _this_report() + "."]
     written = {(r.provenance or {}).get("commit") for _, r in records}
     produced = [f"{r.name}: medoe {r.provenance.get('medoe', '?')}, commit {_commit_text(r.provenance)}, "
                 f"{r.provenance.get('finished', '?')}" for _, r in records if r.provenance]
@@ -93,15 +88,19 @@ def provenance(results: Path, records: list[tuple[Path, CurriculumRecord]], rows
     return lines + [""]
 
 
-def provenance_of_rows(shipped: Path, rows: list[EvalRow]) -> list[str]:
-    """The provenance of a report rebuilt from a shipped ``results.csv`` alone: what wrote this report, that the
-    table is all it read, and per study and arm our steps per run and runs beside the paper's (from the rows)."""
+def _this_report() -> str:
+    """The provenance line of the report being written: which medoe, which commit, when."""
     from ...core.runtime import code_version
     import datetime
     me = code_version()
-    lines = ["## Provenance", "",
-             f"* This report: medoe {me['medoe']}, commit {_commit_text(me)}, written "
-             f"{datetime.datetime.now().astimezone().strftime('%Y-%m-%d %H:%M %Z')}, rebuilt from "
+    return (f"* This report: medoe {me['medoe']}, commit {_commit_text(me)}, written "
+            f"{datetime.datetime.now().astimezone().strftime('%Y-%m-%d %H:%M %Z')}")
+
+
+def provenance_of_rows(shipped: Path, rows: list[EvalRow]) -> list[str]:
+    """The provenance of a report rebuilt from a shipped ``results.csv`` alone: what wrote this report, that the
+    table is all it read, and per study and arm our steps per run and runs beside the paper's (from the rows)."""
+    lines = ["## Provenance", "", f"{_this_report()}, rebuilt from "
              f"`{shipped.name}` alone: the study's run folders are not here, so what wrote the results, the "
              f"budget's name, the machine, the wall times, Table 1 and the episode GIFs are those of the report "
              f"that came with the results (this folder's history in git), not recomputed.",

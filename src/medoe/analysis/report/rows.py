@@ -38,11 +38,9 @@ def _runs_of(record: CurriculumRecord, record_path: Path):
 
 
 def shipped_csv(results: str | Path) -> Path | None:
-    """A results folder's ``results.csv`` (or ``results.csv.xz``) when it holds no curriculum.json: a study
-    shipped without its run folders (``docs/results/``), which the report rebuilds from that table alone."""
+    """A results folder's ``results.csv`` (or ``results.csv.xz``), for a folder that holds no curriculum.json:
+    a study shipped without its run folders (``docs/results/``), which the report rebuilds from that table."""
     results = Path(results)
-    if any(results.rglob("curriculum.json")):
-        return None
     for name in ("results.csv", "results.csv.xz"):
         if (results / name).is_file():
             return results / name
@@ -53,7 +51,8 @@ def read_results_csv(path: str | Path) -> list[EvalRow]:
     """``results.csv`` (``.xz`` too) back as typed rows, in the order written."""
     import lzma
     path = Path(path)
-    text = (lzma.open(path, "rt") if path.suffix == ".xz" else open(path, newline="")).read()
+    with (lzma.open(path, "rt", newline="") if path.suffix == ".xz" else open(path, newline="")) as f:
+        text = f.read()
     as_int = lambda v: int(v) if v not in ("", None) else ""          # noqa: E731
     rows = []
     for r in csv.DictReader(io.StringIO(text)):

@@ -38,7 +38,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .physics import Pitch
+from .physics import Pitch, norm as _norm
 
 f32 = np.float32
 BEAMS = 128
@@ -99,10 +99,6 @@ class AIState(NamedTuple):
     def zeros(n_red: int) -> "AIState":
         b, v = jnp.zeros((n_red,), bool), jnp.zeros((n_red, 2), jnp.float32)
         return AIState(b, b, v, v, v, v, jnp.zeros((n_red,), jnp.int32))
-
-
-def _norm(v):
-    return jnp.sqrt(jnp.sum(v * v, axis=-1))
 
 
 def _unit(v):

@@ -215,6 +215,17 @@ class FootballTask:
         self.spawn_offset = (boxes[:, :2] * half).astype(np.float32)
         self.spawn_scale = (boxes[:, 2:] * half).astype(np.float32)
         self.spawn_sign = np.array([1.0] * nb + [-1.0] * nr, np.float32)
+        # whose feet the ball starts at (world indices; empty: the centre) and their attacking direction
+        feet, names = cfg.ball_at_feet, [*cfg.agents, *cfg.opponents]
+        if feet == "blue":
+            self.ball_team, self.ball_side = list(range(nb)), 1.0
+        elif feet == "red":
+            self.ball_team, self.ball_side = list(range(nb, nb + nr)), -1.0
+        elif feet != "centre":
+            k = names.index(feet)
+            self.ball_team, self.ball_side = [k], 1.0 if k < nb else -1.0
+        else:
+            self.ball_team, self.ball_side = [], 1.0
 
     @property
     def n_agents(self) -> int:

@@ -52,17 +52,6 @@ class FootballEnv(FootballTask, JaxEnv):
             behind_frac=cfg.ai_behind_frac if cfg.ai_behind_frac is not None else defaults.behind_frac)
         self.ai = FootballAI(self.pitch, nb, nr, params, cfg.u_multiplier)
         self.blue_force = (ACTION_DIRECTIONS * np.float32(cfg.u_multiplier)).astype(np.float32)
-        names = [*cfg.agents, *cfg.opponents]
-        feet = cfg.ball_at_feet
-        if feet == "blue":
-            self.ball_team, self.ball_side = np.arange(nb), 1.0
-        elif feet == "red":
-            self.ball_team, self.ball_side = np.arange(nb, nb + nr), -1.0
-        elif feet != "centre":
-            k = names.index(feet)
-            self.ball_team, self.ball_side = np.array([k]), 1.0 if k < nb else -1.0
-        else:
-            self.ball_team, self.ball_side = np.zeros((0,), np.int64), 1.0
         self.goal_line = np.float32(cfg.pitch_length / 2 + cfg.ball_size / 2)
 
     # ---- the JaxEnv contract -------------------------------------------------------------------------------
@@ -72,7 +61,7 @@ class FootballEnv(FootballTask, JaxEnv):
         u = jax.random.uniform(k_pos, (n, 2))
         pos = jnp.asarray(self.spawn_sign)[:, None] * (u * jnp.asarray(self.spawn_scale) + jnp.asarray(self.spawn_offset))
         if len(self.ball_team):
-            who = jnp.asarray(self.ball_team)[jax.random.randint(k_team, (), 0, len(self.ball_team))]
+            who = jnp.asarray(self.ball_team, jnp.int32)[jax.random.randint(k_team, (), 0, len(self.ball_team))]
             theta = np.float32(self.cfg.ball_rotation) * (2 * jax.random.uniform(k_angle) - 1)
             reach = np.float32(self.cfg.ball_size + self.cfg.agent_size)
             ball = pos[who] + np.float32(self.ball_side) * reach * jnp.stack([jnp.cos(theta), jnp.sin(theta)])

@@ -85,7 +85,8 @@ def make_pitch(cfg, n_agents: int) -> Pitch:
                  mass=mass, max_speed=max_speed, line_pos=pos, line_dir=direction, line_half=half)
 
 
-def _norm(v: jax.Array) -> jax.Array:
+def norm(v: jax.Array) -> jax.Array:
+    """The Euclidean norm over the last axis."""
     return jnp.sqrt(jnp.sum(v * v, axis=-1))
 
 
@@ -146,7 +147,7 @@ def integrate(pitch: Pitch, pos: jax.Array, vel: jax.Array, force: jax.Array) ->
     """Drag, acceleration, the speed clamp, the move and the world's bounds, in vmas 1.2.11's order."""
     vel = vel * f32(1 - DRAG)
     vel = vel + force / pitch.mass[:, None] * f32(DT)
-    speed = _norm(vel)
+    speed = norm(vel)
     clamped = vel / jnp.where(speed > 0, speed, f32(1.0))[:, None] * pitch.max_speed[:, None]
     vel = jnp.where((speed > pitch.max_speed)[:, None], clamped, vel)
     pos = pos + vel * f32(DT)

@@ -66,7 +66,7 @@ class DrillScenario(VmasFootball):
                     scoring_reward=cfg.score_reward)
 
     def make_world(self, batch_dim: int, device: torch.device, **kwargs):
-        task, cfg = self.task, self.task.cfg
+        task = self.task
         dev = torch.device(device)
         self._spawn_offset = torch.as_tensor(task.spawn_offset, device=dev)
         self._spawn_scale = torch.as_tensor(task.spawn_scale, device=dev)
@@ -76,17 +76,7 @@ class DrillScenario(VmasFootball):
         self._state_index = torch.as_tensor(task.state_index, device=dev)
         self._state_mask = torch.as_tensor(task.state_mask, device=dev)[None, :, None]
         self._reward = torch.zeros(batch_dim, device=dev)
-        feet = cfg.ball_at_feet
-        names = [*cfg.agents, *cfg.opponents]
-        if feet == "blue":
-            self._ball_team, self._ball_side = list(range(task.n_blue)), 1.0
-        elif feet == "red":
-            self._ball_team, self._ball_side = list(range(task.n_blue, task.n_blue + task.n_red)), -1.0
-        elif feet != "centre":
-            k = names.index(feet)
-            self._ball_team, self._ball_side = [k], 1.0 if k < task.n_blue else -1.0
-        else:
-            self._ball_team, self._ball_side = [], 1.0
+        self._ball_team, self._ball_side = task.ball_team, task.ball_side
         world = super().make_world(batch_dim, device, **kwargs)
         self._blue_index = {id(a): i for i, a in enumerate(self.blue_agents)}
         self._dynamic = [*self.blue_agents, *self.red_agents, self.ball]
