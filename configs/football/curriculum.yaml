@@ -47,3 +47,28 @@ budgets:
     baselines:
       - {name: ippo, task: ippo.yaml, seeds: 2, overrides: [total_steps=3000000, eval.period=500000]}
       - {name: mappo, task: mappo.yaml, seeds: 2, overrides: [total_steps=3000000, eval.period=500000]}
+
+# budget=cpu: the largest study that `medoe reproduce football --budget cpu` finishes in about 2 h 30 min on an
+# idle 2-core CPU, sized from `--plan` and from the attack drill's learning curve (docs/results/
+# football-attack-drill: with [64, 64] networks and the paper's 8 epochs the scoring rate rises from a random
+# team's 0.05 to 0.14 at 5M and 0.17 at 8M steps), never from this study's outcome. All 16 target teams
+# (4 defence x 4 attack runs) x 3 arms; IPPO and MAPPO from scratch, 4 seeds each, for the curriculum's whole
+# step count (both drills + fine-tuning); QMIX 2 seeds at fewer steps; the temperature claim's two ablation
+# cells (medoe-Tak, medoe--ak) over all 16 teams, the other six over 2. Departures from the paper, each in the
+# report's provenance table: networks [64, 64] (the paper's [256, 256, 128] train ~5x slower here), 5M/2M drill
+# steps (paper: 30M attack, 10M defence), 600k fine-tuning steps (100M), 7.6M from-scratch steps (200M), 4 from-scratch
+# seeds (8), evaluation on 50 episodes (100).
+  cpu:
+    sources.0.overrides: ["algo.actor.hidden=[64, 64]", "algo.critic.hidden=[64, 64]", eval.episodes=50, total_steps=2000000, eval.period=500000, checkpoint.period=500000]
+    sources.1.overrides: ["algo.actor.hidden=[64, 64]", "algo.critic.hidden=[64, 64]", eval.episodes=50, total_steps=5000000, eval.period=500000, checkpoint.period=1000000]
+    finetune.overrides: ["algo.actor.hidden=[64, 64]", "algo.critic.hidden=[64, 64]", eval.episodes=50, total_steps=600000, eval.period=200000, checkpoint.period=200000]
+    baselines:
+      - {name: ippo, task: ippo.yaml, seeds: 4,
+         overrides: ["algo.actor.hidden=[64, 64]", "algo.critic.hidden=[64, 64]", eval.episodes=50, total_steps=7600000, eval.period=760000, checkpoint.period=760000]}
+      - {name: mappo, task: mappo.yaml, seeds: 4,
+         overrides: ["algo.actor.hidden=[64, 64]", "algo.critic.hidden=[64, 64]", eval.episodes=50, total_steps=7600000, eval.period=760000, checkpoint.period=760000]}
+      - {name: qmix, task: qmix.yaml, seeds: 2,
+         overrides: ["algo.agent.hidden=[64, 64]", eval.episodes=50, total_steps=500000, eval.period=250000, checkpoint.period=250000]}
+    ablation:
+      - {cells: [medoe-Tak, medoe--ak]}
+      - {cells: [medoe-Ta-, medoe-T-k, medoe-T--, medoe--a-, medoe---k, medoe----], combine: [[0, 0], [1, 1]]}
