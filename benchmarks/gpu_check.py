@@ -16,10 +16,10 @@ Sections, in order (each skipped, and said so, when the time left (``--budget-s`
                 host's own work between chunks), projected onto the paper's fine-tuning stage.
 ``plans``       ``medoe reproduce overcooked --plan --device DEVICE`` and ``... football ...``: every stage's
                 projected wall time on this machine, calibrated here, and whether the Overcooked study fits one
-                borrowed call of about 10 minutes (``--quick``: the curricula's quick budget, football's plan
-                not calibrated).
-``football``    the VMAS football host loop with vmas on the same device as JAX: whether DLPack shares memory
-                both ways, raw simulator steps/s, and PPO training env-steps/s at 4,096 environments.
+                borrowed call of about 10 minutes, and how many resumable steps of ``gpu_study.sh`` each
+                study needs (``--quick``: the curricula's quick budget).
+``football``    VMAS football on the jax backend (no torch or vmas): the compiled 4v4 env's raw env-steps/s at
+                4,096 environments, and PPO training env-steps/s on the attack drill at the paper's settings.
 ``chainball``   a tabular Chainball IPPO population (256 runs).
 ``agreement``   the same short Chainball and Overcooked runs on the CPU and on the device: the largest parameter
                 difference (XLA's CPU and GPU kernels round differently: close, not identical).
@@ -51,9 +51,10 @@ from medoe.core.io import write_text  # noqa: E402  (atomic, as every file medoe
 #: seconds each section is expected to need at most (full, quick): it is skipped when less time is left
 NEEDS = {"compat": (90, 40), "matmul": (40, 15), "overcooked_env": (40, 10), "overcooked_ppo": (150, 40),
          "football": (70, 30), "chainball": (40, 15), "agreement": (60, 25), "plans": (150, 40)}
-#: calibration seconds of each plan (full, quick): MEDOE_CALIBRATION_S; quick plans the curricula's quick
-#: budget, and football's is not calibrated there (one host-loop calibration takes a minute on a 2-core CPU)
-PLAN_CALIBRATION = {"overcooked": (100, 10), "football": (40, 0)}
+#: calibration seconds of each plan (full, quick): MEDOE_CALIBRATION_S; quick plans the curricula's quick budget
+PLAN_CALIBRATION = {"overcooked": (100, 10), "football": (60, 10)}
+#: one resumable step of ``benchmarks/gpu_study.sh`` (its default --limit-s): a borrowed call less the set-up
+STUDY_STEP_S = 570
 BORROWED_CALL_S = 600      # one call of the borrowed GPU machine: at most 10 minutes
 
 
@@ -278,50 +279,22 @@ def host_wait_projection(row: dict, check: Check) -> dict:
 
 
 def football(check: Check) -> dict:
-    import jax
-    import jax.numpy as jnp
-    import torch
-
-    from medoe.envs import env_config, make_env
-    from medoe.envs.arrays import to_jax, to_torch, torch_device
+    """VMAS football on the jax backend (the default: the fork's physics and AI in JAX, no torch or vmas): the
+    compiled env's raw env-steps/s on the device, then the paper's learner training the attack drill."""
+    from medoe.studies.bench_football import jax_rate
     dev = check.args.device
-    tdev = torch_device(dev)
     n = 256 if check.quick else 4096
-    task = make_env(env_config("football-attack"))
-    venv = task.make_vec(n, device=tdev, seed=0)
-    obs = venv.reset().contiguous()
-    x = to_jax(obs, check.device)
-    into_jax = x.unsafe_buffer_pointer() == obs.data_ptr()
-    a = jax.device_put(jnp.arange(n * task.n_agents, dtype=jnp.int32).reshape(n, task.n_agents), check.device)
-    back = to_torch(a, tdev)
-    into_torch = back.data_ptr() == a.unsafe_buffer_pointer()
-    say(f"[football] DLPack, vmas on {tdev} and JAX on {check.device}: torch -> JAX "
-        f"{'shares memory' if into_jax else 'COPIES'}, JAX -> torch {'shares memory' if into_torch else 'COPIES'}")
-    actions = torch.randint(0, 5, (n, task.n_agents), device=tdev)
-    steps = 10 if check.quick else 100
-    sync = torch.cuda.synchronize if tdev.type == "cuda" else (lambda: None)
-    for _ in range(3):
-        venv.step(actions)
-    sync()
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        venv.step(actions)
-    sync()
-    raw = n * steps / (time.perf_counter() - t0)
-    say(f"[football] vmas on {tdev}, {n:,} envs: {raw:,.0f} raw env-steps/s")
+    raw = jax_rate("football", n, steps=20 if check.quick else 200)
+    say(f"[football] jax backend on {check.device}, 4v4 target, {n:,} envs: {raw:,.0f} raw env-steps/s")
     seeds, per_run = (1, 64) if check.quick else (4, 1024)
     summary, _ = train("football/attack.yaml", [f"device={dev}", f"seeds={seeds}", f"algo.n_envs={per_run}",
                                                 f"total_steps={2 * per_run * 64}", "eval.episodes=8"],
                        check.work / "football")
     t = summary.timing
-    say(f"[football] host-loop PPO (paper settings, {seeds} runs x {per_run} envs = {seeds * per_run:,} envs): "
-        f"{rate_of(summary):,.0f} training env-steps/s (rollout {t.get('rollout_s', 0):.1f} s, update "
-        f"{t.get('update_s', 0):.1f} s for 2 updates)")
-    return {"envs": n, "dlpack_torch_to_jax_shared": into_jax, "dlpack_jax_to_torch_shared": into_torch,
-            "raw_env_steps_per_s": raw, "training_envs": seeds * per_run,
-            "training_env_steps_per_s": rate_of(summary),
-            "rollout_s": t.get("rollout_s"), "update_s": t.get("update_s"), "torch": torch.__version__,
-            "torch_device": str(tdev)}
+    say(f"[football] PPO on the attack drill (paper settings, {seeds} runs x {per_run} envs = {seeds * per_run:,} "
+        f"envs): {rate_of(summary):,.0f} training env-steps/s, compile {t.get('compile_s', 0):.1f} s")
+    return {"backend": "jax", "envs": n, "raw_env_steps_per_s": raw, "training_envs": seeds * per_run,
+            "training_env_steps_per_s": rate_of(summary), "compile_s": t.get("compile_s")}
 
 
 def chainball(check: Check) -> dict:
@@ -361,6 +334,12 @@ def agreement(check: Check) -> dict:
     return out
 
 
+def study_steps(total_s: float) -> int:
+    """Calls of ``benchmarks/gpu_study.sh`` (each at most ``STUDY_STEP_S`` of work) a projection of ``total_s``
+    needs; a step that does not fit whole is not started, so this is a lower bound."""
+    return max(1, math.ceil(total_s / STUDY_STEP_S))
+
+
 def plans(check: Check) -> dict:
     from medoe.studies.estimate import fmt_duration
     from medoe.studies.reproduce import reproduce
@@ -385,11 +364,13 @@ def plans(check: Check) -> dict:
         eta = result["estimates"]
         total = sum(eta.values())
         out[env] = {"estimates_s": eta, "total_s": total, "calibration_s": float(os.environ["MEDOE_CALIBRATION_S"]),
+                    "study_steps": study_steps(total),
                     "not_estimated": [line.strip() for line in text.splitlines() if "not estimated" in line
                                       and line.strip().startswith(("source", "fine-tuning", "from scratch"))]}
         say(f"[plans] {env} {'quick' if check.quick else 'paper'} study on {check.device.device_kind}: projected "
             f"{fmt_duration(total)} "
-            f"(" + ", ".join(f"{k} {fmt_duration(v)}" for k, v in eta.items()) + ")")
+            f"(" + ", ".join(f"{k} {fmt_duration(v)}" for k, v in eta.items()) + f"): {study_steps(total)} "
+            f"resumable step(s) of benchmarks/gpu_study.sh {env} at {STUDY_STEP_S} s")
     oc, unknown = out["overcooked"]["total_s"], len(out["overcooked"]["not_estimated"])
     fits = oc <= BORROWED_CALL_S if oc > BORROWED_CALL_S or not unknown else None      # None: cannot tell
     out["overcooked_fits_one_borrowed_call"] = fits
@@ -451,13 +432,10 @@ def markdown(r: dict) -> str:
                       f"{pr['device_waits_fraction']:.2%} of the time**.", ""]
     f = sec.get("football", {})
     if "raw_env_steps_per_s" in f:
-        lines += ["## VMAS football host loop", "",
-                  f"- DLPack torch -> JAX: {'shared memory' if f['dlpack_torch_to_jax_shared'] else 'copy'}; "
-                  f"JAX -> torch: {'shared memory' if f['dlpack_jax_to_torch_shared'] else 'copy'} "
-                  f"(vmas on {f['torch_device']}, torch {f['torch']})",
-                  f"- vmas raw, {f['envs']:,} envs: {f['raw_env_steps_per_s']:,.0f} env-steps/s",
-                  f"- PPO training, {f['training_envs']:,} envs: {f['training_env_steps_per_s']:,.0f} env-steps/s "
-                  f"(rollout {f['rollout_s']:.1f} s, update {f['update_s']:.1f} s)", ""]
+        lines += ["## VMAS football (jax backend)", "",
+                  f"- raw 4v4 target, {f['envs']:,} envs: {f['raw_env_steps_per_s']:,.0f} env-steps/s",
+                  f"- PPO on the attack drill, {f['training_envs']:,} envs: {f['training_env_steps_per_s']:,.0f} "
+                  f"env-steps/s (compile {f['compile_s'] or 0:.1f} s)", ""]
     c = sec.get("chainball", {})
     if "env_steps_per_s" in c:
         lines += [f"## Chainball\n\n{c['runs']} runs x {c['steps_per_run']:,} steps ({c['batching']}): "
@@ -480,7 +458,9 @@ def markdown(r: dict) -> str:
             if env in p:
                 lines.append(f"- {env}: {p[env]['total_s'] / 60:.1f} min projected ("
                              + ", ".join(f"{k} {v / 60:.1f} min" for k, v in p[env]["estimates_s"].items())
-                             + f"); calibration budget {p[env]['calibration_s']:g} s; plan-{env}.txt has every stage")
+                             + f"); calibration budget {p[env]['calibration_s']:g} s; plan-{env}.txt has every stage;"
+                             f" {p[env]['study_steps']} step(s) of `benchmarks/gpu_study.sh {env}` at "
+                             f"{STUDY_STEP_S} s each")
         verdict = {True: "fits", False: "does not fit", None: "may or may not fit (populations not estimated)"}[
             p["overcooked_fits_one_borrowed_call"]]
         lines += [f"- the Overcooked study {verdict} one borrowed call of {BORROWED_CALL_S // 60} minutes", ""]

@@ -5,7 +5,7 @@
 #                                [--sections a,b,...]
 #
 # 1. takes the interpreter as it is ($PYTHON; else .venv/bin/python when this checkout has one; else python3):
-#    its JAX, its torch; medoe itself from this checkout's src/ (nothing is installed from the checkout);
+#    its JAX (torch and vmas are not needed: football runs on JAX); medoe itself from this checkout's src/ (nothing is installed from the checkout);
 # 2. installs, offline, only what that interpreter lacks, from the wheel folder (--wheels, default .whl; made by
 #    benchmarks/prepare_gpu_wheels.sh) into a folder of its own, with pip's configuration ignored, no index and
 #    every proxy on a closed port: no registry is reached, or the install fails;

@@ -3,7 +3,9 @@
 Run by ``benchmarks/gpu_check.sh`` before anything imports JAX. Standard library only (``packaging`` when the
 interpreter has it, for version ranges). It
 
-1. reads medoe's requirements from ``pyproject.toml`` (the core dependencies and the ``football`` extra);
+1. reads medoe's requirements from ``pyproject.toml``: the core dependencies, which are all the default jax
+   backend of every environment needs (VMAS football included); ``--extras vmas`` adds the vmas backend's
+   torch and vmas;
 2. takes every one the interpreter already satisfies as it is: its JAX, its torch (see ``TORCH_OFF_PIN``);
 3. installs, from the wheel folder alone (``benchmarks/prepare_gpu_wheels.sh`` makes it), only the
    distributions this interpreter lacks, into a folder of their own (``--site``, put first on PYTHONPATH by
@@ -51,7 +53,7 @@ def norm(name: str) -> str:
     return re.sub(r"[-_.]+", "-", name).lower()
 
 
-def requirements(extras=("football",)) -> list[str]:
+def requirements(extras=()) -> list[str]:
     import tomllib
     project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
     reqs = list(project["dependencies"])
@@ -203,12 +205,14 @@ def main() -> int:
     parser.add_argument("--wheels", type=Path, required=True, help="the carried wheel folder")
     parser.add_argument("--site", type=Path, required=True, help="where missing wheels are installed")
     parser.add_argument("--out", type=Path, required=True, help="results folder (environment.json)")
+    parser.add_argument("--extras", type=lambda v: tuple(x for x in v.split(",") if x), default=(),
+                        help="medoe extras to require as well, comma-separated (vmas: the vmas backend's torch and vmas)")
     parser.add_argument("--label", default="gpu check", help="the caller's name in messages (gpu check, gpu study)")
     args = parser.parse_args()
     work = "measurement" if args.label == "gpu check" else "work"
     if sys.version_info < (3, 11):
         raise SystemExit(f"gpu check: Python {sys.version.split()[0]} is too old (needs 3.11+ for tomllib)")
-    to_install, problems, found = plan(requirements(), args.wheels)
+    to_install, problems, found = plan(requirements(args.extras), args.wheels)
     if problems:
         print(f"{args.label}: stopped before any {work}; this interpreter cannot run medoe:", file=sys.stderr)
         for p in problems:

@@ -55,6 +55,10 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--tflops", type=float, default=399.0)
     parser.add_argument("--update-ms", type=float, default=1.0)
+    parser.add_argument("--sim-tflops", type=float, default=33.5, help="football's simulator: float32 rate outside "
+                        "the tensor cores (half an H100 SXM's 67 TFLOP/s: its products are elementwise)")
+    parser.add_argument("--hbm-tbps", type=float, default=3.35, help="football's simulator: memory bandwidth "
+                        "(an H100 SXM's HBM3)")
     args = parser.parse_args()
     from medoe.envs import make_env
     from medoe.studies.estimate import fmt_duration
@@ -84,9 +88,47 @@ def main() -> int:
               f"{args.tflops:g} TFLOP/s; sequential floor {fmt_duration(total_floor)} (every population after "
               f"the other); projected (per population the larger of the two, summed): {fmt_duration(total)}")
         if env_name == "football":
-            print("  (football: the VMAS simulator's own time on the GPU is not in this projection; the host loop "
-                  "steps it n_steps times per update)")
+            sim, env_steps = 0.0, 0
+            for cur, line, tcfg, runs in populations(env_name):
+                flop, moved = simulator_cost(tcfg.env)
+                steps = tcfg.total_steps * runs
+                env_steps += steps
+                sim += steps * max(flop / (args.sim_tflops * 1e12), moved / (args.hbm_tbps * 1e12))
+            whole = total + sim
+            print(f"  the simulator (jax backend: the fork's physics and AI, compiled with the learner; XLA's own "
+                  f"count of one step's work, per env: {flop:,.0f} FLOP, {moved:,.0f} bytes moved): "
+                  f"{env_steps / 1e9:,.2f}B env steps at the larger of {args.sim_tflops:g} TFLOP/s (float32 "
+                  f"outside the tensor cores) and {args.hbm_tbps:g} TB/s of memory traffic: {fmt_duration(sim)}")
+            print(f"  football with its simulator: {fmt_duration(whole)}, so at least "
+                  f"{max(1, math.ceil(whole / STUDY_STEP_S))} resumable step(s) of `bash benchmarks/gpu_study.sh "
+                  f"football` ({STUDY_STEP_S} s each)")
     return 0
+
+
+#: one step of ``benchmarks/gpu_study.sh`` (its default --limit-s)
+STUDY_STEP_S = 570
+
+
+def simulator_cost(env_cfg, n_envs: int = 1024) -> tuple[float, float]:
+    """(FLOP, bytes accessed) per env step of the jax backend's step (physics, the AI, observations, reward),
+    from XLA's cost analysis of ``n_envs`` vmapped steps compiled for this machine's backend: XLA's count, not a
+    timing (the CPU's and the GPU's fusions differ, so the bytes are a rough guide)."""
+    import jax
+    from medoe.envs import make_env
+    key = (env_cfg.id, n_envs)
+    if key not in _SIM_COST:
+        env = make_env(env_cfg)
+        keys = jax.random.split(jax.random.PRNGKey(0), n_envs)
+        _, state = jax.vmap(env.reset)(keys)
+        actions = jax.numpy.zeros((n_envs, env.n_agents), jax.numpy.int32)
+        step = jax.jit(jax.vmap(env.step)).lower(keys, state, actions).compile()
+        cost = step.cost_analysis()
+        cost = cost[0] if isinstance(cost, (list, tuple)) else cost
+        _SIM_COST[key] = (float(cost.get("flops", 0.0)) / n_envs, float(cost.get("bytes accessed", 0.0)) / n_envs)
+    return _SIM_COST[key]
+
+
+_SIM_COST: dict = {}
 
 
 if __name__ == "__main__":

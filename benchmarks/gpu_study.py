@@ -20,7 +20,10 @@ Before each step its populations are estimated (``medoe reproduce``'s plan: a ca
 population, kept for the later steps); a step whose estimate does not fit the time left before ``--limit-s``
 (less a reserve for the report) is not started, and neither is any after it, so the study stops cleanly and the
 plan names every step it did not reach (``--steps`` runs just those in a second call). A step still running at
-the limit is stopped as Ctrl-C stops a run (it checkpoints) and counted as not reached.
+the limit is stopped as Ctrl-C stops a run (it checkpoints) and counted as not reached. A step longer than a whole
+call (the paper's football fine-tuning) is started when it is the first the call reaches, and so runs in
+resumable pieces: each call of the same command with the same ``--work`` skips what is done and resumes the rest
+from its checkpoints.
 
 Writes to ``--out`` (at most 8 files): ``report.md``, ``figure3.png``, ``figure4.png``, ``figure5-ENV.png``,
 ``results.csv.gz``, ``plan.txt`` (the plan, each step's estimate and wall time, what was not reached),
@@ -171,7 +174,7 @@ def main(argv=None) -> int:
         todo = [s for s in todo if s[0] in wanted]
     note("steps, in the order the claims ledger needs them: " + ", ".join(name for name, _ in todo))
     deadline = t0 + args.limit_s - REPORT_RESERVE_S
-    reached, not_reached, ft_dir = [], [], None
+    reached, not_reached, ft_dir, started = [], [], None, False
     for name, curricula in todo:
         if not_reached:
             not_reached.append(name)
@@ -183,12 +186,16 @@ def main(argv=None) -> int:
             continue
         need = _estimate(curricula)
         need = None if need is None else need + (30.0 if name == "forgetting" else 0.0)
-        if need is not None and need > left:
+        longer = need is not None and need > args.limit_s - REPORT_RESERVE_S and not started
+        if need is not None and need > left and not longer:
             note(f"step {name}: estimated {fmt_duration(need)}, {fmt_duration(max(left, 0))} left: not started")
             not_reached.append(name)
             continue
         note(f"step {name}: " + ("not estimated" if need is None else f"estimated {fmt_duration(need)}")
-             + f", {fmt_duration(left)} left: started" + (" (the limit stops it)" if need is None else ""))
+             + f", {fmt_duration(left)} left: started" + (" (the limit stops it)" if need is None else "")
+             + (" (longer than one call: the limit stops it, checkpointed, and the same command with the same "
+                "--work resumes it)" if longer else ""))
+        started = True
         t, timer = time.monotonic(), None
         try:
             timer = Deadline(deadline)

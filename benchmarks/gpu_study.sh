@@ -6,7 +6,7 @@
 #                                    [--out DIR] [--work DIR] [--wheels DIR] [--steps a,b,...]
 #
 # 1. makes the interpreter able to run medoe from this checkout without a registry, as gpu_check.sh does
-#    (benchmarks/gpu_env.py: its own JAX and torch; only what it lacks, from the wheel folder --wheels, default
+#    (benchmarks/gpu_env.py: its own JAX, no torch or vmas; only what it lacks, from the wheel folder --wheels, default
 #    .whl; pip with no index, no configuration and every proxy on a closed port);
 # 2. runs benchmarks/gpu_study.py: the calibrated plan, then `medoe reproduce ENV`'s work step by step in the
 #    order the claims ledger needs it, each step started only if its estimate fits before --limit-s (default

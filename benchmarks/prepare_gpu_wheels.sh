@@ -17,7 +17,7 @@ done
 "$py" -m pip download -q --no-deps --only-binary=:all: --python-version 3.12 --implementation cp \
   --platform manylinux_2_28_x86_64 --platform manylinux_2_17_x86_64 --platform manylinux2014_x86_64 \
   -d "$dir" "${binary[@]}"
-"$py" -m pip wheel -q --no-deps -w "$dir" "${source[@]}"
+[ ${#source[@]} -eq 0 ] || "$py" -m pip wheel -q --no-deps -w "$dir" "${source[@]}"
 n=$(ls "$dir"/*.whl | wc -l)
 if [ "$n" -ne "${#reqs[@]}" ]; then echo "expected ${#reqs[@]} wheels in $dir, found $n" >&2; exit 1; fi
 for w in "$dir"/*.whl; do

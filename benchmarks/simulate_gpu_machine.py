@@ -25,8 +25,13 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from gpu_env import norm  # noqa: E402  (distribution names as pip compares them)
 
 
+#: what the GPU machine lacks (benchmarks/gpu_machine_packages.txt) and the check does not carry either: the
+#: vmas backend's simulator and the packages only it needs (football runs on the jax backend there)
+NOT_ON_MACHINE = {"vmas", "gym", "gym-notices", "pyglet"}
+
+
 def excluded() -> set[str]:
-    names = {"medoe"}
+    names = {"medoe", *NOT_ON_MACHINE}
     for line in (ROOT / "benchmarks" / "gpu_wheels.txt").read_text().splitlines():
         line = line.split("#", 1)[0].strip()
         if line:

@@ -30,7 +30,7 @@ def _names(path: Path) -> set[str]:
 def test_the_machine_lacks_only_what_the_wheel_folder_carries():
     machine = _names(ROOT / "benchmarks" / "gpu_machine_packages.txt")
     carried = _names(ROOT / "benchmarks" / "gpu_wheels.txt")
-    assert "jax" in machine and "torch" in machine and "vmas" in carried
+    assert "jax" in machine and not {"torch", "vmas"} & carried       # football runs on JAX there
     todo = list(gpu_env.requirements())
     for name in carried:                       # the carried distributions' own requirements, as installed here
         todo += metadata.requires(name) or []
@@ -88,9 +88,9 @@ def test_the_check_installs_what_is_missing_offline_and_runs_medoe_from_the_chec
     assert sorted(record["installed_from_wheels"]) == carried
     assert re.search(rf"installing {len(carried)} wheel\(s\) offline", log)
     versions = record["versions"]
-    assert versions["vmas"] == "1.5.2" and versions["jax"] == metadata.version("jax")
+    assert versions["pettingzoo"] == "1.28.0" and versions["jax"] == metadata.version("jax")
     assert versions["medoe"].startswith("checkout")
-    assert record["requirements"]["torch"]["from"] == "this interpreter"
+    assert record["requirements"]["jax"]["from"] == "this interpreter"
     result = json.loads((tmp_path / "out" / "gpu-check.json").read_text())
     assert "failed" not in result["sections"]["compat"], result["sections"]["compat"]
     assert (tmp_path / "out" / "gpu-check.md").read_text().startswith("# medoe GPU check")
@@ -104,7 +104,7 @@ def test_the_check_stops_at_once_naming_a_requirement_it_cannot_install(machine,
     done = _check(machine, empty, tmp_path / "out", tmp_path / "site")
     assert done.returncode == 3
     log = done.stdout + done.stderr
-    assert "stopped before any measurement" in log and "vmas==1.5.2 (needed by medoe) is not installed" in log
+    assert "stopped before any measurement" in log and re.search(r"\S+ \(needed by medoe\) is not installed", log)
     assert "prepare_gpu_wheels.sh" in log
     assert not (tmp_path / "out" / "gpu-check.json").exists()
 
@@ -135,7 +135,7 @@ def test_the_gpu_study_stops_before_any_work_without_its_wheels(machine, tmp_pat
     done = _study(machine, empty, tmp_path / "out", tmp_path / "site", "overcooked", "--budget", "quick")
     assert done.returncode == 3
     log = done.stdout + done.stderr
-    assert "gpu study: stopped before any work" in log and "vmas==1.5.2 (needed by medoe) is not installed" in log
+    assert "gpu study: stopped before any work" in log and re.search(r"\S+ \(needed by medoe\) is not installed", log)
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["log.txt"]
 
 

@@ -69,6 +69,8 @@ def _fake_results(root: Path) -> Path:
                             level * t / 4 + rng.normal(0, 0.01)}) + "\n" for t in range(5)))
             per_run.append({"name": name, "arm": arm, "team": f"team-{s}", "seed": s})
             k += 1
+    (ft_dir / "config.yaml").write_text("algo: {name: ippo, actor: {kind: mlp, hidden: [64, 64]}, critic: {kind: mlp, "
+                                        "hidden: [64, 64]}, n_epochs: 16}\neval: {episodes: 50}\n")
     b_runs = []
     for s in range(3):
         (b_dir / f"run-{s:03d}").mkdir(parents=True)
@@ -108,6 +110,9 @@ def test_report_from_results_on_disk(tmp_path, capsys):
     assert "## Claims ledger" in text and "Overcooked: IPPO and MAPPO from scratch" in text
     assert "| MEDoE | curriculum | 2 |" in text and "| medoe-T-- | curriculum | 2 |" in text
     assert "## Provenance" in text and "Budget: not recorded" in text and "medoe-XYZ" in text
+    # the learner beside the paper's: a departure in bold, an agreement plain, an unknown config "?"
+    assert "| **[64, 64]** | [256, 128] | 16 | 16 | **50** | 100 |" in text
+    assert "| – | [256, 128] | – | 16 | – | 100 |" in text          # the baseline's folder has no config.yaml
     out = report(results)
     verdicts = {e.id: e.verdict for e in out.ledger}
     assert verdicts["oc-medoe-beats-bp"] == "not run"

@@ -29,12 +29,17 @@ chainball_zoo_returns:
 # The paper's budgets per stage (env steps per run, and runs), section 4.1 and the appendix; the report puts ours
 # beside them
 budgets:
+# and the learner (networks: the appendix's actor/critic architecture; epochs: its PPO epochs, IPPO's table;
+# qmix_networks: its QMIX agent; evaluation episodes: the reference code's n_eval_episodes, reference spec 7.2)
   chainball: {sources: 100000, source_seeds: 4, finetune: 1000000, finetune_runs_per_arm: 48,
-              from_scratch: 1000000, from_scratch_seeds: 16, ablation_runs_per_cell: 16}
+              from_scratch: 1000000, from_scratch_seeds: 16, ablation_runs_per_cell: 16,
+              networks: tabular, epochs: 16, eval_episodes: 100, source_eval_episodes: 50}
   overcooked: {sources: 3000000, source_seeds: 4, finetune: 10000000, finetune_runs_per_arm: 16,
-               from_scratch: 30000000, from_scratch_seeds: 16, ablation_runs_per_cell: 16}
+               from_scratch: 30000000, from_scratch_seeds: 16, ablation_runs_per_cell: 16,
+               networks: "[256, 128]", epochs: 16, qmix_networks: "agent [256, 256]", eval_episodes: 100}
   football: {sources: "10M (defence), 30M (attack)", source_seeds: 4, finetune: 100000000, finetune_runs_per_arm: 16,
-             from_scratch: 200000000, from_scratch_seeds: 8, ablation_runs_per_cell: 4}
+             from_scratch: 200000000, from_scratch_seeds: 8, ablation_runs_per_cell: 4,
+             networks: "[256, 256, 128]", epochs: 8, qmix_networks: "agent [256, 256]", eval_episodes: 100}
 claims:
   - {id: cb-naive-above-scratch, env: chainball, section: "4.2 Results",
      claim: "Chainball: Naive STC converges above every from-scratch baseline",

@@ -67,8 +67,10 @@ def plan(env: str, budget: str) -> list[tuple[str, list[str]]]:
     groups = load_curriculum(_config_path(f"{env}/curriculum.yaml"), main)[0].ablation
     if not groups:
         cells, combine = list(ABLATION_CELLS), None
-        if env == "football" and budget == "quick":     # 2 of the 4 pairings x 16 updates: the hour holds
-            combine = [[0, 0], [1, 1]]
+        if env == "football":        # the paper's 4 runs per cell (paper.yaml): 4 of the 16 pairings, each team
+            combine = [[i, i] for i in range(4)]        # once; quick: 2 of them x 16 updates, so the hour holds
+            if budget == "quick":
+                combine = combine[:2]
         groups = [(cells, combine)]
     else:
         groups = [(g.cells, None if g.combine == "all-pairs" else g.combine) for g in groups]

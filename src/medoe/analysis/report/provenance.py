@@ -60,16 +60,18 @@ def provenance(results: Path, records: list[tuple[Path, CurriculumRecord]], rows
     seeds = sorted({r.table_seed for r in rows if r.has_table_seed})
     if seeds:
         lines.append(f"* Chainball table seeds: {ranges(seeds)} ({len(seeds)} table{'s' if len(seeds) > 1 else ''}).")
-    lines += ["", "| curriculum | stage | env steps per run (ours) | paper | runs (ours) | paper |",
-              "|---|---|---:|---:|---:|---:|"]
+    lines += ["", "| curriculum | stage | env steps per run (ours) | paper | runs (ours) | paper | networks (ours) "
+              "| paper | PPO epochs (ours) | paper | evaluation episodes (ours) | paper |",
+              "|---|---|---:|---:|---:|---:|---|---|---:|---:|---:|---:|"]
     paper = paper_data().get("budgets", {})
-    for _, r in records[:40]:
+    for path, r in records[:40]:
         main = r.main
         env = env_family(main.summary.env if main else "?")
         pb = paper.get(env, {})
+        learner = lambda d, source=False: _learner_cells(_stage_dir(d, path) if d else None, pb, source)  # noqa: E731
         for s in r.stages:
             lines.append(f"| {r.name} | source {s.stage} | {int(s.steps or 0):,} | {_fmt(pb.get('sources'))} | "
-                         f"{len(s.teams)} | {_fmt(pb.get('source_seeds'))} |")
+                         f"{len(s.teams)} | {_fmt(pb.get('source_seeds'))} | {learner(s.dir, True)} |")
         if r.finetune:
             per_arm = defaultdict(int)
             for run in r.finetune.summary.per_run:
@@ -78,14 +80,52 @@ def provenance(results: Path, records: list[tuple[Path, CurriculumRecord]], rows
             cells = any(a.startswith("medoe-") for a in per_arm)
             lines.append(f"| {r.name} | fine-tuning ({len(per_arm)} arms) | {steps:,} | {_fmt(pb.get('finetune'))} | "
                          f"{_span(per_arm.values())} per arm | "
-                         f"{_fmt(pb.get('ablation_runs_per_cell' if cells else 'finetune_runs_per_arm'))} |")
+                         f"{_fmt(pb.get('ablation_runs_per_cell' if cells else 'finetune_runs_per_arm'))} | "
+                         f"{learner(r.finetune.dir)} |")
         for b in r.baselines:
             lines.append(f"| {r.name} | {arm_label(b.label)} from scratch | "
                          f"{b.summary.steps_per_run:,} | {_fmt(pb.get('from_scratch'))} | "
-                         f"{len(b.summary.per_run)} | {_fmt(pb.get('from_scratch_seeds'))} |")
+                         f"{len(b.summary.per_run)} | {_fmt(pb.get('from_scratch_seeds'))} | {learner(b.dir)} |")
     if len(records) > 40:
-        lines.append(f"| ... | {len(records) - 40} more curricula | | | | |")
+        lines.append(f"| ... | {len(records) - 40} more curricula | | | | | | | | | | |")
     return lines + [""]
+
+
+def learner_of(config: dict) -> tuple[str, int | None, int | None]:
+    """(networks, PPO epochs, evaluation episodes) of a population's saved ``config.yaml``: the actor's and
+    critic's hidden sizes (one list where they agree; "tabular" for a table), or QMIX's agent network (no
+    epochs)."""
+    algo = config.get("algo") or {}
+
+    def net(spec) -> str:
+        spec = spec or {}
+        return "tabular" if spec.get("kind") == "tabular" else str(list(spec.get("hidden") or []))
+    if "agent" in algo:
+        networks = f"agent {net(algo['agent'])}"
+    else:
+        actor, critic = net(algo.get("actor")), net(algo.get("critic"))
+        networks = actor if actor == critic else f"actor {actor}, critic {critic}"
+    epochs = algo.get("n_epochs") if "agent" not in algo else None
+    return networks, epochs, (config.get("eval") or {}).get("episodes")
+
+
+def _learner_cells(folder: Path | None, pb: dict, source: bool) -> str:
+    """The table's last six cells: our networks, epochs and evaluation episodes (from the population's saved
+    config) beside the paper's (``paper.yaml`` budgets), a departure in bold."""
+    from ...core.config import load_yaml
+    ours: tuple = (None, None, None)          # no saved config (an older or a hand-built folder): "–"
+    if folder is not None and (folder / "config.yaml").is_file():
+        ours = learner_of(load_yaml(folder / "config.yaml"))
+    qmix = (ours[0] or "").startswith("agent ")
+    theirs = (pb.get("qmix_networks" if qmix else "networks"), None if qmix else pb.get("epochs"),
+              pb.get("source_eval_episodes" if source else "eval_episodes", pb.get("eval_episodes")))
+    cells = []
+    for mine, paper in zip(ours, theirs):
+        text = _fmt(mine)
+        if mine is not None and paper is not None and str(mine) != str(paper):
+            text = f"**{text}**"
+        cells += [text, _fmt(paper)]
+    return " | ".join(cells)
 
 
 def _this_report() -> str:
