@@ -491,3 +491,59 @@ def test_trackers_added_to_a_finished_curriculum_reuse_every_stage_and_log_the_c
     runs = client.search_runs([experiment.experiment_id])
     child = next(r for r in runs if r.info.run_name == "curriculum")
     assert {a.path for a in client.list_artifacts(child.info.run_id)} == {"curriculum.json", "curves.png"}
+
+
+def test_a_copied_study_reports_from_itself_and_resumes_with_its_zoo_moved(done, tmp_path, monkeypatch):
+    """Records name folders relative to themselves: a copy of a study, its original damaged, gives the same
+    report byte for byte; an old record naming absolute paths is read from beside itself first; and with the
+    zoo moved, the curriculum resumes (its sources found in the moved zoo, the fine-tuning trained again)."""
+    import warnings
+    from medoe.analysis.report import report
+    from medoe.core.records import RecordPathWarning
+    folder, _, reference = done
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "1798761600")          # the report's "written" time, fixed
+    original, copy = tmp_path / "original", tmp_path / "copy"
+    shutil.copytree(folder, original)
+    record_file = original / "runs" / "tiny" / "curriculum.json"
+    stored = json.loads(record_file.read_text())
+    named = [s["dir"] for s in stored["stages"]] + [stored["finetune"]["dir"]] + [b["dir"] for b in stored["baselines"]]
+    assert named and not any(Path(d).is_absolute() for d in named), named
+    report(original / "runs", render_episodes=False)
+    expected = {f: (original / "runs" / f).read_bytes() for f in ("report.md", "results.csv")}
+    assert str(tmp_path) not in expected["report.md"].decode()
+    shutil.copytree(original, copy)
+    for stage in (original / "runs" / "tiny").iterdir():              # the original damaged
+        if stage.is_dir():
+            shutil.rmtree(stage)
+    report(copy / "runs", render_episodes=False)
+    assert {f: (copy / "runs" / f).read_bytes() for f in expected} == expected
+    # an old record (absolute paths, of the damaged original) beside its own copies: reads the copies, silently
+    old = dict(stored, stages=[dict(s, dir=str(original / "runs" / "tiny" / s["dir"])) for s in stored["stages"]],
+               finetune=dict(stored["finetune"], dir=str(original / "runs" / "tiny" / stored["finetune"]["dir"])),
+               baselines=[dict(b, dir=str(original / "runs" / "tiny" / b["dir"])) for b in stored["baselines"]])
+    (copy / "runs" / "tiny" / "curriculum.json").write_text(json.dumps(old))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RecordPathWarning)
+        report(copy / "runs", render_episodes=False)
+    assert (copy / "runs" / "report.md").read_bytes() == expected["report.md"]
+    # the zoo moved, the fine-tuning gone: the sources are found in the moved zoo, the fine-tuning retrained
+    (copy / "zoo").rename(copy / "zoo-moved")
+    for stage in (copy / "runs" / "tiny").glob("tiny-finetune-*"):
+        shutil.rmtree(stage)
+    lines = []
+    record = run_curriculum(write_curriculum(copy, zoo=str(copy / "zoo-moved")), log=lines.append)
+    assert any("def" in line and "skipped" in line for line in lines), lines
+    assert record.finetune.summary.per_run == reference.finetune.summary.per_run
+
+
+def test_an_absolute_record_path_not_beside_the_record_is_read_with_a_warning(tmp_path):
+    from medoe.core.records import RecordPathWarning, recorded_dir
+    elsewhere = tmp_path / "elsewhere" / "stage-1"
+    elsewhere.mkdir(parents=True)
+    record = tmp_path / "study" / "curriculum.json"
+    record.parent.mkdir()
+    with pytest.warns(RecordPathWarning, match="absolute path"):
+        assert recorded_dir(str(elsewhere), record) == str(elsewhere)
+    (record.parent / "stage-1").mkdir()                       # beside the record: preferred, no warning
+    assert recorded_dir(str(elsewhere), record) == str(record.parent / "stage-1")
+    assert recorded_dir("stage-1", record) == str(record.parent / "stage-1")

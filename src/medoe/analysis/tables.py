@@ -150,10 +150,10 @@ class Fit:
 
 
 def _stage_dir(stored: str, record_path: Path) -> Path:
-    """A stage directory named in a record: as stored (relative to where the curriculum ran), else beside the
-    record (a results folder moved, or reported from another working directory)."""
+    """A stage directory named in a record read by ``read_curriculum`` (which resolved it against the record's
+    folder, ``core.records.recorded_dir``); a relative one, from a record given as a dict, beside the record."""
     path = Path(stored)
-    return path if path.exists() else record_path.parent / path.name
+    return path if path.is_absolute() else record_path.parent / path
 
 
 def fit_markdown(fit: Fit) -> list[str]:

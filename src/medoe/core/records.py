@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
+import warnings
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -311,6 +313,32 @@ class CurriculumRecord(_Record):
         """The fine-tuning population, else the first baseline (None: neither)."""
         return self.finetune or (self.baselines[0] if self.baselines else None)
 
+    def with_dirs(self, where) -> "CurriculumRecord":
+        """This record with every folder it names (source stages, fine-tuning, baselines) mapped by ``where``."""
+        return dataclasses.replace(
+            self, stages=[dataclasses.replace(s, dir=where(s.dir)) for s in self.stages],
+            finetune=None if self.finetune is None else dataclasses.replace(self.finetune,
+                                                                            dir=where(self.finetune.dir)),
+            baselines=[dataclasses.replace(b, dir=where(b.dir)) for b in self.baselines])
+
+    def relative_to(self, folder: Path) -> "CurriculumRecord":
+        """As written to disk: every folder relative to ``folder`` (the record's own), so that the study folder
+        can be moved, copied or archived whole and still read its own stages."""
+        base = Path(folder).resolve()
+        return self.with_dirs(lambda d: Path(os.path.relpath(Path(d).resolve(), base)).as_posix())
+
+    @classmethod
+    def read(cls, source):
+        """As ``_Record.read``; from a file, every folder it names resolved against the record's own folder
+        (``recorded_dir``): a relative one beside the record, an absolute one (written before records were
+        relative) tried beside the record first."""
+        record = super().read(source)
+        if isinstance(source, (dict, cls)):
+            return record
+        path = Path(source)
+        path = path / cls.FILE if path.is_dir() else path
+        return record.with_dirs(lambda d: recorded_dir(d, path))
+
     def populations(self) -> list[tuple[str, str, list[RunRow], int]]:
         """(label, folder, runs, steps before its first update) of every fine-tuning arm, then every baseline."""
         out = []
@@ -318,6 +346,27 @@ class CurriculumRecord(_Record):
             ft = self.finetune
             out += [(arm, ft.dir, ft.runs_of(arm), ft.offset_steps) for arm in ft.arms]
         return out + [(b.label, b.dir, b.summary.per_run, 0) for b in self.baselines]
+
+
+def recorded_dir(stored: str, record: Path) -> str:
+    """A folder named in the record at ``record``, as a path to read: a relative one is relative to the record's
+    folder; an absolute one (records written before they were relative) is tried beside the record first, by its
+    last part (stage folders live in their curriculum's folder), and the absolute path is taken, with a warning,
+    only when nothing is there. Neither there: the folder beside the record, so an error names where it belongs."""
+    path, folder = Path(stored), Path(record).parent
+    if not path.is_absolute():
+        return os.path.normpath(folder / path)
+    beside = folder / path.name
+    if beside.exists() or not path.exists():
+        return str(beside)
+    warnings.warn(f"{record}: names {path} by its absolute path and it is not beside the record; reading that "
+                  f"folder (a record written before records named folders relative to themselves: the report "
+                  f"then reads another study's folder if this one was copied)", RecordPathWarning, stacklevel=3)
+    return str(path)
+
+
+class RecordPathWarning(UserWarning):
+    """A record names a folder by an absolute path that is not beside it, and that path is read instead."""
 
 
 def read_summary(source: Any) -> SummaryRecord:
@@ -335,6 +384,6 @@ def read_curriculum(source: Any) -> CurriculumRecord:
     return CurriculumRecord.read(source)
 
 
-__all__ = ["CURRICULUM_SCHEMA", "STAGE_SCHEMA", "SUMMARY_SCHEMA", "BaselineEntry", "CurriculumRecord", "Final",
+__all__ = ["RecordPathWarning", "recorded_dir", "CURRICULUM_SCHEMA", "STAGE_SCHEMA", "SUMMARY_SCHEMA", "BaselineEntry", "CurriculumRecord", "Final",
            "FinetuneEntry", "RunRow", "SourceEntry", "StageRecord", "SummaryRecord",
            "read_curriculum", "read_stage", "read_summary"]

@@ -94,7 +94,7 @@ class Curriculum:
                                   finetune=ft, baselines=baselines, source_steps=plan.source_steps,
                                   wall_s=self._earlier_wall_s() + time.perf_counter() - t0, budget=cfg.budget,
                                   provenance={**code_version(), "finished": _now()})
-        write_json(self.out / "curriculum.json", record.to_json())
+        write_json(self.out / "curriculum.json", record.relative_to(self.out).to_json())
         plot_arm_curves(record, self.out / "curves.png", f"{cfg.name}: {plan.target_title}",
                         level=paper_level(plan.target_cfg.env.id))
         from ..train.trackers import track_files

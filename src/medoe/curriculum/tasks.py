@@ -20,6 +20,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import json
+import os
 import shutil
 from pathlib import Path
 from typing import Callable
@@ -173,7 +174,7 @@ class PopulationTask(Task):
         if self.zoo_names:
             names = [self.zoo_names[i] for i in indices]
             save_population(trainer, summary, Path(self.zoo), names,
-                            {**self.provenance, "run_dir": str(Path(self.out))},
+                            {**self.provenance, "run_dir": _relative(self.out, self.zoo)},
                             sources=None if self.zoo_sources is None else {n: self.zoo_sources[n] for n in names})
             if self.finetune is not None or self.shard is not None:
                 write_json(folder / "zoo_teams.json", [f"{self.cfg.env.id}/{n}" for n in names])
@@ -185,6 +186,8 @@ class PopulationTask(Task):
             # the teams may have been trained by another curriculum: its run directory is in their provenance
             entry = Path(self.zoo) / self.cfg.env.id / self.zoo_names[0]
             trained_in = zoo_lib.read_manifest(entry).get("provenance", {}).get("run_dir")
+            if trained_in and not Path(trained_in).is_absolute():     # relative to the zoo (older: absolute)
+                trained_in = os.path.normpath(Path(self.zoo) / trained_in)
             return TaskResult(dir=trained_in if trained_in and Path(trained_in).is_dir() else str(folder))
         if self.shard is None:
             ctx.log(f"[{self.label}] results present in {folder}; skipped")
@@ -432,3 +435,9 @@ def save_population(trainer: PopulationTrainer, summary: SummaryRecord, root: Pa
 
 __all__ = ["Context", "Task", "TaskResult", "PopulationTask", "FinetuneSpec", "ClassifierTask", "MergeTask", "save_population",
            "classifier_path", "shard_dir"]
+
+
+def _relative(folder: str | Path, zoo: str | Path) -> str:
+    """``folder`` relative to the zoo's root, as a zoo entry's provenance names its run folder: the study (zoo
+    and runs together) can then be moved whole."""
+    return Path(os.path.relpath(Path(folder).resolve(), Path(zoo).resolve())).as_posix()

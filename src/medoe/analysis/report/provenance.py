@@ -132,9 +132,12 @@ def _this_report() -> str:
     """The provenance line of the report being written: which medoe, which commit, when."""
     from ...core.runtime import code_version
     import datetime
+    import os
     me = code_version()
-    return (f"* This report: medoe {me['medoe']}, commit {_commit_text(me)}, written "
-            f"{datetime.datetime.now().astimezone().strftime('%Y-%m-%d %H:%M %Z')}")
+    when = datetime.datetime.now().astimezone()
+    if os.environ.get("SOURCE_DATE_EPOCH", "").isdigit():     # the reproducible-builds convention: a fixed time
+        when = datetime.datetime.fromtimestamp(int(os.environ["SOURCE_DATE_EPOCH"]), datetime.timezone.utc)
+    return f"* This report: medoe {me['medoe']}, commit {_commit_text(me)}, written {when.strftime('%Y-%m-%d %H:%M %Z')}"
 
 
 def provenance_of_rows(shipped: Path, rows: list[EvalRow]) -> list[str]:
