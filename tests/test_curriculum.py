@@ -319,6 +319,12 @@ def test_bad_curriculum_input_names_the_field(tmp_path):
     cfg, base = load_curriculum(bad_team)
     with pytest.raises(ConfigError, match=r"sources\[0\].team"):
         Curriculum(cfg, base, progress="off").run()
+    # a training config given to curriculum run, and a curriculum to train: each names the other command
+    with pytest.raises(ConfigError, match="this is a training config .*: run it with medoe train"):
+        load_curriculum(CB / "ippo.yaml")
+    with pytest.raises(ConfigError, match="this is a curriculum .*: run it with medoe curriculum run"):
+        from medoe.train.config import load_config
+        load_config(ROOT / "configs" / "chainball" / "curriculum.yaml")
 
 
 def test_declared_zero_padding():

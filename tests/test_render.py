@@ -4,6 +4,7 @@ docs/usage.md's Python example run as written. (Chainball and Overcooked frames:
 from __future__ import annotations
 
 import re
+import warnings
 import subprocess
 from pathlib import Path
 
@@ -93,7 +94,11 @@ def test_mp4_has_a_frame_per_step(tmp_path, monkeypatch):
         pytest.skip("no MP4 encoder: pip install 'medoe[video]'")
     rng = np.random.default_rng(0)      # nine frames of an odd size (H.264 wants even sides: padded)
     frames = [Frame(rng.integers(0, 256, (37, 51, 3), dtype=np.uint8), 0, t, {}) for t in range(9)]
-    path = write_mp4(frames, tmp_path / "kitchen.mp4")
+    jax.numpy.zeros(1).block_until_ready()          # JAX's threads running, as in medoe render
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        path = write_mp4(frames, tmp_path / "kitchen.mp4")
+    assert not [w for w in seen if "os.fork" in str(w.message)]      # starting ffmpeg: no fork warning
     write_gif(frames, tmp_path / "kitchen.gif")
     assert path.read_bytes()[4:8] == b"ftyp" and not list(tmp_path.glob(".*tmp*"))
     decoded = subprocess.run([encoder, "-i", str(path), "-f", "null", "-"], capture_output=True, text=True).stderr

@@ -214,7 +214,11 @@ def write_mp4(frames: list[Frame], path: str | Path, ms_per_frame: int = 150) ->
             str(tmp), (width, height), fps=1000 / ms_per_frame, codec="libx264", quality=None,
             macro_block_size=1, ffmpeg_log_level="error", output_params=["-movflags", "+faststart", "-f", "mp4"])
         try:
-            writer.send(None)                  # start ffmpeg
+            with warnings.catch_warnings():
+                # starting ffmpeg forks this (JAX-threaded) process; the child only execs ffmpeg, touching no lock
+                # or JAX state, so the deadlock JAX's os.fork warning is about cannot happen here
+                warnings.filterwarnings("ignore", message=r"os\.fork\(\) was called", category=RuntimeWarning)
+                writer.send(None)              # start ffmpeg
             for image in images:
                 writer.send(np.ascontiguousarray(image))
             writer.close()

@@ -185,6 +185,9 @@ def active_switches(cfg: CurriculumConfig) -> list[str]:
 def load_curriculum(path: str | Path, overrides=()) -> tuple[CurriculumConfig, Path]:
     path = Path(path)
     written = load_yaml(path)
+    if isinstance(written, dict) and {"env", "algo"} & set(written) and not {"sources", "finetune"} & set(written):
+        raise ConfigError(f"{path}: this is a training config (it has {', '.join(sorted({'env', 'algo'} & set(written)))}"
+                          f"; a curriculum has sources and finetune): run it with medoe train {path}")
     data = apply_overrides(written, overrides)
     budget = data.get("budget", "paper")
     if budget != "paper":

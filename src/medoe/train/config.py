@@ -208,6 +208,9 @@ def read_config(path: str | Path | None) -> dict:
     if path is not None and not data:
         raise ConfigError(f"{path}: empty; expected a config with at least env and algo (e.g. "
                           f"configs/chainball/ippo.yaml, or `medoe config show` on one)")
+    if path is not None and isinstance(data, dict) and {"sources", "finetune"} & set(data) and "algo" not in data:
+        raise ConfigError(f"{path}: this is a curriculum (it has {', '.join(sorted({'sources', 'finetune'} & set(data)))}"
+                          f"; a training config has env and algo): run it with medoe curriculum run {path}")
     if path is not None and "name" not in data:
         data["name"] = Path(path).stem
     return data
