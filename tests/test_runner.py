@@ -488,3 +488,20 @@ def test_sigterm_inside_a_long_chunk_stops_within_the_grace_and_resumes_byte_ide
     _, b = load_checkpoint(ref)
     fa, fb = _flat(a["state"]), _flat(b["state"])
     assert all(np.array_equal(fa[k], fb[k]) for k in fa)
+
+
+def test_lines_progress_never_goes_quiet_and_changes_no_number(tmp_path, monkeypatch, capsys):
+    """In lines mode a line comes between chunk ends once Progress.quiet_s has passed (here 0 s: at every piece
+    the device hands back), and the run's numbers are the same as with none."""
+    from medoe.core.monitor import Progress
+    overrides = ["seeds=1", "total_steps=6400", "eval.period=0", "checkpoint.period=0", "log.stop_grace=0.0001",
+                 "log.progress=lines"]
+    written = {}
+    for quiet in (float("inf"), 0.0):
+        monkeypatch.setattr(Progress, "quiet_s", quiet)
+        out = tmp_path / f"quiet-{quiet}"
+        Trainer(load_config(ROOT / "configs/chainball/ippo.yaml", overrides), out, progress="lines").run()
+        lines = [line for line in capsys.readouterr().err.splitlines() if line.startswith("[step ")]
+        written[quiet] = (len(lines), _metrics(out, 1))
+    assert written[0.0][0] > written[float("inf")][0] + 2          # lines between the chunk ends
+    assert written[0.0][1] == written[float("inf")][1]              # the same numbers

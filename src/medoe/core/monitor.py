@@ -70,7 +70,12 @@ def _fmt_time(s: float) -> str:
 
 
 class Progress:
-    """Progress of one population: ``total`` env-steps per run, ``runs`` runs."""
+    """Progress of one population: ``total`` env-steps per run, ``runs`` runs. In ``lines`` mode a line comes at
+    every chunk's end (``update``) and, between them, at least every ``quiet_s`` seconds of wall time
+    (``heartbeat``, from the step counter of each piece of work the device hands back), so a long chunk never
+    looks hung."""
+
+    quiet_s = 30.0
 
     def __init__(self, total: int, runs: int, mode: str = "auto", start: int = 0, stream=None):
         self.stream = stream or sys.stderr
@@ -78,6 +83,7 @@ class Progress:
             mode = "bar" if getattr(self.stream, "isatty", lambda: False)() else "lines"
         self.mode, self.total, self.runs, self.done = mode, total, runs, start
         self._t0, self._start = time.perf_counter(), start
+        self._last_line = self._t0
         self._bar = None
         if mode == "bar":
             from tqdm import tqdm
@@ -109,6 +115,15 @@ class Progress:
             eta_s = _fmt_time(eta) if eta == eta else "?"
             print(f"[step {done:,}/{self.total:,}] {_fmt_rate(rate)} env-steps/s total, ETA {eta_s}"
                   f"{'  ' + summary if summary else ''}", file=self.stream, flush=True)
+            self._last_line = time.perf_counter()
+
+    def heartbeat(self, done: int) -> None:
+        """Between chunk ends: the bar moves; in ``lines`` mode a line, once ``quiet_s`` has passed since the
+        last one."""
+        if self.mode == "bar":
+            self.update(done)
+        elif self.mode == "lines" and time.perf_counter() - self._last_line >= self.quiet_s:
+            self.update(done)
 
     def message(self, text: str) -> None:
         if self.mode == "bar":

@@ -361,8 +361,8 @@ class PopulationTrainer:
                     pieces["chunks"] += 1
                     accumulate(acc, self.stat_names, sums, episodes)
                 update += n_done
-                if update < target and progress.mode == "bar":
-                    progress.update(update * spu)
+                if update < target:
+                    progress.heartbeat(update * spu)
                 if stop.requested:
                     break
                 t = clock()
