@@ -5,9 +5,11 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 from scipy import stats
 
 from medoe.cli import main
+from medoe.core.config import ConfigError
 from medoe.analysis.report import figure3, report, summarise, tidy_rows
 from medoe.analysis.verdicts import welch
 from medoe.core.stats import mean_ci95, t_quantile_975
@@ -200,3 +202,46 @@ def test_the_chainball_policy_picture_is_table_1_at_a_glance(tmp_path):
     from PIL import Image
     width, height = Image.open(path).size
     assert width > height > 0                                # states across, the paper's row and two arms down
+
+
+def test_export_writes_marl_evals_schema_and_a_tidy_table(tmp_path):
+    """marl-eval's documented structure (env / task / algorithm / run / step_K with step_count and one value per
+    metric, absolute_metrics the last evaluation), and the long table; bad input names the field."""
+    from medoe.analysis.export import LONG_COLUMNS, export
+    results = _fake_results(tmp_path)
+    path = export(results, "marl-eval")
+    data = json.loads(path.read_text())
+    assert path.name == "marl-eval.json" and list(data) == ["overcooked"] and list(data["overcooked"]) == ["target"]
+    algos = data["overcooked"]["target"]
+    assert sorted(algos) == ["ippo", "medoe", "medoe-T--", "naive"] and sorted(algos["medoe"]) == ["run_0", "run_1"]
+    run = algos["medoe"]["run_0"]
+    steps = [k for k in run if k.startswith("step_")]
+    assert len(steps) == 5 and set(run) == {*steps, "absolute_metrics"}
+    assert [run[f"step_{i}"]["step_count"] for i in range(5)] == [400 + 100 * t for t in range(5)]   # N_tot
+    for entry in [run[s] for s in steps] + [run["absolute_metrics"]]:
+        assert set(entry) - {"step_count"} == {"normalised_return", "episode_return"}
+        assert all(isinstance(v, list) and len(v) == 1 for k, v in entry.items() if k != "step_count")
+    assert run["absolute_metrics"] == {k: v for k, v in run["step_4"].items() if k != "step_count"}
+    assert run["step_4"]["episode_return"] == [0.95]                        # the last evaluation's mean
+    table = list(csv.DictReader(open(export(results, "csv-long", tmp_path / "out"))))
+    assert list(table[0]) == LONG_COLUMNS and len(table) == (6 + 3) * 5 * 2
+    assert {r["metric"] for r in table} == {"normalised_return", "episode_return"}
+    only = json.loads(export(results, "marl-eval", tmp_path / "two", arms=["naive", "medoe"]).read_text())
+    assert sorted(only["overcooked"]["target"]) == ["medoe", "naive"]
+    with pytest.raises(ConfigError, match="export --format: got 'xml'; expected one of marl-eval, csv-long"):
+        export(results, "xml")
+    with pytest.raises(ConfigError, match="export --arms: zz not in these results"):
+        export(results, "marl-eval", arms=["zz"])
+
+
+def test_marl_evals_own_loader_reads_the_export(tmp_path):
+    """Where marl-eval imports (PyPI's id-marl-eval pins pandas 1.4.4, which does not build on Python 3.11:
+    `pip install --no-deps id-marl-eval colorama` works), its pipeline and rliable matrices read the file."""
+    pytest.importorskip("marl_eval")
+    from marl_eval.utils.data_processing_utils import create_matrices_for_rliable, data_process_pipeline
+    from medoe.analysis.export import export
+    path = export(_fake_results(tmp_path), "marl-eval", arms=["naive", "medoe"])
+    processed = data_process_pipeline(raw_data=json.loads(path.read_text()), metrics_to_normalize=["episode_return"])
+    matrices = create_matrices_for_rliable(data_dictionary=processed, environment_name="overcooked",
+                                           metrics_to_normalize=["episode_return"])
+    assert matrices[0]["mean_normalised_return"]["medoe"].shape == (2, 1)

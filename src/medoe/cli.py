@@ -273,6 +273,17 @@ def cmd_report(args) -> int:
     return 0
 
 
+def cmd_export(args) -> int:
+    """A study's evaluations in the field's formats: --format marl-eval, the JSON InstaDeep's marl-eval reads
+    (env / study / arm / run / step_K with step_count = N_tot; each evaluation's mean as a one-value list), or
+    csv-long, a tidy table (one row per evaluation and metric) for pandas or seaborn. Reads what medoe report
+    reads: the folder's curricula, or a shipped results.csv alone."""
+    from .analysis.export import export
+    path = export(args.dir, args.format, args.out, [a for a in (args.arms or "").split(",") if a])
+    print(f"{path}: {args.format}")
+    return 0
+
+
 def cmd_tune(args) -> int:
     """Random search as the paper tuned: the config's sweep (loguniform(lo, hi), uniform(lo, hi),
     choice([...]), ties such as '2 * algo.lr_actor', or grid lists) gives the points, one run each; fields
@@ -354,7 +365,7 @@ def build_parser() -> argparse.ArgumentParser:
                                      "multi-agent RL (Fosong et al., AAMAS 2024), in JAX.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for add in (_add_train, _add_config, _add_env, _add_curriculum, _add_zoo, _add_doe, _add_forgetting, _add_analyse,
-                _add_render, _add_reproduce, _add_report, _add_tune, _add_bench):
+                _add_render, _add_reproduce, _add_report, _add_export, _add_tune, _add_bench):
         add(sub)
     return parser
 
@@ -509,6 +520,19 @@ def _add_report(sub) -> None:
     p.add_argument("--no-render", action="store_true", help="skip the episode GIFs (one MEDoE and one Naive STC "
                    "team per environment)")
     p.set_defaults(func=cmd_report)
+
+
+def _add_export(sub) -> None:
+    from .analysis.export import FORMATS
+    p = sub.add_parser("export", help="a study's evaluations as marl-eval JSON or a tidy CSV",
+                       description=cmd_export.__doc__)
+    p.add_argument("dir", help="a results folder (as medoe report takes), or a shipped study's folder")
+    p.add_argument("--format", required=True, choices=list(FORMATS), help="marl-eval (JSON) or csv-long")
+    p.add_argument("--out", default=None, help="the folder to write marl-eval.json or results-long.csv into "
+                   "(default: DIR)")
+    p.add_argument("--arms", default=None, help="only these arms, comma-separated (e.g. naive,bp,medoe: marl-eval's "
+                   "rliable matrices want every algorithm with the same runs and steps)")
+    p.set_defaults(func=cmd_export)
 
 
 def _add_tune(sub) -> None:
