@@ -38,7 +38,7 @@ def cmd_train(args) -> int:
     from .train.config import default_out_dir, load_config
     tracking = log_overrides(args, args.items)
     config_path, overrides = split_config(args.items)
-    overrides = [*overrides, *tracking]
+    overrides = [*overrides, *tracking, *(["memory_guard=false"] if args.force else [])]
     if args.resume:
         run_dir = Path(args.resume)
         saved = run_dir / "config.yaml"
@@ -376,6 +376,8 @@ def _add_train(sub) -> None:
     p.add_argument("--out", help="output directory (default: out_dir/name/<date-time>)")
     p.add_argument("--resume", metavar="RUN_DIR", help="continue the run in RUN_DIR from its last checkpoint")
     p.add_argument("--progress", choices=["auto", "bar", "lines", "off"], help="progress display (log.progress)")
+    p.add_argument("--force", action="store_true", help="run a population whose estimated memory exceeds what "
+                   "is available (memory_guard=false)")
     log_args(p)
     p.set_defaults(func=cmd_train)
 

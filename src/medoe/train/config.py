@@ -104,6 +104,8 @@ class TrainConfig:
                                                    "learner's measured default: 8 for tables)")
     obs_pad_to: int | None = param(None, ge=1, doc="zero-pad observations to this size (a sub-task whose agents "
                                                    "fill roles of a target with larger observations)")
+    memory_guard: bool = param(True, identity=False, doc="before compiling, refuse a population whose estimated "
+                               "peak memory exceeds what is available (train.memory); false (--force): run anyway")
 
     def validate(self, path: str) -> None:
         dims = sweep_dimensions(self)

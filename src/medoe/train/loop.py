@@ -166,6 +166,9 @@ class PopulationTrainer:
     def _set_up(self, cfg, stepper, progress, runs, start, keep_experience, artefacts, env) -> None:
         self.artefacts = artefacts
         self.progress_mode = progress or cfg.log.progress
+        self.memory_estimate = None
+        if cfg.memory_guard and getattr(stepper, "memory_guarded", False):
+            env, self.memory_estimate = self._guard_memory(cfg, runs, start, keep_experience, env)
         self.runs = runs if runs is not None else population(cfg)
         self.n_runs = len(self.runs)
         self.stepper = stepper(cfg, self.runs, start, algo_config(cfg, keep_experience), env)
@@ -179,6 +182,28 @@ class PopulationTrainer:
         self.fresh_states, self.stat_names = self.stepper.build(self.tables)
         self.compile_time = self.stepper.compile_time
         self.checkpoints = Checkpoints(self.out, cfg, self.stepper, self.n_runs, self.steps_per_update, self._say)
+
+    @staticmethod
+    def _guard_memory(cfg, runs, start, keep_experience, env):
+        """Refuse, before anything is built for the runs (their specs included), a population whose estimated
+        peak memory exceeds what is available (``train.memory``); returns the env it built for the estimate."""
+        from ..algos import make_algo
+        from ..envs.build import build_env
+        from . import memory
+        from .config import sweep_points
+        from .devices import resolve_batching, resolve_block, select_devices
+        n_runs = len(runs) if runs is not None else len(sweep_points(cfg)) * cfg.seeds
+        env = env if env is not None else build_env(cfg)
+        algo = make_algo(algo_config(cfg, keep_experience), env, start, cfg.total_steps)
+        platform = select_devices(cfg)[0].platform
+        batching = resolve_batching(cfg, algo, platform)
+        concurrent = {"vmap": n_runs, "blocks": min(n_runs, resolve_block(cfg, batching) or 1)}.get(batching, 1)
+        first = None if start is None else jax.tree_util.tree_map(
+            lambda x: jax.ShapeDtypeStruct(np.shape(x)[1:], np.asarray(x).dtype), start.state_tree())
+        est = memory.estimate(algo, env, first, n_runs, concurrent)
+        memory.check(est, memory.available_bytes(platform), cfg.seeds, max(1, n_runs // cfg.seeds),
+                     f"seeds={cfg.seeds}" if runs is None else f"{n_runs:,} runs")
+        return env, est
 
     def _schedule(self) -> None:
         """Updates in all, and the periods (in updates) of evaluation, checkpoints, snapshots and logging."""
@@ -399,6 +424,15 @@ class PopulationTrainer:
                                - pieces["checkpoint_s"] - pieces["snapshot_s"])
         return update, states, acc, final_eval
 
+    def _memory_record(self) -> dict:
+        """The memory guard's estimate beside this process's measured peak resident memory (Linux: ru_maxrss
+        in kB), for ``benchmarks/memory_estimate.py``."""
+        import resource
+        out = {"peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}
+        if self.memory_estimate is not None:
+            out["memory_estimate_bytes"] = self.memory_estimate.total
+        return out
+
     def _write_summary(self, final_eval: list[dict], wall: float, steps_done: int) -> SummaryRecord:
         key = "eval/normalised_return" if self.bounds is not None else "eval/team_return"
         values = [r.get(key, float("nan")) for r in final_eval]
@@ -414,7 +448,7 @@ class PopulationTrainer:
                        "loop": getattr(self, "loop_timing", None), **self.stepper.timing(steps_done)},
             "per_run": [{"name": r.name, "seed": r.seed, "hyper": r.hyper, **r.labels, **e}
                         for r, e in zip(self.runs, final_eval)],
-            "machine": {**machine_info(), **self.stepper.computation()},
+            "machine": {**machine_info(), **self.stepper.computation(), **self._memory_record()},
         }
         earlier = self.out / "summary.json"
         if steps_done == 0 and earlier.is_file():   # resumed an already finished run: its timing and machine

@@ -27,6 +27,7 @@ class CompiledStepper:
 
     checkpoint_meta: dict = {}
     resume_note = ""
+    memory_guarded = True          # the trainer estimates its memory before building it (train.memory)
 
     def __init__(self, cfg, runs, start, algo_cfg, env=None):
         self.cfg, self.n_runs = cfg, len(runs)

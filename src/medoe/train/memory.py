@@ -1,0 +1,149 @@
+"""The memory guard: before compiling, a population's peak memory estimated from its shapes, and a refusal in
+one line when it would not fit in the memory available.
+
+The estimate, in bytes (``Estimate``):
+
+* **this process now** (its resident memory when the guard runs: Python, JAX, the environment, the tables);
+* **XLA's compilation** (``COMPILE_BYTES``, a constant: the compiler's own working memory);
+* **the runs' state** x ``STATE_COPIES``: every array a run carries from update to update (parameters, optimiser
+  state, the environments' states and observations, the experience reservoir, QMIX's replay buffer), exactly,
+  from ``jax.eval_shape`` of the algorithm's ``init`` (nothing is allocated); held on the device, copied to the
+  host for a checkpoint, and for a fine-tuning stage built once more on the host (its start tables);
+* **one update's temporaries** per run computed at a time (all of them under ``vmap``, ``block_size`` under
+  ``blocks``, one under ``loop``): PPO's rollout (``n_envs x n_steps`` transitions of every agent: observation,
+  action, log-probability, value, reward, done, advantage, return) and its networks' activations and their
+  gradients over a minibatch; QMIX's sampled episodes and the agent network's activations over them.
+
+``check`` refuses a population whose estimate exceeds the memory available (``available_bytes``: the host's
+MemAvailable, or a GPU's free memory), naming the estimate, what is available and the largest ``seeds`` that
+fits; ``memory_guard: false`` (``--force``) runs it anyway. ``benchmarks/memory_estimate.py`` and a slow test
+set the estimate beside the measured peak resident memory of three populations.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+
+import jax
+import numpy as np
+
+from ..core.config import ConfigError
+
+#: the compiler's own working memory while it builds a population's programs (measured: 0.1-0.4 GB on the
+#: shipped populations, a 2-core CPU)
+COMPILE_BYTES = 400 * 2**20
+#: copies of the runs' state at the peak: on the device, its copy on the host for a checkpoint, and the start
+#: tables a fine-tuning stage builds on the host
+STATE_COPIES = 2.5
+#: bytes of activations (and their gradients, and ReLU masks) per hidden unit and sample in an update
+ACTIVATION_BYTES = 4 * 4
+
+
+@dataclasses.dataclass(frozen=True)
+class Estimate:
+    """A population's estimated peak memory, its pieces in bytes."""
+    process: int                  # this process when the guard runs
+    compile: int
+    state_per_run: int            # one run's carried arrays (eval_shape of init)
+    temporaries_per_run: int      # one update of one run
+    runs: int                     # the population's runs (padded to the device layout)
+    concurrent: int               # runs whose temporaries are live at once (vmap: all; blocks; loop: 1)
+
+    @property
+    def total(self) -> int:
+        return int(self.process + self.compile + STATE_COPIES * self.state_per_run * self.runs
+                   + self.temporaries_per_run * self.concurrent)
+
+    def largest_runs(self, available: int) -> int:
+        """The most runs whose estimate fits in ``available`` bytes (0: not even one)."""
+        fixed = self.process + self.compile
+        per_run = STATE_COPIES * self.state_per_run + (self.temporaries_per_run if self.concurrent == self.runs
+                                                        else 0)
+        live = 0 if self.concurrent == self.runs else self.temporaries_per_run * self.concurrent
+        room = available - fixed - live
+        return max(0, int(room // per_run)) if per_run > 0 else self.runs
+
+
+def tree_bytes(tree) -> int:
+    return int(sum(np.prod(x.shape, dtype=np.int64) * np.dtype(x.dtype).itemsize
+                   for x in jax.tree_util.tree_leaves(tree)))
+
+
+def resident_bytes() -> int:
+    """This process's resident memory now (Linux: /proc/self/statm; elsewhere 0)."""
+    try:
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, IndexError):
+        return 0
+
+
+def available_bytes(platform: str = "cpu") -> int | None:
+    """Memory a population may take: a GPU's free memory (JAX's ``memory_stats``), else the host's MemAvailable
+    (Linux), else free physical pages; None when unknown."""
+    if platform != "cpu":
+        try:
+            stats = jax.devices(platform)[0].memory_stats() or {}
+            if "bytes_limit" in stats:
+                return int(stats["bytes_limit"] - stats.get("bytes_in_use", 0))
+        except Exception:       # noqa: BLE001 - an unknown device: the guard says nothing
+            return None
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def update_temporaries(algo, env) -> int:
+    """Bytes one update of one run holds beyond its state (see the module's docstring)."""
+    cfg = algo.cfg
+    n = env.n_agents
+    if hasattr(cfg, "batch_episodes"):                  # QMIX: sampled episodes through the agent network
+        samples = cfg.batch_episodes * cfg.n_steps * n
+        hidden = sum(cfg.agent.hidden) if cfg.agent.kind != "tabular" else 0
+        return int(samples * (env.obs_dim * 4 * 2 + hidden * ACTIVATION_BYTES * 2)
+                   + cfg.n_envs * cfg.n_steps * n * (env.obs_dim + 4) * 4)
+    transitions = cfg.n_envs * cfg.n_steps
+    per_transition = n * (env.obs_dim + 8) * 4 + getattr(env, "state_dim", 0) * 4
+    hidden = sum(h for spec in (cfg.actor, cfg.critic) if spec.kind != "tabular" for h in spec.hidden)
+    minibatch = math.ceil(transitions / max(1, cfg.n_minibatches)) * n
+    return int(transitions * per_transition + minibatch * hidden * ACTIVATION_BYTES)
+
+
+def estimate(algo, env, first_start, runs: int, concurrent: int) -> Estimate:
+    """The population's ``Estimate``: ``first_start`` one run's fine-tuning start (shapes) or None."""
+    state = jax.eval_shape(algo.init, jax.ShapeDtypeStruct((2,), np.uint32), first_start)
+    return Estimate(process=resident_bytes(), compile=COMPILE_BYTES, state_per_run=tree_bytes(state),
+                    temporaries_per_run=update_temporaries(algo, env), runs=runs, concurrent=concurrent)
+
+
+def _gb(b: float) -> str:
+    return (f"{b / 2**30:.1f} GB" if b >= 2**30 else f"{b / 2**20:.0f} MB" if b >= 2**20 else
+            f"{b / 2**10:.0f} kB")
+
+
+def check(est: Estimate, available: int | None, seeds: int, runs_per_seed: int, what: str) -> None:
+    """Refuse ``est`` above ``available`` (one line: the estimate, what is available, the largest ``seeds``)."""
+    if available is None or est.total <= available:
+        return
+    fit = est.largest_runs(available) // max(1, runs_per_seed)
+    advice = (f"the largest seeds that fits is {fit}" if fit >= 1 else
+              "not even one seed fits: smaller networks, fewer envs (algo.n_envs) or a smaller experience buffer")
+    raise ConfigError(f"{what}: needs about {_gb(est.total)} of memory ({est.runs:,} runs x "
+                      f"{_gb(STATE_COPIES * est.state_per_run + est.temporaries_per_run * est.concurrent / est.runs)}"
+                      f" each, and {_gb(est.process + est.compile)} for this process and the compiler), but "
+                      f"{_gb(available)} is available; {advice}, or pass --force (memory_guard=false) to run it "
+                      f"anyway")
+
+
+__all__ = ["Estimate", "available_bytes", "check", "estimate", "resident_bytes", "tree_bytes",
+           "update_temporaries"]
