@@ -111,14 +111,11 @@ def test_mp4_has_a_frame_per_step(tmp_path, monkeypatch):
                                                                                                 "kitchen.mp4"]
 
 
-def test_the_usage_example_plays_an_overcooked_episode_of_a_zoo_team(tmp_path, monkeypatch, capsys):
-    """docs/usage.md's example, run as written, on a zoo team of the Left drill (untrained weights)."""
+def test_a_zoo_team_whose_weights_do_not_fit_its_config_is_refused_naming_both_shapes(tmp_path):
+    """(docs/usage.md's example itself runs in tests/test_docs.py.)"""
     import medoe
     from medoe import zoo as zoo_lib
     from medoe.core.config import to_dict
-    text = (ROOT / "docs/usage.md").read_text()
-    block = re.search(r"## From Python.*?```python\n(.*?)```", text, re.S).group(1)
-    name = re.search(r'load_team\("zoo", "([^"]+)"\)', block).group(1)
     cfg = load_config(ROOT / "configs/overcooked/left.yaml", ["env.max_steps=20", *SMALL])
     policy = Policy.untrained(cfg)
     sig = zoo_lib.signature(policy.env, cfg.algo.actor, cfg.algo.critic, cfg.obs_pad_to)
@@ -127,13 +124,6 @@ def test_the_usage_example_plays_an_overcooked_episode_of_a_zoo_team(tmp_path, m
     agents = {a: {"actor": jax.tree_util.tree_map(lambda x: x[i], policy.actor_params),
                   "critic": jax.tree_util.tree_map(lambda x: x[i], critic), "signature": sig}
               for i, a in enumerate(policy.agents)}
-    zoo_lib.save_team(tmp_path / "zoo", cfg.env.id, name, agents,
-                      {"train_config": to_dict(cfg), "algorithm": cfg.algo.name, "seed": 0})
-    monkeypatch.chdir(tmp_path)
-    assert len([line for line in block.splitlines() if line.strip()]) <= 12
-    exec(compile(block, "docs/usage.md", "exec"), {})
-    out = capsys.readouterr().out
-    assert re.search(r"^\d+ steps, team return -?\d+\.\d\d$", out.splitlines()[0])
     # weights from another config's networks are named with both shapes
     other = load_config(ROOT / "configs/overcooked/left.yaml", ["algo.actor.hidden=[32]", "algo.critic.hidden=[32]"])
     zoo_lib.save_team(tmp_path / "zoo", cfg.env.id, "other-0", agents,

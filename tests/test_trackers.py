@@ -130,17 +130,17 @@ def test_mlflow_and_wandb_hold_every_member_and_step_once_across_a_kill_and_resu
     assert len(groups) == 1
 
 
-def test_a_tracker_that_fails_warns_once_and_the_run_goes_on(tmp_path, capsys):
+def test_a_tracker_that_fails_warns_once_and_the_run_goes_on(tmp_path, capsys, monkeypatch):
     from medoe.train.config import load_config
     from medoe.train.trainers import make_trainer
     cfg = load_config(ROOT / "configs/chainball/ippo.yaml",
                       ["seeds=2", "total_steps=8000", "eval.period=2000", "eval.episodes=10",
                        "log.trackers=[tensorboard, mlflow]", "log.mlflow.tracking_uri=http://127.0.0.1:9"])
-    os.environ.setdefault("MLFLOW_HTTP_REQUEST_MAX_RETRIES", "0")
+    monkeypatch.setenv("MLFLOW_HTTP_REQUEST_MAX_RETRIES", "0")
     summary = make_trainer(cfg, tmp_path / "run", progress="off").run()
     err = capsys.readouterr().err
     assert err.count("medoe: warning: mlflow:") == 1 and "the run goes on" in err
-    assert summary.final.mean == summary.final.mean and (tmp_path / "run" / "summary.json").is_file()
+    assert 0.0 <= summary.final.mean <= 1.0 and summary.runs == 2 and (tmp_path / "run" / "summary.json").is_file()
 
 
 def test_a_missing_tracker_package_is_refused_before_any_work(monkeypatch):
@@ -168,3 +168,21 @@ def test_the_tracker_flags_stand_for_log_overrides_in_any_order(argv, items, ove
     from medoe.cli_parse import parse, log_overrides
     args = parse(build_parser(), argv)
     assert log_overrides(args, args.items) == overrides and args.items == items
+
+
+def test_the_wandb_offline_notice_comes_before_compiling(tmp_path, monkeypatch, capsys):
+    from medoe.train import loop, trackers
+    from medoe.train.config import load_config
+    from medoe.train.trainers import make_trainer
+    monkeypatch.setattr(trackers, "_wandb_key", lambda: False)
+    monkeypatch.setattr(trackers, "_said_offline", [])
+    seen = []
+
+    def set_up(self, *args, **kwargs):              # where the trainer builds and compiles: stop there
+        seen.append(capsys.readouterr().err)
+        raise RuntimeError("stopped before compiling")
+    monkeypatch.setattr(loop.PopulationTrainer, "_set_up", set_up)
+    cfg = load_config(ROOT / "configs/chainball/ippo.yaml", ["log.trackers=[tensorboard, wandb]"])
+    with pytest.raises(RuntimeError, match="stopped before compiling"):
+        make_trainer(cfg, tmp_path / "run", progress="off")
+    assert "medoe: wandb: no API key" in seen[0] and "runs offline" in seen[0]

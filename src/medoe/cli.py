@@ -57,14 +57,30 @@ def cmd_train(args) -> int:
             raise ConfigError(f"--out {out}: holds a run already; use --resume {out} to continue it, or "
                               f"another --out")
     from .curriculum import plot_population
+    if args.zoo:                                  # refused before any training, so nothing is lost
+        from .train.config import population
+        taken = [f"{cfg.name}-{r.name}" for r in population(cfg)
+                 if (Path(args.zoo) / cfg.env.id / f"{cfg.name}-{r.name}").exists()]
+        if taken:
+            raise ConfigError(f"--zoo {args.zoo}: holds team(s) {', '.join(taken[:3])} already; remove them "
+                              f"(medoe zoo rm) or give another --zoo or name")
     trainer = make_trainer(cfg, out, resume=bool(args.resume), progress=args.progress,   # host loop for football
-                           artefacts=lambda folder, summary: [plot_population(folder, summary)])
+                           artefacts=lambda folder, summary: [plot_population(folder, summary)],
+                           keep_experience=bool(args.zoo))
     print(f"{'resuming' if args.resume else 'training'} {trainer.n_runs} run(s); results in {out}/", flush=True)
     try:
         summary = trainer.run()
     except KeyboardInterrupt:
         print(f"\ninterrupted; continue with: medoe train --resume {out}", file=sys.stderr)
         return 130
+    if args.zoo:
+        import os
+        from .curriculum.tasks import save_population
+        names = [f"{cfg.name}-{r.name}" for r in trainer.runs]
+        save_population(trainer, summary, Path(args.zoo), names,
+                        {"command": "medoe train", "run_dir": Path(os.path.relpath(Path(out).resolve(),
+                                                                                  Path(args.zoo).resolve())).as_posix()})
+        print(f"zoo: {len(names)} team(s) in {args.zoo}/{cfg.env.id}/ ({names[0]}, ...)")
     final = summary.final
     label = "normalised return" if final.metric == "eval/normalised_return" else "team return"
     rate = summary.env_steps_per_s
@@ -378,6 +394,8 @@ def _add_train(sub) -> None:
     p.add_argument("--progress", choices=["auto", "bar", "lines", "off"], help="progress display (log.progress)")
     p.add_argument("--force", action="store_true", help="run a population whose estimated memory exceeds what "
                    "is available (memory_guard=false)")
+    p.add_argument("--zoo", metavar="DIR", help="then store every run's team in the agent zoo DIR, as a curriculum's "
+                   "source stage does (weights, config, experience buffer, evaluation), named NAME-run-KKK")
     log_args(p)
     p.set_defaults(func=cmd_train)
 

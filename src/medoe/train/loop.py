@@ -42,7 +42,7 @@ from ..core.runtime import machine_info, setup_jax
 from ..core.stats import mean_ci95
 from .checkpoints import Checkpoints
 from .logs import RunLogs, accumulate, eval_rows, training_rows, zero_acc
-from .trackers import external_trackers, population_of, require_packages
+from .trackers import announce_offline, external_trackers, population_of, require_packages
 from .config import RunSpec, TrainConfig, load_config, per_point, point_label, population, run_identity
 
 
@@ -151,6 +151,7 @@ class PopulationTrainer:
         setup_jax()
         self.cfg, self.out, self.resume = cfg, Path(out), resume
         require_packages(cfg.log)                      # a tracker's missing package, before any work
+        announce_offline(cfg.log, self.out)            # W&B without a key: said before compiling, not after
         # the run folder's lock, taken before any compiling (a second writer is refused at once) and held until
         # run() ends; a set-up that fails releases it and leaves no folder it made
         made = not self.out.exists()

@@ -150,11 +150,8 @@ class WandbTracker:
         mode = settings.mode
         if mode is None:
             mode = "online" if _wandb_key() else "offline"
-            if mode == "offline" and not _said_offline:
-                _said_offline.append(True)           # once per process (a curriculum has many populations)
-                print(f"medoe: wandb: no API key (WANDB_API_KEY or wandb login), so W&B runs offline, in each run "
-                      f"folder's wandb/ (here {pop.folder}/wandb); upload later with: wandb sync "
-                      f"RUN_DIR/wandb/offline-run-*", file=sys.stderr, flush=True)
+            if mode == "offline":
+                _say_offline(pop.folder)
         section = ledger.section(self.name)
         self.members, self.ledger, self.runs = members, ledger, []
         self.group = settings.group or pop.title
@@ -204,6 +201,22 @@ class WandbTracker:
 
 
 _said_offline: list[bool] = []
+
+
+def _say_offline(folder) -> None:
+    """W&B's offline notice, once per process (a curriculum has many populations)."""
+    if not _said_offline:
+        _said_offline.append(True)
+        print(f"medoe: wandb: no API key (WANDB_API_KEY or wandb login), so W&B runs offline, in each run "
+              f"folder's wandb/ (here {folder}/wandb); upload later with: wandb sync RUN_DIR/wandb/offline-run-*",
+              file=sys.stderr, flush=True)
+
+
+def announce_offline(log, folder) -> None:
+    """At a trainer's start, before it compiles: W&B's offline notice when W&B is a tracker, its mode is left to
+    medoe and no API key is found (``WandbTracker`` would say it only when it starts, after compiling)."""
+    if "wandb" in external_trackers(log) and log.wandb.mode is None and not _wandb_key():
+        _say_offline(folder)
 
 
 def _wandb_key() -> bool:
