@@ -515,7 +515,7 @@ def test_a_copied_study_reports_from_itself_and_resumes_with_its_zoo_moved(done,
     named = [s["dir"] for s in stored["stages"]] + [stored["finetune"]["dir"]] + [b["dir"] for b in stored["baselines"]]
     assert named and not any(Path(d).is_absolute() for d in named), named
     report(original / "runs", render_episodes=False)
-    expected = {f: (original / "runs" / f).read_bytes() for f in ("report.md", "results.csv")}
+    expected = {f: (original / "runs" / f).read_bytes() for f in ("report.md", "results.csv", "report.json")}
     assert str(tmp_path) not in expected["report.md"].decode()
     shutil.copytree(original, copy)
     for stage in (original / "runs" / "tiny").iterdir():              # the original damaged
