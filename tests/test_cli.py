@@ -135,8 +135,8 @@ def test_overrides_are_accepted_before_and_after_options(argv, field, expected):
 
 @pytest.mark.parametrize("argv, message", [
     (["train", "configs/chainball/ippo.yaml", "--out", "X", "--bogus", "seeds=1"],
-     "train: unknown option '--bogus'; its options: --mlflow, --out, --progress, --resume, --stop-grace, "
-     "--wandb"),
+     "train: unknown option '--bogus'; its options: --force, --mlflow, --out, --progress, --resume, --stop-grace, "
+     "--wandb, --zoo"),
     (["curriculum", "run", "configs/chainball/curriculum.yaml", "--budget=quick"],
      "curriculum run: unknown option '--budget'; its options: --address, --executor, --mlflow, --no-estimate, "
      "--out-dir, --plan"),

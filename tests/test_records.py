@@ -41,7 +41,9 @@ def test_a_record_round_trips_and_writes_todays_keys_then_its_schema(tmp_path, c
     assert {k: v for k, v in written.items() if k != "schema"} == data
     path = tmp_path / cls.FILE
     path.write_text(json.dumps(written))
-    assert read(path) == record and read(tmp_path) == record and read(record) is record
+    # read from a file, a curriculum's folders are resolved against the record's own folder
+    on_disk = record if cls is not CurriculumRecord else record.with_dirs(lambda d: str(tmp_path / d))
+    assert read(path) == on_disk and read(tmp_path) == on_disk and read(record) is record
 
 
 def test_optional_keys_are_written_only_when_set_and_unknown_keys_are_kept():
