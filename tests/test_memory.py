@@ -21,6 +21,10 @@ def test_a_population_too_large_is_refused_in_one_line_before_anything_is_writte
     assert len(err.splitlines()) == 1 and err.startswith("medoe: error: seeds=100000000: needs about ")
     assert "is available; the largest seeds that fits is " in err and "--force" in err
     assert not out.exists()
+    # --force runs what exceeds the memory available, but not what exceeds the machine's memory and swap
+    assert main(["train", str(ROOT / "configs/chainball/ippo.yaml"), "seeds=100000000", "--force",
+                 "--out", str(out)]) == 2
+    assert "refused even with --force" in capsys.readouterr().err and not out.exists()
 
 
 def test_the_largest_seeds_named_fits_and_force_runs_anyway(tmp_path, monkeypatch, capsys):

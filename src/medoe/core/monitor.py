@@ -117,12 +117,13 @@ class Progress:
                   f"{'  ' + summary if summary else ''}", file=self.stream, flush=True)
             self._last_line = time.perf_counter()
 
-    def heartbeat(self, done: int) -> None:
-        """Between chunk ends: the bar moves; in ``lines`` mode a line, once ``quiet_s`` has passed since the
-        last one."""
+    def heartbeat(self, done: int, next_in: float = 0.0) -> None:
+        """Between chunk ends: the bar moves; in ``lines`` mode a line, once waiting for the next piece of work
+        (``next_in`` seconds: about as long as the last, with half again for its spread) would leave ``quiet_s``
+        or more since the last line."""
         if self.mode == "bar":
             self.update(done)
-        elif self.mode == "lines" and time.perf_counter() - self._last_line >= self.quiet_s:
+        elif self.mode == "lines" and time.perf_counter() - self._last_line + 1.5 * next_in >= self.quiet_s:
             self.update(done)
 
     def message(self, text: str) -> None:

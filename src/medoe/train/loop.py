@@ -168,7 +168,7 @@ class PopulationTrainer:
         self.artefacts = artefacts
         self.progress_mode = progress or cfg.log.progress
         self.memory_estimate = None
-        if cfg.memory_guard and getattr(stepper, "memory_guarded", False):
+        if getattr(stepper, "memory_guarded", False):
             env, self.memory_estimate = self._guard_memory(cfg, runs, start, keep_experience, env)
         self.runs = runs if runs is not None else population(cfg)
         self.n_runs = len(self.runs)
@@ -203,7 +203,7 @@ class PopulationTrainer:
             lambda x: jax.ShapeDtypeStruct(np.shape(x)[1:], np.asarray(x).dtype), start.state_tree())
         est = memory.estimate(algo, env, first, n_runs, concurrent)
         memory.check(est, memory.available_bytes(platform), cfg.seeds, max(1, n_runs // cfg.seeds),
-                     f"seeds={cfg.seeds}" if runs is None else f"{n_runs:,} runs")
+                     f"seeds={cfg.seeds}" if runs is None else f"{n_runs:,} runs", force=not cfg.memory_guard)
         return env, est
 
     def _schedule(self) -> None:
@@ -380,7 +380,8 @@ class PopulationTrainer:
             t = clock()
             for states, n_done, sums, episodes in self.stepper.advance(states, hp, update, target - update,
                                                                        cfg.log.stop_grace / 2):
-                pieces["chunks_s"] += clock() - t              # the device's work, to its results on the host
+                piece_s = clock() - t                          # the device's work, to its results on the host
+                pieces["chunks_s"] += piece_s
                 pieces["pieces"] += 1
                 acc["updates"] = acc["updates"] + n_done
                 if sums is not None:                           # the chunk's last piece: its sums
@@ -388,7 +389,7 @@ class PopulationTrainer:
                     accumulate(acc, self.stat_names, sums, episodes)
                 update += n_done
                 if update < target:
-                    progress.heartbeat(update * spu)
+                    progress.heartbeat(update * spu, next_in=piece_s)
                 if stop.requested:
                     break
                 t = clock()

@@ -16,7 +16,8 @@ The estimate, in bytes (``Estimate``):
 
 ``check`` refuses a population whose estimate exceeds the memory available (``available_bytes``: the host's
 MemAvailable, or a GPU's free memory), naming the estimate, what is available and the largest ``seeds`` that
-fits; ``memory_guard: false`` (``--force``) runs it anyway. ``benchmarks/memory_estimate.py`` and a slow test
+fits; ``memory_guard: false`` (``--force``) runs it anyway, unless it exceeds the machine's whole memory and
+swap. ``benchmarks/memory_estimate.py`` and a slow test
 set the estimate beside the measured peak resident memory of three populations.
 """
 
@@ -131,8 +132,28 @@ def _gb(b: float) -> str:
             f"{b / 2**10:.0f} kB")
 
 
-def check(est: Estimate, available: int | None, seeds: int, runs_per_seed: int, what: str) -> None:
-    """Refuse ``est`` above ``available`` (one line: the estimate, what is available, the largest ``seeds``)."""
+def total_bytes() -> int | None:
+    """The host's physical memory plus swap (Linux: MemTotal + SwapTotal); None when unknown."""
+    try:
+        with open("/proc/meminfo") as f:
+            fields = {line.split(":")[0]: int(line.split()[1]) * 1024 for line in f if line.split()[1:]}
+        return fields["MemTotal"] + fields.get("SwapTotal", 0)
+    except (OSError, KeyError, ValueError, IndexError):
+        return None
+
+
+def check(est: Estimate, available: int | None, seeds: int, runs_per_seed: int, what: str,
+          force: bool = False) -> None:
+    """Refuse ``est`` above ``available`` (one line: the estimate, what is available, the largest ``seeds``);
+    with ``force``, refuse only an estimate above the machine's whole memory and swap (``total_bytes``), which
+    no run can take."""
+    if force:
+        whole = total_bytes()
+        if whole is not None and est.total > whole:
+            raise ConfigError(f"{what}: needs about {_gb(est.total)} of memory, more than this machine's "
+                              f"{_gb(whole)} of memory and swap in all: refused even with --force; the largest "
+                              f"seeds that fits is {est.largest_runs(available or whole) // max(1, runs_per_seed)}")
+        return
     if available is None or est.total <= available:
         return
     fit = est.largest_runs(available) // max(1, runs_per_seed)
@@ -145,5 +166,5 @@ def check(est: Estimate, available: int | None, seeds: int, runs_per_seed: int, 
                       f"anyway")
 
 
-__all__ = ["Estimate", "available_bytes", "check", "estimate", "resident_bytes", "tree_bytes",
+__all__ = ["Estimate", "available_bytes", "check", "estimate", "resident_bytes", "total_bytes", "tree_bytes",
            "update_temporaries"]
