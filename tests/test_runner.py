@@ -105,32 +105,12 @@ def test_same_config_and_seed_give_identical_metrics(tmp_path):
                                                   "algo.actor.hidden=[64, 64]", "algo.critic.hidden=[64, 64]"],
                  marks=pytest.mark.slow)])   # the MLP variant compiles for a minute; -m slow runs it
 def test_a_run_does_not_depend_on_its_population(tmp_path, config, extra):
-    # 5 runs on 2 cores, padded; networks (loop) rotate between the cores within a chunk (devices.rotation), and
-    # run 2 is the one whose updates each chunk splits between them
+    # 5 runs on 2 cores, padded to 6 (3 per core); run 2 is the last slot of the first core
     alone, _ = train(tmp_path, "alone", "seed=2", "seeds=1", *extra, config=config)
     crowd, _ = train(tmp_path, "crowd", "seed=0", "seeds=5", *extra, config=config)
     assert (alone / "run-000" / "metrics.jsonl").read_bytes() == (crowd / "run-002" / "metrics.jsonl").read_bytes()
     pa, pc = params_of(alone, 0), params_of(crowd, 2)
     assert all(np.array_equal(pa[k], pc[k]) for k in pa)
-
-
-@pytest.mark.parametrize("runs,devices,updates", [(3, 2, 10), (3, 2, 1), (5, 2, 7), (7, 4, 9), (5, 4, 3), (9, 2, 40)])
-def test_an_uneven_population_rotates_so_every_core_works_alike(runs, devices, updates):
-    from medoe.train.devices import rotation
-    share = -(-runs // devices)
-    calls = rotation(runs, devices, share, updates)
-    made, span = [0] * runs, 0
-    for slots, counts in calls:
-        held = [k for k in slots if k >= 0]
-        assert sorted(held) == list(range(runs))                # each run in one slot: never on two cores at once
-        loads = [sum(counts[d * share:(d + 1) * share]) for d in range(devices)]
-        span += max(loads)
-        for k, n in zip(slots, counts):
-            if k >= 0:
-                made[k] += n
-            assert k >= 0 or n == 0
-    assert made == [updates] * runs
-    assert span <= -(-runs * updates // devices) + len(calls)   # the busiest core: the even share, to a few updates
 
 
 def test_a_tabular_run_does_not_depend_on_its_block_or_its_place_in_it(tmp_path):

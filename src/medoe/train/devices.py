@@ -4,7 +4,6 @@ population-wide form of a one-run function (``map_runs``)."""
 
 from __future__ import annotations
 
-import collections
 import dataclasses
 import math
 from typing import TYPE_CHECKING
@@ -143,46 +142,4 @@ def layout(n_runs: int, devices: list, batching: str, block: int, matmul_free: b
     return Layout(batching, block, list(devices[:n_dev]), share, share * n_dev, real)
 
 
-def rotation(n_runs: int, n_devices: int, share: int, n_updates: int) -> list[tuple[list[int], list[int]]]:
-    """A schedule that spreads ``n_updates`` updates of each of ``n_runs`` runs evenly over ``n_devices`` devices
-    of ``share`` slots each, when the runs do not divide evenly (an odd population on two cores): the calls of a
-    chunk, each as (per slot, the run it holds, -1 for none; per slot, the updates that run makes in the call).
-
-    McNaughton's wrap-around rule: the runs' updates laid end to end, cut into ``n_devices`` equal lengths, one
-    per device; a run cut at a boundary makes its first updates at the start of the next device's time and the
-    rest at the end of its own (the two never overlap: a run is never longer than a device's share of the
-    time). The calls break at every time where such a run starts or stops, so no run is on two devices in one
-    call, a run's pieces come in its own order, and every call gives the devices the same work to a few
-    updates. Each run makes exactly ``n_updates`` updates in all."""
-    total = n_runs * n_updates
-    edges = [round(d * total / n_devices) for d in range(n_devices + 1)]
-    pieces: list[list[tuple[int, int, int]]] = [[] for _ in range(n_devices)]      # (run, start, end) per device
-    for k in range(n_runs):
-        a, b = k * n_updates, (k + 1) * n_updates
-        for d in range(n_devices):          # the part of the run on device d, in that device's own time
-            lo, hi = max(a, edges[d]), min(b, edges[d + 1])
-            if lo < hi:
-                pieces[d].append((k, lo - edges[d], hi - edges[d]))
-    shares = collections.Counter(k for device in pieces for k, _, _ in device)
-    split = {k for k, n in shares.items() if n > 1}
-    cuts = sorted({0, max(edges[d + 1] - edges[d] for d in range(n_devices))}
-                  | {t for d in range(n_devices) for k, s, e in pieces[d] if k in split for t in (s, e)})
-    calls = []
-    for a, b in zip(cuts, cuts[1:]):
-        slots, counts = [-1] * (n_devices * share), [0] * (n_devices * share)
-        for d in range(n_devices):
-            active = [(k, min(e, b) - max(s, a)) for k, s, e in pieces[d] if min(e, b) > max(s, a)]
-            if len(active) > share:
-                raise ValueError(f"rotation: {len(active)} runs on a device of {share} slots in one call")
-            for j, (k, n) in enumerate(active):
-                slots[d * share + j], counts[d * share + j] = k, n
-        idle = [k for k in range(n_runs) if k not in slots]          # runs that make no update in this call
-        free = [i for i, k in enumerate(slots) if k == -1]
-        for k, i in zip(idle, free):
-            slots[i] = k
-        calls.append((slots, counts))
-    return calls
-
-
-__all__ = ["select_devices", "resolve_batching", "resolve_block", "DEFAULT_BLOCK", "map_runs", "Layout", "layout",
-           "rotation"]
+__all__ = ["select_devices", "resolve_batching", "resolve_block", "DEFAULT_BLOCK", "map_runs", "Layout", "layout"]

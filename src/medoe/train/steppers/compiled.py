@@ -19,7 +19,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ...algos import eval_temperature, make_algo
 from ...envs.build import build_env
-from ..devices import layout, map_runs, resolve_batching, resolve_block, rotation, select_devices
+from ..devices import layout, map_runs, resolve_batching, resolve_block, select_devices
 
 
 class CompiledStepper:
@@ -39,15 +39,12 @@ class CompiledStepper:
         split = layout(self.n_runs, devices, self.batching, self.block, self.algo.matmul_free)
         self.padded, self.share = split.padded, split.share
         # runs one after another on each device (``loop``) take a count of updates and a "chunk starts" flag per
-        # run; a population that does not divide evenly over the devices rotates its runs between them
-        # within each piece of a chunk (``devices.rotation``), so no core waits while another finishes
+        # run (0 for a padding slot, which is left as it was)
         self.per_run_counts = self.batching == "loop"
-        self.rotates = self.per_run_counts and len(set(split.real)) > 1
         self.mesh = Mesh(np.array(split.devices), ("pop",))
         self.devices = list(self.mesh.devices.flat)
         self.sharding = NamedSharding(self.mesh, PartitionSpec("pop"))
         self._n_local = jax.device_put(np.array(split.real, np.int32), self.sharding)
-        self._every_slot = jax.device_put(np.full(len(split.devices), split.share, np.int32), self.sharding)
         self._real = np.arange(self.padded) < self.n_runs
         self.compile_time = 0.0
         self._carry, self._per_update = None, None
@@ -103,9 +100,6 @@ class CompiledStepper:
         eval_fn = jax.jit(evaluate).lower(states.params["actor"], hp, place(tables.eval_roots), np.int32(0),
                                           n_local).compile()
         self._chunk_fn = chunk_fn
-        if self.rotates:                             # a gather of the runs' slots, on the devices
-            self._move = jax.jit(lambda tree, src: jax.tree_util.tree_map(lambda x: x[src], tree),
-                                 out_shardings=self.sharding)
         self._eval_fn = lambda params, hp, roots, update: eval_fn(params, hp, roots, update, n_local)
         self.programs = (chunk_fn, eval_fn)         # the compiled programs themselves (their text: tests)
         self.compile_time = time.perf_counter() - t0
@@ -137,27 +131,11 @@ class CompiledStepper:
                 yield states, n, None, None
 
     def _piece(self, states, hp, n: int, sums, fresh: bool):
-        """``n`` updates of every run: one call, or with ``rotates`` the calls of ``devices.rotation``, each run
-        moved to the slot the call gives it and every run back in its own slot at the end. A run's updates are
-        the same program whichever core makes them, and a count of 0 leaves a run (or a padding slot) as it
-        was, so the numbers are those of one call."""
+        """``n`` updates of every run in one call; under ``loop`` a count per run, 0 for the padding slots."""
         if not self.per_run_counts:
             return self._chunk_fn(states, hp, np.int32(n), sums, np.bool_(fresh), self._n_local)
-        if not self.rotates:
-            counts = np.where(self._real, n, 0).astype(np.int32)
-            return self._chunk_fn(states, hp, self.place(counts), sums, self.place(self._real & fresh),
-                                  self._n_local)
-        home = [k if k < self.n_runs else -1 for k in range(self.padded)]
-        where = home
-        for slots, counts in rotation(self.n_runs, len(self.devices), self.share, n):
-            src = self.place(_moves(where, slots))
-            states, sums = self._move((states, sums), src)
-            held = np.array(slots) >= 0
-            states, sums = self._chunk_fn(states, self._move(hp, self.place(_moves(home, slots))),
-                                          self.place(np.array(counts, np.int32)), sums, self.place(held & fresh),
-                                          self._every_slot)
-            fresh, where = False, slots
-        return self._move((states, sums), self.place(_moves(where, home)))
+        counts = np.where(self._real, n, 0).astype(np.int32)
+        return self._chunk_fn(states, hp, self.place(counts), sums, self.place(self._real & fresh), self._n_local)
 
     def carry(self):
         """The statistics summed so far of an unfinished chunk (numpy; None between chunks)."""
@@ -184,14 +162,6 @@ class CompiledStepper:
         device = self.devices[0]
         return {"backend": device.platform, "device_kind": device.device_kind, "batching": self.batching,
                 "block": self.block}
-
-
-def _moves(before: list[int], after: list[int]) -> np.ndarray:
-    """Per slot of ``after`` (the run each slot holds, -1 for padding), the slot of ``before`` holding the same
-    run; padding slots take the padding slots of ``before`` in order (every padding slot holds the same)."""
-    slot_of = {k: i for i, k in enumerate(before) if k >= 0}
-    spare = iter(i for i, k in enumerate(before) if k < 0)
-    return np.array([slot_of[k] if k >= 0 else next(spare) for k in after], np.int32)
 
 
 __all__ = ["CompiledStepper"]
