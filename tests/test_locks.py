@@ -9,9 +9,13 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 RACER = r"""
 import os, sys, time
 from pathlib import Path
+
+import pytest
 from medoe.core.io import FolderBusy, folder_lock
 folder, signals, index, n = Path(sys.argv[1]), Path(sys.argv[2]), sys.argv[3], int(sys.argv[4])
 (signals / f"ready-{index}").touch()
@@ -74,3 +78,75 @@ def test_a_holder_killed_with_kill_9_frees_the_lock_at_once(tmp_path):
     with folder_lock(folder) as lock:           # no waiting, no pid heuristics: the kernel released it
         assert lock.held and json.loads((folder / ".lock").read_text())["pid"] == os.getpid()
     assert time.perf_counter() - t < 1.0 and not (folder / ".lock").exists()
+
+
+FENCED = r"""
+import sys, time
+from pathlib import Path
+
+import pytest
+from medoe.core.io import FolderLost, atomic_write, folder_lock, set_lock_owner
+folder, me, signals = Path(sys.argv[1]), sys.argv[2], Path(sys.argv[3])
+set_lock_owner("ray-task:job-1")             # both attempts work for the same job
+lock = folder_lock(folder, "run folder").acquire()
+(signals / f"holding-{me}").touch()
+try:
+    for i in range(400):
+        lock.check()                         # before every write, as the trainer checks before a checkpoint
+        atomic_write(folder / "result.txt", f"{me} {i}".encode())
+        with open(signals / f"writes-{me}", "a") as f:
+            f.write(f"{time.time()}\n")
+        if me == "second" and i == 20:
+            break
+        time.sleep(0.02)
+except FolderLost as err:
+    print(f"medoe: error: {err}")
+    sys.exit(3)
+lock.release()
+"""
+
+
+def test_a_same_job_takeover_leaves_exactly_one_writer(tmp_path):
+    """A retry of the same job takes a live holder's folder over: the first attempt stops at its next write,
+    in one line, and every write after the takeover is the second's."""
+    folder, signals = tmp_path / "run", tmp_path / "signals"
+    signals.mkdir()
+    first = subprocess.Popen([sys.executable, "-c", FENCED, str(folder), "first", str(signals)],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while not (signals / "writes-first").exists() and time.time() < deadline:
+        time.sleep(0.01)
+    second = subprocess.run([sys.executable, "-c", FENCED, str(folder), "second", str(signals)],
+                            capture_output=True, text=True, timeout=120)
+    assert second.returncode == 0 and "taking over the lock left by pid" in second.stderr, second
+    out = first.communicate(timeout=120)[0]
+    assert first.returncode == 3 and out.count("\n") == 1, out
+    assert out.startswith(f"medoe: error: run folder {folder}: taken over by pid ")
+    assert "this process stops without writing more" in out
+    assert (folder / "result.txt").read_text() == "second 20"            # the last write is the second's
+    firsts = [float(t) for t in (signals / "writes-first").read_text().split()]
+    seconds = [float(t) for t in (signals / "writes-second").read_text().split()]
+    assert sum(t > seconds[0] for t in firsts) <= 1      # at most the one write already past its check
+
+
+def test_without_flock_the_lock_file_fallback_refuses_a_second_writer_and_takes_a_dead_ones(tmp_path, monkeypatch,
+                                                                                            capsys):
+    import errno
+    import fcntl
+    from medoe.core.io import FolderBusy, folder_lock
+
+    def no_flock(fd, op):
+        raise OSError(errno.ENOLCK, "No locks available")
+    monkeypatch.setattr(fcntl, "flock", no_flock)
+    folder = tmp_path / "run"
+    first = folder_lock(folder, "run folder").acquire()
+    assert "no flock on this file system" in capsys.readouterr().err
+    with pytest.raises(FolderBusy, match=f"in use by another medoe process \\(host {socket.gethostname()}, "
+                                         f"pid {os.getpid()}"):
+        folder_lock(folder, "run folder").acquire()
+    first.release()
+    assert not (folder / ".lock").exists() and not (folder / ".lock.held").exists()
+    (folder / ".lock.held").write_text(json.dumps({"host": socket.gethostname(), "pid": 2**22 + 7, "started": 0}))
+    taken = folder_lock(folder, "run folder").acquire()                 # a dead pid's lock: taken over
+    assert "that process is gone" in capsys.readouterr().err and taken.held
+    taken.release()

@@ -245,6 +245,10 @@ class FolderBusy(ConfigError):
     """Another process writes the folder (its lock file names the host and pid)."""
 
 
+class FolderLost(ConfigError):
+    """This process held the folder's lock, and a retry of the same job took it over: it must write no more."""
+
+
 def set_lock_owner(token: str | None) -> None:
     """Name the job this process works for (a Ray task's id): a lock left by the same job on another node
     (a retry after its worker died) is taken over, as a dead pid's on this host is."""
@@ -316,14 +320,38 @@ _warned_no_flock: list[str] = []
 class FolderLock:
     """``folder/name`` locked with ``fcntl.flock`` (the kernel releases it when its holder dies, kill -9
     included), holding the holder's identity (JSON: host, pid, its start time, when, what, a token) for the
-    refusal's message. On a file system without flock it falls back to ``_LinkLock`` and warns once. The file
-    is removed on ``release``; an acquirer that locked a file removed meanwhile tries again."""
+    refusal's message. On a file system without flock it falls back to ``_LinkLock`` (on ``NAME.held``) and warns
+    once. The file is removed on ``release``; an acquirer that locked a file removed meanwhile tries again.
+    Fenced: every acquire writes the holder's token to ``NAME.fence``; a same-job takeover (a Ray retry beside
+    a first attempt still alive) writes its own, and the earlier holder's ``check`` before each write stops it
+    (``FolderLost``), so the folder has one writer."""
 
     def __init__(self, folder: str | Path, what: str = "run folder", name: str = LOCK_FILE):
         self.folder, self.what = Path(folder), what
         self.path = self.folder / name
+        self.fence = self.folder / f"{name}.fence"
         self.token = secrets.token_hex(8)
         self.held, self._fd, self._fallback = False, None, None
+
+    def _write_fence(self) -> None:
+        """The fencing token: the holder's token, written on every acquire (a takeover included); the writer
+        whose token it is not has lost the folder (``check``)."""
+        atomic_write(self.fence, json.dumps({"token": self.token, "host": socket.gethostname(),
+                                             "pid": os.getpid(), "since": time.time()}).encode())
+
+    def check(self) -> None:
+        """Before a checkpoint, a record or a zoo write: stop (``FolderLost``, one line) if another process of
+        the same job has taken the folder over since this one acquired it."""
+        if not self.held:
+            return
+        try:
+            fence = _parse_lock(self.fence.read_text())
+        except (OSError, UnicodeDecodeError):
+            fence = {"token": "(removed: its new writer has finished)"}   # this holder wrote one at acquire
+        if fence.get("token") != self.token:
+            raise FolderLost(f"{self.what} {self.folder}: taken over by pid {fence.get('pid')} on "
+                             f"{fence.get('host')} (a retry of the same job); this process stops without writing "
+                             f"more")
 
     def _body(self) -> bytes:
         return json.dumps({"host": socket.gethostname(), "pid": os.getpid(),
@@ -349,6 +377,7 @@ class FolderLock:
                     print(f"medoe: {self.what} {self.folder}: taking over the lock left by pid {info.get('pid')} on "
                           f"{info.get('host')} (a retry of the same job, {_lock_owner})", file=sys.stderr, flush=True)
                     self.held = True                 # its holder was this job's earlier attempt, on a lost node
+                    self._write_fence()              # which stops at its next write (``check``)
                     return self
                 raise _busy(self.folder, self.what, self.path, info) from None
             except OSError as err:           # no flock on this file system: the link-based lock
@@ -357,8 +386,10 @@ class FolderLock:
                     _warned_no_flock.append(str(self.folder))
                     print(f"medoe: warning: {self.path}: no flock on this file system ({err.strerror}); using a "
                           f"lock file checked by host and pid instead", file=sys.stderr, flush=True)
-                self._fallback = _LinkLock(self.folder, self.what, self.path.name).acquire()
+                # (a file of its own: every flock attempt creates an empty .lock, which is not a link lock)
+                self._fallback = _LinkLock(self.folder, self.what, f"{self.path.name}.held").acquire()
                 self.held = True
+                self._write_fence()
                 return self
             try:
                 same = os.fstat(fd).st_ino == os.stat(self.path).st_ino
@@ -375,6 +406,7 @@ class FolderLock:
             os.ftruncate(fd, 0)
             os.pwrite(fd, body, 0)
             self._fd, self.held = fd, True
+            self._write_fence()
             return self
         raise _busy(self.folder, self.what, self.path, {})
 
@@ -382,9 +414,19 @@ class FolderLock:
         if not self.held:
             return
         self.held = False
+        try:
+            if _parse_lock(self.fence.read_text()).get("token") == self.token:
+                self.fence.unlink(missing_ok=True)     # ours: no writer is left to fence off
+        except (OSError, UnicodeDecodeError):
+            pass
         if self._fallback is not None:
             self._fallback.release()
             self._fallback = None
+            try:                                       # the empty file the flock attempts made: no lock here
+                if self.path.stat().st_size == 0:
+                    self.path.unlink()
+            except OSError:
+                pass
             return
         if self._fd is not None:
             try:

@@ -146,10 +146,10 @@ class PopulationTask(Task):
         folder = self.dir
         if self.done():
             return self._skipped(ctx, folder)
-        with self._zoo_stage_lock():
+        with self._zoo_stage_lock() as lock:
             if self.done():          # finished by another process just now
                 return self._skipped(ctx, folder)
-            return self._train(ctx, folder)
+            return self._train(ctx, folder, lock)
 
     def _zoo_stage_lock(self):
         """A stage that fills the zoo has one writer at a time (curricula with other results folders may share
@@ -159,7 +159,7 @@ class PopulationTask(Task):
         stage = self.key.split(":", 1)[-1].replace("#", ".")
         return folder_lock(Path(self.zoo) / self.cfg.env.id, f"zoo stage {stage} in", name=f".{stage}.lock")
 
-    def _train(self, ctx: Context, folder: Path) -> TaskResult:
+    def _train(self, ctx: Context, folder: Path, zoo_lock=None) -> TaskResult:
         runs, indices = self.my_runs()
         start = env = None
         if self.finetune is not None:
@@ -173,6 +173,8 @@ class PopulationTask(Task):
         result = TaskResult(dir=str(folder), summary=summary)
         if self.zoo_names:
             names = [self.zoo_names[i] for i in indices]
+            if zoo_lock is not None:
+                zoo_lock.check()             # still the zoo stage's writer (io.FolderLock.check)
             save_population(trainer, summary, Path(self.zoo), names,
                             {**self.provenance, "run_dir": _relative(self.out, self.zoo)},
                             sources=None if self.zoo_sources is None else {n: self.zoo_sources[n] for n in names})

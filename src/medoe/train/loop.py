@@ -277,6 +277,7 @@ class PopulationTrainer:
             self.logs.emit(0, 0, rows, None)
             progress.message(f"[step 0] {self._summary_text(rows)}")
         if update == 0 and self.snapshot_every:
+            self._lock.check()
             self.checkpoints.snapshot(0, states)
         progress.restart_clock()
         grace = self.cfg.log.stop_grace
@@ -287,6 +288,7 @@ class PopulationTrainer:
             update, states, acc, final_eval = self._train_loop(update, states, acc, progress, stop)
         if stop.requested and update < self.total_updates:      # (a stop in the last chunk just finishes)
             carry = self.stepper.carry()          # a stop inside a chunk: what its pieces summed so far
+            self._lock.check()
             self.checkpoints.save(update, states, acc, carry, self._chunk_end if carry is not None else None)
             self.checkpoints.wait()
             progress.message(f"interrupted: checkpoint saved at update {update:,} (step {update * spu:,}); "
@@ -409,11 +411,13 @@ class PopulationTrainer:
                 self.logs.emit(update * self.steps_per_update, update, eval_rows, train_rows)
             if self.snapshot_every and (update % self.snapshot_every == 0 or done):
                 t = clock()
+                self._lock.check()                # still this folder's writer (io.FolderLock.check)
                 self.checkpoints.snapshot(update, states)
                 pieces["snapshot_s"] += clock() - t
                 pieces["snapshots"] += 1
             if update % self.ckpt_every == 0 or done:
                 t = clock()
+                self._lock.check()
                 self.checkpoints.save(update, states, acc)
                 pieces["checkpoint_s"] += clock() - t
                 pieces["checkpoints"] += 1
@@ -463,6 +467,7 @@ class PopulationTrainer:
         if points:                       # a sweep: "final" pools its points; each point's own row
             summary["per_point"] = points
         summary = SummaryRecord.from_json(summary)
+        self._lock.check()
         write_json(self.out / "summary.json", summary.to_json())
         return summary
 
