@@ -74,10 +74,14 @@ def test_a_holder_killed_with_kill_9_frees_the_lock_at_once(tmp_path):
     assert json.loads((folder / ".lock").read_text())["pid"] == holder.pid
     os.kill(holder.pid, signal.SIGKILL)
     holder.wait()
-    t = time.perf_counter()
-    with folder_lock(folder) as lock:           # no waiting, no pid heuristics: the kernel released it
-        assert lock.held and json.loads((folder / ".lock").read_text())["pid"] == os.getpid()
-    assert time.perf_counter() - t < 1.0 and not (folder / ".lock").exists()
+    def no_waiting(seconds):
+        raise AssertionError(f"the lock waited ({seconds} s)")
+    import medoe.core.io as io_module
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(io_module.time, "sleep", no_waiting)   # no waiting, no pid heuristics: the kernel released it
+        with folder_lock(folder) as lock:
+            assert lock.held and json.loads((folder / ".lock").read_text())["pid"] == os.getpid()
+    assert not (folder / ".lock").exists()
 
 
 FENCED = r"""
