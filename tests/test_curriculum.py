@@ -514,8 +514,10 @@ def test_a_copied_study_reports_from_itself_and_resumes_with_its_zoo_moved(done,
     stored = json.loads(record_file.read_text())
     named = [s["dir"] for s in stored["stages"]] + [stored["finetune"]["dir"]] + [b["dir"] for b in stored["baselines"]]
     assert named and not any(Path(d).is_absolute() for d in named), named
-    # no file medoe wrote names the study's own absolute folder (the curriculum.yaml given to it does)
-    hits = [p.relative_to(original) for p in original.rglob("*") if p.is_file() and p.name != "curriculum.yaml"
+    # no file medoe wrote names the study's own absolute folder (the curriculum.yaml given to it does, and
+    # trackers.json holds the address of the tracker's store, an absolute URI as MLflow takes it)
+    hits = [p.relative_to(original) for p in original.rglob("*") if p.is_file()
+            and p.name not in ("curriculum.yaml", "trackers.json")
             and p.suffix in (".json", ".yaml", ".jsonl", ".md", ".csv") and str(folder) in p.read_text()]
     assert hits == [], hits
     report(original / "runs", render_episodes=False)

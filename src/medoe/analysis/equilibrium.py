@@ -145,6 +145,7 @@ class Equilibrium:
 
     def to_json(self) -> dict:
         out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        out["run_dir"] = Path(self.run_dir).name      # the folder the record is in: no path, so it moves with it
         out["arms"] = {arm: e.to_json() for arm, e in self.arms.items()}
         return out
 
@@ -336,7 +337,7 @@ def markdown(result: Equilibrium) -> str:
     head = ("| row | " + " | ".join(str(s) for s in states) + (" | distance |" if paper else " |") + "\n|---|"
             + "---:|" * (len(states) + bool(paper)))
     lines = [f"# Chainball equilibrium analysis: {result.env} (table seed {result.table_seed})", "",
-             f"{result.run_dir}, final policies at step {result.step:,}; eps = {result.eps} (forward "
+             f"{Path(result.run_dir).name}, final policies at step {result.step:,}; eps = {result.eps} (forward "
              f"probability). Percent of runs whose most likely joint action is sub-optimal, and of those the percent "
              f"that are Pareto-dominated Nash / eps-Nash equilibria."
              + (" Distance: mean absolute difference to the paper's row (Naive STC, 48 runs) in percentage points."
