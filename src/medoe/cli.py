@@ -74,12 +74,10 @@ def cmd_train(args) -> int:
         print(f"\ninterrupted; continue with: medoe train --resume {out}", file=sys.stderr)
         return 130
     if args.zoo:
-        import os
-        from .curriculum.tasks import save_population
+        from .curriculum.tasks import relative_to_zoo, save_population
         names = [f"{cfg.name}-{r.name}" for r in trainer.runs]
         save_population(trainer, summary, Path(args.zoo), names,
-                        {"command": "medoe train", "run_dir": Path(os.path.relpath(Path(out).resolve(),
-                                                                                  Path(args.zoo).resolve())).as_posix()})
+                        {"command": "medoe train", "run_dir": relative_to_zoo(out, args.zoo)})
         print(f"zoo: {len(names)} team(s) in {args.zoo}/{cfg.env.id}/ ({names[0]}, ...)")
     final = summary.final
     label = "normalised return" if final.metric == "eval/normalised_return" else "team return"
@@ -291,7 +289,7 @@ def cmd_report(args) -> int:
 
 def cmd_export(args) -> int:
     """A study's evaluations in the field's formats: --format marl-eval, the JSON InstaDeep's marl-eval reads
-    (env / study / arm / run / step_K with step_count = N_tot; each evaluation's mean as a one-value list), or
+    (env / target / arm / run_K / step_K with step_count = N_tot; each evaluation's mean as a one-value list), or
     csv-long, a tidy table (one row per evaluation and metric) for pandas or seaborn. Reads what medoe report
     reads: the folder's curricula, or a shipped results.csv alone."""
     from .analysis.export import export

@@ -176,7 +176,7 @@ class PopulationTask(Task):
             if zoo_lock is not None:
                 zoo_lock.check()             # still the zoo stage's writer (io.FolderLock.check)
             save_population(trainer, summary, Path(self.zoo), names,
-                            {**self.provenance, "run_dir": _relative(self.out, self.zoo)},
+                            {**self.provenance, "run_dir": relative_to_zoo(self.out, self.zoo)},
                             sources=None if self.zoo_sources is None else {n: self.zoo_sources[n] for n in names})
             if self.finetune is not None or self.shard is not None:
                 write_json(folder / "zoo_teams.json", [f"{self.cfg.env.id}/{n}" for n in names])
@@ -439,7 +439,7 @@ __all__ = ["Context", "Task", "TaskResult", "PopulationTask", "FinetuneSpec", "C
            "classifier_path", "shard_dir"]
 
 
-def _relative(folder: str | Path, zoo: str | Path) -> str:
+def relative_to_zoo(folder: str | Path, zoo: str | Path) -> str:
     """``folder`` relative to the zoo's root, as a zoo entry's provenance names its run folder: the study (zoo
     and runs together) can then be moved whole."""
     return Path(os.path.relpath(Path(folder).resolve(), Path(zoo).resolve())).as_posix()
