@@ -8,7 +8,8 @@ For a change that must not change behaviour (a refactor): run it on the code bef
 commit: ``git worktree add /tmp/before COMMIT``, then that checkout's script with ``PYTHONPATH=/tmp/before/src``)
 and after, then ``diff``. The jobs: the Chainball quick reproduction (zoo weights and experience buffers, the
 DoE classifiers, every run's metrics, the report's CSV), short Overcooked IPPO and MAPPO runs, a Chainball
-QMIX run, a VMAS football smoke run and a PettingZoo (MPE) run.
+QMIX run, VMAS football smoke runs (IPPO on the JAX and the vmas backend, QMIX on both) and a PettingZoo
+(MPE) run.
 
 What is compared, and how:
 
@@ -65,6 +66,19 @@ def jobs(out: Path) -> list[list[str]]:
          "algo.actor.hidden=[32]", "algo.critic.hidden=[32]", "total_steps=256", "eval.period=128",
          "eval.episodes=2", "checkpoint.period=128", "log.tensorboard=false", "--out", str(out / "football-smoke"),
          *common],
+        # football, the host-stepped way (the vmas backend: HostStepper and HostQMIXStepper) and QMIX on the JAX one
+        [*m, "train", "configs/football/attack.yaml", "env.backend=vmas", "seeds=2", "algo.n_envs=8",
+         "algo.n_steps=16", "algo.actor.hidden=[32]", "algo.critic.hidden=[32]", "total_steps=256",
+         "eval.period=128", "eval.episodes=2", "checkpoint.period=128", "log.tensorboard=false",
+         "--out", str(out / "football-vmas-smoke"), *common],
+        [*m, "train", "configs/football/qmix.yaml", "seeds=2", "algo.n_envs=4", "algo.n_steps=64",
+         "algo.buffer_episodes=8", "algo.batch_episodes=4", "algo.train_steps=2", "algo.agent.hidden=[32]", "algo.hypernet_embed=16", "total_steps=512",
+         "eval.period=256", "eval.episodes=2", "checkpoint.period=256", "log.tensorboard=false",
+         "--out", str(out / "football-qmix-smoke"), *common],
+        [*m, "train", "configs/football/qmix.yaml", "env.backend=vmas", "seeds=2", "algo.n_envs=4", "algo.n_steps=64",
+         "algo.buffer_episodes=8", "algo.batch_episodes=4", "algo.train_steps=2", "algo.agent.hidden=[32]", "algo.hypernet_embed=16",
+         "total_steps=512", "eval.period=256", "eval.episodes=2", "checkpoint.period=256",
+         "log.tensorboard=false", "--out", str(out / "football-vmas-qmix-smoke"), *common],
         [*m, "train", "configs/mpe-pettingzoo/ippo.yaml", "seeds=2", "total_steps=2048", "eval.period=1024",
          "eval.episodes=4", "checkpoint.period=1024", "log.tensorboard=false", "--out", str(out / "pettingzoo-mpe"),
          *common],
