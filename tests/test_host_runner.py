@@ -143,7 +143,7 @@ def test_make_trainer_keeps_the_jax_runner_for_jax_envs(tmp_path):
     cfg = load_config(ROOT / "configs/chainball/ippo.yaml", ["seeds=1", "total_steps=64", "log.progress=off"])
     assert not is_host_config(cfg) and is_host_config(tiny())
     from medoe.core.config import ConfigError
-    with pytest.raises(ConfigError, match="HostStepper trains 'ippo' or 'mappo'"):
+    with pytest.raises(ConfigError, match="HostStepper trains ippo or mappo"):
         HostTrainer(qmix_tiny(), tmp_path / "q")
 
 

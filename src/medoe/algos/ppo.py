@@ -41,7 +41,7 @@ from ..core.optim import adam
 from . import medoe, tabular
 from .doe import DEFAULT_HIDDEN
 from .medoe import ModulationConfig, sample_actor_loss
-from .rollout import (EpisodeStats, Experience, InitKeys, RunState, Transition, gae, record_experience,
+from .rollout import (EpisodeStats, Experience, InitKeys, LearnerState, RunState, Transition, gae, record_experience,
                       sample_actions, split_step_key)
 from .team import TeamNetworks
 
@@ -57,7 +57,13 @@ class ExperienceConfig:
 @dataclasses.dataclass
 class PPOConfig:
     """What a PPO run trains; the class also declares what the algorithm needs of the trainer (``replay``,
-    ``fine_tunes``, ``centralised_critic``, ``exploration_anneal_steps``), so that no caller tests its name."""
+    ``fine_tunes``, ``centralised_critic``, ``exploration_anneal_steps``), so that no caller tests its name
+    (``protocol.AlgorithmConfig``)."""
+    #: the ``algo.name`` values this class configures, and the algorithm it builds (``PPO``, set below)
+    names: ClassVar[tuple[str, ...]] = ("ippo", "mappo")
+    algorithm: ClassVar[type]
+    #: the per-run hyperparameters (``HYPER_PATHS``, set below)
+    hyper_paths: ClassVar[dict[str, str]]
     #: an episode replay buffer and the host stepper that fills it (QMIX); PPO learns from its own rollouts
     replay: ClassVar[bool] = False
     #: starts from zoo teams (sub-task curricula, MEDoE)
@@ -115,6 +121,12 @@ class PPOConfig:
         """Env steps before exploration reaches its final setting: none for PPO (its entropy bonus is fixed)."""
         return None
 
+    def for_population(self, keep_experience: bool) -> "PPOConfig":
+        """This config, without the experience buffer unless it is kept (the curriculum's source runs)."""
+        if keep_experience:
+            return self
+        return dataclasses.replace(self, experience=dataclasses.replace(self.experience, size=0))
+
     def validate(self, path: str) -> None:
         batch = self.n_envs * self.n_steps
         if batch % self.n_minibatches:
@@ -135,6 +147,7 @@ HYPER_PATHS = {"lr_actor": "lr_actor", "lr_critic": "lr_critic", "ent_coef": "en
                "temp_boost": "medoe.temp_boost", "ent_boost": "medoe.ent_boost", "kl_boost": "medoe.kl_boost",
                "clip_boost": "medoe.clip_boost"}
 HYPER_FIELDS = tuple(HYPER_PATHS)
+PPOConfig.hyper_paths = HYPER_PATHS
 
 
 def hyper_default(cfg: PPOConfig, name: str) -> float:
@@ -231,23 +244,43 @@ class PPO(TeamNetworks):
     def split_init_key(key: jax.Array) -> InitKeys:
         return InitKeys(*jax.random.split(key, 4))
 
-    def init(self, key: jax.Array, start: dict | None = None) -> RunState:
-        """A fresh run; ``start`` (fine-tuning) gives its initial ``params`` and its ``frozen`` pieces."""
+    def init(self, key: jax.Array, start: dict | None = None) -> RunState | LearnerState:
+        """A fresh run; ``start`` (fine-tuning) gives its initial ``params`` and its ``frozen`` pieces. On a
+        host-stepped environment (``env.host``: the stepper holds the environments) the run's learner alone
+        (``LearnerState``), else with its ``n_envs`` environments reset (``RunState``)."""
         keys = self.split_init_key(key)
         params = self.fresh_params(keys)
         frozen = {}
         if start is not None:
             params = start["params"]
             frozen = start.get("frozen", {})
-        obs, env_state = jax.vmap(self.env.reset)(jax.random.split(keys.env, self.cfg.n_envs))
         exp_cfg = self.cfg.experience
         experience = None
         if exp_cfg.size:
             shape = (exp_cfg.size, self.n_agents) + ((self.env.obs_dim,) if not self.actor.tabular else ())
             experience = Experience(jnp.zeros(shape, jnp.int32 if self.actor.tabular else jnp.float32),
                                     jnp.int32(0))
-        return RunState(params, self.optimizer.init(params), env_state, obs, keys.train, jnp.int32(0),
-                        EpisodeStats.zeros(self.cfg.n_envs, self.n_agents), frozen, experience)
+        learner = LearnerState(params, self.optimizer.init(params), keys.train, jnp.int32(0),
+                               EpisodeStats.zeros(self.cfg.n_envs, self.n_agents), frozen, experience)
+        if getattr(self.env, "host", False):
+            return learner
+        obs, env_state = jax.vmap(self.env.reset)(jax.random.split(keys.env, self.cfg.n_envs))
+        return RunState(learner.params, learner.opt_state, env_state, obs, learner.key, learner.update,
+                        learner.episodes, learner.frozen, learner.experience)
+
+    def check_runs(self, hypers, start) -> None:
+        """MEDoE's boosts need the DoE classifiers, and the behaviour prior's coefficient the source policies,
+        both from the zoo (``start``: ``FineTuneStart``); ``hypers``: each run's per-run hyperparameters."""
+        for h in hypers:
+            for b in medoe.BOOSTS if start is None or start.classifiers is None else ():
+                value = h.get(b, self.hyper_default(b))
+                if value != 1.0:
+                    raise ConfigError(f"algo.medoe.{b}: got {value}; modulation needs DoE classifiers (fine-tune "
+                                      f"from the zoo with 'medoe curriculum run'); expected 1 here")
+        no_prior = start is None or start.prior is None
+        if no_prior and any(h.get("kl_coef", self.cfg.kl_coef) != 0 for h in hypers):
+            raise ConfigError("algo.kl_coef: a behaviour prior needs source policies (fine-tune from the zoo "
+                              "with 'medoe curriculum run'); expected 0 here")
 
     # ---- acting -------------------------------------------------------------------------------------------
     # The one acting path: the compiled rollout below and the host stepper (train.steppers.host) both call these.
@@ -496,3 +529,6 @@ class PPO(TeamNetworks):
             self.env.obs_dim if self.cfg.agent_id else None)      # the buffer keeps observations, not the ids
         return state._replace(params=params, opt_state=opt_state, key=next_key, update=state.update + 1,
                               experience=experience), stats
+
+
+PPOConfig.algorithm = PPO

@@ -56,6 +56,11 @@ from .rollout import EpisodeStats, split_step_key
 @dataclasses.dataclass
 class QMIXConfig:
     """What a QMIX run trains, and what the algorithm needs of the trainer (as ``PPOConfig`` declares it)."""
+    #: the ``algo.name`` values this class configures, and the algorithm it builds (``QMIX``, set below)
+    names: ClassVar[tuple[str, ...]] = ("qmix",)
+    algorithm: ClassVar[type]
+    #: the per-run hyperparameters (``HYPER_PATHS``, set below)
+    hyper_paths: ClassVar[dict[str, str]]
     #: an episode replay buffer, filled by the host stepper's QMIX loop where the env is host-stepped
     replay: ClassVar[bool] = True
     #: a from-scratch baseline only: it does not start from zoo teams
@@ -100,6 +105,10 @@ class QMIXConfig:
         """Env steps before epsilon reaches its floor (``epsilon_finish``)."""
         return self.epsilon_anneal_steps
 
+    def for_population(self, keep_experience: bool) -> "QMIXConfig":
+        """The config a population trains: this one (QMIX keeps no experience buffer for the zoo)."""
+        return self
+
     def validate(self, path: str) -> None:
         if self.agent.kind != "mlp":
             raise ConfigError(f"{path}.agent.kind: got {self.agent.kind!r}; expected 'mlp' (QMIX's agent "
@@ -113,6 +122,7 @@ class QMIXConfig:
 HYPER_PATHS = {name: name for name in ("lr", "gamma", "tau", "epsilon_start", "epsilon_finish",
                                        "epsilon_anneal_steps")}
 HYPER_FIELDS = tuple(HYPER_PATHS)
+QMIXConfig.hyper_paths = HYPER_PATHS
 
 
 class Hyper(NamedTuple):
@@ -259,6 +269,9 @@ class QMIX:
     def policy_temperature(self, hp: Hyper):
         return jnp.float32(1.0)     # no softmax policy; evaluation acts at eval_epsilon
 
+    def check_runs(self, hypers, start) -> None:
+        """Nothing to check: QMIX has no fine-tuning pieces (``make_algo`` refuses a start)."""
+
     # ---- inputs as stored: an index per agent for one-hot observations, else the vector -------------------
     def store_obs(self, obs):
         return one_hot_index(obs).astype(_index_dtype(self.env.obs_dim)) if self.one_hot_obs else obs
@@ -353,8 +366,9 @@ class QMIX:
         q = self.q_values(actor_params, self.store_obs(obs), table)
         return self.act(key, q, self.epsilon(hp, env_steps.astype(jnp.float32)))
 
-    def eval_action(self, actor_params, obs, key, greedy: bool, table=None):
-        """Evaluation actions at ``eval_epsilon`` (greedy: epsilon 0)."""
+    def eval_action(self, actor_params, obs, key, greedy: bool, temperature=None, table=None):
+        """Evaluation actions at ``eval_epsilon`` (greedy: epsilon 0); ``temperature`` is not read (no softmax
+        policy: the protocol's argument)."""
         epsilon = jnp.float32(0.0 if greedy else self.cfg.eval_epsilon)
         return self.act(key, self.q_values(actor_params, self.store_obs(obs), table), epsilon)
 
@@ -538,4 +552,7 @@ class QMIX:
         del temperature
         table = self.q_table(actor_params) if self.one_hot_obs else None
         return episode_returns(self.env, key, n_episodes,
-                               lambda obs, k: self.eval_action(actor_params, obs, k, greedy, table))
+                               lambda obs, k: self.eval_action(actor_params, obs, k, greedy, table=table))
+
+
+QMIXConfig.algorithm = QMIX

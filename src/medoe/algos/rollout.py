@@ -57,6 +57,18 @@ class RunState(NamedTuple):
     experience: Any         # Experience, or None without a buffer
 
 
+class LearnerState(NamedTuple):
+    """One PPO run's learner without its environments: a run on a host-stepped environment, whose
+    environments the stepper holds (``train.steppers.host``)."""
+    params: dict            # {"actor": stacked over agents, "critic": stacked over critics}
+    opt_state: Any
+    key: jax.Array
+    update: jax.Array
+    episodes: EpisodeStats  # running returns of the run's environments, and the last update's finished episodes
+    frozen: dict            # fine-tuning only: {"prior": source actors, "doe": expertise classifiers}
+    experience: Any         # Experience, or None
+
+
 class Transition(NamedTuple):
     """One step of ``n_envs`` environments, with observations already in the networks' input form
     (``Net.prepare``: a state index per agent for tables), which keeps tabular rollouts small."""

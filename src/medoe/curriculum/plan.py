@@ -20,7 +20,6 @@ import dataclasses
 import itertools
 from pathlib import Path
 
-from ..algos.ppo import PPOConfig
 from ..core.config import ConfigError, config_hash, to_dict
 from ..train.config import TrainConfig, config_of, population, read_config
 from ..train.trainers import is_host_config
@@ -96,7 +95,7 @@ class Planner:
                               f"the target team comes from its own zoo team and keeps its own network, so drills "
                               f"and fine-tuning train one network per agent (set it false; a from-scratch "
                               f"baseline may share)")
-        if not isinstance(cfg.algo, PPOConfig) or not self.switches:
+        if not cfg.algo.fine_tunes or not self.switches:      # the switches are fine-tuning learners'
             return cfg
         kinds = set(kinds)
         if "scratch" in kinds and cfg.algo.name == "ippo" and cfg.algo.actor.kind == "tabular":

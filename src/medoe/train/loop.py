@@ -32,8 +32,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..algos.medoe import BOOSTS, FineTuneStart
-from ..algos.ppo import PPOConfig
+from ..algos.medoe import FineTuneStart
 from ..core.config import ConfigError, dump_yaml
 from ..core.io import folder_lock, write_json, write_text
 from ..core.monitor import Progress
@@ -47,25 +46,9 @@ from .config import RunSpec, TrainConfig, load_config, per_point, point_label, p
 
 
 def algo_config(cfg: TrainConfig, keep_experience: bool):
-    """``cfg.algo``, without PPO's experience buffer unless it is kept (the curriculum's source runs)."""
-    algo_cfg = cfg.algo
-    if isinstance(algo_cfg, PPOConfig) and not keep_experience:
-        algo_cfg = dataclasses.replace(algo_cfg, experience=dataclasses.replace(algo_cfg.experience, size=0))
-    return algo_cfg
-
-
-def check_fine_tuning_pieces(algo, runs: list[RunSpec], kl_coef: float, start: FineTuneStart | None) -> None:
-    """PPO: MEDoE boosts need the DoE classifiers, and the behaviour prior's coefficient the source policies,
-    both from the zoo (``start``)."""
-    for r in runs:
-        for b in BOOSTS if start is None or start.classifiers is None else ():
-            value = r.hyper.get(b, algo.hyper_default(b))
-            if value != 1.0:
-                raise ConfigError(f"algo.medoe.{b}: got {value}; modulation needs DoE classifiers (fine-tune "
-                                  f"from the zoo with 'medoe curriculum run'); expected 1 here")
-    if (start is None or start.prior is None) and any(r.hyper.get("kl_coef", kl_coef) != 0 for r in runs):
-        raise ConfigError("algo.kl_coef: a behaviour prior needs source policies (fine-tune from the zoo "
-                          "with 'medoe curriculum run'); expected 0 here")
+    """The algorithm config a population trains: ``cfg.algo.for_population`` (PPO drops its experience buffer
+    unless it is kept: the curriculum's source runs)."""
+    return cfg.algo.for_population(keep_experience)
 
 
 class PopulationTables(NamedTuple):
@@ -174,8 +157,7 @@ class PopulationTrainer:
         self.n_runs = len(self.runs)
         self.stepper = stepper(cfg, self.runs, start, algo_config(cfg, keep_experience), env)
         self.env, self.algo, self.padded = self.stepper.env, self.stepper.algo, self.stepper.padded
-        if isinstance(cfg.algo, PPOConfig):
-            check_fine_tuning_pieces(self.algo, self.runs, cfg.algo.kl_coef, start)
+        self.algo.check_runs([r.hyper for r in self.runs], start)
         self.bounds = self.env.return_bounds()
         self._schedule()
         specs = self.runs + [self.runs[-1]] * (self.padded - self.n_runs)

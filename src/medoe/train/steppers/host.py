@@ -41,29 +41,20 @@ from __future__ import annotations
 
 import time
 import zlib
-from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from ...algos import eval_temperature, make_algo
-from ...algos.ppo import PPOConfig
-from ...algos.rollout import EpisodeStats, Experience, Transition, split_step_key
+from ...algos.rollout import LearnerState, Transition, split_step_key
 from ...core.config import ConfigError
 from ...envs.host import host_task
 from ..devices import select_devices
 
 
-class HostRunState(NamedTuple):
-    """One run's PPO learner (the environments live on the host, outside this state)."""
-    params: dict            # {"actor": stacked over agents, "critic": stacked over critics}
-    opt_state: Any
-    key: jax.Array
-    update: jax.Array
-    episodes: EpisodeStats  # running returns of the run's environments, and the last update's finished episodes
-    frozen: dict            # fine-tuning only: {"prior": source actors, "doe": expertise classifiers}
-    experience: Any         # Experience, or None
+#: one run's PPO learner (the environments live on the host, outside this state): ``PPO.init``'s on a host env
+HostRunState = LearnerState
 
 
 def _seed_of(*parts: int) -> int:
@@ -72,9 +63,11 @@ def _seed_of(*parts: int) -> int:
 
 class HostStepper:
     """One population of one PPO config (ippo, mappo) on a host environment (``Stepper``). Subclasses for other
-    algorithms replace ``_make_algo``, ``build`` and ``_rollout_and_update``."""
+    algorithms replace ``build`` and ``_rollout_and_update``."""
 
     checkpoint_meta = {"kind": "host"}
+    #: the algorithms this stepper trains: those without (PPO) or with (QMIX) an episode replay buffer
+    replay = False
     # a host simulator (vmas, any PettingZoo ParallelEnv) has no general snapshot-and-restore, and pickling a
     # user's env objects into checkpoints would make loading one run code: so it is not checkpointed
     resume_note = ("; environments reset (a host-stepped simulator is not checkpointed: episodes in progress "
@@ -83,7 +76,11 @@ class HostStepper:
     def __init__(self, cfg, runs, start, algo_cfg, env=None):
         self.cfg, self.n_runs, self.compile_time = cfg, len(runs), 0.0
         self.task = self.env = env if env is not None else host_task(cfg)
-        self.algo = self._make_algo(algo_cfg, start)
+        if algo_cfg.replay != self.replay:
+            raise ConfigError(f"algo.name: got {algo_cfg.name!r}; {type(self).__name__} trains "
+                              f"{'QMIX' if self.replay else 'ippo or mappo'} on {cfg.env.id} (make_trainer "
+                              f"picks the host stepper of each algorithm)")
+        self.algo = make_algo(algo_cfg, self.task, start, self.cfg.total_steps)
         self.padded = self.n_runs
         self.device = select_devices(cfg)[0]
         self.devices = [self.device]
@@ -94,12 +91,6 @@ class HostStepper:
         self._seeds = [r.seed for r in runs]
         self.times = {"rollout_s": 0.0, "update_s": 0.0, "eval_s": 0.0}
         self._train_env = self._eval_env = None
-
-    def _make_algo(self, algo_cfg, start):
-        if not isinstance(algo_cfg, PPOConfig):
-            raise ConfigError(f"algo.name: got {algo_cfg.name!r}; HostStepper trains 'ippo' or 'mappo' on "
-                              f"{self.cfg.env.id} (make_trainer picks the host stepper of each algorithm)")
-        return make_algo(algo_cfg, self.task, start, self.cfg.total_steps)
 
     # ---- compiled programs ----------------------------------------------------------------------------------
     def place(self, tree):
@@ -117,19 +108,6 @@ class HostStepper:
         D, S = task.obs_dim, task.state_dim
         central, bootstrap = algo.central, cfg.algo.bootstrap_truncation
         self._central, self._bootstrap = central, bootstrap
-
-        def init_one(key, start):
-            keys = algo.split_init_key(key)                               # PPO.init's key use
-            if start is None:
-                params, frozen = algo.fresh_params(keys), {}
-            else:
-                params, frozen = start["params"], start.get("frozen", {})
-            exp_cfg = algo.cfg.experience
-            experience = None
-            if exp_cfg.size:
-                experience = Experience(jnp.zeros((exp_cfg.size, n, D), jnp.float32), jnp.int32(0))
-            return HostRunState(params, algo.optimizer.init(params), keys.train, jnp.int32(0),
-                                EpisodeStats.zeros(E, n), frozen, experience)
 
         def act_one(actor_params, frozen, h, obs, k_roll, t):
             _, action, logp = algo.act(actor_params, frozen, h, obs, jax.random.fold_in(k_roll, t))
@@ -159,13 +137,9 @@ class HostStepper:
             return jax.vmap(update_one)(states, hp, stack(obs), stack(gs), stack(action), stack(logp),
                                         flags, stack(fobs), stack(fgs), last_obs, last_gs)
 
-        def eval_act_one(actor_params, h, obs, key, t):
-            return algo.eval_action(actor_params, obs, jax.random.fold_in(key, t), cfg.eval.greedy,
-                                    eval_temperature(algo, cfg.eval.temperature, h))
-
         t0 = time.perf_counter()
         start = None if tables.start is None else self._put(tables.start)
-        states = jax.jit(jax.vmap(init_one))(self._put(tables.init_keys), start)
+        states = jax.jit(jax.vmap(algo.init))(self._put(tables.init_keys), start)
         hp = self._put(tables.hyper)
         obs = self._f32(P, E, n, D)
         gs = self._f32(P, E, S) if central else None
@@ -178,15 +152,21 @@ class HostStepper:
                   self._f32(3, T, P, E),
                   (obs,) * T if bootstrap else None, (gs,) * T if bootstrap and central else None, obs, gs)
         self._update = jax.jit(update_all, donate_argnums=0).lower(states, *window).compile()
-        self._compile_eval_act(eval_act_one, states.params["actor"], hp)
+        self._compile_eval_act(states.params["actor"], hp)
         stat_names = sorted(jax.eval_shape(update_all, states, *window)[1])
         self.compile_time = time.perf_counter() - t0
         self.fresh_states = states
         return states, stat_names
 
-    def _compile_eval_act(self, eval_act_one, actor_params, hp) -> None:
+    def _compile_eval_act(self, actor_params, hp) -> None:
         """``self._eval_act(actor_params, hp, obs [P, episodes, n, D], keys, t)``: the evaluation's actions."""
-        P, k, n, D = self.n_runs, self.cfg.eval.episodes, self.task.n_agents, self.task.obs_dim
+        algo, cfg = self.algo, self.cfg
+        P, k, n, D = self.n_runs, cfg.eval.episodes, self.task.n_agents, self.task.obs_dim
+
+        def eval_act_one(actor_params, h, obs, key, t):
+            return algo.eval_action(actor_params, obs, jax.random.fold_in(key, t), cfg.eval.greedy,
+                                    eval_temperature(algo, cfg.eval.temperature, h))
+
         self._eval_act = jax.jit(jax.vmap(eval_act_one, in_axes=(0, 0, 0, 0, None))).lower(
             actor_params, hp, self._f32(P, k, n, D), self._put(self.tables.eval_roots), np.int32(0)).compile()
 
@@ -319,8 +299,7 @@ class HostQMIXStepper(HostStepper):
     compiled call that acts and one that stores the step in every run's ring (the ring donated, so written in
     place), then one compiled call of ``QMIX.finish_update`` for every run."""
 
-    def _make_algo(self, algo_cfg, start):
-        return make_algo(algo_cfg, self.task, start, self.cfg.total_steps)
+    replay = True
 
     def build(self, tables):
         self.tables = tables
@@ -351,9 +330,6 @@ class HostQMIXStepper(HostStepper):
             keys = split_step_key(state.key)                              # train_step's key use
             return algo.finish_update(state, h, keys.next, keys.update)
 
-        def eval_act_one(actor_params, h, obs, key, t):
-            return algo.eval_action(actor_params, obs, jax.random.fold_in(key, t), cfg.eval.greedy)
-
         t0 = time.perf_counter()
         states = jax.jit(jax.vmap(algo.init))(self._put(tables.init_keys))
         hp = self._put(tables.hyper)
@@ -366,7 +342,7 @@ class HostQMIXStepper(HostStepper):
         self._store = jax.jit(store_all, donate_argnums=0).lower(buf, obs, gs, acts, self._f32(3, P, E), obs,
                                                                  gs).compile()
         self._learn = jax.jit(jax.vmap(learn_one), donate_argnums=0).lower(states, hp).compile()
-        self._compile_eval_act(eval_act_one, states.params["actor"], hp)
+        self._compile_eval_act(states.params["actor"], hp)
         stat_names = sorted(jax.eval_shape(jax.vmap(learn_one), states, hp)[1])
         self.compile_time = time.perf_counter() - t0
         self.fresh_states = states
