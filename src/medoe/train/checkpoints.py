@@ -11,7 +11,7 @@ import copy
 import sys
 import warnings
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable, NamedTuple
 
 import jax
 import numpy as np
@@ -20,6 +20,21 @@ from .. import __version__
 from ..core.config import ConfigError, config_hash
 from ..core.io import BackgroundWrites, CheckpointError, flatten_named, load_pytree, read_tree, save_pytree
 from .config import TrainConfig, run_hashes
+from .logs import RunningSums
+
+
+class Carried(NamedTuple):
+    """What a population carries from chunk to chunk, saved whole in every checkpoint: the updates done, the
+    running sums since the last log row, and -- for a stop inside a chunk -- where that chunk ends and what
+    its finished pieces have summed so far (the stepper's statistics [slots], numpy or on the device)."""
+    update: int
+    sums: RunningSums
+    chunk_end: int | None = None
+    chunk_sums: Any = None
+
+    @property
+    def inside_chunk(self) -> bool:
+        return self.chunk_sums is not None
 
 
 def _host_copy(tree):
@@ -55,17 +70,17 @@ class Checkpoints:
         if self._background is not None:
             self._background.close()
 
-    def save(self, update: int, states, acc, carry=None, chunk_end: int | None = None) -> None:
-        """Checkpoint ``update`` (then the oldest beyond ``checkpoint.keep`` pruned), written in the background:
-        the state is copied to host memory first (its device buffers are donated to the next chunk). A stop
-        inside a chunk also keeps what its pieces have summed (``carry``) and where it ends (``chunk_end``)."""
-        tree = {"state": _host_copy(states), "acc": copy.deepcopy(acc)}
-        meta = {"update": update, "config_hash": config_hash(self.cfg), "version": __version__,
+    def save(self, carried: Carried, states) -> None:
+        """Checkpoint ``carried.update`` (then the oldest beyond ``checkpoint.keep`` pruned), written in the
+        background: the state is copied to host memory first (its device buffers are donated to the next chunk).
+        A stop inside a chunk also keeps what its pieces have summed and where it ends."""
+        tree = {"state": _host_copy(states), "acc": copy.deepcopy(carried.sums)}
+        meta = {"update": carried.update, "config_hash": config_hash(self.cfg), "version": __version__,
                 **self.stepper.checkpoint_meta}
-        if carry is not None:
-            tree["carry"] = _host_copy(carry)
-            meta["chunk_end"] = int(chunk_end)
-        path, folder, keep = self.path(update), self.out / "checkpoints", self.cfg.checkpoint.keep
+        if carried.inside_chunk:
+            tree["carry"] = _host_copy(carried.chunk_sums)
+            meta["chunk_end"] = int(carried.chunk_end)
+        path, folder, keep = self.path(carried.update), self.out / "checkpoints", self.cfg.checkpoint.keep
 
         def write():
             save_pytree(path, tree, meta)
@@ -81,18 +96,18 @@ class Checkpoints:
         meta = {"update": update, "step": update * self.steps_per_update, "config_hash": config_hash(self.cfg)}
         self.writes.submit(lambda: save_pytree(path, tree, meta))
 
-    def load_latest(self, template) -> tuple[int, dict | None]:
-        """(update, tree) of the newest readable checkpoint shaped as ``template`` (``{"state", "acc"}``), or
-        (0, None); an unreadable one is named, set aside as ``.unreadable`` and skipped."""
+    def load_latest(self, states, sums: RunningSums) -> tuple[Carried, Any] | None:
+        """(what the population carried, its state) of the newest readable checkpoint, shaped as ``states`` and
+        ``sums`` (numpy), or None; an unreadable one is named, set aside as ``.unreadable`` and skipped."""
         self.unreadable = []
+        template = {"state": states, "acc": sums}
         for path in sorted((self.out / "checkpoints").glob("update-*.npz"), reverse=True):
             try:
                 tree, meta = self._load_repadded(path, template)
                 int(meta["update"])
                 if "chunk_end" in meta:      # taken inside a chunk: its carried sums, shaped as acc's (and
-                    carry = {k: np.zeros(self.padded, np.float32) for k in template["acc"]["stats"]}   # re-padded)
+                    carry = {k: np.zeros(self.padded, np.float32) for k in sums.stats}     # re-padded)
                     tree, _ = self._load_repadded(path, {**template, "carry": carry})
-                    tree = {**tree, "chunk_end": int(meta["chunk_end"])}
             except (CheckpointError, ValueError, KeyError, TypeError, OSError, EOFError) as err:
                 self.unreadable.append(path.name)
                 aside = path.with_name(path.name + ".unreadable")     # kept, but out of pruning's way
@@ -106,8 +121,10 @@ class Checkpoints:
             if meta.get("config_hash") not in run_hashes(self.cfg):
                 raise ConfigError(f"{path} was written by a different config; resume with the run's own "
                                   f"config.yaml")
-            return int(meta["update"]), tree
-        return 0, None
+            inside = "chunk_end" in meta
+            return Carried(int(meta["update"]), tree["acc"], int(meta["chunk_end"]) if inside else None,
+                           tree["carry"] if inside else None), tree["state"]
+        return None
 
     def _load_repadded(self, path: Path, template):
         """``load_pytree``; a checkpoint whose population was padded to another number of slots (written before
@@ -173,4 +190,4 @@ def load_checkpoint(run_dir: str | Path, update: int | None = None) -> tuple[int
     raise ConfigError(f"{folder}: every checkpoint is damaged: {'; '.join(damaged)}")
 
 
-__all__ = ["Checkpoints", "load_checkpoint", "unreadable_reason"]
+__all__ = ["Carried", "Checkpoints", "load_checkpoint", "unreadable_reason"]

@@ -5,6 +5,7 @@ logged update, with the same names in all of them."""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -13,20 +14,27 @@ from ..core.monitor import TensorBoardWriter
 from .trackers import Member, Population, Trackers, external_trackers
 
 
-def zero_acc(stat_names, padded: int, n_agents: int) -> dict:
-    """The loop's running sums between log rows, per slot: updates, each statistic, episodes' returns,
-    lengths and count (what a checkpoint keeps as ``acc``)."""
-    return {"updates": np.zeros((), np.int64), "stats": {k: np.zeros(padded) for k in stat_names},
-            "ep_return": np.zeros((padded, n_agents)), "ep_length": np.zeros(padded), "ep_count": np.zeros(padded)}
+class RunningSums(NamedTuple):
+    """The loop's running sums between log rows, per run slot (what a checkpoint keeps as ``acc``)."""
+    updates: np.ndarray                 # [] updates summed
+    stats: dict[str, np.ndarray]        # statistic -> [slots] its sum over those updates
+    ep_return: np.ndarray               # [slots, n_agents] finished episodes' returns, summed
+    ep_length: np.ndarray               # [slots] their lengths, summed
+    ep_count: np.ndarray                # [slots] how many finished
 
+    @classmethod
+    def zeros(cls, stat_names, padded: int, n_agents: int) -> "RunningSums":
+        return cls(np.zeros((), np.int64), {k: np.zeros(padded) for k in stat_names}, np.zeros((padded, n_agents)),
+                   np.zeros(padded), np.zeros(padded))
 
-def accumulate(acc: dict, stat_names, sums: dict, episodes) -> None:
-    """A chunk's summed statistics and finished episodes (``rollout.EpisodeStats``) added to ``acc``."""
-    for k in stat_names:
-        acc["stats"][k] = acc["stats"][k] + sums[k]
-    acc["ep_return"] = acc["ep_return"] + episodes.return_sum
-    acc["ep_length"] = acc["ep_length"] + episodes.length_sum
-    acc["ep_count"] = acc["ep_count"] + episodes.count
+    def added(self, n_updates: int, sums: dict | None = None, episodes=None) -> "RunningSums":
+        """These sums with ``n_updates`` more updates, and a chunk's summed statistics and finished episodes
+        (``rollout.EpisodeStats``) where given."""
+        if sums is None:
+            return self._replace(updates=self.updates + n_updates)
+        return RunningSums(self.updates + n_updates, {k: v + sums[k] for k, v in self.stats.items()},
+                           self.ep_return + episodes.return_sum, self.ep_length + episodes.length_sum,
+                           self.ep_count + episodes.count)
 
 
 def eval_rows(returns: np.ndarray, n_runs: int, agents, bounds) -> list[dict]:
@@ -45,17 +53,17 @@ def eval_rows(returns: np.ndarray, n_runs: int, agents, bounds) -> list[dict]:
     return rows
 
 
-def training_rows(acc: dict, stat_names, n_runs: int) -> list[dict]:
+def training_rows(acc: RunningSums, n_runs: int) -> list[dict]:
     """Each run's training row: its statistics' means over the updates since the last row, and its episodes."""
     rows = []
-    n_upd = max(int(acc["updates"]), 1)
+    n_upd = max(int(acc.updates), 1)
     for i in range(n_runs):
-        row = {f"train/{k}": float(acc["stats"][k][i] / n_upd) for k in stat_names}
-        count = acc["ep_count"][i]
+        row = {f"train/{k}": float(v[i] / n_upd) for k, v in acc.stats.items()}
+        count = acc.ep_count[i]
         row["train/episodes"] = int(count)
         if count > 0:
-            row["train/team_return"] = float(acc["ep_return"][i].sum() / count)
-            row["train/episode_length"] = float(acc["ep_length"][i] / count)
+            row["train/team_return"] = float(acc.ep_return[i].sum() / count)
+            row["train/episode_length"] = float(acc.ep_length[i] / count)
         rows.append(row)
     return rows
 

@@ -39,8 +39,8 @@ from ..core.monitor import Progress
 from ..core.records import SummaryRecord, read_summary
 from ..core.runtime import machine_info, setup_jax
 from ..core.stats import mean_ci95
-from .checkpoints import Checkpoints
-from .logs import RunLogs, accumulate, eval_rows, training_rows, zero_acc
+from .checkpoints import Carried, Checkpoints
+from .logs import RunLogs, RunningSums, eval_rows, training_rows
 from .trackers import announce_offline, external_trackers, population_of, require_packages
 from .config import RunSpec, TrainConfig, load_config, per_point, point_label, population, run_identity
 
@@ -148,10 +148,12 @@ class PopulationTrainer:
             raise
 
     def _set_up(self, cfg, stepper, progress, runs, start, keep_experience, artefacts, env) -> None:
+        """Every attribute of the trainer, built here: the population, its stepper and compiled programs, the
+        schedule, the checkpoints; and what a run fills in (its logs, the loop's timing, the final states)."""
         self.artefacts = artefacts
         self.progress_mode = progress or cfg.log.progress
         self.memory_estimate = None
-        if getattr(stepper, "memory_guarded", False):
+        if stepper.memory_guarded:
             env, self.memory_estimate = self._guard_memory(cfg, runs, start, keep_experience, env)
         self.runs = runs if runs is not None else population(cfg)
         self.n_runs = len(self.runs)
@@ -165,6 +167,11 @@ class PopulationTrainer:
         self.fresh_states, self.stat_names = self.stepper.build(self.tables)
         self.compile_time = self.stepper.compile_time
         self.checkpoints = Checkpoints(self.out, cfg, self.stepper, self.n_runs, self.steps_per_update, self._say)
+        self._hp = self.stepper.place(self.tables.hyper)
+        self._eval_keys = self.stepper.place(self.tables.eval_roots)
+        self.logs: RunLogs | None = None          # a run's (``_run``)
+        self.loop_timing: dict | None = None      # the last run's loop: its pieces' counts and seconds
+        self.final_states = None                  # the population's state when the last run finished
 
     @staticmethod
     def _guard_memory(cfg, runs, start, keep_experience, env):
@@ -205,11 +212,11 @@ class PopulationTrainer:
     def _population_info(self) -> dict:
         return {"runs": [dataclasses.asdict(r) for r in self.runs], "padded_to": self.padded,
                 "devices": [str(d) for d in self.stepper.devices], "steps_per_update": self.steps_per_update,
-                "total_updates": self.total_updates, **self.stepper.population_info()}
+                "total_updates": self.total_updates, **self.stepper.population_fields}
 
     # ---- checkpoints ---------------------------------------------------------------------------------------
-    def _zero_acc(self) -> dict:
-        return zero_acc(self.stat_names, self.padded, self.env.n_agents)
+    def _zero_acc(self) -> RunningSums:
+        return RunningSums.zeros(self.stat_names, self.padded, self.env.n_agents)
 
     def _say(self, text: str) -> None:
         if self.progress_mode != "off":
@@ -224,7 +231,7 @@ class PopulationTrainer:
         try:
             return self._run()
         except BaseException:
-            if getattr(self, "logs", None) is not None:   # the trackers' runs closed as not finished
+            if self.logs is not None:             # the trackers' runs closed as not finished
                 self.logs.finish_tracking(interrupted=True)
             raise
         finally:
@@ -235,30 +242,24 @@ class PopulationTrainer:
 
     def _run(self) -> SummaryRecord:
         spu = self.steps_per_update
-        start, loaded, had_run = self._open_folder()
-        self._chunk_end = None
-        if loaded is not None:
-            states, acc = self.stepper.restore(loaded["state"]), loaded["acc"]
-            if loaded.get("carry") is not None:   # a checkpoint taken inside a chunk: that chunk goes on
-                self.stepper.resume_carry(loaded["carry"])
-                self._chunk_end = loaded["chunk_end"]
+        loaded, had_run = self._open_folder()
+        if loaded is not None:                    # (a checkpoint taken inside a chunk: that chunk goes on)
+            carried, states = loaded[0], self.stepper.restore(loaded[1])
         else:
-            states, acc = self.fresh_states, self._zero_acc()
+            carried, states = Carried(0, self._zero_acc()), self.fresh_states
+        start = carried.update
         keep_step = start * spu if loaded is not None else (-1 if self.resume else None)
         tracked = external_trackers(self.cfg.log)           # (the git commit is asked only for a tracker)
         self.logs = RunLogs(self.out, self.runs, self.cfg.log, keep_step,
                             population_of(self.cfg, self.out, machine_info()) if tracked else None)
-        self._hp = self.stepper.place(self.tables.hyper)
-        self._eval_keys = self.stepper.place(self.tables.eval_roots)
         progress = Progress(self.total_updates * spu, self.n_runs, self.progress_mode, start * spu)
         self._say_start(progress, start, loaded, had_run)
         t_start = time.perf_counter()
-        update = start
-        if update == 0 and self.cfg.eval.at_start and loaded is None:
+        if start == 0 and self.cfg.eval.at_start and loaded is None:
             rows = self._evaluate(0, states)
             self.logs.emit(0, 0, rows, None)
             progress.message(f"[step 0] {self._summary_text(rows)}")
-        if update == 0 and self.snapshot_every:
+        if start == 0 and self.snapshot_every:
             self._lock.check()
             self.checkpoints.snapshot(0, states)
         progress.restart_clock()
@@ -267,11 +268,11 @@ class PopulationTrainer:
             f"{what}: stopping at the next chunk boundary to save a checkpoint, within about {grace:g} s "
             f"(log.stop_grace; Ctrl-C or SIGTERM again to stop at once)"))
         with stop:
-            update, states, acc, final_eval = self._train_loop(update, states, acc, progress, stop)
+            carried, states, final_eval = self._train_loop(carried, states, progress, stop)
+        update = carried.update
         if stop.requested and update < self.total_updates:      # (a stop in the last chunk just finishes)
-            carry = self.stepper.carry()          # a stop inside a chunk: what its pieces summed so far
             self._lock.check()
-            self.checkpoints.save(update, states, acc, carry, self._chunk_end if carry is not None else None)
+            self.checkpoints.save(carried, states)  # inside a chunk: what its pieces summed so far, and its end
             self.checkpoints.wait()
             progress.message(f"interrupted: checkpoint saved at update {update:,} (step {update * spu:,}); "
                              f"resume continues from there")
@@ -290,13 +291,13 @@ class PopulationTrainer:
         self.logs.finish_tracking(files)
         return summary
 
-    def _open_folder(self) -> tuple[int, dict | None, bool]:
+    def _open_folder(self) -> tuple[tuple[Carried, Any] | None, bool]:
         """The run folder made ready: on resume its config checked and its latest readable checkpoint loaded;
-        config.yaml and population.json written. Returns (the update to start from, the checkpoint's tree or
-        None, whether the folder held a run before)."""
+        config.yaml and population.json written. Returns (the checkpoint's (carried, state), or None; whether
+        the folder held a run before)."""
         cfg, out = self.cfg, self.out
         out.mkdir(parents=True, exist_ok=True)
-        start, loaded = (0, None)
+        loaded = None
         had_run = (out / "config.yaml").exists()
         if self.resume:
             saved = out / "config.yaml"
@@ -304,11 +305,10 @@ class PopulationTrainer:
                     run_identity(load_config(saved)) != run_identity(cfg)):
                 raise ConfigError(f"{saved} differs from the config given; resume without a config or with "
                                   f"the same one")
-            start, loaded = self.checkpoints.load_latest(
-                {"state": jax.device_get(self.fresh_states), "acc": self._zero_acc()})
+            loaded = self.checkpoints.load_latest(jax.device_get(self.fresh_states), self._zero_acc())
         write_text(out / "config.yaml", dump_yaml(cfg))
         write_json(out / "population.json", self._population_info())
-        return start, loaded, had_run
+        return loaded, had_run
 
     def _say_start(self, progress, start: int, loaded, had_run: bool) -> None:
         spu, out = self.steps_per_update, self.out
@@ -341,37 +341,35 @@ class PopulationTrainer:
         return f"{label} {m:.3f} ± {ci:.3f}"
 
     # ---- the loop ------------------------------------------------------------------------------------------
-    def _train_loop(self, update, states, acc, progress, stop):
+    def _train_loop(self, carried: Carried, states, progress, stop):
         """Chunks of updates with evaluation, logging, snapshots and checkpoints at their periods, until the
-        budget is spent or a stop is requested (then at a consistent point: the last finished sub-chunk).
-        Returns (the update reached, states, acc, the last evaluation's rows)."""
+        budget is spent or a stop is requested (then at a consistent point: the last finished piece).
+        Returns (what the population carries, states, the last evaluation's rows)."""
         cfg, spu, hp = self.cfg, self.steps_per_update, self._hp
         final_eval: list[dict] = [{} for _ in self.runs]
         pieces = self.loop_timing = {"chunks": 0, "pieces": 0, "chunks_s": 0.0, "evaluations": 0,
-                                     "evaluation_s": 0.0,
-                                     "checkpoints": 0, "checkpoint_s": 0.0, "snapshots": 0, "snapshot_s": 0.0,
-                                     "host_s": 0.0}
+                                     "evaluation_s": 0.0, "checkpoints": 0, "checkpoint_s": 0.0, "snapshots": 0,
+                                     "snapshot_s": 0.0, "host_s": 0.0}
         clock = time.perf_counter
         t_loop = clock()
-        while update < self.total_updates:
+        while carried.update < self.total_updates:
+            update = carried.update
             # a chunk ends where the next evaluation, checkpoint, snapshot or log row falls (or where the
             # unfinished chunk of a checkpoint taken mid-chunk ended); its pieces last at most half the grace
-            target = self._chunk_end or min(
+            target = carried.chunk_end or min(
                 self.total_updates, update + cfg.log.max_chunk_updates, _next_multiple(update, self.eval_every),
                 _next_multiple(update, self.ckpt_every), _next_multiple(update, self.snapshot_every or self.total_updates),
                 _next_multiple(update, self.log_every))
-            self._chunk_end = target
             t = clock()
-            for states, n_done, sums, episodes in self.stepper.advance(states, hp, update, target - update,
-                                                                       cfg.log.stop_grace / 2):
+            for piece in self.stepper.advance(states, hp, update, target - update, cfg.log.stop_grace / 2,
+                                              carried.chunk_sums):
                 piece_s = clock() - t                          # the device's work, to its results on the host
                 pieces["chunks_s"] += piece_s
                 pieces["pieces"] += 1
-                acc["updates"] = acc["updates"] + n_done
-                if sums is not None:                           # the chunk's last piece: its sums
-                    pieces["chunks"] += 1
-                    accumulate(acc, self.stat_names, sums, episodes)
-                update += n_done
+                pieces["chunks"] += piece.last
+                states, update = piece.states, update + piece.updates
+                carried = Carried(update, carried.sums.added(piece.updates, piece.sums, piece.episodes),
+                                  None if piece.last else target, piece.chunk_sums)
                 if update < target:
                     progress.heartbeat(update * spu, next_in=piece_s)
                 if stop.requested:
@@ -379,11 +377,11 @@ class PopulationTrainer:
                 t = clock()
             if stop.requested and update < target:
                 break
-            self._chunk_end = None
             done = update == self.total_updates
             train_rows = eval_rows = None
             if update % self.log_every == 0 or done:
-                train_rows, acc = training_rows(acc, self.stat_names, self.n_runs), self._zero_acc()
+                train_rows = training_rows(carried.sums, self.n_runs)
+                carried = carried._replace(sums=self._zero_acc())
             if update % self.eval_every == 0 or done:
                 t = clock()
                 eval_rows = self._evaluate(update, states)
@@ -400,7 +398,7 @@ class PopulationTrainer:
             if update % self.ckpt_every == 0 or done:
                 t = clock()
                 self._lock.check()
-                self.checkpoints.save(update, states, acc)
+                self.checkpoints.save(carried, states)
                 pieces["checkpoint_s"] += clock() - t
                 pieces["checkpoints"] += 1
             progress.update(update * spu, self._summary_text(eval_rows) if eval_rows else "")
@@ -410,7 +408,7 @@ class PopulationTrainer:
                 break
         pieces["host_s"] = max(0.0, clock() - t_loop - pieces["chunks_s"] - pieces["evaluation_s"]
                                - pieces["checkpoint_s"] - pieces["snapshot_s"])
-        return update, states, acc, final_eval
+        return carried, states, final_eval
 
     def _memory_record(self) -> dict:
         """The memory guard's estimate beside this process's measured peak resident memory (Linux: ru_maxrss
@@ -425,6 +423,7 @@ class PopulationTrainer:
         key = "eval/normalised_return" if self.bounds is not None else "eval/team_return"
         values = [r.get(key, float("nan")) for r in final_eval]
         m, ci = mean_ci95(values)
+        stepper_timing, stepper_machine = self.stepper.records(steps_done)
         summary = {
             "name": self.cfg.name, "env": self.cfg.env.id, "algo": self.cfg.algo.name,
             "steps_per_run": self.total_updates * self.steps_per_update, "runs": self.n_runs,
@@ -433,10 +432,10 @@ class PopulationTrainer:
             "final": {"metric": key, "mean": float(m), "ci95": float(ci)},
             "timing": {"compile_s": self.compile_time, "train_s": wall,
                        "env_steps_per_s": steps_done * self.n_runs / wall if wall > 0 else None,
-                       "loop": getattr(self, "loop_timing", None), **self.stepper.timing(steps_done)},
+                       "loop": self.loop_timing, **stepper_timing},
             "per_run": [{"name": r.name, "seed": r.seed, "hyper": r.hyper, **r.labels, **e}
                         for r, e in zip(self.runs, final_eval)],
-            "machine": {**machine_info(), **self.stepper.computation(), **self._memory_record()},
+            "machine": {**machine_info(), **stepper_machine, **self._memory_record()},
         }
         earlier = self.out / "summary.json"
         if steps_done == 0 and earlier.is_file():   # resumed an already finished run: its timing and machine

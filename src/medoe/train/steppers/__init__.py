@@ -13,7 +13,21 @@ QMIX's twins), and ``loop.PopulationTrainer`` drives either.
 
 from __future__ import annotations
 
-from typing import Any, Iterator, Protocol
+from typing import Any, Iterator, NamedTuple, Protocol
+
+
+class Advance(NamedTuple):
+    """One piece of a chunk of updates, as ``Stepper.advance`` yields it."""
+    states: Any              # the population's state after the piece
+    updates: int             # updates the piece did
+    sums: dict | None        # the chunk's summed statistics [slots] (numpy): its last piece only, else None
+    episodes: Any            # the chunk's finished episodes (``rollout.EpisodeStats``, numpy): its last piece only
+    chunk_sums: Any = None   # before the chunk's last piece: what its pieces have summed so far (what a stop
+                             # there checkpoints, and ``advance`` continues from); None after the last
+
+    @property
+    def last(self) -> bool:
+        return self.sums is not None
 
 
 class Stepper(Protocol):
@@ -23,12 +37,14 @@ class Stepper(Protocol):
     ``envs.build.build_env(cfg)`` if the caller has it already, else None) and then sets:"""
 
     env: Any                 # the environment or host task: agents, n_agents, return_bounds()
-    algo: Any                # the algorithm object (PPO, QMIX)
+    algo: Any                # the algorithm (``algos.Algorithm``: PPO, QMIX)
     padded: int              # run slots: the runs, then padding copies of the last one
     devices: list            # the JAX devices the population lives on
     compile_time: float      # seconds spent compiling (set by ``build``)
     checkpoint_meta: dict    # extra fields of every checkpoint's metadata
     resume_note: str         # said after "resuming from update N" (what a resume does not restore)
+    population_fields: dict  # extra fields of ``population.json``
+    memory_guarded: bool     # the trainer estimates the population's memory before building it (train.memory)
 
     def build(self, tables) -> tuple[Any, list[str]]:
         """Compile, and return (the population's fresh state, the names of an update's statistics), from
@@ -40,17 +56,11 @@ class Stepper(Protocol):
     def restore(self, state) -> Any:
         """A checkpoint's population state (numpy), placed for training."""
 
-    def advance(self, states, hp, update: int, n_updates: int, seconds: float | None = None) -> Iterator[tuple]:
+    def advance(self, states, hp, update: int, n_updates: int, seconds: float | None = None,
+                chunk_sums=None) -> Iterator[Advance]:
         """Run updates ``update`` .. ``update + n_updates`` in pieces of about ``seconds`` at most (where it
-        can); yields ``(states, updates done, summed statistics [slots], episodes)`` per piece, ``episodes``
-        (``rollout.EpisodeStats``) having the summed returns, lengths and count of the episodes the piece
-        finished; a piece whose statistics are carried into the next yields None for both."""
-
-    def carry(self) -> Any:
-        """What an unfinished chunk has carried so far (numpy), for a checkpoint; None between chunks."""
-
-    def resume_carry(self, sums) -> None:
-        """Continue the unfinished chunk a checkpoint's ``carry`` came from."""
+        can), continuing a chunk whose earlier pieces summed ``chunk_sums`` (a checkpoint's, numpy) where given;
+        yields an ``Advance`` per piece."""
 
     def evaluate(self, states, hp, eval_roots, update: int):
         """``[runs, eval.episodes, n_agents]`` returns of the population's evaluation at ``update`` (numpy)."""
@@ -58,14 +68,8 @@ class Stepper(Protocol):
     def describe(self) -> str:
         """One line: where and how the population runs."""
 
-    def population_info(self) -> dict:
-        """Extra fields of ``population.json``."""
-
-    def timing(self, steps_done: int) -> dict:
-        """Extra fields of ``summary.json``'s timing."""
-
-    def computation(self) -> dict:
-        """How the runs were computed (``summary.json``'s machine): backend, device kind, batching."""
+    def records(self, steps_done: int) -> tuple[dict, dict]:
+        """Extra fields of ``summary.json``'s timing, and of its machine (backend, device kind, batching)."""
 
 
-__all__ = ["Stepper"]
+__all__ = ["Advance", "Stepper"]

@@ -20,6 +20,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from ...algos import eval_temperature, make_algo
 from ...envs.build import build_env
 from ..devices import layout, map_runs, resolve_batching, resolve_block, select_devices
+from . import Advance
 
 
 class CompiledStepper:
@@ -27,6 +28,7 @@ class CompiledStepper:
 
     checkpoint_meta: dict = {}
     resume_note = ""
+    population_fields: dict = {}
     memory_guarded = True          # the trainer estimates its memory before building it (train.memory)
 
     def __init__(self, cfg, runs, start, algo_cfg, env=None):
@@ -47,7 +49,7 @@ class CompiledStepper:
         self._n_local = jax.device_put(np.array(split.real, np.int32), self.sharding)
         self._real = np.arange(self.padded) < self.n_runs
         self.compile_time = 0.0
-        self._carry, self._per_update = None, None
+        self._per_update = None
 
     def place(self, tree):
         return jax.device_put(tree, self.sharding)
@@ -105,12 +107,13 @@ class CompiledStepper:
         self.compile_time = time.perf_counter() - t0
         return states, stat_names
 
-    def advance(self, states, hp, update: int, n_updates: int, seconds: float | None = None):
+    def advance(self, states, hp, update: int, n_updates: int, seconds: float | None = None, chunk_sums=None):
         """The chunk ``update`` .. ``update + n_updates`` in pieces of about ``seconds`` at most (by the measured
         time per update; the first piece of a trainer is one update, to measure it), or in one piece. A piece
-        before the chunk's last yields no statistics: they are carried on the device into the next piece
-        (``carry`` while the chunk is unfinished), so the chunk's sums are those of one piece."""
-        sums, fresh = (self._carry, False) if self._carry is not None else (self._zero_sums, True)
+        before the chunk's last yields no statistics: they are carried on the device into the next piece (its
+        ``Advance.chunk_sums``, and ``chunk_sums`` of a checkpoint taken there), so the chunk's sums are those
+        of one piece."""
+        sums, fresh = (self.place(chunk_sums), False) if chunk_sums is not None else (self._zero_sums, True)
         left = n_updates
         while left > 0:
             n = left
@@ -120,15 +123,13 @@ class CompiledStepper:
             states, sums = self._piece(states, hp, n, sums, fresh)
             fresh, left = False, left - n
             if left == 0:
-                self._carry = None
                 out = jax.device_get(sums), jax.device_get(states.episodes)
                 self._per_update = (time.perf_counter() - t) / n
-                yield (states, n, *out)
+                yield Advance(states, n, *out)
             else:
                 jax.block_until_ready(sums)
                 self._per_update = (time.perf_counter() - t) / n
-                self._carry = sums               # what a stop here must checkpoint
-                yield states, n, None, None
+                yield Advance(states, n, None, None, sums)
 
     def _piece(self, states, hp, n: int, sums, fresh: bool):
         """``n`` updates of every run in one call; under ``loop`` a count per run, 0 for the padding slots."""
@@ -137,14 +138,6 @@ class CompiledStepper:
         counts = np.where(self._real, n, 0).astype(np.int32)
         return self._chunk_fn(states, hp, self.place(counts), sums, self.place(self._real & fresh), self._n_local)
 
-    def carry(self):
-        """The statistics summed so far of an unfinished chunk (numpy; None between chunks)."""
-        return None if self._carry is None else jax.device_get(self._carry)
-
-    def resume_carry(self, sums) -> None:
-        """Continue an unfinished chunk from a checkpoint's ``carry``."""
-        self._carry = None if sums is None else self.place(sums)
-
     def evaluate(self, states, hp, eval_roots, update: int) -> np.ndarray:
         returns = np.asarray(self._eval_fn(states.params["actor"], hp, eval_roots, np.int32(update)))
         return returns[: self.n_runs]
@@ -152,16 +145,10 @@ class CompiledStepper:
     def describe(self) -> str:
         return f"{self.n_runs} runs on {self.mesh.devices.size} {self.mesh.devices.flat[0].platform} device(s)"
 
-    def population_info(self) -> dict:
-        return {}
-
-    def timing(self, steps_done: int) -> dict:
-        return {}
-
-    def computation(self) -> dict:
+    def records(self, steps_done: int) -> tuple[dict, dict]:
         device = self.devices[0]
-        return {"backend": device.platform, "device_kind": device.device_kind, "batching": self.batching,
-                "block": self.block}
+        return {}, {"backend": device.platform, "device_kind": device.device_kind, "batching": self.batching,
+                    "block": self.block}
 
 
 __all__ = ["CompiledStepper"]

@@ -51,6 +51,7 @@ from ...algos.rollout import LearnerState, Transition, split_step_key
 from ...core.config import ConfigError
 from ...envs.host import host_task
 from ..devices import select_devices
+from . import Advance
 
 
 #: one run's PPO learner (the environments live on the host, outside this state): ``PPO.init``'s on a host env
@@ -68,6 +69,7 @@ class HostStepper:
     checkpoint_meta = {"kind": "host"}
     #: the algorithms this stepper trains: those without (PPO) or with (QMIX) an episode replay buffer
     replay = False
+    memory_guarded = False         # the trainer's memory estimate (train.memory) covers JAX environments only
     # a host simulator (vmas, any PettingZoo ParallelEnv) has no general snapshot-and-restore, and pickling a
     # user's env objects into checkpoints would make loading one run code: so it is not checkpointed
     resume_note = ("; environments reset (a host-stepped simulator is not checkpointed: episodes in progress "
@@ -188,35 +190,29 @@ class HostStepper:
             running_length=np.zeros_like(state.episodes.running_length)))
         return self._put(state)
 
-    def population_info(self) -> dict:
+    @property
+    def population_fields(self) -> dict:
         return {"simulator_device": str(self.sim_device), "environments": self.n_runs * self.cfg.algo.n_envs}
 
     def describe(self) -> str:
         return (f"{self.n_runs} runs x {self.cfg.algo.n_envs} envs in {self.task.batch_name} on {self.sim_device}, "
                 f"JAX on {self.device}")
 
-    def timing(self, steps_done: int) -> dict:
+    def records(self, steps_done: int) -> tuple[dict, dict]:
         train_s = self.times["rollout_s"] + self.times["update_s"]
-        return {"training_env_steps_per_s": steps_done * self.n_runs / train_s if train_s > 0 else None,
-                **self.times}
+        timing = {"training_env_steps_per_s": steps_done * self.n_runs / train_s if train_s > 0 else None,
+                  **self.times}
+        return timing, {"backend": self.device.platform, "device_kind": self.device.device_kind}
 
-    def computation(self) -> dict:
-        return {"backend": self.device.platform, "device_kind": self.device.device_kind}
-
-    def carry(self):
-        return None                  # every piece is one whole update: nothing is carried between pieces
-
-    def resume_carry(self, sums) -> None:
-        pass
-
-    def advance(self, states, hp, update: int, n_updates: int, seconds: float | None = None):
+    def advance(self, states, hp, update: int, n_updates: int, seconds: float | None = None, chunk_sums=None):
+        """Every piece is one whole update: nothing is carried between pieces (``chunk_sums`` is always None)."""
         if self._train_env is None:
             self._train_env = self._make_env(self.n_runs * self.cfg.algo.n_envs, _seed_of(*self._seeds, update))
             self._obs, self._gs = self._train_env.reset(), self._train_env.state()
         for _ in range(n_updates):
             states, stats, self._obs, self._gs = self._rollout_and_update(states, hp, self._train_env, self._obs,
                                                                           self._gs)
-            yield states, 1, stats, jax.device_get(states.episodes)
+            yield Advance(states, 1, stats, jax.device_get(states.episodes))
 
     def evaluate(self, states, hp, eval_roots, update: int) -> np.ndarray:
         return self.evaluate_actors(states.params["actor"], update)
