@@ -19,7 +19,6 @@ message saying what was expected.
 from __future__ import annotations
 
 import dataclasses
-import json
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -30,6 +29,7 @@ import numpy as np
 from .algos import eval_temperature, make_algo
 from .algos.medoe import classifier_form
 from .core.config import ConfigError, from_dict
+from .core.records import read_population
 from .core.io import flatten_named
 from .envs.build import build_env
 from .train.config import TrainConfig, load_config
@@ -201,7 +201,7 @@ def load_run(path: str | Path, run: int = 0, greedy: bool | None = None) -> Poli
         raise ConfigError(f"{folder}: not a run folder (expected config.yaml, population.json and checkpoints/ "
                           f"that medoe train writes); a zoo team is loaded with medoe.load_team(zoo, name)")
     cfg = load_config(folder / "config.yaml")
-    runs = json.loads((folder / "population.json").read_text())["runs"]
+    runs = read_population(folder).runs
     if not 0 <= run < len(runs):
         raise ConfigError(f"run: got {run}; {folder} has runs 0 to {len(runs) - 1}")
     _, tree = load_checkpoint(folder)
@@ -211,7 +211,7 @@ def load_run(path: str | Path, run: int = 0, greedy: bool | None = None) -> Poli
     algo = make_algo(cfg.algo, env) if not modulated else _modulated(cfg, env)
     template = jax.eval_shape(algo.fresh_params, algo.split_init_key(jax.random.PRNGKey(0)))["actor"]
     actor = _fit(named, "state/params/actor", template, f"{folder} run {run}", index=run)
-    hp = algo.Hyper.from_config(cfg.algo, **runs[run]["hyper"])
+    hp = algo.Hyper.from_config(cfg.algo, **runs[run].hyper)
     temperature = float(eval_temperature(algo, cfg.eval.temperature, hp))
     return Policy(cfg, actor, temperature, cfg.eval.greedy if greedy is None else greedy,
                   f"{folder} run {run}", tuple(env.agents))

@@ -23,7 +23,6 @@ same exact returns over training, and the steps at which each arm's mean reaches
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from pathlib import Path
 
@@ -32,7 +31,7 @@ import numpy as np
 from ..core.config import ConfigError
 from ..core.curves import mean_curve, steps_to_level
 from ..core.io import read_tree, write_json, write_text
-from ..core.records import read_curriculum
+from ..core.records import read_curriculum, read_population
 from ..core.stats import mean_ci95
 from ..core.paper import table1
 
@@ -223,10 +222,11 @@ class TabularPopulation:
         if getattr(self.cfg.algo, "actor", None) is None or self.cfg.algo.actor.kind != "tabular":
             raise ConfigError(f"{self.dir}: algo {self.cfg.algo.name!r} has no tabular actor; the analysis reads "
                               f"actor tables")
-        info = json.loads((self.dir / "population.json").read_text())
-        self.runs = info["runs"]
-        self.steps_per_update = info["steps_per_update"]
-        self.labels = [r.get("labels", {}).get("arm", self.cfg.name) for r in self.runs]
+        info = read_population(self.dir)
+        self.population = info.runs
+        self.runs = [r.to_json() for r in info.runs]          # as equilibrium.json writes them
+        self.steps_per_update = info.steps_per_update
+        self.labels = [r.arm or self.cfg.name for r in info.runs]
         self.update, state = self._final_state()
         self.modulated = "doe" in state.get("frozen", {})
         self.final_logits = state["params"]["actor"]["w"][:len(self.runs)]
@@ -246,7 +246,7 @@ class TabularPopulation:
         if self.cfg.eval.greedy:
             return np.full(len(self.runs), np.nan)
         algo = PPO(self.cfg.algo, self.env, doe="table" if self.modulated else None)
-        return run_eval_temperatures(algo, self.cfg.eval.temperature, [r["hyper"] for r in self.runs]).astype(float)
+        return run_eval_temperatures(algo, self.cfg.eval.temperature, [r.hyper for r in self.population]).astype(float)
 
     def snapshots(self) -> list[tuple[int, np.ndarray]]:
         """(step, actor logits ``[R, n, A, L]``) of every snapshot, in step order."""

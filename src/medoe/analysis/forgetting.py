@@ -10,7 +10,6 @@ return against fine-tuning steps, one panel per source task, one curve per arm (
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import jax
@@ -23,7 +22,7 @@ from ..algos import run_eval_temperatures
 from ..algos.medoe import classifier_form
 from ..core.curves import mean_curve
 from ..core.io import read_tree, save_figure, write_json
-from ..core.records import read_stage
+from ..core.records import read_population, read_stage
 from ..train.config import TrainConfig, load_config
 from ..envs.build import build_env
 
@@ -93,17 +92,17 @@ def forgetting(run_dirs: list[str | Path], zoo: str | Path = "zoo", episodes: in
         if stage.team_mappings is None:
             raise ConfigError(f"{stage_path}: written by an older medoe without team_mappings; rerun the stage")
         cfg = load_config(run_dir / "config.yaml")
-        population = json.loads((run_dir / "population.json").read_text())
-        runs = population["runs"]
+        population = read_population(run_dir)
+        runs = population.runs
         target_agents = list(build_env(cfg).agents)
         snapshots = _snapshots(run_dir)
-        steps_per_update = population["steps_per_update"]
+        steps_per_update = population.steps_per_update
         # the temperature each run's learned policy is evaluated at: the trainer's own rule
         target = PPO(cfg.algo, build_env(cfg), doe=classifier_form(cfg.algo.actor.kind) if stage.classifiers else None)
-        temps = run_eval_temperatures(target, cfg.eval.temperature, [r["hyper"] for r in runs])
+        temps = run_eval_temperatures(target, cfg.eval.temperature, [r.hyper for r in runs])
         n_sources = len(stage.team_mappings[0])
         for g in range(n_sources):
-            members = [stage.team_mappings[stage.teams.index(r["labels"]["team"])][g] for r in runs]
+            members = [stage.team_mappings[stage.teams.index(r.team)][g] for r in runs]
             src_cfg = source_task(zoo, members[0]["ref"], list(env_overrides))
             env = build_env(src_cfg)
             mapping = members[0]["mapping"]
@@ -123,7 +122,7 @@ def forgetting(run_dirs: list[str | Path], zoo: str | Path = "zoo", episodes: in
                 return jax.vmap(lambda p, k, t: algo.evaluate(p, hp, k, episodes, greedy, t))(actor, keys, temperatures)
 
             keys = jax.vmap(lambda s: jax.random.fold_in(jax.random.PRNGKey(s), 11))(
-                jnp.array([r["seed"] for r in runs], jnp.uint32))
+                jnp.array([r.seed for r in runs], jnp.uint32))
             values = []
             for update, path in snapshots:
                 actor = _as_lists(_load_actor(path))
@@ -138,8 +137,8 @@ def forgetting(run_dirs: list[str | Path], zoo: str | Path = "zoo", episodes: in
                 values.append((team - bounds[0]) / (bounds[1] - bounds[0]) if bounds else team)
             values = np.array(values)                                       # [snapshots, R]
             steps = [u * steps_per_update for u, _ in snapshots]
-            for arm in sorted({r["labels"]["arm"] for r in runs}):
-                cols = [i for i, r in enumerate(runs) if r["labels"]["arm"] == arm]
+            for arm in sorted({r.arm for r in runs}):
+                cols = [i for i, r in enumerate(runs) if r.arm == arm]
                 entry = curves.setdefault(label, {}).setdefault(arm, {"steps": steps, "values": []})
                 entry["values"] = [list(map(float, v[cols])) for v in values] if not entry["values"] else \
                     [a + list(map(float, v[cols])) for a, v in zip(entry["values"], values)]

@@ -236,6 +236,56 @@ class SummaryRecord(_Record):
 
 
 @dataclasses.dataclass(kw_only=True)
+class PopulationRun(_Part):
+    """One run of ``population.json``: its slot, name, seed, per-run hyperparameters and labels (a fine-tuning
+    run's arm, team and finetune_seed)."""
+    index: int
+    name: str
+    seed: int
+    hyper: dict = _empty()
+    labels: dict = _empty()
+
+    @property
+    def arm(self) -> str | None:
+        return self.labels.get("arm")
+
+    @property
+    def team(self) -> str | None:
+        return self.labels.get("team")
+
+
+@dataclasses.dataclass(kw_only=True)
+class PopulationRecord(_Part):
+    """``population.json``: a population's runs, the run slots they are padded to, the devices, env steps per
+    update and updates in all; then (``extra``) the stepper's own fields (a host simulator's device and
+    environments) and, for a population merged from shards, ``shards``. Unversioned (no ``schema`` key)."""
+    FILE: ClassVar[str] = "population.json"
+
+    runs: list[PopulationRun] = dataclasses.field(metadata=_part(PopulationRun))
+    padded_to: int
+    devices: list[str] = _empty(list)
+    steps_per_update: int
+    total_updates: int
+
+    @classmethod
+    def _name(cls) -> str:
+        return f"{cls.FILE} record"
+
+    @classmethod
+    def read(cls, source) -> "PopulationRecord":
+        """The record from a file or the run folder holding it."""
+        path = Path(source)
+        if path.is_dir():
+            path = path / cls.FILE
+        try:
+            data = json.loads(path.read_text())
+        except json.JSONDecodeError as err:
+            raise ConfigError(f"{path}: not a readable {cls.FILE} ({err.msg} at line {err.lineno}, column "
+                              f"{err.colno}: cut short or edited?)") from None
+        return cls.from_json(data, str(path))
+
+
+@dataclasses.dataclass(kw_only=True)
 class StageRecord(_Record):
     """``stage.json``: a fine-tuning stage's arms, target teams and the zoo teams they combine, seeds, the DoE
     classifiers' reports and warnings, profile and switches."""
@@ -374,6 +424,11 @@ def read_summary(source: Any) -> SummaryRecord:
     return SummaryRecord.read(source)
 
 
+def read_population(source: Any) -> PopulationRecord:
+    """A ``population.json`` record (a file or its run folder)."""
+    return PopulationRecord.read(source)
+
+
 def read_stage(source: Any) -> StageRecord:
     """A ``stage.json`` record (a file, its stage folder, a dict or a record)."""
     return StageRecord.read(source)
@@ -385,5 +440,5 @@ def read_curriculum(source: Any) -> CurriculumRecord:
 
 
 __all__ = ["RecordPathWarning", "recorded_dir", "CURRICULUM_SCHEMA", "STAGE_SCHEMA", "SUMMARY_SCHEMA", "BaselineEntry", "CurriculumRecord", "Final",
-           "FinetuneEntry", "RunRow", "SourceEntry", "StageRecord", "SummaryRecord",
-           "read_curriculum", "read_stage", "read_summary"]
+           "FinetuneEntry", "PopulationRecord", "PopulationRun", "RunRow", "SourceEntry", "StageRecord", "SummaryRecord",
+           "read_curriculum", "read_population", "read_stage", "read_summary"]

@@ -34,7 +34,7 @@ from ..algos.doe import DEFAULT_HIDDEN
 from ..algos.medoe import FineTuneStart, classifier_form
 from ..algos.team import member_templates
 from ..core.config import config_hash, to_dict
-from ..core.records import Final, StageRecord, SummaryRecord, read_stage, read_summary
+from ..core.records import Final, StageRecord, SummaryRecord, read_population, read_stage, read_summary
 from ..core.io import folder_lock, save_pytree, unflatten, write_json, write_text
 from ..train.loop import PopulationTrainer
 from ..train.config import RunSpec, TrainConfig, per_point, population
@@ -343,19 +343,19 @@ class MergeTask(Task):
         summaries = [read_summary(p / "summary.json") for p in parts]
         runs, per_run = [], []
         for part, summary in zip(parts, summaries):
-            info = json.loads((part / "population.json").read_text())
-            runs += info["runs"]
+            info = read_population(part)
+            runs += info.runs
             per_run += summary.per_run
-            for r in info["runs"]:
-                _copy_tree(part / r["name"], out / r["name"])
-                if (part / "tensorboard" / r["name"]).is_dir():
-                    _copy_tree(part / "tensorboard" / r["name"], out / "tensorboard" / r["name"])
-        for i, r in enumerate(runs):
-            r["index"] = i
-        first = json.loads((parts[0] / "population.json").read_text())
+            for r in info.runs:
+                _copy_tree(part / r.name, out / r.name)
+                if (part / "tensorboard" / r.name).is_dir():
+                    _copy_tree(part / "tensorboard" / r.name, out / "tensorboard" / r.name)
+        runs = [dataclasses.replace(r, index=i) for i, r in enumerate(runs)]
+        first = read_population(parts[0])
         write_text(out / "config.yaml", (parts[0] / "config.yaml").read_text())
-        write_json(out / "population.json", {**first, "runs": runs, "padded_to": len(runs),
-                                             "shards": [str(p.relative_to(out)) for p in parts]})
+        merged = dataclasses.replace(first, runs=runs, padded_to=len(runs),
+                                     extra={**first.extra, "shards": [str(p.relative_to(out)) for p in parts]})
+        write_json(out / "population.json", merged.to_json())
         if (parts[0] / "stage.json").exists():
             write_text(out / "stage.json", (parts[0] / "stage.json").read_text())
         _merge_snapshots(parts, [len(s.per_run) for s in summaries], out / "snapshots")

@@ -37,20 +37,41 @@ class RunningSums(NamedTuple):
                            self.ep_count + episodes.count)
 
 
-def eval_rows(returns: np.ndarray, n_runs: int, agents, bounds) -> list[dict]:
-    """Each run's evaluation row from its returns ``[P, episodes, n_agents]``."""
+class Evaluation(NamedTuple):
+    """One run's evaluation: its team return's mean, spread and range over the episodes, each agent's mean
+    return, and the normalised return (None for an env without return bounds)."""
+    team_return: float
+    team_return_std: float
+    team_return_min: float
+    team_return_max: float
+    agent_returns: dict[str, float]       # agent -> its mean return
+    normalised_return: float | None
+
+    def metric(self, normalised: bool) -> float:
+        """The population's metric of this run: the normalised return, or the team return."""
+        return self.normalised_return if normalised else self.team_return
+
+    def row(self) -> dict:
+        """The ``eval/...`` fields of a metrics.jsonl row (and of summary.json's per_run)."""
+        row = {"eval/team_return": self.team_return, "eval/team_return_std": self.team_return_std,
+               "eval/team_return_min": self.team_return_min, "eval/team_return_max": self.team_return_max,
+               **{f"eval/return/{agent}": value for agent, value in self.agent_returns.items()}}
+        if self.normalised_return is not None:
+            row["eval/normalised_return"] = self.normalised_return
+        return row
+
+
+def evaluations(returns: np.ndarray, n_runs: int, agents, bounds) -> list[Evaluation]:
+    """Each run's evaluation from its returns ``[P, episodes, n_agents]``."""
     team = returns.sum(axis=-1)                 # [P, episodes]
-    rows = []
+    out = []
     for i in range(n_runs):
-        row = {"eval/team_return": float(team[i].mean()), "eval/team_return_std": float(team[i].std()),
-               "eval/team_return_min": float(team[i].min()), "eval/team_return_max": float(team[i].max())}
-        for a, agent in enumerate(agents):
-            row[f"eval/return/{agent}"] = float(returns[i, :, a].mean())
-        if bounds is not None:
-            lo, hi = bounds
-            row["eval/normalised_return"] = (row["eval/team_return"] - lo) / (hi - lo)
-        rows.append(row)
-    return rows
+        mean = float(team[i].mean())
+        normalised = None if bounds is None else (mean - bounds[0]) / (bounds[1] - bounds[0])
+        out.append(Evaluation(mean, float(team[i].std()), float(team[i].min()), float(team[i].max()),
+                              {agent: float(returns[i, :, a].mean()) for a, agent in enumerate(agents)},
+                              normalised))
+    return out
 
 
 def training_rows(acc: RunningSums, n_runs: int) -> list[dict]:

@@ -36,11 +36,11 @@ from ..algos.medoe import FineTuneStart
 from ..core.config import ConfigError, dump_yaml
 from ..core.io import folder_lock, write_json, write_text
 from ..core.monitor import Progress
-from ..core.records import SummaryRecord, read_summary
+from ..core.records import Final, PopulationRecord, PopulationRun, RunRow, SummaryRecord, read_summary
 from ..core.runtime import machine_info, setup_jax
 from ..core.stats import mean_ci95
 from .checkpoints import Carried, Checkpoints
-from .logs import RunLogs, RunningSums, eval_rows, training_rows
+from .logs import Evaluation, RunLogs, RunningSums, evaluations, training_rows
 from .trackers import announce_offline, external_trackers, population_of, require_packages
 from .config import RunSpec, TrainConfig, load_config, per_point, point_label, population, run_identity
 
@@ -209,10 +209,11 @@ class PopulationTrainer:
                                else None)
         self.log_every = period(cfg.log.period if cfg.log.period is not None else cfg.eval.period)
 
-    def _population_info(self) -> dict:
-        return {"runs": [dataclasses.asdict(r) for r in self.runs], "padded_to": self.padded,
-                "devices": [str(d) for d in self.stepper.devices], "steps_per_update": self.steps_per_update,
-                "total_updates": self.total_updates, **self.stepper.population_fields}
+    def _population_info(self) -> PopulationRecord:
+        return PopulationRecord(
+            runs=[PopulationRun(**dataclasses.asdict(r)) for r in self.runs], padded_to=self.padded,
+            devices=[str(d) for d in self.stepper.devices], steps_per_update=self.steps_per_update,
+            total_updates=self.total_updates, extra=dict(self.stepper.population_fields))
 
     # ---- checkpoints ---------------------------------------------------------------------------------------
     def _zero_acc(self) -> RunningSums:
@@ -257,7 +258,7 @@ class PopulationTrainer:
         t_start = time.perf_counter()
         if start == 0 and self.cfg.eval.at_start and loaded is None:
             rows = self._evaluate(0, states)
-            self.logs.emit(0, 0, rows, None)
+            self.logs.emit(0, 0, [e.row() for e in rows], None)
             progress.message(f"[step 0] {self._summary_text(rows)}")
         if start == 0 and self.snapshot_every:
             self._lock.check()
@@ -283,7 +284,7 @@ class PopulationTrainer:
         self.final_states = states
         wall = time.perf_counter() - t_start
         self.logs.close()
-        if not any(final_eval) and loaded is not None:      # resumed an already finished run
+        if final_eval is None and loaded is not None:      # resumed an already finished run
             final_eval = self._evaluate(update, states)
         self.checkpoints.wait()                      # the last checkpoint on disk before the summary says done
         summary = self._write_summary(final_eval, wall, (update - start) * spu)
@@ -307,7 +308,7 @@ class PopulationTrainer:
                                   f"the same one")
             loaded = self.checkpoints.load_latest(jax.device_get(self.fresh_states), self._zero_acc())
         write_text(out / "config.yaml", dump_yaml(cfg))
-        write_json(out / "population.json", self._population_info())
+        write_json(out / "population.json", self._population_info().to_json())
         return loaded, had_run
 
     def _say_start(self, progress, start: int, loaded, had_run: bool) -> None:
@@ -324,20 +325,21 @@ class PopulationTrainer:
                              f"starting from step 0")
         progress.message(f"compiled in {self.compile_time:.1f}s; {self.stepper.describe()}")
 
-    def _evaluate(self, update: int, states) -> list[dict]:
-        return eval_rows(self.stepper.evaluate(states, self._hp, self._eval_keys, update), self.n_runs,
+    def _evaluate(self, update: int, states) -> list[Evaluation]:
+        return evaluations(self.stepper.evaluate(states, self._hp, self._eval_keys, update), self.n_runs,
                          self.env.agents, self.bounds)
 
-    def _summary_text(self, rows) -> str:
-        key = "eval/normalised_return" if self.bounds is not None else "eval/team_return"
-        label = f"{'normalised' if self.bounds is not None else 'team'} return"
-        points = self._per_point([r[key] for r in rows])
+    def _summary_text(self, rows: list[Evaluation]) -> str:
+        normalised = self.bounds is not None
+        label = f"{'normalised' if normalised else 'team'} return"
+        values = [e.metric(normalised) for e in rows]
+        points = self._per_point(values)
         if points:         # a sweep: every point its own mean ± CI (the best first where they are many)
             shown = sorted(points, key=lambda p: -p["mean"])[:3] if len(points) > 3 else points
             more = f" (best 3 of {len(points)} points)" if len(points) > 3 else ""
             return f"{label}{more} " + "; ".join(f"{point_label(p['hyper'])}: {p['mean']:.3f} ± "
                                                  f"{p['ci95']:.3f}" for p in shown)
-        m, ci = mean_ci95([r[key] for r in rows])
+        m, ci = mean_ci95(values)
         return f"{label} {m:.3f} ± {ci:.3f}"
 
     # ---- the loop ------------------------------------------------------------------------------------------
@@ -346,7 +348,7 @@ class PopulationTrainer:
         budget is spent or a stop is requested (then at a consistent point: the last finished piece).
         Returns (what the population carries, states, the last evaluation's rows)."""
         cfg, spu, hp = self.cfg, self.steps_per_update, self._hp
-        final_eval: list[dict] = [{} for _ in self.runs]
+        final_eval: list[Evaluation] | None = None
         pieces = self.loop_timing = {"chunks": 0, "pieces": 0, "chunks_s": 0.0, "evaluations": 0,
                                      "evaluation_s": 0.0, "checkpoints": 0, "checkpoint_s": 0.0, "snapshots": 0,
                                      "snapshot_s": 0.0, "host_s": 0.0}
@@ -388,7 +390,8 @@ class PopulationTrainer:
                 pieces["evaluation_s"] += clock() - t
                 pieces["evaluations"] += 1
             if train_rows or eval_rows:
-                self.logs.emit(update * self.steps_per_update, update, eval_rows, train_rows)
+                self.logs.emit(update * self.steps_per_update, update, eval_rows and [e.row() for e in eval_rows],
+                               train_rows)
             if self.snapshot_every and (update % self.snapshot_every == 0 or done):
                 t = clock()
                 self._lock.check()                # still this folder's writer (io.FolderLock.check)
@@ -419,35 +422,33 @@ class PopulationTrainer:
             out["memory_estimate_bytes"] = self.memory_estimate.total
         return out
 
-    def _write_summary(self, final_eval: list[dict], wall: float, steps_done: int) -> SummaryRecord:
-        key = "eval/normalised_return" if self.bounds is not None else "eval/team_return"
-        values = [r.get(key, float("nan")) for r in final_eval]
+    def _write_summary(self, final_eval: list[Evaluation] | None, wall: float, steps_done: int) -> SummaryRecord:
+        normalised = self.bounds is not None
+        key = "eval/normalised_return" if normalised else "eval/team_return"
+        final_eval = final_eval or [None] * self.n_runs
+        values = [float("nan") if e is None else e.metric(normalised) for e in final_eval]
         m, ci = mean_ci95(values)
-        stepper_timing, stepper_machine = self.stepper.records(steps_done)
-        summary = {
-            "name": self.cfg.name, "env": self.cfg.env.id, "algo": self.cfg.algo.name,
-            "steps_per_run": self.total_updates * self.steps_per_update, "runs": self.n_runs,
-            "return_bounds": ({"worst": float(self.bounds[0]), "best": float(self.bounds[1])}
-                              if self.bounds is not None else None),
-            "final": {"metric": key, "mean": float(m), "ci95": float(ci)},
-            "timing": {"compile_s": self.compile_time, "train_s": wall,
-                       "env_steps_per_s": steps_done * self.n_runs / wall if wall > 0 else None,
-                       "loop": self.loop_timing, **stepper_timing},
-            "per_run": [{"name": r.name, "seed": r.seed, "hyper": r.hyper, **r.labels, **e}
-                        for r, e in zip(self.runs, final_eval)],
-            "machine": {**machine_info(), **stepper_machine, **self._memory_record()},
-        }
+        timing, machine = self.stepper.records(steps_done)
+        timing = {"compile_s": self.compile_time, "train_s": wall,
+                  "env_steps_per_s": steps_done * self.n_runs / wall if wall > 0 else None,
+                  "loop": self.loop_timing, **timing}
+        machine = {**machine_info(), **machine, **self._memory_record()}
         earlier = self.out / "summary.json"
         if steps_done == 0 and earlier.is_file():   # resumed an already finished run: its timing and machine
             try:                                     # are those of the training, not of this re-read
                 before = read_summary(earlier)
-                summary["timing"], summary["machine"] = before.timing, before.machine
+                timing, machine = before.timing, before.machine
             except (ValueError, OSError):
                 pass
-        points = self._per_point(values)
-        if points:                       # a sweep: "final" pools its points; each point's own row
-            summary["per_point"] = points
-        summary = SummaryRecord.from_json(summary)
+        summary = SummaryRecord(
+            name=self.cfg.name, env=self.cfg.env.id, algo=self.cfg.algo.name,
+            steps_per_run=self.total_updates * self.steps_per_update, runs=self.n_runs,
+            return_bounds=({"worst": float(self.bounds[0]), "best": float(self.bounds[1])} if normalised else None),
+            final=Final(metric=key, mean=float(m), ci95=float(ci)), timing=timing,
+            per_run=[RunRow(name=r.name, seed=r.seed, hyper=r.hyper,
+                            extra={**r.labels, **({} if e is None else e.row())}) for r, e in zip(self.runs, final_eval)],
+            machine=machine,
+            per_point=self._per_point(values) or None)   # a sweep: "final" pools its points; each point's own row
         self._lock.check()
         write_json(self.out / "summary.json", summary.to_json())
         return summary

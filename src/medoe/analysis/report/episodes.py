@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ...core.config import ConfigError
-from ...core.records import CurriculumRecord
+from ...core.records import CurriculumRecord, read_population
 from ...core.style import arm_label
 from ...core.paper import env_family
 from ..tables import _stage_dir
@@ -15,7 +15,6 @@ def episode_gifs(records: list[tuple[Path, CurriculumRecord]], results: Path) ->
     """Per environment (its first curriculum), one GIF of a final MEDoE team and one of the same target team
     under Naive STC, the evaluation's episode with seed 0 (``medoe.render``): report.md's lines and the seconds
     it took. Environments medoe cannot draw are named, not drawn."""
-    import json
     import time
     from ...render import render
     t0, lines, done = time.perf_counter(), [], set()
@@ -26,12 +25,12 @@ def episode_gifs(records: list[tuple[Path, CurriculumRecord]], results: Path) ->
             continue
         folder = _stage_dir(ft.dir, path)
         try:
-            runs = json.loads((folder / "population.json").read_text())["runs"]
-        except (OSError, ValueError, KeyError):
+            runs = read_population(folder).runs
+        except (OSError, ValueError, KeyError, ConfigError):
             continue
         first = {}
         for i, run in enumerate(runs):
-            key = (run["labels"].get("arm"), run["labels"].get("team"))
+            key = (run.arm, run.team)
             first.setdefault(key, i)
         pairs = [(team, first.get(("medoe", team)), first.get(("naive", team))) for _, team in first]
         pair = next(((t, m, n) for t, m, n in pairs if m is not None and n is not None), None)
