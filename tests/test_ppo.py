@@ -9,6 +9,7 @@ import pytest
 
 from medoe.algos.ppo import PPO, Hyper, PPOConfig, lr_scale
 from medoe.algos.rollout import gae
+from medoe.algos.samples import Batch, CriticSamples, Samples
 from medoe.envs import env_config, make_env
 from medoe.core.nets import NetConfig
 
@@ -75,8 +76,8 @@ def _batch(algo, key):
     _, obs, _, traj, _ = algo.rollout(state, hp, key)
     adv, ret, _ = algo.advantages(params["critic"], traj, obs, jax.vmap(algo.env.global_state)(state.env_state), hp)
     flat = lambda x: x.reshape((algo.batch_size,) + x.shape[2:])
-    samples = dict(actor_in=flat(traj.actor_in), action=flat(traj.action), logp=flat(traj.logp),
-                   adv=flat(adv), critic_in=flat(traj.critic_in), returns=flat(ret))
+    samples = Samples(actor_in=flat(traj.actor_in), action=flat(traj.action), logp=flat(traj.logp),
+                      adv=flat(adv), critic_in=flat(traj.critic_in), returns=flat(ret))
     return params, hp, samples
 
 
@@ -89,8 +90,7 @@ def test_cell_losses_equal_per_sample_losses(name):
     moved = jax.tree_util.tree_map(lambda x: x + 0.3 * jax.random.normal(jax.random.PRNGKey(4), x.shape), params)
     results = []
     for algo in (fast, slow):
-        data = {"actor": algo.actor_data(params["actor"], {}, s, hp),
-                "critic": algo.critic_data(s["critic_in"], s["returns"])}
+        data = Batch(algo.actor_data(params["actor"], {}, s, hp), algo.critic_data(s.critic_in, s.returns))
         (loss, stats), grads = jax.value_and_grad(algo.loss, has_aux=True)(moved, data, hp, algo.batch_size)
         results.append((loss, stats, grads))
     (l1, s1, g1), (l2, s2, g2) = results
@@ -188,7 +188,7 @@ def test_clipped_value_loss_is_the_larger_error():
     critic_in = jnp.zeros((3, env.n_agents), jnp.int32)
     returns = jnp.array([[1.0] * env.n_agents, [0.05] * env.n_agents, [-1.0] * env.n_agents])
     old = jnp.array([[0.5] * env.n_agents, [0.0] * env.n_agents, [0.0] * env.n_agents])
-    loss = algo.critic_loss(params, {"critic_in": critic_in, "returns": returns, "old_values": old}, 3, 0.1)
+    loss = algo.critic_loss(params, CriticSamples(critic_in=critic_in, returns=returns, old_values=old), 3, 0.1)
     # V = 0; clipped V = old + clip(0 - old, +-0.1) = 0.4, 0, 0: errors max((1-0)^2, (1-0.4)^2) = 1, 0.0025, 1
     np.testing.assert_allclose(loss, np.full(env.n_agents, (1 + 0.0025 + 1) / 3), rtol=1e-6)
 
@@ -236,17 +236,17 @@ def test_modulated_cell_losses_equal_per_sample_losses(behaviour):
     _, obs, _, traj, _ = fast.rollout(state, hp, key)
     adv, ret, _ = fast.advantages(params["critic"], traj, obs, None, hp)
     flat = lambda x: x.reshape((fast.batch_size,) + x.shape[2:])
-    s = dict(actor_in=flat(traj.actor_in), action=flat(traj.action), logp=flat(traj.logp), adv=flat(adv),
-             critic_in=flat(traj.critic_in), returns=flat(ret))
-    s["doe"] = fast.modulation.expertise(frozen["doe"], s["actor_in"])
-    s["prior_log_pi"] = fast.log_policy(frozen["prior"], s["actor_in"], fast.policy_temperature(hp))
-    s["logp"], s["weight"] = fast.modulation.importance(params["actor"], s, hp)
-    assert float(s["weight"].min()) < 0.95 and float(s["weight"].max()) > 1.05      # weights really vary
+    s = Samples(actor_in=flat(traj.actor_in), action=flat(traj.action), logp=flat(traj.logp), adv=flat(adv),
+                critic_in=flat(traj.critic_in), returns=flat(ret))
+    s = s._replace(doe=fast.modulation.expertise(frozen["doe"], s.actor_in))
+    s = s._replace(prior_log_pi=fast.log_policy(frozen["prior"], s.actor_in, fast.policy_temperature(hp)))
+    logp, weight = fast.modulation.importance(params["actor"], s, hp)
+    s = s._replace(logp=logp, weight=weight)
+    assert float(s.weight.min()) < 0.95 and float(s.weight.max()) > 1.05      # weights really vary
     moved = jax.tree_util.tree_map(lambda x: x + 0.3 * jax.random.normal(jax.random.PRNGKey(4), x.shape), params)
     results = []
     for algo in (fast, slow):
-        data = {"actor": algo.actor_data(params["actor"], frozen, s, hp),
-                "critic": algo.critic_data(s["critic_in"], s["returns"], s["weight"])}
+        data = Batch(algo.actor_data(params["actor"], frozen, s, hp), algo.critic_data(s.critic_in, s.returns, s.weight))
         results.append(jax.value_and_grad(algo.loss, has_aux=True)(moved, data, hp, algo.batch_size))
     ((l1, s1), g1), ((l2, s2), g2) = results
     np.testing.assert_allclose(l1, l2, rtol=1e-5)

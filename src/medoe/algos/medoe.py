@@ -34,6 +34,7 @@ import jax.numpy as jnp
 from ..core.config import ConfigError, param
 from ..core.nets import Net, NetConfig, inverse
 from .doe import DEFAULT_HIDDEN
+from .samples import ActorTerms
 
 
 @dataclasses.dataclass
@@ -98,7 +99,7 @@ def importance_weight(logp_policy, logp_behaviour):
 
 
 def sample_actor_loss(log_pi, action, adv, logp_old, eps, alpha, kappa=None, prior_log_pi=None, weight=None,
-                      modulated: bool = False) -> dict:
+                      modulated: bool = False) -> ActorTerms:
     """One agent's actor loss over a batch of samples, the paper's Eq. (5) averaged over the batch:
 
         L(theta) = mean[ w * PPOClip(A, pi_theta(a|o), eps) ] - mean[ alpha * H(pi_theta(.|o)) ]
@@ -117,13 +118,15 @@ def sample_actor_loss(log_pi, action, adv, logp_old, eps, alpha, kappa=None, pri
     surrogate = jnp.minimum(ratio * adv, jnp.clip(ratio, 1 - eps, 1 + eps) * adv)
     if weight is not None:
         surrogate = weight * surrogate
-    terms = {"surrogate": -surrogate.mean(), "entropy": entropy.mean(), "approx_kl": jnp.mean(ratio - 1 - log_ratio),
-             "clip_frac": jnp.mean((jnp.abs(ratio - 1) > eps).astype(jnp.float32))}
-    terms["ent_bonus"] = jnp.mean(alpha * entropy) if modulated else alpha * terms["entropy"]
+    mean_entropy = entropy.mean()
+    terms = ActorTerms(surrogate=-surrogate.mean(), entropy=mean_entropy, approx_kl=jnp.mean(ratio - 1 - log_ratio),
+                       clip_frac=jnp.mean((jnp.abs(ratio - 1) > eps).astype(jnp.float32)),
+                       ent_bonus=jnp.mean(alpha * entropy) if modulated else alpha * mean_entropy)
     if prior_log_pi is not None:
         kl = jnp.sum(jnp.exp(log_pi) * (log_pi - prior_log_pi), axis=-1)
-        terms["prior_kl"] = kl.mean()
-        terms["kl_penalty"] = jnp.mean(kappa * kl) if modulated else kappa * terms["prior_kl"]
+        prior_kl = kl.mean()
+        terms = terms._replace(prior_kl=prior_kl,
+                               kl_penalty=jnp.mean(kappa * kl) if modulated else kappa * prior_kl)
     return terms
 
 
@@ -155,17 +158,17 @@ class Modulation:
         return self.nets.log_policy_each(actor_params, actor_in, t_act)
 
     def importance(self, old_actor_params, samples, hp):
-        """(log pi_old(a | o; T_policy), importance weight w) per sample [B, n] (``samples["doe"]`` holds D of
-        every sample)."""
-        actor_in, action = samples["actor_in"], samples["action"]
+        """(log pi_old(a | o; T_policy), importance weight w) per sample [B, n] (``samples``: ``samples.Samples``,
+        whose ``doe`` holds D of every sample)."""
+        actor_in, action = samples.actor_in, samples.action
         logp_prox, _ = self.nets.action_terms(old_actor_params, actor_in, action, policy_temperature(hp, self.cfg))
         if not self.cfg.importance_weights:
             return logp_prox, jnp.ones_like(logp_prox)
         if self.cfg.behaviour_temperature == "stored":
-            logp_behaviour = samples["logp"]
+            logp_behaviour = samples.logp
         else:   # the authors' update: T_base * (b + (1 - b) D), linear in D
             log_all = self.nets.log_policy_each(old_actor_params, actor_in,
-                                                reference_behaviour_temperature(hp, samples["doe"]))
+                                                reference_behaviour_temperature(hp, samples.doe))
             logp_behaviour = jnp.take_along_axis(log_all, action[..., None], axis=-1)[..., 0]
         return logp_prox, importance_weight(logp_prox, logp_behaviour)
 

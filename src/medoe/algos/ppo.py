@@ -43,6 +43,7 @@ from .doe import DEFAULT_HIDDEN
 from .medoe import ModulationConfig, sample_actor_loss
 from .rollout import (EpisodeStats, Experience, InitKeys, LearnerState, RunState, Transition, gae, record_experience,
                       sample_actions, split_step_key)
+from .samples import ActorSamples, Batch, CriticSamples, Samples
 from .team import TeamNetworks
 
 
@@ -354,28 +355,27 @@ class PPO(TeamNetworks):
     # error. Tabular networks take the same losses from per-cell sums of the batch (``algos.tabular``: equal,
     # tested, and much faster: every epoch works on [A, D] tables instead of the batch).
 
-    def actor_data(self, old_actor_params, frozen, s: dict, hp: Hyper):
+    def actor_data(self, old_actor_params, frozen, s: Samples, hp: Hyper):
         """What the actor loss needs of a batch of samples ``s`` (leaves [B, n, ...]; see ``update``): the
-        samples themselves, or per-cell sums for tables."""
+        samples themselves (``ActorSamples``), or per-cell sums for tables (``ActorCells``)."""
         t_policy = self.policy_temperature(hp)
         if not self.actor_cells:
-            return {k: s[k] for k in ("actor_in", "action", "adv", "logp", "weight", "doe", "prior_log_pi") if k in s}
-        data = tabular.actor_cells(self.actor, old_actor_params, s["actor_in"], s["action"], s["adv"],
-                                   s.get("weight"), t_policy, self._param_axis())            # leaves [n, A, D]
+            return ActorSamples(action=s.action, actor_in=s.actor_in, adv=s.adv, doe=s.doe, logp=s.logp,
+                                prior_log_pi=s.prior_log_pi, weight=s.weight)
+        data = tabular.actor_cells(self.actor, old_actor_params, s.actor_in, s.action, s.adv, s.weight,
+                                   t_policy, self._param_axis())                                 # leaves [n, A, D]
         if self.doe is not None:
-            data["doe"] = frozen["doe"]["table"]                                             # [n, D]
+            data = data._replace(doe=frozen["doe"]["table"])                                    # [n, D]
         if self.prior:
-            data["prior_log_pi"] = jax.vmap(self.actor.table_log_policy, in_axes=(0, None))(frozen["prior"], t_policy)
+            data = data._replace(prior_log_pi=jax.vmap(self.actor.table_log_policy, in_axes=(0, None))(
+                frozen["prior"], t_policy))
         return data
 
     def critic_data(self, critic_in, returns, weight=None, old_values=None):
+        """What the critic loss needs of a batch: the samples (``CriticSamples``), or per-state sums for tables."""
         if not self.critic_cells:
-            data = {"critic_in": critic_in, "returns": returns}
-            if weight is not None:
-                data["weight"] = weight
-            if self.cfg.clip_value:
-                data["old_values"] = old_values
-            return data
+            return CriticSamples(critic_in=critic_in, returns=returns, weight=weight,
+                                 old_values=old_values if self.cfg.clip_value else None)
         return tabular.critic_cells(self.critic, critic_in, returns, weight)                     # [C, D]
 
     def actor_loss(self, actor_params, data, hp: Hyper, batch_size):
@@ -386,7 +386,7 @@ class PPO(TeamNetworks):
         modulated = self.doe is not None
 
         def coefficients(d):
-            return self.coefficients(hp, d["doe"] if modulated else None)
+            return self.coefficients(hp, d.doe if modulated else None)
 
         if self.actor_cells:
             def per_agent(params, d):
@@ -397,9 +397,8 @@ class PPO(TeamNetworks):
 
         def per_agent(params, d):
             alpha, kappa, eps = coefficients(d)
-            return sample_actor_loss(self.actor.log_policy(params, d["actor_in"], temp), d["action"], d["adv"],
-                                     d["logp"], eps, alpha, kappa if self.prior else None, d.get("prior_log_pi"),
-                                     d.get("weight"), modulated)
+            return sample_actor_loss(self.actor.log_policy(params, d.actor_in, temp), d.action, d.adv, d.logp, eps,
+                                     alpha, kappa if self.prior else None, d.prior_log_pi, d.weight, modulated)
         return jax.vmap(per_agent, in_axes=(self._param_axis(), 1))(actor_params, data)
 
     def critic_loss(self, critic_params, data, batch_size, clip_eps=None):
@@ -408,32 +407,32 @@ class PPO(TeamNetworks):
         if self.critic_cells:
             return jax.vmap(lambda params, d: tabular.cell_critic_loss(params, d, batch_size),
                             in_axes=(self._param_axis(critic=True), 0))(critic_params, data)
-        values = self.values(critic_params, data["critic_in"])                                 # [B, C]
-        sq = jnp.square(data["returns"] - values)
+        values = self.values(critic_params, data.critic_in)                                    # [B, C]
+        sq = jnp.square(data.returns - values)
         if self.cfg.clip_value:
-            old = data["old_values"]
+            old = data.old_values
             clipped = old + jnp.clip(values - old, -clip_eps, clip_eps)
-            sq = jnp.maximum(sq, jnp.square(data["returns"] - clipped))
-        if "weight" in data:
-            sq = data["weight"] * sq
+            sq = jnp.maximum(sq, jnp.square(data.returns - clipped))
+        if data.weight is not None:
+            sq = data.weight * sq
         return sq.mean(axis=0)
 
-    def loss(self, params, data: dict, hp: Hyper, batch_size):
+    def loss(self, params, data: Batch, hp: Hyper, batch_size):
         """The update's objective: the actors' Eq. (5) terms plus vf_coef * 0.5 * the critics' loss, summed
         over agents (each its own network), or averaged over them for a shared network (the mean over the
         pooled samples, as one network's loss)."""
-        t = self.actor_loss(params["actor"], data["actor"], hp, batch_size)
-        critic_loss = self.critic_loss(params["critic"], data["critic"], batch_size, hp.clip_eps)
-        actor_total = t["surrogate"] - t["ent_bonus"] + (t["kl_penalty"] if self.prior else 0.0)
+        t = self.actor_loss(params["actor"], data.actor, hp, batch_size)
+        critic_loss = self.critic_loss(params["critic"], data.critic, batch_size, hp.clip_eps)
+        actor_total = t.surrogate - t.ent_bonus + (t.kl_penalty if self.prior else 0.0)
         critic_total = (jnp.mean if self.shared_critic else jnp.sum)(critic_loss)
         weight = 0.5 * self.cfg.vf_coef
         if weight != 1.0:                 # the default (2.0) is the plain squared error, left untouched
             critic_total = weight * critic_total
         total = (jnp.mean if self.shared_actor else jnp.sum)(actor_total) + critic_total
-        stats = {"actor_loss": t["surrogate"].mean(), "critic_loss": critic_loss.mean(),
-                 "entropy": t["entropy"].mean(), "approx_kl": t["approx_kl"].mean(), "clip_frac": t["clip_frac"].mean()}
+        stats = {"actor_loss": t.surrogate.mean(), "critic_loss": critic_loss.mean(),
+                 "entropy": t.entropy.mean(), "approx_kl": t.approx_kl.mean(), "clip_frac": t.clip_frac.mean()}
         if self.prior:
-            stats["prior_kl"] = t["prior_kl"].mean()
+            stats["prior_kl"] = t.prior_kl.mean()
         return total, stats
 
     # ---- update -------------------------------------------------------------------------------------------
@@ -445,20 +444,19 @@ class PPO(TeamNetworks):
         if cfg.normalize_advantages and not per_minibatch:   # per agent over the whole batch; unbiased std
             flat = adv.reshape(-1, adv.shape[-1])
             adv = (adv - flat.mean(axis=0)) * inverse(jnp.std(flat, axis=0, ddof=1) + 1e-8)
-        samples = {"actor_in": traj.actor_in, "action": traj.action, "logp": traj.logp, "adv": adv,
-                   "critic_in": traj.critic_in, "returns": returns}
-        if cfg.clip_value:
-            samples["old_values"] = old_values
+        samples = Samples(action=traj.action, actor_in=traj.actor_in, adv=adv, critic_in=traj.critic_in,
+                          logp=traj.logp, old_values=old_values if cfg.clip_value else None, returns=returns)
         samples = jax.tree_util.tree_map(lambda x: x.reshape((self.batch_size,) + x.shape[2:]), samples)
         weight_stats = {}
         if self.doe is not None:   # decoupled objective: ratios against pi_old at T_policy, weights to behaviour
-            samples["doe"] = self.modulation.expertise(frozen["doe"], samples["actor_in"])   # D, once per update
-            samples["logp"], samples["weight"] = self.modulation.importance(params["actor"], samples, hp)
-            weight_stats = {"imp_weight_mean": samples["weight"].mean(), "imp_weight_min": samples["weight"].min(),
-                            "imp_weight_max": samples["weight"].max(), "doe_mean": samples["doe"].mean()}
+            samples = samples._replace(doe=self.modulation.expertise(frozen["doe"], samples.actor_in))  # once
+            logp, weight = self.modulation.importance(params["actor"], samples, hp)
+            samples = samples._replace(logp=logp, weight=weight)
+            weight_stats = {"imp_weight_mean": weight.mean(), "imp_weight_min": weight.min(),
+                            "imp_weight_max": weight.max(), "doe_mean": samples.doe.mean()}
         if self.prior and not self.actor_cells:    # the frozen prior's policy, once per update
-            samples["prior_log_pi"] = self.log_policy(frozen["prior"], samples["actor_in"],
-                                                      self.policy_temperature(hp))
+            samples = samples._replace(prior_log_pi=self.log_policy(frozen["prior"], samples.actor_in,
+                                                                    self.policy_temperature(hp)))
         grad_fn = jax.grad(lambda *args: self.loss(*args)[0])
         mb_size = self.batch_size // cfg.n_minibatches
         lr_actor, lr_critic = hp.lr_actor, hp.lr_critic
@@ -466,11 +464,11 @@ class PPO(TeamNetworks):
         if scale is not None:
             lr_actor, lr_critic = lr_actor * scale, lr_critic * scale
 
-        def loss_data(s):
+        def loss_data(s: Samples) -> Batch:
             if per_minibatch:   # over the (mini)batch, all agents together; torch's unbiased std, as JaxMARL
-                s = {**s, "adv": (s["adv"] - s["adv"].mean()) * inverse(jnp.std(s["adv"], ddof=1) + 1e-8)}
-            return {"actor": self.actor_data(params["actor"], frozen, s, hp),
-                    "critic": self.critic_data(s["critic_in"], s["returns"], s.get("weight"), s.get("old_values"))}
+                s = s._replace(adv=(s.adv - s.adv.mean()) * inverse(jnp.std(s.adv, ddof=1) + 1e-8))
+            return Batch(actor=self.actor_data(params["actor"], frozen, s, hp),
+                         critic=self.critic_data(s.critic_in, s.returns, s.weight, s.old_values))
 
         def minibatch_step(carry, data):
             # One Adam and one global-norm clip over all of a run's actors and critics (the peers' joint

@@ -16,8 +16,10 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from .samples import ActorCells, ActorTerms, CriticCells
 
-def actor_cells(actor, old_actor_params, actor_in, action, adv, weight, t_policy, param_axis=0) -> dict:
+
+def actor_cells(actor, old_actor_params, actor_in, action, adv, weight, t_policy, param_axis=0) -> ActorCells:
     """Per agent, the per-cell sums of a batch for ``cell_actor_loss``: ``adv_pos`` / ``adv_neg`` (summed
     positive / negative, importance-weighted advantages), ``count`` and ``old_log_pi`` (log pi_old at
     ``t_policy``), each [n, A, D]. ``actor_in`` (state indices), ``action``, ``adv``, ``weight`` (or None):
@@ -26,15 +28,16 @@ def actor_cells(actor, old_actor_params, actor_in, action, adv, weight, t_policy
     def cells(params, state, act, a, w):
         zeros = jnp.zeros((actor.out_dim, actor.in_dim))
         wa = a if w is None else w * a
-        return {"adv_pos": zeros.at[act, state].add(jnp.maximum(wa, 0.0)),
-                "adv_neg": zeros.at[act, state].add(jnp.minimum(wa, 0.0)),
-                "count": zeros.at[act, state].add(1.0),
-                "old_log_pi": actor.table_log_policy(params, t_policy)}
+        return ActorCells(adv_pos=zeros.at[act, state].add(jnp.maximum(wa, 0.0)),
+                          adv_neg=zeros.at[act, state].add(jnp.minimum(wa, 0.0)),
+                          count=zeros.at[act, state].add(1.0),
+                          old_log_pi=actor.table_log_policy(params, t_policy))
     return jax.vmap(cells, in_axes=(param_axis, 1, 1, 1, None if weight is None else 1))(
         old_actor_params, actor_in, action, adv, weight)
 
 
-def cell_actor_loss(log_table, cells: dict, eps, alpha, kappa=None, modulated: bool = False, batch_size=1) -> dict:
+def cell_actor_loss(log_table, cells: ActorCells, eps, alpha, kappa=None, modulated: bool = False,
+                    batch_size=1) -> ActorTerms:
     """``sample_actor_loss`` for a tabular actor, from per-cell sums of the batch (exactly equal; an
     optimisation): all samples of one (state, action) cell share their probability ratio r, and the clipped
     surrogate is linear in the advantage once its sign is fixed, min(r A, clip(r) A) = A min(r, 1 + eps) for
@@ -42,40 +45,42 @@ def cell_actor_loss(log_table, cells: dict, eps, alpha, kappa=None, modulated: b
     log pi_theta(a|s) of every cell; ``cells``: ``adv_pos`` / ``adv_neg`` (summed positive / negative weighted
     advantages), ``count`` [A, D], ``old_log_pi`` [A, D], and ``prior_log_pi`` [A, D] with a behaviour prior;
     ``alpha``, ``kappa``, ``eps``: constants, or per state [D] under MEDoE (D(o) is a function of the state)."""
-    log_ratio = jnp.where(cells["count"] > 0, log_table - cells["old_log_pi"], 0.0)
+    log_ratio = jnp.where(cells.count > 0, log_table - cells.old_log_pi, 0.0)
     ratio = jnp.exp(log_ratio)
-    surrogate = jnp.minimum(ratio, 1 + eps) * cells["adv_pos"] + jnp.maximum(ratio, 1 - eps) * cells["adv_neg"]
-    visits = cells["count"].sum(axis=0)                                                  # [D]
+    surrogate = jnp.minimum(ratio, 1 + eps) * cells.adv_pos + jnp.maximum(ratio, 1 - eps) * cells.adv_neg
+    visits = cells.count.sum(axis=0)                                                     # [D]
     entropy = -jnp.sum(jnp.exp(log_table) * log_table, axis=0)                           # [D]
-    terms = {"surrogate": -jnp.sum(surrogate) / batch_size, "entropy": jnp.sum(visits * entropy) / batch_size,
-             "approx_kl": jnp.sum(cells["count"] * (ratio - 1 - log_ratio)) / batch_size,
-             "clip_frac": jnp.sum(cells["count"] * (jnp.abs(ratio - 1) > eps)) / batch_size}
-    terms["ent_bonus"] = (jnp.sum(visits * alpha * entropy) / batch_size if modulated
-                          else alpha * terms["entropy"])
+    mean_entropy = jnp.sum(visits * entropy) / batch_size
+    terms = ActorTerms(surrogate=-jnp.sum(surrogate) / batch_size, entropy=mean_entropy,
+                       approx_kl=jnp.sum(cells.count * (ratio - 1 - log_ratio)) / batch_size,
+                       clip_frac=jnp.sum(cells.count * (jnp.abs(ratio - 1) > eps)) / batch_size,
+                       ent_bonus=(jnp.sum(visits * alpha * entropy) / batch_size if modulated
+                                  else alpha * mean_entropy))
     if kappa is not None:
-        kl = jnp.sum(jnp.exp(log_table) * (log_table - cells["prior_log_pi"]), axis=0)   # [D]
-        terms["prior_kl"] = jnp.sum(visits * kl) / batch_size
-        terms["kl_penalty"] = jnp.sum(visits * kappa * kl) / batch_size if modulated else kappa * terms["prior_kl"]
+        kl = jnp.sum(jnp.exp(log_table) * (log_table - cells.prior_log_pi), axis=0)      # [D]
+        prior_kl = jnp.sum(visits * kl) / batch_size
+        terms = terms._replace(prior_kl=prior_kl, kl_penalty=jnp.sum(visits * kappa * kl) / batch_size if modulated
+                               else kappa * prior_kl)
     return terms
 
 
-def critic_cells(critic, critic_in, returns, weight=None) -> dict:
+def critic_cells(critic, critic_in, returns, weight=None) -> CriticCells:
     """Per critic, the per-state sums of a batch: ``count``, ``sum`` and ``sum_sq`` of the (weighted) returns,
     each [C, D]."""
     def cells(state, g, w):
         zeros = jnp.zeros((critic.in_dim,))
         if w is None:
-            return {"count": zeros.at[state].add(1.0), "sum": zeros.at[state].add(g),
-                    "sum_sq": zeros.at[state].add(g * g)}
-        return {"count": zeros.at[state].add(w), "sum": zeros.at[state].add(w * g),
-                "sum_sq": zeros.at[state].add(w * g * g)}
+            return CriticCells(count=zeros.at[state].add(1.0), sum=zeros.at[state].add(g),
+                               sum_sq=zeros.at[state].add(g * g))
+        return CriticCells(count=zeros.at[state].add(w), sum=zeros.at[state].add(w * g),
+                           sum_sq=zeros.at[state].add(w * g * g))
     return jax.vmap(cells, in_axes=(1, 1, None if weight is None else 1))(critic_in, returns, weight)
 
 
-def cell_critic_loss(params, cells: dict, batch_size) -> jax.Array:
+def cell_critic_loss(params, cells: CriticCells, batch_size) -> jax.Array:
     """One tabular critic's mean (weighted) squared error from its per-state sums."""
     v = params["w"][0]
-    return jnp.sum(cells["count"] * v * v - 2 * v * cells["sum"] + cells["sum_sq"]) / batch_size
+    return jnp.sum(cells.count * v * v - 2 * v * cells.sum + cells.sum_sq) / batch_size
 
 
 __all__ = ["actor_cells", "cell_actor_loss", "critic_cells", "cell_critic_loss"]

@@ -255,33 +255,31 @@ class HostStepper:
         P, E, T, n = self.n_runs, self.cfg.algo.n_envs, self.cfg.algo.n_steps, self.task.n_agents
         D, S = self.task.obs_dim, self.task.state_dim
         k_roll = self._roll_key(states.key)
-        seq = {"obs": [], "gs": [], "action": [], "logp": [], "fobs": [], "fgs": []}
-        flags = []
+        obs_seq, gs_seq, action_seq, logp_seq, fobs_seq, fgs_seq, flags = [], [], [], [], [], [], []
         obs_j = self._jax(obs, (P, E, n, D))
         gs_j = self._jax(gs, (P, E, S)) if self._central else None
         actor, frozen = states.params["actor"], states.frozen
         for t in range(T):
             action, logp = self._act(actor, frozen, hp, obs_j, k_roll, np.int32(t))
             out = env.step(self._host_actions(action))
-            seq["obs"].append(obs_j)
-            seq["gs"].append(gs_j)
-            seq["action"].append(action)
-            seq["logp"].append(logp)
+            obs_seq.append(obs_j)
+            gs_seq.append(gs_j)
+            action_seq.append(action)
+            logp_seq.append(logp)
             flags.append(xs.stack([out.reward, xs.f32(out.done), xs.f32(out.terminated)]))
             if self._bootstrap:
-                seq["fobs"].append(self._jax(out.final_obs, (P, E, n, D)))
+                fobs_seq.append(self._jax(out.final_obs, (P, E, n, D)))
                 if self._central:
-                    seq["fgs"].append(self._jax(out.final_state, (P, E, S)))
+                    fgs_seq.append(self._jax(out.final_state, (P, E, S)))
             obs, gs = out.obs, out.state
             obs_j = self._jax(obs, (P, E, n, D))
             gs_j = self._jax(gs, (P, E, S)) if self._central else None
         flags_j = self._jax(xs.stack(flags, axis=1), (3, T, P, E))
         t1 = time.perf_counter()
         states, stats = self._update(
-            states, hp, tuple(seq["obs"]), tuple(seq["gs"]) if self._central else None, tuple(seq["action"]),
-            tuple(seq["logp"]), flags_j,
-            tuple(seq["fobs"]) if self._bootstrap else None,
-            tuple(seq["fgs"]) if self._bootstrap and self._central else None, obs_j, gs_j)
+            states, hp, tuple(obs_seq), tuple(gs_seq) if self._central else None, tuple(action_seq),
+            tuple(logp_seq), flags_j, tuple(fobs_seq) if self._bootstrap else None,
+            tuple(fgs_seq) if self._bootstrap and self._central else None, obs_j, gs_j)
         stats = jax.device_get(stats)
         self.times["rollout_s"] += t1 - t0
         self.times["update_s"] += time.perf_counter() - t1
