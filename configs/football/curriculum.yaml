@@ -57,7 +57,10 @@ budgets:
 # cells (medoe-Tak, medoe--ak) over all 16 teams, the other six over 2. Departures from the paper, each in the
 # report's provenance table: networks [64, 64] (the paper's [256, 256, 128] train ~5x slower here), 5M/2M drill
 # steps (paper: 30M attack, 10M defence), 600k fine-tuning steps (100M), 7.6M from-scratch steps (200M), 4 from-scratch
-# seeds (8), evaluation on 50 episodes (100).
+# seeds (8), evaluation on 50 episodes (100). QMIX's replay ring holds 512 episodes, not 5,000: a 500k-step run
+# plays 16 updates x 32 episodes = 512 episodes, so no episode is ever evicted from either ring (the same
+# replay), and the paper's 5,000-episode ring (3.7 GB per run, 4x that at a checkpoint) killed the study for
+# want of memory on this 23 GB machine at QMIX's first update, before any of its results existed.
   cpu:
     sources.0.overrides: ["algo.actor.hidden=[64, 64]", "algo.critic.hidden=[64, 64]", eval.episodes=50, total_steps=2000000, eval.period=500000, checkpoint.period=500000]
     sources.1.overrides: ["algo.actor.hidden=[64, 64]", "algo.critic.hidden=[64, 64]", eval.episodes=50, total_steps=5000000, eval.period=500000, checkpoint.period=1000000]
@@ -68,7 +71,7 @@ budgets:
       - {name: mappo, task: mappo.yaml, seeds: 4,
          overrides: ["algo.actor.hidden=[64, 64]", "algo.critic.hidden=[64, 64]", eval.episodes=50, total_steps=7600000, eval.period=760000, checkpoint.period=760000]}
       - {name: qmix, task: qmix.yaml, seeds: 2,
-         overrides: ["algo.agent.hidden=[64, 64]", eval.episodes=50, total_steps=500000, eval.period=250000, checkpoint.period=250000]}
+         overrides: ["algo.agent.hidden=[64, 64]", algo.buffer_episodes=512, eval.episodes=50, total_steps=500000, eval.period=250000, checkpoint.period=250000]}
     ablation:
       - {cells: [medoe-Tak, medoe--ak]}
       - {cells: [medoe-Ta-, medoe-T-k, medoe-T--, medoe--a-, medoe---k, medoe----], combine: [[0, 0], [1, 1]]}

@@ -190,6 +190,14 @@ def _sample_without_replacement(key, n_valid, capacity: int, k: int):
 
 
 # ---- networks -----------------------------------------------------------------------------------------------
+class MixerParts(NamedTuple):
+    """The mixer's four pieces, as networks (``Mixer.nets``) or as the weights they give (``Mixer.weights``)."""
+    w1: Any            # the first layer's weights, >= 0 ([..., n, embed])
+    b1: Any            # its bias ([..., embed])
+    w2: Any            # the second layer's weights, >= 0 ([..., embed])
+    v: Any             # the state value ([...])
+
+
 class Mixer:
     """The monotonic mixing network; its weights are functions of the global state (hypernetworks)."""
 
@@ -197,45 +205,46 @@ class Mixer:
         def mlp(hidden, out):
             return Net(NetConfig(kind="mlp", hidden=hidden, init="torch"), state_dim, out)
         self.n_agents, self.embed = n_agents, embed
-        self.nets = {"w1": mlp([hyper_embed], n_agents * embed), "b1": mlp([], embed),
-                     "w2": mlp([hyper_embed], embed), "v": mlp([embed], 1)}
+        self.nets = MixerParts(w1=mlp([hyper_embed], n_agents * embed), b1=mlp([], embed),
+                               w2=mlp([hyper_embed], embed), v=mlp([embed], 1))
 
     def init(self, key: jax.Array) -> dict:
+        """The hypernetworks' parameters, a dict by piece name (the parameter tree checkpoints name)."""
         keys = jax.random.split(key, len(self.nets))
-        return {name: net.init(k) for (name, net), k in zip(self.nets.items(), keys)}
+        return {name: net.init(k) for (name, net), k in zip(self.nets._asdict().items(), keys)}
 
-    def weights(self, params: dict, state: jax.Array) -> dict:
+    def weights(self, params: dict, state: jax.Array) -> MixerParts:
         """The mixing weights for global states [..., state_dim]: w1 [..., n, embed] and w2 [..., embed] >= 0."""
         lead = state.shape[:-1]
-        return {"w1": jnp.abs(self.nets["w1"].apply(params["w1"], state)).reshape(lead + (self.n_agents, self.embed)),
-                "b1": self.nets["b1"].apply(params["b1"], state),
-                "w2": jnp.abs(self.nets["w2"].apply(params["w2"], state)),
-                "v": self.nets["v"].apply(params["v"], state)[..., 0]}
+        nets = self.nets
+        return MixerParts(w1=jnp.abs(nets.w1.apply(params["w1"], state)).reshape(lead + (self.n_agents, self.embed)),
+                          b1=nets.b1.apply(params["b1"], state), w2=jnp.abs(nets.w2.apply(params["w2"], state)),
+                          v=nets.v.apply(params["v"], state)[..., 0])
 
     @staticmethod
-    def mix_joint(weights: dict, q: jax.Array) -> jax.Array:
+    def mix_joint(weights: MixerParts, q: jax.Array) -> jax.Array:
         """Q_tot [S, A^n] of every joint action in every state, from per-state weights (``weights`` leaves
         [S, ...]) and every agent's Q-values in every state ``q`` [n, S, A]. The first layer's input of a joint
         action is a sum of one term per agent, so it is a broadcast sum of [S, A, e] tables, one per agent:
         no gather of per-cell Q-values and no matrix product with an inner dimension of n."""
         n, S, A = q.shape
-        per_agent = q[..., None] * jnp.moveaxis(weights["w1"], 1, 0)[:, :, None, :]      # [n, S, A, embed]
+        per_agent = q[..., None] * jnp.moveaxis(weights.w1, 1, 0)[:, :, None, :]      # [n, S, A, embed]
         embed = per_agent.shape[-1]
-        hidden = weights["b1"].reshape((S,) + (1,) * n + (embed,))
+        hidden = weights.b1.reshape((S,) + (1,) * n + (embed,))
         for i in range(n):
             shape = [S] + [1] * n + [embed]
             shape[1 + i] = A
             hidden = hidden + per_agent[i].reshape(shape)
         hidden = jax.nn.elu(hidden)                                                        # [S, A, ..., A, embed]
-        out = jnp.sum(hidden * weights["w2"].reshape((S,) + (1,) * n + (embed,)), axis=-1)
-        return (out + weights["v"].reshape((S,) + (1,) * n)).reshape(S, A ** n)
+        out = jnp.sum(hidden * weights.w2.reshape((S,) + (1,) * n + (embed,)), axis=-1)
+        return (out + weights.v.reshape((S,) + (1,) * n)).reshape(S, A ** n)
 
     @staticmethod
-    def mix(weights: dict, q: jax.Array) -> jax.Array:
+    def mix(weights: MixerParts, q: jax.Array) -> jax.Array:
         """Q_tot [...] of the agents' chosen Q-values ``q`` [..., n]."""
         # a sum of n products, not a batched [1, n] x [n, embed] matrix product (XLA's CPU loops over those)
-        hidden = jax.nn.elu(jnp.sum(q[..., :, None] * weights["w1"], axis=-2) + weights["b1"])
-        return jnp.sum(hidden * weights["w2"], axis=-1) + weights["v"]
+        hidden = jax.nn.elu(jnp.sum(q[..., :, None] * weights.w1, axis=-2) + weights.b1)
+        return jnp.sum(hidden * weights.w2, axis=-1) + weights.v
 
 
 class QMIX:

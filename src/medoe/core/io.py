@@ -125,10 +125,12 @@ def flatten_named(tree: Any) -> dict[str, np.ndarray]:
 
 
 def save_pytree(path: str | Path, tree: Any, meta: dict | None = None) -> None:
+    """``tree``'s arrays by name (``flatten_named``) and ``meta`` in an .npz, written atomically and streamed to
+    the file: no second copy of the arrays in memory (a QMIX replay ring is gigabytes)."""
     arrays = flatten_named(tree)
-    buf = io.BytesIO()
-    np.savez(buf, __meta__=np.frombuffer(json.dumps(meta or {}).encode(), dtype=np.uint8), **arrays)
-    atomic_write(path, buf.getvalue())
+    with atomic_output(path) as tmp:
+        with open(tmp, "wb") as f:
+            np.savez(f, __meta__=np.frombuffer(json.dumps(meta or {}).encode(), dtype=np.uint8), **arrays)
 
 
 class CheckpointError(RuntimeError):

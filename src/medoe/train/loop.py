@@ -78,6 +78,22 @@ def _next_multiple(u: int, period: int) -> int:
     return (u // period + 1) * period
 
 
+@dataclasses.dataclass
+class LoopTiming:
+    """Where a run's training loop spent its time (``summary.json``'s ``timing.loop``): counts and seconds of the
+    chunks' pieces on the device, evaluations, checkpoints, snapshots, and what the host did besides."""
+    chunks: int = 0
+    pieces: int = 0
+    chunks_s: float = 0.0
+    evaluations: int = 0
+    evaluation_s: float = 0.0
+    checkpoints: int = 0
+    checkpoint_s: float = 0.0
+    snapshots: int = 0
+    snapshot_s: float = 0.0
+    host_s: float = 0.0
+
+
 class StopRequest:
     """Ctrl-C (SIGINT) or SIGTERM (what SLURM and Kubernetes send before a kill) during training: the first asks
     the loop to stop at the next consistent point and save a checkpoint there (``requested``); a second stops
@@ -170,7 +186,7 @@ class PopulationTrainer:
         self._hp = self.stepper.place(self.tables.hyper)
         self._eval_keys = self.stepper.place(self.tables.eval_roots)
         self.logs: RunLogs | None = None          # a run's (``_run``)
-        self.loop_timing: dict | None = None      # the last run's loop: its pieces' counts and seconds
+        self.loop_timing: LoopTiming | None = None     # the last run's loop: its pieces' counts and seconds
         self.final_states = None                  # the population's state when the last run finished
 
     @staticmethod
@@ -349,9 +365,7 @@ class PopulationTrainer:
         Returns (what the population carries, states, the last evaluation's rows)."""
         cfg, spu, hp = self.cfg, self.steps_per_update, self._hp
         final_eval: list[Evaluation] | None = None
-        pieces = self.loop_timing = {"chunks": 0, "pieces": 0, "chunks_s": 0.0, "evaluations": 0,
-                                     "evaluation_s": 0.0, "checkpoints": 0, "checkpoint_s": 0.0, "snapshots": 0,
-                                     "snapshot_s": 0.0, "host_s": 0.0}
+        pieces = self.loop_timing = LoopTiming()
         clock = time.perf_counter
         t_loop = clock()
         while carried.update < self.total_updates:
@@ -366,9 +380,9 @@ class PopulationTrainer:
             for piece in self.stepper.advance(states, hp, update, target - update, cfg.log.stop_grace / 2,
                                               carried.chunk_sums):
                 piece_s = clock() - t                          # the device's work, to its results on the host
-                pieces["chunks_s"] += piece_s
-                pieces["pieces"] += 1
-                pieces["chunks"] += piece.last
+                pieces.chunks_s += piece_s
+                pieces.pieces += 1
+                pieces.chunks += int(piece.last)
                 states, update = piece.states, update + piece.updates
                 carried = Carried(update, carried.sums.added(piece.updates, piece.sums, piece.episodes),
                                   None if piece.last else target, piece.chunk_sums)
@@ -387,8 +401,8 @@ class PopulationTrainer:
             if update % self.eval_every == 0 or done:
                 t = clock()
                 eval_rows = self._evaluate(update, states)
-                pieces["evaluation_s"] += clock() - t
-                pieces["evaluations"] += 1
+                pieces.evaluation_s += clock() - t
+                pieces.evaluations += 1
             if train_rows or eval_rows:
                 self.logs.emit(update * self.steps_per_update, update, eval_rows and [e.row() for e in eval_rows],
                                train_rows)
@@ -396,21 +410,21 @@ class PopulationTrainer:
                 t = clock()
                 self._lock.check()                # still this folder's writer (io.FolderLock.check)
                 self.checkpoints.snapshot(update, states)
-                pieces["snapshot_s"] += clock() - t
-                pieces["snapshots"] += 1
+                pieces.snapshot_s += clock() - t
+                pieces.snapshots += 1
             if update % self.ckpt_every == 0 or done:
                 t = clock()
                 self._lock.check()
                 self.checkpoints.save(carried, states)
-                pieces["checkpoint_s"] += clock() - t
-                pieces["checkpoints"] += 1
+                pieces.checkpoint_s += clock() - t
+                pieces.checkpoints += 1
             progress.update(update * spu, self._summary_text(eval_rows) if eval_rows else "")
             if eval_rows:
                 final_eval = eval_rows
             if stop.requested and not done:
                 break
-        pieces["host_s"] = max(0.0, clock() - t_loop - pieces["chunks_s"] - pieces["evaluation_s"]
-                               - pieces["checkpoint_s"] - pieces["snapshot_s"])
+        pieces.host_s = max(0.0, clock() - t_loop - pieces.chunks_s - pieces.evaluation_s
+                               - pieces.checkpoint_s - pieces.snapshot_s)
         return carried, states, final_eval
 
     def _memory_record(self) -> dict:
@@ -431,7 +445,7 @@ class PopulationTrainer:
         timing, machine = self.stepper.records(steps_done)
         timing = {"compile_s": self.compile_time, "train_s": wall,
                   "env_steps_per_s": steps_done * self.n_runs / wall if wall > 0 else None,
-                  "loop": self.loop_timing, **timing}
+                  "loop": None if self.loop_timing is None else dataclasses.asdict(self.loop_timing), **timing}
         machine = {**machine_info(), **machine, **self._memory_record()}
         earlier = self.out / "summary.json"
         if steps_done == 0 and earlier.is_file():   # resumed an already finished run: its timing and machine

@@ -39,6 +39,7 @@ Differences from the compiled stepper, by construction:
 
 from __future__ import annotations
 
+import dataclasses
 import time
 import zlib
 
@@ -56,6 +57,15 @@ from . import Advance
 
 #: one run's PPO learner (the environments live on the host, outside this state): ``PPO.init``'s on a host env
 HostRunState = LearnerState
+
+
+@dataclasses.dataclass
+class HostTimes:
+    """Seconds a host stepper spent stepping the simulator with the policy acting, in compiled updates, and in
+    evaluation (``summary.json``'s timing)."""
+    rollout_s: float = 0.0
+    update_s: float = 0.0
+    eval_s: float = 0.0
 
 
 def _seed_of(*parts: int) -> int:
@@ -91,7 +101,7 @@ class HostStepper:
                                        else cfg.device)
         self.sim_device = self.arrays.device
         self._seeds = [r.seed for r in runs]
-        self.times = {"rollout_s": 0.0, "update_s": 0.0, "eval_s": 0.0}
+        self.times = HostTimes()
         self._train_env = self._eval_env = None
 
     # ---- compiled programs ----------------------------------------------------------------------------------
@@ -199,9 +209,9 @@ class HostStepper:
                 f"JAX on {self.device}")
 
     def records(self, steps_done: int) -> tuple[dict, dict]:
-        train_s = self.times["rollout_s"] + self.times["update_s"]
+        train_s = self.times.rollout_s + self.times.update_s
         timing = {"training_env_steps_per_s": steps_done * self.n_runs / train_s if train_s > 0 else None,
-                  **self.times}
+                  **dataclasses.asdict(self.times)}
         return timing, {"backend": self.device.platform, "device_kind": self.device.device_kind}
 
     def advance(self, states, hp, update: int, n_updates: int, seconds: float | None = None, chunk_sums=None):
@@ -243,7 +253,7 @@ class HostStepper:
             if not bool(alive.any()):
                 break
             obs = out.obs
-        self.times["eval_s"] += time.perf_counter() - t0
+        self.times.eval_s += time.perf_counter() - t0
         team = xs.numpy(returns).reshape(P, k).astype(np.float64)
         return np.repeat(team[:, :, None], n, axis=2)     # every agent gets the team reward
 
@@ -281,8 +291,8 @@ class HostStepper:
             tuple(logp_seq), flags_j, tuple(fobs_seq) if self._bootstrap else None,
             tuple(fgs_seq) if self._bootstrap and self._central else None, obs_j, gs_j)
         stats = jax.device_get(stats)
-        self.times["rollout_s"] += t1 - t0
-        self.times["update_s"] += time.perf_counter() - t1
+        self.times.rollout_s += t1 - t0
+        self.times.update_s += time.perf_counter() - t1
         return states, stats, obs, gs
 
 
@@ -376,8 +386,8 @@ class HostQMIXStepper(HostStepper):
         t1 = time.perf_counter()
         states, stats = self._learn(states, hp)
         stats = jax.device_get(stats)
-        self.times["rollout_s"] += t1 - t0
-        self.times["update_s"] += time.perf_counter() - t1
+        self.times.rollout_s += t1 - t0
+        self.times.update_s += time.perf_counter() - t1
         return states, stats, obs, gs
 
 
