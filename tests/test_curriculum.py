@@ -225,6 +225,10 @@ def test_depth_two_curriculum(tmp_path):
     assert len(record.finetune.summary.per_run) == 1
 
 
+# slow: a curriculum killed at every moment is the chaos tests' (benchmarks/chaos.py, 12 kills); in the default
+# suite a killed run resumes to the same result (test_runner) and a copied, half-deleted study resumes from its
+# finished stages (test_a_copied_study_reports_from_itself_and_resumes_with_its_zoo_moved)
+@pytest.mark.slow
 def test_killed_curriculum_resumes_to_the_same_result(done, tmp_path):
     _, _, reference = done
     path = write_curriculum(tmp_path)

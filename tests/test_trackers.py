@@ -40,6 +40,10 @@ def _wandb_records(folder: Path) -> list[dict]:
     return [json.loads(line) for line in text.splitlines() if line.strip()]
 
 
+# slow (about 3 min idle, 6 at load 2: the longest test of the suite). In the default suite the trackers are
+# guarded by test_curriculum's trackers test (every stage's members logged, a finished curriculum's stages
+# reused) and by the ones below; a kill and resume by test_runner's SIGKILL and SIGTERM tests
+@pytest.mark.slow
 def test_mlflow_and_wandb_hold_every_member_and_step_once_across_a_kill_and_resume(tmp_path, monkeypatch):
     """4 members -> 4 MLflow child runs under one parent and 4 W&B runs in one group, each holding its
     metrics.jsonl rows at their steps with their names, after a kill -9 mid-run and a resume: MLflow with no
