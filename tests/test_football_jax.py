@@ -221,6 +221,20 @@ def _without_torch(code: str) -> str:
     return out.stdout.strip().splitlines()[-1]
 
 
+def test_the_football_training_path_never_imports_torch():
+    """The default suite's guard (the whole run below is slow: football compiles for a minute): the CLI, the
+    config, the stepper medoe train picks, the environment and one traced update of the algorithm."""
+    code = ("import sys, jax; import medoe.cli; from medoe.train.config import load_config; "
+            "from medoe.train.trainers import stepper_for; from medoe.envs.build import build_env; "
+            "from medoe.algos import make_algo; "
+            f"cfg = load_config('{ROOT / 'configs/football/attack.yaml'}', [{_TINY_TRAIN}]); "
+            "assert stepper_for(cfg).__name__ == 'CompiledStepper'; env = build_env(cfg); "
+            "algo = make_algo(cfg.algo, env, None, cfg.total_steps); "
+            "jax.eval_shape(lambda k: algo.train_step(algo.init(k), algo.default_hyper()), jax.random.PRNGKey(0))")
+    assert _without_torch(code) == "NO-TORCH"
+
+
+@pytest.mark.slow
 def test_medoe_train_on_football_never_imports_torch(tmp_path):
     code = ("import sys; from medoe.cli import main; "
             f"rc = main(['train', '{ROOT / 'configs/football/attack.yaml'}', {_TINY_TRAIN}, "

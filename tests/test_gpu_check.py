@@ -74,6 +74,7 @@ def _check(machine, wheels, out, site, *args):
                           capture_output=True, text=True, env=env, timeout=600)
 
 
+@pytest.mark.slow      # 34 s; the machine's missing packages and the carried wheels: the first test; the refusals below
 def test_the_check_installs_what_is_missing_offline_and_runs_medoe_from_the_checkout(machine, wheel_folder,
                                                                                     tmp_path):
     probe = subprocess.run([str(machine), "-c", "import importlib.util as u; print([m for m in "

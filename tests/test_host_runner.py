@@ -188,7 +188,8 @@ def test_qmix_on_football_writes_the_outputs_and_is_deterministic(tmp_path):
     assert np.array_equal(wa, wb) and not np.array_equal(wa[0], wa[1])        # runs differ by seed
 
 
-def test_qmix_on_football_resumes_with_a_half_precision_ring(tmp_path):
+@pytest.mark.slow      # 22 s; the host QMIX's determinism and outputs are guarded by the test above, its resume by
+def test_qmix_on_football_resumes_with_a_half_precision_ring(tmp_path):   # test_qmix's resumable populations
     cfg = qmix_tiny("algo.buffer_dtype=float16")
     out = tmp_path / "q"
     make_trainer(cfg, out).run()

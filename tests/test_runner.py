@@ -96,7 +96,8 @@ def test_same_config_and_seed_give_identical_metrics(tmp_path):
 
 @pytest.mark.parametrize("config,extra", [
     ("configs/chainball/ippo.yaml", []),
-    ("configs/overcooked/ippo.yaml", ["total_steps=1024", "eval.period=512", "checkpoint.period=512"]),  # loop
+    pytest.param("configs/overcooked/ippo.yaml", ["total_steps=1024", "eval.period=512", "checkpoint.period=512"],
+                 marks=pytest.mark.slow),  # loop (each run computed alone); slow, 40 s: blocks are the risk, guarded above and below
     pytest.param("configs/football/attack.yaml",       # the jax backend: the fork's AI compiles for a minute
                  ["total_steps=1024", "eval.period=512", "checkpoint.period=512", "algo.n_envs=8", "algo.n_steps=16",
                   "algo.actor.hidden=[16]", "algo.critic.hidden=[16]", "algo.n_epochs=2", "env.max_steps=64"],
