@@ -101,7 +101,9 @@ def test_cell_losses_equal_per_sample_losses(name):
         np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-6)
 
 
-@pytest.mark.parametrize("name,kind", [("ippo", "tabular"), ("mappo", "tabular"), ("ippo", "mlp"), ("mappo", "mlp")])
+@pytest.mark.parametrize("name,kind", [("ippo", "tabular"), ("mappo", "tabular"),
+                                       pytest.param("ippo", "mlp", marks=pytest.mark.slow),   # 22 s; mappo-mlp
+                                       ("mappo", "mlp")])                                   # guards MLP networks
 def test_train_step_runs_and_changes_params(name, kind):
     env = make_env(env_config("chainball-11"))
     net = NetConfig(kind=kind, hidden=[16, 8])
@@ -256,8 +258,8 @@ def test_modulated_cell_losses_equal_per_sample_losses(behaviour):
         np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-6)
 
 
-@pytest.mark.parametrize("kind", ["tabular", "mlp"])
-def test_modulation_with_unit_boosts_is_plain_ppo(kind):
+@pytest.mark.parametrize("kind", ["tabular", pytest.param("mlp", marks=pytest.mark.slow)])   # mlp: 23 s; the
+def test_modulation_with_unit_boosts_is_plain_ppo(kind):     # tabular form and the host loop's MEDoE test guard it
     """Naive STC inside a MEDoE population: every boost 1 and kappa 0 give the IPPO update."""
     env = make_env(env_config("chainball-11"))
     net = NetConfig(kind=kind, hidden=[16])
