@@ -95,6 +95,27 @@ class _Part:
             known[f.name] = value
         return cls(**known, extra={k: v for k, v in data.items() if k not in names})
 
+    #: a record's file name (records read from a file or its folder), and what to do with one that cannot be read
+    FILE: ClassVar[str]
+    REMEDY: ClassVar[str] = "; restore it, or remove it and its stage is trained again"
+
+    @classmethod
+    def read(cls, source):
+        """The record from a file, the folder holding it (``FILE``), a dict or a record."""
+        if isinstance(source, cls):
+            return source
+        if isinstance(source, dict):
+            return cls.from_json(source)
+        path = Path(source)
+        if path.is_dir():
+            path = path / cls.FILE
+        try:
+            data = json.loads(path.read_text())
+        except json.JSONDecodeError as err:
+            raise ConfigError(f"{path}: not a readable {cls.FILE} ({err.msg} at line {err.lineno}, column "
+                              f"{err.colno}: cut short or edited?){cls.REMEDY}") from None
+        return cls.from_json(data, str(path))
+
     @classmethod
     def from_json(cls, data, source: str | None = None):
         if isinstance(data, cls):
@@ -107,10 +128,9 @@ class _Part:
 
 @dataclasses.dataclass(kw_only=True)
 class _Record(_Part):
-    #: ``medoe.<kind>/<version>`` written; the versions this code reads; the file's usual name
+    #: ``medoe.<kind>/<version>`` written; the versions this code reads
     SCHEMA: ClassVar[str]
     READS: ClassVar[tuple[int, ...]] = (1,)
-    FILE: ClassVar[str]
 
     def to_json(self) -> dict:
         out = super().to_json()
@@ -137,25 +157,6 @@ class _Record(_Part):
             raise ConfigError(f"{source}: field 'schema' is {schema!r}; this medoe reads {cls.FILE} records of "
                               f"schema {readable} (or without 'schema', read as {kind}/1); a newer medoe wrote "
                               f"it, or it is not a {cls.FILE}")
-
-    @classmethod
-    def read(cls, source):
-        """The record from a file, the folder holding it (``FILE``), a dict or a record."""
-        if isinstance(source, cls):
-            return source
-        if isinstance(source, dict):
-            return cls.from_json(source)
-        path = Path(source)
-        if path.is_dir():
-            path = path / cls.FILE
-        try:
-            data = json.loads(path.read_text())
-        except json.JSONDecodeError as err:
-            raise ConfigError(f"{path}: not a readable {cls.FILE} ({err.msg} at line {err.lineno}, column "
-                              f"{err.colno}: cut short or edited?); restore it, or remove it and its stage is "
-                              f"trained again") from None
-        return cls.from_json(data, str(path))
-
 
 @dataclasses.dataclass(kw_only=True)
 class Final(_Part):
@@ -260,6 +261,7 @@ class PopulationRecord(_Part):
     update and updates in all; then (``extra``) the stepper's own fields (a host simulator's device and
     environments) and, for a population merged from shards, ``shards``. Unversioned (no ``schema`` key)."""
     FILE: ClassVar[str] = "population.json"
+    REMEDY: ClassVar[str] = ""
 
     runs: list[PopulationRun] = dataclasses.field(metadata=_part(PopulationRun))
     padded_to: int
@@ -270,19 +272,6 @@ class PopulationRecord(_Part):
     @classmethod
     def _name(cls) -> str:
         return f"{cls.FILE} record"
-
-    @classmethod
-    def read(cls, source) -> "PopulationRecord":
-        """The record from a file or the run folder holding it."""
-        path = Path(source)
-        if path.is_dir():
-            path = path / cls.FILE
-        try:
-            data = json.loads(path.read_text())
-        except json.JSONDecodeError as err:
-            raise ConfigError(f"{path}: not a readable {cls.FILE} ({err.msg} at line {err.lineno}, column "
-                              f"{err.colno}: cut short or edited?)") from None
-        return cls.from_json(data, str(path))
 
 
 @dataclasses.dataclass(kw_only=True)
@@ -379,7 +368,7 @@ class CurriculumRecord(_Record):
 
     @classmethod
     def read(cls, source):
-        """As ``_Record.read``; from a file, every folder it names resolved against the record's own folder
+        """As ``_Part.read``; from a file, every folder it names resolved against the record's own folder
         (``recorded_dir``): a relative one beside the record, an absolute one (written before records were
         relative) tried beside the record first."""
         record = super().read(source)
