@@ -225,7 +225,7 @@ def test_on_a_gpu_extrapolation_follows_the_growth_measured_between_two_sizes(tm
 
     def fake_calibrate(cfg, runs):
         clock[0] += 1.0
-        return {"compile": 5.0, "update": 0.002 * runs ** 0.5, "eval": 0.01, "steps_per_update": 512}
+        return est.Timing(compile=5.0, update=0.002 * runs ** 0.5, eval=0.01, steps_per_update=512)
     monkeypatch.setattr(est, "calibrate", fake_calibrate)
     monkeypatch.setattr(est.time, "perf_counter", lambda: clock[0])
     monkeypatch.setattr(est, "_cache_file", lambda: tmp_path / "calibration.json")
@@ -254,7 +254,7 @@ def test_a_plan_prices_no_population_from_another_environments_learners_or_netwo
 
     def fake_calibrate(cfg, runs):
         clock[0] += 1.0
-        return {"compile": 1.0, "update": 0.001 * runs, "eval": 0.01, "steps_per_update": 32}
+        return est.Timing(compile=1.0, update=0.001 * runs, eval=0.01, steps_per_update=32)
     monkeypatch.setattr(est, "calibrate", fake_calibrate)
     monkeypatch.setattr(est.time, "perf_counter", lambda: clock[0])
     monkeypatch.setattr(est, "_cache_file", lambda: tmp_path / "calibration.json")
@@ -295,7 +295,7 @@ def test_calibration_is_capped_and_the_rest_extrapolated(tmp_path, monkeypatch):
     def fake_calibrate(cfg, runs):
         clock[0] += 20.0                                   # every calibration "takes" 20 s
         timed.append((cfg.algo.name, runs))
-        return {"compile": 10.0, "update": 0.01 * runs, "eval": 0.1 * runs, "steps_per_update": 32}
+        return est.Timing(compile=10.0, update=0.01 * runs, eval=0.1 * runs, steps_per_update=32)
     monkeypatch.setattr(est, "calibrate", fake_calibrate)
     monkeypatch.setattr(est.time, "perf_counter", lambda: clock[0])
     monkeypatch.setattr(est, "_cache_file", lambda: tmp_path / "calibration.json")

@@ -65,7 +65,7 @@ def test_curriculum_runs_every_stage(done):
     assert all(np.isfinite(r.value("eval/normalised_return")) for r in per_run)
     assert ft.offset_steps == record.source_steps == 8000                     # N_tot counts the sources
     assert record.baselines[0].summary.runs == 2
-    kinds = sorted(t["manifest"]["kind"] for t in zoo_lib.list_teams(folder / "zoo"))
+    kinds = sorted(t.manifest["kind"] for t in zoo_lib.list_teams(folder / "zoo"))
     assert kinds == ["doe"] * 4 + ["team"] * 4
     stage = json.loads((Path(ft.dir) / "stage.json").read_text())
     assert len(stage["classifiers"]) == 4
@@ -111,17 +111,18 @@ def test_zoo_round_trip_is_exact(done):
     stage = next(s for s in record.stages if s.stage == "att")
     _, state = load_checkpoint(stage.dir)
     team = zoo_lib.load_team(folder / "zoo", stage.teams[1])
-    body = team["manifest"]
+    body = team.manifest
     assert body["seed"] == 1 and body["steps"] == 4000 and body["schema"] == zoo_lib.SCHEMA_VERSION
     assert body["task"]["config"]["id"] == "chainball-11-att" and "hash" in body["task"]
     assert body["hyperparameters"]["n_epochs"] == 1 and "eval/normalised_return" in body["evaluation"]
     for a, agent in enumerate(["alice", "bob"]):
-        entry = team["agents"][agent]
-        np.testing.assert_array_equal(entry["flat"]["actor/w"], state["state"]["params"]["actor"]["w"][1, a])
-        np.testing.assert_array_equal(entry["flat"]["critic/w"], state["state"]["params"]["critic"]["w"][1, a])
+        entry = team.agents[agent]
+        np.testing.assert_array_equal(entry.flat["actor/w"], state["state"]["params"]["actor"]["w"][1, a])
+        np.testing.assert_array_equal(entry.flat["critic/w"], state["state"]["params"]["critic"]["w"][1, a])
         rows = state["state"]["experience"]["data"][1, :, a]
-        np.testing.assert_array_equal(entry["experience"], np.eye(13, dtype=np.float32)[rows])
-        assert entry["signature"]["obs"]["shape"] == [13] and entry["signature"]["actions"]["n"] == 4
+        np.testing.assert_array_equal(entry.experience, np.eye(13, dtype=np.float32)[rows])
+        assert entry.signature.obs_shape == (13,) and entry.signature.n_actions == 4
+        assert body["agents"][agent]["signature"]["obs"]["shape"] == [13]            # as the manifest stores it
     assert not any(Path(p).is_absolute() for p in json.dumps(body["agents"]).split('"') if p.endswith(".npz"))
 
 
@@ -166,7 +167,7 @@ def test_zoo_cli_and_doe_show(done, capsys):
     assert listing.count("chainball-11-def/") == 2 and listing.count("combined/") == 4
     assert main(["zoo", "--zoo", root, "show", record.stages[0].teams[0]]) == 0
     assert "verify: ok" in capsys.readouterr().out
-    doe_ref = next(t["ref"] for t in zoo_lib.list_teams(root) if t["manifest"]["kind"] == "doe")
+    doe_ref = next(t.ref for t in zoo_lib.list_teams(root) if t.manifest["kind"] == "doe")
     assert main(["doe", "--zoo", root, "show", doe_ref]) == 0
     out = capsys.readouterr().out.splitlines()
     table = {int(line.split()[0]): [float(v) for v in line.split()[1:]] for line in out if line[:5].strip().isdigit()}
@@ -200,9 +201,9 @@ def test_a_zoo_stage_trained_elsewhere_is_refused(tmp_path, capsys):
 
 
 def test_a_role_with_other_spaces_is_refused():
-    have = {"obs": {"shape": [13], "one_hot": True}, "actions": {"n": 4}, "actor": {"kind": "tabular", "hidden": []},
-            "critic": {"kind": "tabular", "hidden": []}}
-    need = {**have, "obs": {"shape": [21], "one_hot": False}}
+    tabular = zoo_lib.NetShape("tabular")
+    have = zoo_lib.Signature((13,), True, 4, tabular, tabular)
+    need = zoo_lib.Signature((21,), False, 4, tabular, tabular)
     with pytest.raises(zoo_lib.ZooError) as err:
         zoo_lib.check_fits("alice", "att/x", have, need, "carol")
     assert "obs (13,) one-hot" in str(err.value) and "obs (21,)" in str(err.value) and "carol" in str(err.value)
@@ -220,7 +221,7 @@ def test_depth_two_curriculum(tmp_path):
     record = run_curriculum(path)
     att = next(s for s in record.stages if s.stage == "att")
     assert att.steps == 8000 and record.source_steps == 12000       # N_tot is recursive
-    body = zoo_lib.load_team(tmp_path / "zoo", att.teams[0])["manifest"]
+    body = zoo_lib.load_team(tmp_path / "zoo", att.teams[0]).manifest
     assert body["sources"][0].startswith("chainball-11-att/att0-") and body["labels"]["arm"] == "bp"
     assert len(record.finetune.summary.per_run) == 1
 
@@ -341,7 +342,7 @@ def test_declared_zero_padding():
     obs, *_ = env.step(jax.random.PRNGKey(1), state, jax.numpy.zeros(2, jax.numpy.int32))
     assert obs.shape == (2, 16)
     sig = zoo_lib.signature(env, cfg.algo.actor, cfg.algo.critic, cfg.obs_pad_to)
-    assert sig["obs"] == {"shape": [16], "one_hot": True, "padded_to": 16}
+    assert sig.to_json()["obs"] == {"shape": [16], "one_hot": True, "padded_to": 16}
     with pytest.raises(ConfigError, match="obs_pad_to: got 5"):
         build_env(load_config_text(["obs_pad_to=5"]))
 

@@ -32,9 +32,9 @@ def test_football_curriculum_runs_end_to_end(tmp_path):
     assert defence[0].startswith("football-defence/") and attack[0].startswith("football-attack/")
     for ref, agents in ((defence[0], ["LB", "RB"]), (attack[0], ["LF", "RF"])):
         entry = zoo_lib.load_team(cfg.zoo, ref)
-        assert sorted(entry["agents"]) == agents
+        assert sorted(entry.agents) == agents
         for agent in agents:
-            exp = entry["agents"][agent]["experience"]
+            exp = entry.agents[agent].experience
             assert exp.shape[1] == 36 and 0 < len(exp) <= 64 and np.isfinite(exp).all()
 
     # the target team: LB, RB from the defence team and LF, RF from the attack team, fine-tuned with both arms

@@ -1,5 +1,6 @@
 """medoe bench parity's reading of runs: returns at equal steps, and its table (no training here)."""
 
+import dataclasses
 import json
 
 from medoe.studies import parity
@@ -21,10 +22,11 @@ def test_returns_are_read_at_the_first_evaluation_at_or_after_each_step(tmp_path
 
 
 def test_the_table_puts_the_peer_beside_the_ippo_row_of_its_budget():
-    row = {"task": "overcooked", "learner": "ippo", "seeds": 3, "total_steps": 1_000_000, "env_steps_per_s": 20_000.0,
-           "at": {"1000000": {"step": 1_003_520, "mean": 205.0, "sd": 12.0, "runs": [1, 2, 3]}}}
-    here = {("overcooked", 1_000_000): {"team_mean": 190.0, "team_sd": 30.0, "seeds": 3, "env_steps_per_s": 18_000.0}}
-    text = parity.markdown([row, {**row, "learner": "mappo"}, {**row, "total_steps": 5_000_000}], here)
+    row = parity.ParityRow("overcooked", "ippo", 3, 1_000_000, 20_000.0,
+                           at={"1000000": parity.AtSteps(1_003_520, 205.0, 12.0, [1, 2, 3])})
+    here = {("overcooked", 1_000_000): parity.PeerRun(team_mean=190.0, team_sd=30.0, seeds=3, env_steps_per_s=18_000.0)}
+    text = parity.markdown([row, dataclasses.replace(row, learner="mappo"),
+                            dataclasses.replace(row, total_steps=5_000_000)], here)
     lines = text.splitlines()
     assert "205.0 ± 12.0" in lines[2] and "212.7 ± 45.9 (3 seeds)" in lines[2] and "20,000 (18,000)" in lines[2]
     assert "190.0 ± 30.0 (3 seeds)" in lines[2]

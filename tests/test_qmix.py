@@ -188,8 +188,8 @@ def test_joint_table_loss_equals_the_per_sample_loss():
     reward = batch.reward - 0.1
     for double_q in (True, False):
         f, s = (QMIX(QMIXConfig(**{**c.__dict__, "double_q": double_q}), env) for c in cfgs)
-        (lf, sf), gf = jax.value_and_grad(f.loss, has_aux=True)(state.params, target, batch, reward, hp)
-        (ls, ss), gs = jax.value_and_grad(s.loss, has_aux=True)(state.params, target, batch, reward, hp)
+        (lf, sf), gf = jax.jit(jax.value_and_grad(f.loss, has_aux=True))(state.params, target, batch, reward, hp)
+        (ls, ss), gs = jax.jit(jax.value_and_grad(s.loss, has_aux=True))(state.params, target, batch, reward, hp)
         np.testing.assert_allclose(lf, ls, rtol=1e-5)
         for k in sf:
             np.testing.assert_allclose(sf[k], ss[k], rtol=1e-5, atol=1e-6)

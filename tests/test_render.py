@@ -121,8 +121,8 @@ def test_a_zoo_team_whose_weights_do_not_fit_its_config_is_refused_naming_both_s
     sig = zoo_lib.signature(policy.env, cfg.algo.actor, cfg.algo.critic, cfg.obs_pad_to)
     algo = make_algo(cfg.algo, policy.env)
     critic = jax.jit(algo.fresh_params)(algo.split_init_key(jax.random.PRNGKey(0)))["critic"]
-    agents = {a: {"actor": jax.tree_util.tree_map(lambda x: x[i], policy.actor_params),
-                  "critic": jax.tree_util.tree_map(lambda x: x[i], critic), "signature": sig}
+    agents = {a: zoo_lib.ZooAgent(actor=jax.tree_util.tree_map(lambda x: x[i], policy.actor_params),
+                                  critic=jax.tree_util.tree_map(lambda x: x[i], critic), signature=sig)
               for i, a in enumerate(policy.agents)}
     # weights from another config's networks are named with both shapes
     other = load_config(ROOT / "configs/overcooked/left.yaml", ["algo.actor.hidden=[32]", "algo.critic.hidden=[32]"])

@@ -90,27 +90,27 @@ def test_a_tiny_search_runs_end_to_end_and_its_winner_is_the_best_reevaluated(tm
         "log": {"tensorboard": False}}))
     out = tmp_path / "out"
     result = tune(tmp_path / "tiny.yaml", out=out, metric="auc", seeds=2, top=2, progress="off")
-    scores = [p["score"] for p in result["points"]]
-    assert len(scores) == 5 and {p["values"]["algo.n_epochs"] for p in result["points"]} <= {1, 2}
+    scores = [p.score for p in result.points]
+    assert len(scores) == 5 and {p.values["algo.n_epochs"] for p in result.points} <= {1, 2}
     # the re-evaluated points are the search's best two, the winner the better of their means
-    chosen = {r["point"] for r in result["reeval"]}
+    chosen = {r.point for r in result.reeval}
     assert len(chosen) == 2
     assert min(scores[i] for i in chosen) >= max(s for i, s in enumerate(scores) if i not in chosen)
-    assert result["winner"] == max(result["reeval"], key=lambda r: r["mean"])["values"]
-    assert all(len(r["per_seed"]) == 2 for r in result["reeval"])
+    assert result.winner == max(result.reeval, key=lambda r: r.mean).values
+    assert all(len(r.per_seed) == 2 for r in result.reeval)
     # the scores are the runs' own evaluation records
-    one = result["points"][0]["values"]
+    one = result.points[0].values
     group = out / "search" / f"n_epochs-{one['algo.n_epochs']}"
     population_json = json.loads((group / "population.json").read_text())
     run = next(r for r in population_json["runs"] if math.isclose(r["hyper"]["lr_actor"], one["algo.lr_actor"]))
-    assert math.isclose(run_metric(group / run["name"], "auc"), result["points"][0]["score"])
+    assert math.isclose(run_metric(group / run["name"], "auc"), result.points[0].score)
     best = yaml.safe_load((out / "best.yaml").read_text())
-    assert best["algo"]["n_epochs"] == result["winner"]["algo.n_epochs"]
+    assert best["algo"]["n_epochs"] == result.winner["algo.n_epochs"]
     assert (out / "tune-lr_actor.png").stat().st_size > 0 and (out / "tune-n_epochs.png").exists()
     assert not (out / "tune-lr_critic.png").exists()          # ties are not plotted
     # a rerun reuses every finished population and gives the same result
     again = tune(tmp_path / "tiny.yaml", out=out, metric="auc", seeds=2, top=2, progress="off")
-    assert again["points"] == result["points"] and again["winner"] == result["winner"]
+    assert again.points == result.points and again.winner == result.winner
 
 
 @pytest.mark.parametrize("name, points", [("chainball/tune-att.yaml", 256), ("chainball/tune-mappo.yaml", 256),

@@ -235,11 +235,11 @@ def load_team(zoo: str | Path, name: str, greedy: bool | None = None) -> Policy:
     env = build_env(cfg)
     templates = member_templates(cfg.algo, env)
     team = zoo_lib.load_team(zoo, name, {a: templates for a in env.agents})
-    missing = [a for a in env.agents if a not in team["agents"]]
+    missing = [a for a in env.agents if a not in team.agents]
     if missing:
         raise ConfigError(f"zoo team {name}: no weights for agent(s) {', '.join(missing)} of {env.name}")
     actor = jax.tree_util.tree_map(lambda *xs: jnp.stack([jnp.asarray(x) for x in xs]),
-                                   *[team["agents"][a]["actor"] for a in env.agents])
+                                   *[team.agents[a].actor for a in env.agents])
     algo = make_algo(cfg.algo, env)      # the team's own run config: its hyperparameters are in cfg.algo
     temperature = float(eval_temperature(algo, cfg.eval.temperature, algo.Hyper.from_config(cfg.algo)))
     return Policy(cfg, actor, temperature, cfg.eval.greedy if greedy is None else greedy, f"zoo team {name}",

@@ -177,17 +177,17 @@ def cmd_zoo(args) -> int:
         if not teams:
             print(f"no zoo teams in {root}/ (a curriculum run fills it; another folder: --zoo DIR)")
         for t in teams:
-            m = t["manifest"]
+            m = t.manifest
             ev = m.get("evaluation", {})
             score = ev.get("eval/normalised_return", ev.get("eval/team_return"))
-            print(f"{t['ref']:60s} {m.get('kind', '?'):6s} seed {m.get('seed', '-')!s:4s} "
+            print(f"{t.ref:60s} {m.get('kind', '?'):6s} seed {m.get('seed', '-')!s:4s} "
                   f"steps {m.get('steps', 0):>11,}  " + (f"eval {score:.3f}" if score is not None else ""))
         return 0
     if args.zoo_command == "show":
         print(zoo_lib.describe(root, args.team))
         return 0
     if args.zoo_command == "verify":
-        paths = [zoo_lib.team_dir(root, args.team)] if args.team else [t["path"] for t in zoo_lib.list_teams(root)]
+        paths = [zoo_lib.team_dir(root, args.team)] if args.team else [t.path for t in zoo_lib.list_teams(root)]
         bad = 0
         for path in paths:
             problems = zoo_lib.verify(path)

@@ -25,6 +25,7 @@ import os
 import shutil
 import socket
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -49,34 +50,91 @@ def sha256(path: Path) -> str:
     return h.hexdigest()
 
 
-def signature(env, actor_cfg, critic_cfg, obs_pad_to: int | None = None) -> dict:
-    """What an agent slot needs of an agent: observation and action spaces and network shapes."""
-    def net(cfg):
-        return {"kind": cfg.kind, "hidden": list(cfg.hidden) if cfg.kind == "mlp" else []}
-    sig = {"obs": {"shape": [env.obs_dim], "one_hot": bool(env.one_hot_obs)}, "actions": {"n": env.n_actions},
-           "actor": net(actor_cfg), "critic": net(critic_cfg)}
-    if obs_pad_to is not None:
-        sig["obs"]["padded_to"] = obs_pad_to
-    return sig
+@dataclass(frozen=True)
+class NetShape:
+    """One network of an agent: ``kind`` (tabular or mlp) and its hidden widths (empty unless mlp)."""
+    kind: str
+    hidden: tuple[int, ...] = ()
+
+    def text(self) -> str:
+        return f"{self.kind}{list(self.hidden) if self.kind == 'mlp' else ''}"
 
 
-def signature_text(sig: dict) -> str:
-    obs = sig["obs"]
-    parts = [f"obs {tuple(obs['shape'])}{' one-hot' if obs.get('one_hot') else ''}", f"{sig['actions']['n']} actions"]
-    for role in ("actor", "critic"):
-        n = sig[role]
-        parts.append(f"{role} {n['kind']}{n['hidden'] if n['kind'] == 'mlp' else ''}")
-    return ", ".join(parts)
+@dataclass(frozen=True)
+class Signature:
+    """What an agent slot needs of an agent: observation and action spaces and network shapes. In a
+    manifest as ``{"obs": {"shape", "one_hot"[, "padded_to"]}, "actions": {"n"}, "actor", "critic"}``."""
+    obs_shape: tuple[int, ...]
+    one_hot: bool
+    n_actions: int
+    actor: NetShape
+    critic: NetShape
+    padded_to: int | None = None          # the observation zero-padded to this width (a smaller source task)
+
+    def fits(self, need: "Signature") -> bool:
+        """Whether an agent of this signature can fill a role that needs ``need`` (padding aside)."""
+        core = lambda s: (s.obs_shape, s.n_actions, s.actor, s.critic)  # noqa: E731
+        return core(self) == core(need)
+
+    def text(self) -> str:
+        return ", ".join([f"obs {self.obs_shape}{' one-hot' if self.one_hot else ''}", f"{self.n_actions} actions",
+                          f"actor {self.actor.text()}", f"critic {self.critic.text()}"])
+
+    def to_json(self) -> dict:
+        obs = {"shape": list(self.obs_shape), "one_hot": self.one_hot}
+        if self.padded_to is not None:
+            obs["padded_to"] = self.padded_to
+        net = lambda n: {"kind": n.kind, "hidden": list(n.hidden)}  # noqa: E731
+        return {"obs": obs, "actions": {"n": self.n_actions}, "actor": net(self.actor), "critic": net(self.critic)}
+
+    @classmethod
+    def from_json(cls, data: dict) -> "Signature":
+        obs, net = data["obs"], lambda n: NetShape(n["kind"], tuple(n.get("hidden", ())))  # noqa: E731
+        return cls(tuple(obs["shape"]), bool(obs.get("one_hot")), data["actions"]["n"], net(data["actor"]),
+                   net(data["critic"]), obs.get("padded_to"))
 
 
-def check_fits(agent: str, team: str, have: dict, need: dict, role: str) -> None:
+def signature(env, actor_cfg, critic_cfg, obs_pad_to: int | None = None) -> Signature:
+    """The signature of an agent of ``env`` with these actor and critic configs."""
+    net = lambda cfg: NetShape(cfg.kind, tuple(cfg.hidden) if cfg.kind == "mlp" else ())  # noqa: E731
+    return Signature((env.obs_dim,), bool(env.one_hot_obs), env.n_actions, net(actor_cfg), net(critic_cfg),
+                     obs_pad_to)
+
+
+def check_fits(agent: str, team: str, have: Signature, need: Signature, role: str) -> None:
     """Fail, naming both signatures, when a zoo agent cannot fill a target role."""
-    def core(sig):
-        return ({"shape": sig["obs"]["shape"]}, sig["actions"], sig["actor"], sig["critic"])
-    if core(have) != core(need):
+    if not have.fits(need):
         raise ZooError(f"zoo agent {team}/{agent} cannot fill role {role!r}: the agent has "
-                       f"[{signature_text(have)}], the role needs [{signature_text(need)}]. If the source task's "
+                       f"[{have.text()}], the role needs [{need.text()}]. If the source task's "
                        f"observation is smaller, declare zero-padding in its task config (obs_pad_to)")
+
+
+@dataclass
+class ZooAgent:
+    """One agent of a zoo team: its parameter trees (None when loaded without a template), its experience
+    buffer ``[E, obs_dim]`` (None when it kept none), its signature, and (when loaded) its weights as stored,
+    flat (``"actor/w"`` -> array)."""
+    actor: Any
+    critic: Any
+    signature: Signature
+    experience: np.ndarray | None = None
+    flat: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+@dataclass
+class ZooTeam:
+    """A verified team: its manifest (``team.json`` as read), its agents by name, and its folder."""
+    manifest: dict
+    agents: dict[str, ZooAgent]
+    path: Path
+
+
+@dataclass
+class ZooListing:
+    """One entry of a zoo listing: its ref (``task/name``), folder, and manifest ({} when unreadable)."""
+    ref: str
+    path: Path
+    manifest: dict
 
 
 # ---- writing --------------------------------------------------------------------------------------------------
@@ -126,18 +184,19 @@ def save_entry(root: str | Path, task: str, name: str, blobs: dict[str, bytes], 
     return final
 
 
-def save_team(root: str | Path, task: str, name: str, agents: dict[str, dict], manifest: dict,
+def save_team(root: str | Path, task: str, name: str, agents: dict[str, ZooAgent], manifest: dict,
               overwrite: bool = False) -> Path:
-    """Write one team entry. ``agents``: name -> {"actor", "critic" (param trees), "experience" [E, obs_dim],
-    "signature"}; ``manifest``: everything else the entry records (task, algorithm, seed, ...)."""
+    """Write one team entry: ``agents`` by name (their ``flat`` is not used), ``manifest`` everything else the
+    entry records (task, algorithm, seed, ...)."""
     blobs, members = {}, {}
-    for agent, data in agents.items():
-        entries = {"weights": f"{agent}.safetensors"}
-        blobs[entries["weights"]] = _weights_bytes(data["actor"], data["critic"])
-        if data.get("experience") is not None:
-            entries["experience"] = f"{agent}.experience.npz"
-            blobs[entries["experience"]] = _npz_bytes(obs=np.asarray(data["experience"], np.float32))
-        members[agent] = {"signature": data["signature"], "files": entries}
+    for agent, member in agents.items():
+        weights = f"{agent}.safetensors"
+        files = {"weights": weights}
+        blobs[weights] = _weights_bytes(member.actor, member.critic)
+        if member.experience is not None:
+            files["experience"] = experience = f"{agent}.experience.npz"
+            blobs[experience] = _npz_bytes(obs=np.asarray(member.experience, np.float32))
+        members[agent] = {"signature": member.signature.to_json(), "files": files}
     return save_entry(root, task, name, blobs, {"kind": "team", **manifest, "agents": members}, overwrite)
 
 
@@ -150,7 +209,7 @@ def team_dir(root: str | Path, ref: str) -> Path:
         return direct
     hits = [p.parent for p in root.glob(f"*/{ref}/{MANIFEST}")] + [p.parent for p in root.glob(f"*/*/{ref}/{MANIFEST}")]
     if not hits:
-        known = ", ".join(sorted(e["ref"] for e in list_teams(root))) or "none"
+        known = ", ".join(sorted(e.ref for e in list_teams(root))) or "none"
         raise ZooError(f"zoo {root}: no team {ref!r}; teams: {known}")
     if len(hits) > 1:
         raise ZooError(f"zoo {root}: {ref!r} is ambiguous ({', '.join(str(h.relative_to(root)) for h in hits)}); "
@@ -202,25 +261,21 @@ def unfinished_entries(root: str | Path) -> list[Path]:
     return out
 
 
-def list_teams(root: str | Path) -> list[dict]:
+def list_teams(root: str | Path) -> list[ZooListing]:
     root = Path(root)
     out = []
     for file in sorted(root.glob(f"*/*/{MANIFEST}")) + sorted(root.glob(f"*/combined/*/{MANIFEST}")):
-        path = file.parent
         try:
             body = json.loads(file.read_text())
         except (json.JSONDecodeError, UnicodeDecodeError):
             body = {}
-        out.append({"ref": str(path.relative_to(root)), "path": path, "manifest": body})
+        out.append(ZooListing(str(file.parent.relative_to(root)), file.parent, body))
     return out
 
 
-def load_team(root: str | Path, ref: str, templates: dict[str, tuple[Any, Any]] | None = None) -> dict:
-    """A verified team: ``{"manifest", "agents": {agent: {"actor", "critic", "experience"}}}``.
-
-    ``templates`` (agent -> (actor tree, critic tree)) gives the structure to load weights into; without it
-    the weights come back flat (``"actor/w"`` -> array).
-    """
+def load_team(root: str | Path, ref: str, templates: dict[str, tuple[Any, Any]] | None = None) -> ZooTeam:
+    """A verified team. ``templates`` (agent -> (actor tree, critic tree)) gives the structure to load weights
+    into; an agent without one comes back with its weights flat only."""
     path = team_dir(root, ref)
     problems = verify(path)
     if problems:
@@ -229,16 +284,17 @@ def load_team(root: str | Path, ref: str, templates: dict[str, tuple[Any, Any]] 
     from safetensors.numpy import load
     agents = {}
     for agent, member in body["agents"].items():
-        tensors = load((path / member["files"]["weights"]).read_bytes())
-        entry = {"flat": tensors, "signature": member["signature"]}
+        files = member["files"]
+        tensors = load((path / files["weights"]).read_bytes())
+        actor = critic = experience = None
         if templates is not None and agent in templates:
-            entry["actor"] = _fill(tensors, "actor", templates[agent][0], f"{ref}/{agent}")
-            entry["critic"] = _fill(tensors, "critic", templates[agent][1], f"{ref}/{agent}")
-        if "experience" in member["files"]:
-            with np.load(path / member["files"]["experience"], allow_pickle=False) as data:
-                entry["experience"] = data["obs"]
-        agents[agent] = entry
-    return {"manifest": body, "agents": agents, "path": path}
+            actor = _fill(tensors, "actor", templates[agent][0], f"{ref}/{agent}")
+            critic = _fill(tensors, "critic", templates[agent][1], f"{ref}/{agent}")
+        if "experience" in files:
+            with np.load(path / files["experience"], allow_pickle=False) as data:
+                experience = data["obs"]
+        agents[agent] = ZooAgent(actor, critic, Signature.from_json(member["signature"]), experience, tensors)
+    return ZooTeam(body, agents, path)
 
 
 def _fill(tensors: dict, prefix: str, template: Any, where: str):
@@ -280,7 +336,7 @@ def describe(root: str | Path, ref: str) -> str:
         lines.append("  hyperparameters: " + ", ".join(f"{k}={v}" for k, v in body["hyperparameters"].items()
                                                        if not isinstance(v, dict)))
     for agent, member in body.get("agents", {}).items():
-        lines.append(f"  {agent}: {signature_text(member['signature'])}; files {', '.join(member['files'].values())}")
+        lines.append(f"  {agent}: {Signature.from_json(member['signature']).text()}; files {', '.join(member['files'].values())}")
     if body.get("sources"):
         lines.append("  sources: " + ", ".join(body["sources"]))
     lines.append(f"  package {body.get('package_version')}, created {body.get('created')}")

@@ -68,11 +68,11 @@ def _partner_actors(zoo: Path, members: list[dict], agents, mapping: dict, algo)
     for m in members:
         if m["ref"] not in teams:
             loaded = zoo_lib.load_team(zoo, m["ref"], {a: (template, critic_template) for a in partners})
-            teams[m["ref"]] = loaded["agents"]
+            teams[m["ref"]] = loaded.agents
     return jax.tree_util.tree_map(
         lambda *xs: np.stack(xs),
         *[jax.tree_util.tree_map(lambda *ys: np.stack(ys),
-                                 *[teams[m["ref"]][a]["actor"] if a in partners
+                                 *[teams[m["ref"]][a].actor if a in partners
                                    else jax.tree_util.tree_map(np.zeros_like, template)
                                    for a in agents]) for m in members])
 

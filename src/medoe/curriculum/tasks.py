@@ -212,11 +212,12 @@ class PopulationTask(Task):
                 if t.ref not in loaded_teams:
                     loaded_teams[t.ref] = load_member(zoo, t, template, need)
                 for src_agent, dst_agent in t.mapping.items():
-                    entry = loaded_teams[t.ref]["agents"][src_agent]
-                    zoo_lib.check_fits(src_agent, t.ref, entry["signature"], need, dst_agent)
+                    entry = loaded_teams[t.ref].agents[src_agent]
+                    zoo_lib.check_fits(src_agent, t.ref, entry.signature, need, dst_agent)
                     members[dst_agent], groups[dst_agent] = entry, g
-            stack = lambda key: jax.tree_util.tree_map(lambda *xs: np.stack(xs), *[members[a][key] for a in spec.agents])
-            team_start.append({"actor": stack("actor"), "critic": stack("critic")})
+            stack = lambda trees: jax.tree_util.tree_map(lambda *xs: np.stack(xs), *trees)  # noqa: E731
+            team_start.append({"actor": stack([members[a].actor for a in spec.agents]),
+                               "critic": stack([members[a].critic for a in spec.agents])})
             if spec.classifier is not None:
                 entry = classifier_path(zoo, cfg.env.id, combo_name, c, [groups[a] for a in spec.agents],
                                         spec.classifier)
@@ -227,7 +228,7 @@ class PopulationTask(Task):
                 report = zoo_lib.read_manifest(entry)["report"]
                 doe_reports.append({"team": combo_name, **{k: report[k] for k in ("validation_accuracy",
                                                                                  "validation_loss", "epochs_run")}})
-                sizes = [len(members[a]["experience"]) if members[a].get("experience") is not None else 0
+                sizes = [len(members[a].experience) if members[a].experience is not None else 0
                          for a in spec.agents]
                 doe_warnings += doe_lib.chance_warnings(
                     combo_name, spec.agents, report["validation_accuracy"],
@@ -284,7 +285,7 @@ class ClassifierTask(Task):
         for t in self.combo:
             team = load_member(zoo, t, template, need)
             for src_agent, dst_agent in t.mapping.items():
-                buffers[dst_agent] = team["agents"][src_agent].get("experience")
+                buffers[dst_agent] = team.agents[src_agent].experience
         missing = [a for a in self.agents if buffers[a] is None or len(buffers[a]) == 0]
         if missing:
             raise zoo_lib.ZooError(f"{self.combo_name}: no experience buffer for {missing}; MEDoE arms need the "
@@ -306,13 +307,14 @@ class ClassifierTask(Task):
         return TaskResult(entry=str(path))
 
 
-def load_member(zoo: Path, team: TeamRef, template: tuple, need: dict) -> dict:
+def load_member(zoo: Path, team: TeamRef, template: tuple, need: zoo_lib.Signature) -> zoo_lib.ZooTeam:
     """A zoo team whose agents fill roles of a stage: each agent's spaces checked against its role first (a
     mismatch names both signatures), then the team loaded and verified."""
     agents_of = zoo_lib.read_manifest(zoo_lib.team_dir(zoo, team.ref)).get("agents", {})
     for src_agent, dst_agent in team.mapping.items():
         if src_agent in agents_of:
-            zoo_lib.check_fits(src_agent, team.ref, agents_of[src_agent]["signature"], need, dst_agent)
+            zoo_lib.check_fits(src_agent, team.ref, zoo_lib.Signature.from_json(agents_of[src_agent]["signature"]),
+                               need, dst_agent)
     return zoo_lib.load_team(zoo, team.ref, {a: template for a in team.mapping})
 
 
@@ -417,9 +419,9 @@ def save_population(trainer: PopulationTrainer, summary: SummaryRecord, root: Pa
                 n_kept = int(min(exp.seen[i], exp.data.shape[1]))
                 rows = np.asarray(exp.data[i, :n_kept, a])
                 experience = np.eye(env.obs_dim, dtype=np.float32)[rows] if algo.actor.tabular else rows
-            agents[agent] = {"actor": jax.tree_util.tree_map(lambda x: x[i, a], states.params["actor"]),
-                             "critic": jax.tree_util.tree_map(lambda x: x[i, a], states.params["critic"]),
-                             "experience": experience, "signature": sig}
+            agents[agent] = zoo_lib.ZooAgent(actor=jax.tree_util.tree_map(lambda x: x[i, a], states.params["actor"]),
+                                             critic=jax.tree_util.tree_map(lambda x: x[i, a], states.params["critic"]),
+                                             signature=sig, experience=experience)
         hyper = to_dict(cfg.algo)
         hyper.update(run.hyper)
         evaluation = summary.per_run[i].evaluation

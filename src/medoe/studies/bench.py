@@ -13,6 +13,7 @@ Learning: IPPO on the Att and Def drills (4 seeds, 100k steps), and IPPO and MAP
 
 from __future__ import annotations
 
+import dataclasses
 import tempfile
 import time
 from pathlib import Path
@@ -81,7 +82,25 @@ def last_evaluations(out: Path, run_names, k: int = 5) -> list[float]:
     return [run_metric(Path(out) / name, "last-k", k) for name in run_names]
 
 
-def _arm(label: str, config: str, overrides: list[str], root: Path) -> dict:
+@dataclasses.dataclass
+class LearningArm:
+    """One arm of ``medoe bench chainball-learning`` / ``qmix``: its final normalised return (mean, 95% CI,
+    range) and the mean of each run's last 5 evaluations, over its runs; QMIX's also its speed."""
+    arm: str
+    runs: int
+    steps: int
+    mean: float
+    ci95: float
+    min: float
+    max: float
+    last5_mean: float
+    last5_ci95: float
+    wall_s: float
+    env_steps_per_s: float | None = None
+    compile_s: float | None = None
+
+
+def _arm(label: str, config: str, overrides: list[str], root: Path) -> LearningArm:
     cfg = load_config(_config_path(config), [*overrides, "log.progress=off"])
     t0 = time.perf_counter()
     name = "".join(c if c.isalnum() else "_" for c in label)
@@ -90,11 +109,10 @@ def _arm(label: str, config: str, overrides: list[str], root: Path) -> dict:
     values = summary.values("eval/normalised_return")
     m, ci = mean_ci95(values)
     m5, ci5 = mean_ci95(last_evaluations(root / name, [r.name for r in summary.per_run]))
-    row = {"arm": label, "runs": len(values), "steps": summary.steps_per_run, "mean": float(m),
-           "ci95": float(ci), "min": float(np.min(values)), "max": float(np.max(values)), "last5_mean": float(m5),
-           "last5_ci95": float(ci5), "wall_s": wall}
-    print(f"{label:<48} {row['runs']:>4} {row['steps']:>10,} {m:>7.3f} ± {ci:.3f}  "
-          f"[{row['min']:.2f}, {row['max']:.2f}] {m5:>7.3f} ± {ci5:.3f} {wall:>6.0f}s", flush=True)
+    row = LearningArm(label, len(values), summary.steps_per_run, float(m), float(ci), float(np.min(values)),
+                    float(np.max(values)), float(m5), float(ci5), wall)
+    print(f"{label:<48} {row.runs:>4} {row.steps:>10,} {m:>7.3f} ± {ci:.3f}  "
+          f"[{row.min:.2f}, {row.max:.2f}] {m5:>7.3f} ± {ci5:.3f} {wall:>6.0f}s", flush=True)
     return row
 
 
@@ -123,7 +141,7 @@ def chainball_learning(out: str | None = None, quick: bool = False):
     return rows
 
 
-def qmix_learning(env: str = "chainball", out: str | None = None, quick: bool = False) -> list[dict]:
+def qmix_learning(env: str = "chainball", out: str | None = None, quick: bool = False) -> list[LearningArm]:
     """``medoe bench qmix``: QMIX from scratch on ``configs/<env>/qmix.yaml`` (16 seeds, the paper's budget and
     QMIX values), the final normalised return (mean ± 95% CI over runs) and env-steps/s of the population.
     On Chainball also the 30k epsilon anneal of the paper's tuning grid beside the table's 30M."""
@@ -138,10 +156,9 @@ def qmix_learning(env: str = "chainball", out: str | None = None, quick: bool = 
     for label, extra in arms:
         row = _arm(label, f"{env}/qmix.yaml", [*budget, *extra], root)
         summary = read_summary(root / "".join(c if c.isalnum() else "_" for c in label))
-        row["env_steps_per_s"] = summary.env_steps_per_s
-        row["compile_s"] = summary.compile_s
-        print(f"    {row['env_steps_per_s']:,.0f} env-steps/s over {row['runs']} runs "
-              f"(compile {row['compile_s']:.1f}s)", flush=True)
+        row.env_steps_per_s, row.compile_s = summary.env_steps_per_s, summary.compile_s
+        print(f"    {row.env_steps_per_s:,.0f} env-steps/s over {row.runs} runs "
+              f"(compile {row.compile_s:.1f}s)", flush=True)
         rows.append(row)
     print(f"(runs written to {root})")
     return rows
@@ -226,7 +243,20 @@ SWITCH_ARMS = {**{sw: ["medoe"] for sw in ("clip_eps_1", "policy_t1", "linear_be
                                             "classifier_split")}, "scratch_ippo_c1": ["ippo"]}
 
 
-def chainball_switches(out: str | None, table_seeds: list[int], overrides=()) -> dict:
+@dataclasses.dataclass
+class SwitchRow:
+    """One switch's cell against the paper profile, for one arm and measure (``switches.json``)."""
+    switch: str
+    arm: str
+    measure: str
+    paper: float              # the paper profile's pooled mean
+    cell: float               # the cell's pooled mean
+    diff: float               # paired difference, cell - paper: mean and 95% CI
+    ci95: float
+    pairs: int
+
+
+def chainball_switches(out: str | None, table_seeds: list[int], overrides=()) -> list[SwitchRow]:
     """Attribute the difference between the paper and the reference profile switch by switch: the study in
     the paper profile, in the reference profile, and with each reference switch alone (``SWITCH_CELLS``), all
     in one folder; then per switch and arm the paired difference to the paper profile (same target team,
@@ -250,22 +280,21 @@ def chainball_switches(out: str | None, table_seeds: list[int], overrides=()) ->
                 if not diffs:
                     continue
                 m, ci = mean_ci95(diffs)
-                rows.append({"switch": name, "arm": arm, "measure": key, "paper": paper["pooled"][arm][key]["mean"],
-                             "cell": cell["pooled"][arm][key]["mean"], "diff": float(m), "ci95": float(ci),
-                             "pairs": len(diffs)})
+                rows.append(SwitchRow(name, arm, key, paper["pooled"][arm][key]["mean"],
+                                      cell["pooled"][arm][key]["mean"], float(m), float(ci), len(diffs)))
     lines = [f"# Chainball: the reference profile switch by switch (table seeds {', '.join(map(str, table_seeds))})", "",
              "Exact final normalised return (own evaluation temperature; T = 1), paper profile against the cell with "
              "the switch (or all of them); difference: paired over runs that share a target team, fine-tuning seed "
              "and table seed, mean ± 95% CI.", "",
              "| cell | arm | measure | paper | cell | difference | pairs |", "|---|---|---|---:|---:|---:|---:|"]
     for r in rows:
-        lines.append(f"| {r['switch']} | {r['arm']} | {r['measure'].replace('exact_', '')} | {r['paper']:.3f} | "
-                     f"{r['cell']:.3f} | {r['diff']:+.3f} ± {r['ci95']:.3f} | {r['pairs']} |")
+        lines.append(f"| {r.switch} | {r.arm} | {r.measure.replace('exact_', '')} | {r.paper:.3f} | "
+                     f"{r.cell:.3f} | {r.diff:+.3f} ± {r.ci95:.3f} | {r.pairs} |")
     text = "\n".join(lines) + "\n"
-    write_json(root / "switches.json", rows)
+    write_json(root / "switches.json", [dataclasses.asdict(r) for r in rows])
     write_text(root / "switches.md", text)
     print(text)
-    return {"rows": rows}
+    return rows
 
 
 #: the study analysis lives in ``analysis/study.py``; its former names here

@@ -25,6 +25,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import tempfile
@@ -76,7 +77,50 @@ def fork_rate(fork: Path, task: str, num_envs: int, steps: int) -> float | None:
     return json.loads(out.stdout.strip().splitlines()[-1])["env_steps_per_s"]
 
 
-def train_rate(env_id: str, runs: int, steps_per_run: int, hidden, epochs: int, backend: str, out: Path) -> dict:
+@dataclasses.dataclass
+class EnvRate:
+    """Raw env-steps/s of the 4v4 target at ``envs`` environments: ours, vmas 1.5.2's and the fork's."""
+    envs: int
+    jax: float
+    vmas: float | None
+    fork: float | None
+    jax_over_vmas: float | None
+    jax_over_fork: float | None
+
+
+@dataclasses.dataclass
+class TrainRate:
+    """One learner trained on the attack drill: its speed; for the paper's learner, also its useful FLOP/s."""
+    backend: str
+    runs: int
+    steps_per_run: int
+    hidden: list[int]
+    epochs: int
+    compile_s: float
+    train_s: float
+    env_steps_per_s: float
+    useful_flop_per_s: float | None = None
+    useful_flop_per_s_without_env: float | None = None
+    matmul_flop_per_s: float | None = None
+
+    def to_json(self) -> dict:
+        flops = ("useful_flop_per_s", "useful_flop_per_s_without_env", "matmul_flop_per_s")
+        return {k: v for k, v in dataclasses.asdict(self).items() if k not in flops or v is not None}
+
+
+@dataclasses.dataclass
+class FootballNumbers:
+    """What ``medoe bench football`` measured (``bench-football.json``)."""
+    env: list[EnvRate] = dataclasses.field(default_factory=list)
+    training: list[TrainRate] = dataclasses.field(default_factory=list)
+
+    def to_json(self) -> dict:
+        return {"env": [dataclasses.asdict(r) for r in self.env], "training": [r.to_json() for r in self.training]}
+
+
+def train_rate(env_id: str, runs: int, steps_per_run: int, hidden, epochs: int, backend: str,
+               out: Path) -> tuple[TrainRate, object]:
+    """The learner's ``TrainRate`` and its config."""
     from ..train.config import load_config
     from ..train.trainers import make_trainer
     config = ROOT / "configs" / "football" / "attack.yaml"
@@ -89,11 +133,9 @@ def train_rate(env_id: str, runs: int, steps_per_run: int, hidden, epochs: int, 
                                f"algo.n_epochs={epochs}"])
     trainer = make_trainer(cfg, out / f"{backend}-{'x'.join(map(str, hidden))}-e{epochs}", progress="off")
     summary = trainer.run()
-    t = summary.timing
-    return {"backend": backend, "runs": runs, "steps_per_run": summary.steps_per_run, "hidden": list(hidden),
-            "epochs": epochs, "compile_s": t["compile_s"], "train_s": t["train_s"],
-            "env_steps_per_s": t.get("env_steps_per_s") or t.get("training_env_steps_per_s"),
-            "cfg": cfg}
+    rate = summary.env_steps_per_s or summary.timing.get("training_env_steps_per_s")
+    return TrainRate(backend, runs, summary.steps_per_run, list(hidden), epochs, summary.compile_s, summary.train_s,
+                     rate), cfg
 
 
 def football(sizes=(1024, 4096), training: bool = True, out: str | None = None, quick: bool = False,
@@ -106,18 +148,17 @@ def football(sizes=(1024, 4096), training: bool = True, out: str | None = None, 
     print(f"VMAS football, 4v4 target, the AI playing, random blue actions, auto-reset; {platform.processor() or ''}"
           f" {len(jax.devices('cpu'))} CPU device(s), JAX {jax.__version__}")
     print(f"{'envs':>6} {'jax':>12} {'vmas 1.5.2':>12} {'fork':>10} {'jax / vmas':>11} {'jax / fork':>11}")
-    rows = {"env": [], "training": []}
+    rows = FootballNumbers()
     for e in sizes:
         steps = 40 if quick else 200
         r_jax = jax_rate("football", e, steps)
         r_vmas = vmas_rate("football", e, 5 if quick else 20)
         r_fork = fork_rate(fork, "target", e, 3 if quick else 8) if fork else None
-        row = {"envs": e, "jax": r_jax, "vmas": r_vmas, "fork": r_fork,
-               "jax_over_vmas": r_jax / r_vmas if r_vmas else None, "jax_over_fork": r_jax / r_fork if r_fork else None}
-        rows["env"].append(row)
+        row = EnvRate(e, r_jax, r_vmas, r_fork, r_jax / r_vmas if r_vmas else None, r_jax / r_fork if r_fork else None)
+        rows.env.append(row)
         cell = lambda v, f="{:>12,.0f}": f.format(v) if v else f"{'-':>12}"     # noqa: E731
         print(f"{e:>6} {r_jax:>12,.0f} {cell(r_vmas)} {cell(r_fork, '{:>10,.0f}')} "
-              f"{cell(row['jax_over_vmas'], '{:>10.1f}x')} {cell(row['jax_over_fork'], '{:>10.0f}x')}", flush=True)
+              f"{cell(row.jax_over_vmas, '{:>10.1f}x')} {cell(row.jax_over_fork, '{:>10.0f}x')}", flush=True)
     if not training:
         return rows
     steps = 131_072 if quick else train_steps
@@ -127,31 +168,28 @@ def football(sizes=(1024, 4096), training: bool = True, out: str | None = None, 
     cases = [((64, 64), 2, "jax")] + ([((64, 64), 2, "vmas")] if host else []) + [((256, 256, 128), 8, "jax")]
     for hidden, epochs, backend in cases:
         n = steps if hidden == (64, 64) else max(steps // 8, 65_536)
-        r = train_rate("football-attack", 4, n, hidden, epochs, backend, root)
+        r, cfg = train_rate("football-attack", 4, n, hidden, epochs, backend, root)
         label = f"MLP {list(hidden)} x {epochs} epochs"
-        print(f"{label:<34} {backend:<8} {r['env_steps_per_s']:>12,.0f} {r['compile_s']:>10.1f}", flush=True)
-        rows["training"].append(r)
+        print(f"{label:<34} {backend:<8} {r.env_steps_per_s:>12,.0f} {r.compile_s:>10.1f}", flush=True)
+        rows.training.append(r)
     from ..envs import make_env
     from .flops import matmul_rate, ppo_flops_per_update
-    paper = rows["training"][-1]
-    cfg = paper.pop("cfg")
-    for r in rows["training"]:
-        r.pop("cfg", None)
+    paper = rows.training[-1]                       # the paper's learner, the last case (cfg: its config)
     env = make_env(cfg.env)
     work = ppo_flops_per_update(cfg.algo, env)["flop_per_update"]
-    updates = paper["steps_per_run"] / (cfg.algo.n_envs * cfg.algo.n_steps) * paper["runs"]
-    useful = work * updates / paper["train_s"]
-    env_alone = paper["steps_per_run"] * paper["runs"] / jax_rate("football-attack", 4 * cfg.algo.n_envs, 100)
-    useful_learner = work * updates / max(paper["train_s"] - env_alone, 1e-9)
+    updates = paper.steps_per_run / (cfg.algo.n_envs * cfg.algo.n_steps) * paper.runs
+    useful = work * updates / paper.train_s
+    env_alone = paper.steps_per_run * paper.runs / jax_rate("football-attack", 4 * cfg.algo.n_envs, 100)
+    useful_learner = work * updates / max(paper.train_s - env_alone, 1e-9)
     large = matmul_rate(2048, 2048, 2048, inner=2)
-    paper.update(useful_flop_per_s=useful, useful_flop_per_s_without_env=useful_learner, matmul_flop_per_s=large)
+    paper.useful_flop_per_s, paper.useful_flop_per_s_without_env, paper.matmul_flop_per_s = useful, useful_learner, large
     print(f"\nthe paper's learner: {useful / 1e9:.1f} GFLOP/s useful = {useful / large:.0%} of this CPU's float32 "
           f"matmul rate ({large / 1e9:.0f} GFLOP/s, 2048^3, measured now); without the environment's "
-          f"{env_alone:.0f} s of {paper['train_s']:.0f} s: {useful_learner / large:.0%}")
-    if host and len(rows["training"]) > 2:
-        jax_small, host_small = rows["training"][0], rows["training"][1]
+          f"{env_alone:.0f} s of {paper.train_s:.0f} s: {useful_learner / large:.0%}")
+    if host and len(rows.training) > 2:
+        jax_small, host_small = rows.training[0], rows.training[1]
         print(f"compiled loop (jax) / host loop (vmas), MLP [64, 64] x 2: "
-              f"{jax_small['env_steps_per_s'] / host_small['env_steps_per_s']:.1f}x")
-    (root / "bench-football.json").write_text(json.dumps(rows, indent=1, default=float) + "\n")
+              f"{jax_small.env_steps_per_s / host_small.env_steps_per_s:.1f}x")
+    (root / "bench-football.json").write_text(json.dumps(rows.to_json(), indent=1, default=float) + "\n")
     print(f"(numbers in {root / 'bench-football.json'})")
     return rows

@@ -71,12 +71,17 @@ def speed_key(cfg: TrainConfig, runs: int) -> str:
     return config_hash({**_speed_parts(cfg), "runs": runs})[:16]
 
 
+def _kind(cfg: TrainConfig) -> str:
+    """Everything of ``speed_key`` but the runs, as a hash."""
+    return config_hash(_speed_parts(cfg))[:16]
+
+
 def _kin(cfg: TrainConfig) -> dict:
     """What an extrapolation may borrow from: a timing of the same machine, environment, learner and network
     shapes (``kind``: everything of ``speed_key`` but the runs), so that only the population size differs and
     ``scales`` applies; the names beside it are for the plan's lines."""
     return {"machine": _machine(), "algo": cfg.algo.name, "device": cfg.device, "env": cfg.env.id,
-            "kind": config_hash(_speed_parts(cfg))[:16]}
+            "kind": _kind(cfg)}
 
 
 def calibration_budget() -> float:
@@ -95,10 +100,39 @@ def calibration_budget() -> float:
     return value
 
 
-def calibrate(cfg: TrainConfig, runs: int) -> dict:
-    """Seconds: ``compile`` (the trainer's build plus the first update's and evaluation's extra), ``update``
-    (one update of the whole population), ``eval`` (one evaluation of ``cfg.eval.episodes`` episodes);
-    ``steps_per_update``."""
+@dataclasses.dataclass
+class Timing:
+    """What ``calibrate`` measures, in seconds: ``compile`` (the trainer's build plus the first update's and
+    evaluation's extra), ``update`` (one update of the whole population), ``eval`` (one evaluation of
+    ``cfg.eval.episodes`` episodes); and the env steps of one update."""
+    compile: float
+    update: float
+    eval: float
+    steps_per_update: int
+
+
+@dataclasses.dataclass
+class Calibration(Timing):
+    """A ``Timing`` as the cache keeps it: when, how long it took, the load and CPUs it ran under, the runs
+    timed, and ``_kin`` (what an extrapolation may borrow it for)."""
+    measured: str = ""
+    wall: float = 0.0
+    load: float | None = None
+    cpus: int | None = None
+    runs: int = 1
+    kin: dict = dataclasses.field(default_factory=dict)
+
+    @classmethod
+    def from_json(cls, data) -> "Calibration | None":
+        """A cache entry; None for one this version cannot read (written by another, or damaged)."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        if not isinstance(data, dict) or not names <= set(data) or not isinstance(data.get("kin"), dict):
+            return None
+        return cls(**{k: data[k] for k in names})
+
+
+def calibrate(cfg: TrainConfig, runs: int) -> Timing:
+    """The population's ``Timing`` on this machine."""
     import jax
 
     from ..train.trainers import make_trainer
@@ -130,8 +164,8 @@ def calibrate(cfg: TrainConfig, runs: int) -> dict:
             second_eval = min(one_evaluation(), first_eval)         # stepping, and a second would double it
         evaluation = second_eval * cfg.eval.episodes / episodes
         spu = trainer.steps_per_update
-    return {"compile": build + max(first - second, 0.0) + first_eval - second_eval, "update": second,
-            "eval": evaluation, "steps_per_update": spu}
+    return Timing(compile=build + max(first - second, 0.0) + first_eval - second_eval, update=second,
+                  eval=evaluation, steps_per_update=spu)
 
 
 def _read_cache() -> dict:
@@ -154,22 +188,24 @@ def _write_cache(cache: dict) -> None:
             pass
 
 
-def _measure(cfg: TrainConfig, runs: int) -> dict:
+def _measure(cfg: TrainConfig, runs: int) -> Calibration:
     """``calibrate`` with what the cache keeps beside it (when, the load, what it can stand in for)."""
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
     t = time.perf_counter()
-    c = calibrate(cfg, runs)
-    return {**c, "measured": time.strftime("%Y-%m-%d %H:%M"), "wall": time.perf_counter() - t, "load": load,
-            "cpus": os.cpu_count(), "runs": runs, "kin": _kin(cfg)}
+    timing = calibrate(cfg, runs)
+    return Calibration(**dataclasses.asdict(timing), measured=time.strftime("%Y-%m-%d %H:%M"),
+                       wall=time.perf_counter() - t, load=load, cpus=os.cpu_count(), runs=runs, kin=_kin(cfg))
 
 
-def calibration(cfg: TrainConfig, runs: int) -> dict:
+def calibration(cfg: TrainConfig, runs: int) -> Calibration:
     """``calibrate``'s result for this machine, from the cache when there."""
     cache, key = _read_cache(), speed_key(cfg, runs)
-    if key not in cache:
-        cache[key] = _measure(cfg, runs)
+    found = Calibration.from_json(cache.get(key))
+    if found is None:
+        found = _measure(cfg, runs)
+        cache[key] = dataclasses.asdict(found)
         _write_cache(cache)
-    return cache[key]
+    return found
 
 
 #: Host-stepped populations (VMAS football): how update and evaluation times grow with the runs, as
@@ -216,13 +252,13 @@ def _blocks_per_core(cfg: TrainConfig, runs: int, cpus: int) -> int:
     return max(1, math.ceil(math.ceil(runs / n_dev) / block))
 
 
-def seconds(c: dict, cfg: TrainConfig, scale: tuple[float, float] = (1.0, 1.0)) -> float:
+def seconds(c: Timing, cfg: TrainConfig, scale: tuple[float, float] = (1.0, 1.0)) -> float:
     """Seconds of ``cfg``'s whole budget from calibration ``c``; ``scale``: the update and evaluation times'
     factors (an extrapolation to another population size, ``scales``)."""
-    updates = math.ceil(cfg.total_steps / c["steps_per_update"])
-    every = updates if not cfg.eval.period else max(1, math.ceil(cfg.eval.period / c["steps_per_update"]))
+    updates = math.ceil(cfg.total_steps / c.steps_per_update)
+    every = updates if not cfg.eval.period else max(1, math.ceil(cfg.eval.period / c.steps_per_update))
     evaluations = math.ceil(updates / every) + int(cfg.eval.at_start)
-    return c["compile"] + scale[0] * updates * c["update"] + scale[1] * evaluations * c["eval"]
+    return c.compile + scale[0] * updates * c.update + scale[1] * evaluations * c.eval
 
 
 def estimate(cfg: TrainConfig, runs: int) -> float:
@@ -256,16 +292,17 @@ class Estimator:
     def estimate_all(self, pops: list[tuple[TrainConfig, int]]) -> list[Estimate]:
         from ..train.trainers import is_host_config
         cache = _read_cache()
+        known = {k: c for k, c in ((k, Calibration.from_json(v)) for k, v in cache.items()) if c is not None}
         cpus = os.cpu_count() or 1
         # host-stepped populations (VMAS football) are timed at one run per CPU and scaled: their updates cost
         # seconds per run, so a whole population's two updates would take minutes
-        timed = [runs if speed_key(cfg, runs) in cache or not is_host_config(cfg) else min(runs, cpus)
+        timed = [runs if speed_key(cfg, runs) in known or not is_host_config(cfg) else min(runs, cpus)
                  for cfg, runs in pops]
         keys = [speed_key(cfg, r) for (cfg, _), r in zip(pops, timed)]
         weight = [runs * cfg.total_steps for cfg, runs in pops]
         by_kin: dict[tuple, list[int]] = {}
         for i, (cfg, _) in enumerate(pops):
-            by_kin.setdefault(_kin(cfg)["kind"], []).append(i)
+            by_kin.setdefault(_kind(cfg), []).append(i)
         heads = sorted((max(g, key=lambda i: weight[i]) for g in by_kin.values()), key=lambda i: -weight[i])
         order = heads + sorted((i for i in range(len(pops)) if i not in heads), key=lambda i: -weight[i])
         out: list[Estimate | None] = [None] * len(pops)
@@ -273,8 +310,8 @@ class Estimator:
             cfg, runs = pops[i]
             scale = scales(cfg, runs, timed[i], cpus)
             note = f"timed at {timed[i]} of the {runs} runs, scaled" if timed[i] < runs else ""
-            if keys[i] in cache:
-                out[i] = Estimate(seconds(cache[keys[i]], cfg, scale), "cached", note)
+            if keys[i] in known:
+                out[i] = Estimate(seconds(known[keys[i]], cfg, scale), "cached", note)
                 self.cached += 1
             elif self.spent < self.budget and self.spent + self.longest <= self.budget:   # the next one fits
                 if self.log:
@@ -282,43 +319,41 @@ class Estimator:
                         self.log(f"calibrating, at most about {self.budget:g} s (MEDOE_CALIBRATION_S); the timings "
                                  f"are kept for reruns:")
                     self.log(f"  {cfg.name}: {timed[i]} runs of {cfg.env.id}, {cfg.algo.name}")
-                cache[keys[i]] = c = _measure(cfg, timed[i])
-                self.spent += c["wall"]
-                self.longest = max(self.longest, c["wall"])
+                known[keys[i]] = c = _measure(cfg, timed[i])
+                cache[keys[i]] = dataclasses.asdict(c)
+                self.spent += c.wall
+                self.longest = max(self.longest, c.wall)
                 self.measured += 1
-                if c.get("load") is not None:
-                    self.loads.append((c["load"], c["cpus"]))
+                if c.load is not None:
+                    self.loads.append((c.load, c.cpus))
                 _write_cache(cache)
                 out[i] = Estimate(seconds(c, cfg, scale), "measured", note)
         for i in range(len(pops)):
             if out[i] is None:
-                out[i] = self._extrapolate(pops[i][0], pops[i][1], cache)
+                out[i] = self._extrapolate(pops[i][0], pops[i][1], list(known.values()))
         return out
 
-    def _extrapolate(self, cfg: TrainConfig, runs: int, cache: dict) -> Estimate:
+    def _extrapolate(self, cfg: TrainConfig, runs: int, timings: list[Calibration]) -> Estimate:
         """From a calibration of this machine and algorithm (this environment's, when there is one), with
         update and evaluation times scaled to the runs (``scales``); the nearest population size wins."""
-        kin = _kin(cfg)
-        peers = [c for c in cache.values() if isinstance(c, dict) and isinstance(c.get("kin"), dict)
-                 and c["kin"].get("kind") == kin["kind"]]
+        peers = [c for c in timings if c.kin.get("kind") == _kind(cfg)]
         if not peers:
             return Estimate(None, "none", f"not calibrated (calibration budget of {self.budget:g} s spent; "
                                           f"MEDOE_CALIBRATION_S) and no timing of {cfg.env.id} with this "
                                           f"{cfg.algo.name} learner and networks to extrapolate from")
-        best = min(peers, key=lambda c: abs(math.log(c["runs"] / runs)))
+        best = min(peers, key=lambda c: abs(math.log(c.runs / runs)))
         exponent, how = None, ""
         if on_accelerator(cfg):       # how this device's update time grows with the runs, from two sizes
-            sizes = {c["runs"]: c for c in peers}
-            others = [c for r, c in sizes.items() if r != best["runs"] and c["update"] > 0]
-            if others and best["update"] > 0:
-                other = min(others, key=lambda c: abs(math.log(c["runs"] / runs)))
-                exponent = min(1.0, max(0.0, math.log(best["update"] / other["update"])
-                                        / math.log(best["runs"] / other["runs"])))
-                how = f", update time ~ runs^{exponent:.2f} (fitted to {other['runs']} and {best['runs']} runs)"
+            sizes = {c.runs: c for c in peers}
+            others = [c for r, c in sizes.items() if r != best.runs and c.update > 0]
+            if others and best.update > 0:
+                other = min(others, key=lambda c: abs(math.log(c.runs / runs)))
+                exponent = min(1.0, max(0.0, math.log(best.update / other.update) / math.log(best.runs / other.runs)))
+                how = f", update time ~ runs^{exponent:.2f} (fitted to {other.runs} and {best.runs} runs)"
             else:
                 how = ", in proportion to the runs (an upper bound: one size timed)"
-        scale = scales(cfg, runs, best["runs"], best.get("cpus") or os.cpu_count() or 1, exponent)
-        return Estimate(seconds(best, cfg, scale), "extrapolated", f"extrapolated from {best['runs']} runs{how}")
+        scale = scales(cfg, runs, best.runs, best.cpus or os.cpu_count() or 1, exponent)
+        return Estimate(seconds(best, cfg, scale), "extrapolated", f"extrapolated from {best.runs} runs{how}")
 
 
 def fmt_duration(seconds: float) -> str:

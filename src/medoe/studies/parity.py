@@ -29,6 +29,7 @@ the same folder, that run's team return (our evaluator's definition, on its fina
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import tempfile
 from pathlib import Path
@@ -76,37 +77,67 @@ def at_steps(run_dirs: list[Path], steps: int) -> tuple[int, np.ndarray] | None:
     return where, np.asarray(values, float)
 
 
-def run_one(task: str, learner: str, root: Path, overrides: list[str]) -> dict:
+@dataclasses.dataclass
+class AtSteps:
+    """The runs' team return at the first evaluation at or after a reported step."""
+    step: int
+    mean: float
+    sd: float
+    runs: list[float]
+
+
+@dataclasses.dataclass
+class ParityRow:
+    """One learner on one task at one budget: a row of the table (and of ``parity.json``)."""
+    task: str
+    learner: str
+    seeds: int
+    total_steps: int
+    env_steps_per_s: float
+    compile_s: float = 0.0
+    machine: dict = dataclasses.field(default_factory=dict)
+    at: dict[str, AtSteps] = dataclasses.field(default_factory=dict)      # str(reported step) -> its returns
+
+
+@dataclasses.dataclass
+class PeerRun:
+    """``benchmarks/jaxmarl_peer.py --json``'s result: JaxMARL's IPPO run here (the fields the table reads)."""
+    team_mean: float
+    team_sd: float
+    seeds: int
+    env_steps_per_s: float
+
+
+def run_one(task: str, learner: str, root: Path, overrides: list[str]) -> ParityRow:
     from ..train.trainers import make_trainer
     cfg = _config(task, learner, overrides)
     out = root / f"{learner}-{task}-{cfg.total_steps / 1e6:g}M"
     make_trainer(cfg, out, resume=True, progress="off").run()
     record = read_summary(out)
     runs = sorted(p for p in out.glob("run-*") if p.is_dir())
-    row = {"task": task, "learner": learner, "seeds": cfg.seeds, "total_steps": cfg.total_steps,
-           "env_steps_per_s": float(record.env_steps_per_s), "compile_s": float(record.compile_s),
-           "machine": record.machine, "at": {}}
+    row = ParityRow(task, learner, cfg.seeds, cfg.total_steps, float(record.env_steps_per_s),
+                    float(record.compile_s), record.machine)
     for steps in REPORT_AT:
         got = at_steps(runs, steps) if steps <= cfg.total_steps else None
         if got is not None:
             step, values = got
-            row["at"][str(steps)] = {"step": int(step), "mean": float(values.mean()),
-                                     "sd": float(values.std(ddof=1)) if len(values) > 1 else 0.0,
-                                     "runs": values.tolist()}
+            row.at[str(steps)] = AtSteps(int(step), float(values.mean()),
+                                         float(values.std(ddof=1)) if len(values) > 1 else 0.0, values.tolist())
     return row
 
 
-def peer_runs(root: Path) -> dict:
+def peer_runs(root: Path) -> dict[tuple[str, int], PeerRun]:
     """``benchmarks/jaxmarl_peer.py --json`` results kept beside the runs (``peer-<task>-<budget>M.json``):
     (task, budget) -> its row."""
     found = {}
     for path in sorted(Path(root).glob("peer-*.json")):
         row = json.loads(path.read_text())
-        found[(row["task"], int(row["steps"]))] = row
+        found[(row.pop("task"), int(row.pop("steps")))] = PeerRun(
+            **{f.name: row[f.name] for f in dataclasses.fields(PeerRun)})
     return found
 
 
-def markdown(rows: list[dict], measured: dict | None = None) -> str:
+def markdown(rows: list[ParityRow], measured: dict[tuple[str, int], PeerRun] | None = None) -> str:
     """The parity table; ``measured``: ``peer_runs``, JaxMARL's script run here at the same budget."""
     measured = measured or {}
     lines = ["| task | learner | budget | seeds | " + " | ".join(f"at {s / 1e6:g}M steps" for s in REPORT_AT)
@@ -115,22 +146,22 @@ def markdown(rows: list[dict], measured: dict | None = None) -> str:
     for r in rows:
         cells = []
         for s in REPORT_AT:
-            a = r["at"].get(str(s))
-            cells.append("" if a is None else f"{a['mean']:.1f} ± {a['sd']:.1f}")
-        ippo = r["learner"] == "ippo"
-        peer = PEER.get(r["task"], {}).get(r["total_steps"]) if ippo else None
+            a = r.at.get(str(s))
+            cells.append("" if a is None else f"{a.mean:.1f} ± {a.sd:.1f}")
+        ippo = r.learner == "ippo"
+        peer = PEER.get(r.task, {}).get(r.total_steps) if ippo else None
         peer = "" if peer is None else f"{peer[0]:.1f} ± {peer[1]:.1f} ({peer[2]} seeds)"
-        here = measured.get((r["task"], r["total_steps"])) if ippo else None
-        rate = f"{r['env_steps_per_s']:,.0f}"
+        here = measured.get((r.task, r.total_steps)) if ippo else None
+        rate = f"{r.env_steps_per_s:,.0f}"
         if here is not None:
-            rate += f" ({here['env_steps_per_s']:,.0f})"
-            here = f"{here['team_mean']:.1f} ± {here['team_sd']:.1f} ({here['seeds']} seeds)"
-        lines.append(f"| {TASKS[r['task']][0]} | {r['learner'].upper()} | {r['total_steps'] / 1e6:g}M | {r['seeds']} | "
+            rate += f" ({here.env_steps_per_s:,.0f})"
+            here = f"{here.team_mean:.1f} ± {here.team_sd:.1f} ({here.seeds} seeds)"
+        lines.append(f"| {TASKS[r.task][0]} | {r.learner.upper()} | {r.total_steps / 1e6:g}M | {r.seeds} | "
                      + " | ".join(cells) + f" | {peer} | {here or ''} | {rate} |")
     return "\n".join(lines) + "\n"
 
 
-def parity(tasks=("mpe", "overcooked"), learners=LEARNERS, out: str | None = None, overrides=()) -> list[dict]:
+def parity(tasks=("mpe", "overcooked"), learners=LEARNERS, out: str | None = None, overrides=()) -> list[ParityRow]:
     """Train each learner on each task (resumable: a finished population is read back, not rerun) and print
     the parity table; writes ``parity.json`` and ``parity.md`` under ``out``."""
     setup_jax()
@@ -146,11 +177,11 @@ def parity(tasks=("mpe", "overcooked"), learners=LEARNERS, out: str | None = Non
                 extra = [] if budget is None else [f"total_steps={budget}"]
                 row = run_one(task, learner, root, [*extra, *overrides])
                 rows.append(row)
-                at = ", ".join(f"{int(k) / 1e6:g}M: {v['mean']:.1f} ± {v['sd']:.1f}" for k, v in row["at"].items())
-                print(f"{TASKS[task][0]:<34} {learner.upper():<6} {row['total_steps'] / 1e6:g}M budget, "
-                      f"{row['seeds']} seeds  {at}  {row['env_steps_per_s']:,.0f} env-steps/s", flush=True)
+                at = ", ".join(f"{int(k) / 1e6:g}M: {v.mean:.1f} ± {v.sd:.1f}" for k, v in row.at.items())
+                print(f"{TASKS[task][0]:<34} {learner.upper():<6} {row.total_steps / 1e6:g}M budget, "
+                      f"{row.seeds} seeds  {at}  {row.env_steps_per_s:,.0f} env-steps/s", flush=True)
     text = markdown(rows, peer_runs(root))
-    write_text(root / "parity.json", json.dumps(rows, indent=2))
+    write_text(root / "parity.json", json.dumps([dataclasses.asdict(r) for r in rows], indent=2))
     write_text(root / "parity.md", text)
     print(text + f"(runs written to {root})")
     return rows

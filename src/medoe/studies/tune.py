@@ -124,8 +124,46 @@ def _populations(cfg: TrainConfig, points: list[dict], seeds: int, seed: int, ro
     return dirs
 
 
+@dataclasses.dataclass
+class SearchPoint:
+    """One sampled point (dimension -> value) and its search run's metric."""
+    values: dict
+    score: float
+
+
+@dataclasses.dataclass
+class Reevaluated:
+    """One of the best points (``point``: its index in the search) trained again on fresh seeds."""
+    point: int
+    values: dict
+    search: float                  # its search run's metric
+    mean: float
+    ci95: float
+    per_seed: list[float]
+
+
+@dataclasses.dataclass
+class TuneResult:
+    """What ``tune`` found, as ``tune.json`` holds it; ``winner``: the best re-evaluated point's values."""
+    config: str
+    overrides: list[str]
+    metric: str
+    k: int
+    samples: int
+    sample_seed: int
+    seed: int
+    reeval_seeds: int
+    top: int
+    total_steps: int
+    search_s: float
+    reeval_s: float
+    points: list[SearchPoint]
+    reeval: list[Reevaluated]
+    winner: dict
+
+
 def tune(config: str | Path, overrides=(), out: str | Path | None = None, samples: int | None = None,
-         metric: str = "last-k", k: int = 5, seeds: int = 3, top: int = 5, progress: str | None = None) -> dict:
+         metric: str = "last-k", k: int = 5, seeds: int = 3, top: int = 5, progress: str | None = None) -> TuneResult:
     if metric not in METRICS:
         raise ConfigError(f"--metric: got {metric!r}; allowed: {', '.join(METRICS)}")
     for flag, value in (("--seeds", seeds), ("--top", top), ("--last-k", k)):
@@ -162,16 +200,13 @@ def tune(config: str | Path, overrides=(), out: str | Path | None = None, sample
         for i, d in zip(best, re_dirs):
             vals = [run_metric(x, metric, k) for x in d]
             m, ci = mean_ci95(vals)
-            reeval.append({"point": i, "values": points[i], "search": scores[i], "mean": float(m), "ci95": float(ci),
-                           "per_seed": vals})
-        reeval.sort(key=lambda r: -r["mean"])
+            reeval.append(Reevaluated(i, points[i], scores[i], float(m), float(ci), vals))
+        reeval.sort(key=lambda r: -r.mean)
         winner = reeval[0]
-        result = {"config": str(config), "overrides": list(overrides), "metric": metric, "k": k, "samples": len(points),
-                  "sample_seed": cfg.sample_seed, "seed": cfg.seed, "reeval_seeds": seeds, "top": top,
-                  "total_steps": cfg.total_steps, "search_s": search_s, "reeval_s": time.perf_counter() - t1,
-                  "points": [{"values": p, "score": s} for p, s in zip(points, scores)],
-                  "reeval": reeval, "winner": winner["values"]}
-        write_json(root / "tune.json", result)
+        result = TuneResult(str(config), list(overrides), metric, k, len(points), cfg.sample_seed, cfg.seed, seeds, top,
+                            cfg.total_steps, search_s, time.perf_counter() - t1,
+                            [SearchPoint(p, s) for p, s in zip(points, scores)], reeval, winner.values)
+        write_json(root / "tune.json", dataclasses.asdict(result))
         write_text(root / "best.yaml", best_fragment(cfg, winner))
         text = tune_markdown(cfg, result, dims)
         write_text(root / "tune.md", text)
@@ -180,18 +215,18 @@ def tune(config: str | Path, overrides=(), out: str | Path | None = None, sample
         return result
 
 
-def best_fragment(cfg: TrainConfig, winner: dict) -> str:
+def best_fragment(cfg: TrainConfig, winner: Reevaluated) -> str:
     import yaml
     algo: dict = {}
-    for key, value in winner["values"].items():
+    for key, value in winner.values.items():
         node = algo
         parts = key.split(".")[1:]
         for part in parts[:-1]:
             node = node.setdefault(part, {})
         node[parts[-1]] = value if not isinstance(value, float) else float(f"{value:.6g}")
-    head = (f"# medoe tune {cfg.name}: the winner (mean {winner['mean']:.3f} ± {winner['ci95']:.3f} over "
-            f"{len(winner['per_seed'])} fresh seeds); merge into the config, e.g. medoe train CONFIG "
-            + " ".join(f"{k}={float(f'{v:.6g}') if isinstance(v, float) else v}" for k, v in winner["values"].items())
+    head = (f"# medoe tune {cfg.name}: the winner (mean {winner.mean:.3f} ± {winner.ci95:.3f} over "
+            f"{len(winner.per_seed)} fresh seeds); merge into the config, e.g. medoe train CONFIG "
+            + " ".join(f"{k}={float(f'{v:.6g}') if isinstance(v, float) else v}" for k, v in winner.values.items())
             + "\n")
     return head + yaml.safe_dump({"algo": algo}, sort_keys=False)
 
@@ -200,25 +235,25 @@ def _fmt(v) -> str:
     return f"{v:.4g}" if isinstance(v, float) else str(v)
 
 
-def tune_markdown(cfg: TrainConfig, result: dict, dims: dict) -> str:
+def tune_markdown(cfg: TrainConfig, result: TuneResult, dims: dict) -> str:
     keys = list(dims)
     lines = [f"# medoe tune: {cfg.name}", "",
-             f"{result['samples']} points (sample seed {result['sample_seed']}), {result['total_steps']:,} steps "
-             f"each, one run per point (seed {result['seed']}); metric: {result['metric']}"
-             f"{' (mean of the last %d evaluations)' % result['k'] if result['metric'] == 'last-k' else ''}; "
-             f"search {result['search_s']:.0f} s, re-evaluation {result['reeval_s']:.0f} s.", "",
-             f"## The best {len(result['reeval'])}, re-evaluated on {result['reeval_seeds']} fresh seeds", "",
+             f"{result.samples} points (sample seed {result.sample_seed}), {result.total_steps:,} steps "
+             f"each, one run per point (seed {result.seed}); metric: {result.metric}"
+             f"{' (mean of the last %d evaluations)' % result.k if result.metric == 'last-k' else ''}; "
+             f"search {result.search_s:.0f} s, re-evaluation {result.reeval_s:.0f} s.", "",
+             f"## The best {len(result.reeval)}, re-evaluated on {result.reeval_seeds} fresh seeds", "",
              "| rank | " + " | ".join(keys) + " | search | re-evaluated (mean ± 95% CI) |",
              "|---:|" + "---:|" * len(keys) + "---:|---:|"]
-    for r, row in enumerate(result["reeval"], 1):
-        lines.append(f"| {r} | " + " | ".join(_fmt(row["values"][k]) for k in keys)
-                     + f" | {row['search']:.3f} | {row['mean']:.3f} ± {row['ci95']:.3f} |")
-    ranked = sorted(result["points"], key=lambda p: -p["score"])
+    for r, row in enumerate(result.reeval, 1):
+        lines.append(f"| {r} | " + " | ".join(_fmt(row.values[k]) for k in keys)
+                     + f" | {row.search:.3f} | {row.mean:.3f} ± {row.ci95:.3f} |")
+    ranked = sorted(result.points, key=lambda p: -p.score)
     lines += ["", "## The search, best 20", "", "| rank | " + " | ".join(keys) + " | metric |",
               "|---:|" + "---:|" * len(keys) + "---:|"]
     for r, p in enumerate(ranked[:20], 1):
-        lines.append(f"| {r} | " + " | ".join(_fmt(p["values"][k]) for k in keys) + f" | {p['score']:.3f} |")
-    lines += ["", "Winner: " + ", ".join(f"{k} = {_fmt(v)}" for k, v in result["winner"].items())
+        lines.append(f"| {r} | " + " | ".join(_fmt(p.values[k]) for k in keys) + f" | {p.score:.3f} |")
+    lines += ["", "Winner: " + ", ".join(f"{k} = {_fmt(v)}" for k, v in result.winner.items())
               + " (best.yaml)."]
     return "\n".join(lines) + "\n"
 
