@@ -6,10 +6,12 @@ import tempfile
 os.environ.setdefault("MEDOE_CPU_DEVICES", "2")
 os.environ.setdefault("MEDOE_CACHE_DIR", tempfile.mkdtemp(prefix="medoe-test-xla-"))
 
-# XLA's CPU compiler at optimisation level 1, for this process and every medoe it starts. The suite compiles
-# hundreds of small programs and runs most of them for moments, so LLVM's full optimisation was most of its cost;
-# level 1 halves a tabular PPO population's compile and runs it as fast (level 0 compiles a little faster and
-# runs 2.7 times slower). The tests compare runs with runs made under the same flags, never with numbers from
-# another build; an optimisation level the user set wins.
+# XLA's CPU compiler at optimisation level 0, for this process and every medoe it starts. The suite compiles
+# hundreds of small programs and runs most of them for moments, so LLVM's optimisation was most of its cost.
+# Measured idle on 2 cores (issue 46): the default 10 min 21 s and 1,110 s of CPU; level 1 8 min 08 s and 849 s;
+# level 0 7 min 52 s and 789 s (it runs a program up to 2.7 times slower, which the few long runs pay). The tests
+# compare runs with runs made under the same flags, never with numbers from another build; a level the user set
+# wins.
 if "--xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
-    os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} --xla_backend_optimization_level=1".strip()
+    _fast = "--xla_backend_optimization_level=0 --xla_llvm_disable_expensive_passes=true"
+    os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {_fast}".strip()
