@@ -33,7 +33,7 @@ def write_curriculum(folder: Path, **changes) -> Path:
                      "overrides": SOURCE}],
         "classifier": {"max_epochs": 4, "batch_size": 256},
         "finetune": {"task": str(CB / "finetune.yaml"), "arms": ["naive", "bp", "medoe"], "seeds": 1,
-                     "overrides": ["total_steps=48000", "eval.period=8000", "eval.episodes=10",
+                     "overrides": ["total_steps=32000", "eval.period=8000", "eval.episodes=10",
                                    "checkpoint.period=8000", "checkpoint.snapshots=4"]},
         "baselines": [{"name": "ippo", "task": str(CB / "ippo.yaml"), "seeds": 2,
                        "overrides": ["total_steps=4000", "eval.period=2000", "eval.episodes=10"]}],
@@ -90,7 +90,7 @@ def test_equilibrium_analysis_of_a_curriculum(done, capsys):
     for arm, e in eq["arms"].items():
         assert e["runs"] == 4 and len(e["table1"]["suboptimal"]) == 11
         assert all(0.0 <= v <= 1.0 for v in e["exact_per_run"]["t1"])
-        assert e["exact_curve"]["steps"] == [0, 12000, 24000, 36000, 48000]
+        assert e["exact_curve"]["steps"] == [0, 8000, 16000, 24000, 32000]
     # MEDoE learns and is evaluated at T_base = 0.5: its own-temperature return differs from its T = 1 one
     assert eq["arms"]["medoe"]["exact"]["own"] != eq["arms"]["medoe"]["exact"]["t1"]
     assert eq["arms"]["naive"]["exact"]["own"] == eq["arms"]["naive"]["exact"]["t1"]
@@ -363,7 +363,7 @@ def test_forgetting_evaluates_snapshots_back_in_the_source_tasks(done, capsys):
     assert sorted(result["curves"]) == ["chainball-11-att (carol, dave)", "chainball-11-def (alice, bob)"]
     for arms in result["curves"].values():
         assert sorted(arms) == ["bp", "medoe", "naive"]
-        assert arms["naive"]["steps"] == [0, 12000, 24000, 36000, 48000] and arms["naive"]["runs"] == 4
+        assert arms["naive"]["steps"] == [0, 8000, 16000, 24000, 32000] and arms["naive"]["runs"] == 4
         # every arm starts from the same source agents; naive and bp evaluate them at the same temperature
         assert arms["naive"]["mean"][0] == arms["bp"]["mean"][0]
         assert all(-1e-4 <= m <= 1.0 + 1e-4 for a in arms.values() for m in a["mean"])

@@ -234,7 +234,8 @@ def test_killed_run_resumes_to_the_same_result(tmp_path):
     assert all(np.array_equal(fa[k], fb[k]) for k in fa)      # keys, optimiser and environments too
 
 
-def test_sigterm_saves_a_checkpoint_and_resume_ends_where_an_uninterrupted_run_does(tmp_path):
+@pytest.mark.slow      # 15 s; the stop-within-the-grace test below sends SIGTERM to `medoe train` too and checks
+def test_sigterm_saves_a_checkpoint_and_resume_ends_where_an_uninterrupted_run_does(tmp_path):  # the same (and more)
     # what SLURM and Kubernetes send before a kill: treated as Ctrl-C (checkpoint at the next chunk, exit 130)
     overrides = ["seeds=2", "total_steps=32000", "eval.period=8000", "eval.episodes=10", "checkpoint.period=8000",
                  "log.tensorboard=false"]
@@ -463,7 +464,10 @@ def test_sigterm_inside_a_long_chunk_stops_within_the_grace_and_resumes_byte_ide
     took = time.perf_counter() - sent
     text = "".join(lines)
     stopped = re.search(r"interrupted: checkpoint saved at update ([\d,]+)", text)
-    assert code == 130 and stopped, text
+    assert code == 130 and stopped and "SIGTERM: stopping at the next chunk boundary" in text, text
+    update = int(stopped.group(1).replace(",", ""))
+    assert (out / "checkpoints" / f"update-{update:09d}.npz").is_file()       # the stop point's checkpoint
+    assert not (out / "summary.json").exists() and not (out / ".lock").exists()
     print(f"checkpoint saved {saved:.2f} s and process ended {took:.2f} s after SIGTERM (grace 1.5 s), at "
           f"update {stopped.group(1)} of the first 12-update chunk")
     # mid-chunk: the stop came from the pieces of at most half the grace, not the chunk's end; the times are
