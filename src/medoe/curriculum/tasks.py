@@ -23,7 +23,7 @@ import json
 import os
 import shutil
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 import jax
 import numpy as np
@@ -215,9 +215,8 @@ class PopulationTask(Task):
                     entry = loaded_teams[t.ref].agents[src_agent]
                     zoo_lib.check_fits(src_agent, t.ref, entry.signature, need, dst_agent)
                     members[dst_agent], groups[dst_agent] = entry, g
-            stack = lambda trees: jax.tree_util.tree_map(lambda *xs: np.stack(xs), *trees)  # noqa: E731
-            team_start.append({"actor": stack([members[a].actor for a in spec.agents]),
-                               "critic": stack([members[a].critic for a in spec.agents])})
+            team_start.append({"actor": stacked([members[a].actor for a in spec.agents]),
+                               "critic": stacked([members[a].critic for a in spec.agents])})
             if spec.classifier is not None:
                 entry = classifier_path(zoo, cfg.env.id, combo_name, c, [groups[a] for a in spec.agents],
                                         spec.classifier)
@@ -239,7 +238,6 @@ class PopulationTask(Task):
                     team_doe.append({"mlp": params})
         every = spec.runs()
         team_of = [spec.team_names.index(every[i].labels["team"]) for i in indices]
-        stacked = lambda trees: jax.tree_util.tree_map(lambda *xs: np.stack(xs), *trees)  # noqa: E731
         params = stacked([team_start[k] for k in team_of])
         start = FineTuneStart(
             params=params, prior=params["actor"],
@@ -253,6 +251,11 @@ class PopulationTask(Task):
             seeds=spec.seeds, classifiers=doe_reports, classifier_warnings=doe_warnings,
             profile=spec.profile, switches=spec.switches).to_json())
         return start, env
+
+
+def stacked(trees: list) -> Any:
+    """Trees of the same structure stacked leaf by leaf along a new first axis."""
+    return jax.tree_util.tree_map(lambda *xs: np.stack(xs), *trees)
 
 
 def shard_dir(out: Path, shard: tuple[int, int]) -> Path:

@@ -336,7 +336,8 @@ class Estimator:
     def _extrapolate(self, cfg: TrainConfig, runs: int, timings: list[Calibration]) -> Estimate:
         """From a calibration of this machine and algorithm (this environment's, when there is one), with
         update and evaluation times scaled to the runs (``scales``); the nearest population size wins."""
-        peers = [c for c in timings if c.kin.get("kind") == _kind(cfg)]
+        kind = _kind(cfg)
+        peers = [c for c in timings if c.kin.get("kind") == kind]
         if not peers:
             return Estimate(None, "none", f"not calibrated (calibration budget of {self.budget:g} s spent; "
                                           f"MEDOE_CALIBRATION_S) and no timing of {cfg.env.id} with this "
