@@ -4,7 +4,10 @@ import tempfile
 # Two host devices whatever the machine, so population splitting is exercised; a compilation cache for this
 # session only (tests compile many small programs, several of them more than once).
 os.environ.setdefault("MEDOE_CPU_DEVICES", "2")
-os.environ.setdefault("MEDOE_CACHE_DIR", tempfile.mkdtemp(prefix="medoe-test-xla-"))
+if "MEDOE_CACHE_DIR" not in os.environ:        # (the workers and the processes they start inherit the folder)
+    os.environ["MEDOE_CACHE_DIR"] = tempfile.mkdtemp(prefix="medoe-test-xla-")
+# every program kept, however short its compile: the subprocesses and other tests compile the same ones again
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
 
 # XLA's CPU compiler at optimisation level 0, for this process and every medoe it starts. The suite compiles
 # hundreds of small programs and runs most of them for moments, so LLVM's optimisation was most of its cost.

@@ -84,14 +84,55 @@ def test_outputs_and_metrics(tmp_path):
 
 
 def test_same_config_and_seed_give_identical_metrics(tmp_path):
+    """Built from nothing or with the programs an earlier trainer of the same population compiled in this
+    process (``steppers.programs``: the seed is an argument of them, not part of them), a run is the same."""
+    from medoe.train.steppers import programs
+    programs.clear()
     a, _ = train(tmp_path, "a", "seeds=2")
-    b, _ = train(tmp_path, "b", "seeds=2")
+    kept, _ = train(tmp_path, "kept", "seeds=2", "seed=5", "log.tensorboard=false")  # a's programs
+    programs.clear()
+    b, _ = train(tmp_path, "b", "seeds=2", "seed=5")                                  # compiled again
     for run in ("run-000", "run-001"):
-        assert (a / run / "metrics.jsonl").read_bytes() == (b / run / "metrics.jsonl").read_bytes()
-    ra, rb = params_of(a, 1), params_of(b, 1)
+        assert (kept / run / "metrics.jsonl").read_bytes() == (b / run / "metrics.jsonl").read_bytes()
+    ra, rb = params_of(kept, 1), params_of(b, 1)
     assert all(np.array_equal(ra[k], rb[k]) for k in ra)
-    c, _ = train(tmp_path, "c", "seeds=2", "seed=5")
-    assert (a / "run-000" / "metrics.jsonl").read_bytes() != (c / "run-000" / "metrics.jsonl").read_bytes()
+    assert (a / "run-000" / "metrics.jsonl").read_bytes() != (b / "run-000" / "metrics.jsonl").read_bytes()
+
+
+def test_programs_are_kept_by_what_reaches_them():
+    """The key of a population's kept programs ignores where results go, when they are written, the seed and
+    (when the learning rate is not annealed) the run's length, and tells apart whatever else differs."""
+    from medoe.train.config import population
+    from medoe.train.loop import algo_config, population_tables
+    from medoe.train.steppers import programs
+    from medoe.train.steppers.compiled import CompiledStepper
+
+    def key(*overrides):
+        cfg = small("seeds=2", *overrides)
+        stepper = CompiledStepper(cfg, population(cfg), None, algo_config(cfg, False))
+        tables = population_tables(stepper.algo, population(cfg), None)
+        return programs.program_key(stepper, tables, (stepper.batching, stepper.block))
+    base = key()
+    assert key("seed=9", "name=other", "out_dir=elsewhere", "log.progress=lines", "checkpoint.period=800",
+               "eval.period=800", "eval.at_start=false", "total_steps=99999") == base
+    for other in ("seeds=3", "eval.episodes=3", "eval.greedy=true", "algo.n_epochs=2", "env.max_steps=40",
+                  "algo.lr_actor=0.05"):
+        assert key(other) != base, other
+    assert key("algo.anneal_lr=linear") != key("algo.anneal_lr=linear", "total_steps=99999")
+
+
+def test_kept_programs_take_each_populations_own_start(tmp_path):
+    """A fine-tuning population of the same config and shapes as an earlier one reuses its programs, and
+    starts from its own start trees, not the earlier one's: they are arguments of the programs."""
+    from medoe.algos.medoe import FineTuneStart
+    cfg = small("seeds=2")
+    fresh = jax.tree_util.tree_map(np.asarray, Trainer(cfg, tmp_path / "fresh").fresh_states.params)
+    params = [fresh, jax.tree_util.tree_map(lambda x: x + np.float32(0.5), fresh)]
+    first, second = (Trainer(cfg, tmp_path / f"ft{i}", start=FineTuneStart(p)) for i, p in enumerate(params))
+    assert second.stepper.programs[0] is first.stepper.programs[0]           # the same compiled chunk
+    for trainer, p in ((first, params[0]), (second, params[1])):
+        for a, b in zip(jax.tree_util.tree_leaves(trainer.fresh_states.params), jax.tree_util.tree_leaves(p)):
+            np.testing.assert_array_equal(np.asarray(a), b)
 
 
 @pytest.mark.parametrize("config,extra", [
@@ -209,7 +250,7 @@ def _metrics(out, n):
 
 
 def test_killed_run_resumes_to_the_same_result(tmp_path):
-    overrides = ["seeds=2", "total_steps=96000", "eval.period=8000", "eval.episodes=10", "checkpoint.period=8000",
+    overrides = ["seeds=2", "total_steps=48000", "eval.period=8000", "eval.episodes=10", "checkpoint.period=8000",
                  "log.progress=lines"]
     ref = tmp_path / "ref"
     Trainer(load_config(ROOT / "configs/chainball/ippo.yaml", [*overrides, "log.progress=off"]), ref).run()

@@ -217,6 +217,7 @@ class PPO(TeamNetworks):
         #: updates over which anneal_lr falls to 0: total_steps // (n_envs * n_steps), as CleanRL and JaxMARL
         #: (None where the algorithm only acts or is analysed: then no update may anneal)
         self.total_updates = None if total_steps is None else max(1, total_steps // self.batch_size)
+        self.schedule_updates = self.total_updates if cfg.anneal_lr else None    # what the programs read
         self.prior, self.doe = prior, doe
         self.modulation = None if doe is None else medoe.Modulation(self, doe, doe_hidden, cfg.medoe)
         # the Trainer's interface (shared with QMIX)

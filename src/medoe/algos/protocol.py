@@ -24,7 +24,9 @@ What an algorithm holds and does:
   that ``start`` does not carry;
 * what the checkpoints hold is the state itself (every leaf an array: ``train.checkpoints`` saves it whole);
 * capabilities: ``steps_per_update`` (env steps per run per update) and ``matmul_free`` (the CPU planner's:
-  tabular learners batch in blocks).
+  tabular learners batch in blocks);
+* ``schedule_updates``: the run length, in updates, that its programs are built for (PPO's ``anneal_lr``
+  ends there), or None when they do not depend on it (``train.steppers.programs`` keys kept programs by it).
 
 What the config class declares (class attributes, so that no caller tests the algorithm's name):
 ``names`` (the ``algo.name`` values it configures), ``algorithm`` (the class it builds), ``hyper_paths``,
@@ -67,6 +69,7 @@ class Algorithm(Protocol):
     hyper_paths: Mapping[str, str]
     steps_per_update: int
     matmul_free: bool
+    schedule_updates: int | None
 
     def init(self, key, start: dict | None = None) -> Any: ...
 

@@ -267,6 +267,7 @@ class QMIX:
         # the Trainer's interface (shared with PPO)
         self.Hyper, self.hyper_paths = Hyper, HYPER_PATHS
         self.matmul_free = False
+        self.schedule_updates = None          # its exploration anneals over a fixed number of steps
 
     # ---- the Trainer's interface --------------------------------------------------------------------------
     def hyper_default(self, name: str) -> float:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import functools
 import hashlib
 import json
 import math
@@ -194,7 +195,10 @@ def convert(tp: Any, value: Any, path: str, meta: Mapping | None = None) -> Any:
     raise TypeError(f"unsupported config type {tp!r} at {path}")
 
 
+@functools.lru_cache(maxsize=None)
 def _type_hints(cls) -> dict[str, Any]:
+    """``cls``'s resolved field types, once per class (``typing.get_type_hints`` evaluates every annotation
+    string each call: a millisecond a class, which a sampled sweep paid per drawn value; read-only)."""
     return typing.get_type_hints(cls)
 
 

@@ -4,7 +4,8 @@
   runner can split a population across cores.
 * A persistent compilation cache, so running a config again skips XLA's compile (several seconds per
   program on a small CPU). ``MEDOE_CACHE_DIR`` chooses the folder (default ``~/.cache/medoe/xla``);
-  ``MEDOE_CACHE_DIR=off`` disables it. A cache folder the user already gave JAX is left alone.
+  ``MEDOE_CACHE_DIR=off`` disables it. A cache folder the user already gave JAX is left alone; programs that
+  compiled in under 0.5 s are not kept unless ``JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS`` says otherwise.
 """
 
 from __future__ import annotations
@@ -33,7 +34,8 @@ def setup_jax() -> None:
     except OSError:
         return
     jax.config.update("jax_compilation_cache_dir", str(folder))
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+    if "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS" not in os.environ:     # the user's threshold wins
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
 
 
 _machine: dict | None = None

@@ -23,6 +23,7 @@ import numpy as np
 
 from ..envs import make_env
 from ..train.trainers import Trainer
+from ..train.steppers import programs
 from ..train.config import load_config
 from ..core.records import read_summary
 from ..core.runtime import setup_jax
@@ -46,7 +47,8 @@ def chainball_speed(populations=(1, 16, 48, 256), steps_per_run: int | None = No
         steps = steps_per_run or int(np.clip(round(6_000_000 / p / 20_000) * 20_000, 40_000, 1_000_000))
         cfg = load_config(_config_path("chainball/ippo.yaml"), [f"seeds={p}", f"total_steps={steps}",
                                                               "log.progress=off"])
-        trainer = Trainer(cfg, root / f"P{p}", progress="off")
+        with programs.compiling():                      # compile_s: a build from nothing
+            trainer = Trainer(cfg, root / f"P{p}", progress="off")
         summary = trainer.run()
         rate = summary.env_steps_per_s
         raw = raw_env_rate(make_env(cfg.env), p * cfg.algo.n_envs)

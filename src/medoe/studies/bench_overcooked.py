@@ -72,6 +72,7 @@ def kitchen_alone_rate(env, n_envs: int, n_steps: int = 2000, repeats: int = 3) 
 def overcooked(env_counts=(1, 32, 1024, 4096, 8192), populations=(1, 4, 16), steps_per_run: int | None = None,
                training: bool = True, env_id: str = "overcooked", repeats: int = 3, out: str | None = None):
     from .rates import _config_path
+    from ..train.steppers import programs
     from ..train.trainers import Trainer
     from ..train.config import load_config
     from ..core.runtime import setup_jax
@@ -102,7 +103,8 @@ def overcooked(env_counts=(1, 32, 1024, 4096, 8192), populations=(1, 4, 16), ste
         cfg = load_config(_config_path("overcooked/ippo.yaml"),
                           [f"seeds={p}", f"total_steps={steps}", "eval.period=0", "checkpoint.period=0",
                            "log.progress=off", "log.tensorboard=false"])
-        trainer = Trainer(cfg, root / f"P{p}", progress="off")
+        with programs.compiling():                      # compile_s: a build from nothing
+            trainer = Trainer(cfg, root / f"P{p}", progress="off")
         summary = trainer.run()
         rate = summary.env_steps_per_s
         rows["training"].append({"P": p, "steps_per_run": steps, "compile_s": trainer.compile_time,

@@ -39,6 +39,7 @@ from pathlib import Path
 from ..core.config import config_hash, to_dict
 from ..core.io import write_json
 from ..train.config import TrainConfig
+from ..train.steppers import programs
 
 EVAL_EPISODES = 32         # at most this many episodes in the calibration's evaluation (scaled to the
                            # config's): evaluation episodes run side by side, so fewer would mostly
@@ -140,7 +141,8 @@ def calibrate(cfg: TrainConfig, runs: int) -> Timing:
     cal = dataclasses.replace(cfg, seeds=runs, sweep={}, eval=dataclasses.replace(cfg.eval, episodes=episodes))
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        trainer = make_trainer(cal, Path(tmp) / "calibration", progress="off")
+        with programs.compiling():       # the compile a fresh process pays, not a kept program's reuse
+            trainer = make_trainer(cal, Path(tmp) / "calibration", progress="off")
         build = time.perf_counter() - t0
         stepper = trainer.stepper
         states, hp = trainer.fresh_states, stepper.place(trainer.tables.hyper)

@@ -20,7 +20,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from ...algos import eval_temperature, make_algo
 from ...envs.build import build_env
 from ..devices import layout, map_runs, resolve_batching, resolve_block, select_devices
-from . import Advance
+from . import Advance, programs
 
 
 class CompiledStepper:
@@ -35,6 +35,7 @@ class CompiledStepper:
         self.cfg, self.n_runs = cfg, len(runs)
         self.env = env if env is not None else build_env(cfg)
         self.algo = make_algo(algo_cfg, self.env, start, cfg.total_steps)
+        self.start_options = None if start is None else start.algo_options()
         devices = select_devices(cfg)
         self.batching = resolve_batching(cfg, self.algo, devices[0].platform)
         self.block = resolve_block(cfg, self.batching)
@@ -57,6 +58,20 @@ class CompiledStepper:
     restore = place
 
     def build(self, tables):
+        place, n_local = self.place, self._n_local
+        t0 = time.perf_counter()
+        key = programs.program_key(self, tables, (self.batching, self.block, self.per_run_counts))
+        init_fn, chunk_fn, eval_fn, stat_names = programs.reuse(key, lambda: self._compile(tables))
+        states = init_fn(place(tables.init_keys), place(tables.start), n_local)
+        self._zero_sums = place({k: np.zeros(self.padded, np.float32) for k in stat_names})
+        self._chunk_fn = chunk_fn
+        self._eval_fn = lambda params, hp, roots, update: eval_fn(params, hp, roots, update, n_local)
+        self.programs = (chunk_fn, eval_fn)         # the compiled programs themselves (their text: tests)
+        self.compile_time = time.perf_counter() - t0
+        return states, stat_names
+
+    def _compile(self, tables):
+        """(the initial state's program, the chunk's, the evaluation's, the names of an update's statistics)."""
         algo, cfg = self.algo, self.cfg
         first_start = (None if tables.start is None else
                        jax.tree_util.tree_map(lambda x: jax.ShapeDtypeStruct(x.shape[1:], x.dtype), tables.start))
@@ -91,21 +106,17 @@ class CompiledStepper:
         init = runs(algo.init, in_axes=(0, 0 if tables.start is not None else None))
 
         place, n_local = self.place, self._n_local
-        states = jax.jit(init, out_shardings=self.sharding)(place(tables.init_keys), place(tables.start), n_local)
+        init_fn = jax.jit(init, out_shardings=self.sharding)
+        states = init_fn(place(tables.init_keys), place(tables.start), n_local)
         hp = place(tables.hyper)
-        t0 = time.perf_counter()
-        self._zero_sums = place({k: np.zeros(self.padded, np.float32) for k in stat_names})
+        zero_sums = place({k: np.zeros(self.padded, np.float32) for k in stat_names})
         counts, flags = ((place(np.ones(self.padded, np.int32)), place(np.ones(self.padded, bool)))
                          if self.per_run_counts else (np.int32(1), np.bool_(True)))
-        chunk_fn = jax.jit(chunk, donate_argnums=0).lower(states, hp, counts, self._zero_sums, flags,
+        chunk_fn = jax.jit(chunk, donate_argnums=0).lower(states, hp, counts, zero_sums, flags,
                                                           n_local).compile()
         eval_fn = jax.jit(evaluate).lower(states.params["actor"], hp, place(tables.eval_roots), np.int32(0),
                                           n_local).compile()
-        self._chunk_fn = chunk_fn
-        self._eval_fn = lambda params, hp, roots, update: eval_fn(params, hp, roots, update, n_local)
-        self.programs = (chunk_fn, eval_fn)         # the compiled programs themselves (their text: tests)
-        self.compile_time = time.perf_counter() - t0
-        return states, stat_names
+        return init_fn, chunk_fn, eval_fn, stat_names
 
     def advance(self, states, hp, update: int, n_updates: int, seconds: float | None = None, chunk_sums=None):
         """The chunk ``update`` .. ``update + n_updates`` in pieces of about ``seconds`` at most (by the measured

@@ -42,6 +42,7 @@ from __future__ import annotations
 import dataclasses
 import time
 import zlib
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -52,7 +53,7 @@ from ...algos.rollout import LearnerState, Transition, split_step_key
 from ...core.config import ConfigError
 from ...envs.host import host_task
 from ..devices import select_devices
-from . import Advance
+from . import Advance, programs
 
 
 #: one run's PPO learner (the environments live on the host, outside this state): ``PPO.init``'s on a host env
@@ -70,6 +71,14 @@ class HostTimes:
 
 def _seed_of(*parts: int) -> int:
     return zlib.crc32(",".join(str(int(p)) for p in parts).encode()) & 0x7FFFFFFF
+
+
+class HostPrograms(NamedTuple):
+    """What a host stepper compiles for a population: its initial state's program, the programs it sets as
+    attributes (by attribute name), and the names of an update's statistics."""
+    init: Any
+    programs: dict[str, Any]
+    stat_names: list[str]
 
 
 class HostStepper:
@@ -93,6 +102,7 @@ class HostStepper:
                               f"{'QMIX' if self.replay else 'ippo or mappo'} on {cfg.env.id} (make_trainer "
                               f"picks the host stepper of each algorithm)")
         self.algo = make_algo(algo_cfg, self.task, start, self.cfg.total_steps)
+        self.start_options = None if start is None else start.algo_options()
         self.padded = self.n_runs
         self.device = select_devices(cfg)[0]
         self.devices = [self.device]
@@ -115,11 +125,27 @@ class HostStepper:
 
     def build(self, tables):
         self.tables = tables
+        self._central, self._bootstrap = self.algo.central, self.cfg.algo.bootstrap_truncation
+        start = None if tables.start is None else self._put(tables.start)
+        return self._built(tables, self._put(tables.init_keys), start)
+
+    def _built(self, tables, *init_arguments):
+        """The population's fresh state and statistics' names, its programs compiled (``_compile``) or kept
+        from an earlier build of the same population in this process (``programs.reuse``)."""
+        t0 = time.perf_counter()
+        built = programs.reuse(programs.program_key(self, tables, ()), lambda: self._compile(tables))
+        for name, program in built.programs.items():
+            setattr(self, name, program)
+        states = built.init(*init_arguments)
+        self.compile_time = time.perf_counter() - t0
+        self.fresh_states = states
+        return states, built.stat_names
+
+    def _compile(self, tables) -> "HostPrograms":
         algo, cfg, task = self.algo, self.cfg, self.task
         P, E, T, n = self.n_runs, cfg.algo.n_envs, cfg.algo.n_steps, task.n_agents
         D, S = task.obs_dim, task.state_dim
         central, bootstrap = algo.central, cfg.algo.bootstrap_truncation
-        self._central, self._bootstrap = central, bootstrap
 
         def act_one(actor_params, frozen, h, obs, k_roll, t):
             _, action, logp = algo.act(actor_params, frozen, h, obs, jax.random.fold_in(k_roll, t))
@@ -149,29 +175,27 @@ class HostStepper:
             return jax.vmap(update_one)(states, hp, stack(obs), stack(gs), stack(action), stack(logp),
                                         flags, stack(fobs), stack(fgs), last_obs, last_gs)
 
-        t0 = time.perf_counter()
+        init = jax.jit(jax.vmap(algo.init))
         start = None if tables.start is None else self._put(tables.start)
-        states = jax.jit(jax.vmap(algo.init))(self._put(tables.init_keys), start)
+        states = init(self._put(tables.init_keys), start)
         hp = self._put(tables.hyper)
         obs = self._f32(P, E, n, D)
         gs = self._f32(P, E, S) if central else None
         acts = jax.ShapeDtypeStruct((P, E, n), jnp.int32)
         t_scalar = np.int32(0)
-        self._act = jax.jit(jax.vmap(act_one, in_axes=(0, 0, 0, 0, 0, None))).lower(
-            states.params["actor"], states.frozen, hp, obs, states.key, t_scalar).compile()
-        self._roll_key = jax.jit(jax.vmap(roll_key)).lower(states.key).compile()
         window = (hp, (obs,) * T, (gs,) * T if central else None, (acts,) * T, (self._f32(P, E, n),) * T,
                   self._f32(3, T, P, E),
                   (obs,) * T if bootstrap else None, (gs,) * T if bootstrap and central else None, obs, gs)
-        self._update = jax.jit(update_all, donate_argnums=0).lower(states, *window).compile()
-        self._compile_eval_act(states.params["actor"], hp)
-        stat_names = sorted(jax.eval_shape(update_all, states, *window)[1])
-        self.compile_time = time.perf_counter() - t0
-        self.fresh_states = states
-        return states, stat_names
+        compiled = {
+            "_act": jax.jit(jax.vmap(act_one, in_axes=(0, 0, 0, 0, 0, None))).lower(
+                states.params["actor"], states.frozen, hp, obs, states.key, t_scalar).compile(),
+            "_roll_key": jax.jit(jax.vmap(roll_key)).lower(states.key).compile(),
+            "_update": jax.jit(update_all, donate_argnums=0).lower(states, *window).compile(),
+            "_eval_act": self._compile_eval_act(states.params["actor"], hp)}
+        return HostPrograms(init, compiled, sorted(jax.eval_shape(update_all, states, *window)[1]))
 
-    def _compile_eval_act(self, actor_params, hp) -> None:
-        """``self._eval_act(actor_params, hp, obs [P, episodes, n, D], keys, t)``: the evaluation's actions."""
+    def _compile_eval_act(self, actor_params, hp):
+        """``_eval_act(actor_params, hp, obs [P, episodes, n, D], keys, t)``: the evaluation's actions."""
         algo, cfg = self.algo, self.cfg
         P, k, n, D = self.n_runs, cfg.eval.episodes, self.task.n_agents, self.task.obs_dim
 
@@ -179,7 +203,7 @@ class HostStepper:
             return algo.eval_action(actor_params, obs, jax.random.fold_in(key, t), cfg.eval.greedy,
                                     eval_temperature(algo, cfg.eval.temperature, h))
 
-        self._eval_act = jax.jit(jax.vmap(eval_act_one, in_axes=(0, 0, 0, 0, None))).lower(
+        return jax.jit(jax.vmap(eval_act_one, in_axes=(0, 0, 0, 0, None))).lower(
             actor_params, hp, self._f32(P, k, n, D), self._put(self.tables.eval_roots), np.int32(0)).compile()
 
     # ---- host <-> JAX ---------------------------------------------------------------------------------------
@@ -307,6 +331,9 @@ class HostQMIXStepper(HostStepper):
 
     def build(self, tables):
         self.tables = tables
+        return self._built(tables, self._put(tables.init_keys))
+
+    def _compile(self, tables) -> "HostPrograms":
         algo, cfg, task = self.algo, self.cfg, self.task
         P, E, n = self.n_runs, cfg.algo.n_envs, task.n_agents
         D, S = task.obs_dim, task.state_dim
@@ -334,23 +361,21 @@ class HostQMIXStepper(HostStepper):
             keys = split_step_key(state.key)                              # train_step's key use
             return algo.finish_update(state, h, keys.next, keys.update)
 
-        t0 = time.perf_counter()
-        states = jax.jit(jax.vmap(algo.init))(self._put(tables.init_keys))
+        init = jax.jit(jax.vmap(algo.init))
+        states = init(self._put(tables.init_keys))
         hp = self._put(tables.hyper)
         obs, gs = self._f32(P, E, n, D), self._f32(P, E, S)
         acts = jax.ShapeDtypeStruct((P, E, n), jnp.int32)
-        self._begin = jax.jit(jax.vmap(begin_one)).lower(states.key, states.episodes).compile()
-        self._act = jax.jit(jax.vmap(act_one, in_axes=(0, 0, 0, 0, 0, None))).lower(
-            states.params["actor"], hp, states.update, obs, states.key, np.int32(0)).compile()
         buf = (states.ring, states.ring_count, states.staging, states.staging_t, states.episodes)
-        self._store = jax.jit(store_all, donate_argnums=0).lower(buf, obs, gs, acts, self._f32(3, P, E), obs,
-                                                                 gs).compile()
-        self._learn = jax.jit(jax.vmap(learn_one), donate_argnums=0).lower(states, hp).compile()
-        self._compile_eval_act(states.params["actor"], hp)
-        stat_names = sorted(jax.eval_shape(jax.vmap(learn_one), states, hp)[1])
-        self.compile_time = time.perf_counter() - t0
-        self.fresh_states = states
-        return states, stat_names
+        compiled = {
+            "_begin": jax.jit(jax.vmap(begin_one)).lower(states.key, states.episodes).compile(),
+            "_act": jax.jit(jax.vmap(act_one, in_axes=(0, 0, 0, 0, 0, None))).lower(
+                states.params["actor"], hp, states.update, obs, states.key, np.int32(0)).compile(),
+            "_store": jax.jit(store_all, donate_argnums=0).lower(buf, obs, gs, acts, self._f32(3, P, E), obs,
+                                                                 gs).compile(),
+            "_learn": jax.jit(jax.vmap(learn_one), donate_argnums=0).lower(states, hp).compile(),
+            "_eval_act": self._compile_eval_act(states.params["actor"], hp)}
+        return HostPrograms(init, compiled, sorted(jax.eval_shape(jax.vmap(learn_one), states, hp)[1]))
 
     def restore(self, state):
         # episodes in progress are dropped with the simulator: their staging rows start again
