@@ -175,6 +175,17 @@ def test_an_environment_without_return_bounds_is_summarised_by_its_team_return()
     assert "no environment here has a normalised return" in aggregate_iqm(summary)
 
 
+def test_the_aggregates_iqm_is_rliables_bit_for_bit():
+    metrics = pytest.importorskip("rliable.metrics")
+    from medoe.analysis.report.aggregate import iqm
+    rng = np.random.default_rng(0)
+    for i in range(300):                 # runs x tasks, with ties (scores on a grid) and without
+        shape = (int(rng.integers(1, 30)), int(rng.integers(1, 5)))
+        x = rng.normal(size=shape) if i % 2 else rng.integers(0, 5, size=shape) / 4
+        assert iqm(x) == metrics.aggregate_iqm(x)
+    assert iqm(np.float32([1, 2, 3, 5])).dtype == np.float32 and iqm([1, 2, 3, 5]) == 2.5
+
+
 def test_chainball_claims_are_given_table_by_table():
     from medoe.analysis.report import ranges, per_table, per_table_markdown
     from medoe.core.paper import paper_data

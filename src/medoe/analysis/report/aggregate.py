@@ -19,11 +19,22 @@ def summary_is_raw(summary: dict, env: str) -> bool:
     return any(s.metric == "team_return" for (e, _), s in summary.items() if e == env)
 
 
+def iqm(scores) -> float:
+    """The interquartile mean of all ``scores``: rliable's ``metrics.aggregate_iqm`` (scipy's ``trim_mean`` at
+    0.25 over every score), by the same numpy operations, so bit for bit the same number, without scipy's
+    per-call dispatch (0.4 ms a call, which 2,000 bootstrap samples per arm paid: most of a report's time)."""
+    a = np.asarray(scores).ravel()
+    low = int(0.25 * a.size)
+    high = a.size - low
+    trimmed = np.partition(a, (low, high - 1))[low:high]
+    return np.mean(trimmed.astype(np.result_type(trimmed.dtype, np.float16)))     # floating, as scipy makes it
+
+
 def aggregate_iqm(summary: dict, reps: int = 2000, seed: int = 0) -> dict | str:
     """Per main arm: interquartile mean of the final normalised returns over environments (one task each),
     with rliable's stratified-bootstrap 95% CI; a message when rliable is not installed."""
     try:
-        from rliable import library, metrics
+        from rliable import library
     except ImportError:
         return "rliable is not installed (pip install -e '.[report]'); the aggregate is left out"
     envs = sorted({env for env, _ in summary if not summary_is_raw(summary, env)})
@@ -40,8 +51,7 @@ def aggregate_iqm(summary: dict, reps: int = 2000, seed: int = 0) -> dict | str:
     if not scores:
         return "no arm was run in every environment"
     np.random.seed(seed)
-    point, interval = library.get_interval_estimates(
-        scores, lambda x: np.array([metrics.aggregate_iqm(x)]), reps=reps)
+    point, interval = library.get_interval_estimates(scores, lambda x: np.array([iqm(x)]), reps=reps)
     return {arm: {"iqm": float(point[arm][0]), "lo": float(interval[arm][0][0]), "hi": float(interval[arm][1][0]),
                   "runs": int(scores[arm].shape[0]), "envs": envs} for arm in scores}
 
