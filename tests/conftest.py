@@ -18,3 +18,26 @@ os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
 if "--xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
     _fast = "--xla_backend_optimization_level=0 --xla_llvm_disable_expensive_passes=true"
     os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {_fast}".strip()
+
+
+# The longest files first. The suite runs whole files on two workers (`--dist loadfile`), and xdist would
+# otherwise start the files with the most tests first, leaving a long file of few tests (Ray's, 45 s) to run
+# alone at the end. Longest first (by `--durations`, seconds on the 2-core CPU at the list's last update) keeps
+# both workers busy to the end; a file not named keeps its place after these, and a stale list costs only time.
+# Ray's starts fourth, the second worker's second file: after the curriculum's, whose programs it compiles
+# again (from XLA's persistent cache then; side by side, both compiled them: 49 s became 85 s).
+LONGEST_FIRST = ["test_curriculum.py",    # 105 (its module fixture: a whole tiny curriculum, 45)
+                 "test_runner.py",        # 122
+                 "test_ppo.py",           # 87
+                 "test_ray_executor.py",  # 49, one test
+                 "test_host_runner.py",   # 72
+                 "test_football_jax.py",  # 58
+                 "test_qmix.py",          # 50
+                 "test_chainball.py",     # 31
+                 "test_imported_envs.py",  # 28
+                 "test_docs.py"]          # 20
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))      # stable: each file's own order kept

@@ -62,9 +62,19 @@ def test_a_tiny_run_writes_the_trainers_outputs(tmp_path):
     assert update == 2 and state["state"]["params"]["actor"]["layers"]["0"]["w"].shape == (2, 2, 36, 32)
     pop = json.loads((out / "population.json").read_text())
     assert pop["environments"] == 8 and pop["simulator_device"] == "cpu"
-    # medoe render on the host run: run 1's latest checkpoint plays an episode of the (40-step) drill
+    # resumed from its first checkpoint, as after a kill there: the rows up to it are the uninterrupted run's,
+    # the environments reset after it (a kill itself: test_runner's SIGKILL test)
     from PIL import Image
     from medoe.cli import main
+    before = {run: read_jsonl(out / run / "metrics.jsonl") for run in ("run-000", "run-001")}
+    (out / "checkpoints" / "update-000000002.npz").unlink()
+    (out / "summary.json").unlink()
+    assert main(["train", "--resume", str(out), "--progress", "off"]) == 0
+    for run, ref_rows in before.items():
+        rows = read_jsonl(out / run / "metrics.jsonl")
+        assert [r["step"] for r in rows] == [0, 32, 64] and rows[:2] == ref_rows[:2]
+    assert load_checkpoint(out)[0] == 2
+    # medoe render on the host run: run 1's latest checkpoint plays an episode of the (40-step) drill
     assert main(["render", str(out), "--run", "1", "--no-mp4", "--out", str(tmp_path / "drill.gif")]) == 0
     assert 1 <= Image.open(tmp_path / "drill.gif").n_frames <= 40 and not (tmp_path / "drill.mp4").exists()
     # a checkpoint from another config (its networks) is refused naming the weights and both shapes
@@ -92,7 +102,8 @@ def test_same_config_and_seed_give_identical_results(tmp_path):
     assert not np.array_equal(wa[0], wa[1])         # runs differ by seed
 
 
-def test_a_killed_run_resumes_from_its_checkpoint(tmp_path):
+@pytest.mark.slow   # 15-20 s (a subprocess importing torch); a host run resumed from a checkpoint: the tiny
+def test_a_killed_run_resumes_from_its_checkpoint(tmp_path):  # run's test above; a SIGKILL: test_runner's
     overrides = [*TINY, "total_steps=192", "eval.period=64", "checkpoint.period=64", "log.progress=lines"]
     config = str(ROOT / "configs/football/attack.yaml")
     ref = tmp_path / "ref"
