@@ -1,4 +1,6 @@
-"""The Ray executor against a real Ray started by the test (``ray.init(num_cpus=2)``, on this machine): a tiny
+"""The Ray executor against a real Ray started by the test (``ray.init(num_cpus=1)``, on this machine: one task at
+a time in one reused worker, as the suite's other worker holds the second core; nothing here depends on how many
+run side by side, the shards' merge is ordered): a tiny
 Chainball curriculum, split into shards, gives the local executor's zoo and results; a worker killed in the
 middle of a fine-tuning task (by its pid) is replaced, the task resumes from its checkpoint, and the results
 are still the same."""
@@ -36,7 +38,7 @@ def run(path: Path, *overrides: str) -> dict:
 
 @pytest.fixture(scope="module")
 def local_cluster():
-    ray.init(num_cpus=2, include_dashboard=False, configure_logging=False, log_to_driver=False)
+    ray.init(num_cpus=1, include_dashboard=False, configure_logging=False, log_to_driver=False)
     yield
     ray.shutdown()
 
