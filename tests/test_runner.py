@@ -107,12 +107,18 @@ def test_programs_are_kept_by_what_reaches_them():
     from medoe.train.steppers import programs
     from medoe.train.steppers.compiled import CompiledStepper
 
-    def key(*overrides):
+    def key(*overrides, env=None):
         cfg = small("seeds=2", *overrides)
-        stepper = CompiledStepper(cfg, population(cfg), None, algo_config(cfg, False))
+        stepper = CompiledStepper(cfg, population(cfg), None, algo_config(cfg, False), env)
         tables = population_tables(stepper.algo, population(cfg), None)
         return programs.program_key(stepper, tables, (stepper.batching, stepper.block))
     base = key()
+    import copy
+    from medoe.envs.build import build_env
+    env = build_env(small())
+    reloaded = copy.copy(env)                  # its class defined again (a module reloaded in a notebook)
+    reloaded.__class__ = type(type(env).__name__, (type(env),), {})
+    assert key(env=env) == base and key(env=reloaded) != base
     assert key("seed=9", "name=other", "out_dir=elsewhere", "log.progress=lines", "checkpoint.period=800",
                "eval.period=800", "eval.at_start=false", "total_steps=99999") == base
     for other in ("seeds=3", "eval.episodes=3", "eval.greedy=true", "algo.n_epochs=2", "env.max_steps=40",

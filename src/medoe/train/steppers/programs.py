@@ -6,12 +6,12 @@ trainer of the same population in the same process -- a resume after a stop, a s
 again from Python -- takes the first one's programs instead. XLA's persistent cache (``core.runtime``) already
 skips the compile across processes; this skips the tracing and the lowering too.
 
-What a program is built from, and so the key: the stepper's kind; the environment's class and the config less
-the fields that never reach a program (``OUTSIDE``: where results go, when they are written, the seed, the run's
-length); the algorithm's config and the run length its programs are built for (``schedule_updates``); the
-fine-tuning start's options (``FineTuneStart.algo_options``); the shapes and dtypes of every table the programs
-take (hyperparameters, start trees, keys); the number of runs, their slots, the batching, the block and the
-devices; JAX's x64 and matmul-precision settings.
+What a program is built from, and so the key: the stepper's kind; the environment's class (and those of what it
+holds) and the config less the fields that never reach a program (``OUTSIDE``: where results go, when they are
+written, the seed, the run's length); the algorithm's config and the run length its programs are built for
+(``schedule_updates``); the fine-tuning start's options (``FineTuneStart.algo_options``); the shapes and dtypes
+of every table the programs take (hyperparameters, start trees, keys); the number of runs, their slots, the
+batching, the block and the devices; JAX's x64 and matmul-precision settings.
 
 Every array a population starts from is an argument of its programs, never a constant in them: the start
 trees, the init keys, the evaluation roots and the hyperparameters are passed at each call, so two populations
@@ -87,7 +87,14 @@ def program_key(stepper, tables, layout: tuple) -> tuple:
         "devices": [str(d) for d in stepper.devices],
         "jax": [bool(jax.config.jax_enable_x64), str(jax.config.jax_default_matmul_precision)],
     }, sort_keys=True, default=str)
-    return type(stepper), type(stepper.env), text
+    return type(stepper), _classes(stepper.env), text
+
+
+def _classes(env) -> tuple:
+    """The environment's class and the classes of what it holds (a wrapper's ``inner``: a user's env class,
+    reloaded in a notebook, is a new class, so a new key)."""
+    held = vars(env).values() if hasattr(env, "__dict__") else ()
+    return (type(env), *(type(v) for v in held if type(v).__module__ != "builtins"))
 
 
 def reuse(key: tuple, make: Callable[[], Any]) -> Any:
