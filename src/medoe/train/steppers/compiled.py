@@ -61,8 +61,9 @@ class CompiledStepper:
         place, n_local = self.place, self._n_local
         t0 = time.perf_counter()
         key = programs.program_key(self, tables, (self.batching, self.block, self.per_run_counts))
-        init_fn, chunk_fn, eval_fn, stat_names = programs.reuse(key, lambda: self._compile(tables))
-        states = init_fn(place(tables.init_keys), place(tables.start), n_local)
+        made = []                       # a compile's own fresh state (``_compile`` makes one to lower against)
+        init_fn, chunk_fn, eval_fn, stat_names = programs.reuse(key, lambda: self._compile(tables, made))
+        states = made[0] if made else init_fn(place(tables.init_keys), place(tables.start), n_local)
         self._zero_sums = place({k: np.zeros(self.padded, np.float32) for k in stat_names})
         self._chunk_fn = chunk_fn
         self._eval_fn = lambda params, hp, roots, update: eval_fn(params, hp, roots, update, n_local)
@@ -70,7 +71,7 @@ class CompiledStepper:
         self.compile_time = time.perf_counter() - t0
         return states, stat_names
 
-    def _compile(self, tables):
+    def _compile(self, tables, made: list):
         """(the initial state's program, the chunk's, the evaluation's, the names of an update's statistics)."""
         algo, cfg = self.algo, self.cfg
         first_start = (None if tables.start is None else
@@ -108,6 +109,7 @@ class CompiledStepper:
         place, n_local = self.place, self._n_local
         init_fn = jax.jit(init, out_shardings=self.sharding)
         states = init_fn(place(tables.init_keys), place(tables.start), n_local)
+        made.append(states)
         hp = place(tables.hyper)
         zero_sums = place({k: np.zeros(self.padded, np.float32) for k in stat_names})
         counts, flags = ((place(np.ones(self.padded, np.int32)), place(np.ones(self.padded, bool)))

@@ -83,7 +83,7 @@ class HostPrograms(NamedTuple):
 
 class HostStepper:
     """One population of one PPO config (ippo, mappo) on a host environment (``Stepper``). Subclasses for other
-    algorithms replace ``build`` and ``_rollout_and_update``."""
+    algorithms replace ``build`` (what their init takes), ``_compile`` and ``_rollout_and_update``."""
 
     checkpoint_meta = {"kind": "host"}
     #: the algorithms this stepper trains: those without (PPO) or with (QMIX) an episode replay buffer
@@ -133,15 +133,16 @@ class HostStepper:
         """The population's fresh state and statistics' names, its programs compiled (``_compile``) or kept
         from an earlier build of the same population in this process (``programs.reuse``)."""
         t0 = time.perf_counter()
-        built = programs.reuse(programs.program_key(self, tables, ()), lambda: self._compile(tables))
+        made = []                       # a compile's own fresh state (``_compile`` makes one to lower against)
+        built = programs.reuse(programs.program_key(self, tables, ()), lambda: self._compile(tables, made))
         for name, program in built.programs.items():
             setattr(self, name, program)
-        states = built.init(*init_arguments)
+        states = made[0] if made else built.init(*init_arguments)
         self.compile_time = time.perf_counter() - t0
         self.fresh_states = states
         return states, built.stat_names
 
-    def _compile(self, tables) -> "HostPrograms":
+    def _compile(self, tables, made: list) -> "HostPrograms":
         algo, cfg, task = self.algo, self.cfg, self.task
         P, E, T, n = self.n_runs, cfg.algo.n_envs, cfg.algo.n_steps, task.n_agents
         D, S = task.obs_dim, task.state_dim
@@ -178,6 +179,7 @@ class HostStepper:
         init = jax.jit(jax.vmap(algo.init))
         start = None if tables.start is None else self._put(tables.start)
         states = init(self._put(tables.init_keys), start)
+        made.append(states)
         hp = self._put(tables.hyper)
         obs = self._f32(P, E, n, D)
         gs = self._f32(P, E, S) if central else None
@@ -333,7 +335,7 @@ class HostQMIXStepper(HostStepper):
         self.tables = tables
         return self._built(tables, self._put(tables.init_keys))
 
-    def _compile(self, tables) -> "HostPrograms":
+    def _compile(self, tables, made: list) -> "HostPrograms":
         algo, cfg, task = self.algo, self.cfg, self.task
         P, E, n = self.n_runs, cfg.algo.n_envs, task.n_agents
         D, S = task.obs_dim, task.state_dim
@@ -363,6 +365,7 @@ class HostQMIXStepper(HostStepper):
 
         init = jax.jit(jax.vmap(algo.init))
         states = init(self._put(tables.init_keys))
+        made.append(states)
         hp = self._put(tables.hyper)
         obs, gs = self._f32(P, E, n, D), self._f32(P, E, S)
         acts = jax.ShapeDtypeStruct((P, E, n), jnp.int32)
