@@ -188,13 +188,14 @@ class HostStepper:
         window = (hp, (obs,) * T, (gs,) * T if central else None, (acts,) * T, (self._f32(P, E, n),) * T,
                   self._f32(3, T, P, E),
                   (obs,) * T if bootstrap else None, (gs,) * T if bootstrap and central else None, obs, gs)
+        update = jax.jit(update_all, donate_argnums=0).lower(states, *window)    # its statistics: out_info[1]
         compiled = {
             "_act": jax.jit(jax.vmap(act_one, in_axes=(0, 0, 0, 0, 0, None))).lower(
                 states.params["actor"], states.frozen, hp, obs, states.key, t_scalar).compile(),
             "_roll_key": jax.jit(jax.vmap(roll_key)).lower(states.key).compile(),
-            "_update": jax.jit(update_all, donate_argnums=0).lower(states, *window).compile(),
+            "_update": update.compile(),
             "_eval_act": self._compile_eval_act(states.params["actor"], hp)}
-        return HostPrograms(init, compiled, sorted(jax.eval_shape(update_all, states, *window)[1]))
+        return HostPrograms(init, compiled, sorted(update.out_info[1]))
 
     def _compile_eval_act(self, actor_params, hp):
         """``_eval_act(actor_params, hp, obs [P, episodes, n, D], keys, t)``: the evaluation's actions."""
@@ -370,15 +371,16 @@ class HostQMIXStepper(HostStepper):
         obs, gs = self._f32(P, E, n, D), self._f32(P, E, S)
         acts = jax.ShapeDtypeStruct((P, E, n), jnp.int32)
         buf = (states.ring, states.ring_count, states.staging, states.staging_t, states.episodes)
+        learn = jax.jit(jax.vmap(learn_one), donate_argnums=0).lower(states, hp)    # its statistics: out_info[1]
         compiled = {
             "_begin": jax.jit(jax.vmap(begin_one)).lower(states.key, states.episodes).compile(),
             "_act": jax.jit(jax.vmap(act_one, in_axes=(0, 0, 0, 0, 0, None))).lower(
                 states.params["actor"], hp, states.update, obs, states.key, np.int32(0)).compile(),
             "_store": jax.jit(store_all, donate_argnums=0).lower(buf, obs, gs, acts, self._f32(3, P, E), obs,
                                                                  gs).compile(),
-            "_learn": jax.jit(jax.vmap(learn_one), donate_argnums=0).lower(states, hp).compile(),
+            "_learn": learn.compile(),
             "_eval_act": self._compile_eval_act(states.params["actor"], hp)}
-        return HostPrograms(init, compiled, sorted(jax.eval_shape(jax.vmap(learn_one), states, hp)[1]))
+        return HostPrograms(init, compiled, sorted(learn.out_info[1]))
 
     def restore(self, state):
         # episodes in progress are dropped with the simulator: their staging rows start again

@@ -83,7 +83,8 @@ def program_key(stepper, tables, layout: tuple) -> tuple:
         "config": _program_config(stepper.cfg), "algo": to_dict(stepper.algo.cfg),
         "start": stepper.start_options,
         "tables": [_shapes(t) for t in tables],
-        "schedule": stepper.algo.schedule_updates, "runs": stepper.n_runs, "slots": stepper.padded, "layout": list(layout),
+        "schedule": stepper.algo.schedule_updates, "runs": stepper.n_runs, "slots": stepper.padded,
+        "layout": list(layout),
         "devices": [str(d) for d in stepper.devices],
         "jax": [bool(jax.config.jax_enable_x64), str(jax.config.jax_default_matmul_precision)],
     }, sort_keys=True, default=str)
