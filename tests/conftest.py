@@ -1,5 +1,9 @@
 import os
+import subprocess
+import sys
 import tempfile
+
+from helpers import ELEMENTAL_EMITTERS
 
 # Two host devices whatever the machine, so population splitting is exercised; a compilation cache for this
 # session only (tests compile many small programs, several of them more than once).
@@ -9,14 +13,28 @@ if "MEDOE_CACHE_DIR" not in os.environ:        # (the workers and the processes 
 # every program kept, however short its compile: the subprocesses and other tests compile the same ones again
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
 
+
+def _xla_knows(flag: str) -> bool:
+    """XLA aborts a process whose XLA_FLAGS name a flag it does not know: a throwaway process asks first."""
+    probe = subprocess.run([sys.executable, "-c", "import jax; jax.devices()"], capture_output=True,
+                           env={**os.environ, "XLA_FLAGS": flag, "JAX_PLATFORMS": "cpu"}, timeout=120)
+    return probe.returncode == 0
+
+
 # XLA's CPU compiler at optimisation level 0, for this process and every medoe it starts. The suite compiles
 # hundreds of small programs and runs most of them for moments, so LLVM's optimisation was most of its cost.
 # Measured idle on 2 cores (issue 46): the default 10 min 21 s and 1,110 s of CPU; level 1 8 min 08 s and 849 s;
-# level 0 7 min 52 s and 789 s (it runs a program up to 2.7 times slower, which the few long runs pay). The tests
-# compare runs with runs made under the same flags, never with numbers from another build; a level the user set
-# wins.
+# level 0 7 min 52 s and 789 s (it runs a program up to 2.7 times slower, which the few long runs pay).
+# Then XLA's older elemental emitters for its fusion emitters, where this jaxlib knows the flag (asked once,
+# here; the workers inherit the answer): a tabular, an MLP and a QMIX population built and run in 25.8 s of CPU
+# instead of 36.6 s, the suite in 4 min 30 s instead of 5 min 23 s to 5 min 52 s. A test whose property is one
+# of the fusion emitters' numerics runs on them (helpers.on_the_products_emitters).
+# The tests compare runs with runs made under the same flags, never with numbers from another build; a level
+# the user set wins, and then no flag is added.
 if "--xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
     _fast = "--xla_backend_optimization_level=0 --xla_llvm_disable_expensive_passes=true"
+    if _xla_knows(ELEMENTAL_EMITTERS):
+        _fast += f" {ELEMENTAL_EMITTERS}"
     os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {_fast}".strip()
 
 

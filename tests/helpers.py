@@ -1,10 +1,34 @@
 """Shared test helpers."""
 
+import functools
 import os
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+# the suite's compiles use XLA's older elemental emitters where the jaxlib has them (tests/conftest.py)
+ELEMENTAL_EMITTERS = "--xla_cpu_use_fusion_emitters=false"
+
+
+def on_the_products_emitters(test):
+    """Run ``test`` on XLA's fusion emitters, the ones a user's runs compile with. A test of what a result's bits
+    do not depend on (a run's place in its block of runs) asserts a property of those emitters: under the
+    suite's elemental emitters a run's last bits can follow its lane in a block. Under them, the test runs
+    again by itself in a pytest of its own without the flag (a few seconds' start) and passes when that does."""
+    @functools.wraps(test)
+    def wrapper(*args, **kwargs):
+        flags = os.environ.get("XLA_FLAGS", "")
+        if ELEMENTAL_EMITTERS not in flags.split():
+            return test(*args, **kwargs)
+        node = os.environ["PYTEST_CURRENT_TEST"].rsplit(" ", 1)[0]
+        env = {**os.environ, "XLA_FLAGS": " ".join(f for f in flags.split() if f != ELEMENTAL_EMITTERS)}
+        proc = subprocess.run([sys.executable, "-m", "pytest", node, "-o", "addopts=", "-p", "no:xdist",
+                               "-p", "no:cacheprovider", "-q"], cwd=ROOT, env=env, capture_output=True, text=True)
+        assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-2000:]
+    return wrapper
 
 
 def kill_at_first_file(cmd: list[str], folder: Path, pattern: str, timeout: float = 400) -> None:

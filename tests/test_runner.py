@@ -15,7 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import kill_at_first_file, signal_at_first_file
+from helpers import kill_at_first_file, on_the_products_emitters, signal_at_first_file
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from medoe.cli import main
@@ -161,6 +161,7 @@ def test_a_run_does_not_depend_on_its_population(tmp_path, config, extra):
     assert all(np.array_equal(pa[k], pc[k]) for k in pa)
 
 
+@on_the_products_emitters
 def test_a_tabular_run_does_not_depend_on_its_block_or_its_place_in_it(tmp_path):
     # blocks of 8 (the tables' default): alone, the run is first in a block of padding copies; in 20 runs
     # (2 devices x 2 blocks of 8) run 12 is the 5th of the second block of the first device
