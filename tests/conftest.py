@@ -25,17 +25,21 @@ def _xla_knows(flag: str) -> bool:
 # hundreds of small programs and runs most of them for moments, so LLVM's optimisation was most of its cost.
 # Measured idle on 2 cores (issue 46): the default 10 min 21 s and 1,110 s of CPU; level 1 8 min 08 s and 849 s;
 # level 0 7 min 52 s and 789 s (it runs a program up to 2.7 times slower, which the few long runs pay).
-# Then XLA's older elemental emitters for its fusion emitters, where this jaxlib knows the flag (asked once,
-# here; the workers inherit the answer): a tabular, an MLP and a QMIX population built and run in 25.8 s of CPU
-# instead of 36.6 s, the suite in 4 min 30 s instead of 5 min 23 s to 5 min 52 s. A test whose property is one
-# of the fusion emitters' numerics runs on them (helpers.on_the_products_emitters).
-# The tests compare runs with runs made under the same flags, never with numbers from another build; a level
-# the user set wins, and then no flag is added.
-if "--xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
-    _fast = "--xla_backend_optimization_level=0 --xla_llvm_disable_expensive_passes=true"
-    if _xla_knows(ELEMENTAL_EMITTERS):
-        _fast += f" {ELEMENTAL_EMITTERS}"
-    os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {_fast}".strip()
+# The default selection (not `slow`) also compiles with XLA's older elemental emitters, where this jaxlib knows
+# the flag (asked once, here; the workers inherit the answer): a tabular, an MLP and a QMIX population built and
+# run in 25.8 s of CPU instead of 36.6 s, the suite in 4 min 31 s to 4 min 48 s instead of 5 min 23 s to
+# 5 min 52 s. Under them a run's last bits can follow its place in its population, so the tests of that property
+# run on the fusion emitters users' runs compile with (helpers.on_the_products_emitters), and so do the `slow`
+# learning runs, where compiling is a small part. The tests compare runs with runs made under the same flags,
+# never with numbers from another build; a level the user set wins, and then no flag is added. (Set here, before
+# any test module is imported and before xdist starts its workers.)
+def pytest_configure(config):
+    if "--xla_backend_optimization_level" in os.environ.get("XLA_FLAGS", ""):
+        return
+    fast = "--xla_backend_optimization_level=0 --xla_llvm_disable_expensive_passes=true"
+    if config.option.markexpr == "not slow" and _xla_knows(ELEMENTAL_EMITTERS):
+        fast += f" {ELEMENTAL_EMITTERS}"
+    os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {fast}".strip()
 
 
 # The longest files first. The suite runs whole files on two workers (`--dist loadfile`), and xdist would

@@ -14,10 +14,11 @@ ELEMENTAL_EMITTERS = "--xla_cpu_use_fusion_emitters=false"
 
 
 def on_the_products_emitters(test):
-    """Run ``test`` on XLA's fusion emitters, the ones a user's runs compile with. A test of what a result's bits
-    do not depend on (a run's place in its block of runs) asserts a property of those emitters: under the
-    suite's elemental emitters a run's last bits can follow its lane in a block. Under them, the test runs
-    again by itself in a pytest of its own without the flag (a few seconds' start) and passes when that does."""
+    """Run ``test`` on XLA's fusion emitters, the ones a user's runs compile with. A test of what a run's bits do
+    not depend on (its population, its place in a block of runs) asserts a property of those emitters: under
+    the suite's elemental emitters a run's last bits can follow its lane in a block (a tabular Chainball run),
+    or its population (MLP MAPPO on Chainball, IPPO on Overcooked). Under them, the test runs again by itself
+    in a pytest of its own without the flag (a few seconds' start), and passes when that does."""
     @functools.wraps(test)
     def wrapper(*args, **kwargs):
         flags = os.environ.get("XLA_FLAGS", "")

@@ -152,6 +152,7 @@ def test_kept_programs_take_each_populations_own_start(tmp_path):
     pytest.param("configs/chainball/mappo.yaml", ["algo.actor.kind=mlp", "algo.critic.kind=mlp",
                                                   "algo.actor.hidden=[64, 64]", "algo.critic.hidden=[64, 64]"],
                  marks=pytest.mark.slow)])   # the MLP variant compiles for a minute; -m slow runs it
+@on_the_products_emitters
 def test_a_run_does_not_depend_on_its_population(tmp_path, config, extra):
     # 5 runs on 2 cores, padded to 6 (3 per core); run 2 is the last slot of the first core
     alone, _ = train(tmp_path, "alone", "seed=2", "seeds=1", *extra, config=config)
@@ -173,6 +174,7 @@ def test_a_tabular_run_does_not_depend_on_its_block_or_its_place_in_it(tmp_path)
     assert all(np.array_equal(pa[k], pc[k]) for k in pa)
 
 
+@on_the_products_emitters
 def test_map_runs_blocks_compute_a_run_alike_at_every_place_of_a_block():
     # odd sizes, reductions, transcendentals: a run's numbers must not depend on which lane of its block it
     # fills, nor on which block it is in, nor on the other runs of its block
@@ -198,6 +200,7 @@ def test_map_runs_blocks_compute_a_run_alike_at_every_place_of_a_block():
     assert not np.any(skipped["y"][8:])
 
 
+@on_the_products_emitters
 def test_map_runs_loop_computes_every_real_run_alone_and_leaves_padding_untouched():
     mesh = Mesh(np.array(jax.devices()[:2]), ("pop",))
     n_dev = mesh.devices.size
