@@ -28,11 +28,12 @@ def _xla_knows(flag: str) -> bool:
 # The default selection (not `slow`) also compiles with XLA's older elemental emitters, where this jaxlib knows
 # the flag (asked once, here; the workers inherit the answer): a tabular, an MLP and a QMIX population built and
 # run in 25.8 s of CPU instead of 36.6 s, the suite in 4 min 17 s to 5 min 16 s instead of 5 min 23 s to
-# 5 min 52 s (three idle runs each). Under them a run's last bits can follow its place in its population, so the tests of that property
-# run on the fusion emitters users' runs compile with (helpers.on_the_products_emitters), and so do the `slow`
-# learning runs, where compiling is a small part. The tests compare runs with runs made under the same flags,
-# never with numbers from another build; a level the user set wins, and then no flag is added. (Set here, before
-# any test module is imported and before xdist starts its workers.)
+# 5 min 52 s (three idle runs each). Under them a run's last bits can follow its place in its population, so
+# the tests of that property run on the fusion emitters users' runs compile with
+# (helpers.on_the_products_emitters), and so do the `slow` learning runs, where compiling is a small part.
+# The tests compare runs with runs made under the same flags, never with numbers from another build; a level
+# the user set wins, and then no flag is added. (Set here, before any test module is imported and before
+# xdist starts its workers.)
 def pytest_configure(config):
     if "--xla_backend_optimization_level" in os.environ.get("XLA_FLAGS", ""):
         return

@@ -27,7 +27,8 @@ def on_the_products_emitters(test):
         node = os.environ["PYTEST_CURRENT_TEST"].rsplit(" ", 1)[0]
         env = {**os.environ, "XLA_FLAGS": " ".join(f for f in flags.split() if f != ELEMENTAL_EMITTERS)}
         proc = subprocess.run([sys.executable, "-m", "pytest", node, "-o", "addopts=", "-p", "no:xdist",
-                               "-p", "no:cacheprovider", "-q"], cwd=ROOT, env=env, capture_output=True, text=True)
+                               "-p", "no:cacheprovider", "-q"], cwd=ROOT, env=env, capture_output=True, text=True,
+                              timeout=900)
         assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-2000:]
     return wrapper
 
