@@ -134,7 +134,8 @@ class HostStepper:
         from an earlier build of the same population in this process (``programs.reuse``)."""
         t0 = time.perf_counter()
         made = []                       # a compile's own fresh state (``_compile`` makes one to lower against)
-        built = programs.reuse(programs.program_key(self, tables, ()), lambda: self._compile(tables, made))
+        built = programs.reuse(programs.program_key(self, tables, ()),
+                               lambda: self._compile(tables, made, init_arguments))
         for name, program in built.programs.items():
             setattr(self, name, program)
         states = made[0] if made else built.init(*init_arguments)
@@ -142,7 +143,7 @@ class HostStepper:
         self.fresh_states = states
         return states, built.stat_names
 
-    def _compile(self, tables, made: list) -> "HostPrograms":
+    def _compile(self, tables, made: list, init_arguments: tuple) -> "HostPrograms":
         algo, cfg, task = self.algo, self.cfg, self.task
         P, E, T, n = self.n_runs, cfg.algo.n_envs, cfg.algo.n_steps, task.n_agents
         D, S = task.obs_dim, task.state_dim
@@ -177,8 +178,7 @@ class HostStepper:
                                         flags, stack(fobs), stack(fgs), last_obs, last_gs)
 
         init = jax.jit(jax.vmap(algo.init))
-        start = None if tables.start is None else self._put(tables.start)
-        states = init(self._put(tables.init_keys), start)
+        states = init(*init_arguments)
         made.append(states)
         hp = self._put(tables.hyper)
         obs = self._f32(P, E, n, D)
@@ -336,7 +336,7 @@ class HostQMIXStepper(HostStepper):
         self.tables = tables
         return self._built(tables, self._put(tables.init_keys))
 
-    def _compile(self, tables, made: list) -> "HostPrograms":
+    def _compile(self, tables, made: list, init_arguments: tuple) -> "HostPrograms":
         algo, cfg, task = self.algo, self.cfg, self.task
         P, E, n = self.n_runs, cfg.algo.n_envs, task.n_agents
         D, S = task.obs_dim, task.state_dim
@@ -365,7 +365,7 @@ class HostQMIXStepper(HostStepper):
             return algo.finish_update(state, h, keys.next, keys.update)
 
         init = jax.jit(jax.vmap(algo.init))
-        states = init(self._put(tables.init_keys))
+        states = init(*init_arguments)
         made.append(states)
         hp = self._put(tables.hyper)
         obs, gs = self._f32(P, E, n, D), self._f32(P, E, S)
