@@ -112,12 +112,12 @@ def played_states(env, n: int, seed: int) -> dict:
     """``n`` states the JAX env visits under uniformly random blue actions (its AI's memory included)."""
     envs, steps = 256, max(8, -(-n // 256) * 4)
     key = jax.random.PRNGKey(seed)
-    _, state = jax.vmap(env.reset)(jax.random.split(key, envs))
+    _, state = env.reset_batch(jax.random.split(key, envs))
 
     def one(carry, k):
         ka, ks = jax.random.split(k)
         actions = jax.random.randint(ka, (envs, env.n_agents), 0, 5)
-        _, carry, *_ = jax.vmap(env.step)(jax.random.split(ks, envs), carry, actions)
+        _, carry, *_ = env.step_batch(jax.random.split(ks, envs), carry, actions)
         return carry, carry
 
     _, trace = jax.jit(lambda s, k: jax.lax.scan(one, s, jax.random.split(k, steps)))(state, key)
@@ -156,14 +156,13 @@ def fork_step(py: str, task: str, inputs: dict) -> dict:
 # ---- our side --------------------------------------------------------------------------------------------------------
 def ours(env, inputs: dict, fork: dict) -> dict:
     memory = AIState(*[jnp.asarray(inputs[k]) for k in AI_KEYS])
-    red_u, memory_next = jax.jit(jax.vmap(env.ai.act))(inputs["pos"], inputs["vel"], memory, inputs["noise"])
-    ball_u = jax.jit(jax.vmap(lambda p, v: physics.ball_impulse(env.pitch, p[-1], v[-1])))(inputs["pos"], inputs["vel"])
+    red_u, memory_next = jax.jit(env.ai_act)(inputs["pos"], inputs["vel"], memory, inputs["noise"])
+    ball_u = jax.jit(env.ball_impulse)(inputs["pos"], inputs["vel"])
     blue_u = env.blue_force[inputs["blue_action"]]
     force = np.concatenate([blue_u, fork["red_u"], np.asarray(ball_u)[:, None]], axis=1)
-    pos, vel = jax.jit(jax.vmap(lambda p, v, f: physics.step(env.pitch, p, v, f)))(inputs["pos"], inputs["vel"], force)
+    pos, vel = jax.jit(env.physics_step)(inputs["pos"], inputs["vel"], force)
     skip = physics.vmas_line_skip(env.pitch, inputs["pos"])          # vmas's batch-wide rule, applied
-    pos_skip, vel_skip = jax.jit(jax.vmap(lambda p, v, f: physics.step(env.pitch, p, v, f, skip)))(
-        inputs["pos"], inputs["vel"], force)
+    pos_skip, vel_skip = jax.jit(lambda p, v, f: env.physics_step(p, v, f, skip))(inputs["pos"], inputs["vel"], force)
     return {"next_pos_skip": np.asarray(pos_skip), "next_vel_skip": np.asarray(vel_skip),"red_u": np.asarray(red_u), "ball_u": np.asarray(ball_u), "next_pos": np.asarray(pos),
             "next_vel": np.asarray(vel), **{f"next_{k}": np.asarray(getattr(memory_next, k)) for k in AI_KEYS}}
 
@@ -225,14 +224,14 @@ def chase_actions(env, state):
 def our_episodes(env, policy: str, episodes: int, seed: int) -> dict:
     """``episodes`` episodes side by side, each counted once when it ends (at most 1,024 steps)."""
     key = jax.random.PRNGKey(seed)
-    _, state = jax.vmap(env.reset)(jax.random.split(key, episodes))
+    _, state = env.reset_batch(jax.random.split(key, episodes))
 
     def one(carry, k):
         state, alive, outcome, length = carry
         ka, ks = jax.random.split(k)
         actions = (jax.random.randint(ka, (episodes, env.n_agents), 0, 5) if policy == "random"
                    else chase_actions(env, state))
-        _, state, reward, done, info = jax.vmap(env.step)(jax.random.split(ks, episodes), state, actions)
+        _, state, reward, done, info = env.step_batch(jax.random.split(ks, episodes), state, actions)
         kind = jnp.where(info.truncated, 3, jnp.where(reward[:, 0] > 0.5, 0, jnp.where(reward[:, 0] < -0.5, 1, 2)))
         outcome = jnp.where(alive & done, kind, outcome)
         length = length + alive
@@ -347,7 +346,7 @@ def contact_counts(env, inputs) -> dict:
     ball, agents = pos[:, -1], pos[:, :na]
     d_ab = np.linalg.norm(agents - ball[:, None], axis=-1).min(1)
     dd = np.linalg.norm(agents[:, :, None] - agents[:, None], axis=-1) + np.eye(na) * 9
-    closest = jax.vmap(lambda p: physics.closest_on_lines(env.pitch, p))(jnp.asarray(pos))
+    closest = physics.to_major(physics.closest_on_lines(env.pitch, physics.to_minor(jnp.asarray(pos))))
     d_line = np.linalg.norm(pos[:, :, None] - np.asarray(closest), axis=-1)        # [S, N, L]
     walls, posts = d_line[:, -1, :4].min(1), d_line[:, -1, 6:].min(1)
     reach = lambda r: r + physics.LINE_MIN_DIST + 0.005        # noqa: E731

@@ -226,15 +226,17 @@ def test_pettingzoo_parallel_api(env_id):
 
 def test_pettingzoo_is_seeded():
     def play(seed):
+        """The episode's observations and rewards, fixed actions: all that varies is what the seed draws."""
         env = PettingZooEnv(make_env(target()))
-        env.reset(seed=seed)
-        out = []
+        obs, _ = env.reset(seed=seed)
+        out = [tuple(obs["alice"].tolist())]
         while env.agents:
-            _, r, _, _, _ = env.step({a: 1 for a in env.agents})
-            out.append(r["alice"])
+            obs, r, _, _, _ = env.step({a: 1 for a in env.agents})
+            out.append((tuple(obs["alice"].tolist()), r["alice"]))
         return out
-    assert play(5) == play(5)
-    assert len(play(5)) == 90
+    five = play(5)
+    assert len(five) == 1 + 90 and play(5) == five                       # the same seed: the same episode
+    assert all(play(seed) != five for seed in (6, 7))                    # another seed: another episode
 
 
 @pytest.mark.parametrize("env_id,greedy", [("chainball-11", False), ("chainball-11", True),

@@ -61,13 +61,19 @@ def test_out_naming_an_existing_file_is_refused_at_once(tmp_path, capsys, argv):
 
 
 def test_out_naming_a_file_fails_fast_from_the_shell(tmp_path):
-    import time
+    # fast: refused before JAX is imported (so before any compile). No clock decides: a `jax` first on the path
+    # ends the process at once (exit 97, beyond the reach of any except clause) if anything imports it
+    import os
     file = tmp_path / "results.txt"
     file.write_text("keep me\n")
-    t0 = time.perf_counter()
+    (tmp_path / "no-jax" / "jax").mkdir(parents=True)
+    (tmp_path / "no-jax" / "jax" / "__init__.py").write_text(
+        "import os, sys\nsys.stderr.write('jax was imported\\n')\nsys.stderr.flush()\nos._exit(97)\n")
+    path = [str(tmp_path / "no-jax"), *filter(None, os.environ.get("PYTHONPATH", "").split(os.pathsep))]
     done = subprocess.run([Path(sys.executable).parent / "medoe", "train", str(ROOT / "configs/chainball/ippo.yaml"),
-                           "--out", str(file)], capture_output=True, text=True)
-    assert done.returncode == 2 and time.perf_counter() - t0 < 10          # no JAX start, no compile
+                           "--out", str(file)], capture_output=True, text=True, timeout=120,
+                          env={**os.environ, "PYTHONPATH": os.pathsep.join(path)})
+    assert done.returncode == 2, done                                      # no JAX start, no compile
     assert done.stderr.splitlines() == [f"medoe: error: --out {file}: an existing file, not a folder; expected a "
                                         f"folder (a new one, or one medoe wrote)"]
 
@@ -226,7 +232,7 @@ def test_on_a_gpu_extrapolation_follows_the_growth_measured_between_two_sizes(tm
     def fake_calibrate(cfg, runs):
         clock[0] += 1.0
         return est.Timing(compile=5.0, update=0.002 * runs ** 0.5, eval=0.01, steps_per_update=512)
-    monkeypatch.setattr(est, "calibrate", fake_calibrate)
+    monkeypatch.setattr(est, "calibrate_within", lambda cfg, runs, limit: fake_calibrate(cfg, runs))
     monkeypatch.setattr(est.time, "perf_counter", lambda: clock[0])
     monkeypatch.setattr(est, "_cache_file", lambda: tmp_path / "calibration.json")
     gpu = load_config(ROOT / "configs/overcooked/ippo.yaml", ["device=gpu", "total_steps=512000", "eval.period=0",
@@ -255,7 +261,7 @@ def test_a_plan_prices_no_population_from_another_environments_learners_or_netwo
     def fake_calibrate(cfg, runs):
         clock[0] += 1.0
         return est.Timing(compile=1.0, update=0.001 * runs, eval=0.01, steps_per_update=32)
-    monkeypatch.setattr(est, "calibrate", fake_calibrate)
+    monkeypatch.setattr(est, "calibrate_within", lambda cfg, runs, limit: fake_calibrate(cfg, runs))
     monkeypatch.setattr(est.time, "perf_counter", lambda: clock[0])
     monkeypatch.setattr(est, "_cache_file", lambda: tmp_path / "calibration.json")
     chainball = [load_config(ROOT / f"configs/chainball/{n}.yaml") for n in ("ippo", "mappo", "qmix", "att")]
@@ -296,7 +302,7 @@ def test_calibration_is_capped_and_the_rest_extrapolated(tmp_path, monkeypatch):
         clock[0] += 20.0                                   # every calibration "takes" 20 s
         timed.append((cfg.algo.name, runs))
         return est.Timing(compile=10.0, update=0.01 * runs, eval=0.1 * runs, steps_per_update=32)
-    monkeypatch.setattr(est, "calibrate", fake_calibrate)
+    monkeypatch.setattr(est, "calibrate_within", lambda cfg, runs, limit: fake_calibrate(cfg, runs))
     monkeypatch.setattr(est.time, "perf_counter", lambda: clock[0])
     monkeypatch.setattr(est, "_cache_file", lambda: tmp_path / "calibration.json")
     monkeypatch.setattr(est.os, "cpu_count", lambda: 2)     # runs beyond one per CPU scale the times
@@ -312,6 +318,30 @@ def test_calibration_is_capped_and_the_rest_extrapolated(tmp_path, monkeypatch):
     assert got[2].how == "none" and got[2].seconds is None
     again = est.Estimator(budget_s=30).estimate_all([(ippo, 32), (mappo, 4)])       # a rerun: cached, then more
     assert [e.how for e in again] == ["cached", "measured"] and timed[-1] == ("mappo", 4)
+
+
+def test_a_calibration_that_outlasts_the_budget_is_stopped_and_nothing_more_is_timed(tmp_path, monkeypatch):
+    # most of a calibration is a compile, which cannot be stopped inside a process: each one runs in a child
+    # given what is left of the budget, and one that outlasts it ends the calibration (the plan never
+    # overshoots its budget by more than a child's start and stop)
+    from medoe.studies import estimate as est
+    from medoe.train.config import load_config
+    monkeypatch.setattr(est, "_cache_file", lambda: tmp_path / "calibration.json")
+    ippo = load_config(ROOT / "configs/chainball/ippo.yaml", ["total_steps=3200", "eval.period=1600"])
+    assert est.calibrate_within(ippo, 2, 0.05) is None                # the child ended at its limit
+    limits = []
+
+    def child(cfg, runs, limit):
+        limits.append(limit)
+        return None                                                   # as a child stopped at its limit
+    monkeypatch.setattr(est, "calibrate_within", child)
+    mappo = load_config(ROOT / "configs/chainball/mappo.yaml", ["total_steps=3200", "eval.period=1600"])
+    lines = []
+    estimator = est.Estimator(budget_s=30, log=lines.append)
+    got = estimator.estimate_all([(ippo, 32), (mappo, 4)])
+    assert limits == [30] and estimator.spent == 30                   # the first given it all; no second started
+    assert [e.how for e in got] == ["none", "none"]
+    assert any("not timed within the budget" in line for line in lines), lines
 
 
 def test_the_cpu_budget_declares_its_ablation_groups():

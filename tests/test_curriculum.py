@@ -553,6 +553,47 @@ def test_a_copied_study_reports_from_itself_and_resumes_with_its_zoo_moved(done,
     assert record.finetune.summary.per_run == reference.finetune.summary.per_run
 
 
+def test_every_command_takes_relative_folders_from_any_working_directory(done, tmp_path, monkeypatch, capsys):
+    """A study named by relative paths, from a working directory that is neither the checkout nor the study's:
+    the curriculum resumes (every stage found and skipped), report, export and render read it, and so does
+    the Python API. (The doubled path: a record's folders were resolved against the record's own relative
+    folder, then joined to it a second time by the report.)"""
+    import medoe
+    folder, _, record = done
+    shutil.copytree(folder, tmp_path / "work" / "study")
+    monkeypatch.chdir(tmp_path / "work")
+    spec = yaml.safe_load((folder / "curriculum.yaml").read_text())
+    Path("tiny.yaml").write_text(yaml.safe_dump({**spec, "zoo": "study/zoo", "out_dir": "study/runs"}))
+    assert main(["curriculum", "run", "tiny.yaml", "--progress", "off"]) == 0
+    out = capsys.readouterr().out
+    stages = [line for line in out.splitlines() if line.startswith("[")]
+    assert len(stages) == 4 and all(line.endswith("; skipped") for line in stages), out
+    assert main(["report", "study/runs", "--no-render"]) == 0
+    assert "study/runs/report.md: " in capsys.readouterr().out and Path("study/runs/report.md").is_file()
+    assert main(["export", "study/runs", "--format", "csv-long", "--out", "exported"]) == 0
+    assert Path("exported/results-long.csv").stat().st_size > 0
+    stage = Path("study/runs/tiny") / Path(record.finetune.dir).name
+    assert main(["render", str(stage), "--run", "1", "--out", "episode.gif", "--no-mp4"]) == 0
+    assert Path("episode.gif").stat().st_size > 0
+    baseline = next(Path("study/runs/tiny").glob("baseline-ippo-*"))
+    assert main(["train", "--resume", str(baseline), "--progress", "off"]) == 0    # finished: nothing to train
+    assert "resuming 2 run(s); results in study/runs/tiny/baseline-ippo-" in capsys.readouterr().out
+    population = (stage / "population.json").read_text()       # a stage's arms x teams: its own command's
+    assert main(["train", "--resume", str(stage), "--progress", "off"]) == 2
+    assert "holds a curriculum stage's 12 runs (arms bp, medoe, naive)" in capsys.readouterr().err
+    assert (stage / "population.json").read_text() == population
+    shutil.copytree(stage, "bare")
+    shutil.rmtree("bare/checkpoints")                # render without a checkpoint: one line, nothing written
+    assert main(["render", "bare", "--out", "bare.gif", "--no-mp4"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["medoe: error: bare: no checkpoint to load (bare/checkpoints is gone; a run's weights are kept "
+                   "only there); train it again with: medoe train --resume bare (it starts from step 0)"]
+    assert not Path("bare.gif").exists()
+    run = medoe.load_run(stage, run=1)
+    team = medoe.load_team("study/zoo", record.stages[0].teams[0])
+    assert run.agents == ("alice", "bob", "carol", "dave") and team.agents == ("alice", "bob")
+
+
 def test_an_absolute_record_path_not_beside_the_record_is_read_with_a_warning(tmp_path):
     from medoe.core.records import RecordPathWarning, recorded_dir
     elsewhere = tmp_path / "elsewhere" / "stage-1"

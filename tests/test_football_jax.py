@@ -60,12 +60,11 @@ def test_one_step_of_physics_matches_the_fork(fork_cases):
     for task, case in fork_cases.items():
         env = env_of(TASKS[task])
         skip = physics.vmas_line_skip(env.pitch, case["pos"])       # the fork's batch-wide skip, for these states
-        ball_u = jax.jit(jax.vmap(lambda p, v: physics.ball_impulse(env.pitch, p[-1], v[-1])))(case["pos"], case["vel"])
+        ball_u = jax.jit(env.ball_impulse)(case["pos"], case["vel"])
         np.testing.assert_allclose(ball_u, case["fork_ball_u"], atol=1e-7)
         force = np.concatenate([env.blue_force[case["blue_action"]], case["fork_red_u"], np.asarray(ball_u)[:, None]],
                                axis=1)
-        pos, vel = jax.jit(jax.vmap(lambda p, v, f: physics.step(env.pitch, p, v, f, skip)))(case["pos"], case["vel"],
-                                                                                               force)
+        pos, vel = jax.jit(lambda p, v, f: env.physics_step(p, v, f, skip))(case["pos"], case["vel"], force)
         worst = max(worst, float(np.abs(pos - case["fork_next_pos"]).max()),
                     float(np.abs(vel - case["fork_next_vel"]).max()))
     assert worst <= 1e-5
@@ -76,7 +75,7 @@ def test_the_ai_chooses_the_forks_forces_and_memory(fork_cases):
     for task, case in fork_cases.items():
         env = env_of(TASKS[task])
         memory = AIState(*[jnp.asarray(case[k]) for k in AI_KEYS])
-        force, after = jax.jit(jax.vmap(env.ai.act))(case["pos"], case["vel"], memory, case["noise"])
+        force, after = jax.jit(env.ai_act)(case["pos"], case["vel"], memory, case["noise"])
         agree = np.abs(np.asarray(force) - case["fork_red_u"]).max(axis=(1, 2)) <= 1e-5
         agree &= np.all(np.asarray(after.shooting) == case["fork_next_shooting"], axis=1)
         agree &= np.all(np.asarray(after.preshoot) == case["fork_next_preshoot"], axis=1)

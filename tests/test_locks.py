@@ -19,7 +19,10 @@ import pytest
 from medoe.core.io import FolderBusy, folder_lock
 folder, signals, index, n = Path(sys.argv[1]), Path(sys.argv[2]), sys.argv[3], int(sys.argv[4])
 (signals / f"ready-{index}").touch()
+deadline = time.monotonic() + 240
 while not (signals / "go").exists():
+    if time.monotonic() > deadline:
+        sys.exit("racer: no go signal within 240 s")
     time.sleep(0.0005)
 try:
     with folder_lock(folder, "run folder"):
@@ -35,14 +38,29 @@ except FolderBusy as err:
 """
 
 
+def _wait_for(ready, what: str, procs: list[subprocess.Popen], timeout: float = 240) -> None:
+    """Poll ``ready()`` until it holds; fails the test at once, naming ``what`` and the processes' output, if
+    one of ``procs`` ends first or ``timeout`` seconds pass (a deadline for a hang, never a measurement)."""
+    deadline = time.monotonic() + timeout
+    while not ready():
+        ended = [p for p in procs if p.poll() is not None]
+        if ended or time.monotonic() > deadline:
+            for p in procs:
+                if p.poll() is None:
+                    p.kill()
+            outputs = [p.communicate() if p.stdout or p.stderr else (None, None) for p in procs]
+            why = (f"pid {ended[0].pid} exited with {ended[0].returncode} first" if ended
+                   else f"not within {timeout:g} s")
+            pytest.fail(f"{what}: {why}; outputs (stdout, stderr): {outputs}")
+        time.sleep(0.005)
+
+
 def _race(tmp_path: Path, n: int = 8) -> tuple[Path, list[subprocess.Popen]]:
     folder, signals = tmp_path / "run", tmp_path / "signals"
     signals.mkdir()
     procs = [subprocess.Popen([sys.executable, "-c", RACER, str(folder), str(signals), str(i), str(n)],
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for i in range(n)]
-    deadline = time.time() + 120
-    while len(list(signals.glob("ready-*"))) < n and time.time() < deadline:
-        time.sleep(0.01)
+    _wait_for(lambda: len(list(signals.glob("ready-*"))) == n, f"all {n} racers ready", procs)
     (signals / "go").touch()                    # every racer imported and waiting: all start at once
     return folder, procs
 
@@ -68,9 +86,7 @@ def test_a_holder_killed_with_kill_9_frees_the_lock_at_once(tmp_path):
                                "from medoe.core.io import folder_lock\n"
                                "with folder_lock(sys.argv[1]):\n    Path(sys.argv[2]).touch()\n    time.sleep(300)\n",
                                str(folder), str(flag)])
-    while not flag.exists():
-        assert holder.poll() is None
-        time.sleep(0.01)
+    _wait_for(flag.exists, "the holder holding the lock", [holder])
     assert json.loads((folder / ".lock").read_text())["pid"] == holder.pid
     os.kill(holder.pid, signal.SIGKILL)
     holder.wait()
@@ -117,9 +133,7 @@ def test_a_same_job_takeover_leaves_exactly_one_writer(tmp_path):
     signals.mkdir()
     first = subprocess.Popen([sys.executable, "-c", FENCED, str(folder), "first", str(signals)],
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 120
-    while not (signals / "writes-first").exists() and time.time() < deadline:
-        time.sleep(0.01)
+    _wait_for((signals / "writes-first").exists, "the first attempt's first write", [first])
     second = subprocess.run([sys.executable, "-c", FENCED, str(folder), "second", str(signals)],
                             capture_output=True, text=True, timeout=120)
     assert second.returncode == 0 and "taking over the lock left by pid" in second.stderr, second

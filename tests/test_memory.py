@@ -42,8 +42,8 @@ def test_the_largest_seeds_named_fits_and_force_runs_anyway(tmp_path, monkeypatc
 
 
 @pytest.mark.slow
-def test_the_estimate_is_within_twice_the_measured_peak(tmp_path):
+def test_the_estimate_is_at_or_above_the_measured_peak_and_within_twice_it(tmp_path):
     bench = importlib.import_module("memory_estimate")
     for i, (label, config, overrides) in enumerate(bench.SHAPES):
         m = bench.measure(config, overrides, tmp_path / f"shape-{i}")
-        assert 0.5 <= m["estimate"] / m["peak_rss"] <= 2.0, (label, m)
+        assert 1.0 <= m["estimate"] / m["peak_rss"] <= 2.0, (label, m)

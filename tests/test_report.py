@@ -33,8 +33,24 @@ def test_confidence_intervals_match_scipy():
 def test_the_report_names_every_arm_one_way():
     from medoe.core.style import arm_colour, arm_label
     assert arm_label("medoe-Tak") == "medoe-Tak" and arm_label("naive") == "Naive STC"
-    assert arm_colour("medoe-Tak") == arm_colour("medoe") and arm_colour("medoe---") == arm_colour("bp")
-    assert arm_colour("my-arm") == arm_colour("my-arm")          # a user's arm: the same colour every time
+    assert arm_colour("medoe-Tak") == arm_colour("medoe") and arm_colour("medoe----") == arm_colour("bp")
+    # the main arms: their fixed palette colours (MEDoE's green, as medoe-Tak's; STC + BP's orange)
+    assert arm_colour("naive") == "#1f77b4" and arm_colour("medoe") == "#2ca02c" and arm_colour("bp") == "#ff7f0e"
+    # a user's arm: none of the main arms' colours, and the same in every process (whatever Python's hash
+    # seed), so every figure of every report draws it alike; different arms spread over the spare colours
+    import os
+    import subprocess
+    import sys
+    from medoe.core.style import ARM_NAMES
+    mine = [f"my-arm-{i}" for i in range(24)]
+    known = {arm_colour(a) for a in ARM_NAMES}
+    here = [arm_colour(a) for a in mine]
+    assert not known & set(here) and len(set(here)) >= 6, here
+    show = f"from medoe.core.style import arm_colour; print(*(arm_colour(a) for a in {mine!r}))"
+    for seed in ("1", "2"):
+        done = subprocess.run([sys.executable, "-c", show], capture_output=True, text=True, timeout=120,
+                              env={**os.environ, "PYTHONHASHSEED": seed})
+        assert done.returncode == 0 and done.stdout.split() == here, (seed, done)
 
 
 def read_csv(path: Path) -> list[dict]:
@@ -256,3 +272,57 @@ def test_marl_evals_own_loader_reads_the_export(tmp_path):
     matrices = create_matrices_for_rliable(data_dictionary=processed, environment_name="overcooked",
                                            metrics_to_normalize=["episode_return"])
     assert matrices[0]["mean_normalised_return"]["medoe"].shape == (2, 1)
+
+
+def _football_rows(start: float, end: dict) -> list:
+    """A football study's evaluations by hand: per arm (``end``: arm -> each run's final normalised return) runs
+    that start at ``start`` (N_tot 0 of fine-tuning) and end at N_tot 1,000; the team return is 4 × (2 n - 1),
+    the 4v4 target's."""
+    rows = []
+    for arm, finals in end.items():
+        kind = "from scratch" if arm in ("ippo", "mappo", "qmix") else "curriculum"
+        for k, final in enumerate(finals):
+            for step, value in ((0, start), (500, (start + final) / 2), (1000, final)):
+                rows.append(_row(study="football", env="football", arm=arm, kind=kind, run=f"{arm}-{k}", seed=k,
+                                 step=step, n_tot=step, normalised_return=value, team_return=4 * (2 * value - 1)))
+    return rows
+
+
+def test_a_report_lists_the_claims_of_the_environments_it_ran(tmp_path):
+    from medoe.analysis.report.rows import write_csv
+    from medoe.core.paper import claims
+    low = [0.02, 0.05, 0.12, 0.04]                      # means below 0.1, one run above it
+    write_csv(_football_rows(0.02, {"naive": low, "medoe": [0.03, 0.04, 0.11, 0.02], "bp": low, "ippo": low}),
+              tmp_path / "results.csv")
+    out = report(tmp_path, render_episodes=False)
+    football = [c.id for c in claims() if c.env == "football"]
+    assert [e.id for e in out.ledger] == football and len(football) < len(claims())
+    text = (tmp_path / "report.md").read_text()
+    ledger = text.split("## Claims ledger")[1].split("## Figure 3")[0]
+    assert "VMAS: MEDoE does not improve on Naive STC" in ledger
+    assert "Chainball:" not in ledger and "Overcooked:" not in ledger
+    assert "left out: each study's report lists those of the environments it ran" in ledger
+    assert "(chainball, overcooked)" in ledger
+    assert "decided only between two arms that learned" in ledger          # the rule, stated under the ledger
+    assert json.loads((tmp_path / "report.json").read_text())["ledger"][1]["id"] == "fb-medoe-no-better"
+    # two arms that did not learn: not decided, from the rows, with their starts read from the first evaluation
+    verdicts = {e.id: e for e in out.ledger}
+    assert verdicts["fb-medoe-no-better"].verdict == "not decided at this budget"
+    assert "from its start 0.020" in verdicts["fb-medoe-no-better"].why
+    assert out.summary[("football", "medoe")].starts == [0.02] * 4
+    assert "MEDoE 0.050" in ledger and "**not decided at this budget**" in ledger
+
+
+def test_an_equivalence_read_from_evaluations_of_two_arms_that_learned_is_reproduced():
+    from medoe.analysis.report.ledger import ledger
+    from medoe.core.paper import claims
+    rows = _football_rows(0.02, {"naive": [0.60, 0.62, 0.58, 0.61], "medoe": [0.61, 0.60, 0.59, 0.62]})
+    summary = summarise(rows, levels={"football": 0.75})
+    assert summary[("football", "naive")].start == pytest.approx(0.02)
+    assert summary[("football", "naive")].to_json()["start"] == pytest.approx(0.02)
+    no_better = [c for c in claims() if c.id == "fb-medoe-no-better"]
+    assert ledger(summary, no_better)[0].verdict == "reproduced"
+    # the same finals from a start at 0.58: the arms did not learn, whatever their finals' closeness
+    flat = summarise(_football_rows(0.58, {"naive": [0.60, 0.62, 0.58, 0.61], "medoe": [0.61, 0.60, 0.59, 0.62]}),
+                     levels={"football": 0.75})
+    assert ledger(flat, no_better)[0].verdict == "not decided at this budget"

@@ -287,7 +287,7 @@ def test_killed_run_resumes_to_the_same_result(tmp_path):
 
 @pytest.mark.slow      # 15 s; the stop-within-the-grace test below sends SIGTERM to `medoe train` too and checks
 def test_sigterm_saves_a_checkpoint_and_resume_ends_where_an_uninterrupted_run_does(tmp_path):  # the same (and more)
-    # what SLURM and Kubernetes send before a kill: treated as Ctrl-C (checkpoint at the next chunk, exit 130)
+    # what SLURM and Kubernetes send before a kill: treated as Ctrl-C (checkpoint at the next chunk, exit 143)
     overrides = ["seeds=2", "total_steps=32000", "eval.period=8000", "eval.episodes=10", "checkpoint.period=8000",
                  "log.tensorboard=false"]
     out, log = tmp_path / "term", tmp_path / "term.log"
@@ -296,7 +296,7 @@ def test_sigterm_saves_a_checkpoint_and_resume_ends_where_an_uninterrupted_run_d
     code = signal_at_first_file(cmd, out, "checkpoints/update-*.npz", signal.SIGTERM, log, timeout=240)
     text = log.read_text()
     stopped = re.search(r"interrupted: checkpoint saved at update ([\d,]+)", text)
-    assert code == 130 and stopped and "SIGTERM: stopping at the next chunk boundary" in text, text
+    assert code == 143 and stopped and "SIGTERM: stopping after the current piece of work" in text, text
     update = int(stopped.group(1).replace(",", ""))
     assert (out / "checkpoints" / f"update-{update:09d}.npz").is_file()       # the stop point's checkpoint
     assert not (out / "summary.json").exists() and not (out / ".lock").exists()
@@ -446,7 +446,8 @@ def test_unreadable_checkpoints_are_named_in_one_short_line_each(tmp_path, capsy
 def test_resume_refuses_a_different_config(tmp_path):
     out, _ = train(tmp_path, "x")
     from medoe.core.config import ConfigError
-    with pytest.raises(ConfigError, match="differs"):
+    with pytest.raises(ConfigError, match=r"change algo.lr_actor \(0.02 -> 0.5\) from the run's .*config.yaml; "
+                                          r"resume with no overrides \(or total_steps=N alone, to extend the run\)"):
         Trainer(small("algo.lr_actor=0.5"), out, resume=True).run()
 
 
@@ -485,45 +486,88 @@ SLOW = ["env={id: 'byo_envs:slow_chainball', seconds: 0.05, episode_limit: 4}", 
         "eval.at_start=false", "checkpoint.period=384", "checkpoint.snapshots=0", "log.tensorboard=false"]
 
 
+#: SLOW's chainball, counting its steps as they run: one byte per call of the step's host callback (under
+#: ``jax.vmap``: one per step of all the environments), appended to the file ``$MEDOE_TEST_STEPS`` names
+COUNTED = '''
+import os
+from byo_envs import SlowChainball
+
+
+class CountedSlowChainball(SlowChainball):
+    @property
+    def seconds(self):                          # read by the callback each time a step runs
+        if os.environ.get("MEDOE_TEST_STEPS"):
+            with open(os.environ["MEDOE_TEST_STEPS"], "ab") as f:
+                f.write(b".")
+        return self._seconds
+
+    @seconds.setter
+    def seconds(self, value):
+        self._seconds = value
+
+
+def counted_slow_chainball(seconds=0.01, episode_limit=90):
+    return CountedSlowChainball(seconds, episode_limit)
+'''
+
+
+def _wait_for(ready, proc: subprocess.Popen, log: Path, what: str, timeout: float = 240) -> None:
+    """Poll ``ready()`` until it holds; fails the test, with the process's output, if ``proc`` ends first or
+    ``timeout`` seconds pass (a deadline for a hung run, not a measurement)."""
+    deadline = time.monotonic() + timeout
+    while not ready():
+        ended = proc.poll() is not None
+        if ended or time.monotonic() > deadline:
+            if not ended:
+                proc.kill()
+                proc.wait()
+            why = f"the run ended, exit {proc.returncode}" if ended else f"{timeout:g} s passed; run killed"
+            pytest.fail(f"{what}: not seen ({why}); its output:\n{log.read_text()}")
+        time.sleep(0.005)
+
+
 def test_sigterm_inside_a_long_chunk_stops_within_the_grace_and_resumes_byte_identically(tmp_path, monkeypatch):
     """A learner at ~0.2 s per update, chunks of 12 updates (2.4 s) and a 1.5 s grace: the chunk runs in pieces
-    of at most ~0.75 s, SIGTERM 1 s into it stops the run within the grace, and the resume ends with the
-    metrics and parameters of an uninterrupted run computed in one piece per chunk."""
+    of at most ~0.75 s (the first one update, to measure it), SIGTERM once the second piece is running stops
+    the run at that piece's end, mid-chunk, and the resume ends with the metrics and parameters of an
+    uninterrupted run computed in one piece per chunk. No clock decides: the test waits on the env's own count
+    of the steps it has run."""
     monkeypatch.syspath_prepend(str(ROOT / "tests"))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delenv("MEDOE_TEST_STEPS", raising=False)
+    (tmp_path / "counted_slow.py").write_text(COUNTED)
+    slow = ["env={id: 'counted_slow:counted_slow_chainball', seconds: 0.05, episode_limit: 4}", *SLOW[1:]]
     ref = tmp_path / "ref"
-    Trainer(load_config(ROOT / "configs/chainball/ippo.yaml", [*SLOW, "log.stop_grace=1000000", "log.progress=off"]),
+    Trainer(load_config(ROOT / "configs/chainball/ippo.yaml", [*slow, "log.stop_grace=1000000", "log.progress=off"]),
             ref).run()
-    out = tmp_path / "stopped"
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT / "tests"), os.environ.get("PYTHONPATH", "")])}
-    cmd = [sys.executable, "-m", "medoe.cli", "train", str(ROOT / "configs/chainball/ippo.yaml"), *SLOW,
+    out, log, steps = tmp_path / "stopped", tmp_path / "stopped.log", tmp_path / "steps"
+    env = {**os.environ, "MEDOE_TEST_STEPS": str(steps),
+           "PYTHONPATH": os.pathsep.join([str(ROOT / "tests"), str(tmp_path), os.environ.get("PYTHONPATH", "")])}
+    cmd = [sys.executable, "-m", "medoe.cli", "train", str(ROOT / "configs/chainball/ippo.yaml"), *slow,
            "--stop-grace", "1.5", "--progress", "lines", "--out", str(out)]
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    lines = []
-    for line in proc.stdout:                    # training starts right after this line
-        lines.append(line)
-        if line.startswith("compiled in"):
-            break
-    time.sleep(1.0)
-    sent = time.perf_counter()
-    proc.send_signal(signal.SIGTERM)
-    saved = None
-    for line in proc.stdout:
-        lines.append(line)
-        if line.startswith("interrupted: checkpoint saved") and saved is None:
-            saved = time.perf_counter() - sent           # the checkpoint on disk: what the grace is for
-    code = proc.wait(timeout=60)
-    took = time.perf_counter() - sent
-    text = "".join(lines)
+    per_update = 4                              # algo.n_steps: the steps of one update's rollout
+    with open(log, "w") as sink:
+        proc = subprocess.Popen(cmd, env=env, stdout=sink, stderr=subprocess.STDOUT, text=True)
+        # the first update (the first piece) has run and the second piece is under way: the stop handler is in
+        # place (training runs inside it) and the chunk's end is more than the grace away
+        _wait_for(lambda: steps.exists() and steps.stat().st_size > per_update, proc, log,
+                  "the run's second update")
+        sent = time.perf_counter()
+        at = steps.stat().st_size
+        proc.send_signal(signal.SIGTERM)
+        code = proc.wait(timeout=120)
+        took = time.perf_counter() - sent
+    text = log.read_text()
     stopped = re.search(r"interrupted: checkpoint saved at update ([\d,]+)", text)
-    assert code == 130 and stopped and "SIGTERM: stopping at the next chunk boundary" in text, text
+    assert code == 143 and stopped and "SIGTERM: stopping after the current piece of work" in text, text
     update = int(stopped.group(1).replace(",", ""))
     assert (out / "checkpoints" / f"update-{update:09d}.npz").is_file()       # the stop point's checkpoint
     assert not (out / "summary.json").exists() and not (out / ".lock").exists()
-    print(f"checkpoint saved {saved:.2f} s and process ended {took:.2f} s after SIGTERM (grace 1.5 s), at "
-          f"update {stopped.group(1)} of the first 12-update chunk")
-    # mid-chunk: the stop came from the pieces of at most half the grace, not the chunk's end; the times are
-    # printed (above), and bounded here only loosely, as a loaded machine stretches them
-    assert 0 < int(stopped.group(1)) < 12 and saved < 15 and took < 30, (saved, took, text)
+    print(f"SIGTERM after {at} steps; process ended {took:.2f} s after it (grace 1.5 s), at update {update} of "
+          f"the first 12-update chunk")
+    # mid-chunk, after the first piece: the stop came at the end of a piece of at most half the grace, not at
+    # the chunk's end (update 12), where a chunk run in one piece would stop (the times are printed, not bounded)
+    assert 1 < update < 12, (update, at, text)
     assert main(["train", "--resume", str(out), "--progress", "off"]) == 0
     assert _metrics(out, 1) == _metrics(ref, 1)
     _, a = load_checkpoint(out)

@@ -83,15 +83,16 @@ def test_written_files_honour_the_umask(tmp_path, umask):
     assert not [p for p in tmp_path.rglob("*.tmp")]            # no temporary file left behind
 
 
-@pytest.mark.parametrize("command", ["tune", "curriculum"])
-def test_sigterm_between_trainings_stops_tune_and_curricula_as_ctrl_c_does(monkeypatch, capsys, command):
+@pytest.mark.parametrize("command,sig", [("tune", signal.SIGTERM), ("curriculum", signal.SIGTERM),
+                                         ("curriculum", signal.SIGINT)], ids=["tune", "curriculum", "ctrl-c"])
+def test_sigterm_between_trainings_stops_tune_and_curricula_as_ctrl_c_does(monkeypatch, capsys, command, sig):
     # inside a training StopRequest checkpoints first (test_runner's SIGTERM test); elsewhere it unwinds
     import time
     import medoe.curriculum
     import medoe.studies.tune
 
     def terminated(*args, **kwargs):
-        os.kill(os.getpid(), signal.SIGTERM)
+        os.kill(os.getpid(), sig)
         time.sleep(10)
         raise AssertionError("SIGTERM did not stop the command")
     before = signal.getsignal(signal.SIGTERM)
@@ -101,6 +102,7 @@ def test_sigterm_between_trainings_stops_tune_and_curricula_as_ctrl_c_does(monke
     else:
         monkeypatch.setattr(medoe.curriculum.Curriculum, "run", terminated)
         argv = ["curriculum", "run", str(ROOT / "configs/chainball/curriculum.yaml")]
-    assert main(argv) == 130
-    assert "medoe: interrupted; finished work is kept: run the same command again" in capsys.readouterr().err
+    assert main(argv) == 128 + sig                         # 143 for SIGTERM, 130 for Ctrl-C (the shell's codes)
+    assert (f"medoe: stopped by {signal.Signals(sig).name}; finished work is kept: run the same command again"
+            in capsys.readouterr().err)
     assert signal.getsignal(signal.SIGTERM) == before                 # the handler is main()'s only

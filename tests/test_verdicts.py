@@ -10,12 +10,15 @@ from medoe.analysis.verdicts import runs_needed, verdict, welch
 from medoe.core.stats import mean_ci95
 
 
-def _summary(env, arms, steps=None):
+def _summary(env, arms, steps=None, starts=None):
+    """(env, arm) -> its ArmSummary, from {arm: (finals, steps to the level)}; every run starts at 0 unless
+    ``starts`` ({arm: each run's first evaluation}) says otherwise."""
+    starts = starts or {}
     return {(env, arm): ArmSummary(env=env, arm=arm, kind="from scratch" if arm in ("ippo", "mappo", "qmix") else
                                    "curriculum", runs=len(v), metric="normalised_return",
                                    final=float(np.mean(v)), final_ci95=float(mean_ci95(v)[1]), finals=list(v),
                                    auc=0.0, auc_ci95=0.0, level=0.9, steps_to_level=reach, subtask_steps=0,
-                                   wall_s=None, steps=steps)
+                                   wall_s=None, steps=steps, starts=list(starts.get(arm, [0.0] * len(v))))
             for arm, (v, reach) in arms.items()}
 
 
@@ -113,6 +116,60 @@ def test_a_claim_of_no_difference_is_decided_against_its_margin():
     assert v.verdict == "reproduced"
     assert verdict(no_better, _summary("chainball", {"medoe": ([x + 0.1 for x in same], None),
                                                      "naive": (also, None)})).verdict == "contradicted"
+
+
+def test_an_equivalence_between_arms_that_did_not_learn_is_not_decided():
+    # the shipped football study's two arms: means below 0.1 though some runs pass it (so not "nothing learned"),
+    # each within the margin of its start
+    no_better = {**claim("not_above", arm="medoe", other="naive"), "env": "football"}
+    medoe, naive = [0.0, 0.02, 0.04, 0.12, 0.01, 0.03], [0.02, 0.14, 0.0, 0.11, 0.05, 0.04]
+    flat = _summary("football", {"medoe": (medoe, None), "naive": (naive, None)},
+                    starts={"medoe": [0.02] * 6, "naive": [0.018] * 6})
+    assert abs(np.mean(medoe) - np.mean(naive)) < 0.05            # a CI-only rule would call them equivalent
+    v = verdict(no_better, flat)
+    assert v.verdict == "not decided at this budget" and v.runs_needed is None
+    assert ("MEDoE did not learn (final 0.037, not above the nothing-learned level 0.1; +0.017 from its start "
+            "0.020, not more than the margin 0.05)") in v.why
+    assert "Naive STC did not learn (final 0.060, not above the nothing-learned level 0.1" in v.why
+    assert "MEDoE 0.037" in v.ours and "margin 0.05" in v.effect           # our numbers still shown
+    # above the level, but no higher than it started (a team the sub-tasks made, fine-tuning that added nothing)
+    stuck = _summary("football", {"medoe": (MID, None), "naive": (MID, None)},
+                     starts={"medoe": [0.79] * 4, "naive": [0.3] * 4})
+    v = verdict(no_better, stuck)
+    assert v.verdict == "not decided at this budget"
+    assert "MEDoE did not learn (+0.015 from its start 0.790, not more than the margin 0.05)" in v.why
+    assert "Naive STC" not in v.why                                      # the arm that learned is not named
+    # one arm learned well above the other, which did not: still no verdict on the equivalence
+    v = verdict(no_better, _summary("football", {"medoe": (HIGH, None), "naive": (medoe, None)},
+                                    starts={"naive": [0.02] * 6}))
+    assert v.verdict == "not decided at this budget" and v.why.startswith("Naive STC did not learn")
+    # no first evaluation: no start to have learned from
+    none = _summary("football", {"medoe": (MID, None), "naive": (MID, None)})
+    none[("football", "naive")].starts = []
+    assert "Naive STC: no first evaluation recorded" in verdict(no_better, none).why
+
+
+def test_an_equivalence_between_arms_that_learned_within_the_margin_is_reproduced():
+    rng = np.random.default_rng(2)
+    medoe, naive = list(0.62 + rng.normal(0, 0.02, 16)), list(0.61 + rng.normal(0, 0.02, 16))
+    no_better = {**claim("not_above", arm="medoe", other="naive"), "env": "football"}
+    learned = _summary("football", {"medoe": (medoe, None), "naive": (naive, None)},
+                       starts={"medoe": [0.02] * 16, "naive": [0.03] * 16})
+    v = verdict(no_better, learned)
+    assert v.verdict == "reproduced" and v.why == ""
+    # the same arms, one of them started where it ended: not decided, so the start is what decided it
+    started_high = _summary("football", {"medoe": (medoe, None), "naive": (naive, None)},
+                            starts={"medoe": [0.02] * 16, "naive": [0.6] * 16})
+    assert verdict(no_better, started_high).verdict == "not decided at this budget"
+    # the gain must pass the margin, not merely be positive; the level is passed strictly
+    edge = _summary("football", {"medoe": ([0.6] * 4, None), "naive": ([0.6] * 4, None)},
+                    starts={"medoe": [0.5] * 4, "naive": [0.56] * 4})
+    assert verdict(no_better, edge).verdict == "not decided at this budget"
+    at_level = _summary("football", {"medoe": ([0.1] * 4, None), "naive": ([0.1] * 4, None)})
+    assert "not above the nothing-learned level 0.1" in verdict(no_better, at_level).why
+    # and between two arms that learned, a clear improvement still contradicts it
+    better = _summary("football", {"medoe": ([x + 0.1 for x in medoe], None), "naive": (naive, None)})
+    assert verdict(no_better, better).verdict == "contradicted"
 
 
 def test_a_claim_of_no_difference_without_a_margin_is_refused_naming_it():

@@ -62,8 +62,8 @@ budgets:
 # replay), and the paper's 5,000-episode ring (3.7 GB per run, 4x that at a checkpoint) killed the study for
 # want of memory on this 23 GB machine at QMIX's first update, before any of its results existed.
   cpu:
-    sources.0.overrides: ["algo.actor.hidden=[64, 64]", "algo.critic.hidden=[64, 64]", eval.episodes=50, total_steps=2000000, eval.period=500000, checkpoint.period=500000]
-    sources.1.overrides: ["algo.actor.hidden=[64, 64]", "algo.critic.hidden=[64, 64]", eval.episodes=50, total_steps=5000000, eval.period=500000, checkpoint.period=1000000]
+    sources.0.overrides: ["algo.actor.hidden=[64, 64]", "algo.critic.hidden=[64, 64]", total_steps=10000000, eval.period=500000, checkpoint.period=1000000]
+    sources.1.overrides: ["algo.actor.hidden=[64, 64]", "algo.critic.hidden=[64, 64]", total_steps=30000000, eval.period=1000000, checkpoint.period=1000000]
     finetune.overrides: ["algo.actor.hidden=[64, 64]", "algo.critic.hidden=[64, 64]", eval.episodes=50, total_steps=600000, eval.period=200000, checkpoint.period=200000]
     baselines:
       - {name: ippo, task: ippo.yaml, seeds: 4,

@@ -8,12 +8,12 @@ team) give a ``Policy``.
     actions = policy.act(obs, jax.random.PRNGKey(1))            # [n_agents] int32; batched over leading axes
     episodes = policy.rollout(jax.random.PRNGKey(2), episodes=4)   # what the evaluation plays, step by step
 
-For a host env (VMAS football, a PettingZoo env), ``make_env()`` is a PettingZoo ``ParallelEnv`` and ``rollout``
-plays copies of it seeded from the key (``host_seed``). A policy acts as the run's evaluation does: sampling at
-the evaluation temperature (``eval.temperature``, else the learned policy's: T_base for MEDoE's runs), or greedily
-(``greedy=True``). ``act`` is a pure function of its inputs, so it can be ``jax.jit``-ed and ``vmap``-ped. A
-folder that is neither a run nor a zoo team, and weights that do not fit the config's networks, are refused with a
-message saying what was expected.
+For a host env (VMAS football's vmas backend, a PettingZoo env), ``make_env()`` is a PettingZoo ``ParallelEnv`` and
+``rollout`` plays copies of it seeded from the key (``host_seed``). A policy acts as the run's evaluation does:
+sampling at the evaluation temperature (``eval.temperature``, else the learned policy's: T_base for MEDoE's runs),
+or greedily (``greedy=True``). ``act`` is a pure function of its inputs, so it can be ``jax.jit``-ed and
+``vmap``-ped. A folder that is neither a run nor a zoo team, and weights that do not fit the config's networks, are
+refused with a message saying what was expected.
 """
 
 from __future__ import annotations
@@ -32,6 +32,7 @@ from .core.config import ConfigError, from_dict
 from .core.records import read_population
 from .core.io import flatten_named
 from .envs.build import build_env
+from .envs.base import batch_reset, batch_step
 from .train.config import TrainConfig, load_config
 
 
@@ -83,7 +84,7 @@ class Policy:
 
     def make_env(self):
         """A fresh instance of the environment the policy was trained on: a JAX env (medoe's env contract) or,
-        for a host env, a PettingZoo ``ParallelEnv`` (VMAS football's, or the user's factory's)."""
+        for a host env, a PettingZoo ``ParallelEnv`` (the vmas backend's, or the user's factory's)."""
         if not self.host:
             return build_env(self.config)
         if hasattr(self.env, "make_one"):
@@ -100,22 +101,22 @@ class Policy:
     def rollout(self, key: jax.Array, episodes: int = 1, env=None, greedy: bool | None = None,
                 env_pictures: bool = False) -> Episodes:
         """``episodes`` episodes played side by side, as the evaluation plays them with ``key`` (``env``:
-        another instance of the same JAX task, default ``make_env()``). A host env (VMAS football, PettingZoo)
-        is played in ``episodes`` copies seeded from ``key`` (``host_seed``; not the training run's evaluation
-        seeds, which depend on its population), stepped until every episode has ended;
+        another instance of the same JAX task, default ``make_env()``). A host env (VMAS football's vmas backend,
+        PettingZoo) is played in ``episodes`` copies seeded from ``key`` (``host_seed``; not the training run's
+        evaluation seeds, which depend on its population), stepped until every episode has ended;
         ``env_pictures`` keeps each step's picture from the env's own ``render()`` (a PettingZoo env made with
         ``render_mode="rgb_array"``)."""
         if self.host:
             return self._host_rollout(key, episodes, greedy, env_pictures)
         env = env or self.env
         k_reset, k_run = jax.random.split(key)
-        obs, state = jax.jit(jax.vmap(env.reset))(jax.random.split(k_reset, episodes))
+        obs, state = jax.jit(lambda keys: batch_reset(env, keys))(jax.random.split(k_reset, episodes))
 
         def step(carry, step_key):
             state, obs, alive = carry
             keys = jax.random.split(step_key, 1 + episodes)
             action = self.act(obs, keys[0], greedy)
-            next_obs, next_state, reward, done, _ = jax.vmap(env.step)(keys[1:], state, action)
+            next_obs, next_state, reward, done, _ = batch_step(env, keys[1:], state, action)
             return (next_state, next_obs, alive & ~done), (obs, state, action, reward, done, alive)
 
         init = (state, obs, jnp.ones((episodes,), bool))

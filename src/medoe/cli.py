@@ -71,8 +71,9 @@ def cmd_train(args) -> int:
     try:
         summary = trainer.run()
     except KeyboardInterrupt:
-        print(f"\ninterrupted; continue with: medoe train --resume {out}", file=sys.stderr)
-        return 130
+        from .core.signals import stop_exit_code, stop_signal_name
+        print(f"\nstopped by {stop_signal_name()}; continue with: medoe train --resume {out}", file=sys.stderr)
+        return stop_exit_code()
     if args.zoo:
         from .curriculum.tasks import relative_to_zoo, save_population
         names = [f"{cfg.name}-{r.name}" for r in trainer.runs]
@@ -86,6 +87,10 @@ def cmd_train(args) -> int:
               else f"{final.mean:.3f} (one run: no confidence interval)")
     print(f"\n{summary.runs} run(s) of {summary.algo} on {summary.env}, "
           f"{summary.steps_per_run:,} steps each: final {label} {spread}")
+    if final.metric == "eval/normalised_return":      # the authors' unit beside ours: the sum over agents
+        team = summary.team_return
+        print(f"final team return (the sum of the agents' returns) {team.mean:.3f}"
+              + (f" ± {team.ci95:.3f}" if summary.runs > 1 else ""))
     from .train.config import point_label
     if summary.per_point:                            # a sweep: that pools its points; each point's own row
         print(f"per sweep point ({len(summary.per_point)} points; summary.json per_point):")
@@ -93,7 +98,8 @@ def cmd_train(args) -> int:
         print(f"  {point_label(point['hyper'])}: {point['mean']:.3f} ± {point['ci95']:.3f} "
               f"({point['runs']} run(s): {', '.join(point['names'])})")
     if rate:
-        print(f"{rate:,.0f} env-steps/s in total (compile {summary.compile_s:.1f}s)")
+        print(f"{rate:,.0f} env-steps/s start to end, all runs (evaluations and checkpoints included; the "
+              f"progress lines' rate is the training loop's alone; compile {summary.compile_s:.1f}s, not included)")
     import importlib.util
     board = (f"tensorboard --logdir {out}/tensorboard" if importlib.util.find_spec("tensorboard")
              else "TensorBoard event files (pip install tensorboard to view them)")
@@ -179,9 +185,12 @@ def cmd_zoo(args) -> int:
         for t in teams:
             m = t.manifest
             ev = m.get("evaluation", {})
-            score = ev.get("eval/normalised_return", ev.get("eval/team_return"))
+            score, team = ev.get("eval/normalised_return", ev.get("eval/team_return")), ev.get("eval/team_return")
+            shown = "" if score is None else f"eval {score:.3f}"
+            if "eval/normalised_return" in ev and team is not None:      # the team return beside it
+                shown += f" (team return {team:.3f})"
             print(f"{t.ref:60s} {m.get('kind', '?'):6s} seed {m.get('seed', '-')!s:4s} "
-                  f"steps {m.get('steps', 0):>11,}  " + (f"eval {score:.3f}" if score is not None else ""))
+                  f"steps {m.get('steps', 0):>11,}  " + shown)
         return 0
     if args.zoo_command == "show":
         print(zoo_lib.describe(root, args.team))
@@ -278,6 +287,10 @@ def cmd_report(args) -> int:
     (chainball), per-arm summaries (final, AUC, steps to the level, wall time), the IQM over environments
     (rliable, the report extra) and the claims ledger (medoe/data/paper.yaml) with a verdict per claim."""
     from .analysis.report import report
+    from .analysis.report.rows import check_results_folder
+    check_results_folder(args.dir)
+    print(f"medoe report: reading the evaluations under {args.dir}, then writing report.md with its figures"
+          + ("" if args.no_render else ", and two episode GIFs") + " (seconds to a minute)...", flush=True)
     result = report(args.dir, render_episodes=not args.no_render)
     counts = {}
     for e in result.ledger:
@@ -436,18 +449,14 @@ def _add_curriculum(sub) -> None:
 
 def _add_zoo(sub) -> None:
     zsub = group(sub, "zoo", "list, show, verify and remove zoo teams", "The agent zoo.", zoo_option=True)
-    # --zoo works before or after the subcommand (SUPPRESS keeps the subcommand from resetting it)
-    zoo_flag = Parser(add_help=False)
-    zoo_flag.add_argument("--zoo", default=argparse.SUPPRESS, help="zoo folder (default ./zoo)")
-    zsub.add_parser("ls", help="every entry", parents=[zoo_flag]).set_defaults(func=cmd_zoo)
-    q = zsub.add_parser("show", help="one entry's manifest", parents=[zoo_flag])
+    zsub.add_parser("ls", help="every entry").set_defaults(func=cmd_zoo)
+    q = zsub.add_parser("show", help="one entry's manifest")
     q.add_argument("team", help="task/name or name")
     q.set_defaults(func=cmd_zoo)
-    q = zsub.add_parser("verify", help="check files against the manifests' checksums; report unfinished entries",
-                        parents=[zoo_flag])
+    q = zsub.add_parser("verify", help="check files against the manifests' checksums; report unfinished entries")
     q.add_argument("team", nargs="?", help="one entry (default: all)")
     q.set_defaults(func=cmd_zoo)
-    q = zsub.add_parser("rm", help="remove one entry", parents=[zoo_flag])
+    q = zsub.add_parser("rm", help="remove one entry")
     q.add_argument("team")
     q.set_defaults(func=cmd_zoo)
 
@@ -603,6 +612,8 @@ def _add_bench(sub) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from .core.signals import forget_stop_signal
+    forget_stop_signal()                     # this command's stop, not an earlier one's in the same process
     parser = build_parser()
     previous_sigterm = sigterm_as_ctrl_c()
     try:
@@ -623,9 +634,10 @@ def main(argv: list[str] | None = None) -> int:
               f"and run the same command again to continue", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        print("medoe: interrupted; finished work is kept: run the same command again to continue (a run: medoe "
-              "train --resume RUN_DIR)", file=sys.stderr)
-        return 130
+        from .core.signals import stop_exit_code, stop_signal_name
+        print(f"medoe: stopped by {stop_signal_name()}; finished work is kept: run the same command again to "
+              f"continue (a run: medoe train --resume RUN_DIR)", file=sys.stderr)
+        return stop_exit_code()
     finally:
         if previous_sigterm is not None:
             import signal

@@ -56,7 +56,18 @@ def group(sub, name: str, help: str, description: str, zoo_option: bool = False)
     p = sub.add_parser(name, help=help, description=description)
     if zoo_option:
         p.add_argument("--zoo", default="zoo", help="zoo folder (default ./zoo)")
-    return p.add_subparsers(dest=f"{name}_command", metavar="SUBCOMMAND", required=True)
+    subs = p.add_subparsers(dest=f"{name}_command", metavar="SUBCOMMAND", required=True)
+    if zoo_option:               # --zoo before or after the subcommand (``medoe doe show TEAM --zoo DIR``):
+        # each subcommand takes it too, SUPPRESS keeping one that was not given there from resetting it
+        add = subs.add_parser
+
+        def add_parser(child_name, **kw):
+            child = add(child_name, **kw)
+            child.add_argument("--zoo", default=argparse.SUPPRESS,       # not given here: the group's value
+                               help="zoo folder (default ./zoo; also accepted before the subcommand)")
+            return child
+        subs.add_parser = add_parser
+    return subs
 
 
 def choices(flag: str, text: str | None, allowed) -> list[str]:
@@ -183,6 +194,8 @@ def sigterm_as_ctrl_c():
         return None
 
     def interrupt(signum, frame):
+        from .core.signals import note_stop_signal
+        note_stop_signal(signum)
         raise KeyboardInterrupt
     previous = signal.signal(signal.SIGTERM, interrupt)
     return signal.SIG_DFL if previous is None else previous

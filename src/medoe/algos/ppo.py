@@ -38,6 +38,7 @@ import optax
 from ..core.config import ConfigError, param
 from ..core.nets import Activation, NetConfig, inverse
 from ..core.optim import adam
+from ..envs.base import batch_global_state, batch_reset, batch_step
 from . import medoe, tabular
 from .doe import DEFAULT_HIDDEN
 from .medoe import ModulationConfig, sample_actor_loss
@@ -266,7 +267,7 @@ class PPO(TeamNetworks):
                                EpisodeStats.zeros(self.cfg.n_envs, self.n_agents), frozen, experience)
         if getattr(self.env, "host", False):
             return learner
-        obs, env_state = jax.vmap(self.env.reset)(jax.random.split(keys.env, self.cfg.n_envs))
+        obs, env_state = batch_reset(self.env, jax.random.split(keys.env, self.cfg.n_envs))
         return RunState(learner.params, learner.opt_state, env_state, obs, learner.key, learner.update,
                         learner.episodes, learner.frozen, learner.experience)
 
@@ -319,8 +320,8 @@ class PPO(TeamNetworks):
             env_state, obs, episodes = carry
             keys = jax.random.split(step_key, 1 + self.cfg.n_envs)
             actor_in, action, logp = self.act(state.params["actor"], state.frozen, hp, obs, keys[0])
-            critic_in = self.critic_input(obs, jax.vmap(env.global_state)(env_state))
-            next_obs, env_state, reward, done, info = jax.vmap(env.step)(keys[1:], env_state, action)
+            critic_in = self.critic_input(obs, batch_global_state(env, env_state))
+            next_obs, env_state, reward, done, info = batch_step(env, keys[1:], env_state, action)
             final = (self.critic_input(info.final_obs, info.final_global_state) if self.cfg.bootstrap_truncation
                      else None)
             learned = reward if coef is None else reward + coef * info.shaped
@@ -510,7 +511,7 @@ class PPO(TeamNetworks):
         keys = split_step_key(state.key)
         env_state, obs, episodes, traj, shaped = self.rollout(state, hp, keys.rollout)
         state = state._replace(env_state=env_state, obs=obs, episodes=episodes)
-        new_state, stats = self.learn(state, traj, obs, jax.vmap(self.env.global_state)(env_state), hp, keys.next,
+        new_state, stats = self.learn(state, traj, obs, batch_global_state(self.env, env_state), hp, keys.next,
                                       keys.update)
         if shaped is not None:   # logged beside the task's return, never in it
             stats = {**stats, "shaping_coef": self.shaping_coefficient(state.update),

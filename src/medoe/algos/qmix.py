@@ -47,7 +47,7 @@ import jax
 import jax.numpy as jnp
 
 from ..core.config import ConfigError, param
-from ..envs.base import episode_returns
+from ..envs.base import batch_global_state, batch_reset, batch_step, episode_returns
 from ..core.nets import Activation, Net, NetConfig, inverse, one_hot_index
 from ..core.optim import adam
 from .rollout import EpisodeStats, split_step_key
@@ -350,7 +350,7 @@ class QMIX:
         if getattr(self.env, "host", False):     # stepped from Python: the trainer holds the environments
             obs = env_state = None
         else:
-            obs, env_state = jax.vmap(self.env.reset)(jax.random.split(k_env, self.cfg.n_envs))
+            obs, env_state = batch_reset(self.env, jax.random.split(k_env, self.cfg.n_envs))
         E = self.cfg.n_envs
         return QMIXState(params, params, self.optimizer.init(params), env_state, obs, k_train, jnp.int32(0),
                          EpisodeStats.zeros(E, self.n_agents), self._empty_episodes(self.cfg.buffer_episodes),
@@ -418,8 +418,8 @@ class QMIX:
             keys = jax.random.split(step_key, 1 + E)
             obs_in = self.store_obs(obs)
             action = self.act_step(state.params["actor"], hp, obs, keys[0], first_step + i * E, table)
-            state_in = self.store_state(jax.vmap(env.global_state)(env_state))
-            next_obs, env_state, reward, done, info = jax.vmap(env.step)(keys[1:], env_state, action)
+            state_in = self.store_state(batch_global_state(env, env_state))
+            next_obs, env_state, reward, done, info = batch_step(env, keys[1:], env_state, action)
             learned = reward if shaping is None else reward + shaping.coefficient(first_step) * info.shaped
             ring, count, staging, t = self.store_step(
                 ring, count, staging, t, obs_in, state_in, action, learned, done, info.terminated,

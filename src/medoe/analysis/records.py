@@ -53,8 +53,9 @@ class ArmRuns:
 
 @dataclasses.dataclass
 class ArmSummary:
-    """One (env, arm): runs, the final return's mean ± 95% CI and the finals, AUC, steps to the level, wall time;
-    ``unfinished``: why its runs are no test of a claim (exploration not finished), when they are not."""
+    """One (env, arm): runs, the final return's mean ± 95% CI and the finals, each run's first evaluation (its
+    start), AUC, steps to the level, wall time; ``unfinished``: why its runs are no test of a claim (exploration
+    not finished), when they are not."""
     env: str
     arm: str
     kind: str
@@ -71,10 +72,18 @@ class ArmSummary:
     wall_s: float | None
     unfinished: str | None = None
     steps: int | None = None          # env steps per run (the last evaluation's step)
+    starts: list[float] = dataclasses.field(default_factory=list)   # each run's first evaluation, in finals' order
+
+    @property
+    def start(self) -> float | None:
+        """The mean of the runs' first evaluations (None when none was recorded)."""
+        return float(sum(self.starts) / len(self.starts)) if self.starts else None
 
     def to_json(self) -> dict:
-        """As ``report.json`` writes it: every field but the finals, ``unfinished`` only when set."""
-        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "finals"}
+        """As ``report.json`` writes it: every field but the finals and starts (their mean as ``start``),
+        ``unfinished`` only when set."""
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in ("finals", "starts")}
+        out["start"] = self.start
         if out["unfinished"] is None:
             del out["unfinished"]
         return out

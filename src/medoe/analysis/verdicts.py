@@ -8,17 +8,24 @@ Every claim of ``data/paper.yaml`` gets one of:
 * **inconclusive** -- neither: the CI holds 0. Given with the runs per arm that the observed effect and
   spread would need for the CI to exclude 0 (``runs_needed``);
 * **not run** -- an arm, or the study (forgetting), the claim needs is absent from the results;
-* **nothing learned at this budget** -- every run of every arm the comparison names ends below
-  ``NOTHING_LEARNED``: comparing arms none of which learned says nothing about the claim;
+* **nothing learned at this budget** -- every run of every arm a claim that one arm is above another names
+  ends below ``NOTHING_LEARNED`` (or, for "faster", no arm reaches the level): comparing arms none of which
+  learned says nothing about the claim;
 * **not decided at this budget** -- a claim that a from-scratch baseline beats an arm, where every run of that
   baseline ended below ``NOTHING_LEARNED`` having run under ``BUDGET_SHARE`` (a tenth) of the paper's
   from-scratch steps: a baseline stopped long before the paper's budget that never learned is no evidence
-  against the paper's claim that it would.
+  against the paper's claim that it would; and a claim of no difference between two arms that did not both
+  learn (below).
 
 A claim of no difference (``not_above``: "a does not improve on b") is an equivalence claim with a margin
-``delta`` declared in ``paper.yaml`` before the data: reproduced when the CI of the difference lies below
-``+delta``, contradicted when it lies above 0, inconclusive otherwise (with the runs per arm that would bring
-the CI's top under ``+delta`` if the observed difference and spread held).
+``delta`` declared in ``paper.yaml`` before the data. It is decided only between two arms that learned
+(``not_learned``): each arm's mean final return is above the nothing-learned level ``NOTHING_LEARNED`` (a
+normalised return; an env without return bounds has no such level, and only the next condition is asked) and
+above the mean of its own start (each run's first evaluation) by more than ``delta``. Otherwise it is **not
+decided at this budget**, saying which arm did not learn, with its numbers: two arms that both failed are
+"equivalent" whatever the method. Between two arms that learned it is reproduced when the CI of the
+difference lies below ``+delta``, contradicted when it lies above 0, inconclusive otherwise (with the runs
+per arm that would bring the CI's top under ``+delta`` if the observed difference and spread held).
 
 An arm whose runs stopped before their exploration schedule ended (``unfinished`` in its summary: QMIX with
 epsilon still above its floor) is no test of a claim about the algorithm: a comparison with it is inconclusive,
@@ -47,7 +54,8 @@ from .records import ArmSummary, ForgettingCurve
 VERDICTS = ("reproduced", "contradicted", "inconclusive", "not run", "nothing learned at this budget",
             "not decided at this budget")
 
-#: a comparison of arms whose every run ends below this normalised return is not evidence either way
+#: a comparison of arms whose every run ends below this normalised return is not evidence either way; the
+#: level an arm's mean final return must pass to count as learned in an equivalence claim (``not_learned``)
 NOTHING_LEARNED = 0.1
 
 #: the share of the paper's from-scratch budget below which a from-scratch arm that learned nothing decides no
@@ -178,6 +186,21 @@ def _compare(a, b, claimed: str, margin: float | None = None) -> Verdict:
     return Verdict(verdict, ours, effect, need, why)
 
 
+def not_learned(s: ArmSummary, margin: float) -> str | None:
+    """Why an arm did not learn, as an equivalence claim of margin ``margin`` asks of both its arms, or None
+    when it did: its mean final return is above ``NOTHING_LEARNED`` (for a normalised return) and above the mean
+    of its runs' first evaluations (its start) by more than ``margin``."""
+    name, start = arm_label(s.arm), s.start
+    if start is None:
+        return f"{name}: no first evaluation recorded, so no start to have learned from"
+    short = []
+    if s.metric == "normalised_return" and not s.final > NOTHING_LEARNED:
+        short.append(f"final {s.final:.3f}, not above the nothing-learned level {NOTHING_LEARNED:g}")
+    if not s.final - start > margin:
+        short.append(f"{s.final - start:+.3f} from its start {start:.3f}, not more than the margin {margin:g}")
+    return f"{name} did not learn ({'; '.join(short)})" if short else None
+
+
 def budget_bound(s: ArmSummary, env: str) -> str | None:
     """Why a from-scratch arm's runs decide no claim that it beats another arm (it ran under a tenth of the
     paper's from-scratch steps and never learned), or None when they do."""
@@ -230,7 +253,13 @@ def verdict(claim, summary: dict[tuple[str, str], ArmSummary],
     if any(a in missing for a in required) or not present or (kind in ("above_all", "faster")
                                                                and len(present) < 2):
         return Verdict("not run", "", why=f"missing: {', '.join(missing)}")
-    if kind in ("above", "not_above", "above_all") and all(max(s.finals) < NOTHING_LEARNED for s in present):
+    if kind == "not_above":                 # an equivalence: decided only between two arms that learned
+        unlearned = [why for why in (not_learned(get(c.arm), c.margin), not_learned(get(c.other), c.margin)) if why]
+        if unlearned:
+            v = _compare(get(c.arm), get(c.other), kind, c.margin)
+            return Verdict("not decided at this budget", v.ours, v.effect,
+                           why="; ".join(unlearned) + ": no equivalence is shown between arms that did not both learn")
+    if kind in ("above", "above_all") and all(max(s.finals) < NOTHING_LEARNED for s in present):
         return Verdict("nothing learned at this budget", "",
                        why=f"every run of {', '.join(a for a in named if get(a) is not None)} ends below "
                            f"{NOTHING_LEARNED}")
@@ -313,4 +342,4 @@ def _forgetting(c: Check, forgetting: dict[str, ForgettingCurve] | None) -> Verd
     return dataclasses.replace(v, ours=ours)
 
 
-__all__ = ["VERDICTS", "NOTHING_LEARNED", "Verdict", "verdict", "welch", "cohens_d", "runs_needed"]
+__all__ = ["VERDICTS", "NOTHING_LEARNED", "Verdict", "verdict", "welch", "cohens_d", "runs_needed", "not_learned"]

@@ -3,7 +3,8 @@
 ``TensorBoardWriter`` writes scalar events synchronously (no background thread per run, so a population of
 hundreds of runs costs hundreds of small files, not hundreds of threads). After a resume it writes a
 ``SessionLog.START`` at the resumed step, which tells TensorBoard to drop the events of the killed run that
-came after that step.
+came after that step; ``tensorboard_held_through`` says how far a run's event files go (a write that failed, a
+full disk say, leaves them short), so that a resume sends the rows they lack.
 
 ``Progress`` shows a tqdm bar (steps, steps/s, ETA) on a terminal and plain log lines elsewhere.
 """
@@ -11,6 +12,7 @@ came after that step.
 from __future__ import annotations
 
 import os
+import struct
 import sys
 import time
 from pathlib import Path
@@ -34,12 +36,16 @@ def _import_tensorboardx_without_torch():
 _import_tensorboardx_without_torch()
 from tensorboardX.event_file_writer import EventsWriter  # noqa: E402
 from tensorboardX.proto import event_pb2, summary_pb2  # noqa: E402
+from google.protobuf.message import DecodeError  # noqa: E402
 
 
 class TensorBoardWriter:
     def __init__(self, logdir: str | Path, purge_step: int | None = None):
         Path(logdir).mkdir(parents=True, exist_ok=True)
-        self._writer = EventsWriter(str(Path(logdir) / "events"))
+        # a session's file is named by the second it starts in: a later one (a resume) numbered after the files
+        # there, so that one in the same second neither overwrites nor sorts before them
+        earlier = len(list(Path(logdir).glob("events.out.tfevents.*")))
+        self._writer = EventsWriter(str(Path(logdir) / "events"), f".{earlier:03d}" if earlier else "")
         if purge_step is not None:
             self._writer.write_event(event_pb2.Event(
                 wall_time=time.time(), step=purge_step,
@@ -55,6 +61,38 @@ class TensorBoardWriter:
 
     def close(self) -> None:
         self._writer.close()
+
+
+def tensorboard_held_through(logdir: str | Path) -> int:
+    """The last env step of a run's TensorBoard folder that its event files hold: the step of the last whole
+    event in its newest file that has one (a session's purge record at step S: S - 1, as TensorBoard drops
+    from S on); -1 for none. Records are skipped by their length headers, so a file is not parsed; a record
+    torn by a full disk or a kill ends its file."""
+    header = struct.Struct("<QI")             # the record's length and its checksum; then data, data checksum
+    for path in sorted(Path(logdir).glob("events.out.tfevents.*"), reverse=True):
+        last = None
+        try:
+            with open(path, "rb") as f:
+                size, at = os.fstat(f.fileno()).st_size, 0
+                while at + header.size <= size:
+                    length = header.unpack(f.read(header.size))[0]
+                    if at + header.size + length + 4 > size:
+                        break
+                    last = (at + header.size, length)
+                    at += header.size + length + 4
+                    f.seek(at)
+                if last is not None:
+                    f.seek(last[0])
+                    event = event_pb2.Event.FromString(f.read(last[1]))
+        except (OSError, DecodeError):        # unreadable: as if it held nothing
+            continue
+        if last is None:
+            continue
+        if event.HasField("summary"):
+            return int(event.step)
+        if event.HasField("session_log") and event.session_log.status == event_pb2.SessionLog.START:
+            return int(event.step) - 1
+    return -1
 
 
 def _fmt_rate(x: float) -> str:
@@ -100,7 +138,9 @@ class Progress:
         self._t0, self._start = time.perf_counter(), self.done
 
     def rate(self) -> float:
-        """Aggregate env-steps per second over all runs since the clock started."""
+        """Aggregate env-steps per second over all runs since the clock started: the training loop's speed
+        (its updates and the evaluations between them; not the compile or the first evaluation, which the run's
+        summary rate, start to end, includes)."""
         dt = time.perf_counter() - self._t0
         return (self.done - self._start) * self.runs / dt if dt > 0 else 0.0
 
@@ -108,12 +148,12 @@ class Progress:
         delta, self.done = done - self.done, done
         if self.mode == "bar":
             self._bar.update(delta)
-            self._bar.set_postfix_str(f"{_fmt_rate(self.rate())} env-steps/s total {summary}".strip())
+            self._bar.set_postfix_str(f"{_fmt_rate(self.rate())} env-steps/s in the loop {summary}".strip())
         elif self.mode == "lines":
             rate = self.rate()
             eta = (self.total - done) * self.runs / rate if rate > 0 else float("nan")
             eta_s = _fmt_time(eta) if eta == eta else "?"
-            print(f"[step {done:,}/{self.total:,}] {_fmt_rate(rate)} env-steps/s total, ETA {eta_s}"
+            print(f"[step {done:,}/{self.total:,}] {_fmt_rate(rate)} env-steps/s in the loop, ETA {eta_s}"
                   f"{'  ' + summary if summary else ''}", file=self.stream, flush=True)
             self._last_line = time.perf_counter()
 

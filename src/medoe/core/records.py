@@ -22,6 +22,8 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 from .config import ConfigError
+from .curves import TEAM_RETURN
+from .stats import mean_ci95
 
 SUMMARY_SCHEMA = "medoe.summary/1"
 STAGE_SCHEMA = "medoe.stage/1"
@@ -165,6 +167,12 @@ class Final(_Part):
     mean: float
     ci95: float
 
+    @classmethod
+    def over(cls, metric: str, values) -> "Final":
+        """``metric``'s mean and 95% CI (Student t) over ``values``, one per run."""
+        m, ci = mean_ci95(values)
+        return cls(metric=metric, mean=float(m), ci95=float(ci))
+
 
 @dataclasses.dataclass(kw_only=True)
 class RunRow(_Part):
@@ -196,9 +204,11 @@ class RunRow(_Part):
 
 @dataclasses.dataclass(kw_only=True)
 class SummaryRecord(_Record):
-    """``summary.json``: a population's final evaluation (``final``: its metric, mean and 95% CI over runs), every
-    run's row (``per_run``: name, seed, hyper, labels, final evaluation), timing and machine; ``per_point`` for
-    a sweep, ``machine_per_shard`` for a population merged from shards computed on different machines."""
+    """``summary.json``: a population's final evaluation (``final``: its metric, mean and 95% CI over runs; and
+    ``final_team_return``: the team return's, the sum over agents of their episode returns, the authors' unit,
+    beside a normalised ``final``), every run's row (``per_run``: name, seed, hyper, labels, final evaluation),
+    timing and machine; ``per_point`` for a sweep, ``machine_per_shard`` for a population merged from shards
+    computed on different machines."""
     SCHEMA: ClassVar[str] = SUMMARY_SCHEMA
     FILE: ClassVar[str] = "summary.json"
 
@@ -209,6 +219,9 @@ class SummaryRecord(_Record):
     runs: int
     return_bounds: dict | None = None          # {"worst", "best"}; None (null) for an env without them
     final: Final = dataclasses.field(metadata=_part(Final))
+    #: ``eval/team_return`` over runs (every env; the same as ``final`` for an env without return bounds);
+    #: absent from records written before it was recorded (``team_return`` reads it from ``per_run`` then)
+    final_team_return: Final | None = dataclasses.field(default=None, metadata={"omit_none": True, **_part(Final)})
     timing: dict = _empty()                    # compile_s, train_s, env_steps_per_s, loop, the stepper's own
     per_run: list[RunRow] = dataclasses.field(metadata=_part(RunRow))
     machine: dict = _empty()
@@ -222,6 +235,12 @@ class SummaryRecord(_Record):
     def values(self, metric: str | None = None) -> list[float]:
         """Every run's final ``metric`` (default: the population's), in run order."""
         return [r.value(metric or self.final.metric) for r in self.per_run]
+
+    @property
+    def team_return(self) -> Final:
+        """The final team return (the sum over agents) over runs: ``final_team_return``, or for a record written
+        before it was recorded, from every run's ``eval/team_return``."""
+        return self.final_team_return or Final.over(TEAM_RETURN, self.values(TEAM_RETURN))
 
     @property
     def compile_s(self) -> float | None:
@@ -388,11 +407,13 @@ class CurriculumRecord(_Record):
 
 
 def recorded_dir(stored: str, record: Path) -> str:
-    """A folder named in the record at ``record``, as a path to read: a relative one is relative to the record's
-    folder; an absolute one (records written before they were relative) is tried beside the record first, by its
-    last part (stage folders live in their curriculum's folder), and the absolute path is taken, with a warning,
-    only when nothing is there. Neither there: the folder beside the record, so an error names where it belongs."""
-    path, folder = Path(stored), Path(record).parent
+    """A folder named in the record at ``record``, as an absolute path to read (whatever the working directory
+    and however ``record`` was given, so that no reader joins it to the record's folder a second time): a
+    relative one is relative to the record's folder; an absolute one (records written before they were
+    relative) is tried beside the record first, by its last part (stage folders live in their curriculum's
+    folder), and the absolute path is taken, with a warning, only when nothing is there. Neither there: the
+    folder beside the record, so an error names where it belongs."""
+    path, folder = Path(stored), Path(os.path.abspath(Path(record).parent))
     if not path.is_absolute():
         return os.path.normpath(folder / path)
     beside = folder / path.name

@@ -24,13 +24,13 @@ ABLATION_CELLS = [f"medoe-{t}{a}{k}" for t in "T-" for a in "a-" for k in "k-"]
 ARM_ORDER = [*ARM_NAMES, *ABLATION_CELLS]
 ABLATION_LEGEND = ("Ablation cells are named medoe-XYZ: X = T where the temperature is modulated, Y = a where "
                    "the entropy coefficient α is, Z = k where the KL coefficient κ is, and - where that "
-                   "coefficient is not modulated. By construction medoe-Tak is MEDoE, and medoe--- (nothing "
+                   "coefficient is not modulated. By construction medoe-Tak is MEDoE, and medoe---- (nothing "
                    "modulated, behaviour prior kept) is STC + BP.")
 
 _COLOURS = {"naive": "#1f77b4", "bp": "#ff7f0e", "medoe": "#2ca02c", "ippo": "#d62728", "mappo": "#9467bd",
             "qmix": "#8c564b", "medoe-Tak": "#2ca02c", "medoe-Ta-": "#e377c2", "medoe-T-k": "#7f7f7f",
             "medoe-T--": "#bcbd22", "medoe--ak": "#17becf", "medoe--a-": "#000000", "medoe---k": "#aec7e8",
-            "medoe---": "#ff7f0e"}
+            "medoe----": "#ff7f0e"}
 _SPARE = ["#98df8a", "#ff9896", "#c5b0d5", "#c49c94", "#f7b6d2", "#dbdb8d", "#9edae5", "#ffbb78", "#393b79",
           "#637939", "#8c6d31", "#843c39"]
 

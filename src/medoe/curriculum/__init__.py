@@ -20,10 +20,10 @@ from-scratch baselines::
     budgets:                        # named sets of curriculum values, chosen with budget=quick
       quick: {sources.0.seeds: 2, finetune.overrides: [total_steps=200000]}
 
-Stages train with the loop ``trainers.make_trainer`` picks for their environment (JAX-native, or
-host-stepped for VMAS football). ``run`` makes the plan (``plan.py``: the graph of tasks -- source
-populations, classifiers, fine-tuning and baseline populations or their shards) and hands it to the
-executor (``execute.py``: ``local``, or ``ray`` for a cluster), then writes the record and the plot
+Stages train with the loop ``trainers.make_trainer`` picks for their environment (JAX-native, VMAS football
+included, or host-stepped for football's vmas backend and PettingZoo). ``run`` makes the plan (``plan.py``: the
+graph of tasks -- source populations, classifiers, fine-tuning and baseline populations or their shards) and hands
+it to the executor (``execute.py``: ``local``, or ``ray`` for a cluster), then writes the record and the plot
 (``results.py``). Every stage's work is named by a hash
 of what determines it (task config, profile, seeds, and for fine-tuning the source teams, arms and
 classifier settings): a stage whose zoo entries or results already exist for that hash is skipped, and one

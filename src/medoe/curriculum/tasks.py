@@ -189,7 +189,7 @@ class PopulationTask(Task):
             entry = Path(self.zoo) / self.cfg.env.id / self.zoo_names[0]
             trained_in = zoo_lib.read_manifest(entry).get("provenance", {}).get("run_dir")
             if trained_in and not Path(trained_in).is_absolute():     # relative to the zoo (older: absolute)
-                trained_in = os.path.normpath(Path(self.zoo) / trained_in)
+                trained_in = os.path.abspath(Path(self.zoo) / trained_in)
             return TaskResult(dir=trained_in if trained_in and Path(trained_in).is_dir() else str(folder))
         if self.shard is None:
             ctx.log(f"[{self.label}] results present in {folder}; skipped")
@@ -374,6 +374,8 @@ class MergeTask(Task):
         points = [] if (parts[0] / "stage.json").exists() else per_point([r.to_json() for r in per_run], values)
         summary = dataclasses.replace(
             summaries[0], runs=len(per_run), final=Final(metric=metric, mean=float(m), ci95=float(ci)),
+            final_team_return=(None if summaries[0].final_team_return is None      # (shards of an older medoe)
+                               else Final.over("eval/team_return", [r.value("eval/team_return") for r in per_run])),
             timing={"compile_s": max(s.compile_s for s in summaries), "train_s": max(walls),
                     "train_s_per_shard": walls, "env_steps_per_s": sum(s.env_steps_per_s or 0 for s in summaries)},
             per_run=per_run, per_point=points or None,     # a sweep's rows are the whole population's, not shard 0's

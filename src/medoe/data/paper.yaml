@@ -4,8 +4,11 @@
 #   above:      arm's final return > other's (Welch 95% CI of the difference above 0)
 #   above_all:  arm above each of others (those present; at least one must be)
 #   not_above:  arm not above other, an equivalence claim with a margin (check.margin, its reason in
-#               check.margin_reason, fixed before the data): reproduced when the Welch 95% CI of the
-#               difference lies below +margin, contradicted when it lies above 0, else inconclusive
+#               check.margin_reason, fixed before the data), decided only when both arms learned (each
+#               arm's mean final return above the nothing-learned level 0.1 and above the mean of its own
+#               first evaluation by more than the margin; else "not decided at this budget"): then
+#               reproduced when the Welch 95% CI of the difference lies below +margin, contradicted when it
+#               lies above 0, else inconclusive
 #   below:      arm's final return < level (CI upper bound below level)
 #   at_least:   arm's mean final return >= level
 #   never:      no run of any of arms ends above level ("do not learn at all in any of their runs")
@@ -13,8 +16,8 @@
 #   forgets:    in the forgetting study, arm's source-task return at the last snapshot < at the first
 #   forgets_less: arm's source-task return at the last snapshot > other's
 # Verdicts (medoe/analysis/verdicts.py): reproduced, contradicted, inconclusive, not run (an arm or study is
-# absent), nothing learned at this budget. `paper`: the value the paper states, where it states one (else the
-# report says "direction only").
+# absent), nothing learned at this budget, not decided at this budget. `paper`: the value the paper states,
+# where it states one (else the report says "direction only").
 table1:
   section: "4.3 Miscoordinated Exploration, Table 1 (Naive STC, 48 runs)"
   suboptimal: [90, 63, 54, 38, 2, 0, 2, 6, 4, 23, 54]

@@ -1,6 +1,6 @@
-"""The arrays a host-stepped environment speaks, and their way to and from JAX: torch tensors (VMAS football, on
-the CPU or a GPU, exchanged through DLPack: shared memory when both sit on the same device) and numpy arrays
-(PettingZoo). torch is imported only when a torch array is used."""
+"""The arrays a host-stepped environment speaks, and their way to and from JAX: torch tensors (VMAS football's vmas
+backend, on the CPU or a GPU, exchanged through DLPack: shared memory when both sit on the same device) and numpy
+arrays (PettingZoo). torch is imported only when a torch array is used."""
 
 from __future__ import annotations
 

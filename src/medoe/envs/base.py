@@ -16,6 +16,13 @@ Shapes for one environment: ``obs`` is ``[n_agents, obs_dim]`` float32, ``action
 ``reward`` ``[n_agents]`` float32; ``global_state(state)`` is ``[state_dim]`` (the centralised critic's
 input). ``return_bounds()`` gives the (worst, best) expected *team* return (sum over agents) when the
 environment can compute it, so that returns can be normalised to [0, 1].
+
+Batches: callers step many environments at once through ``batch_reset``, ``batch_step`` and
+``batch_global_state`` below, which ``vmap`` the methods above unless the environment has batched methods
+of its own (``reset_batch(keys)``, ``step_batch(keys, state, actions)``, ``global_state_batch(state)``: the
+same results over a leading axis of environments, as ``vmap`` would give them; VMAS football's step is
+written over a batch that way, its environments on the innermost axis). Either way an environment's numbers
+depend only on its own inputs.
 """
 
 from __future__ import annotations
@@ -87,6 +94,24 @@ class JaxEnv:
         return obs, state, reward, done, info
 
 
+def batch_reset(env, keys: jax.Array):
+    """``vmap(env.reset)(keys)``, or the environment's own ``reset_batch``."""
+    own = getattr(env, "reset_batch", None)
+    return own(keys) if own is not None else jax.vmap(env.reset)(keys)
+
+
+def batch_step(env, keys: jax.Array, state: Any, actions: jax.Array):
+    """``vmap(env.step)(keys, state, actions)``, or the environment's own ``step_batch``."""
+    own = getattr(env, "step_batch", None)
+    return own(keys, state, actions) if own is not None else jax.vmap(env.step)(keys, state, actions)
+
+
+def batch_global_state(env, state: Any) -> jax.Array:
+    """``vmap(env.global_state)(state)``, or the environment's own ``global_state_batch``."""
+    own = getattr(env, "global_state_batch", None)
+    return own(state) if own is not None else jax.vmap(env.global_state)(state)
+
+
 class PaddedObs(JaxEnv):
     """``env`` with every observation zero-padded at the end to ``obs_dim`` features: how a sub-task whose
     observation is smaller than the target's declares that its agents are to fill target roles
@@ -117,6 +142,17 @@ class PaddedObs(JaxEnv):
     def global_state(self, state):
         return self.inner.global_state(state)
 
+    def reset_batch(self, keys):
+        obs, state = batch_reset(self.inner, keys)
+        return self._pad(obs), state
+
+    def step_batch(self, keys, state, actions):
+        obs, state, reward, done, info = batch_step(self.inner, keys, state, actions)
+        return self._pad(obs), state, reward, done, info._replace(final_obs=self._pad(info.final_obs))
+
+    def global_state_batch(self, state):
+        return batch_global_state(self.inner, state)
+
     def return_bounds(self):
         return self.inner.return_bounds()
 
@@ -128,13 +164,13 @@ def episode_returns(env: JaxEnv, key: jax.Array, n_episodes: int, policy) -> jax
     """Returns [n_episodes, n_agents] of ``n_episodes`` episodes of ``env`` run side by side, each counted
     until it first ends; ``policy(obs [n_episodes, n, obs_dim], key) -> actions [n_episodes, n]``."""
     k_reset, k_run = jax.random.split(key)
-    obs, env_state = jax.vmap(env.reset)(jax.random.split(k_reset, n_episodes))
+    obs, env_state = batch_reset(env, jax.random.split(k_reset, n_episodes))
 
     def one_step(carry, step_key):
         env_state, obs, alive, returns = carry
         keys = jax.random.split(step_key, 1 + n_episodes)
         action = policy(obs, keys[0])
-        obs, env_state, reward, done, _ = jax.vmap(env.step)(keys[1:], env_state, action)
+        obs, env_state, reward, done, _ = batch_step(env, keys[1:], env_state, action)
         returns = returns + reward * alive[:, None]
         return (env_state, obs, alive & ~done, returns), None
 

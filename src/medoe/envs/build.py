@@ -9,8 +9,8 @@ from .registry import make_env
 
 def build_env(cfg):
     """The environment of run config ``cfg`` (its ``env``), zero-padded where ``obs_pad_to`` declares it: a JAX
-    environment (``envs.base.JaxEnv``), or a host environment's task (VMAS football, PettingZoo; it pads its
-    own observations)."""
+    environment (``envs.base.JaxEnv``: VMAS football included), or a host environment's task (VMAS football's
+    vmas backend, PettingZoo; it pads its own observations)."""
     if is_host_env(cfg.env):
         return host_task(cfg)
     env = make_env(cfg.env)

@@ -25,7 +25,7 @@ What the callable returns is recognised by its interface:
    -> (obs, state, rewards, dones, infos)``, ``observation_space(agent)``, ``action_space(agent)``): wrapped
    by ``JaxMarlEnv`` into our contract with no host round trip, so it trains inside the compiled loop too;
 3. **a PettingZoo ``ParallelEnv``**: the callable is then a factory of copies, stepped on the host like VMAS
-   football (``envs/pettingzoo_host.py``; ``trainers.is_host_config`` picks the host loop).
+   football's vmas backend (``envs/pettingzoo_host.py``; ``trainers.is_host_config`` picks the host loop).
 
 Anything else is refused with what was expected.
 """

@@ -29,8 +29,8 @@ def env_config(env_id: str, overrides: Mapping | None = None, path: str = "env")
 
 
 def make_env(cfg: EnvConfig, obs_pad_to: int | None = None):
-    """The environment of ``cfg``: a JAX environment, or for a host-stepped one (VMAS football, a PettingZoo
-    ``ParallelEnv``) its task (``envs.host.task_of``)."""
+    """The environment of ``cfg``: a JAX environment, or for a host-stepped one (VMAS football's vmas
+    backend, a PettingZoo ``ParallelEnv``) its task (``envs.host.task_of``)."""
     from .host import is_host_env, task_of
     if is_host_env(cfg):
         return task_of(cfg, obs_pad_to)

@@ -17,8 +17,9 @@ per (environment, algorithm) first, the heaviest first, then the rest while time
 uncalibrated is extrapolated only from a calibrated one that differs from it in the population size alone (the
 same environment, learner and network shapes: ``_kin``; times per update and per evaluation scaled to the runs,
 ``scales``), or left unestimated, and the plan says which and how many env steps that leaves out.
-Host-stepped populations (VMAS football), whose updates cost seconds per run, are timed at one run per CPU and
-scaled by ``HOST_EXPONENTS`` (measured: one simulator batch costs less per environment the larger it is).
+Host-stepped populations (VMAS football's vmas backend), whose updates cost seconds per run, are timed at one run
+per CPU and scaled by ``HOST_EXPONENTS`` (measured: one simulator batch costs less per environment the larger it
+is).
 
 Fine-tuning populations are calibrated as the same population from scratch: the behaviour prior and the DoE
 classifiers are left out (they add one forward pass of a frozen actor and of a classifier per sample), so
@@ -190,11 +191,38 @@ def _write_cache(cache: dict) -> None:
             pass
 
 
-def _measure(cfg: TrainConfig, runs: int) -> Calibration:
-    """``calibrate`` with what the cache keeps beside it (when, the load, what it can stand in for)."""
+def calibrate_within(cfg: TrainConfig, runs: int, limit_s: float | None) -> Timing | None:
+    """``calibrate``, given at most ``limit_s`` seconds: in a process of its own (``python -m
+    medoe.studies.estimate``), ended when the time is up (None: not timed). A compile cannot be stopped
+    part-way inside a process, and most of a calibration is the compile. ``limit_s`` None: in this process,
+    with no limit."""
+    if limit_s is None:
+        return calibrate(cfg, runs)
+    import subprocess
+    import sys
+
+    from ..core.config import dump_yaml
+    with tempfile.TemporaryDirectory() as tmp:
+        config = Path(tmp) / "config.yaml"
+        config.write_text(dump_yaml(cfg))
+        try:
+            done = subprocess.run([sys.executable, "-m", "medoe.studies.estimate", str(config), str(runs)],
+                                  capture_output=True, text=True, timeout=max(limit_s, 0.0))
+        except subprocess.TimeoutExpired:
+            return None
+    if done.returncode != 0:
+        raise RuntimeError(f"calibrating {cfg.name} ({runs} runs) failed:\n{done.stderr[-3000:]}")
+    return Timing(**json.loads(done.stdout.strip().splitlines()[-1]))
+
+
+def _measure(cfg: TrainConfig, runs: int, limit_s: float | None = None) -> Calibration | None:
+    """``calibrate_within`` with what the cache keeps beside it (when, the load, what it can stand in for);
+    None when it did not finish within ``limit_s``."""
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
     t = time.perf_counter()
-    timing = calibrate(cfg, runs)
+    timing = calibrate_within(cfg, runs, limit_s)
+    if timing is None:
+        return None
     return Calibration(**dataclasses.asdict(timing), measured=time.strftime("%Y-%m-%d %H:%M"),
                        wall=time.perf_counter() - t, load=load, cpus=os.cpu_count(), runs=runs, kin=_kin(cfg))
 
@@ -210,7 +238,7 @@ def calibration(cfg: TrainConfig, runs: int) -> Calibration:
     return found
 
 
-#: Host-stepped populations (VMAS football): how update and evaluation times grow with the runs, as
+#: Host-stepped populations (VMAS football's vmas backend): how update and evaluation times grow with the runs, as
 #: (runs / timed runs) ** exponent. One simulator steps every run's environments in one batch, which costs less
 #: per environment the more there are: on the idle 2-core machine 12 target runs trained at 17.0k env-steps/s
 #: with 36 s per evaluation, 2 runs at 10.0k with 24 s (benchmarks/README.md, football quick): 0.7 and 0.25.
@@ -296,8 +324,8 @@ class Estimator:
         cache = _read_cache()
         known = {k: c for k, c in ((k, Calibration.from_json(v)) for k, v in cache.items()) if c is not None}
         cpus = os.cpu_count() or 1
-        # host-stepped populations (VMAS football) are timed at one run per CPU and scaled: their updates cost
-        # seconds per run, so a whole population's two updates would take minutes
+        # host-stepped populations (VMAS football's vmas backend) are timed at one run per CPU and scaled: their
+        # updates cost seconds per run, so a whole population's two updates would take minutes
         timed = [runs if speed_key(cfg, runs) in known or not is_host_config(cfg) else min(runs, cpus)
                  for cfg, runs in pops]
         keys = [speed_key(cfg, r) for (cfg, _), r in zip(pops, timed)]
@@ -321,7 +349,15 @@ class Estimator:
                         self.log(f"calibrating, at most about {self.budget:g} s (MEDOE_CALIBRATION_S); the timings "
                                  f"are kept for reruns:")
                     self.log(f"  {cfg.name}: {timed[i]} runs of {cfg.env.id}, {cfg.algo.name}")
-                known[keys[i]] = c = _measure(cfg, timed[i])
+                t = time.perf_counter()
+                c = _measure(cfg, timed[i], self.budget - self.spent)
+                if c is None:                      # the budget ran out during it: nothing more is timed
+                    self.spent = self.budget
+                    if self.log:
+                        self.log(f"  {cfg.name}: not timed within the budget (stopped after "
+                                 f"{time.perf_counter() - t:.0f} s); MEDOE_CALIBRATION_S=120, say, times it")
+                    continue
+                known[keys[i]] = c
                 cache[keys[i]] = dataclasses.asdict(c)
                 self.spent += c.wall
                 self.longest = max(self.longest, c.wall)
@@ -362,3 +398,20 @@ class Estimator:
 def fmt_duration(seconds: float) -> str:
     s = int(round(seconds))
     return f"{s // 3600} h {s // 60 % 60:02d} min" if s >= 3600 else f"{s // 60} min {s % 60:02d} s"
+
+
+def _calibrate_main(argv: list[str]) -> int:
+    """``python -m medoe.studies.estimate CONFIG RUNS``: ``calibrate`` in this process, its ``Timing`` as one
+    JSON line on stdout (``calibrate_within``'s child)."""
+    from ..core.runtime import setup_jax
+    from ..train.config import load_config
+    setup_jax()
+    config, runs = argv
+    timing = calibrate(load_config(config), int(runs))
+    print(json.dumps(dataclasses.asdict(timing)), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    import sys
+    sys.exit(_calibrate_main(sys.argv[1:]))

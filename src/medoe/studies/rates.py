@@ -9,6 +9,7 @@ from pathlib import Path
 import jax
 
 from ..core.config import ConfigError
+from ..envs.base import batch_reset, batch_step
 
 CONFIGS = Path(__file__).resolve().parents[3] / "configs"
 
@@ -25,13 +26,13 @@ def raw_env_rate(env, n_envs: int, n_steps: int = 2000, repeats: int = 1, with_o
     once, the best of ``repeats`` timed calls; with ``with_obs`` the observations are summed into the carry,
     so they are computed too."""
     def run(key):
-        obs, state = jax.vmap(env.reset)(jax.random.split(key, n_envs))
+        obs, state = batch_reset(env, jax.random.split(key, n_envs))
 
         def body(carry, k):
             state, total = carry
             k_act, k_env = jax.random.split(k)
             actions = jax.random.randint(k_act, (n_envs, env.n_agents), 0, env.n_actions)
-            obs, state, reward, _, _ = jax.vmap(env.step)(jax.random.split(k_env, n_envs), state, actions)
+            obs, state, reward, _, _ = batch_step(env, jax.random.split(k_env, n_envs), state, actions)
             return (state, total + reward.sum() + (obs.sum() if with_obs else 0.0)), None
         (_, total), _ = jax.lax.scan(body, (state, 0.0), jax.random.split(key, n_steps))
         return total

@@ -53,6 +53,11 @@ class Checkpoints:
         self.n_runs, self.padded, self.steps_per_update = n_runs, stepper.padded, steps_per_update
         self.unreadable: list[str] = []           # checkpoints the last load_latest skipped
         self._background: BackgroundWrites | None = None
+        self._hashes = run_hashes(cfg)            # the config hashes a checkpoint of this run may carry
+
+    def accept_config(self, earlier: TrainConfig) -> None:
+        """Also load checkpoints written under ``earlier``: the same run before it was extended."""
+        self._hashes = self._hashes | run_hashes(earlier)
 
     def path(self, update: int) -> Path:
         return self.out / "checkpoints" / f"update-{update:09d}.npz"
@@ -118,7 +123,7 @@ class Checkpoints:
                 except OSError:
                     pass
                 continue
-            if meta.get("config_hash") not in run_hashes(self.cfg):
+            if meta.get("config_hash") not in self._hashes:
                 raise ConfigError(f"{path} was written by a different config; resume with the run's own "
                                   f"config.yaml")
             inside = "chunk_end" in meta
@@ -169,13 +174,18 @@ def unreadable_reason(err: BaseException, path: Path | None = None, limit: int =
 
 def load_checkpoint(run_dir: str | Path, update: int | None = None) -> tuple[int, dict]:
     """(update, state) of a run directory's latest (or given) checkpoint, as numpy arrays with a leading run
-    axis (padded runs included; population.json says which are real)."""
+    axis (padded runs included; population.json says which are real). A folder without one is a ConfigError
+    naming what is missing and what to do (the CLI's one line)."""
     folder = Path(run_dir) / "checkpoints"
-    paths = sorted(folder.glob("update-*.npz"))
-    if update is not None:
-        paths = [p for p in paths if p.name == f"update-{update:09d}.npz"]
+    found = sorted(folder.glob("update-*.npz"))
+    paths = found if update is None else [p for p in found if p.name == f"update-{update:09d}.npz"]
     if not paths:
-        raise CheckpointError(f"{folder}: no checkpoint{'' if update is None else f' at update {update}'}")
+        if found:                                # others there: the updates it holds
+            held = ", ".join(str(int(p.stem.split("-")[1])) for p in found)
+            raise ConfigError(f"{folder}: no checkpoint at update {update}; it holds updates {held}")
+        what = "is gone" if not folder.is_dir() else "holds no update-*.npz"
+        raise ConfigError(f"{run_dir}: no checkpoint to load ({folder} {what}; a run's weights are kept only "
+                          f"there); train it again with: medoe train --resume {run_dir} (it starts from step 0)")
     damaged = []
     for path in reversed(paths):                # the newest readable one; a damaged one is named, never used
         try:

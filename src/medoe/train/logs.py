@@ -1,6 +1,7 @@
 """Every run's metrics as they are written: ``metrics.jsonl`` (always), TensorBoard (``log.tensorboard`` and
 ``tensorboard`` in ``log.trackers``) and the external trackers (``train.trackers``: W&B, MLflow), one row per
-logged update, with the same names in all of them."""
+logged update, with the same names in all of them. TensorBoard fails as a tracker does (a full disk, a quota, a
+folder it may not write): it warns once and stops, and the run, ``metrics.jsonl`` and the checkpoints go on."""
 
 from __future__ import annotations
 
@@ -10,8 +11,8 @@ from typing import NamedTuple
 import numpy as np
 
 from ..core.io import JsonlWriter, read_jsonl
-from ..core.monitor import TensorBoardWriter
-from .trackers import Member, Population, Trackers, external_trackers
+from ..core.monitor import TensorBoardWriter, tensorboard_held_through
+from .trackers import Member, Population, Trackers, external_trackers, warn_stopped
 
 
 class RunningSums(NamedTuple):
@@ -74,6 +75,11 @@ def evaluations(returns: np.ndarray, n_runs: int, agents, bounds) -> list[Evalua
     return out
 
 
+def _scalars(row: dict) -> dict:
+    """A metrics.jsonl row's values as TensorBoard gets them (its step is the event's)."""
+    return {k: v for k, v in row.items() if k not in ("step", "update")}
+
+
 def training_rows(acc: RunningSums, n_runs: int) -> list[dict]:
     """Each run's training row: its statistics' means over the updates since the last row, and its episodes."""
     rows = []
@@ -97,9 +103,10 @@ class RunLogs:
     def __init__(self, out: Path, runs, log, keep_step: int | None, population: Population | None = None):
         self.runs = runs
         self.jsonl = [JsonlWriter(out / r.name / "metrics.jsonl", keep_step) for r in runs]
-        self.tensorboard = ([TensorBoardWriter(out / "tensorboard" / r.name,
-                                               keep_step + 1 if keep_step is not None else None)
-                             for r in runs] if log.tensorboard and "tensorboard" in log.trackers else [])
+        self.tensorboard_dir = out / "tensorboard"
+        self.tensorboard: list[TensorBoardWriter] = []       # emptied for good if a write to it fails
+        if log.tensorboard and "tensorboard" in log.trackers:
+            self._on_tensorboard(lambda: self._open_tensorboard(keep_step))
         self.trackers = None
         if external_trackers(log) and population is not None:      # (the rows kept: for a tracker lacking them)
             history = ([read_jsonl(w.path) for w in self.jsonl] if keep_step is not None and keep_step >= 0
@@ -118,17 +125,48 @@ class RunLogs:
                 row.update(eval_rows[i])
             self.jsonl[i].write(row)
             if self.tensorboard:
-                self.tensorboard[i].scalars(step, {k: v for k, v in row.items() if k not in ("step", "update")})
+                self._on_tensorboard(lambda: self.tensorboard[i].scalars(step, _scalars(row)))
             rows.append(row)
-        for tb in self.tensorboard:
-            tb.flush()
+        self._on_tensorboard(lambda: [tb.flush() for tb in self.tensorboard])
         if self.trackers is not None:
             self.trackers.log(step, rows)
 
+    def _open_tensorboard(self, keep_step: int | None) -> None:
+        """Each run's TensorBoard writer. On a resume (``keep_step``: the env step of its checkpoint) the new
+        session drops what its event files hold past that step, and first gets the rows of metrics.jsonl they
+        lack (those after a write to them failed: a full disk, TensorBoard off until now), so they hold every
+        row once."""
+        for run, jsonl in zip(self.runs, self.jsonl):
+            folder = self.tensorboard_dir / run.name
+            held = tensorboard_held_through(folder) if keep_step is not None else None
+            self.tensorboard.append(TensorBoardWriter(folder, None if held is None else min(held, keep_step) + 1))
+            if held is not None and held < keep_step:
+                for row in read_jsonl(jsonl.path):           # (kept up to keep_step)
+                    if row.get("step", -1) > held:
+                        self.tensorboard[-1].scalars(row["step"], _scalars(row))
+
+    def _on_tensorboard(self, call) -> None:
+        """``call()``, a write to the TensorBoard event files. One that fails with an OSError (a full disk, a quota,
+        a folder it may not write) warns once, as a failed tracker does, and stops TensorBoard for the rest of
+        this population's run; metrics.jsonl, the checkpoints and the run go on (a resume sends TensorBoard
+        the rows it lacks)."""
+        try:
+            call()
+        except OSError as err:
+            failed, self.tensorboard = self.tensorboard, []
+            warn_stopped("tensorboard", err, self.tensorboard_dir)
+            for writer in failed:            # their files closed; what they buffered is lost with the space
+                try:
+                    writer.close()
+                except (OSError, ValueError):    # (ValueError: one closed already, by close())
+                    pass
+
     def close(self) -> None:
         """metrics.jsonl and TensorBoard closed (the trackers stay open for ``finish_tracking``)."""
-        for w in [*self.jsonl, *self.tensorboard]:
+        for w in self.jsonl:
             w.close()
+        self._on_tensorboard(lambda: [tb.close() for tb in self.tensorboard])
+        self.tensorboard = []
 
     def finish_tracking(self, files=(), interrupted: bool = False) -> None:
         """The trackers' runs given ``files`` and closed (marked preempted / killed when ``interrupted``)."""

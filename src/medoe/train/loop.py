@@ -23,6 +23,7 @@ Checkpoints and snapshots are ``train.checkpoints``'; metrics.jsonl and TensorBo
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import time
 from pathlib import Path
@@ -105,6 +106,9 @@ class StopRequest:
 
     def _handle(self, signum, frame):
         import signal
+
+        from ..core.signals import note_stop_signal
+        note_stop_signal(signum)
         if self.requested:
             raise KeyboardInterrupt
         self.requested = True
@@ -282,7 +286,7 @@ class PopulationTrainer:
         progress.restart_clock()
         grace = self.cfg.log.stop_grace
         stop = StopRequest(lambda what: progress.message(
-            f"{what}: stopping at the next chunk boundary to save a checkpoint, within about {grace:g} s "
+            f"{what}: stopping after the current piece of work to save a checkpoint, within about {grace:g} s "
             f"(log.stop_grace; Ctrl-C or SIGTERM again to stop at once)"))
         with stop:
             carried, states, final_eval = self._train_loop(carried, states, progress, stop)
@@ -317,15 +321,59 @@ class PopulationTrainer:
         loaded = None
         had_run = (out / "config.yaml").exists()
         if self.resume:
+            self._check_resumed_population()
             saved = out / "config.yaml"
-            if saved.exists() and saved.read_text() != dump_yaml(cfg) and (
-                    run_identity(load_config(saved)) != run_identity(cfg)):
-                raise ConfigError(f"{saved} differs from the config given; resume without a config or with "
-                                  f"the same one")
+            if saved.exists() and saved.read_text() != dump_yaml(cfg):
+                self._check_resumed_config(load_config(saved))
+            for earlier in _extended_lengths(out):      # checkpoints from before an extension
+                self.checkpoints.accept_config(dataclasses.replace(cfg, total_steps=int(earlier)))
             loaded = self.checkpoints.load_latest(jax.device_get(self.fresh_states), self._zero_acc())
+            if loaded is not None and loaded[0].update > self.total_updates:
+                raise ConfigError(f"--resume {out} total_steps={cfg.total_steps:,}: the run is at step "
+                                  f"{loaded[0].update * self.steps_per_update:,} already; a resumed run can "
+                                  f"be extended, not shortened")
         write_text(out / "config.yaml", dump_yaml(cfg))
         write_json(out / "population.json", self._population_info().to_json())
         return loaded, had_run
+
+    def _check_resumed_population(self) -> None:
+        """A resumed folder's runs (its population.json) against the runs this trainer was given: a population
+        that another command made (a curriculum stage's arms and teams) is refused, nothing written."""
+        path = self.out / "population.json"
+        if not path.is_file():
+            return
+        key = lambda r: (r["name"], r["seed"], r.get("hyper", {}), r.get("labels", {}))     # noqa: E731
+        saved = [key(r) for r in json.loads(path.read_text()).get("runs", [])]
+        given = [key(r) for r in self._population_info().to_json()["runs"]]
+        if saved != given:
+            arms = sorted({r[3]["arm"] for r in saved if "arm" in r[3]})
+            what = (f"a curriculum stage's {len(saved)} runs (arms {', '.join(arms)})" if arms else
+                    f"{len(saved)} runs that this config does not make ({len(given)})")
+            raise ConfigError(f"--resume {self.out}: its population.json holds {what}; resume it with the "
+                              f"command that made it (medoe curriculum run FILE, or medoe reproduce ENV), "
+                              f"which skips it when done")
+
+    def _check_resumed_config(self, saved: TrainConfig) -> None:
+        """A resumed run's config against the one it was written with: the same run, or the same run extended
+        (``total_steps`` alone changed, where nothing compiled reads the run's length: the algorithm's
+        ``schedule_updates`` is None); anything else is refused, naming each field that differs."""
+        cfg, out = self.cfg, self.out
+        differs = _differences(run_identity(saved), run_identity(cfg))
+        if not differs:
+            return
+        if differs == ["total_steps"]:
+            if self.algo.schedule_updates is None:          # its checkpoints are this run's, shorter
+                earlier = _extended_lengths(out)
+                write_json(out / EXTENDED_FILE, sorted({*earlier, saved.total_steps}))
+                return
+            raise ConfigError(f"--resume {out} total_steps={cfg.total_steps:,}: this run's compiled program "
+                              f"reads its length (algo.anneal_lr: the learning rate anneals to 0 at "
+                              f"{saved.total_steps:,} steps), so it cannot be extended; start a new run")
+        shown = ", ".join(f"{k} ({_at(run_identity(saved), k)!r} -> {_at(run_identity(cfg), k)!r})"
+                          for k in differs[:4]) + (", ..." if len(differs) > 4 else "")
+        raise ConfigError(f"--resume {out}: the overrides or config given change {shown} from the run's "
+                          f"{out / 'config.yaml'}; resume with no overrides (or total_steps=N alone, to extend "
+                          f"the run)")
 
     def _say_start(self, progress, start: int, loaded, had_run: bool) -> None:
         spu, out = self.steps_per_update, self.out
@@ -340,6 +388,10 @@ class PopulationTrainer:
             progress.message(f"resume: {out} has no readable checkpoint (none was written before it stopped); "
                              f"starting from step 0")
         progress.message(f"compiled in {self.compile_time:.1f}s; {self.stepper.describe()}")
+        if self.total_updates * spu != self.cfg.total_steps:        # said before training, not at the end
+            progress.message(f"total_steps={self.cfg.total_steps:,} is not a whole number of updates of {spu:,} "
+                             f"env steps: each run trains {self.total_updates:,} updates = "
+                             f"{self.total_updates * spu:,} steps")
 
     def _evaluate(self, update: int, states) -> list[Evaluation]:
         return evaluations(self.stepper.evaluate(states, self._hp, self._eval_keys, update), self.n_runs,
@@ -356,7 +408,10 @@ class PopulationTrainer:
             return f"{label}{more} " + "; ".join(f"{point_label(p['hyper'])}: {p['mean']:.3f} ± "
                                                  f"{p['ci95']:.3f}" for p in shown)
         m, ci = mean_ci95(values)
-        return f"{label} {m:.3f} ± {ci:.3f}"
+        if not normalised:
+            return f"{label} {m:.3f} ± {ci:.3f}"
+        team, team_ci = mean_ci95([e.team_return for e in rows])     # the authors' unit, beside ours
+        return f"{label} {m:.3f} ± {ci:.3f}; team return {team:.3f} ± {team_ci:.3f}"
 
     # ---- the loop ------------------------------------------------------------------------------------------
     def _train_loop(self, carried: Carried, states, progress, stop):
@@ -434,6 +489,7 @@ class PopulationTrainer:
         out = {"peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}
         if self.memory_estimate is not None:
             out["memory_estimate_bytes"] = self.memory_estimate.total
+            out["memory_estimate_pieces"] = dataclasses.asdict(self.memory_estimate)
         return out
 
     def _write_summary(self, final_eval: list[Evaluation] | None, wall: float, steps_done: int) -> SummaryRecord:
@@ -442,6 +498,7 @@ class PopulationTrainer:
         final_eval = final_eval or [None] * self.n_runs
         values = [float("nan") if e is None else e.metric(normalised) for e in final_eval]
         m, ci = mean_ci95(values)
+        team = [float("nan") if e is None else e.team_return for e in final_eval]
         timing, machine = self.stepper.records(steps_done)
         timing = {"compile_s": self.compile_time, "train_s": wall,
                   "env_steps_per_s": steps_done * self.n_runs / wall if wall > 0 else None,
@@ -458,7 +515,8 @@ class PopulationTrainer:
             name=self.cfg.name, env=self.cfg.env.id, algo=self.cfg.algo.name,
             steps_per_run=self.total_updates * self.steps_per_update, runs=self.n_runs,
             return_bounds=({"worst": float(self.bounds[0]), "best": float(self.bounds[1])} if normalised else None),
-            final=Final(metric=key, mean=float(m), ci95=float(ci)), timing=timing,
+            final=Final(metric=key, mean=float(m), ci95=float(ci)),
+            final_team_return=Final.over("eval/team_return", team), timing=timing,
             per_run=[RunRow(name=r.name, seed=r.seed, hyper=r.hyper,
                             extra={**r.labels, **({} if e is None else e.row())}) for r, e in zip(self.runs, final_eval)],
             machine=machine,
@@ -476,3 +534,28 @@ class PopulationTrainer:
 
 
 __all__ = ["PopulationTrainer", "PopulationTables", "population_tables", "StopRequest", "algo_config"]
+
+
+#: a run folder's record of the lengths it had before ``--resume DIR total_steps=N`` extended it (their
+#: checkpoints carry those configs' hashes)
+EXTENDED_FILE = "extended.json"
+
+
+def _extended_lengths(out: Path) -> list[int]:
+    """The ``total_steps`` a run folder had before it was extended (none: an empty list)."""
+    path = out / EXTENDED_FILE
+    return [int(t) for t in json.loads(path.read_text())] if path.exists() else []
+
+
+def _differences(a: Any, b: Any, prefix: str = "") -> list[str]:
+    """The dotted keys at which two plain-data configs differ (a list that differs: the list's key)."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return [d for k in sorted(set(a) | set(b), key=str)
+                for d in _differences(a.get(k), b.get(k), f"{prefix}{k}.")]
+    return [] if a == b else [prefix.rstrip(".")]
+
+
+def _at(data: dict, key: str) -> Any:
+    for part in key.split("."):
+        data = data.get(part) if isinstance(data, dict) else None
+    return data

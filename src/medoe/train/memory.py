@@ -4,15 +4,24 @@ one line when it would not fit in the memory available.
 The estimate, in bytes (``Estimate``):
 
 * **this process now** (its resident memory when the guard runs: Python, JAX, the environment, the tables);
-* **XLA's compilation** (``COMPILE_BYTES``, a constant: the compiler's own working memory);
+* **XLA's compilation and first runs** (``COMPILE_BYTES``, a constant: the compiler's working memory, the
+  runtime's thread pools and buffers, the evaluation program);
 * **the runs' state** x ``STATE_COPIES``: every array a run carries from update to update (parameters, optimiser
   state, the environments' states and observations, the experience reservoir, QMIX's replay buffer), exactly,
-  from ``jax.eval_shape`` of the algorithm's ``init`` (nothing is allocated); held on the device, copied to the
-  host for a checkpoint, and for a fine-tuning stage built once more on the host (its start tables);
+  from ``jax.eval_shape`` of the algorithm's ``init`` (nothing is allocated); held on the device, the update's
+  new copy beside the old one, the host copy of a checkpoint and its serialisation (for a fine-tuning stage, its
+  start tables built once more on the host);
 * **one update's temporaries** per run computed at a time (all of them under ``vmap``, ``block_size`` under
-  ``blocks``, one under ``loop``): PPO's rollout (``n_envs x n_steps`` transitions of every agent: observation,
-  action, log-probability, value, reward, done, advantage, return) and its networks' activations and their
-  gradients over a minibatch; QMIX's sampled episodes and the agent network's activations over them.
+  ``blocks``, one under ``loop``), x ``TEMPORARY_FACTOR``: PPO's rollout (``n_envs x n_steps`` transitions of
+  every agent: observation, action, log-probability, value, reward, done, advantage, return) and its networks'
+  activations and their gradients over a minibatch; QMIX's sampled episodes and the agent network's activations
+  over them.
+
+The three constants are measured (``benchmarks/memory_estimate.py``: peak resident memory of eight populations,
+every env with each of its algorithms, the paper's networks, QMIX's replay rings, a checkpoint each; 2-core
+x86-64, JAX 0.10): with them the estimate lies between 1.1x and 1.8x of every measured peak. Before, with 400 MB,
+2.5 copies and the temporaries counted once, it was 0.65x to 0.99x of the peaks of every population with a
+network (football's IPPO 0.65x), and the 4v4 QMIX study the guard passed was killed by the kernel at 22 GB.
 
 ``check`` refuses a population whose estimate exceeds the memory available (``available_bytes``: the host's
 MemAvailable, or a GPU's free memory), naming the estimate, what is available and the largest ``seeds`` that
@@ -32,12 +41,16 @@ import numpy as np
 
 from ..core.config import ConfigError
 
-#: the compiler's own working memory while it builds a population's programs (measured: 0.1-0.4 GB on the
-#: shipped populations, a 2-core CPU)
-COMPILE_BYTES = 400 * 2**20
-#: copies of the runs' state at the peak: on the device, its copy on the host for a checkpoint, and the start
-#: tables a fine-tuning stage builds on the host
-STATE_COPIES = 2.5
+#: the compiler's working memory and what the runtime holds once the programs have run (measured: a tabular
+#: Chainball population with no state to speak of peaks at 0.53 GB, of which 0.25 GB is the process before it)
+COMPILE_BYTES = 700 * 2**20
+#: copies of the runs' state at the peak: on the device, the update's new copy beside it, the host copy of a
+#: checkpoint and its serialisation (measured: QMIX's replay rings, which dominate their populations' state,
+#: peak at 3.3-3.6 copies beside the other pieces)
+STATE_COPIES = 4.0
+#: the measured peak beside the shapes' count of one update's temporaries (football's IPPO: 1.6x; XLA's own
+#: count of its temporaries is below the shapes' count, the rest is the runtime's working buffers)
+TEMPORARY_FACTOR = 1.9
 #: bytes of activations (and their gradients, and ReLU masks) per hidden unit and sample in an update
 ACTIVATION_BYTES = 4 * 4
 
@@ -55,14 +68,14 @@ class Estimate:
     @property
     def total(self) -> int:
         return int(self.process + self.compile + STATE_COPIES * self.state_per_run * self.runs
-                   + self.temporaries_per_run * self.concurrent)
+                   + TEMPORARY_FACTOR * self.temporaries_per_run * self.concurrent)
 
     def largest_runs(self, available: int) -> int:
         """The most runs whose estimate fits in ``available`` bytes (0: not even one)."""
         fixed = self.process + self.compile
-        per_run = STATE_COPIES * self.state_per_run + (self.temporaries_per_run if self.concurrent == self.runs
-                                                        else 0)
-        live = 0 if self.concurrent == self.runs else self.temporaries_per_run * self.concurrent
+        temporaries = TEMPORARY_FACTOR * self.temporaries_per_run
+        per_run = STATE_COPIES * self.state_per_run + (temporaries if self.concurrent == self.runs else 0)
+        live = 0 if self.concurrent == self.runs else temporaries * self.concurrent
         room = available - fixed - live
         return max(0, int(room // per_run)) if per_run > 0 else self.runs
 
@@ -159,12 +172,12 @@ def check(est: Estimate, available: int | None, seeds: int, runs_per_seed: int, 
     fit = est.largest_runs(available) // max(1, runs_per_seed)
     advice = (f"the largest seeds that fits is {fit}" if fit >= 1 else
               "not even one seed fits: smaller networks, fewer envs (algo.n_envs) or a smaller experience buffer")
-    raise ConfigError(f"{what}: needs about {_gb(est.total)} of memory ({est.runs:,} runs x "
-                      f"{_gb(STATE_COPIES * est.state_per_run + est.temporaries_per_run * est.concurrent / est.runs)}"
+    each = STATE_COPIES * est.state_per_run + TEMPORARY_FACTOR * est.temporaries_per_run * est.concurrent / est.runs
+    raise ConfigError(f"{what}: needs about {_gb(est.total)} of memory ({est.runs:,} runs x {_gb(each)}"
                       f" each, and {_gb(est.process + est.compile)} for this process and the compiler), but "
                       f"{_gb(available)} is available; {advice}, or pass --force (memory_guard=false) to run it "
                       f"anyway")
 
 
-__all__ = ["Estimate", "available_bytes", "check", "estimate", "resident_bytes", "total_bytes", "tree_bytes",
-           "update_temporaries"]
+__all__ = ["COMPILE_BYTES", "STATE_COPIES", "TEMPORARY_FACTOR", "Estimate", "available_bytes", "check", "estimate",
+           "resident_bytes", "total_bytes", "tree_bytes", "update_temporaries"]

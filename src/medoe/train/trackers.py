@@ -328,6 +328,15 @@ class MlflowTracker:
 TRACKER_CLASSES = {"wandb": WandbTracker, "mlflow": MlflowTracker}
 
 
+def warn_stopped(name: str, err: BaseException, where: Path | None = None) -> None:
+    """A failed tracker's one warning line: its name (and ``where`` it wrote), the error, and that tracking to it
+    stops while the run goes on (the callers say it once per tracker and population)."""
+    text = " ".join(str(err).split())[:300]
+    place = f" ({where})" if where is not None else ""
+    print(f"medoe: warning: {name}{place}: {type(err).__name__}: {text}; tracking to {name} stops, the run goes "
+          f"on (its files are unharmed)", file=sys.stderr, flush=True)
+
+
 class Trackers:
     """The external trackers of one population, on one background thread in the order they were asked.
 
@@ -374,9 +383,7 @@ class Trackers:
     def _warn(self, name: str, err: BaseException) -> None:
         if name not in self._warned:
             self._warned.add(name)
-            text = " ".join(str(err).split())[:300]
-            print(f"medoe: warning: {name}: {type(err).__name__}: {text}; tracking to {name} stops, the run goes "
-                  f"on (its files are unharmed)", file=sys.stderr, flush=True)
+            warn_stopped(name, err)
 
     def _each(self, call) -> None:
         for tracker in list(self.active):
@@ -424,4 +431,4 @@ def _code() -> dict:
 
 
 __all__ = ["Trackers", "Member", "Population", "population_of", "external_trackers", "require_packages",
-           "track_files", "EXTERNAL", "INSTALL"]
+           "track_files", "warn_stopped", "EXTERNAL", "INSTALL"]

@@ -1,10 +1,10 @@
 """Which stepper trains a config: ``make_trainer``, and the trainers by name.
 
-A JAX environment (Chainball, Overcooked, the matrix game) trains with ``steppers.compiled``: the rollout
-compiled into the update. A host environment (VMAS football, PettingZoo) trains with ``steppers.host``
-(``HostStepper`` for PPO, ``HostQMIXStepper`` for QMIX): the environments stepped from Python, the
-algorithm's acting, evaluation and update functions compiled. Both are driven by the one
-``loop.PopulationTrainer``, and call the same functions of the algorithm.
+A JAX environment (Chainball, Overcooked, VMAS football, the matrix game) trains with ``steppers.compiled``: the
+rollout compiled into the update. A host environment (VMAS football's vmas backend, PettingZoo) trains with
+``steppers.host`` (``HostStepper`` for PPO, ``HostQMIXStepper`` for QMIX): the environments stepped from Python, the
+algorithm's acting, evaluation and update functions compiled. Both are driven by the one ``loop.PopulationTrainer``,
+and call the same functions of the algorithm.
 """
 
 from __future__ import annotations

@@ -57,8 +57,11 @@ def report(results: str | Path, render_episodes: bool = True) -> Report:
         write_csv(rows, results / "results.csv")
     render_episodes = render_episodes and shipped is None
     data = paper_data()
-    claims = paper_claims(data)
     summary = summarise(rows, walls, data["levels"])
+    every_claim = paper_claims(data)
+    ran = {env for env, _ in summary}
+    claims = [c for c in every_claim if c.env in ran]         # a study's report lists the claims of its envs
+    left_out = sorted({c.env for c in every_claim} - ran)
     for key, why in unfinished_exploration(records).items():
         if key in summary:
             summary[key].unfinished = why
@@ -84,15 +87,17 @@ def report(results: str | Path, render_episodes: bool = True) -> Report:
              f"it (curriculum arms include their sub-task steps). Figures: one colour per arm throughout; "
              f"{BAND_RULE}.", "", f"Names: {', '.join(f'{k} = {v}' for k, v in ARM_NAMES.items())}. "
              f"{ABLATION_LEGEND}", "", "## Claims ledger", ""]
-    paper_envs = {c.env for c in claims}
-    if paper_envs & {env for env, _ in summary}:
+    if claims:
         if tables:
             lines += [f"Pooled over every run of the {len(tables.seeds)} Chainball tables (each table is its own "
                       f"task: see *Chainball over many tables* for the claims table by table).", ""]
         lines += [*ledger_markdown(entries), "", LEDGER_NOTE]
+        if left_out:
+            lines += ["", f"The claims of the environments these results do not hold ({', '.join(left_out)}) "
+                          f"are left out: each study's report lists those of the environments it ran."]
     else:
-        lines.append(f"The paper's claims concern {', '.join(sorted(paper_envs))}; none of them is in these "
-                     f"results, so there is no ledger.")
+        lines.append(f"The paper's claims concern {', '.join(sorted({c.env for c in every_claim}))}; none of "
+                     f"them is in these results, so there is no ledger.")
     if tables:
         lines += ["", "## Chainball over many tables", "", *per_table_markdown(tables, best), ""]
         if has_tables_fig:

@@ -66,11 +66,21 @@ def read_results_csv(path: str | Path) -> list[EvalRow]:
     return rows
 
 
+def check_results_folder(results: str | Path) -> Path:
+    """``results`` as a folder to read, or a one-line error: it does not exist, or is a file."""
+    results = Path(results)
+    if not results.is_dir():
+        raise ConfigError(f"{results}: {'is a file, not a folder' if results.exists() else 'does not exist'}; "
+                          f"expected the results folder of `medoe curriculum run` or `medoe reproduce` (e.g. "
+                          f"reproduce/chainball-quick/runs), or a folder holding a study's shipped results.csv")
+    return results
+
+
 def tidy_rows(results: str | Path) -> tuple[list[EvalRow], dict]:
     """The tidy rows of every curriculum under ``results``, and per (env, arm) the stage wall times; of a
     shipped study without its run folders, its ``results.csv`` (``shipped_csv``), without wall times."""
     rows, walls = [], defaultdict(set)
-    results = Path(results)
+    results = check_results_folder(results)
     records = sorted(results.rglob("curriculum.json"))
     if not records:
         shipped = shipped_csv(results)
@@ -160,11 +170,13 @@ def mean_curve(runs: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def summarise(rows: list[EvalRow], walls: dict | None = None,
               levels: dict | None = None) -> dict[tuple[str, str], ArmSummary]:
-    """(env, arm) -> runs, final mean ± CI, the finals, AUC mean ± CI, steps to the level, wall s."""
+    """(env, arm) -> runs, final mean ± CI, the finals, the starts (each run's first evaluation), AUC mean ± CI,
+    steps to the level, wall s."""
     levels = levels or paper_data()["levels"]
     out, metric = {}, env_metrics(rows)
     for (env, arm), entry in arm_runs(rows).items():
         finals = [v[-1][1] for v in entry.runs.values()]
+        starts = [v[0][1] for v in entry.runs.values()]
         aucs = [last_k_mean([x for _, x in v]) for v in entry.runs.values()]
         m, ci = mean_ci95(finals)
         am, aci = mean_ci95(aucs)
@@ -175,7 +187,7 @@ def summarise(rows: list[EvalRow], walls: dict | None = None,
             final_ci95=float(ci), finals=finals, auc=float(am), auc_ci95=float(aci), level=level,
             steps_to_level=steps_to_level(steps, curve, level) if level is not None else None,
             subtask_steps=entry.subtask_steps, wall_s=(walls or {}).get((env, arm)),
-            steps=max(int(v[-1][0]) for v in entry.runs.values()) - entry.subtask_steps)
+            steps=max(int(v[-1][0]) for v in entry.runs.values()) - entry.subtask_steps, starts=starts)
     return out
 
 # ---- forgetting --------------------------------------------------------------------------------------------

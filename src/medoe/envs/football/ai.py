@@ -27,6 +27,14 @@ The random sample of step 4 comes from the caller's key (``noise`` ``[n_red, 2]`
 are deterministic. The fork's quirks are kept: an angular interval that wraps past +-pi covers no beam, the
 shooting timer ticks once per shoot/pass evaluation (1 + n_red - 1 times a step while shooting), and the
 shot's angle interpolates the beams the wrong way round (``(1 - frac) * beam[ceil] + frac * beam[floor]``).
+
+**Layout** (``physics``'s): a batch of environments on the last axis, the coordinate axis first, so every
+red agent's decision is one vector operation over the environments and the agents together (no ``vmap``).
+Beam sets are 4 words of 32 bits on the leading axis (``[4, ..., *batch]`` uint32); the interval of beams
+between two angles is found from the beams' grid, a uniform guess corrected by comparisons with the beams on
+either side, each beam's angle computed exactly (``lidar_angle``: no table look-up), so a lane test is a few
+vector operations whatever the number of beams; and an ``argmin`` / ``argmax`` over a few entries is a chain
+of comparisons.
 """
 
 from __future__ import annotations
@@ -38,7 +46,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .physics import Pitch, norm as _norm
+from .physics import Pitch, column, dot, norm as _norm
 
 f32 = np.float32
 BEAMS = 128
@@ -57,6 +65,23 @@ def torch_linspace(start: float, end: float, steps: int) -> np.ndarray:
 
 #: the fork's lidar beams, [-pi, pi)
 LIDAR = torch_linspace(-math.pi, math.pi - 2 * math.pi / BEAMS, BEAMS)
+_FIRST, _LAST = LIDAR[0], f32(math.pi - 2 * math.pi / BEAMS)
+_STEP = f32((_LAST - _FIRST) / f32(BEAMS - 1))          # torch_linspace's step
+#: the step cut in two, a high part of 15 significant bits and the rest: each times a beam index (< 2^7) is
+#: exact in float32, so ``lidar_angle`` rounds exactly where ``torch_linspace``'s float64 sum does
+_STEP_HI = np.array([np.array([_STEP], np.float32).view(np.uint32)[0] & np.uint32(0xFFFFFF00)],
+                    np.uint32).view(np.float32)[0]
+_STEP_LO = f32(_STEP - _STEP_HI)
+
+
+def lidar_angle(i) -> jax.Array:
+    """``LIDAR[i]`` for int32 beam indices in [0, BEAMS), computed rather than looked up (a gather per lane
+    costs more than these few operations); equal to the table bit for bit (a test checks every beam)."""
+    x = i.astype(jnp.float32)
+    back = f32(BEAMS - 1) - x
+    from_start = (_FIRST + _STEP_HI * x) + _STEP_LO * x
+    from_end = (_LAST - _STEP_HI * back) - _STEP_LO * back
+    return jnp.where(i < BEAMS // 2, from_start, from_end)
 
 
 class AIParams(NamedTuple):
@@ -85,30 +110,45 @@ class AIParams(NamedTuple):
 
 
 class AIState(NamedTuple):
-    """What the controller carries between steps, per red agent ``[n_red, ...]``."""
+    """What the controller carries between steps, per red agent: in an environment's state env-major
+    (``[B, n_red]``, vectors ``[B, n_red, 2]``), inside ``FootballAI.act`` batch-minor (``[n_red, B]``,
+    vectors ``[2, n_red, B]``; ``to_minor`` / ``to_major``)."""
 
     shooting: jax.Array      # bool
     preshoot: jax.Array      # bool
-    target_pos: jax.Array    # [2] the spline's end
+    target_pos: jax.Array    # the spline's end (a vector)
     target_vel: jax.Array
-    start_pos: jax.Array     # [2] the spline's start
+    start_pos: jax.Array     # the spline's start
     start_vel: jax.Array
     timer: jax.Array         # int32: ticks since the shot began
 
     @staticmethod
-    def zeros(n_red: int) -> "AIState":
-        b, v = jnp.zeros((n_red,), bool), jnp.zeros((n_red, 2), jnp.float32)
-        return AIState(b, b, v, v, v, v, jnp.zeros((n_red,), jnp.int32))
+    def zeros(n_red: int, batch: tuple = ()) -> "AIState":
+        """Empty memory, env-major: ``[*batch, n_red, ...]``."""
+        b, v = jnp.zeros((*batch, n_red), bool), jnp.zeros((*batch, n_red, 2), jnp.float32)
+        return AIState(b, b, v, v, v, v, jnp.zeros((*batch, n_red), jnp.int32))
+
+    def to_minor(self) -> "AIState":
+        from .physics import to_minor
+        return AIState(*[to_minor(x, vector=x.ndim == 3) for x in self])
+
+    def to_major(self) -> "AIState":
+        from .physics import to_major
+        return AIState(*[to_major(x, vector=x.ndim == 3) for x in self])
 
 
 def _unit(v):
-    return v / _norm(v)[..., None]
+    return v / _norm(v)
 
 
-# ---- beam sets: the fork's 128-beam boolean lidars, as 4 words of 32 bits (bit j of word w: beam 32 w + j) ----------
+def _point(xy, ndim: int) -> np.ndarray:
+    """A constant point ``[2]`` shaped to broadcast against vectors of ``ndim`` axes."""
+    return column(xy, ndim)
+
+
+# ---- beam sets: the fork's 128-beam boolean lidars, as 4 words of 32 bits on the leading axis (bit j of word w:
+# beam 32 w + j) ---------------------------------------------------------------------------------------------------
 WORDS = BEAMS // 32
-_PADDED = np.concatenate([[-np.inf], LIDAR, [np.inf]]).astype(np.float32)     # _PADDED[i + 1] = LIDAR[i]
-_STEP = float(LIDAR[1] - LIDAR[0])
 _ALL = np.uint32(0xFFFFFFFF)
 #: the first and last beams (the fork's shot ignores them)
 EDGES = np.array([1, 0, 0, 1 << 31], np.uint32)
@@ -116,17 +156,21 @@ EDGES = np.array([1, 0, 0, 1 << 31], np.uint32)
 _INDEX_BITS = np.array([sum(1 << j for j in range(32) if (j >> b) & 1) for b in range(5)], np.uint32)
 
 
+def _words(values, ndim: int) -> np.ndarray:
+    """A constant per word ``[4]`` shaped to broadcast against beam sets of ``ndim`` axes."""
+    return np.asarray(values).reshape((WORDS,) + (1,) * (ndim - 1))
+
+
 def _count_below(value, strict: bool):
     """How many beams lie below ``value`` (``strict``: ``< value``, else ``<= value``): the grid is nearly
     uniform, so an estimate is corrected by a comparison on each side (exact: every beam is compared with
     ``value`` as the fork compares them)."""
-    lidar = jnp.asarray(_PADDED)
-    guess = jnp.floor((value - LIDAR[0]) / _STEP).astype(jnp.int32) + 1
+    guess = jnp.floor((value - _FIRST) / _STEP).astype(jnp.int32) + 1
     n = jnp.clip(jnp.where(jnp.isfinite(value), guess, 0), 0, BEAMS)
     below = (lambda x: x < value) if strict else (lambda x: x <= value)
     for _ in range(2):
-        n = jnp.where((n > 0) & ~below(lidar[n]), n - 1, n)              # beam n - 1 is not below: fewer
-        n = jnp.where((n < BEAMS) & below(lidar[jnp.minimum(n + 1, BEAMS + 1)]), n + 1, n)   # beam n is: more
+        n = jnp.where((n > 0) & ~below(lidar_angle(jnp.maximum(n - 1, 0))), n - 1, n)   # beam n - 1 is not below
+        n = jnp.where((n < BEAMS) & below(lidar_angle(jnp.minimum(n, BEAMS - 1))), n + 1, n)   # beam n is
     return n
 
 
@@ -137,61 +181,68 @@ def _ones_from(k):
 
 
 def _range_words(lo, hi):
-    """The beams ``lo <= i < hi`` as words ``[..., 4]``."""
-    base = jnp.arange(WORDS, dtype=jnp.int32) * 32
-    lo, hi = lo[..., None] - base, hi[..., None] - base
-    return _ones_from(lo) & ~_ones_from(hi)
+    """The beams ``lo <= i < hi`` as words ``[4, ...]``."""
+    base = _words(np.arange(WORDS, dtype=np.int32) * 32, lo.ndim + 1)
+    return _ones_from(lo[None] - base) & ~_ones_from(hi[None] - base)
 
 
 def count(beams):
-    """How many beams are set: ``[..., 4]`` words -> ``[...]`` int32."""
-    return jnp.sum(jax.lax.population_count(beams).astype(jnp.int32), axis=-1)
+    """How many beams are set: ``[4, ...]`` words -> ``[...]`` int32."""
+    return jnp.sum(jax.lax.population_count(beams).astype(jnp.int32), axis=0)
 
 
 def index_sum(beams):
     """The sum of the set beams' indices ``[...]`` int32."""
     pc = lambda w: jax.lax.population_count(w).astype(jnp.int32)      # noqa: E731
-    base = jnp.arange(WORDS, dtype=jnp.int32) * 32
-    within = sum((1 << b) * pc(beams & _INDEX_BITS[b]) for b in range(5))
-    return jnp.sum(base * pc(beams) + within, axis=-1)
+    base = _words(np.arange(WORDS, dtype=np.int32) * 32, beams.ndim)
+    within = sum((1 << b) * pc(beams & np.uint32(_INDEX_BITS[b])) for b in range(5))
+    return jnp.sum(base * pc(beams) + within, axis=0)
 
 
 def union(beams, axis: int):
-    """The beams set in any of ``beams`` along ``axis``."""
+    """The beams set in any of ``beams`` along ``axis`` (an entity axis, not the words')."""
     return jax.lax.reduce(beams, jnp.uint32(0), jax.lax.bitwise_or, (axis % beams.ndim,))
 
 
-def no_beams(shape=()):
-    return jnp.zeros((*shape, WORDS), jnp.uint32)
-
-
 def _beams_between(pos, side1, side2):
-    """The beams from ``pos`` inside the angle between the directions to two points (``[..., 4]`` words),
-    angles measured as ``atan2(x, y)``: beam i is in when ``less <= angle_i <= greater``; an interval that
-    wraps past +-pi covers none (the fork's rule), nor does one with an undefined side (NaN)."""
+    """The beams from ``pos`` inside the angle between the directions to two points (vectors ``[2, ...]`` ->
+    words ``[4, ...]``), angles measured as ``atan2(x, y)``: beam i is in when ``less <= angle_i <= greater``;
+    an interval that wraps past +-pi covers none (the fork's rule), nor does one with an undefined side (NaN)."""
     d1, d2 = _unit(side1 - pos), _unit(side2 - pos)
-    a1, a2 = jnp.arctan2(d1[..., 0], d1[..., 1]), jnp.arctan2(d2[..., 0], d2[..., 1])
+    a1, a2 = jnp.arctan2(d1[0], d1[1]), jnp.arctan2(d2[0], d2[1])
     less, greater = jnp.minimum(a1, a2), jnp.maximum(a1, a2)
     wrap = (greater > f32(math.pi / 2)) & (less < f32(-math.pi / 2))
     void = wrap | jnp.isnan(less) | jnp.isnan(greater)
     words = _range_words(_count_below(less, strict=True), _count_below(greater, strict=False))
-    return jnp.where(void[..., None], jnp.uint32(0), words)
+    return jnp.where(void[None], jnp.uint32(0), words)
 
 
 def sphere_beams(pos, obj_pos, radius):
-    """Beams from ``pos`` covering a sphere at ``obj_pos``; none when the two coincide (the fork's NaN)."""
+    """Beams from ``pos`` covering a sphere at ``obj_pos`` (vectors ``[2, ...]``, broadcast together); none
+    when the two coincide (the fork's NaN)."""
     disp = obj_pos - pos
     dist = _norm(disp)
     same = dist == 0
-    direction = disp / jnp.where(same, f32(1.0), dist)[..., None]
-    normal = jnp.stack([-direction[..., 1], direction[..., 0]], axis=-1)
+    direction = disp / jnp.where(same, f32(1.0), dist)
+    normal = jnp.stack([-direction[1], direction[0]])
     beams = _beams_between(pos, obj_pos + normal * radius, obj_pos - normal * radius)
-    return jnp.where(same[..., None], jnp.uint32(0), beams)
+    return jnp.where(same[None], jnp.uint32(0), beams)
+
+
+def _first_min(values):
+    """``argmin`` over the leading axis (its first minimum), as a one-hot bool ``[n, ...]``: a chain of
+    comparisons."""
+    best, index = values[0], jnp.zeros(values.shape[1:], jnp.int32)
+    for i in range(1, values.shape[0]):
+        better = values[i] < best
+        best, index = jnp.where(better, values[i], best), jnp.where(better, i, index)
+    return jnp.stack([index == i for i in range(values.shape[0])])
 
 
 class FootballAI:
-    """The red controller for one pitch: ``act(pos, vel, state, noise) -> (force [n_red, 2], state)`` for one
-    environment, with ``pos``/``vel`` ``[N, 2]`` in world order (blue, red, ball)."""
+    """The red controller for one pitch: ``act(pos, vel, state, noise) -> (force, state)`` for a batch-minor
+    batch: ``pos``/``vel`` ``[2, N, *batch]`` in world order (blue, red, ball), the memory ``AIState``
+    batch-minor, ``noise`` ``[2, n_red, *batch]``; the force ``[2, n_red, *batch]``."""
 
     def __init__(self, pitch: Pitch, n_blue: int, n_red: int, params: AIParams, u_multiplier: float):
         self.pitch, self.n_blue, self.n_red, self.p = pitch, n_blue, n_red, params
@@ -216,17 +267,16 @@ class FootballAI:
     # ---- geometry ----------------------------------------------------------------------------------------------
     def net_beams(self, pos, inner):
         half = np.array([0, self.pitch.goal_half], np.float32)
-        return _beams_between(pos, inner + half, inner - half)
+        return _beams_between(pos, _point(inner + half, pos.ndim), _point(inner - half, pos.ndim))
 
     def clamp(self, pos):
         """The fork's ``clamp_pos``: inside the pitch, or the goal's depth where |y| is within the mouth; and
         whether it moved."""
-        y = jnp.clip(pos[..., 1], -self.pitch_y, self.pitch_y)
+        y = jnp.clip(pos[1], -self.pitch_y, self.pitch_y)
         inside = jnp.abs(y) < self.goal_y
-        x = jnp.where(inside, jnp.clip(pos[..., 0], -self.goal_x, self.goal_x),
-                      jnp.clip(pos[..., 0], -self.pitch_x, self.pitch_x))
-        out = jnp.stack([x, y], axis=-1)
-        return out, jnp.any(out != pos, axis=-1)
+        x = jnp.where(inside, jnp.clip(pos[0], -self.goal_x, self.goal_x),
+                      jnp.clip(pos[0], -self.pitch_x, self.pitch_x))
+        return jnp.stack([x, y]), (x != pos[0]) | (y != pos[1])
 
     @staticmethod
     def _ratio(unblocked, desired):
@@ -236,11 +286,11 @@ class FootballAI:
     def start_vel(self, target, target_vel, start, magnitude):
         goal_dist = _norm(target - start)
         speed = _norm(target_vel)
-        vel_dir = jnp.where((speed > 0)[..., None], target_vel / jnp.where(speed > 0, speed, 1)[..., None], target_vel)
-        aim = target - vel_dir * (f32(self.p.behind_frac) * goal_dist)[..., None]
+        vel_dir = jnp.where(speed > 0, target_vel / jnp.where(speed > 0, speed, 1), target_vel)
+        aim = target - vel_dir * (f32(self.p.behind_frac) * goal_dist)
         disp = aim - start
         dist = _norm(disp)
-        aim_dir = jnp.where((dist > 0)[..., None], disp / jnp.where(dist > 0, dist, 1)[..., None], disp)
+        aim_dir = jnp.where(dist > 0, disp / jnp.where(dist > 0, dist, 1), disp)
         return aim_dir * magnitude
 
     def go_to(self, s: AIState, me, target, target_vel, start_vel, active) -> AIState:
@@ -263,12 +313,12 @@ class FootballAI:
 
     def dribble(self, s, me, ball, target, active):
         reached = active & (_norm(target - ball) <= f32(self.p.ball_pos_eps))
-        s = self.go_to(s, me, me, jnp.zeros(2, jnp.float32), None, reached)
+        s = self.go_to(s, me, me, jnp.zeros_like(me), None, reached)
         return self.update_dribble(s, me, ball, target, active & ~reached)
 
     # ---- shooting and passing ------------------------------------------------------------------------------------
     def shoot(self, s: AIState, me, me_vel, ball, target, active) -> AIState:
-        """One red agent's state after the fork's ``shoot`` toward ``target`` where ``active``; the timer
+        """The red agents' state after the fork's ``shoot`` toward ``target`` where ``active``; the timer
         ticks and the time limit applies whether or not ``active``."""
         p = self.p
         disp = target - ball
@@ -278,8 +328,8 @@ class FootballAI:
         ball_dist = _norm(to_ball)
         ratio = jnp.minimum(dist, f32(p.max_shoot_dist)) / f32(p.max_shoot_dist)
         start_dist = f32(p.valid_start_dist) * ratio
-        behind = jnp.sum(shot_dir * (to_ball / ball_dist)) > f32(p.valid_start_cos)
-        moving = jnp.sum(shot_dir * (me_vel / _norm(me_vel))) > f32(p.valid_start_cos)
+        behind = dot(shot_dir, to_ball / ball_dist) > f32(p.valid_start_cos)
+        moving = dot(shot_dir, me_vel / _norm(me_vel)) > f32(p.valid_start_cos)
         shooting_now = s.shooting | ((ball_dist > start_dist) & behind & moving)
         pre_now = ~shooting_now
         started = (~s.shooting & shooting_now) | (~s.preshoot & pre_now)
@@ -307,19 +357,19 @@ class FootballAI:
         return s._replace(shooting=shooting & ~reached & ~over, preshoot=s.preshoot & ~reached & ~over)
 
     def can_shoot(self, ball, blocked):
-        """Whether the shot is on (``blocked``: beams from the ball covered by every other agent, ``[4]`` words),
-        and where it would go."""
+        """Whether the shot is on (``blocked``: beams from the ball covered by every other agent, words
+        ``[4, ...]``), and where it would go."""
         p = self.p
-        goal_dist = _norm(ball - self.target_net)
-        unblocked = self.net_beams(ball, self.target_inner) & ~blocked & ~EDGES
+        goal_dist = _norm(ball - _point(self.target_net, ball.ndim))
+        unblocked = self.net_beams(ball, self.target_inner) & ~blocked & ~_words(EDGES, blocked.ndim)
         nf = count(unblocked).astype(jnp.float32)
         total = index_sum(unblocked).astype(jnp.float32)
         midpt = (total - nf * f32(0.5)) / nf + f32(0.5)             # the fork's run-by-run mean, exactly
         midpt = jnp.where(jnp.isnan(midpt), f32(0.0), midpt)
         wide = nf * f32(2 * math.pi / BEAMS) >= f32(2 * math.pi / BEAMS * 3)
         frac = midpt - jnp.floor(midpt)
-        lidar = jnp.asarray(LIDAR)
-        angle = (1 - frac) * lidar[jnp.ceil(midpt).astype(jnp.int32)] + frac * lidar[jnp.floor(midpt).astype(jnp.int32)]
+        angle = ((1 - frac) * lidar_angle(jnp.ceil(midpt).astype(jnp.int32))
+                 + frac * lidar_angle(jnp.floor(midpt).astype(jnp.int32)))
         direction = jnp.stack([jnp.sin(angle), jnp.cos(angle)])
         aim = ball + direction * (goal_dist + f32(p.shoot_on_goal_dist))
         return (goal_dist < f32(p.max_shoot_dist)) & wide, aim
@@ -330,96 +380,106 @@ class FootballAI:
         ratio = self._ratio(desired & ~blocked, desired)
         return jnp.where(jnp.isnan(ratio), f32(0.0), ratio)
 
-    def pos_value(self, test, role, k, red, blue, ball, opp_goal_beams):
-        """The fork's ``get_pos_value`` of a test position ``[2]`` for red agent ``k``."""
-        others = jnp.concatenate([red, blue])                               # teammates then opposition
-        keep = jnp.arange(others.shape[0]) != k
-        blocked = union(jnp.where(keep[:, None], sphere_beams(test, others, self.r_agent), jnp.uint32(0)), 0)
-        lane = self.lane_value(sphere_beams(test, ball, self.r_ball), self.net_beams(test, self.target_inner), blocked)
-        top, bottom = f32(self.pitch.half_width) - test[1], test[1] + f32(self.pitch.half_width)
-        left, right = test[0] + f32(self.pitch.half_length), f32(self.pitch.half_length) - test[0]
-        walls = jnp.stack([jnp.abs(jnp.minimum(top, bottom)), jnp.abs(jnp.minimum(left, right))])
-        mates = _norm(red - test)
-        inv_sq = jnp.concatenate([walls ** -2, jnp.where(jnp.arange(self.n_red) != k, mates ** -2, 0.0)])
-        separation = -jnp.sum(inv_sq)
-        cover = sphere_beams(blue, test, self.r_agent)                     # [n_blue, 4]: from each opponent
+    def pos_value(self, tests, red, blue, ball, opp_goal_beams):
+        """The fork's ``get_pos_value`` of test positions ``tests`` ``[2, T, n_red, B]`` (test ``t`` of red agent
+        ``k``) -> ``[T, n_red, B]``; ``red`` ``[2, n_red, B]``, ``blue`` ``[2, n_blue, B]``, ``ball`` ``[2, B]``,
+        ``opp_goal_beams`` ``[4, n_blue, B]`` (each opponent's beams to red's goal)."""
+        nr, nb = self.n_red, self.n_blue
+        others = jnp.concatenate([red, blue], axis=1)                      # teammates then opposition
+        at = tests[:, :, :, None]                                          # [2, T, k, 1, B]
+        keep = np.arange(nr + nb)[None, :] != np.arange(nr)[:, None]       # [k, other]: not agent k itself
+        blocked = union(jnp.where(keep[:, :, None], sphere_beams(at, others[:, None, None], self.r_agent),
+                                  jnp.uint32(0)), 3)                       # [4, T, k, B]
+        lane = self.lane_value(sphere_beams(tests, ball[:, None, None], self.r_ball),
+                               self.net_beams(tests, self.target_inner), blocked)
+        x, y = tests[0], tests[1]
+        top, bottom = f32(self.pitch.half_width) - y, y + f32(self.pitch.half_width)
+        left, right = x + f32(self.pitch.half_length), f32(self.pitch.half_length) - x
+        inv_sq = [jnp.abs(jnp.minimum(top, bottom)) ** -2, jnp.abs(jnp.minimum(left, right)) ** -2]
+        mates = _norm(red[:, None, None] - at)                            # [T, k, mate, B]
+        own = np.arange(nr)[:, None] == np.arange(nr)[None, :]             # [k, mate]
+        inv_sq += [jnp.where(own[:, j, None], f32(0.0), mates[:, :, j] ** -2) for j in range(nr)]
+        separation = -sum(inv_sq[1:], inv_sq[0])
+        cover = sphere_beams(blue[:, :, None, None], tests[:, None], self.r_agent)   # [4, o, T, k, B]: from each
         opp = f32(0.0)
-        for o in range(self.n_blue):
-            opp = opp - self._ratio(opp_goal_beams[o] & ~cover[o], opp_goal_beams[o])
-        opp = opp / f32(self.n_blue)
+        for o in range(nb):
+            goal_beams = opp_goal_beams[:, o, None, None]
+            opp = opp - self._ratio(goal_beams & ~cover[:, o], goal_beams)
+        opp = opp / f32(nb)
+        role = column(self.roles, 2)                                       # [k, 1]
         return f32(self.p.separation_weight) * separation + role * lane + (1 - role) * opp
 
     def attack_value(self, lane, me, blue):
-        goal = f32(self.p.attack_goal_dist_weight) * -_norm(me - self.target_net)
-        nearest = jnp.min(_norm(blue - me), axis=0)
-        return lane + goal + f32(self.p.attack_defender_dist_weight) * nearest
+        """``me`` ``[2, n, B]`` (or ``[2, B]``), ``blue`` ``[2, n_blue, B]``."""
+        goal = f32(self.p.attack_goal_dist_weight) * -_norm(me - _point(self.target_net, me.ndim))
+        gaps = _norm(blue[:, :, None] - me[:, None]) if me.ndim == 3 else _norm(blue - me[:, None])
+        return lane + goal + f32(self.p.attack_defender_dist_weight) * jnp.min(gaps, axis=0)
 
     # ---- one step ----------------------------------------------------------------------------------------------
     def act(self, pos, vel, state: AIState, noise) -> tuple[jax.Array, AIState]:
-        """Every red agent's force ``[n_red, 2]`` and the controller's memory after this step. What depends only
-        on the positions is computed once for the team; each agent's decision is vmapped over the agents
-        (``decide``); the one thing an agent reads of its teammates' decisions (are they shooting?) is applied
-        after, as the fork's one-after-another scripts see it."""
+        """Every red agent's force ``[2, n_red, B]`` and the controller's memory after this step (all
+        batch-minor). What depends only on the positions is computed once for the team; the agents' decisions
+        are computed together along the agent axis; the one thing an agent reads of its teammates' decisions
+        (are they shooting?) is applied after, as the fork's one-after-another scripts see it."""
         nb, nr, p = self.n_blue, self.n_red, self.p
-        blue, red, ball = pos[:nb], pos[nb:nb + nr], pos[-1]
-        red_vel, ball_vel = vel[nb:nb + nr], vel[-1]
-        agents = jnp.concatenate([red, blue])                               # teammates then opposition
+        blue, red, ball = pos[:, :nb], pos[:, nb:nb + nr], pos[:, -1]
+        red_vel, ball_vel = vel[:, nb:nb + nr], vel[:, -1]
+        agents = jnp.concatenate([red, blue], axis=1)                      # teammates then opposition
         n_agents = nr + nb
+        at_ball = ball[:, None]                                            # [2, 1, B]
 
         look = f32(p.possession_lookahead)
-        nearest_red = jnp.argmin(_norm(ball - red + (ball_vel - red_vel) * look), axis=0)
-        possession = jnp.arange(nr) == nearest_red
+        possession = _first_min(_norm(at_ball - red + (ball_vel[:, None] - red_vel) * look))
 
-        from_ball = sphere_beams(ball, agents, self.r_agent)              # [n_agents, 4]
-        others = ~jnp.eye(n_agents, dtype=bool)                            # [i, j]: j is not i
-        blocked_but = union(jnp.where(others[:, :, None], from_ball[None], jnp.uint32(0)), 1)   # [n_agents, 4]
+        from_ball = sphere_beams(at_ball, agents, self.r_agent)            # [4, n_agents, B]
+        others = ~np.eye(n_agents, dtype=bool)                             # [i, j]: j is not i
+        blocked_but = union(jnp.where(others[:, :, None], from_ball[:, None], jnp.uint32(0)), 2)   # [4, n_agents, B]
+        no_beams = jnp.zeros_like(from_ball[:, 0])
         ball_value = self.attack_value(
-            self.lane_value(no_beams(), self.net_beams(ball, self.target_inner), union(from_ball, 0)), ball, blue)
+            self.lane_value(no_beams, self.net_beams(ball, self.target_inner), union(from_ball, 1)), ball, blue)
         # each red agent as a pass receiver: its attack value, and whether the pass is on
-        from_red = sphere_beams(red[:, None], agents[None], self.r_agent)  # [nr, n_agents, 4]
-        red_blocked = union(jnp.where(others[:nr, :, None], from_red, jnp.uint32(0)), 1)
-        red_lane = jax.vmap(self.lane_value)(sphere_beams(red, ball, self.r_ball),
-                                             self.net_beams(red, self.target_inner), red_blocked)
-        red_value = jax.vmap(self.attack_value, (0, 0, None))(red_lane, red, blue)
-        pass_on = ((_norm(ball - red) <= f32(p.max_shoot_dist))
-                   & (count(from_ball[:nr] & ~blocked_but[:nr]).astype(jnp.float32) * f32(2 * math.pi / BEAMS)
+        from_red = sphere_beams(red[:, :, None], agents[:, None], self.r_agent)    # [4, nr, n_agents, B]
+        red_blocked = union(jnp.where(others[:nr, :, None], from_red, jnp.uint32(0)), 2)
+        red_lane = self.lane_value(sphere_beams(red, at_ball, self.r_ball), self.net_beams(red, self.target_inner),
+                                   red_blocked)
+        red_value = self.attack_value(red_lane, red, blue)                 # [nr, B]
+        pass_on = ((_norm(at_ball - red) <= f32(p.max_shoot_dist))
+                   & (count(from_ball[:, :nr] & ~blocked_but[:, :nr]).astype(jnp.float32) * f32(2 * math.pi / BEAMS)
                       >= f32(2 * math.pi / BEAMS)))
         pass_better = pass_on & ((red_value - ball_value) > f32(p.pass_margin))
-        shot_on, shot_aim = jax.vmap(self.can_shoot, (None, 0))(ball, blocked_but[:nr])
-        opp_goal_beams = self.net_beams(blue, self.own_inner)              # [nb, 4]
+        shot_on, shot_aim = self.can_shoot(at_ball, blocked_but[:, :nr])
+        opp_goal_beams = self.net_beams(blue, self.own_inner)              # [4, nb, B]
 
-        def decide(k, s: AIState, me, me_vel, role, sample, shot_ok, aim, has_ball):
-            shooting_before = s.shooting | s.preshoot
-            s = self.shoot(s, me, me_vel, ball, aim, (shot_ok & has_ball) | shooting_before)
-            for t in range(nr):                                            # passes, teammates in world order
-                passed = self.shoot(s, me, me_vel, ball, red[t], pass_better[t] & has_ball)
-                s = jax.tree_util.tree_map(lambda a, b: jnp.where(t != k, a, b), passed, s)
-            busy = s.shooting | s.preshoot
-            tests, _ = self.clamp(jnp.stack([s.target_pos, me + sample * f32(p.sigma)]))
-            values = jax.vmap(self.pos_value, (0, None, None, None, None, None, None))(
-                tests, role, k, red, blue, ball, opp_goal_beams)
-            best = tests[jnp.argmax(values)]
-            s = self.go_to(s, me, best, jnp.zeros(2, jnp.float32), None, ~has_ball & ~busy)
-            s = self.dribble(s, me, ball, jnp.asarray(self.target_net), has_ball & ~busy)
-            return s, busy
-
-        was_busy = state.shooting | state.preshoot
-        state, busy = jax.vmap(decide)(jnp.arange(nr), state, red, red_vel, jnp.asarray(self.roles), noise,
-                                       shot_on, shot_aim, possession)
+        # the agents' decisions, agent k on axis 0 of every [nr, B] (vectors [2, nr, B])
+        s, has_ball = state, possession
+        was_busy = s.shooting | s.preshoot
+        s = self.shoot(s, red, red_vel, at_ball, shot_aim, (shot_on & has_ball) | was_busy)
+        not_self = np.arange(nr)[:, None] != np.arange(nr)[None, :]       # [t, k]
+        for t in range(nr):                                                # passes, teammates in world order
+            passed = self.shoot(s, red, red_vel, at_ball, red[:, t, None], pass_better[t] & has_ball)
+            s = jax.tree_util.tree_map(lambda a, b: jnp.where(not_self[t, :, None], a, b), passed, s)
+        busy = s.shooting | s.preshoot
+        tests, _ = self.clamp(jnp.stack([s.target_pos, red + noise * f32(p.sigma)], axis=1))   # [2, T, nr, B]
+        values = self.pos_value(tests, red, blue, ball, opp_goal_beams)
+        # argmax over the two tests: the first maximum, a NaN counting as the maximum (as jnp.argmax)
+        second = ~jnp.isnan(values[0]) & ((values[1] > values[0]) | jnp.isnan(values[1]))
+        best = jnp.where(second, tests[:, 1], tests[:, 0])
+        s = self.go_to(s, red, best, jnp.zeros_like(red), None, ~has_ball & ~busy)
+        s = self.dribble(s, red, at_ball, _point(self.target_net, red.ndim), has_ball & ~busy)
         # stay still while a teammate shoots: earlier teammates as they decided this step, later ones as they
         # were (the fork runs the red agents' scripts one after another)
-        order = jnp.arange(nr)
-        earlier, later = order[None, :] < order[:, None], order[None, :] > order[:, None]   # [k, j]
-        teammate_busy = jnp.any((earlier & busy[None]) | (later & was_busy[None]), axis=1)
-        still = teammate_busy & ~busy
-        state = jax.vmap(self.go_to, (0, 0, 0, None, None, 0))(
-            state, red, red, jnp.zeros(2, jnp.float32), None, still)
-        return self.control(state, red, red_vel), state
+        teammate_busy = []
+        for k in range(nr):
+            seen = [busy[j] for j in range(k)] + [was_busy[j] for j in range(k + 1, nr)]
+            teammate_busy.append(jnp.any(jnp.stack(seen), axis=0) if seen else jnp.zeros_like(busy[k]))
+        still = jnp.stack(teammate_busy) & ~busy
+        s = self.go_to(s, red, red, jnp.zeros_like(red), None, still)
+        return self.control(s, red, red_vel), s
 
     def control(self, s: AIState, me, me_vel):
-        """The force of the spline follower ``[n, 2]``, clipped to the action range and scaled."""
-        points = jnp.stack([s.start_pos, s.target_pos, s.start_vel, s.target_vel], axis=-2)   # [n, 4, 2]
-        want_pos = jnp.einsum("j,njd->nd", self.h_pos, points)
-        want_vel = jnp.einsum("j,njd->nd", self.h_vel, points)
+        """The force of the spline follower ``[2, n, B]``, clipped to the action range and scaled."""
+        points = (s.start_pos, s.target_pos, s.start_vel, s.target_vel)
+        want_pos = sum(f32(w) * q for w, q in zip(self.h_pos, points))
+        want_vel = sum(f32(w) * q for w, q in zip(self.h_vel, points))
         u = f32(0.5) * (want_pos - me) + f32(0.5) * (want_vel - me_vel)
         return jnp.clip(u, -1.0, 1.0) * f32(self.u_multiplier)

@@ -12,6 +12,16 @@ keep it to the mouth), when the ball leaves a drill's half (0 reward), or after 
 A reset draws every agent from its spawn box and places the ball at the centre or at the feet of an agent
 (of the team, drawn per environment; the fork draws one agent index for the whole batch on a full reset)
 at an angle drawn from ``U(-r, r)`` about the agent's attacking direction. The red AI's memory starts empty.
+
+**Batched first.** The step is written for a batch of environments in ``physics``'s batch-minor layout
+(``_advance``: environments on the last axis), and the env offers it whole: ``reset_batch``, ``step_batch``
+(auto-reset included) and ``global_state_batch`` take and give env-major arrays (``[B, ...]``, as ``vmap``
+of the one-environment methods would), moving them into the batch-minor layout and back at the edges
+(a few hundred bytes per environment: nothing beside the AI's work). ``envs.base.batch_step`` and its
+siblings, which the algorithms' rollouts call, prefer these to ``vmap``. The one-environment methods of the
+``JaxEnv`` contract (``reset``, ``step_env``, ``step``, ``global_state``) are the batched ones on a batch of one,
+so there is one source of truth, and ``vmap`` of them still works (slower). Every environment's numbers
+depend only on its own inputs: the batch is never reduced over.
 """
 
 from __future__ import annotations
@@ -22,7 +32,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..base import JaxEnv
+from ..base import JaxEnv, StepInfo
 from . import physics
 from .ai import AIParams, AIState, FootballAI
 from .config import FootballConfig, FootballTask
@@ -32,17 +42,28 @@ ACTION_DIRECTIONS = np.array([[0, 0], [-1, 0], [1, 0], [0, -1], [0, 1]], np.floa
 
 
 class FootballState(NamedTuple):
+    """One environment's state (a batch's: the same with a leading axis ``[B, ...]``)."""
     pos: jax.Array          # [N, 2] blue agents, red agents, ball
     vel: jax.Array          # [N, 2]
     ai: AIState             # the red controller's memory, [n_red, ...]
     t: jax.Array            # int32 steps taken this episode
 
 
+def _one(tree):
+    """A batch of one: a leading axis of size 1 on every leaf."""
+    return jax.tree_util.tree_map(lambda x: x[None], tree)
+
+
+def _only(tree):
+    """The one environment of a batch of one."""
+    return jax.tree_util.tree_map(lambda x: x[0], tree)
+
+
 class FootballEnv(FootballTask, JaxEnv):
     """The fork's football for one ``FootballConfig`` (``backend: jax``)."""
 
-    def __init__(self, cfg: FootballConfig, obs_pad_to: int | None = None):
-        FootballTask.__init__(self, cfg, obs_pad_to)
+    def __init__(self, cfg: FootballConfig):
+        FootballTask.__init__(self, cfg)
         nb, nr = self.n_blue, self.n_red
         self.pitch = physics.make_pitch(cfg, nb + nr)
         defaults = AIParams()
@@ -54,41 +75,126 @@ class FootballEnv(FootballTask, JaxEnv):
         self.blue_force = (ACTION_DIRECTIONS * np.float32(cfg.u_multiplier)).astype(np.float32)
         self.goal_line = np.float32(cfg.pitch_length / 2 + cfg.ball_size / 2)
 
-    # ---- the JaxEnv contract -------------------------------------------------------------------------------
+    # ---- the JaxEnv contract: one environment, a batch of one ------------------------------------------------
     def reset(self, key):
-        k_pos, k_team, k_angle = jax.random.split(key, 3)
-        n = self.n_blue + self.n_red
-        u = jax.random.uniform(k_pos, (n, 2))
-        pos = jnp.asarray(self.spawn_sign)[:, None] * (u * jnp.asarray(self.spawn_scale) + jnp.asarray(self.spawn_offset))
-        if len(self.ball_team):
-            who = jnp.asarray(self.ball_team, jnp.int32)[jax.random.randint(k_team, (), 0, len(self.ball_team))]
-            theta = np.float32(self.cfg.ball_rotation) * (2 * jax.random.uniform(k_angle) - 1)
-            reach = np.float32(self.cfg.ball_size + self.cfg.agent_size)
-            ball = pos[who] + np.float32(self.ball_side) * reach * jnp.stack([jnp.cos(theta), jnp.sin(theta)])
-        else:
-            ball = jnp.zeros(2, jnp.float32)
-        pos = jnp.concatenate([pos, ball[None]]).astype(jnp.float32)
-        state = FootballState(pos, jnp.zeros_like(pos), AIState.zeros(self.n_red), jnp.zeros((), jnp.int32))
-        return self.observe(state), state
+        return _only(self.reset_batch(key[None]))
 
     def step_env(self, key, state: FootballState, actions):
         noise = jax.random.normal(key, (self.n_red, 2), jnp.float32)
-        red_force, ai_state = self.ai.act(state.pos, state.vel, state.ai, noise)
-        ball_force = physics.ball_impulse(self.pitch, state.pos[-1], state.vel[-1])
-        force = jnp.concatenate([jnp.asarray(self.blue_force)[actions], red_force, ball_force[None]])
-        pos, vel = physics.step(self.pitch, state.pos, state.vel, force)
-        state = FootballState(pos, vel, ai_state, state.t + 1)
-        reward, terminated = self.outcome(pos[-1])
-        truncated = (state.t >= self.max_steps) & ~terminated
-        return self.observe(state), state, jnp.full((self.n_agents,), reward), terminated, truncated
+        out = self._step_major(_one(state), actions[None], noise[None])
+        return _only(out[:2]) + tuple(x[0] for x in out[2:])
+
+    def step(self, key, state: FootballState, actions):
+        return _only(self.step_batch(key[None], _one(state), actions[None]))
 
     def global_state(self, state: FootballState):
-        s = jnp.concatenate([state.pos, state.vel], axis=-1)              # [N, 4]
-        return (s[self.state_index] * self.state_mask[:, None]).reshape(-1)
+        return self.global_state_batch(_one(state))[0]
 
-    # ---- pieces ------------------------------------------------------------------------------------------------
+    # ---- batches (env-major at the edges: [B, ...]) ------------------------------------------------------------
+    def _draws(self, key):
+        """One reset's random numbers, as the one-environment reset has always drawn them."""
+        k_pos, k_team, k_angle = jax.random.split(key, 3)
+        u = jax.random.uniform(k_pos, (self.n_blue + self.n_red, 2))
+        who = jax.random.randint(k_team, (), 0, max(len(self.ball_team), 1))
+        return u, who, jax.random.uniform(k_angle)
+
+    def _reset_minor(self, keys):
+        """Fresh states of ``keys`` ``[B]``, batch-minor: (pos, vel ``[2, N, B]``)."""
+        u, who, angle = jax.vmap(self._draws)(keys)
+        agents = physics.column(self.spawn_sign, 2) * (physics.to_minor(u) * self.spawn_scale.T[:, :, None]
+                                                      + self.spawn_offset.T[:, :, None])       # [2, n, B]
+        if len(self.ball_team):
+            feet = agents[:, self.ball_team[0]]
+            for i, k in enumerate(self.ball_team[1:], start=1):
+                feet = jnp.where(who == i, agents[:, k], feet)
+            theta = np.float32(self.cfg.ball_rotation) * (2 * angle - 1)
+            reach = np.float32(self.cfg.ball_size + self.cfg.agent_size)
+            ball = feet + np.float32(self.ball_side) * reach * jnp.stack([jnp.cos(theta), jnp.sin(theta)])
+        else:
+            ball = jnp.zeros((2, keys.shape[0]), jnp.float32)
+        pos = jnp.concatenate([agents, ball[:, None]], axis=1).astype(jnp.float32)
+        return pos, jnp.zeros_like(pos)
+
+    def reset_batch(self, keys):
+        pos, vel = self._reset_minor(keys)
+        batch = (keys.shape[0],)
+        state = FootballState(physics.to_major(pos), physics.to_major(vel), AIState.zeros(self.n_red, batch),
+                              jnp.zeros(batch, jnp.int32))
+        return physics.to_major(self._observe(pos, vel), vector=False), state
+
+    def _advance(self, pos, vel, ai_state: AIState, t, actions, noise):
+        """One transition of a batch-minor batch, no reset: (pos, vel, ai_state, t, reward [B], terminated [B],
+        truncated [B]); ``actions`` ``[n_blue, B]``, ``noise`` ``[2, n_red, B]``."""
+        red_force, ai_state = self.ai.act(pos, vel, ai_state, noise)
+        ball_force = physics.ball_impulse(self.pitch, pos[:, -1], vel[:, -1])
+        u = np.float32(self.cfg.u_multiplier)          # the blue actions' forces, ACTION_DIRECTIONS * u
+        blue_force = jnp.stack([jnp.where(actions == 1, -u, jnp.where(actions == 2, u, np.float32(0.0))),
+                                jnp.where(actions == 3, -u, jnp.where(actions == 4, u, np.float32(0.0)))])
+        force = jnp.concatenate([blue_force, red_force, ball_force[:, None]], axis=1)
+        pos, vel = physics.step(self.pitch, pos, vel, force)
+        t = t + 1
+        reward, terminated = self.outcome(pos[:, -1])
+        truncated = (t >= self.max_steps) & ~terminated
+        return pos, vel, ai_state, t, reward, terminated, truncated
+
+    def _step_major(self, state: FootballState, actions, noise):
+        """``step_env`` of an env-major batch with the AI's draws ``noise`` ``[B, n_red, 2]``."""
+        pos, vel, ai_state, t, reward, terminated, truncated = self._advance(
+            physics.to_minor(state.pos), physics.to_minor(state.vel), state.ai.to_minor(), state.t,
+            physics.to_minor(actions, vector=False), physics.to_minor(noise))
+        obs = physics.to_major(self._observe(pos, vel), vector=False)
+        state = FootballState(physics.to_major(pos), physics.to_major(vel), ai_state.to_major(), t)
+        rewards = jnp.broadcast_to(reward[:, None], (reward.shape[0], self.n_agents))
+        return obs, state, rewards, terminated, truncated
+
+    def step_batch(self, keys, state: FootballState, actions):
+        """``vmap(step)`` of the same batch, computed batch-minor: the step, its observation and global state,
+        a fresh episode where it ended (obs, state, reward ``[B, n]``, done ``[B]``, ``StepInfo``)."""
+        key_step, key_reset = jnp.moveaxis(jax.vmap(jax.random.split)(keys), 1, 0)
+        noise = jax.vmap(lambda k: jax.random.normal(k, (self.n_red, 2), jnp.float32))(key_step)
+        pos, vel, ai_state, t, reward, terminated, truncated = self._advance(
+            physics.to_minor(state.pos), physics.to_minor(state.vel), state.ai.to_minor(), state.t,
+            physics.to_minor(actions, vector=False), physics.to_minor(noise))
+        done = terminated | truncated
+        final_obs = self._observe(pos, vel)
+        info = StepInfo(terminated, truncated, physics.to_major(final_obs, vector=False),
+                        self._global_state_minor(pos, vel).T)
+        fresh_pos, fresh_vel = self._reset_minor(key_reset)
+        pos, vel = jnp.where(done, fresh_pos, pos), jnp.where(done, fresh_vel, vel)
+        ai_state = jax.tree_util.tree_map(lambda z, s: jnp.where(done, z, s),
+                                          AIState.zeros(self.n_red, (reward.shape[0],)).to_minor(), ai_state)
+        t = jnp.where(done, 0, t)
+        obs = physics.to_major(self._observe(pos, vel), vector=False)
+        state = FootballState(physics.to_major(pos), physics.to_major(vel), ai_state.to_major(), t)
+        rewards = jnp.broadcast_to(reward[:, None], (reward.shape[0], self.n_agents))
+        return obs, state, rewards, done, info
+
+    def global_state_batch(self, state: FootballState):
+        return self._global_state_minor(physics.to_minor(state.pos), physics.to_minor(state.vel)).T
+
+    # ---- the pieces on env-major batches (the tests' and the fidelity benchmark's way in) ------------------------
+    def ai_act(self, pos, vel, memory: AIState, noise):
+        """The red AI on ``[B, N, 2]`` positions and velocities, its memory ``[B, n_red, ...]`` and draws
+        ``[B, n_red, 2]``: (forces ``[B, n_red, 2]``, memory after)."""
+        force, memory = self.ai.act(physics.to_minor(pos), physics.to_minor(vel), memory.to_minor(),
+                                    physics.to_minor(noise))
+        return physics.to_major(force), memory.to_major()
+
+    def ball_impulse(self, pos, vel):
+        """The ball's anti-stick impulse ``[B, 2]`` of ``[B, N, 2]`` positions and velocities."""
+        return physics.to_major(physics.ball_impulse(self.pitch, physics.to_minor(pos)[:, -1],
+                                                     physics.to_minor(vel)[:, -1]))
+
+    def physics_step(self, pos, vel, force, line_mask=None):
+        """One physics step of ``[B, N, 2]`` positions, velocities and forces (``line_mask``: ``physics.step``'s)."""
+        pos, vel = physics.step(self.pitch, physics.to_minor(pos), physics.to_minor(vel), physics.to_minor(force),
+                                line_mask)
+        return physics.to_major(pos), physics.to_major(vel)
+
+    # ---- pieces (batch-minor) --------------------------------------------------------------------------------
     def outcome(self, ball):
-        """(blue's reward, terminated) for the ball at ``ball``: a goal either way, or out of a drill's half."""
+        """(blue's reward, terminated) for the ball at ``ball`` ``[2, ...]``: a goal either way, or out of a
+        drill's half."""
         cfg = self.cfg
         scored, conceded = ball[0] > self.goal_line, ball[0] < -self.goal_line
         reward = (jnp.where(scored, np.float32(cfg.score_reward), 0.0)
@@ -100,18 +206,37 @@ class FootballEnv(FootballTask, JaxEnv):
             done = done | (ball[0] < 0)
         return reward.astype(jnp.float32), done
 
+    def _features(self, pos, vel):
+        """Every entity's ``[p, v]`` features as rows ``[N][4]`` of ``[B]`` arrays."""
+        return [[pos[0, e], pos[1, e], vel[0, e], vel[1, e]] for e in range(pos.shape[1])]
+
+    def _observe(self, pos, vel):
+        """The observations ``[n_blue, obs_dim, B]``: ``[p, v]`` of the agent, then ``[p, v]`` of each slot
+        relative to it (times the slot's mask). (Zero-padding is ``envs.base.PaddedObs``'s, around the env.)"""
+        rows = self._features(pos, vel)
+        out = []
+        for i in range(self.n_blue):
+            ego = rows[i]
+            feats = list(ego)
+            for j, m in zip(self.obs_index[i], self.obs_mask[i]):
+                feats += [(rows[j][c] - ego[c]) * np.float32(m) for c in range(4)]
+            out.append(jnp.stack(feats))
+        return jnp.stack(out)
+
+    def _global_state_minor(self, pos, vel):
+        """The global state ``[state_dim, B]``: ``[p, v]`` of every role's slot (times its mask), the ball last."""
+        rows = self._features(pos, vel)
+        return jnp.stack([rows[j][c] * np.float32(m) for j, m in zip(self.state_index, self.state_mask)
+                          for c in range(4)])
+
     def observe(self, state: FootballState):
-        s = jnp.concatenate([state.pos, state.vel], axis=-1)              # [N, 4]
-        ego = s[: self.n_blue]
-        rel = (s[self.obs_index] - ego[:, None]) * self.obs_mask[..., None]
-        obs = jnp.concatenate([ego, rel.reshape(self.n_blue, -1)], axis=-1)
-        pad = self.obs_dim - self.raw_obs_dim
-        return jnp.pad(obs, ((0, 0), (0, pad))) if pad else obs
+        """One environment's observations ``[n_blue, obs_dim]``."""
+        pos, vel = physics.to_minor(state.pos[None]), physics.to_minor(state.vel[None])
+        return self._observe(pos, vel)[..., 0]
 
     @property
     def n_agents(self) -> int:
         return len(self.agents)
-
     # ---- drawing (medoe render): the state as ``FootballTask`` draws it, from the global state -------------------
     def _as_global(self, state):
         return np.asarray(self.global_state(state)) if isinstance(state, FootballState) else state

@@ -1,8 +1,8 @@
 """The football pitch's physics, as vmas 1.2.11 computes it with the settings of the paper's fork, in JAX.
 
-One environment at a time (callers ``vmap``): the world holds ``N`` spheres in world order (blue agents, red
-agents, the ball), each with a position and a velocity ``[N, 2]`` float32, and the collidable lines of the
-pitch (the four walls beside the goal mouths, and each goal's back, top and bottom). One step:
+The world holds ``N`` spheres in world order (blue agents, red agents, the ball), each with a position and a
+velocity, and the collidable lines of the pitch (the four walls beside the goal mouths, and each goal's back,
+top and bottom). One step:
 
 1. **forces**: every sphere's action force (already scaled: ``u_multiplier`` for the agents, the anti-stick
    impulse for the ball), plus the contact forces vmas derives for every sphere pair and every sphere-line
@@ -13,6 +13,14 @@ pitch (the four walls beside the goal mouths, and each goal's back, top and bott
 2. **integration** (semi-implicit Euler, one substep): drag first (``v *= 1 - drag``), then ``v += F / m *
    dt``, the speed clamped to the sphere's ``max_speed`` by norm, then ``p += v * dt`` and the position clamped
    to the world's semidims.
+
+**Layout: batch-minor.** Every function here works on a batch of environments whose axis is the *last* one,
+with the coordinate axis first: a position or velocity of the world is ``[2, N, *batch]`` float32 (x then y),
+a per-sphere scalar ``[N, *batch]``. The constants (radii, masses, the lines) broadcast along the batch, so
+XLA's inner loops run over environments and every pair and line is a vector operation over them (the step
+was first written for one environment and ``vmap``-ped, which left loops of 2 to 10 innermost: several times
+slower on a CPU). ``to_minor`` / ``to_major`` move an env-major array ``[B, ..., 2]`` into this layout and
+back; one environment is a batch of one.
 
 No friction, gravity or torque acts (the agents' rotation never changes, so it is not kept). One difference
 from vmas, by design: vmas skips a pair for the *whole batch* when every environment has the two farther
@@ -85,12 +93,38 @@ def make_pitch(cfg, n_agents: int) -> Pitch:
                  mass=mass, max_speed=max_speed, line_pos=pos, line_dir=direction, line_half=half)
 
 
+def to_minor(x, vector: bool = True) -> jax.Array:
+    """An env-major array ``[B, *entity, 2]`` (``vector``) or ``[B, *entity]`` in the batch-minor layout:
+    ``[2, *entity, B]`` or ``[*entity, B]``."""
+    x = jnp.moveaxis(x, 0, -1)
+    return jnp.moveaxis(x, -2, 0) if vector else x
+
+
+def to_major(x, vector: bool = True) -> jax.Array:
+    """``to_minor``'s inverse."""
+    if vector:
+        x = jnp.moveaxis(x, 0, -2)
+    return jnp.moveaxis(x, -1, 0)
+
+
+def column(values, ndim: int) -> np.ndarray:
+    """A float32 constant with one value per entry of the leading axis, shaped to broadcast against an array
+    of ``ndim`` axes (that axis first, the rest of size 1)."""
+    values = np.asarray(values, np.float32)
+    return values.reshape(values.shape + (1,) * (ndim - values.ndim))
+
+
 def norm(v: jax.Array) -> jax.Array:
-    """The Euclidean norm over the last axis."""
-    return jnp.sqrt(jnp.sum(v * v, axis=-1))
+    """The Euclidean norm of vectors ``[2, ...]`` (x² + y², in that order)."""
+    return jnp.sqrt(v[0] * v[0] + v[1] * v[1])
 
 
-def _contact(dx: jax.Array, dy: jax.Array, dist_min: jax.Array) -> tuple[jax.Array, jax.Array]:
+def dot(a: jax.Array, b: jax.Array) -> jax.Array:
+    """The dot product of vectors ``[2, ...]``."""
+    return a[0] * b[0] + a[1] * b[1]
+
+
+def _contact(dx: jax.Array, dy: jax.Array, dist_min) -> tuple[jax.Array, jax.Array]:
     """vmas's contact force on the first body, along (``dx``, ``dy``) (first minus second), x and y apart."""
     dist = jnp.sqrt(dx * dx + dy * dy)
     penetration = jnp.logaddexp(f32(0.0), (dist_min - dist) / f32(CONTACT_MARGIN)) * f32(CONTACT_MARGIN)
@@ -102,33 +136,40 @@ def _contact(dx: jax.Array, dy: jax.Array, dist_min: jax.Array) -> tuple[jax.Arr
 
 
 def closest_on_lines(pitch: Pitch, pos: jax.Array) -> jax.Array:
-    """The closest point of every collidable line to every sphere: ``[N, L, 2]``."""
-    delta = pitch.line_pos[None] - pos[:, None]                           # [N, L, 2]
-    dot = jnp.sum(delta * pitch.line_dir[None], axis=-1)[..., None]       # [N, L, 1]
-    along = jnp.minimum(jnp.abs(dot), pitch.line_half[None, :, None])
-    return pitch.line_pos[None] - jnp.sign(dot) * along * pitch.line_dir[None]
+    """The closest point of every collidable line to every sphere: ``[2, N, L, *batch]`` for ``pos``
+    ``[2, N, *batch]``."""
+    extra = pos.ndim - 2                                                  # the batch axes
+    line_pos = pitch.line_pos.T.reshape((2, 1, -1) + (1,) * extra)        # [2, 1, L, 1...]
+    line_dir = pitch.line_dir.T.reshape((2, 1, -1) + (1,) * extra)
+    half = pitch.line_half.reshape((1, -1) + (1,) * extra)                # [1, L, 1...]
+    delta = line_pos - pos[:, :, None]                                    # [2, N, L, ...]
+    along_dot = dot(delta, line_dir)                                      # [N, L, ...]
+    along = jnp.minimum(jnp.abs(along_dot), half)
+    return line_pos - jnp.sign(along_dot) * along * line_dir
 
 
 def contact_forces(pitch: Pitch, pos: jax.Array, line_mask: jax.Array | None = None) -> jax.Array:
-    """The sum of every contact force on every sphere ``[N, 2]``: sphere-sphere and sphere-line (only the
-    sphere-line pairs where ``line_mask`` ``[N, L]`` is true, when given: how the fidelity benchmark applies
-    vmas's batch-wide skip)."""
-    x, y = pos[:, 0], pos[:, 1]
-    dist_min = pitch.radius[:, None] + pitch.radius[None]                  # [N, N]: a minus b below
+    """The sum of every contact force on every sphere ``[2, N, *batch]``: sphere-sphere and sphere-line (only
+    the sphere-line pairs where ``line_mask`` ``[N, L]`` is true, when given: how the fidelity benchmark
+    applies vmas's batch-wide skip)."""
+    extra = pos.ndim - 2
+    x, y = pos[0], pos[1]                                                 # [N, ...]
+    radius = column(pitch.radius, 1 + extra)                              # [N, 1...]
+    dist_min = radius[:, None] + radius[None]                             # [N, N, 1...]: a minus b below
     px, py = _contact(x[:, None] - x[None], y[:, None] - y[None], dist_min)
-    closest = closest_on_lines(pitch, pos)                                 # [N, L, 2]
-    lx, ly = _contact(x[:, None] - closest[..., 0], y[:, None] - closest[..., 1],
-                      (pitch.radius + f32(LINE_MIN_DIST))[:, None])
+    closest = closest_on_lines(pitch, pos)                                # [2, N, L, ...]
+    lx, ly = _contact(x[:, None] - closest[0], y[:, None] - closest[1], radius[:, None] + f32(LINE_MIN_DIST))
     if line_mask is not None:
-        lx, ly = jnp.where(line_mask, lx, f32(0.0)), jnp.where(line_mask, ly, f32(0.0))
+        mask = jnp.asarray(line_mask).reshape(np.shape(line_mask) + (1,) * extra)
+        lx, ly = jnp.where(mask, lx, f32(0.0)), jnp.where(mask, ly, f32(0.0))
     # a sphere's own pair (distance 0) gives no force (``dist < MIN_DIST``)
-    return jnp.stack([jnp.sum(lx, axis=1) + jnp.sum(px, axis=1), jnp.sum(ly, axis=1) + jnp.sum(py, axis=1)], axis=-1)
+    return jnp.stack([jnp.sum(lx, axis=1) + jnp.sum(px, axis=1), jnp.sum(ly, axis=1) + jnp.sum(py, axis=1)])
 
 
 def ball_impulse(pitch: Pitch, ball_pos: jax.Array, ball_vel: jax.Array) -> jax.Array:
     """The ball's own action (the fork's anti-stick script): a small push away from a touchline or goal line
     it is slow beside, scaled down by its |y| speed (for both axes, as the fork writes it); no x push inside
-    the goal mouth's y-range. ``[2]``."""
+    the goal mouth's y-range. ``[2, *batch]`` for the ball's ``[2, *batch]``."""
     thres, vel_thres, impulse = f32(2 * pitch.agent_size), f32(0.1), f32(0.01)
 
     def near(gap):
@@ -138,27 +179,29 @@ def ball_impulse(pitch: Pitch, ball_pos: jax.Array, ball_vel: jax.Array) -> jax.
     upper, lower = near(f32(pitch.half_width) - y), near(f32(pitch.half_width) + y)
     right, left = near(f32(pitch.half_length) - x), near(f32(pitch.half_length) + x)
     slow = 1 - jnp.minimum(jnp.abs(ball_vel[1]), vel_thres) / vel_thres
-    u = jnp.stack([left - right, lower - upper]) * jnp.stack([slow, slow]) * impulse
     in_mouth = (y < f32(pitch.goal_half)) & (y > -f32(pitch.goal_half))
-    return u.at[0].set(jnp.where(in_mouth, f32(0.0), u[0]))
+    ux = jnp.where(in_mouth, f32(0.0), (left - right) * slow * impulse)
+    return jnp.stack([ux, (lower - upper) * slow * impulse])
 
 
 def integrate(pitch: Pitch, pos: jax.Array, vel: jax.Array, force: jax.Array) -> tuple[jax.Array, jax.Array]:
     """Drag, acceleration, the speed clamp, the move and the world's bounds, in vmas 1.2.11's order."""
+    extra = pos.ndim - 2
+    mass, max_speed = column(pitch.mass, 1 + extra), column(pitch.max_speed, 1 + extra)
     vel = vel * f32(1 - DRAG)
-    vel = vel + force / pitch.mass[:, None] * f32(DT)
+    vel = vel + force / mass * f32(DT)
     speed = norm(vel)
-    clamped = vel / jnp.where(speed > 0, speed, f32(1.0))[:, None] * pitch.max_speed[:, None]
-    vel = jnp.where((speed > pitch.max_speed)[:, None], clamped, vel)
+    clamped = vel / jnp.where(speed > 0, speed, f32(1.0)) * max_speed
+    vel = jnp.where(speed > max_speed, clamped, vel)
     pos = pos + vel * f32(DT)
-    bound = jnp.array([pitch.x_semidim, pitch.y_semidim], jnp.float32)
+    bound = column([pitch.x_semidim, pitch.y_semidim], pos.ndim)
     return jnp.clip(pos, -bound, bound), vel
 
 
 def vmas_line_skip(pitch: Pitch, pos_batch) -> np.ndarray:
-    """vmas's batch-wide skip of sphere-line pairs, for a batch of positions ``[B, N, 2]``: ``[N, L]`` true
-    where vmas computes the pair (some environment of the batch has the sphere within the line's half length
-    plus its radius of the line's centre)."""
+    """vmas's batch-wide skip of sphere-line pairs, for an env-major batch of positions ``[B, N, 2]``: ``[N, L]``
+    true where vmas computes the pair (some environment of the batch has the sphere within the line's half
+    length plus its radius of the line's centre)."""
     pos_batch = np.asarray(pos_batch)
     dist = np.linalg.norm(pos_batch[:, :, None] - pitch.line_pos[None, None], axis=-1)       # [B, N, L]
     return ~np.all(dist > (pitch.line_half[None, None] + pitch.radius[None, :, None]), axis=0)
@@ -166,6 +209,7 @@ def vmas_line_skip(pitch: Pitch, pos_batch) -> np.ndarray:
 
 def step(pitch: Pitch, pos: jax.Array, vel: jax.Array, action_force: jax.Array,
          line_mask: jax.Array | None = None) -> tuple[jax.Array, jax.Array]:
-    """One physics step: ``action_force`` ``[N, 2]`` is every sphere's action (the ball's included)."""
+    """One physics step of a batch: ``pos``, ``vel`` and ``action_force`` ``[2, N, *batch]`` (every sphere's
+    action, the ball's included)."""
     force = contact_forces(pitch, pos, line_mask) + action_force
     return integrate(pitch, pos, vel, force)

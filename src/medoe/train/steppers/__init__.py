@@ -1,11 +1,11 @@
 """How a population's updates and evaluations are computed: the ``Stepper`` protocol, and its two forms.
 
-* ``compiled.CompiledStepper`` -- JAX environments (Chainball, Overcooked, the matrix game, a user's JAX env):
-  the rollout compiled into the update, chunks of updates in one compiled call, the population mapped over
+* ``compiled.CompiledStepper`` -- JAX environments (Chainball, Overcooked, VMAS football, the matrix game, a user's
+  JAX env): the rollout compiled into the update, chunks of updates in one compiled call, the population mapped over
   the runs and split over the devices;
-* ``host.HostStepper`` / ``host.HostQMIXStepper`` -- environments stepped from Python (VMAS football, a
-  PettingZoo ParallelEnv): the algorithm's acting, evaluation and update functions compiled, the
-  environments stepped between them.
+* ``host.HostStepper`` / ``host.HostQMIXStepper`` -- environments stepped from Python (VMAS football's vmas backend,
+  a PettingZoo ParallelEnv): the algorithm's acting, evaluation and update functions compiled, the environments
+  stepped between them.
 
 Both call the same functions of the algorithm (``PPO.act``, ``PPO.learn`` / ``train_step``, ``evaluate``;
 QMIX's twins), and ``loop.PopulationTrainer`` drives either.

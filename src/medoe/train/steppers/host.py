@@ -1,6 +1,6 @@
-"""The stepper of host-stepped environments (VMAS football, a PettingZoo ParallelEnv): ``HostStepper``
-(PPO: IPPO / MAPPO), ``HostQMIXStepper`` (QMIX). The environment's side is its task (``envs.host``): for VMAS
-one vmas world and torch tensors, for PettingZoo copies stepped in turn and numpy arrays.
+"""The stepper of host-stepped environments (VMAS football's vmas backend, a PettingZoo ParallelEnv):
+``HostStepper`` (PPO: IPPO / MAPPO), ``HostQMIXStepper`` (QMIX). The environment's side is its task (``envs.host``):
+for VMAS one vmas world and torch tensors, for PettingZoo copies stepped in turn and numpy arrays.
 
 ``medoe train`` picks these steppers when the config's environment is a host environment
 (``trainers.make_trainer``).
