@@ -4,7 +4,8 @@
         [--out docs/results/football-fidelity] [--fixture tests/data/football_fork.npz] [--skip-episodes]
 
 ``--fork DIR`` holds (or gets) a side venv with the fork installed from its snapshot at tag ``aamas24``
-(``benchmarks/football_fork_venv.sh DIR``); the fork runs only there, through
+(``FORK_REPO=<a clone of efosong/VectorizedMultiAgentSimulator> benchmarks/football_fork_venv.sh DIR``); the
+fork runs only there, through
 ``benchmarks/football_fork_driver.py`` (it is GPL-3.0: nothing of it is imported here). Three comparisons:
 
 1. **one step of physics** from the same state and the same forces (the red agents' forces as the fork's AI

@@ -6,12 +6,12 @@
 #
 #   bash benchmarks/football_fork_venv.sh DIR      # -> DIR/src (the fork), DIR/venv; prints the python path
 #
-# FORK_REPO: a git directory holding the fork's tag aamas24 (default: the search tool's mirror of it).
+# FORK_REPO (required): a git directory holding the fork's tag aamas24 (a clone of efosong/VectorizedMultiAgentSimulator).
 # Idempotent: an existing DIR/src or DIR/venv is kept, and pip skips what is already installed.
 set -euo pipefail
 
 DIR=${1:?usage: football_fork_venv.sh DIR}
-FORK_REPO=${FORK_REPO:-/work/.mirror/efosong+VectorizedMultiAgentSimulator/repo}
+FORK_REPO=${FORK_REPO:?set FORK_REPO to a git directory holding efosong/VectorizedMultiAgentSimulator (tag aamas24)}
 TAG=aamas24
 mkdir -p "$DIR"
 DIR=$(cd "$DIR" && pwd)

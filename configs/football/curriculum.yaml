@@ -55,8 +55,9 @@ budgets:
 # (4 defence x 4 attack runs) x 3 arms; IPPO and MAPPO from scratch, 4 seeds each, for the curriculum's whole
 # step count (both drills + fine-tuning); QMIX 2 seeds at fewer steps; the temperature claim's two ablation
 # cells (medoe-Tak, medoe--ak) over all 16 teams, the other six over 2. Departures from the paper, each in the
-# report's provenance table: networks [64, 64] (the paper's [256, 256, 128] train ~5x slower here), 5M/2M drill
-# steps (paper: 30M attack, 10M defence), 600k fine-tuning steps (100M), 7.6M from-scratch steps (200M), 4 from-scratch
+# report's provenance table: networks [64, 64] (the paper's [256, 256, 128] train ~5x slower here). The drills now
+# train at the paper's own 30M attack / 10M defence steps (issue 56: the 5M/2M drills had not learned; the rest of
+# this budget is still the first study's sizing, to be re-sized from a pilot on the new drill teams), 600k fine-tuning steps (100M), 7.6M from-scratch steps (200M), 4 from-scratch
 # seeds (8), evaluation on 50 episodes (100). QMIX's replay ring holds 512 episodes, not 5,000: a 500k-step run
 # plays 16 updates x 32 episodes = 512 episodes, so no episode is ever evicted from either ring (the same
 # replay), and the paper's 5,000-episode ring (3.7 GB per run, 4x that at a checkpoint) killed the study for
