@@ -207,12 +207,16 @@ def union(beams, axis: int):
 def _beams_between(pos, side1, side2):
     """The beams from ``pos`` inside the angle between the directions to two points (vectors ``[2, ...]`` ->
     words ``[4, ...]``), angles measured as ``atan2(x, y)``: beam i is in when ``less <= angle_i <= greater``;
-    an interval that wraps past +-pi covers none (the fork's rule), nor does one with an undefined side (NaN)."""
-    d1, d2 = _unit(side1 - pos), _unit(side2 - pos)
-    a1, a2 = jnp.arctan2(d1[0], d1[1]), jnp.arctan2(d2[0], d2[1])
+    an interval that wraps past +-pi covers none (the fork's rule), nor does one with an undefined side (NaN).
+    The fork takes the angles of the unit vectors; an angle does not depend on its vector's length, so they are
+    taken of the vectors themselves (the same to an ulp or two), and a side at ``pos`` itself, whose unit vector
+    is the fork's NaN, is told by its zero length."""
+    d1, d2 = side1 - pos, side2 - pos
+    a1, a2 = atan2(d1[0], d1[1]), atan2(d2[0], d2[1])
     less, greater = jnp.minimum(a1, a2), jnp.maximum(a1, a2)
     wrap = (greater > f32(math.pi / 2)) & (less < f32(-math.pi / 2))
-    void = wrap | jnp.isnan(less) | jnp.isnan(greater)
+    at_pos = ((d1[0] == 0) & (d1[1] == 0)) | ((d2[0] == 0) & (d2[1] == 0))
+    void = wrap | at_pos | jnp.isnan(less) | jnp.isnan(greater)
     words = _range_words(_count_below(less, strict=True), _count_below(greater, strict=False))
     return jnp.where(void[None], jnp.uint32(0), words)
 
@@ -227,6 +231,31 @@ def sphere_beams(pos, obj_pos, radius):
     normal = jnp.stack([-direction[1], direction[0]])
     beams = _beams_between(pos, obj_pos + normal * radius, obj_pos - normal * radius)
     return jnp.where(same[None], jnp.uint32(0), beams)
+
+
+_TAN_PI_8 = f32(math.tan(math.pi / 8))
+#: Cephes' ``atanf`` polynomial on [-tan(pi/8), tan(pi/8)] (coefficients of z^3, z^5, z^7, z^9)
+_ATAN_POLY = (f32(-3.33329491539e-1), f32(1.99777106478e-1), f32(-1.38776856032e-1), f32(8.05374449538e-2))
+
+
+def atan2(y, x):
+    """``arctan2(y, x)`` in float32 as a few vector operations: XLA's CPU ``atan2`` calls the C library once
+    per element (about a third of a football step when it did); this is Cephes' ``atanf`` (one division, range
+    reduced to |z| <= tan(pi/8) about 0 or pi/4, an odd polynomial), within 3 ulp of the exact value (XLA's:
+    1.5), with IEEE's signs of zero (``atan2(+-0, -0) = +-pi``) and NaN in, NaN out."""
+    ax, ay = jnp.abs(x), jnp.abs(y)
+    big, small = jnp.maximum(ax, ay), jnp.minimum(ax, ay)
+    reduce = small > _TAN_PI_8 * big                                  # small / big > tan(pi/8): about pi/4
+    num, den = jnp.where(reduce, small - big, small), jnp.where(reduce, small + big, big)
+    z = num / jnp.where(den > 0, den, f32(1.0))                       # (0 / 0: both zero, an angle of 0)
+    zz = z * z
+    c3, c5, c7, c9 = _ATAN_POLY
+    r = (((c9 * zz + c7) * zz + c5) * zz + c3) * zz * z + z
+    r = jnp.where(reduce, f32(math.pi / 4) + r, r)
+    r = jnp.where(ay > ax, f32(math.pi / 2) - r, r)
+    r = jnp.where(jnp.signbit(x), f32(math.pi) - r, r)
+    r = jnp.where(jnp.signbit(y), -r, r)
+    return jnp.where(jnp.isnan(x) | jnp.isnan(y), f32(np.nan), r)
 
 
 def _first_min(values):
