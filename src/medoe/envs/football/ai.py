@@ -137,10 +137,6 @@ class AIState(NamedTuple):
         return AIState(*[to_major(x, vector=x.ndim == 3) for x in self])
 
 
-def _unit(v):
-    return v / _norm(v)
-
-
 def _point(xy, ndim: int) -> np.ndarray:
     """A constant point ``[2]`` shaped to broadcast against vectors of ``ndim`` axes."""
     return column(xy, ndim)
