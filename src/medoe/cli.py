@@ -64,7 +64,7 @@ def cmd_train(args) -> int:
         if taken:
             raise ConfigError(f"--zoo {args.zoo}: holds team(s) {', '.join(taken[:3])} already; remove them "
                               f"(medoe zoo rm) or give another --zoo or name")
-    trainer = make_trainer(cfg, out, resume=bool(args.resume), progress=args.progress,   # host loop for football
+    trainer = make_trainer(cfg, out, resume=bool(args.resume), progress=args.progress,   # the host loop for a host env
                            artefacts=lambda folder, summary: [plot_population(folder, summary)],
                            keep_experience=bool(args.zoo))
     print(f"{'resuming' if args.resume else 'training'} {trainer.n_runs} run(s); results in {out}/", flush=True)
