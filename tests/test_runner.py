@@ -287,7 +287,7 @@ def test_killed_run_resumes_to_the_same_result(tmp_path):
 
 @pytest.mark.slow      # 15 s; the stop-within-the-grace test below sends SIGTERM to `medoe train` too and checks
 def test_sigterm_saves_a_checkpoint_and_resume_ends_where_an_uninterrupted_run_does(tmp_path):  # the same (and more)
-    # what SLURM and Kubernetes send before a kill: treated as Ctrl-C (checkpoint after the current piece of work, exit 143)
+    # what SLURM and Kubernetes send before a kill: treated as Ctrl-C (a checkpoint after the current piece, exit 143)
     overrides = ["seeds=2", "total_steps=32000", "eval.period=8000", "eval.episodes=10", "checkpoint.period=8000",
                  "log.tensorboard=false"]
     out, log = tmp_path / "term", tmp_path / "term.log"
