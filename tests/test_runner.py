@@ -443,6 +443,26 @@ def test_unreadable_checkpoints_are_named_in_one_short_line_each(tmp_path, capsy
         "update-000000010.npz", "update-000000020.npz", f"{first.name}.unreadable", f"{last.name}.unreadable"])
 
 
+def test_resume_with_total_steps_alone_extends_the_run_and_a_refused_one_writes_nothing(tmp_path):
+    out, _ = train(tmp_path, "x")                                           # 3,200 steps
+    ref, _ = train(tmp_path, "ref", "total_steps=6400")
+    config = (out / "config.yaml").read_text()
+    with pytest.raises(ConfigError, match="extended, not shortened"):
+        Trainer(small("total_steps=1600"), out, resume=True).run()
+    assert not (out / "extended.json").exists() and (out / "config.yaml").read_text() == config
+    Trainer(small("total_steps=6400"), out, resume=True).run()
+    assert json.loads((out / "extended.json").read_text()) == [3200]
+    # the extension is the longer run, as if it had been asked at once: its parameters and evaluations (the
+    # training statistics' means agree to float summation order, their chunks being cut at other updates)
+    for i, run in enumerate(("run-000", "run-001")):
+        evals = lambda folder: [{k: v for k, v in row.items() if k.startswith("eval/") or k == "step"}  # noqa: E731
+                                for row in read_jsonl(folder / run / "metrics.jsonl")]
+        assert evals(out) == evals(ref) and len(evals(out)) == 5
+        mine, theirs = params_of(out, i), params_of(ref, i)
+        assert mine.keys() == theirs.keys() and all(np.array_equal(mine[k], theirs[k]) for k in mine)
+    Trainer(small("total_steps=6400"), out, resume=True).run()                # resumed again: no overrides
+
+
 def test_resume_refuses_a_different_config(tmp_path):
     out, _ = train(tmp_path, "x")
     from medoe.core.config import ConfigError

@@ -323,15 +323,19 @@ class PopulationTrainer:
         if self.resume:
             self._check_resumed_population()
             saved = out / "config.yaml"
+            extended_from = None
             if saved.exists() and saved.read_text() != dump_yaml(cfg):
-                self._check_resumed_config(load_config(saved))
-            for earlier in _extended_lengths(out):      # checkpoints from before an extension
+                extended_from = self._check_resumed_config(load_config(saved))
+            lengths = sorted({*_extended_lengths(out), *([extended_from] if extended_from is not None else [])})
+            for earlier in lengths:                      # checkpoints from before an extension
                 self.checkpoints.accept_config(dataclasses.replace(cfg, total_steps=int(earlier)))
             loaded = self.checkpoints.load_latest(jax.device_get(self.fresh_states), self._zero_acc())
             if loaded is not None and loaded[0].update > self.total_updates:
                 raise ConfigError(f"--resume {out} total_steps={cfg.total_steps:,}: the run is at step "
                                   f"{loaded[0].update * self.steps_per_update:,} already; a resumed run can "
                                   f"be extended, not shortened")
+            if extended_from is not None:                # recorded once the resume is accepted
+                write_json(out / EXTENDED_FILE, lengths)
         write_text(out / "config.yaml", dump_yaml(cfg))
         write_json(out / "population.json", self._population_info().to_json())
         return loaded, had_run
@@ -353,19 +357,18 @@ class PopulationTrainer:
                               f"command that made it (medoe curriculum run FILE, or medoe reproduce ENV), "
                               f"which skips it when done")
 
-    def _check_resumed_config(self, saved: TrainConfig) -> None:
-        """A resumed run's config against the one it was written with: the same run, or the same run extended
-        (``total_steps`` alone changed, where nothing compiled reads the run's length: the algorithm's
-        ``schedule_updates`` is None); anything else is refused, naming each field that differs."""
+    def _check_resumed_config(self, saved: TrainConfig) -> int | None:
+        """A resumed run's config against the one it was written with: the same run (None), or the same run
+        extended (``total_steps`` alone changed, where nothing compiled reads the run's length: the algorithm's
+        ``schedule_updates`` is None; its earlier ``total_steps``); anything else is refused, naming each field
+        that differs. Writes nothing."""
         cfg, out = self.cfg, self.out
         differs = _differences(run_identity(saved), run_identity(cfg))
         if not differs:
-            return
+            return None
         if differs == ["total_steps"]:
             if self.algo.schedule_updates is None:          # its checkpoints are this run's, shorter
-                earlier = _extended_lengths(out)
-                write_json(out / EXTENDED_FILE, sorted({*earlier, saved.total_steps}))
-                return
+                return saved.total_steps
             raise ConfigError(f"--resume {out} total_steps={cfg.total_steps:,}: this run's compiled program "
                               f"reads its length (algo.anneal_lr: the learning rate anneals to 0 at "
                               f"{saved.total_steps:,} steps), so it cannot be extended; start a new run")
@@ -497,7 +500,6 @@ class PopulationTrainer:
         key = "eval/normalised_return" if normalised else "eval/team_return"
         final_eval = final_eval or [None] * self.n_runs
         values = [float("nan") if e is None else e.metric(normalised) for e in final_eval]
-        m, ci = mean_ci95(values)
         team = [float("nan") if e is None else e.team_return for e in final_eval]
         timing, machine = self.stepper.records(steps_done)
         timing = {"compile_s": self.compile_time, "train_s": wall,
@@ -515,7 +517,7 @@ class PopulationTrainer:
             name=self.cfg.name, env=self.cfg.env.id, algo=self.cfg.algo.name,
             steps_per_run=self.total_updates * self.steps_per_update, runs=self.n_runs,
             return_bounds=({"worst": float(self.bounds[0]), "best": float(self.bounds[1])} if normalised else None),
-            final=Final(metric=key, mean=float(m), ci95=float(ci)),
+            final=Final.over(key, values),
             final_team_return=Final.over("eval/team_return", team), timing=timing,
             per_run=[RunRow(name=r.name, seed=r.seed, hyper=r.hyper,
                             extra={**r.labels, **({} if e is None else e.row())}) for r, e in zip(self.runs, final_eval)],
