@@ -66,7 +66,7 @@ def jobs(out: Path) -> list[list[str]]:
          "algo.actor.hidden=[32]", "algo.critic.hidden=[32]", "total_steps=256", "eval.period=128",
          "eval.episodes=2", "checkpoint.period=128", "log.tensorboard=false", "--out", str(out / "football-smoke"),
          *common],
-        # football, the host-stepped way (the vmas backend: HostStepper and HostQMIXStepper) and QMIX on the JAX one
+        # football, the host-stepped way (the vmas backend: the one HostStepper, PPO and QMIX) and QMIX on the JAX one
         [*m, "train", "configs/football/attack.yaml", "env.backend=vmas", "seeds=2", "algo.n_envs=8",
          "algo.n_steps=16", "algo.actor.hidden=[32]", "algo.critic.hidden=[32]", "total_steps=256",
          "eval.period=128", "eval.episodes=2", "checkpoint.period=128", "log.tensorboard=false",

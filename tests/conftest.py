@@ -34,7 +34,12 @@ def _xla_knows(flag: str) -> bool:
 # The tests compare runs with runs made under the same flags, never with numbers from another build; a level
 # the user set wins, and then no flag is added. (Set here, before any test module is imported and before
 # xdist starts its workers.)
+#
+# MEDOE_TEST_XLA=product: no flag at all, the compiler users' runs get; README's test command ends with the
+# `product_xla` selection under it (determinism, population independence, resume), as `.ci/run` runs it.
 def pytest_configure(config):
+    if os.environ.get("MEDOE_TEST_XLA") == "product":
+        return
     if "--xla_backend_optimization_level" in os.environ.get("XLA_FLAGS", ""):
         return
     fast = "--xla_backend_optimization_level=0 --xla_llvm_disable_expensive_passes=true"

@@ -155,6 +155,13 @@ def test_overrides_are_accepted_before_and_after_options(argv, field, expected):
      "reproduce --budget: got 'nonsense'; allowed for chainball: paper, smoke, quick"),
     (["curriculum", "run", "configs/chainball/curriculum.yaml", "budget=fast", "--plan"],
      "budget: got 'fast'; expected paper or one of this file's budgets: smoke, quick"),
+    (["curriculum", "run", "configs/chainball/curriculum.yaml", "finetune.task=qmix.yaml", "--plan"],
+     "finetune.task: qmix.yaml trains algo.name 'qmix', which cannot start from zoo teams (fine-tuning); "
+     "expected one that can: ippo, mappo"),
+    (["bench", "football", "--no-training", "--envs", "0"],
+     "--envs: got '0'; expected positive whole numbers separated by commas, e.g. 1024,4096"),
+    (["bench", "football", "--no-training", "--envs=-5"], "--envs: got '-5'; expected positive whole numbers"),
+    (["bench", "overcooked", "--envs", "1024,many"], "--envs: got '1024,many'; expected positive whole numbers"),
 ])
 def test_refusals_are_one_line_before_any_work(tmp_path, monkeypatch, capsys, argv, message):
     monkeypatch.chdir(tmp_path)

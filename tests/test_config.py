@@ -105,3 +105,22 @@ def test_a_field_added_later_leaves_old_hashes_alone_at_its_default():
     assert config_hash(After()) == config_hash(Before())              # zoo teams and stages keep their hashes
     assert config_hash({"algo": After()}) == config_hash({"algo": Before()})
     assert config_hash(After(activation="tanh")) != config_hash(Before())
+
+
+def test_an_algorithm_that_cannot_learn_on_the_env_is_refused_by_its_config():
+    """A table needs one-hot inputs (``PPOConfig.check_env``): refused when the config loads where the env's config
+    says its spaces (Overcooked), else when the algorithm is built for the env (football: its factory picks a
+    backend), in the same one line naming the field and the env."""
+    from medoe.algos import make_algo
+    from medoe.envs.build import build_env
+    with pytest.raises(ConfigError, match=r"^algo\.critic\.kind: got 'tabular' but overcooked's state is not "
+                                          r"one-hot; expected 'mlp'$"):
+        load_config(ROOT / "configs/overcooked/mappo.yaml", ["algo.critic.kind=tabular"])
+    with pytest.raises(ConfigError, match=r"^algo\.actor\.kind: got 'tabular' but overcooked's observation is not "
+                                          r"one-hot; expected 'mlp'$"):
+        load_config(ROOT / "configs/overcooked/ippo.yaml", ["algo.actor.kind=tabular"])
+    load_config(IPPO, ["algo.name=mappo"])             # Chainball's state is one-hot: tables on it load
+    football = load_config(ROOT / "configs/football/ippo.yaml", ["algo.critic.kind=tabular"])
+    with pytest.raises(ConfigError, match=r"^algo\.critic\.kind: got 'tabular' but football's observation is not "
+                                          r"one-hot; expected 'mlp'$"):
+        make_algo(football.algo, build_env(football))

@@ -14,7 +14,7 @@ import pytest
 
 from medoe.core.config import ConfigError
 from medoe.envs import env_config, make_env
-from medoe.envs.football import physics
+from medoe.envs.football import ai, physics
 from medoe.envs.football.ai import AIState, LIDAR, torch_linspace
 from medoe.envs.football.env import FootballEnv
 
@@ -91,6 +91,16 @@ def test_the_beams_and_roles_are_torchs_linspace_bit_for_bit():
     torch = pytest.importorskip("torch")
     expect = torch.linspace(-torch.pi, torch.pi - 2 * torch.pi / 128, 128).numpy()
     assert np.array_equal(LIDAR, expect)
+
+
+def test_the_beams_below_an_angle_are_counted_as_comparing_all_128():
+    around = [np.float32(a) + np.float32(k) * np.spacing(np.float32(a)) for a in LIDAR for k in range(-5, 6)]
+    angles = np.concatenate([np.array(around, np.float32), np.float32([np.pi, -np.pi, 4.0, -4.0, np.nan]),
+                             np.random.default_rng(0).uniform(-3.2, 3.2, 20_000).astype(np.float32)])
+    for strict in (True, False):
+        below = LIDAR[None] < angles[:, None] if strict else LIDAR[None] <= angles[:, None]
+        counted = jax.jit(lambda a: ai._count_below(a, strict))(angles)
+        np.testing.assert_array_equal(counted, below.sum(axis=1))
 
 
 @pytest.mark.parametrize("env_id", list(TASKS.values()))

@@ -87,6 +87,7 @@ def test_a_tiny_run_writes_the_trainers_outputs(tmp_path):
         medoe.load_run(out, run=1)
 
 
+@pytest.mark.product_xla
 def test_same_config_and_seed_give_identical_results(tmp_path):
     a = make_trainer(tiny(), tmp_path / "a")
     a.run()
@@ -150,12 +151,12 @@ def jax_tree_numpy(tree):
 
 
 def test_make_trainer_keeps_the_jax_runner_for_jax_envs(tmp_path):
-    from medoe.train.trainers import is_host_config
+    from medoe.train.steppers.compiled import CompiledStepper
+    from medoe.train.trainers import is_host_config, stepper_for
     cfg = load_config(ROOT / "configs/chainball/ippo.yaml", ["seeds=1", "total_steps=64", "log.progress=off"])
     assert not is_host_config(cfg) and is_host_config(tiny())
-    from medoe.core.config import ConfigError
-    with pytest.raises(ConfigError, match="HostStepper trains ippo or mappo"):
-        HostTrainer(qmix_tiny(), tmp_path / "q")
+    # the environment alone picks the stepper: one host stepper for every algorithm
+    assert stepper_for(cfg) is CompiledStepper and stepper_for(tiny()) is stepper_for(qmix_tiny()) is HostStepper
 
 
 # QMIX: 2 runs x 2 envs x 16 steps = 32 steps per run per update, 12-step episodes, a ring of 8 episodes
@@ -170,9 +171,8 @@ def qmix_tiny(*overrides):
 
 
 def test_qmix_on_football_writes_the_outputs_and_is_deterministic(tmp_path):
-    from medoe.train.steppers.host import HostQMIXStepper
     out = tmp_path / "a"
-    trainer, _ = run_and_check_outputs(qmix_tiny(), out, HostQMIXStepper)
+    trainer, _ = run_and_check_outputs(qmix_tiny(), out, HostStepper)
     for run in ("run-000", "run-001"):
         rows = read_jsonl(out / run / "metrics.jsonl")
         assert [r["step"] for r in rows] == [0, 32, 64]
@@ -223,11 +223,13 @@ def test_qmix_on_football_resumes_with_a_half_precision_ring(tmp_path):   # test
 
 def test_the_host_loop_makes_the_compiled_loops_medoe_update(tmp_path):
     """One MEDoE update (behaviour prior, DoE-modulated T, alpha and kappa, importance weights, experience
-    buffer) through the host-stepped loop's compiled update equals the algorithm's own ``learn`` -- what the
-    JAX-native loop's ``train_step`` runs after its rollout -- on the same window and keys."""
+    buffer) through the host-stepped loop's collector (``PPO.host_collector``: its acting and its compiled
+    update) equals the algorithm's own ``learn`` -- what the JAX-native loop's ``train_step`` runs after its
+    rollout -- on the same window and keys."""
     import jax
     import jax.numpy as jnp
     from medoe.algos.medoe import FineTuneStart
+    from medoe.algos.protocol import HostStep
     from medoe.algos.rollout import Transition, split_step_key
     from medoe.core.nets import Net, NetConfig
     from medoe.train.config import RunSpec
@@ -241,19 +243,22 @@ def test_the_host_loop_makes_the_compiled_loops_medoe_update(tmp_path):
     doe = jax.vmap(jax.vmap(doe_net.init))(jax.random.split(jax.random.PRNGKey(3), 4).reshape(2, 2, 2))
     start = FineTuneStart(params, params["actor"], {"mlp": jax_tree_numpy(doe)}, "mlp", (16,))
     trainer = HostTrainer(cfg, tmp_path / "h", runs=runs, start=start, keep_experience=True)
-    stepper = trainer.stepper
-    algo, states, hp = trainer.algo, trainer.fresh_states, stepper.place(trainer.tables.hyper)
+    collector = trainer.stepper.collector
+    algo, states, hp = trainer.algo, trainer.fresh_states, trainer.stepper.place(trainer.tables.hyper)
     P, E, T, n, D = 2, cfg.algo.n_envs, cfg.algo.n_steps, 2, trainer.env.obs_dim
+    assert not collector.reads_state and not collector.reads_final          # IPPO, no bootstrapping
     rng = np.random.default_rng(0)
     obs = [jnp.asarray(rng.normal(size=(P, E, n, D)), jnp.float32) for _ in range(T + 1)]
-    k_roll = stepper._roll_key(states.key)
-    acted = [stepper._act(states.params["actor"], states.frozen, hp, obs[t], k_roll, np.int32(t)) for t in range(T)]
     done = rng.random((T, P, E)) < 0.2
     flags = np.stack([rng.choice([-1.0, 0.0, 1.0], size=(T, P, E)), done, done & (rng.random((T, P, E)) < 0.5)])
     flags = jnp.asarray(flags, jnp.float32)
-    host_states, host_stats = stepper._update(
-        jax.tree_util.tree_map(jnp.copy, states), hp, tuple(obs[:T]), None, tuple(a for a, _ in acted),
-        tuple(lp for _, lp in acted), flags, None, None, obs[T], None)
+    window = collector.begin(states)
+    actions = []
+    for t in range(T):
+        actions.append(collector.act(states, hp, window, obs[t], t))
+        collector.observe(window, HostStep(obs[t], None, actions[t], flags[:, t], None, None))
+    logps = list(window.logp)                    # what acting recorded: the actions' log-probabilities
+    host_states, host_stats = collector.learn(jax.tree_util.tree_map(jnp.copy, states), hp, window, obs[T], None)
 
     def compiled_loop(state, h, window_obs, action, logp, f, last_obs):
         """What PPO.train_step does after its rollout, on the same window."""
@@ -268,8 +273,7 @@ def test_the_host_loop_makes_the_compiled_loops_medoe_update(tmp_path):
         return algo.learn(state._replace(episodes=episodes), traj, last_obs, None, h, next_key, k_update)
     stack = lambda xs: jnp.stack(xs, axis=1)
     ref_states, ref_stats = jax.jit(jax.vmap(compiled_loop))(
-        states, hp, stack(obs[:T]), stack([a for a, _ in acted]), stack([lp for _, lp in acted]),
-        jnp.moveaxis(flags, 2, 0), obs[T])
+        states, hp, stack(obs[:T]), stack(actions), stack(logps), jnp.moveaxis(flags, 2, 0), obs[T])
     assert float(np.asarray(ref_stats["imp_weight_min"]).min()) < 0.999      # the weights are not all 1
     for a, b in zip(jax.tree_util.tree_leaves(host_states), jax.tree_util.tree_leaves(ref_states)):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-5, atol=1e-6)

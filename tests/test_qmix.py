@@ -200,3 +200,18 @@ def test_joint_table_loss_equals_the_per_sample_loss():
             np.testing.assert_allclose(sf[k], ss[k], rtol=1e-5, atol=1e-6)
         for a, b in zip(jax.tree_util.tree_leaves(gf), jax.tree_util.tree_leaves(gs)):
             np.testing.assert_allclose(a, b, rtol=2e-4, atol=1e-6)
+
+
+def test_a_fine_tuning_start_is_refused_for_qmix():
+    """QMIX is a from-scratch baseline (``QMIXConfig.fine_tunes`` is false): the one factory refuses a zoo start
+    (or its pieces) in one line naming the algorithm, before anything is built."""
+    from medoe.algos import FineTunePieces, make_algo
+    from medoe.algos.medoe import FineTuneStart
+    cfg = load_config(ROOT / "configs/chainball/qmix.yaml")
+    env = make_env(cfg.env)
+    message = r"^algo\.name: got 'qmix' for fine-tuning; QMIX is a from-scratch baseline \(fine-tuning from the zoo"
+    with pytest.raises(ConfigError, match=message):
+        make_algo(cfg.algo, env, FineTuneStart({"actor": np.zeros((1, 2))}))
+    with pytest.raises(ConfigError, match=message):
+        make_algo(cfg.algo, env, pieces=FineTunePieces(doe="table"))
+    assert make_algo(cfg.algo, env).steps_per_update == cfg.algo.n_envs * make_algo(cfg.algo, env).n_steps

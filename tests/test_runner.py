@@ -83,6 +83,7 @@ def test_outputs_and_metrics(tmp_path):
     assert all(loop[k] >= 0 for k in ("chunks_s", "evaluation_s", "checkpoint_s", "host_s"))
 
 
+@pytest.mark.product_xla
 def test_same_config_and_seed_give_identical_metrics(tmp_path):
     """Built from nothing or with the programs an earlier trainer of the same population compiled in this
     process (``steppers.programs``: the seed is an argument of them, not part of them), a run is the same."""
@@ -152,6 +153,7 @@ def test_kept_programs_take_each_populations_own_start(tmp_path):
     pytest.param("configs/chainball/mappo.yaml", ["algo.actor.kind=mlp", "algo.critic.kind=mlp",
                                                   "algo.actor.hidden=[64, 64]", "algo.critic.hidden=[64, 64]"],
                  marks=pytest.mark.slow)])   # the MLP variant compiles for a minute; -m slow runs it
+@pytest.mark.product_xla
 @on_the_products_emitters
 def test_a_run_does_not_depend_on_its_population(tmp_path, config, extra):
     # 5 runs on 2 cores, padded to 6 (3 per core); run 2 is the last slot of the first core
@@ -162,6 +164,7 @@ def test_a_run_does_not_depend_on_its_population(tmp_path, config, extra):
     assert all(np.array_equal(pa[k], pc[k]) for k in pa)
 
 
+@pytest.mark.product_xla
 @on_the_products_emitters
 def test_a_tabular_run_does_not_depend_on_its_block_or_its_place_in_it(tmp_path):
     # blocks of 8 (the tables' default): alone, the run is first in a block of padding copies; in 20 runs
@@ -174,6 +177,7 @@ def test_a_tabular_run_does_not_depend_on_its_block_or_its_place_in_it(tmp_path)
     assert all(np.array_equal(pa[k], pc[k]) for k in pa)
 
 
+@pytest.mark.product_xla
 @on_the_products_emitters
 def test_map_runs_blocks_compute_a_run_alike_at_every_place_of_a_block():
     # odd sizes, reductions, transcendentals: a run's numbers must not depend on which lane of its block it
@@ -200,6 +204,7 @@ def test_map_runs_blocks_compute_a_run_alike_at_every_place_of_a_block():
     assert not np.any(skipped["y"][8:])
 
 
+@pytest.mark.product_xla
 @on_the_products_emitters
 def test_map_runs_loop_computes_every_real_run_alone_and_leaves_padding_untouched():
     mesh = Mesh(np.array(jax.devices()[:2]), ("pop",))
@@ -259,6 +264,7 @@ def _metrics(out, n):
     return [(out / f"run-{i:03d}" / "metrics.jsonl").read_bytes() for i in range(n)]
 
 
+@pytest.mark.product_xla
 def test_killed_run_resumes_to_the_same_result(tmp_path):
     overrides = ["seeds=2", "total_steps=48000", "eval.period=8000", "eval.episodes=10", "checkpoint.period=8000",
                  "log.progress=lines"]

@@ -48,29 +48,31 @@ budgets:
       - {name: ippo, task: ippo.yaml, seeds: 2, overrides: [total_steps=3000000, eval.period=500000]}
       - {name: mappo, task: mappo.yaml, seeds: 2, overrides: [total_steps=3000000, eval.period=500000]}
 
-# budget=cpu: the largest study that `medoe reproduce football --budget cpu` finishes in about 2 h 30 min on an
-# idle 2-core CPU, sized from `--plan` and from the attack drill's learning curve (docs/results/
-# football-attack-drill: with [64, 64] networks and the paper's 8 epochs the scoring rate rises from a random
-# team's 0.05 to 0.14 at 5M and 0.17 at 8M steps), never from this study's outcome. All 16 target teams
-# (4 defence x 4 attack runs) x 3 arms; IPPO and MAPPO from scratch, 4 seeds each, for the curriculum's whole
-# step count (both drills + fine-tuning); QMIX 2 seeds at fewer steps; the temperature claim's two ablation
-# cells (medoe-Tak, medoe--ak) over all 16 teams, the other six over 2. Departures from the paper, each in the
-# report's provenance table: networks [64, 64] (the paper's [256, 256, 128] train ~5x slower here). The drills now
-# train at the paper's own 30M attack / 10M defence steps (issue 56: the 5M/2M drills had not learned; the rest of
-# this budget is still the first study's sizing, to be re-sized from a pilot on the new drill teams), 600k fine-tuning steps (100M), 7.6M from-scratch steps (200M), 4 from-scratch
-# seeds (8), evaluation on 50 episodes (100). QMIX's replay ring holds 512 episodes, not 5,000: a 500k-step run
-# plays 16 updates x 32 episodes = 512 episodes, so no episode is ever evicted from either ring (the same
-# replay), and the paper's 5,000-episode ring (3.7 GB per run, 4x that at a checkpoint) killed the study for
-# want of memory on this 23 GB machine at QMIX's first update, before any of its results existed.
+# budget=cpu: the football study on a 2-core CPU, sized without comparing arms (issue 56):
+# * drills at the authors' own budgets: defence 10M, attack 30M steps per run ([64, 64] x 8 epochs; the 5M / 2M
+#   drills of the first study had not learned: docs/results/football-drills);
+# * fine-tuning 4M steps, from a pilot of Naive STC alone on two pre-declared pairings (defence s0 + attack s0,
+#   s1 + s1), 12M steps (docs/results/football-drills/README.md, "The fine-tuning pilot"): their mean rose from
+#   0.65 at its first evaluation through 0.75 at 0.5M to 0.82 at 3M, and every evaluation from 3M to 12M lay
+#   within 0.77-0.87 (mean 0.83): flat from about 3M, so 4M;
+# * IPPO and MAPPO from scratch, 4 seeds each, for the curriculum's whole step count N_tot = 10M + 30M + 4M;
+#   QMIX 2 seeds at fewer steps (it trains once per 1,024-step episode);
+# * the temperature claim's two ablation cells (medoe-Tak, medoe--ak) over all 16 teams, the other six over 2.
+# Departures from the paper, each in the report's provenance table: networks [64, 64] (the paper's
+# [256, 256, 128] train ~5x slower here), 4M fine-tuning steps (100M), 44M from-scratch steps (200M), 4
+# from-scratch seeds (8), evaluation on 50 episodes (100). QMIX's replay ring holds 512 episodes, not 5,000: a
+# 500k-step run plays 16 updates x 32 episodes = 512 episodes, so no episode is ever evicted from either ring
+# (the same replay), and the paper's 5,000-episode ring (3.7 GB per run, 4x that at a checkpoint) killed the
+# first study for want of memory on this 23 GB machine at QMIX's first update.
   cpu:
     sources.0.overrides: ["algo.actor.hidden=[64, 64]", "algo.critic.hidden=[64, 64]", total_steps=10000000, eval.period=500000, checkpoint.period=1000000]
     sources.1.overrides: ["algo.actor.hidden=[64, 64]", "algo.critic.hidden=[64, 64]", total_steps=30000000, eval.period=1000000, checkpoint.period=1000000]
-    finetune.overrides: ["algo.actor.hidden=[64, 64]", "algo.critic.hidden=[64, 64]", eval.episodes=50, total_steps=600000, eval.period=200000, checkpoint.period=200000]
+    finetune.overrides: ["algo.actor.hidden=[64, 64]", "algo.critic.hidden=[64, 64]", eval.episodes=50, total_steps=4000000, eval.period=500000, checkpoint.period=500000]
     baselines:
       - {name: ippo, task: ippo.yaml, seeds: 4,
-         overrides: ["algo.actor.hidden=[64, 64]", "algo.critic.hidden=[64, 64]", eval.episodes=50, total_steps=7600000, eval.period=760000, checkpoint.period=760000]}
+         overrides: ["algo.actor.hidden=[64, 64]", "algo.critic.hidden=[64, 64]", eval.episodes=50, total_steps=44000000, eval.period=2200000, checkpoint.period=1100000]}
       - {name: mappo, task: mappo.yaml, seeds: 4,
-         overrides: ["algo.actor.hidden=[64, 64]", "algo.critic.hidden=[64, 64]", eval.episodes=50, total_steps=7600000, eval.period=760000, checkpoint.period=760000]}
+         overrides: ["algo.actor.hidden=[64, 64]", "algo.critic.hidden=[64, 64]", eval.episodes=50, total_steps=44000000, eval.period=2200000, checkpoint.period=1100000]}
       - {name: qmix, task: qmix.yaml, seeds: 2,
          overrides: ["algo.agent.hidden=[64, 64]", algo.buffer_episodes=512, eval.episodes=50, total_steps=500000, eval.period=250000, checkpoint.period=250000]}
     ablation:

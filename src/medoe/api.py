@@ -26,7 +26,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .algos import eval_temperature, make_algo
+from .algos import FineTunePieces, eval_temperature, make_algo
 from .algos.medoe import classifier_form
 from .core.config import ConfigError, from_dict
 from .core.records import read_population
@@ -208,19 +208,15 @@ def load_run(path: str | Path, run: int = 0, greedy: bool | None = None) -> Poli
     _, tree = load_checkpoint(folder)
     named = flatten_named(tree)       # nested dicts -> 'state/params/actor/...' keys
     env = build_env(cfg)
-    modulated = any(k.startswith("state/frozen/doe/") for k in named)
-    algo = make_algo(cfg.algo, env) if not modulated else _modulated(cfg, env)
+    modulated = any(k.startswith("state/frozen/doe/") for k in named)     # its evaluation's temperature is T_base
+    algo = make_algo(cfg.algo, env, pieces=FineTunePieces(doe=classifier_form(cfg.algo.actor.kind)) if modulated
+                     else None)
     template = jax.eval_shape(algo.fresh_params, algo.split_init_key(jax.random.PRNGKey(0)))["actor"]
     actor = _fit(named, "state/params/actor", template, f"{folder} run {run}", index=run)
     hp = algo.Hyper.from_config(cfg.algo, **runs[run].hyper)
     temperature = float(eval_temperature(algo, cfg.eval.temperature, hp))
     return Policy(cfg, actor, temperature, cfg.eval.greedy if greedy is None else greedy,
                   f"{folder} run {run}", tuple(env.agents))
-
-
-def _modulated(cfg, env):
-    from .algos.ppo import PPO
-    return PPO(cfg.algo, env, doe=classifier_form(cfg.algo.actor.kind))
 
 
 def load_team(zoo: str | Path, name: str, greedy: bool | None = None) -> Policy:

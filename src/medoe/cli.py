@@ -14,8 +14,7 @@
     medoe tune CONFIG [KEY=VALUE ...] [--samples N]      random search over one population, best re-evaluated
     medoe reproduce ENV [--budget paper|quick] [--out DIR] everything the paper shows for ENV, then the report
     medoe report DIR                                     figures, tables and the claims ledger from results on disk
-    medoe bench chainball | chainball-learning | chainball-curriculum | chainball-identify | qmix | football |
-                overcooked | overcooked-curriculum | football-curriculum | parity      speed and learning benchmarks
+    medoe bench WHICH [KEY=VALUE ...]                   speed and learning benchmarks (medoe bench --help: WHICH)
 """
 
 from __future__ import annotations
@@ -24,8 +23,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from .cli_parse import (Parser, check_outputs, choices, executor_args, group, out_and_progress, parse,
-                        sigterm_as_ctrl_c, log_args, log_overrides, split_config)
+from .cli_parse import (Parser, check_outputs, executor_args, group, out_and_progress, parse,
+                        sigterm_as_ctrl_c, log_args, log_overrides, config_items, split_config, train_config)
 from .core.config import ConfigError
 from .core.io import WriteError
 
@@ -35,35 +34,12 @@ def cmd_train(args) -> int:
     algo.lr_actor=0.01 seeds=16, before or after the options. Results go to out_dir/name/<date-time> unless
     --out is given."""
     from .train.trainers import make_trainer
-    from .train.config import default_out_dir, load_config
-    tracking = log_overrides(args, args.items)
-    config_path, overrides = split_config(args.items)
-    overrides = [*overrides, *tracking, *(["memory_guard=false"] if args.force else [])]
-    if args.resume:
-        run_dir = Path(args.resume)
-        saved = run_dir / "config.yaml"
-        if not saved.is_file():
-            raise ConfigError(f"--resume {run_dir}: no config.yaml there; expected a run directory written by "
-                              f"'medoe train'")
-        cfg = load_config(config_path or saved, overrides)
-        out = run_dir
-    else:
-        if config_path is None:
-            raise ConfigError("train: expected a config file, e.g. medoe train configs/chainball/ippo.yaml "
-                              "(or --resume RUN_DIR)")
-        cfg = load_config(config_path, overrides)
-        out = Path(args.out) if args.out else default_out_dir(cfg)
-        if (out / "checkpoints").exists() and any((out / "checkpoints").iterdir()):
-            raise ConfigError(f"--out {out}: holds a run already; use --resume {out} to continue it, or "
-                              f"another --out")
+    cfg, out = train_config(args)
+    from .core.records import run_folder_listing
     from .curriculum import plot_population
+    from .curriculum.tasks import check_zoo_free, save_trained
     if args.zoo:                                  # refused before any training, so nothing is lost
-        from .train.config import population
-        taken = [f"{cfg.name}-{r.name}" for r in population(cfg)
-                 if (Path(args.zoo) / cfg.env.id / f"{cfg.name}-{r.name}").exists()]
-        if taken:
-            raise ConfigError(f"--zoo {args.zoo}: holds team(s) {', '.join(taken[:3])} already; remove them "
-                              f"(medoe zoo rm) or give another --zoo or name")
+        check_zoo_free(args.zoo, cfg)
     trainer = make_trainer(cfg, out, resume=bool(args.resume), progress=args.progress,   # the host loop for a host env
                            artefacts=lambda folder, summary: [plot_population(folder, summary)],
                            keep_experience=bool(args.zoo))
@@ -75,39 +51,9 @@ def cmd_train(args) -> int:
         print(f"\nstopped by {stop_signal_name()}; continue with: medoe train --resume {out}", file=sys.stderr)
         return stop_exit_code()
     if args.zoo:
-        from .curriculum.tasks import relative_to_zoo, save_population
-        names = [f"{cfg.name}-{r.name}" for r in trainer.runs]
-        save_population(trainer, summary, Path(args.zoo), names,
-                        {"command": "medoe train", "run_dir": relative_to_zoo(out, args.zoo)})
-        print(f"zoo: {len(names)} team(s) in {args.zoo}/{cfg.env.id}/ ({names[0]}, ...)")
-    final = summary.final
-    label = "normalised return" if final.metric == "eval/normalised_return" else "team return"
-    rate = summary.env_steps_per_s
-    spread = (f"{final.mean:.3f} ± {final.ci95:.3f} (95% CI over runs)" if summary.runs > 1
-              else f"{final.mean:.3f} (one run: no confidence interval)")
-    print(f"\n{summary.runs} run(s) of {summary.algo} on {summary.env}, "
-          f"{summary.steps_per_run:,} steps each: final {label} {spread}")
-    if final.metric == "eval/normalised_return":      # the authors' unit beside ours: the sum over agents
-        team = summary.team_return
-        print(f"final team return (the sum of the agents' returns) {team.mean:.3f}"
-              + (f" ± {team.ci95:.3f}" if summary.runs > 1 else ""))
-    from .train.config import point_label
-    if summary.per_point:                            # a sweep: that pools its points; each point's own row
-        print(f"per sweep point ({len(summary.per_point)} points; summary.json per_point):")
-    for point in summary.per_point or []:
-        print(f"  {point_label(point['hyper'])}: {point['mean']:.3f} ± {point['ci95']:.3f} "
-              f"({point['runs']} run(s): {', '.join(point['names'])})")
-    if rate:
-        print(f"{rate:,.0f} env-steps/s start to end, all runs (evaluations and checkpoints included; the "
-              f"progress lines' rate is the training loop's alone; compile {summary.compile_s:.1f}s, not included)")
-    import importlib.util
-    board = (f"tensorboard --logdir {out}/tensorboard" if importlib.util.find_spec("tensorboard")
-             else "TensorBoard event files (pip install tensorboard to view them)")
-    print(f"results: {out}/\n  summary.json           final evaluation of every run\n"
-          f"  run-*/metrics.jsonl    evaluations and training statistics over time\n"
-          f"  curves.png             the normalised (or team) return over training, mean and 95% band\n"
-          f"  config.yaml            the resolved config\n"
-          + (f"  tensorboard/           {board}" if cfg.log.tensorboard else ""))
+        print(save_trained(trainer, summary, args.zoo, out))
+    print("\n" + "\n".join(summary.describe()))
+    print(run_folder_listing(out, cfg.log.tensorboard))
     return 0
 
 
@@ -142,36 +88,18 @@ def cmd_env_describe(args) -> int:
 def cmd_curriculum_run(args) -> int:
     """Train the source teams into the zoo, combine them, train DoE classifiers, fine-tune every arm, run
     the baselines. Stages already done for the same config are skipped; an interrupted stage resumes."""
-    from .curriculum import Curriculum, arm_table, load_curriculum
+    from .curriculum import Curriculum, arm_table_lines, load_curriculum
     tracking = log_overrides(args, args.overrides)
-    cfg, base = load_curriculum(args.file, args.overrides)
-    cfg.task_overrides = [*cfg.task_overrides, *tracking]
-    if args.zoo:
-        cfg.zoo = args.zoo
-    if args.out_dir:
-        cfg.out_dir = args.out_dir
-    if args.executor:
-        cfg.executor.kind = args.executor
-    if args.address:
-        cfg.executor.address = args.address
+    given = {"zoo": args.zoo, "out_dir": args.out_dir, "executor.kind": args.executor, "executor.address": args.address}
+    cfg, base = load_curriculum(args.file, args.overrides, settings={k: v for k, v in given.items() if v},
+                                task_overrides=tracking)        # final when validated: nothing changes it after
     if args.plan:
         from .studies.reproduce import print_plan
         print_plan([(cfg.name, cfg, base, False)], estimate=args.estimate)
         return 0
     record = Curriculum(cfg, base, progress=args.progress).run()
     print(f"\ncurriculum {cfg.name}: results in {cfg.out_dir}/{cfg.name}/ (curriculum.json)")
-    from .core.paper import paper_level
-    metric = record.finetune.summary.metric
-    level = (paper_level(record.finetune.summary.env)
-             if metric == "eval/normalised_return" else None)          # a level only where the paper gives one
-    head = f"steps to {level:g}" if level is not None else ""
-    what = metric.split("/", 1)[1].replace("_", " ")
-    print(f"{'arm':14s} {'runs':>5s} {'final (95% CI)':>18s} {head:>14s}   ({what})")
-    for row in arm_table(record, level):
-        reach = ("" if level is None else f"{row.steps_to_level:,}" if row.steps_to_level is not None
-                 else "never")
-        print(f"{row.arm:14s} {row.runs:5d} {row.final_mean:8.3f} ± {row.final_ci95:.3f}  {reach:>14s}")
-    print(f"(curriculum arms' steps include the {record.source_steps:,} source-task steps)")
+    print("\n".join(arm_table_lines(record)))
     return 0
 
 
@@ -179,39 +107,16 @@ def cmd_zoo(args) -> int:
     from . import zoo as zoo_lib
     root = Path(args.zoo)
     if args.zoo_command == "ls":
-        teams = zoo_lib.list_teams(root)
-        if not teams:
-            print(f"no zoo teams in {root}/ (a curriculum run fills it; another folder: --zoo DIR)")
-        for t in teams:
-            m = t.manifest
-            ev = m.get("evaluation", {})
-            score, team = ev.get("eval/normalised_return", ev.get("eval/team_return")), ev.get("eval/team_return")
-            shown = "" if score is None else f"eval {score:.3f}"
-            if "eval/normalised_return" in ev and team is not None:      # the team return beside it
-                shown += f" (team return {team:.3f})"
-            print(f"{t.ref:60s} {m.get('kind', '?'):6s} seed {m.get('seed', '-')!s:4s} "
-                  f"steps {m.get('steps', 0):>11,}  " + shown)
-        return 0
-    if args.zoo_command == "show":
+        print("\n".join(zoo_lib.listing(root)))
+    elif args.zoo_command == "show":
         print(zoo_lib.describe(root, args.team))
-        return 0
-    if args.zoo_command == "verify":
-        paths = [zoo_lib.team_dir(root, args.team)] if args.team else [t.path for t in zoo_lib.list_teams(root)]
-        bad = 0
-        for path in paths:
-            problems = zoo_lib.verify(path)
-            bad += bool(problems)
-            print(f"{path.relative_to(root)}: " + ("ok" if not problems else "DAMAGED\n  " + "\n  ".join(problems)))
-        unfinished = [] if args.team else zoo_lib.unfinished_entries(root)
-        for path in unfinished:
-            print(f"{path.relative_to(root)}: INCOMPLETE (files but no {zoo_lib.MANIFEST}, which is written last: "
-                  f"the entry was never finished; remove it or rerun the stage that writes it)")
-        print(f"{len(paths)} entries, {bad} damaged" + (f", {len(unfinished)} incomplete" if unfinished else ""))
-        return 1 if bad or unfinished else 0
-    if args.zoo_command == "rm":
+    elif args.zoo_command == "verify":
+        return 0 if zoo_lib.verify_zoo(root, args.team) else 1
+    elif args.zoo_command == "rm":
         print(f"removed {zoo_lib.remove(root, args.team)}")
-        return 0
-    raise AssertionError(args.zoo_command)
+    else:
+        raise AssertionError(args.zoo_command)
+    return 0
 
 
 def cmd_forgetting(args) -> int:
@@ -232,25 +137,8 @@ def cmd_forgetting(args) -> int:
 
 
 def cmd_doe_show(args) -> int:
-    import numpy as np
-    from .algos import doe as doe_lib
     from . import zoo as zoo_lib
-    path = zoo_lib.team_dir(args.zoo, args.team)
-    problems = zoo_lib.verify(path)
-    if problems:
-        raise zoo_lib.ZooError("damaged entry, not loaded:\n  " + "\n  ".join(problems))
-    body = zoo_lib.read_manifest(path)
-    if body.get("kind") != "doe":
-        raise ConfigError(f"doe show {args.team}: not a DoE classifier entry; see 'medoe zoo ls' (…/combined/…)")
-    params = doe_lib.from_bytes((path / "doe.safetensors").read_bytes())
-    obs_dim = params["layers"][0]["w"].shape[1]
-    d = doe_lib.predict(params, body["classifier"]["hidden"], np.eye(obs_dim, dtype=np.float32))
-    agents = body.get("agents") or [f"agent{i}" for i in range(d.shape[0])]
-    print(f"D(o) of {body['name']} (members: {', '.join(body['members'])})")
-    print(f"validation accuracy {', '.join(f'{a:.3f}' for a in body['report']['validation_accuracy'])}")
-    print("state " + " ".join(f"{a:>7s}" for a in agents))
-    for s in range(obs_dim):
-        print(f"{s:5d} " + " ".join(f"{d[i, s]:7.3f}" for i in range(d.shape[0])))
+    print("\n".join(zoo_lib.doe_table(args.zoo, args.team)))
     return 0
 
 
@@ -291,12 +179,7 @@ def cmd_report(args) -> int:
     check_results_folder(args.dir)
     print(f"medoe report: reading the evaluations under {args.dir}, then writing report.md with its figures"
           + ("" if args.no_render else ", and two episode GIFs") + " (seconds to a minute)...", flush=True)
-    result = report(args.dir, render_episodes=not args.no_render)
-    counts = {}
-    for e in result.ledger:
-        counts[e.verdict] = counts.get(e.verdict, 0) + 1
-    print(f"{Path(args.dir) / 'report.md'}: {result.rows:,} evaluations; claims: "
-          + ", ".join(f"{n} {v}" for v, n in counts.items()))
+    print(report(args.dir, render_episodes=not args.no_render).claims_line(args.dir))
     return 0
 
 
@@ -319,71 +202,16 @@ def cmd_tune(args) -> int:
     best.yaml (a config fragment) and tune-<field>.png per dimension. Resumable: a rerun skips finished
     populations."""
     from .studies.tune import tune
-    tracking = log_overrides(args, args.items)
-    config_path, overrides = split_config(args.items)
-    overrides = [*overrides, *tracking]
-    if config_path is None:
-        raise ConfigError("tune: expected a config file with a sweep, e.g. medoe tune configs/chainball/tune-att.yaml")
+    config_path, overrides = config_items(args, "tune: expected a config file with a sweep, e.g. medoe tune "
+                                                "configs/chainball/tune-att.yaml")
     tune(config_path, overrides, out=args.out, samples=args.samples, metric=args.metric, k=args.last_k,
          seeds=args.seeds, top=args.top, progress=args.progress)
     return 0
 
 
 def cmd_bench(args) -> int:
-    """chainball: env-steps/s of tabular IPPO populations; chainball-learning: IPPO on the Att/Def drills
-    and IPPO/MAPPO from scratch on the target, with final normalised returns; chainball-curriculum: the
-    paper's Chainball study (zoo, Naive STC, STC + BP, MEDoE, IPPO, MAPPO and QMIX from scratch);
-    chainball-identify: the identification of the unpublished drill tables (configs/chainball/identify.yaml;
-    KEY=VALUE overrides of that file, --quick a smoke run); chainball-switches: the study in the paper and
-    the reference profile and with each reference switch alone (--table-seeds), the paired difference per
-    switch and arm; qmix: QMIX from scratch on a target (--env), final normalised return and env-steps/s;
-    football: VMAS football raw env-steps/s of the jax backend, the vmas backend and (--fork DIR) the paper's
-    fork at 1024/4096 envs, training env-steps/s at P = 4 (--host: the vmas backend's host loop too), the
-    paper's learner's share of the matmul rate, compile times; overcooked: raw env-steps/s at 1/32/1024/4096/8192 envs (--envs) and MLP IPPO
-    training env-steps/s at P = 1, 4, 16 runs (--populations, --steps per run); overcooked-curriculum,
-    football-curriculum: the paper's Overcooked / VMAS football study, per arm the normalised return over
-    training (--quick: the presets that run on a laptop CPU in about an hour); parity: IPPO at JaxMARL's
-    published IPPO settings, MAPPO and QMIX on MPE simple spread and Overcooked cramped_room (--tasks,
-    --learners; KEY=VALUE overrides of every config, e.g. total_steps=2000000), team return at 1M/2M/5M steps
-    and env-steps/s."""
-    from .studies import bench
-    if args.overrides and args.which not in ("chainball-identify", "chainball-curriculum", "chainball-switches",
-                                             "parity"):
-        raise ConfigError(f"bench {args.which}: takes no KEY=VALUE overrides (got {args.overrides[0]!r}); only "
-                          f"chainball-identify, chainball-curriculum, chainball-switches and parity do")
-    if args.which == "parity":
-        from .studies import parity
-        tasks = choices("--tasks", args.tasks, parity.TASKS)
-        learners = choices("--learners", args.learners, parity.LEARNERS)
-        parity.parity(tasks, learners, out=args.out, overrides=args.overrides)
-    elif args.which == "chainball-identify":
-        bench.chainball_identify(out=args.out, overrides=args.overrides, quick=args.quick)
-    elif args.which == "chainball-switches":
-        seeds = [int(t) for t in (args.table_seeds or "1,2,3,4").split(",")]
-        bench.chainball_switches(args.out, seeds, args.overrides)
-    elif args.which == "chainball":
-        pops = [int(p) for p in (args.populations or "1,16,48,256").split(",")]
-        bench.chainball_speed(pops, steps_per_run=args.steps, out=args.out)
-    elif args.which == "chainball-curriculum":
-        seeds = [int(t) for t in args.table_seeds.split(",")] if args.table_seeds else None
-        bench.chainball_curriculum(out=args.out, quick=args.quick, ablation=args.ablation, table_seeds=seeds,
-                                   overrides=args.overrides, label=args.label)
-    elif args.which == "overcooked-curriculum":
-        bench.overcooked_curriculum(out=args.out, quick=args.quick, scale=args.scale)
-    elif args.which == "football-curriculum":
-        bench.football_curriculum(out=args.out, quick=args.quick)
-    elif args.which == "qmix":
-        bench.qmix_learning(args.env or "chainball", out=args.out, quick=args.quick)
-    elif args.which == "football":
-        sizes = [int(e) for e in (args.envs or "1024,4096").split(",")]
-        bench.football_speed(sizes, training=not args.no_training, out=args.out, quick=args.quick, fork=args.fork,
-                             host=args.host, train_steps=args.steps or 1_000_000)
-    elif args.which == "overcooked":
-        counts = [int(e) for e in (args.envs or "1,32,1024,4096,8192").split(",")]
-        pops = [int(p) for p in (args.populations or "1,4,16").split(",")]
-        bench.overcooked_speed(counts, pops, steps_per_run=args.steps, training=not args.no_training, out=args.out)
-    else:
-        bench.chainball_learning(out=args.out, quick=args.quick)
+    from .studies.benches import BENCHES, check_overrides
+    BENCHES[check_overrides(args)](args)
     return 0
 
 
@@ -579,35 +407,9 @@ def _add_tune(sub) -> None:
 
 
 def _add_bench(sub) -> None:
-    p = sub.add_parser("bench", help="speed and learning benchmarks", description=cmd_bench.__doc__)
-    p.add_argument("which", choices=["chainball", "chainball-learning", "chainball-curriculum", "chainball-identify",
-                                     "chainball-switches", "parity",
-                                     "qmix", "football", "overcooked", "overcooked-curriculum", "football-curriculum"])
-    p.add_argument("overrides", nargs="*", metavar="KEY=VALUE", help="chainball-identify: overrides of identify.yaml; "
-                   "chainball-curriculum: overrides of configs/chainball/curriculum.yaml (e.g. profile=reference)")
-    p.add_argument("--label", default="", help="chainball-curriculum --table-seeds: name of this study's "
-                   "study-LABEL.json/.md (studies in one --out folder share their stages)")
-    p.add_argument("--table-seeds", default=None, help="chainball-curriculum: run the study once per table seed "
-                   "(e.g. 1,2,3,4), with per-seed and pooled tables and exact returns at a common temperature")
-    p.add_argument("--scale", type=int, default=30, help="overcooked-curriculum: divide the paper's budgets by this")
-    p.add_argument("--env", default=None, help="qmix: the environment's configs (chainball, overcooked)")
-    p.add_argument("--tasks", default=None, help="parity: mpe, overcooked (default both)")
-    p.add_argument("--learners", default=None, help="parity: ippo, mappo, qmix (default all three)")
-    p.add_argument("--envs", default=None, help="football: numbers of environments (default 1024,4096); "
-                   "overcooked: default 1,32,1024,4096,8192")
-    p.add_argument("--fork", default=None, help="football: the fork's side venv folder "
-                   "(benchmarks/football_fork_venv.sh DIR), to time the paper's fork too")
-    p.add_argument("--host", action="store_true", help="football: also train on the vmas backend's host loop")
-    p.add_argument("--no-training", action="store_true", help="football, overcooked: environment speed only")
-    p.add_argument("--ablation", action="store_true", help="chainball-curriculum: also the 8 MEDoE ablation cells")
-    p.add_argument("--populations", default=None, help="chainball: population sizes (default 1,16,48,256); "
-                   "overcooked: default 1,4,16")
-    p.add_argument("--steps", type=int, default=None, help="chainball: env steps per run (default: by size); "
-                   "overcooked: default 20480 (40 updates); football: training steps per run (default 1M)")
-    p.add_argument("--quick", action="store_true", help="chainball-learning: fewer seeds and steps; "
-                   "chainball-identify: two candidates, one table seed, tiny budgets; "
-                   "overcooked-curriculum, football-curriculum: the preset that runs on a laptop CPU in an hour")
-    p.add_argument("--out", default=None, help="where the benchmark's runs go (default: a temporary folder)")
+    from .studies.benches import DESCRIPTION, add_arguments
+    p = sub.add_parser("bench", help="speed and learning benchmarks", description=DESCRIPTION)
+    add_arguments(p)
     p.set_defaults(func=cmd_bench)
 
 

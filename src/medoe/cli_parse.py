@@ -1,6 +1,8 @@
 """The command line before any work: the parser class that knows its own arguments (``Parser``), the parse
 that lets ``KEY=VALUE`` overrides and options come in any order (``parse``), the checks of every output path
-(``check_outputs``), a few shared option groups, and SIGTERM as Ctrl-C. ``cli`` builds the commands on these."""
+(``check_outputs``), a command's config file and overrides (``config_items``; ``medoe train``'s config and run
+folder: ``train_config``), a few shared option groups, and SIGTERM as Ctrl-C. ``cli`` builds the commands on
+these."""
 
 from __future__ import annotations
 
@@ -68,15 +70,6 @@ def group(sub, name: str, help: str, description: str, zoo_option: bool = False)
             return child
         subs.add_parser = add_parser
     return subs
-
-
-def choices(flag: str, text: str | None, allowed) -> list[str]:
-    """A comma-separated option's values, each checked against ``allowed`` (all of them when not given)."""
-    values = list(allowed) if not text else [v.strip() for v in text.split(",") if v.strip()]
-    for v in values:
-        if v not in allowed:
-            raise ConfigError(f"{flag}: got {v!r}; expected a comma-separated list of {', '.join(allowed)}")
-    return values
 
 
 def command_of(parser: Parser, args) -> tuple[Parser, str]:
@@ -257,3 +250,42 @@ def split_config(items: list[str]) -> tuple[str | None, list[str]]:
     if items and "=" not in items[0]:
         return items[0], items[1:]
     return None, items
+
+
+def config_items(args, missing: str) -> tuple[str, list[str]]:
+    """(the config file, its overrides) of a command's ``items``, ``--stop-grace`` / ``--wandb`` / ``--mlflow``'s
+    overrides after the given ones; no config file is refused with ``missing``."""
+    tracking = log_overrides(args, args.items)
+    config_path, overrides = split_config(args.items)
+    if config_path is None:
+        raise ConfigError(missing)
+    return config_path, [*overrides, *tracking]
+
+
+def train_config(args):
+    """``medoe train``'s config, final (CONFIG with its overrides, ``--stop-grace`` / ``--wandb`` / ``--mlflow``'s
+    and ``--force``'s ``memory_guard=false``), and its run folder: ``--resume RUN_DIR`` (whose config.yaml is the
+    config unless CONFIG is given), else ``--out`` (default out_dir/name/<date-time>), which must not hold a run
+    already. Each mistake is refused in one line before any work."""
+    from .train.config import default_out_dir, load_config
+    tracking = log_overrides(args, args.items)
+    config_path, overrides = split_config(args.items)
+    overrides = [*overrides, *tracking, *(["memory_guard=false"] if args.force else [])]
+    if args.resume:
+        run_dir = Path(args.resume)
+        saved = run_dir / "config.yaml"
+        if not saved.is_file():
+            raise ConfigError(f"--resume {run_dir}: no config.yaml there; expected a run directory written by "
+                              f"'medoe train'")
+        cfg = load_config(config_path or saved, overrides)
+        out = run_dir
+    else:
+        if config_path is None:
+            raise ConfigError("train: expected a config file, e.g. medoe train configs/chainball/ippo.yaml "
+                              "(or --resume RUN_DIR)")
+        cfg = load_config(config_path, overrides)
+        out = Path(args.out) if args.out else default_out_dir(cfg)
+        if (out / "checkpoints").exists() and any((out / "checkpoints").iterdir()):
+            raise ConfigError(f"--out {out}: holds a run already; use --resume {out} to continue it, or "
+                              f"another --out")
+    return cfg, out

@@ -343,3 +343,63 @@ def describe(root: str | Path, ref: str) -> str:
     problems = verify(path)
     lines.append("  verify: " + ("ok" if not problems else "; ".join(problems)))
     return "\n".join(lines)
+
+
+def listing(root: str | Path) -> list[str]:
+    """``medoe zoo ls``: a line per entry (its reference, kind, seed, steps and final evaluation, the team return
+    beside a normalised one), or one saying the zoo is empty."""
+    root = Path(root)
+    teams = list_teams(root)
+    if not teams:
+        return [f"no zoo teams in {root}/ (a curriculum run fills it; another folder: --zoo DIR)"]
+    lines = []
+    for t in teams:
+        m = t.manifest
+        ev = m.get("evaluation", {})
+        score, team = ev.get("eval/normalised_return", ev.get("eval/team_return")), ev.get("eval/team_return")
+        shown = "" if score is None else f"eval {score:.3f}"
+        if "eval/normalised_return" in ev and team is not None:      # the team return beside it
+            shown += f" (team return {team:.3f})"
+        lines.append(f"{t.ref:60s} {m.get('kind', '?'):6s} seed {m.get('seed', '-')!s:4s} "
+                     f"steps {m.get('steps', 0):>11,}  " + shown)
+    return lines
+
+
+def verify_zoo(root: str | Path, ref: str | None = None, say=print) -> bool:
+    """``medoe zoo verify``: check one entry (``ref``) or every entry, and report entries never finished;
+    ``say`` gets a line per entry as it is checked, then the count. True: nothing damaged or unfinished."""
+    root = Path(root)
+    paths = [team_dir(root, ref)] if ref else [t.path for t in list_teams(root)]
+    bad = 0
+    for path in paths:
+        problems = verify(path)
+        bad += bool(problems)
+        say(f"{path.relative_to(root)}: " + ("ok" if not problems else "DAMAGED\n  " + "\n  ".join(problems)))
+    unfinished = [] if ref else unfinished_entries(root)
+    for path in unfinished:
+        say(f"{path.relative_to(root)}: INCOMPLETE (files but no {MANIFEST}, which is written last: "
+            f"the entry was never finished; remove it or rerun the stage that writes it)")
+    say(f"{len(paths)} entries, {bad} damaged" + (f", {len(unfinished)} incomplete" if unfinished else ""))
+    return not (bad or unfinished)
+
+
+def doe_table(root: str | Path, ref: str) -> list[str]:
+    """``medoe doe show``: a DoE classifier entry's D(o), per one-hot state (tabular tasks) and agent, after its
+    members and validation accuracy; a damaged entry is refused, not loaded."""
+    from .algos import doe as doe_lib
+    from .core.config import ConfigError
+    path = team_dir(root, ref)
+    problems = verify(path)
+    if problems:
+        raise ZooError("damaged entry, not loaded:\n  " + "\n  ".join(problems))
+    body = read_manifest(path)
+    if body.get("kind") != "doe":
+        raise ConfigError(f"doe show {ref}: not a DoE classifier entry; see 'medoe zoo ls' (…/combined/…)")
+    params = doe_lib.from_bytes((path / "doe.safetensors").read_bytes())
+    obs_dim = params["layers"][0]["w"].shape[1]
+    d = doe_lib.predict(params, body["classifier"]["hidden"], np.eye(obs_dim, dtype=np.float32))
+    agents = body.get("agents") or [f"agent{i}" for i in range(d.shape[0])]
+    return [f"D(o) of {body['name']} (members: {', '.join(body['members'])})",
+            f"validation accuracy {', '.join(f'{a:.3f}' for a in body['report']['validation_accuracy'])}",
+            "state " + " ".join(f"{a:>7s}" for a in agents),
+            *(f"{s:5d} " + " ".join(f"{d[i, s]:7.3f}" for i in range(d.shape[0])) for s in range(obs_dim))]

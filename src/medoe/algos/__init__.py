@@ -1,9 +1,9 @@
 """Learning algorithms: PPO (IPPO / MAPPO, with the optional MEDoE modulation) and QMIX.
 
 Each implements the ``protocol.Algorithm`` protocol, and its config class the ``protocol.AlgorithmConfig``
-one: callers build an algorithm with ``make_algo`` and ask it (or its config) what they need, never its
-class or its name. An ``algo:`` config section is resolved by its ``name`` to the config class that lists it
-in ``names``.
+one: every caller (the trainer and its steppers, the API, the analyses) builds an algorithm with ``make_algo``
+and asks it (or its config) what it needs, never its class or its name. An ``algo:`` config section is
+resolved by its ``name`` to the config class that lists it in ``names``.
 """
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ import dataclasses
 from typing import Any, Mapping
 
 from ..core.config import ConfigError, build_dataclass
+from .medoe import FineTunePieces
 from .ppo import PPOConfig
 from .protocol import Algorithm, AlgorithmConfig
 from .qmix import QMIXConfig
@@ -49,16 +50,22 @@ def hyper_paths(name: str) -> Mapping[str, str]:
     return config_class(name).hyper_paths
 
 
-def make_algo(cfg: AlgorithmConfig, env, start=None, total_steps: int | None = None) -> Algorithm:
-    """The algorithm ``cfg`` configures (``cfg.algorithm``) on ``env``; ``start`` (``medoe.FineTuneStart``, for
-    an algorithm that ``fine_tunes``) says which fine-tuning pieces its runs carry; ``total_steps`` (the run's
-    env steps) is what PPO's ``anneal_lr`` anneals over."""
+def make_algo(cfg: AlgorithmConfig, env, start=None, total_steps: int | None = None,
+              pieces: FineTunePieces | None = None) -> Algorithm:
+    """The algorithm ``cfg`` configures (``cfg.algorithm``) on ``env`` (refused, in one line, where it cannot learn
+    on it: ``cfg.check_env``); ``start`` (the population's ``medoe.FineTuneStart``, for an algorithm that
+    ``fine_tunes``) says which fine-tuning pieces its runs carry, or ``pieces`` says it without their arrays
+    (an analysis of a fine-tuned run); ``total_steps`` (the run's env steps) is what PPO's ``anneal_lr`` anneals
+    over."""
+    cfg.check_env(env)
+    if pieces is None and start is not None:
+        pieces = start.pieces()
     if not cfg.fine_tunes:
-        if start is not None:
+        if pieces is not None:
             raise ConfigError(f"algo.name: got {cfg.name!r} for fine-tuning; {cfg.algorithm.__name__} is a "
                               f"from-scratch baseline (fine-tuning from the zoo uses 'ippo')")
         return cfg.algorithm(cfg, env)
-    return cfg.algorithm(cfg, env, total_steps=total_steps, **({} if start is None else start.algo_options()))
+    return cfg.algorithm(cfg, env, total_steps=total_steps, **({} if pieces is None else pieces._asdict()))
 
 
 def eval_temperature(algo: Algorithm, temperature: float | None, hp):
@@ -77,5 +84,5 @@ def run_eval_temperatures(algo: Algorithm, temperature: float | None, hypers: li
 
 
 
-__all__ = ["Algorithm", "AlgorithmConfig", "AlgoConfig", "CONFIGS", "config_class", "hyper_paths", "make_algo",
-           "eval_temperature", "run_eval_temperatures"]
+__all__ = ["Algorithm", "AlgorithmConfig", "AlgoConfig", "CONFIGS", "FineTunePieces", "config_class", "hyper_paths",
+           "make_algo", "eval_temperature", "run_eval_temperatures"]

@@ -193,17 +193,31 @@ class FineTuneStart:
         if (self.classifiers is None) != (self.classifier_form is None):
             raise ValueError("FineTuneStart: classifiers and classifier_form go together")
 
+    def pieces(self) -> "FineTunePieces":
+        """Which pieces these runs carry, without their arrays (what ``make_algo`` builds ``PPO`` for)."""
+        return FineTunePieces(self.prior is not None, self.classifier_form, tuple(self.classifier_hidden))
+
     def algo_options(self) -> dict:
-        """``PPO``'s fine-tuning arguments for runs carrying these pieces."""
-        return {"prior": self.prior is not None, "doe": self.classifier_form, "doe_hidden": tuple(self.classifier_hidden)}
+        """``PPO``'s fine-tuning arguments for runs carrying these pieces (``pieces`` by name)."""
+        return self.pieces()._asdict()
 
     def state_tree(self) -> dict:
-        """The pieces in the layout of a run's state and checkpoints: ``{"params", "frozen": {"prior", "doe"}}``
-        (``frozen`` is the state field that carries them; its keys are on disk in every checkpoint)."""
+        """The pieces in the layout of a run's state and checkpoints: every run's ``protocol.RunStart``,
+        ``{"params", "frozen": {"prior", "doe"}}``, each leaf with a leading run axis (``frozen`` is the state
+        field that carries them; its keys are on disk in every checkpoint)."""
         frozen = {} if self.prior is None else {"prior": self.prior}
         if self.classifiers is not None:
             frozen["doe"] = self.classifiers
         return {"params": self.params, "frozen": frozen}
+
+
+class FineTunePieces(NamedTuple):
+    """Which fine-tuning pieces a population's runs carry, without their arrays (``FineTuneStart.pieces``; or
+    what an analysis of a fine-tuned run rebuilds its algorithm with): a behaviour ``prior``, and DoE
+    classifiers of form ``doe`` (None: none) with hidden layers ``doe_hidden``. ``PPO``'s keyword arguments."""
+    prior: bool = False
+    doe: Literal["table", "mlp"] | None = None
+    doe_hidden: tuple[int, ...] = DEFAULT_HIDDEN
 
 
 def classifier_form(actor_kind: str) -> Literal["table", "mlp"]:

@@ -29,6 +29,7 @@ sample over the whole of training, or the reference code's first-N, for the zoo'
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import ClassVar, Literal, NamedTuple
 
 import jax
@@ -41,7 +42,9 @@ from ..core.optim import adam
 from ..envs.base import batch_global_state, batch_reset, batch_step
 from . import medoe, tabular
 from .doe import DEFAULT_HIDDEN
-from .medoe import ModulationConfig, sample_actor_loss
+from .host import RolloutCollector
+from .medoe import FineTuneStart, ModulationConfig, sample_actor_loss
+from .protocol import HostShapes, RunStart, Temporaries
 from .rollout import (EpisodeStats, Experience, InitKeys, LearnerState, RunState, Transition, gae, record_experience,
                       sample_actions, split_step_key)
 from .samples import ActorSamples, Batch, CriticSamples, Samples
@@ -58,16 +61,14 @@ class ExperienceConfig:
 
 @dataclasses.dataclass
 class PPOConfig:
-    """What a PPO run trains; the class also declares what the algorithm needs of the trainer (``replay``,
-    ``fine_tunes``, ``centralised_critic``, ``exploration_anneal_steps``), so that no caller tests its name
-    (``protocol.AlgorithmConfig``)."""
+    """What a PPO run trains; the class also declares what the algorithm needs of the trainer (``fine_tunes``,
+    ``centralised_critic``, ``exploration_anneal_steps``) and which environments it learns on (``check_env``), so
+    that no caller tests its name (``protocol.AlgorithmConfig``)."""
     #: the ``algo.name`` values this class configures, and the algorithm it builds (``PPO``, set below)
     names: ClassVar[tuple[str, ...]] = ("ippo", "mappo")
     algorithm: ClassVar[type]
     #: the per-run hyperparameters (``HYPER_PATHS``, set below)
     hyper_paths: ClassVar[dict[str, str]]
-    #: an episode replay buffer and the host stepper that fills it (QMIX); PPO learns from its own rollouts
-    replay: ClassVar[bool] = False
     #: starts from zoo teams (sub-task curricula, MEDoE)
     fine_tunes: ClassVar[bool] = True
     name: Literal["ippo", "mappo"] = param("ippo", doc="ippo: a critic per agent; mappo: one critic on the state")
@@ -128,6 +129,18 @@ class PPOConfig:
         if keep_experience:
             return self
         return dataclasses.replace(self, experience=dataclasses.replace(self.experience, size=0))
+
+    def check_env(self, env, path: str = "algo") -> None:
+        """A table needs one-hot inputs: the actor's the observation, the critic's the observation (IPPO) or the
+        global state (MAPPO). ``env``: the built environment, or what its config declares
+        (``envs.registry.declared_spaces``)."""
+        central = self.centralised_critic
+        for role, net, one_hot in (("actor", self.actor, env.one_hot_obs),
+                                   ("critic", self.critic, env.one_hot_state if central else env.one_hot_obs)):
+            if net.kind == "tabular" and not one_hot:
+                raise ConfigError(f"{path}.{role}.kind: got 'tabular' but {env.name}'s "
+                                  f"{'state' if role == 'critic' and central else 'observation'} is not "
+                                  f"one-hot; expected 'mlp'")
 
     def validate(self, path: str) -> None:
         batch = self.n_envs * self.n_steps
@@ -213,6 +226,7 @@ class PPO(TeamNetworks):
         self.actor_cells = cell_losses and self.actor.tabular
         self.critic_cells = cell_losses and self.critic.tabular and not cfg.clip_value
         self.optimizer = adam(eps=cfg.adam_eps)
+        self.n_steps = cfg.n_steps
         self.batch_size = cfg.n_envs * cfg.n_steps
         self.steps_per_update = self.batch_size
         #: updates over which anneal_lr falls to 0: total_steps // (n_envs * n_steps), as CleanRL and JaxMARL
@@ -227,6 +241,22 @@ class PPO(TeamNetworks):
 
     def hyper_default(self, name: str) -> float:
         return hyper_default(self.cfg, name)
+
+    def update_temporaries(self) -> Temporaries:
+        """The rollout window (``n_envs x n_steps`` transitions of every agent: observation, action,
+        log-probability, value, reward, done, advantage, return, and the global state) and the networks'
+        activations over a minibatch (``train.memory``)."""
+        cfg, env = self.cfg, self.env
+        n, transitions = env.n_agents, cfg.n_envs * cfg.n_steps
+        per_transition = n * (env.obs_dim + 8) * 4 + getattr(env, "state_dim", 0) * 4
+        hidden = sum(h for spec in (cfg.actor, cfg.critic) if spec.kind != "tabular" for h in spec.hidden)
+        minibatch = math.ceil(transitions / max(1, cfg.n_minibatches)) * n
+        return Temporaries(transitions * per_transition, minibatch * hidden)
+
+    def host_collector(self, states, hp, shapes: HostShapes) -> RolloutCollector:
+        """The population's updates on a host-stepped environment: a window of ``n_steps`` steps, then one update
+        of every run (``algos.host``)."""
+        return RolloutCollector(self, states, hp, shapes)
 
     def default_hyper(self) -> Hyper:
         return Hyper.from_config(self.cfg)
@@ -247,10 +277,10 @@ class PPO(TeamNetworks):
     def split_init_key(key: jax.Array) -> InitKeys:
         return InitKeys(*jax.random.split(key, 4))
 
-    def init(self, key: jax.Array, start: dict | None = None) -> RunState | LearnerState:
-        """A fresh run; ``start`` (fine-tuning) gives its initial ``params`` and its ``frozen`` pieces. On a
-        host-stepped environment (``env.host``: the stepper holds the environments) the run's learner alone
-        (``LearnerState``), else with its ``n_envs`` environments reset (``RunState``)."""
+    def init(self, key: jax.Array, start: RunStart | None = None) -> RunState | LearnerState:
+        """A fresh run; ``start`` (a fine-tuning run's ``RunStart``) gives its initial ``params`` and its ``frozen``
+        pieces. On a host-stepped environment (``env.host``: the stepper holds the environments) the run's learner
+        alone (``LearnerState``), else with its ``n_envs`` environments reset (``RunState``)."""
         keys = self.split_init_key(key)
         params = self.fresh_params(keys)
         frozen = {}
@@ -271,9 +301,10 @@ class PPO(TeamNetworks):
         return RunState(learner.params, learner.opt_state, env_state, obs, learner.key, learner.update,
                         learner.episodes, learner.frozen, learner.experience)
 
-    def check_runs(self, hypers, start) -> None:
+    def check_runs(self, hypers, start: FineTuneStart | None) -> None:
         """MEDoE's boosts need the DoE classifiers, and the behaviour prior's coefficient the source policies,
-        both from the zoo (``start``: ``FineTuneStart``); ``hypers``: each run's per-run hyperparameters."""
+        both from the zoo (``start``: the population's ``FineTuneStart``, or None); ``hypers``: each run's
+        per-run hyperparameters."""
         for h in hypers:
             for b in medoe.BOOSTS if start is None or start.classifiers is None else ():
                 value = h.get(b, self.hyper_default(b))
@@ -286,7 +317,7 @@ class PPO(TeamNetworks):
                               "with 'medoe curriculum run'); expected 0 here")
 
     # ---- acting -------------------------------------------------------------------------------------------
-    # The one acting path: the compiled rollout below and the host stepper (train.steppers.host) both call these.
+    # The one acting path: the compiled rollout below and the host-stepped collector (algos.host) both call it.
     def act(self, actor_params, frozen, hp: Hyper, obs, key):
         """Sample actions for observations ``obs`` [..., n, obs_dim]: ``(actor_in, action, logp)``, the actors'
         prepared inputs, the actions [..., n] and their log-probabilities under the acting policy: at
@@ -520,7 +551,7 @@ class PPO(TeamNetworks):
 
     def learn(self, state, traj: Transition, last_obs, last_global_state, hp: Hyper, next_key, k_update):
         """The update half of ``train_step``, once ``traj`` holds the update's window: the PPO update, the
-        experience buffer and the next key. (The host-stepped loop calls it directly.) ``state`` is any
+        experience buffer and the next key. (The host-stepped collector, ``algos.host``, calls it directly.) ``state`` is any
         NamedTuple with ``params``, ``opt_state``, ``frozen``, ``experience``, ``key`` and ``update``."""
         params, opt_state, stats = self.update(state.params, state.opt_state, state.frozen, traj, last_obs,
                                                last_global_state, hp, k_update, state.update)

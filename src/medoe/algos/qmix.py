@@ -50,19 +50,20 @@ from ..core.config import ConfigError, param
 from ..envs.base import batch_global_state, batch_reset, batch_step, episode_returns
 from ..core.nets import Activation, Net, NetConfig, inverse, one_hot_index
 from ..core.optim import adam
+from .host import ReplayCollector
+from .protocol import HostShapes, RunStart, Temporaries
 from .rollout import EpisodeStats, split_step_key
 
 
 @dataclasses.dataclass
 class QMIXConfig:
-    """What a QMIX run trains, and what the algorithm needs of the trainer (as ``PPOConfig`` declares it)."""
+    """What a QMIX run trains, what the algorithm needs of the trainer and which environments it learns on (as
+    ``PPOConfig`` declares them)."""
     #: the ``algo.name`` values this class configures, and the algorithm it builds (``QMIX``, set below)
     names: ClassVar[tuple[str, ...]] = ("qmix",)
     algorithm: ClassVar[type]
     #: the per-run hyperparameters (``HYPER_PATHS``, set below)
     hyper_paths: ClassVar[dict[str, str]]
-    #: an episode replay buffer, filled by the host stepper's QMIX loop where the env is host-stepped
-    replay: ClassVar[bool] = True
     #: a from-scratch baseline only: it does not start from zoo teams
     fine_tunes: ClassVar[bool] = False
     #: value decomposition (a mixer), no critic
@@ -108,6 +109,10 @@ class QMIXConfig:
     def for_population(self, keep_experience: bool) -> "QMIXConfig":
         """The config a population trains: this one (QMIX keeps no experience buffer for the zoo)."""
         return self
+
+    def check_env(self, env, path: str = "algo") -> None:
+        """Nothing to refuse: its agents' MLPs learn on any observation (one-hot ones exactly and cheaply) and
+        its mixer on any global state."""
 
     def validate(self, path: str) -> None:
         if self.agent.kind != "mlp":
@@ -280,7 +285,22 @@ class QMIX:
         return jnp.float32(1.0)     # no softmax policy; evaluation acts at eval_epsilon
 
     def check_runs(self, hypers, start) -> None:
-        """Nothing to check: QMIX has no fine-tuning pieces (``make_algo`` refuses a start)."""
+        """Nothing to check: QMIX has no fine-tuning pieces (``make_algo`` refuses a ``FineTuneStart``)."""
+
+    def update_temporaries(self) -> Temporaries:
+        """The sampled episodes through the agent networks (their inputs and activations, forwards and for the
+        targets) and the update's ``n_envs x n_steps`` steps of every agent (``train.memory``)."""
+        cfg, env = self.cfg, self.env
+        n, T = env.n_agents, self.n_steps
+        samples = cfg.batch_episodes * T * n
+        hidden = sum(cfg.agent.hidden) if cfg.agent.kind != "tabular" else 0
+        return Temporaries(samples * env.obs_dim * 4 * 2 + cfg.n_envs * T * n * (env.obs_dim + 4) * 4,
+                           samples * hidden * 2)
+
+    def host_collector(self, states, hp, shapes: HostShapes) -> ReplayCollector:
+        """The population's updates on a host-stepped environment: every step written into each run's replay
+        ring, then the update's gradient steps (``algos.host``)."""
+        return ReplayCollector(self, states, hp, shapes)
 
     # ---- inputs as stored: an index per agent for one-hot observations, else the vector -------------------
     def store_obs(self, obs):
@@ -338,7 +358,7 @@ class QMIX:
         return Episodes(obs, state, jnp.zeros((rows, T, n), _index_dtype(self.n_actions)),
                         jnp.zeros((rows, T), jnp.float32), jnp.zeros((rows, T), bool), jnp.zeros((rows, T), bool))
 
-    def init(self, key: jax.Array, start: dict | None = None) -> QMIXState:
+    def init(self, key: jax.Array, start: RunStart | None = None) -> QMIXState:
         if start is not None:
             raise ConfigError("algo.name: got 'qmix' for fine-tuning; QMIX is a from-scratch baseline")
         k_agent, k_mixer, k_env, k_train = jax.random.split(key, 4)

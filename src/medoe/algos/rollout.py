@@ -1,6 +1,6 @@
 """What one PPO run carries and the pure functions on it: its state (``RunState``), a rollout's window
 (``Transition``), the episode statistics, the experience buffer's reservoir, the key splits, GAE and action
-sampling. ``ppo.PPO`` builds on these; the host stepper (``train.steppers.host``) shares them.
+sampling. ``ppo.PPO`` builds on these; its host-stepped collector (``algos.host``) shares them.
 """
 
 from __future__ import annotations

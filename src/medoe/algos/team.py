@@ -15,7 +15,6 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from ..core.config import ConfigError
 from ..core.nets import Net, inverse
 from ..envs.base import episode_returns
 from .rollout import sample_actions
@@ -42,12 +41,7 @@ class TeamNetworks:
         #: one network shared by all agents (and by IPPO's critics): its parameters carry no agent axis
         self.shared_actor = cfg.share_parameters
         self.shared_critic = cfg.share_parameters and not self.central
-        for role, net, one_hot in (("actor", cfg.actor, env.one_hot_obs),
-                                   ("critic", cfg.critic, env.one_hot_state if self.central else env.one_hot_obs)):
-            if net.kind == "tabular" and not one_hot:
-                raise ConfigError(f"algo.{role}.kind: got 'tabular' but {env.name}'s "
-                                  f"{'state' if role == 'critic' and self.central else 'observation'} is not "
-                                  f"one-hot; expected 'mlp'")
+        cfg.check_env(env)       # tables need one-hot inputs (``PPOConfig.check_env``; a PPO built directly too)
         ids = self.n_agents if cfg.agent_id else 0
         self.actor = Net(cfg.actor, env.obs_dim + ids, env.n_actions, cfg.activation)
         self.critic = Net(cfg.critic, env.state_dim if self.central else env.obs_dim + ids, 1, cfg.activation)

@@ -241,11 +241,10 @@ class TabularPopulation:
 
     def _eval_temperatures(self) -> np.ndarray:
         """Each run's evaluation temperature, as the runner evaluates it (nan: greedy)."""
-        from ..algos import run_eval_temperatures
-        from ..algos.ppo import PPO
+        from ..algos import FineTunePieces, make_algo, run_eval_temperatures
         if self.cfg.eval.greedy:
             return np.full(len(self.runs), np.nan)
-        algo = PPO(self.cfg.algo, self.env, doe="table" if self.modulated else None)
+        algo = make_algo(self.cfg.algo, self.env, pieces=FineTunePieces(doe="table") if self.modulated else None)
         return run_eval_temperatures(algo, self.cfg.eval.temperature, [r.hyper for r in self.population]).astype(float)
 
     def snapshots(self) -> list[tuple[int, np.ndarray]]:

@@ -18,7 +18,7 @@ import numpy as np
 
 from .. import zoo as zoo_lib
 from ..core.config import ConfigError, apply_overrides, from_dict
-from ..algos import run_eval_temperatures
+from ..algos import FineTunePieces, make_algo, run_eval_temperatures
 from ..algos.medoe import classifier_form
 from ..core.curves import mean_curve
 from ..core.io import read_tree, save_figure, write_json
@@ -80,7 +80,6 @@ def _partner_actors(zoo: Path, members: list[dict], agents, mapping: dict, algo)
 def forgetting(run_dirs: list[str | Path], zoo: str | Path = "zoo", episodes: int = 100,
                env_overrides: list[str] = (), out: str | Path | None = None, greedy: bool = False,
                log=print) -> dict:
-    from ..algos.ppo import PPO
     zoo = Path(zoo)
     curves: dict = {}          # (source task label, arm) -> {"steps": [...], "values": [[per run] per step]}
     for run_dir in map(Path, run_dirs):
@@ -98,7 +97,8 @@ def forgetting(run_dirs: list[str | Path], zoo: str | Path = "zoo", episodes: in
         snapshots = _snapshots(run_dir)
         steps_per_update = population.steps_per_update
         # the temperature each run's learned policy is evaluated at: the trainer's own rule
-        target = PPO(cfg.algo, build_env(cfg), doe=classifier_form(cfg.algo.actor.kind) if stage.classifiers else None)
+        target = make_algo(cfg.algo, build_env(cfg), pieces=FineTunePieces(doe=classifier_form(cfg.algo.actor.kind))
+                           if stage.classifiers else None)
         temps = run_eval_temperatures(target, cfg.eval.temperature, [r.hyper for r in runs])
         n_sources = len(stage.team_mappings[0])
         for g in range(n_sources):
@@ -108,7 +108,7 @@ def forgetting(run_dirs: list[str | Path], zoo: str | Path = "zoo", episodes: in
             mapping = members[0]["mapping"]
             if any(m["mapping"] != mapping for m in members):
                 raise ConfigError(f"{run_dir}: source {g} maps agents differently across teams")
-            algo = PPO(src_cfg.algo, env)
+            algo = make_algo(src_cfg.algo, env)
             # a source agent that did not go into the target team plays beside the fine-tuned ones as it was
             partner_actor = _partner_actors(zoo, members, env.agents, mapping, algo)
             is_tuned = np.array([a in mapping for a in env.agents])

@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 from .config import ConfigError
-from .curves import TEAM_RETURN
+from .curves import NORMALISED_RETURN, TEAM_RETURN
 from .stats import mean_ci95
 
 SUMMARY_SCHEMA = "medoe.summary/1"
@@ -254,6 +254,48 @@ class SummaryRecord(_Record):
     def env_steps_per_s(self) -> float | None:
         return self.timing.get("env_steps_per_s")
 
+    def describe(self) -> list[str]:
+        """What ``medoe train`` says of a finished population: the final evaluation (mean ± 95% CI over runs),
+        the team return beside a normalised ``final``, each sweep point's row, and the rate start to end."""
+        final = self.final
+        label = "normalised return" if final.metric == NORMALISED_RETURN else "team return"
+        spread = (f"{final.mean:.3f} ± {final.ci95:.3f} (95% CI over runs)" if self.runs > 1
+                  else f"{final.mean:.3f} (one run: no confidence interval)")
+        lines = [f"{self.runs} run(s) of {self.algo} on {self.env}, {self.steps_per_run:,} steps each: final "
+                 f"{label} {spread}"]
+        if final.metric == NORMALISED_RETURN:          # the authors' unit beside ours: the sum over agents
+            team = self.team_return
+            lines.append(f"final team return (the sum of the agents' returns) {team.mean:.3f}"
+                         + (f" ± {team.ci95:.3f}" if self.runs > 1 else ""))
+        if self.per_point:                             # a sweep: that pools its points; each point's own row
+            lines.append(f"per sweep point ({len(self.per_point)} points; summary.json per_point):")
+        for point in self.per_point or []:
+            lines.append(f"  {point_label(point['hyper'])}: {point['mean']:.3f} ± {point['ci95']:.3f} "
+                         f"({point['runs']} run(s): {', '.join(point['names'])})")
+        if self.env_steps_per_s:
+            lines.append(f"{self.env_steps_per_s:,.0f} env-steps/s start to end, all runs (evaluations and "
+                         f"checkpoints included; the progress lines' rate is the training loop's alone; compile "
+                         f"{self.compile_s:.1f}s, not included)")
+        return lines
+
+
+def point_label(hyper: dict) -> str:
+    """A sweep point's hyperparameters in a line: ``lr_actor=0.01 ent_coef=0.001``."""
+    return " ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in hyper.items()) or "(defaults)"
+
+
+def run_folder_listing(out: str | Path, tensorboard: bool) -> str:
+    """What a run folder ``out`` holds, as ``medoe train`` lists it at the end (``tensorboard``: the run logged
+    TensorBoard event files, with the command that shows them where tensorboard is installed)."""
+    import importlib.util
+    board = (f"tensorboard --logdir {out}/tensorboard" if importlib.util.find_spec("tensorboard")
+             else "TensorBoard event files (pip install tensorboard to view them)")
+    return (f"results: {out}/\n  summary.json           final evaluation of every run\n"
+            f"  run-*/metrics.jsonl    evaluations and training statistics over time\n"
+            f"  curves.png             the normalised (or team) return over training, mean and 95% band\n"
+            f"  config.yaml            the resolved config\n"
+            + (f"  tensorboard/           {board}" if tensorboard else ""))
+
 
 @dataclasses.dataclass(kw_only=True)
 class PopulationRun(_Part):
@@ -451,4 +493,4 @@ def read_curriculum(source: Any) -> CurriculumRecord:
 
 __all__ = ["RecordPathWarning", "recorded_dir", "CURRICULUM_SCHEMA", "STAGE_SCHEMA", "SUMMARY_SCHEMA", "BaselineEntry", "CurriculumRecord", "Final",
            "FinetuneEntry", "PopulationRecord", "PopulationRun", "RunRow", "SourceEntry", "StageRecord", "SummaryRecord",
-           "read_curriculum", "read_population", "read_stage", "read_summary"]
+           "point_label", "read_curriculum", "read_population", "read_stage", "read_summary", "run_folder_listing"]

@@ -50,7 +50,7 @@ from .config import (ABLATION_CELLS, REFERENCE_CLASSIFIER, REFERENCE_MEDOE_CLIP,
                      load_curriculum, task_hash)
 from .execute import execute
 from .plan import Plan, Planner
-from .results import arm_curves, arm_table, curves, plot_arm_curves, plot_population, steps_to_reach
+from .results import arm_curves, arm_table, arm_table_lines, curves, plot_arm_curves, plot_population, steps_to_reach
 from .tasks import Context, save_population
 
 
@@ -126,5 +126,5 @@ class Curriculum:
 __all__ = ["ABLATION_CELLS", "REFERENCE_CLASSIFIER", "REFERENCE_MEDOE_CLIP", "REFERENCE_SWITCHES",
            "SWITCH_TASK_OVERRIDES", "ArmConfig", "BaselineConfig", "Curriculum", "CurriculumConfig", "ExecutorConfig",
            "FinetuneConfig", "Plan", "Planner", "ResourceConfig", "StageConfig", "TeamRef", "active_switches",
-           "arm_curves", "arm_hyper", "arm_preset", "arm_table", "curves", "load_curriculum", "plot_arm_curves",
-           "plot_population", "save_population", "steps_to_reach", "task_hash"]
+           "arm_curves", "arm_hyper", "arm_preset", "arm_table", "arm_table_lines", "curves", "load_curriculum",
+           "plot_arm_curves", "plot_population", "save_population", "steps_to_reach", "task_hash"]

@@ -182,8 +182,14 @@ def active_switches(cfg: CurriculumConfig) -> list[str]:
     return [s for s in REFERENCE_SWITCHES if s in cfg.switches]
 
 
-def load_curriculum(path: str | Path, overrides=()) -> tuple[CurriculumConfig, Path]:
+def load_curriculum(path: str | Path, overrides=(), settings: dict[str, Any] | None = None,
+                    task_overrides=()) -> tuple[CurriculumConfig, Path]:
+    """The curriculum file at ``path`` (and the folder its task paths are relative to), validated and final:
+    its ``budget``'s values, then the KEY=VALUE ``overrides``, then ``settings`` (dotted key -> value, taken as
+    given rather than parsed, e.g. the command line's ``{"zoo": "my zoo", "executor.kind": "ray"}``), then
+    ``task_overrides`` appended to its own, all applied before it is validated, so that nothing changes it after."""
     path = Path(path)
+    overrides = [*overrides, *(f"{k}={json.dumps(v, ensure_ascii=False)}" for k, v in (settings or {}).items())]
     written = load_yaml(path)
     if isinstance(written, dict) and {"env", "algo"} & set(written) and not {"sources", "finetune"} & set(written):
         raise ConfigError(f"{path}: this is a training config (it has {', '.join(sorted({'env', 'algo'} & set(written)))}"
@@ -200,6 +206,8 @@ def load_curriculum(path: str | Path, overrides=()) -> tuple[CurriculumConfig, P
         chosen = [f"{k}={json.dumps(v)}" for k, v in sets[budget].items()]
         data = apply_overrides(apply_overrides(written, chosen), overrides)
     data.setdefault("name", path.stem)
+    if task_overrides and isinstance(data.get("task_overrides", []), list):    # (another kind: refused below)
+        data["task_overrides"] = [*data.get("task_overrides", []), *task_overrides]
     cfg = from_dict(CurriculumConfig, data)
     for name in cfg.switches or []:
         if name not in REFERENCE_SWITCHES:

@@ -95,6 +95,11 @@ class Planner:
                               f"the target team comes from its own zoo team and keeps its own network, so drills "
                               f"and fine-tuning train one network per agent (set it false; a from-scratch "
                               f"baseline may share)")
+        if "finetune" in kinds and not cfg.algo.fine_tunes:
+            from ..algos import CONFIGS
+            able = ", ".join(n for c in CONFIGS if c.fine_tunes for n in c.names)
+            raise ConfigError(f"{where}.task: {task} trains algo.name {cfg.algo.name!r}, which cannot start from "
+                              f"zoo teams (fine-tuning); expected one that can: {able}")
         if not cfg.algo.fine_tunes or not self.switches:      # the switches are fine-tuning learners'
             return cfg
         kinds = set(kinds)

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.paper import paper_level
 from ..core.curves import NORMALISED_RETURN, align, eval_curve, mean_curve, run_mean, steps_to_level
 from ..core.records import RunRow, read_curriculum, read_summary
 from ..core.stats import mean_ci95
@@ -67,6 +68,24 @@ def arm_table(record, level: float | None = 0.9) -> list[ArmRow]:
         rows.append(ArmRow(label, "curriculum" if i < n_arms else "from scratch", len(runs), m, ci,
                            None if reach is None else reach + offset, offset))
     return rows
+
+
+def arm_table_lines(record) -> list[str]:
+    """``medoe curriculum run``'s table: per arm and baseline its runs, final return (95% CI) and, where the paper
+    gives a level for the environment (normalised returns only), the steps to reach it."""
+    record = read_curriculum(record)
+    metric = record.finetune.summary.metric
+    level = (paper_level(record.finetune.summary.env)
+             if metric == NORMALISED_RETURN else None)          # a level only where the paper gives one
+    head = f"steps to {level:g}" if level is not None else ""
+    what = metric.split("/", 1)[1].replace("_", " ")
+    lines = [f"{'arm':14s} {'runs':>5s} {'final (95% CI)':>18s} {head:>14s}   ({what})"]
+    for row in arm_table(record, level):
+        reach = ("" if level is None else f"{row.steps_to_level:,}" if row.steps_to_level is not None
+                 else "never")
+        lines.append(f"{row.arm:14s} {row.runs:5d} {row.final_mean:8.3f} ± {row.final_ci95:.3f}  {reach:>14s}")
+    lines.append(f"(curriculum arms' steps include the {record.source_steps:,} source-task steps)")
+    return lines
 
 
 def arm_curves(record) -> dict[str, ArmCurve]:

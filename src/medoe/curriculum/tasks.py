@@ -33,7 +33,7 @@ from ..algos import doe as doe_lib
 from ..algos.doe import DEFAULT_HIDDEN
 from ..algos.medoe import FineTuneStart, classifier_form
 from ..algos.team import member_templates
-from ..core.config import config_hash, to_dict
+from ..core.config import ConfigError, config_hash, to_dict
 from ..core.records import Final, StageRecord, SummaryRecord, read_population, read_stage, read_summary
 from ..core.io import folder_lock, save_pytree, unflatten, write_json, write_text
 from ..train.loop import PopulationTrainer
@@ -442,8 +442,28 @@ def save_population(trainer: PopulationTrainer, summary: SummaryRecord, root: Pa
         zoo_lib.save_team(root, cfg.env.id, name, agents, manifest, overwrite=True)
 
 
+def check_zoo_free(zoo: str | Path, cfg: TrainConfig) -> None:
+    """``medoe train --zoo``: refuse, before any training (so nothing is lost), a zoo that holds a team of a name
+    this population's runs would take (``NAME-run-KKK``)."""
+    taken = [f"{cfg.name}-{r.name}" for r in population(cfg)
+             if (Path(zoo) / cfg.env.id / f"{cfg.name}-{r.name}").exists()]
+    if taken:
+        raise ConfigError(f"--zoo {zoo}: holds team(s) {', '.join(taken[:3])} already; remove them "
+                          f"(medoe zoo rm) or give another --zoo or name")
+
+
+def save_trained(trainer: PopulationTrainer, summary: SummaryRecord, zoo: str | Path, out: str | Path) -> str:
+    """``medoe train --zoo``: every run's team of a finished population into the zoo, named ``NAME-run-KKK``,
+    as a curriculum's source stage stores them; the line that says so."""
+    cfg = trainer.cfg
+    names = [f"{cfg.name}-{r.name}" for r in trainer.runs]
+    save_population(trainer, summary, Path(zoo), names,
+                    {"command": "medoe train", "run_dir": relative_to_zoo(out, zoo)})
+    return f"zoo: {len(names)} team(s) in {zoo}/{cfg.env.id}/ ({names[0]}, ...)"
+
+
 __all__ = ["Context", "Task", "TaskResult", "PopulationTask", "FinetuneSpec", "ClassifierTask", "MergeTask", "save_population",
-           "classifier_path", "shard_dir"]
+           "check_zoo_free", "save_trained", "classifier_path", "shard_dir"]
 
 
 def relative_to_zoo(folder: str | Path, zoo: str | Path) -> str:

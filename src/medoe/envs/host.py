@@ -5,8 +5,10 @@ spaces, ``make_vec``) and the array library its batched environments speak.
   DLPack (the default ``jax`` backend is a JAX environment, not a host one);
 * a PettingZoo ``ParallelEnv`` (``envs.pettingzoo_host``): numpy arrays.
 
-``is_host_env(env_cfg)`` says whether a config's environment is one of them; ``task_of(env_cfg)`` (and
-``host_task(cfg)`` for a run config) is its task; the arrays are ``envs.arrays``'.
+``is_host_env(env_cfg)`` says whether a config's environment is one of them: the one answer, which
+``registry.make_env`` (and so ``build.build_env``: which environment to build) and ``train.trainers.stepper_for``
+(which stepper trains it) ask; ``task_of(env_cfg)`` (and ``host_task(cfg)`` for a run config) is its task; the
+arrays are ``envs.arrays``'.
 """
 
 from __future__ import annotations

@@ -11,7 +11,7 @@ class of every environment's config dataclass and resolves the section to the ri
 
 from __future__ import annotations
 
-from typing import Mapping
+from typing import Mapping, NamedTuple
 
 from ..core.config import ConfigError
 from . import chainball, football, imported, matrix, overcooked  # noqa: F401  (each registers its presets)
@@ -29,8 +29,10 @@ def env_config(env_id: str, overrides: Mapping | None = None, path: str = "env")
 
 
 def make_env(cfg: EnvConfig, obs_pad_to: int | None = None):
-    """The environment of ``cfg``: a JAX environment, or for a host-stepped one (VMAS football's vmas
-    backend, a PettingZoo ``ParallelEnv``) its task (``envs.host.task_of``)."""
+    """The environment of ``cfg``, its observations zero-padded to ``obs_pad_to`` features where given: a JAX
+    environment (``envs.base.PaddedObs`` around it), or for a host-stepped one (VMAS football's vmas backend, a
+    PettingZoo ``ParallelEnv``; ``envs.host.is_host_env``, the one place that asks) its task
+    (``envs.host.task_of``, which pads its own observations)."""
     from .host import is_host_env, task_of
     if is_host_env(cfg):
         return task_of(cfg, obs_pad_to)
@@ -38,7 +40,33 @@ def make_env(cfg: EnvConfig, obs_pad_to: int | None = None):
         factory = _FACTORIES[type(cfg)]
     except KeyError:
         raise ConfigError(f"no environment is registered for config type {type(cfg).__name__}") from None
-    return factory(cfg)
+    env = factory(cfg)
+    if obs_pad_to is not None:
+        from .base import PaddedObs
+        try:
+            env = PaddedObs(env, obs_pad_to)
+        except ValueError as err:
+            raise ConfigError(str(err)) from None
+    return env
+
+
+class DeclaredSpaces(NamedTuple):
+    """What an environment's config alone says of its spaces, before it is built (``declared_spaces``): what an
+    algorithm config's ``check_env`` reads."""
+    name: str
+    one_hot_obs: bool
+    one_hot_state: bool
+
+
+def declared_spaces(cfg: EnvConfig) -> DeclaredSpaces | None:
+    """The spaces of ``cfg``'s environment where its config alone says them: a preset whose factory is the
+    environment's class (Chainball, Overcooked, the matrix game) declares whether its observation and global
+    state are one-hot (``obs_pad_to`` keeps one-hot observations one-hot); None where only the built environment
+    tells (football, whose factory picks a backend; an import path)."""
+    factory = _FACTORIES.get(type(cfg))
+    if not isinstance(factory, type) or not hasattr(factory, "one_hot_obs"):
+        return None
+    return DeclaredSpaces(cfg.id, bool(factory.one_hot_obs), bool(factory.one_hot_state))
 
 
 def describe(env, env_id: str) -> list[str]:

@@ -196,9 +196,9 @@ def chainball_study(out: str | None, table_seeds: list[int], overrides=(), confi
     t0 = time.perf_counter()
     per_seed, records = {}, {}
     for ts in table_seeds:
-        cfg, base = load_curriculum(_config_path(config), [*overrides, f"name=chainball-t{ts}"])
-        cfg.task_overrides = [*cfg.task_overrides, f"env.table_seed={ts}"]
-        cfg.zoo, cfg.out_dir = str(root / "zoo"), str(root / "runs")
+        cfg, base = load_curriculum(_config_path(config), [*overrides, f"name=chainball-t{ts}"],
+                                    settings={"zoo": str(root / "zoo"), "out_dir": str(root / "runs")},
+                                    task_overrides=[f"env.table_seed={ts}"])
         t_seed = time.perf_counter()
         record = Curriculum(cfg, base, progress="lines").run()
         records[ts] = record
@@ -357,9 +357,9 @@ def curriculum_study(config: str, overrides: list[str], out: str | None, title: 
     curve first reaches ``level``, the curve at a few points, and the wall time of each stage; the curves go
     to ``curves.png`` beside ``curriculum.json``."""
     from ..curriculum import Curriculum, arm_curves, arm_table, load_curriculum
-    cfg, base = load_curriculum(_config_path(config), overrides)
     root = Path(out) if out else Path(tempfile.mkdtemp(prefix="medoe-bench-curriculum-"))
-    cfg.zoo, cfg.out_dir = str(root / "zoo"), str(root / "runs")
+    cfg, base = load_curriculum(_config_path(config), overrides,
+                                settings={"zoo": str(root / "zoo"), "out_dir": str(root / "runs")})
     t0 = time.perf_counter()
     record = Curriculum(cfg, base, progress="lines").run()
     wall = time.perf_counter() - t0

@@ -25,6 +25,12 @@ def raw_env_rate(env, n_envs: int, n_steps: int = 2000, repeats: int = 1, with_o
     """Env-steps/s of stepping ``n_envs`` environments with uniformly random actions (auto-reset on): compiled
     once, the best of ``repeats`` timed calls; with ``with_obs`` the observations are summed into the carry,
     so they are computed too."""
+    return best_rate(random_loop(env, n_envs, n_steps, with_obs), n_envs * n_steps, repeats)
+
+
+def random_loop(env, n_envs: int, n_steps: int, with_obs: bool = False):
+    """``run(key)``: ``n_steps`` steps of ``n_envs`` environments with uniformly random actions in a
+    ``lax.scan`` (auto-reset on), returning the sum of the rewards (and, ``with_obs``, the observations)."""
     def run(key):
         obs, state = batch_reset(env, jax.random.split(key, n_envs))
 
@@ -36,7 +42,7 @@ def raw_env_rate(env, n_envs: int, n_steps: int = 2000, repeats: int = 1, with_o
             return (state, total + reward.sum() + (obs.sum() if with_obs else 0.0)), None
         (_, total), _ = jax.lax.scan(body, (state, 0.0), jax.random.split(key, n_steps))
         return total
-    return best_rate(run, n_envs * n_steps, repeats)
+    return run
 
 
 def best_rate(run, n_items: int, repeats: int = 1) -> float:

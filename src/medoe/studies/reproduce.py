@@ -294,15 +294,11 @@ def reproduce(env: str, budget: str = "paper", out: str | Path | None = None, pr
     root = Path(out) if out else Path("reproduce") / f"{env}-{budget}"
     cfgs = []
     for i, (name, overrides) in enumerate(plan(env, budget)):
-        cfg, base = load_curriculum(_config_path(f"{env}/curriculum.yaml"), overrides)
-        cfg.zoo, cfg.out_dir = str(root / "zoo"), str(root / "runs")
-        if executor:
-            cfg.executor.kind = executor
-        if address:
-            cfg.executor.address = address
-        if device:
-            cfg.task_overrides = [*cfg.task_overrides, f"device={device}"]
-        cfg.task_overrides = [*cfg.task_overrides, *tracking]
+        settings = {"zoo": str(root / "zoo"), "out_dir": str(root / "runs"),
+                    **({"executor.kind": executor} if executor else {}),
+                    **({"executor.address": address} if address else {})}
+        cfg, base = load_curriculum(_config_path(f"{env}/curriculum.yaml"), overrides, settings=settings,
+                                    task_overrides=[*([f"device={device}"] if device else []), *tracking])
         cfgs.append((name, cfg, base))
     print(f"medoe reproduce {env} --budget {budget}: results in {root}/", flush=True)
     eta = print_plan([(name, cfg, base, i > 0) for i, (name, cfg, base) in enumerate(cfgs)], estimate=estimate,

@@ -36,6 +36,12 @@ class Carried(NamedTuple):
     def inside_chunk(self) -> bool:
         return self.chunk_sums is not None
 
+    def after(self, piece, chunk_end: int) -> "Carried":
+        """What is carried after ``piece`` (``steppers.Advance``) of the chunk that ends at ``chunk_end``: its
+        updates and sums added; before the chunk's last piece, its end and what its pieces have summed so far."""
+        return Carried(self.update + piece.updates, self.sums.added(piece.updates, piece.sums, piece.episodes),
+                       None if piece.last else chunk_end, piece.chunk_sums)
+
 
 def _host_copy(tree):
     """``tree`` in host memory, as arrays of its own: ``np.array`` copies once, where ``device_get`` could
@@ -45,11 +51,14 @@ def _host_copy(tree):
 
 class Checkpoints:
     """The checkpoints (``out/checkpoints/update-N.npz``) and snapshots (``out/snapshots/``) of one population
-    of ``n_runs`` runs padded to ``padded`` slots, trained by ``stepper`` under ``cfg``; ``say`` prints a line."""
+    of ``n_runs`` runs padded to ``padded`` slots, trained by ``stepper`` under ``cfg``; ``say`` prints a line;
+    ``check_writer`` (where given) is called before each checkpoint and snapshot is taken: it raises if this
+    process no longer writes the run folder (``io.FolderLock.check``)."""
 
     def __init__(self, out: Path, cfg: TrainConfig, stepper, n_runs: int, steps_per_update: int,
-                 say: Callable[[str], None]):
+                 say: Callable[[str], None], check_writer: Callable[[], None] | None = None):
         self.out, self.cfg, self.stepper, self.say = out, cfg, stepper, say
+        self.check_writer = check_writer or (lambda: None)
         self.n_runs, self.padded, self.steps_per_update = n_runs, stepper.padded, steps_per_update
         self.unreadable: list[str] = []           # checkpoints the last load_latest skipped
         self._background: BackgroundWrites | None = None
@@ -79,6 +88,7 @@ class Checkpoints:
         """Checkpoint ``carried.update`` (then the oldest beyond ``checkpoint.keep`` pruned), written in the
         background: the state is copied to host memory first (its device buffers are donated to the next chunk).
         A stop inside a chunk also keeps what its pieces have summed and where it ends."""
+        self.check_writer()
         tree = {"state": _host_copy(states), "acc": copy.deepcopy(carried.sums)}
         meta = {"update": carried.update, "config_hash": config_hash(self.cfg), "version": __version__,
                 **self.stepper.checkpoint_meta}
@@ -96,6 +106,7 @@ class Checkpoints:
     def snapshot(self, update: int, states) -> None:
         """The acting parameters of every run (padded runs included) at ``update``: snapshots/update-N.npz
         (written in the background, as checkpoints)."""
+        self.check_writer()
         path = self.out / "snapshots" / f"update-{update:09d}.npz"
         tree = {"actor": _host_copy(states.params["actor"])}
         meta = {"update": update, "step": update * self.steps_per_update, "config_hash": config_hash(self.cfg)}
@@ -153,9 +164,9 @@ class Checkpoints:
             lambda x: np.concatenate([x[:self.n_runs]] + [x[self.n_runs - 1:self.n_runs]] * extra) if np.ndim(x) else x,
             tree)
         self.say(f"{path.name}: its population was padded to {slots} slots, now {self.padded} "
-                 f"(batching {getattr(self.stepper, 'batching', '?')}); re-padded. The runs continue from it exactly, but "
-                 f"their later updates are computed by this code's program, so they match an uninterrupted run "
-                 f"of the old code only to float rounding")
+                 f"(batching {getattr(self.stepper, 'batching', '?')}); re-padded. The runs continue from it "
+                 f"exactly, but their later updates are computed by this code's program, so they match an "
+                 f"uninterrupted run of the old code only to float rounding")
         return tree, meta
 
 

@@ -12,8 +12,10 @@ from typing import Any, Literal
 from ..algos import AlgoConfig, config_class, hyper_paths
 from ..algos.ppo import PPOConfig
 from ..core.config import ConfigError, config_hash, convert, field_info, from_dict, hash_form, param
+from ..core.records import point_label
 from ..core.stats import mean_ci95
 from ..envs import EnvConfig, env_config
+from ..envs.registry import declared_spaces
 from .search import Grid, Tie, parse_dimension, points
 
 
@@ -124,6 +126,9 @@ class TrainConfig:
                 point[key] = convert(tp, value, f"sweep_points[{i}].{key}", meta)
         if not dims and self.samples is not None:
             raise ConfigError(f"samples: got {self.samples} without a sweep; expected sampled sweep dimensions")
+        spaces = declared_spaces(self.env)
+        if spaces is not None:          # an algorithm that cannot learn on the env, refused now where the env's
+            self.algo.check_env(spaces, "algo")      # config says it (else when the algorithm is built)
 
 
 def per_run_keys(algo_name: str) -> list[str]:
@@ -268,11 +273,6 @@ def per_point(runs: list[dict], values: list[float]) -> list[dict]:
                      "names": [runs[i]["name"] for i in members], "seeds": [runs[i]["seed"] for i in members],
                      "mean": float(m), "ci95": float(ci)})
     return rows
-
-
-def point_label(hyper: dict) -> str:
-    """A sweep point's hyperparameters in a line: ``lr_actor=0.01 ent_coef=0.001``."""
-    return " ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in hyper.items()) or "(defaults)"
 
 
 def default_out_dir(cfg: TrainConfig) -> Path:

@@ -67,8 +67,9 @@ def map_runs(fn, batching: str, mesh: Mesh, in_axes: tuple, initial=None, block:
       one), one block after another up to the block holding its last real run; each device's share is a
       whole number of blocks. The outputs start as ``initial(*args)`` (default zeros), which blocks of
       padding copies keep. Every run is computed by the same program of the same shape whatever the
-      population, so a run's numbers cannot depend on how many runs there are; and the trip count is a
-      runtime value, so XLA never inlines a one-block loop into a differently fused program.
+      population (and its lanes round alike on XLA's default emitters: ``layout`` says what is built in and
+      what is tested); the trip count is a runtime value, so XLA never inlines a one-block loop into a
+      differently fused program.
     """
     if batching == "vmap":
         batched = jax.vmap(fn, in_axes=in_axes)
@@ -128,12 +129,23 @@ def layout(n_runs: int, devices: list, batching: str, block: int, matmul_free: b
     """Split ``n_runs`` over ``devices``, padding the population with copies of its last run to equal shares of
     whole blocks.
 
-    A run's numbers must never depend on the population it is part of. In blocks (``loop`` is blocks of one)
-    every run is computed by the same program of the same shape whatever the population, so that holds by
-    construction, and blocks of padding copies are skipped. Batched over a whole share (vmap), XLA compiles a
-    batch of one run otherwise than one of several (a degenerate axis is dropped, reductions and products are
-    fused and ordered otherwise): there a device holds at least two runs with networks, and a run's numbers
-    can still move with its population to rounding."""
+    A run's numbers must never depend on the population it is part of. What is built in, and what is checked:
+
+    * **built in** (whatever the compiler): in blocks (``loop`` is blocks of one) every run is computed by the
+      same program of the same shape whatever the population, and blocks of padding copies are skipped; the
+      program's shape and trip count never depend on the population.
+    * **checked, not built in**: that the same program gives a run the same bits wherever in a block it sits
+      (a vectorised lane of a block is not bound to round as another lane does). This holds on XLA's default
+      (fusion) emitters, the ones users' runs compile with, and is tested on them: the tests marked
+      ``product_xla`` run in README's test command under ``MEDOE_TEST_XLA=product`` (no flag added) and, in
+      the default selection, through ``helpers.on_the_products_emitters``. It does not hold on XLA's older
+      elemental emitters, which the rest of the default test selection compiles with for speed: there a
+      tabular run's last bits can follow its lane in a block, and MLP MAPPO and Overcooked IPPO runs their
+      population (measured; docs/performance.md).
+    * **not claimed**: batched over a whole share (vmap), XLA compiles a batch of one run otherwise than one of
+      several (a degenerate axis is dropped, reductions and products are fused and ordered otherwise): there a
+      device holds at least two runs with networks, and a run's numbers can still move with its population to
+      rounding."""
     min_share = 2 if batching == "vmap" and not matmul_free else block
     n_dev = min(len(devices), math.ceil(n_runs / min_share))
     share = max(math.ceil(n_runs / n_dev), min_share)

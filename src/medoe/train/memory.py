@@ -12,7 +12,8 @@ The estimate, in bytes (``Estimate``):
   new copy beside the old one, the host copy of a checkpoint and its serialisation (for a fine-tuning stage, its
   start tables built once more on the host);
 * **one update's temporaries** per run computed at a time (all of them under ``vmap``, ``block_size`` under
-  ``blocks``, one under ``loop``), x ``TEMPORARY_FACTOR``: PPO's rollout (``n_envs x n_steps`` transitions of
+  ``blocks``, one under ``loop``), x ``TEMPORARY_FACTOR``, as the algorithm counts them
+  (``Algorithm.update_temporaries``): PPO's rollout (``n_envs x n_steps`` transitions of
   every agent: observation, action, log-probability, value, reward, done, advantage, return) and its networks'
   activations and their gradients over a minibatch; QMIX's sampled episodes and the agent network's activations
   over them.
@@ -33,7 +34,6 @@ set the estimate beside the measured peak resident memory of three populations.
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
 
 import jax
@@ -117,20 +117,12 @@ def available_bytes(platform: str = "cpu") -> int | None:
         return None
 
 
-def update_temporaries(algo, env) -> int:
-    """Bytes one update of one run holds beyond its state (see the module's docstring)."""
-    cfg = algo.cfg
-    n = env.n_agents
-    if hasattr(cfg, "batch_episodes"):                  # QMIX: sampled episodes through the agent network
-        samples = cfg.batch_episodes * cfg.n_steps * n
-        hidden = sum(cfg.agent.hidden) if cfg.agent.kind != "tabular" else 0
-        return int(samples * (env.obs_dim * 4 * 2 + hidden * ACTIVATION_BYTES * 2)
-                   + cfg.n_envs * cfg.n_steps * n * (env.obs_dim + 4) * 4)
-    transitions = cfg.n_envs * cfg.n_steps
-    per_transition = n * (env.obs_dim + 8) * 4 + getattr(env, "state_dim", 0) * 4
-    hidden = sum(h for spec in (cfg.actor, cfg.critic) if spec.kind != "tabular" for h in spec.hidden)
-    minibatch = math.ceil(transitions / max(1, cfg.n_minibatches)) * n
-    return int(transitions * per_transition + minibatch * hidden * ACTIVATION_BYTES)
+def update_temporaries(algo, env=None) -> int:
+    """Bytes one update of one run holds beyond its state (see the module's docstring): the algorithm's own count
+    (``algo.update_temporaries()``, ``algos.protocol.Temporaries``), its activations at ``ACTIVATION_BYTES``
+    each. ``env`` is the algorithm's (``algo.env``; kept for callers that pass it)."""
+    temporaries = algo.update_temporaries()
+    return int(temporaries.array_bytes + temporaries.activations * ACTIVATION_BYTES)
 
 
 def estimate(algo, env, first_start, runs: int, concurrent: int) -> Estimate:

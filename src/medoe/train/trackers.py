@@ -108,6 +108,22 @@ def population_of(cfg, out: Path, machine: dict) -> Population:
     return Population(cfg.name, Path(out), to_dict(cfg), config_hash(cfg), _code(), machine)
 
 
+def check_trackers(log, folder) -> None:
+    """At a trainer's start, before any work: a tracker's missing package refused (``require_packages``), and
+    W&B's offline notice (``announce_offline``: said before compiling, not after)."""
+    require_packages(log)
+    announce_offline(log, folder)
+
+
+def tracked_population(cfg, out: Path) -> Population | None:
+    """What the tracker runs of the population of ``cfg`` in ``out`` carry (``population_of``), or None where
+    ``log.trackers`` names no external tracker (the git commit and the machine are asked only for one)."""
+    if not external_trackers(cfg.log):
+        return None
+    from ..core.runtime import machine_info
+    return population_of(cfg, out, machine_info())
+
+
 class Ledger:
     """``trackers.json``: each tracker's run ids and the last env step sent to each member (written atomically)."""
 
@@ -431,4 +447,4 @@ def _code() -> dict:
 
 
 __all__ = ["Trackers", "Member", "Population", "population_of", "external_trackers", "require_packages",
-           "track_files", "warn_stopped", "EXTERNAL", "INSTALL"]
+           "check_trackers", "tracked_population", "track_files", "warn_stopped", "EXTERNAL", "INSTALL"]

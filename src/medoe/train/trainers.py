@@ -1,10 +1,11 @@
 """Which stepper trains a config: ``make_trainer``, and the trainers by name.
 
 A JAX environment (Chainball, Overcooked, VMAS football, the matrix game) trains with ``steppers.compiled``: the
-rollout compiled into the update. A host environment (VMAS football's vmas backend, PettingZoo) trains with
-``steppers.host`` (``HostStepper`` for PPO, ``HostQMIXStepper`` for QMIX): the environments stepped from Python, the
-algorithm's acting, evaluation and update functions compiled. Both are driven by the one ``loop.PopulationTrainer``,
-and call the same functions of the algorithm.
+rollout compiled into the update. A host environment (VMAS football's vmas backend, PettingZoo; ``envs.host``)
+trains with ``steppers.host.HostStepper``, whatever the algorithm: the environments stepped from Python, the
+algorithm's acting, collecting, evaluation and update functions compiled (its ``HostCollector``). Both are driven
+by the one ``loop.PopulationTrainer``, and call the same functions of the algorithm. The choice is the
+environment's alone: no algorithm is named here.
 """
 
 from __future__ import annotations
@@ -18,14 +19,15 @@ from .steppers.compiled import CompiledStepper
 
 
 def is_host_config(cfg: TrainConfig) -> bool:
+    """Whether ``cfg``'s environment is stepped from Python (``envs.host.is_host_env`` of ``cfg.env``)."""
     return is_host_env(cfg.env)
 
 
 def stepper_for(cfg: TrainConfig) -> type:
-    """The stepper class of ``cfg``: compiled for JAX environments, host-stepped (per algorithm) otherwise."""
-    if is_host_config(cfg):
-        from .steppers.host import HostQMIXStepper, HostStepper
-        return HostQMIXStepper if cfg.algo.replay else HostStepper
+    """The stepper class of ``cfg``: compiled for JAX environments, host-stepped otherwise."""
+    if is_host_env(cfg.env):
+        from .steppers.host import HostStepper
+        return HostStepper
     return CompiledStepper
 
 
@@ -44,19 +46,11 @@ class Trainer(PopulationTrainer):
 
 
 class HostTrainer(PopulationTrainer):
-    """A PPO population on a host environment (``steppers.host.HostStepper``)."""
+    """A population of any algorithm on a host environment (``steppers.host.HostStepper``)."""
 
     def __init__(self, cfg: TrainConfig, out: str | Path, **kwargs):
         from .steppers.host import HostStepper
         super().__init__(cfg, out, HostStepper, **kwargs)
 
 
-class HostQMIXTrainer(PopulationTrainer):
-    """A QMIX population on a host environment (``steppers.host.HostQMIXStepper``)."""
-
-    def __init__(self, cfg: TrainConfig, out: str | Path, **kwargs):
-        from .steppers.host import HostQMIXStepper
-        super().__init__(cfg, out, HostQMIXStepper, **kwargs)
-
-
-__all__ = ["make_trainer", "stepper_for", "is_host_config", "Trainer", "HostTrainer", "HostQMIXTrainer"]
+__all__ = ["make_trainer", "stepper_for", "is_host_config", "Trainer", "HostTrainer"]

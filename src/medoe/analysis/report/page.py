@@ -38,6 +38,14 @@ class Report:
                               if self.per_table else None),
                 "table_fit": self.table_fit.to_json() if self.table_fit else None}
 
+    def claims_line(self, results: str | Path) -> str:
+        """What ``medoe report`` ends with: the page, the evaluations read and the claims per verdict."""
+        counts = {}
+        for e in self.ledger:
+            counts[e.verdict] = counts.get(e.verdict, 0) + 1
+        return (f"{Path(results) / 'report.md'}: {self.rows:,} evaluations; claims: "
+                + ", ".join(f"{n} {v}" for v, n in counts.items()))
+
 
 def study_name(results: Path, records) -> str:
     """What a report's title calls its study: the curricula it read, by name (and budget), else the results
@@ -79,34 +87,64 @@ def report(results: str | Path, render_episodes: bool = True) -> Report:
     has_tables_fig = (figure_tables(tables, results / "figure-tables.png", best)
                       if tables else False)
 
-    lines = [f"# Reproduction report: {study_name(results, records)}", "",
-             *(provenance(results, records, rows) if shipped is None else provenance_of_rows(shipped, rows)),
-             f"From {len(rows):,} evaluations of {sum(s.runs for s in summary.values())} runs "
-             f"(`results.csv`). Final = a run's last evaluation; AUC = the mean of its evaluations; 95% CIs "
-             f"over runs (Student t); steps to the level: the first N_tot at which the arm's mean curve reaches "
-             f"it (curriculum arms include their sub-task steps). Figures: one colour per arm throughout; "
-             f"{BAND_RULE}.", "", f"Names: {', '.join(f'{k} = {v}' for k, v in ARM_NAMES.items())}. "
-             f"{ABLATION_LEGEND}", "", "## Claims ledger", ""]
-    if claims:
-        if tables:
-            lines += [f"Pooled over every run of the {len(tables.seeds)} Chainball tables (each table is its own "
-                      f"task: see *Chainball over many tables* for the claims table by table).", ""]
-        lines += [*ledger_markdown(entries), "", LEDGER_NOTE]
-        if left_out:
-            lines += ["", f"The claims of the environments these results do not hold ({', '.join(left_out)}) "
-                          f"are left out: each study's report lists those of the environments it ran."]
-    else:
-        lines.append(f"The paper's claims concern {', '.join(sorted({c.env for c in every_claim}))}; none of "
-                     f"them is in these results, so there is no ledger.")
+    lines = [*_head_lines(results, records, rows, shipped, summary),
+             *_ledger_lines(claims, entries, tables, left_out, every_claim),
+             *_tables_lines(tables, best, has_tables_fig, fit),
+             *_figure_lines(summary, drawn, ablations, data["levels"], t1, has_fig4),
+             *_episode_lines(results, records, shipped, render_episodes),
+             *_aggregate_lines(iqm)]
+    text = "\n".join(lines) + "\n"
+    write_text(results / "report.md", text)
+    out = Report(len(rows), summary, entries, iqm, drawn, tables, fit)
+    atomic_write(results / "report.json", (json.dumps(out.to_json(), indent=1, default=str) + "\n").encode())
+    return out
+
+
+def _head_lines(results: Path, records, rows, shipped, summary) -> list[str]:
+    """The title, the provenance, what the numbers are and the arms' names."""
+    return [f"# Reproduction report: {study_name(results, records)}", "",
+            *(provenance(results, records, rows) if shipped is None else provenance_of_rows(shipped, rows)),
+            f"From {len(rows):,} evaluations of {sum(s.runs for s in summary.values())} runs "
+            f"(`results.csv`). Final = a run's last evaluation; AUC = the mean of its evaluations; 95% CIs "
+            f"over runs (Student t); steps to the level: the first N_tot at which the arm's mean curve reaches "
+            f"it (curriculum arms include their sub-task steps). Figures: one colour per arm throughout; "
+            f"{BAND_RULE}.", "", f"Names: {', '.join(f'{k} = {v}' for k, v in ARM_NAMES.items())}. "
+            f"{ABLATION_LEGEND}", "", "## Claims ledger", ""]
+
+
+def _ledger_lines(claims, entries, tables, left_out, every_claim) -> list[str]:
+    """The claims ledger of the environments these results hold (or why there is none)."""
+    if not claims:
+        return [f"The paper's claims concern {', '.join(sorted({c.env for c in every_claim}))}; none of "
+                f"them is in these results, so there is no ledger."]
+    lines = []
     if tables:
-        lines += ["", "## Chainball over many tables", "", *per_table_markdown(tables, best), ""]
-        if has_tables_fig:
-            lines += ["![per table](figure-tables.png)", ""]
-        if fit:
-            lines += ["### Which tables fit the published numbers", "", *fit_markdown(fit), ""]
-    lines += ["", "## Figure 3: learning curves", "", "![figure 3](figure3.png)", ""]
+        lines += [f"Pooled over every run of the {len(tables.seeds)} Chainball tables (each table is its own "
+                  f"task: see *Chainball over many tables* for the claims table by table).", ""]
+    lines += [*ledger_markdown(entries), "", LEDGER_NOTE]
+    if left_out:
+        lines += ["", f"The claims of the environments these results do not hold ({', '.join(left_out)}) "
+                      f"are left out: each study's report lists those of the environments it ran."]
+    return lines
+
+
+def _tables_lines(tables, best, has_tables_fig: bool, fit) -> list[str]:
+    """Chainball over many tables: the claims table by table, their figure, and which tables fit the paper."""
+    if not tables:
+        return []
+    lines = ["", "## Chainball over many tables", "", *per_table_markdown(tables, best), ""]
+    if has_tables_fig:
+        lines += ["![per table](figure-tables.png)", ""]
+    if fit:
+        lines += ["### Which tables fit the published numbers", "", *fit_markdown(fit), ""]
+    return lines
+
+
+def _figure_lines(summary, drawn, ablations, levels, t1, has_fig4: bool) -> list[str]:
+    """Figure 3 with each environment's arm summary (and its Figure 5), Table 1, Figure 4."""
+    lines = ["", "## Figure 3: learning curves", "", "![figure 3](figure3.png)", ""]
     for env in sorted(drawn):
-        lines += arm_summary_lines(summary, env, data["levels"])
+        lines += arm_summary_lines(summary, env, levels)
         if ablations.get(env):
             lines += ["", f"Figure 5 ({env}): ![ablation](figure5-{env}.png)"]
         lines.append("")
@@ -117,6 +155,13 @@ def report(results: str | Path, render_episodes: bool = True) -> Report:
                   "(100 − the sub-optimal row):", "", "![policy picture](figure-policy.png)", ""]
     if has_fig4:
         lines += ["## Figure 4: forgetting", "", "![figure 4](figure4.png)", ""]
+    return lines
+
+
+def _episode_lines(results: Path, records, shipped, render_episodes: bool) -> list[str]:
+    """The episode GIFs: those a shipped report came with, or (``render_episodes``) one MEDoE and one Naive STC
+    episode of the same target team, rendered now."""
+    lines = []
     if shipped is not None and sorted(results.glob("episode-*.gif")):
         lines += ["## Episodes", "", "As the report that came with the results rendered them (a report rebuilt from "
                   "`results.csv` renders none: the teams are not here):", "",
@@ -127,17 +172,17 @@ def report(results: str | Path, render_episodes: bool = True) -> Report:
             lines += ["## Episodes", "", "One evaluation episode (seed 0) of a final MEDoE team and of the same "
                       f"target team under Naive STC, as `medoe render` draws them ({seconds:.1f} s to render; "
                       "`medoe report --no-render` skips this):", "", *gifs, ""]
-    lines += ["## Aggregate over environments", ""]
+    return lines
+
+
+def _aggregate_lines(iqm) -> list[str]:
+    """The interquartile mean over environments per arm (or why there is none)."""
+    lines = ["## Aggregate over environments", ""]
     if isinstance(iqm, str):
-        lines.append(iqm + ".")
-    else:
-        lines += ["Interquartile mean of the final normalised return, stratified bootstrap 95% CI (rliable), "
-                  f"over {', '.join(next(iter(iqm.values()))['envs'])}:", "", "| arm | runs per env | IQM | 95% CI |",
-                  "|---|---:|---:|---:|"]
-        for arm, v in iqm.items():
-            lines.append(f"| {arm_label(arm)} | {v['runs']} | {v['iqm']:.3f} | [{v['lo']:.3f}, {v['hi']:.3f}] |")
-    text = "\n".join(lines) + "\n"
-    write_text(results / "report.md", text)
-    out = Report(len(rows), summary, entries, iqm, drawn, tables, fit)
-    atomic_write(results / "report.json", (json.dumps(out.to_json(), indent=1, default=str) + "\n").encode())
-    return out
+        return lines + [iqm + "."]
+    lines += ["Interquartile mean of the final normalised return, stratified bootstrap 95% CI (rliable), "
+              f"over {', '.join(next(iter(iqm.values()))['envs'])}:", "", "| arm | runs per env | IQM | 95% CI |",
+              "|---|---:|---:|---:|"]
+    for arm, v in iqm.items():
+        lines.append(f"| {arm_label(arm)} | {v['runs']} | {v['iqm']:.3f} | [{v['lo']:.3f}, {v['hi']:.3f}] |")
+    return lines

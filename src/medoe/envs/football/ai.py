@@ -158,16 +158,28 @@ def _words(values, ndim: int) -> np.ndarray:
 
 
 def _count_below(value, strict: bool):
-    """How many beams lie below ``value`` (``strict``: ``< value``, else ``<= value``): the grid is nearly
-    uniform, so an estimate is corrected by a comparison on each side (exact: every beam is compared with
-    ``value`` as the fork compares them)."""
+    """How many beams lie below a finite or NaN ``value`` (``strict``: ``< value``, else ``<= value``): the grid
+    is uniform to an ulp, so the estimate is at most one beam off, and one comparison on each side corrects it
+    (exact: the beams compared with ``value`` as the fork compares them; a test counts all 128 instead, at every
+    beam's angle and the 10 floats around it and at random angles)."""
     guess = jnp.floor((value - _FIRST) / _STEP).astype(jnp.int32) + 1
     n = jnp.clip(jnp.where(jnp.isfinite(value), guess, 0), 0, BEAMS)
     below = (lambda x: x < value) if strict else (lambda x: x <= value)
-    for _ in range(2):
-        n = jnp.where((n > 0) & ~below(lidar_angle(jnp.maximum(n - 1, 0))), n - 1, n)   # beam n - 1 is not below
-        n = jnp.where((n < BEAMS) & below(lidar_angle(jnp.minimum(n, BEAMS - 1))), n + 1, n)   # beam n is
+    n = jnp.where((n > 0) & ~below(lidar_angle(jnp.maximum(n - 1, 0))), n - 1, n)   # beam n - 1 is not below
+    n = jnp.where((n < BEAMS) & below(lidar_angle(jnp.minimum(n, BEAMS - 1))), n + 1, n)       # beam n is
     return n
+
+
+def _computed_once(lo, hi):
+    """The beam interval ``lo <= i < hi`` (int32 arrays) as it is, computed once. XLA's CPU fusion copies a
+    chain of cheap operations into each consumer of its result, and an interval's chain (two angles and the
+    grid's corrections, about 100 operations) feeds the 4 words of a beam set and every union over other
+    agents it enters: up to 32 copies per interval, three quarters of a 4v4 step (docs/performance.md). XLA
+    never copies a floating-point division into its consumers, so the indices pass through one: a division by a
+    one computed from them (XLA cannot fold it), exact for integers below 2^24."""
+    lo_f, hi_f = lo.astype(jnp.float32), hi.astype(jnp.float32)
+    one = jnp.where(jnp.isnan(lo_f), f32(2.0), f32(1.0))
+    return (lo_f / one).astype(jnp.int32), (hi_f / one).astype(jnp.int32)
 
 
 def _ones_from(k):
@@ -196,8 +208,14 @@ def index_sum(beams):
 
 
 def union(beams, axis: int):
-    """The beams set in any of ``beams`` along ``axis`` (an entity axis, not the words')."""
-    return jax.lax.reduce(beams, jnp.uint32(0), jax.lax.bitwise_or, (axis % beams.ndim,))
+    """The beams set in any of ``beams`` along ``axis`` (an entity axis, not the words'), OR-ed one entity
+    after another: XLA's CPU reduction over a middle axis runs without vector instructions (docs/performance.md),
+    and the ORs of slices are elementwise."""
+    parts = [jax.lax.index_in_dim(beams, i, axis % beams.ndim, keepdims=False) for i in range(beams.shape[axis])]
+    out = parts[0]
+    for part in parts[1:]:
+        out = out | part
+    return out
 
 
 def _beams_between(pos, side1, side2):
@@ -213,8 +231,9 @@ def _beams_between(pos, side1, side2):
     wrap = (greater > f32(math.pi / 2)) & (less < f32(-math.pi / 2))
     at_pos = ((d1[0] == 0) & (d1[1] == 0)) | ((d2[0] == 0) & (d2[1] == 0))
     void = wrap | at_pos | jnp.isnan(less) | jnp.isnan(greater)
-    words = _range_words(_count_below(less, strict=True), _count_below(greater, strict=False))
-    return jnp.where(void[None], jnp.uint32(0), words)
+    lo, hi = _count_below(less, strict=True), _count_below(greater, strict=False)
+    lo, hi = _computed_once(jnp.where(void, 0, lo), jnp.where(void, 0, hi))
+    return _range_words(lo, hi)
 
 
 def sphere_beams(pos, obj_pos, radius):
@@ -318,6 +337,7 @@ class FootballAI:
         aim_dir = jnp.where(dist > 0, disp / jnp.where(dist > 0, dist, 1), disp)
         return aim_dir * magnitude
 
+    @jax.named_scope("go_to")
     def go_to(self, s: AIState, me, target, target_vel, start_vel, active) -> AIState:
         if start_vel is None:
             start_vel = self.start_vel(target, target_vel, me, f32(self.p.start_vel_mag))
@@ -336,12 +356,14 @@ class FootballAI:
         hit_vel = jnp.where(dist <= slow, hit_vel * (dist / slow), hit_vel)
         return self.go_to(s, me, hit_pos, hit_vel, start_vel, active)
 
+    @jax.named_scope("go_to")
     def dribble(self, s, me, ball, target, active):
         reached = active & (_norm(target - ball) <= f32(self.p.ball_pos_eps))
         s = self.go_to(s, me, me, jnp.zeros_like(me), None, reached)
         return self.update_dribble(s, me, ball, target, active & ~reached)
 
     # ---- shooting and passing ------------------------------------------------------------------------------------
+    @jax.named_scope("shoot_or_pass")
     def shoot(self, s: AIState, me, me_vel, ball, target, active) -> AIState:
         """The red agents' state after the fork's ``shoot`` toward ``target`` where ``active``; the timer
         ticks and the time limit applies whether or not ``active``."""
@@ -381,6 +403,7 @@ class FootballAI:
         over = s.timer > p.max_shoot_time
         return s._replace(shooting=shooting & ~reached & ~over, preshoot=s.preshoot & ~reached & ~over)
 
+    @jax.named_scope("shot_lanes")
     def can_shoot(self, ball, blocked):
         """Whether the shot is on (``blocked``: beams from the ball covered by every other agent, words
         ``[4, ...]``), and where it would go."""
@@ -405,6 +428,7 @@ class FootballAI:
         ratio = self._ratio(desired & ~blocked, desired)
         return jnp.where(jnp.isnan(ratio), f32(0.0), ratio)
 
+    @jax.named_scope("off_ball")
     def pos_value(self, tests, red, blue, ball, opp_goal_beams):
         """The fork's ``get_pos_value`` of test positions ``tests`` ``[2, T, n_red, B]`` (test ``t`` of red agent
         ``k``) -> ``[T, n_red, B]``; ``red`` ``[2, n_red, B]``, ``blue`` ``[2, n_blue, B]``, ``ball`` ``[2, B]``,
@@ -434,6 +458,7 @@ class FootballAI:
         role = column(self.roles, 2)                                       # [k, 1]
         return f32(self.p.separation_weight) * separation + role * lane + (1 - role) * opp
 
+    @jax.named_scope("pass_values")
     def attack_value(self, lane, me, blue):
         """``me`` ``[2, n, B]`` (or ``[2, B]``), ``blue`` ``[2, n_blue, B]``."""
         goal = f32(self.p.attack_goal_dist_weight) * -_norm(me - _point(self.target_net, me.ndim))
@@ -441,6 +466,7 @@ class FootballAI:
         return lane + goal + f32(self.p.attack_defender_dist_weight) * jnp.min(gaps, axis=0)
 
     # ---- one step ----------------------------------------------------------------------------------------------
+    @jax.named_scope("ai")
     def act(self, pos, vel, state: AIState, noise) -> tuple[jax.Array, AIState]:
         """Every red agent's force ``[2, n_red, B]`` and the controller's memory after this step (all
         batch-minor). What depends only on the positions is computed once for the team; the agents' decisions
@@ -501,6 +527,7 @@ class FootballAI:
         s = self.go_to(s, red, red, jnp.zeros_like(red), None, still)
         return self.control(s, red, red_vel), s
 
+    @jax.named_scope("go_to")
     def control(self, s: AIState, me, me_vel):
         """The force of the spline follower ``[2, n, B]``, clipped to the action range and scaled."""
         points = (s.start_pos, s.target_pos, s.start_vel, s.target_vel)

@@ -98,6 +98,7 @@ class FootballEnv(FootballTask, JaxEnv):
         who = jax.random.randint(k_team, (), 0, max(len(self.ball_team), 1))
         return u, who, jax.random.uniform(k_angle)
 
+    @jax.named_scope("reset")
     def _reset_minor(self, keys):
         """Fresh states of ``keys`` ``[B]``, batch-minor: (pos, vel ``[2, N, B]``)."""
         u, who, angle = jax.vmap(self._draws)(keys)
@@ -210,6 +211,7 @@ class FootballEnv(FootballTask, JaxEnv):
         """Every entity's ``[p, v]`` features as rows ``[N][4]`` of ``[B]`` arrays."""
         return [[pos[0, e], pos[1, e], vel[0, e], vel[1, e]] for e in range(pos.shape[1])]
 
+    @jax.named_scope("observations")
     def _observe(self, pos, vel):
         """The observations ``[n_blue, obs_dim, B]``: ``[p, v]`` of the agent, then ``[p, v]`` of each slot
         relative to it (times the slot's mask). (Zero-padding is ``envs.base.PaddedObs``'s, around the env.)"""
@@ -223,6 +225,7 @@ class FootballEnv(FootballTask, JaxEnv):
             out.append(jnp.stack(feats))
         return jnp.stack(out)
 
+    @jax.named_scope("observations")
     def _global_state_minor(self, pos, vel):
         """The global state ``[state_dim, B]``: ``[p, v]`` of every role's slot (times its mask), the ball last."""
         rows = self._features(pos, vel)

@@ -166,6 +166,7 @@ def contact_forces(pitch: Pitch, pos: jax.Array, line_mask: jax.Array | None = N
     return jnp.stack([jnp.sum(lx, axis=1) + jnp.sum(px, axis=1), jnp.sum(ly, axis=1) + jnp.sum(py, axis=1)])
 
 
+@jax.named_scope("physics")
 def ball_impulse(pitch: Pitch, ball_pos: jax.Array, ball_vel: jax.Array) -> jax.Array:
     """The ball's own action (the fork's anti-stick script): a small push away from a touchline or goal line
     it is slow beside, scaled down by its |y| speed (for both axes, as the fork writes it); no x push inside
@@ -207,6 +208,7 @@ def vmas_line_skip(pitch: Pitch, pos_batch) -> np.ndarray:
     return ~np.all(dist > (pitch.line_half[None, None] + pitch.radius[None, :, None]), axis=0)
 
 
+@jax.named_scope("physics")
 def step(pitch: Pitch, pos: jax.Array, vel: jax.Array, action_force: jax.Array,
          line_mask: jax.Array | None = None) -> tuple[jax.Array, jax.Array]:
     """One physics step of a batch: ``pos``, ``vel`` and ``action_force`` ``[2, N, *batch]`` (every sphere's

@@ -3,12 +3,13 @@
 * ``compiled.CompiledStepper`` -- JAX environments (Chainball, Overcooked, VMAS football, the matrix game, a user's
   JAX env): the rollout compiled into the update, chunks of updates in one compiled call, the population mapped over
   the runs and split over the devices;
-* ``host.HostStepper`` / ``host.HostQMIXStepper`` -- environments stepped from Python (VMAS football's vmas backend,
-  a PettingZoo ParallelEnv): the algorithm's acting, evaluation and update functions compiled, the environments
-  stepped between them.
+* ``host.HostStepper`` -- environments stepped from Python (VMAS football's vmas backend, a PettingZoo
+  ParallelEnv), for every algorithm: the algorithm's acting, collecting, evaluation and update functions compiled
+  (its ``HostCollector``: ``algos.host``), the environments stepped between them.
 
 Both call the same functions of the algorithm (``PPO.act``, ``PPO.learn`` / ``train_step``, ``evaluate``;
-QMIX's twins), and ``loop.PopulationTrainer`` drives either.
+QMIX's twins), through the ``algos.protocol.Algorithm`` contract alone, and ``loop.PopulationTrainer`` drives
+either.
 """
 
 from __future__ import annotations
@@ -32,9 +33,10 @@ class Advance(NamedTuple):
 
 class Stepper(Protocol):
     """What ``loop.PopulationTrainer`` needs of a stepper. It is constructed as
-    ``Stepper(cfg, runs, start, algo_cfg, env)`` (the config, the population's ``RunSpec`` list, the fine-tuning
-    start or None, the algorithm's config with or without its experience buffer, and the environment
-    ``envs.build.build_env(cfg)`` if the caller has it already, else None) and then sets:"""
+    ``Stepper(cfg, runs, start, algo_cfg, env, algo=None)`` (the config, the population's ``RunSpec`` list, the
+    fine-tuning start (``FineTuneStart``) or None, the algorithm's config with or without its experience buffer,
+    the environment ``envs.build.build_env(cfg)`` if the caller has it already, else None, and the algorithm
+    ``algos.make_algo`` built of them if the caller has it already, else None) and then sets:"""
 
     env: Any                 # the environment or host task: agents, n_agents, return_bounds()
     algo: Any                # the algorithm (``algos.Algorithm``: PPO, QMIX)
@@ -48,7 +50,7 @@ class Stepper(Protocol):
 
     def build(self, tables) -> tuple[Any, list[str]]:
         """Compile, and return (the population's fresh state, the names of an update's statistics), from
-        ``loop.PopulationTables`` (hyperparameters, start trees, init keys, evaluation roots)."""
+        ``build.PopulationTables`` (hyperparameters, start trees, init keys, evaluation roots)."""
 
     def place(self, tree) -> Any:
         """Host (numpy) arrays with a leading run axis, put where the population lives."""

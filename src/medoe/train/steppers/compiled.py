@@ -24,17 +24,18 @@ from . import Advance, programs
 
 
 class CompiledStepper:
-    """One population on a JAX environment (``Stepper``)."""
+    """One population on a JAX environment (``Stepper``). ``env`` and ``algo``: the environment and the algorithm,
+    when the trainer has built them already (else built here)."""
 
     checkpoint_meta: dict = {}
     resume_note = ""
     population_fields: dict = {}
     memory_guarded = True          # the trainer estimates its memory before building it (train.memory)
 
-    def __init__(self, cfg, runs, start, algo_cfg, env=None):
+    def __init__(self, cfg, runs, start, algo_cfg, env=None, algo=None):
         self.cfg, self.n_runs = cfg, len(runs)
         self.env = env if env is not None else build_env(cfg)
-        self.algo = make_algo(algo_cfg, self.env, start, cfg.total_steps)
+        self.algo = algo if algo is not None else make_algo(algo_cfg, self.env, start, cfg.total_steps)
         self.start_options = None if start is None else start.algo_options()
         devices = select_devices(cfg)
         self.batching = resolve_batching(cfg, self.algo, devices[0].platform)

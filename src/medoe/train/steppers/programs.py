@@ -77,7 +77,7 @@ def _shapes(tree) -> str:
 
 
 def program_key(stepper, tables, layout: tuple) -> tuple:
-    """The key of ``stepper``'s programs for ``tables`` (``loop.PopulationTables``); ``layout``: how the stepper
+    """The key of ``stepper``'s programs for ``tables`` (``build.PopulationTables``); ``layout``: how the stepper
     lays the runs out (batching, block, ...)."""
     text = json.dumps({
         "config": _program_config(stepper.cfg), "algo": to_dict(stepper.algo.cfg),
