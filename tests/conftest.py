@@ -35,15 +35,17 @@ def _xla_knows(flag: str) -> bool:
 # the user set wins, and then no flag is added. (Set here, before any test module is imported and before
 # xdist starts its workers.)
 #
-# MEDOE_TEST_XLA=product: no flag at all, the compiler users' runs get; README's test command ends with the
-# `product_xla` selection under it (determinism, population independence, resume), as `.ci/run` runs it.
+# MEDOE_TEST_XLA=product: no flag at all, the compiler users' runs get. README's test command (and `.ci/run`)
+# runs the default selection without the `product_xla` tests (determinism, population independence, resume),
+# then those tests alone under it; a plain `pytest` runs them in the default selection, the population tests on
+# the fusion emitters through helpers.on_the_products_emitters.
 def pytest_configure(config):
     if os.environ.get("MEDOE_TEST_XLA") == "product":
         return
     if "--xla_backend_optimization_level" in os.environ.get("XLA_FLAGS", ""):
         return
     fast = "--xla_backend_optimization_level=0 --xla_llvm_disable_expensive_passes=true"
-    if config.option.markexpr == "not slow" and _xla_knows(ELEMENTAL_EMITTERS):
+    if config.option.markexpr.startswith("not slow") and _xla_knows(ELEMENTAL_EMITTERS):
         fast += f" {ELEMENTAL_EMITTERS}"
     os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {fast}".strip()
 

@@ -179,7 +179,7 @@ def check_render_args(args) -> None:
 
 def sigterm_as_ctrl_c():
     """SIGTERM (what SLURM and Kubernetes send before a kill) acts as Ctrl-C: training stops at its next
-    consistent point with a checkpoint (``train.loop.StopRequest``), elsewhere a KeyboardInterrupt unwinds (no
+    consistent point with a checkpoint (``train.stopping.StopRequest``), elsewhere a KeyboardInterrupt unwinds (no
     half-written file or stale lock). Returns the previous handler (None: nothing installed)."""
     import signal
     import threading

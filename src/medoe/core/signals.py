@@ -1,6 +1,6 @@
 """Which signal stopped this process, for its exit status: ``128 + N``, the shell's convention, so that a
 scheduler's wrapper tells a SIGTERM (143: SLURM, Kubernetes, ``kill``) from a Ctrl-C (130, SIGINT). The
-handlers that turn either signal into a stop (``train.loop.StopRequest``, ``cli_parse.sigterm_as_ctrl_c``)
+handlers that turn either signal into a stop (``train.stopping.StopRequest``, ``cli_parse.sigterm_as_ctrl_c``)
 note it here; a KeyboardInterrupt with no signal noted is a Ctrl-C."""
 
 from __future__ import annotations

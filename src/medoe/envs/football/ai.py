@@ -174,9 +174,10 @@ def _computed_once(lo, hi):
     """The beam interval ``lo <= i < hi`` (int32 arrays) as it is, computed once. XLA's CPU fusion copies a
     chain of cheap operations into each consumer of its result, and an interval's chain (two angles and the
     grid's corrections, about 100 operations) feeds the 4 words of a beam set and every union over other
-    agents it enters: up to 32 copies per interval, three quarters of a 4v4 step (docs/performance.md). XLA
-    never copies a floating-point division into its consumers, so the indices pass through one: a division by a
-    one computed from them (XLA cannot fold it), exact for integers below 2^24."""
+    agents it enters: up to 32 copies per interval (one such kernel was a third of a 4v4 step's CPU time:
+    docs/performance.md). XLA does not duplicate a floating-point division into several consumers, so the
+    indices pass through one: a division by a one computed from them (XLA cannot fold it), exact for integers
+    below 2^24."""
     lo_f, hi_f = lo.astype(jnp.float32), hi.astype(jnp.float32)
     one = jnp.where(jnp.isnan(lo_f), f32(2.0), f32(1.0))
     return (lo_f / one).astype(jnp.int32), (hi_f / one).astype(jnp.int32)
