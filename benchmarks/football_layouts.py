@@ -23,7 +23,6 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from medoe.envs import env_config, make_env
 from medoe.train.config import load_config
