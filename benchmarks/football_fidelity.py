@@ -356,11 +356,21 @@ def contact_counts(env, inputs) -> dict:
             "agent_line": int((d_line[:, :-1].min((1, 2)) < reach(0.025)).sum())}
 
 
+def fork_episodes_note(args) -> list[str]:
+    """With ``--fork-episodes``: a line saying that the fork's episodes were read, not run (the fork and its
+    seeds do not change with medoe's code, so a rerun of the fork driver gives the same counts)."""
+    if args.fork_episodes is None:
+        return []
+    return ["", "The fork's episodes were read from its driver's JSON files of an earlier run (`--fork-episodes`), "
+                "not run again: they depend on the fork and its seeds only."]
+
+
 def markdown(results, args) -> str:
     lines = ["# JAX football against the paper's fork (efosong/VectorizedMultiAgentSimulator@aamas24)", "",
              f"`python benchmarks/football_fidelity.py --fork DIR --states {args.states} --episodes {args.episodes}`",
              "", f"Run {time.strftime('%Y-%m-%d')} on {os.cpu_count()} CPU cores ({platform.processor() or 'x86-64'}), "
-             f"JAX {jax.__version__}; the fork under torch 2.13.0 (CPU, 1 thread).", "", "## One step: physics (same forces) and the AI's action (same state, memory and draws)", "",
+             f"JAX {jax.__version__}; the fork under torch 2.13.0 (CPU, 1 thread).", *fork_episodes_note(args), "",
+             "## One step: physics (same forces) and the AI's action (same state, memory and draws)", "",
              "| task / states | n | contacts (agent-agent, agent-ball, ball-wall, ball-post, agent-line) | "
              "max abs error, positions | velocities | ball impulse | states where vmas's batch-wide skip "
              "changed the step | AI forces agree (1e-5) | AI flags agree |",
