@@ -356,20 +356,24 @@ def contact_counts(env, inputs) -> dict:
             "agent_line": int((d_line[:, :-1].min((1, 2)) < reach(0.025)).sum())}
 
 
-def fork_episodes_note(args) -> list[str]:
-    """With ``--fork-episodes``: a line saying that the fork's episodes were read, not run (the fork and its
-    seeds do not change with medoe's code, so a rerun of the fork driver gives the same counts)."""
+def fork_episodes_note(args, results) -> list[str]:
+    """With ``--fork-episodes``: a line saying which of the fork's episodes were read, not run (the fork and
+    its seeds do not change with medoe's code, so a rerun of the fork driver gives the same counts)."""
     if args.fork_episodes is None:
         return []
-    return ["", "The fork's episodes were read from its driver's JSON files of an earlier run (`--fork-episodes`), "
-                "not run again: they depend on the fork and its seeds only."]
+    read = [name for name, row in results["episodes"].items() if row.get("fork")]
+    return ["", f"The fork's episodes ({len(read)} of {len(results['episodes'])} task/policy pairs) were read "
+                "from its driver's JSON files of an earlier run (`--fork-episodes`), not run again: they depend "
+                "on the fork and its seeds only."]
 
 
 def markdown(results, args) -> str:
     lines = ["# JAX football against the paper's fork (efosong/VectorizedMultiAgentSimulator@aamas24)", "",
-             f"`python benchmarks/football_fidelity.py --fork DIR --states {args.states} --episodes {args.episodes}`",
+             f"`python benchmarks/football_fidelity.py --fork DIR --states {args.states} --episodes {args.episodes}"
+             + (" --fork-episodes DIR`" if args.fork_episodes is not None else "`"),
              "", f"Run {time.strftime('%Y-%m-%d')} on {os.cpu_count()} CPU cores ({platform.processor() or 'x86-64'}), "
-             f"JAX {jax.__version__}; the fork under torch 2.13.0 (CPU, 1 thread).", *fork_episodes_note(args), "",
+             f"JAX {jax.__version__}; the fork under torch 2.13.0 (CPU, 1 thread).",
+             *fork_episodes_note(args, results), "",
              "## One step: physics (same forces) and the AI's action (same state, memory and draws)", "",
              "| task / states | n | contacts (agent-agent, agent-ball, ball-wall, ball-post, agent-line) | "
              "max abs error, positions | velocities | ball impulse | states where vmas's batch-wide skip "

@@ -8,12 +8,13 @@ Blue (LB, RB) plays scripted policies against the fork's AI attackers (RedLF, Re
 end (a goal conceded, the ball cleared past halfway, or 1,024 steps): ``still`` (no-op), ``random``,
 ``chase`` (both get behind the ball and push it towards red's goal: the fidelity benchmark's policy),
 ``keeper_chase`` (the agent nearer the ball chases, the other keeps goal on the line from the goal's centre
-to the ball) and ``wall`` (both on that line, never clearing: a time-out concedes nothing). Prints, per
+to the ball) and ``wall`` (both on that line, never going for the ball: a time-out concedes nothing). Prints, per
 policy, the share of episodes conceded (95% Wilson CI), cleared and timed out, the normalised return
 (1 - conceded) and the team return (-2 x conceded, the authors' unit), and how early the goals came: the
 share of all episodes conceded within 10, 20 and 40 steps of the kick-off, and how often a team keeps goal:
-the share of its steps with the blue agent farther from the ball within 0.3 of its own goal's centre. Movement is the five discrete
-actions: along the larger of the two gaps to the policy's target point, corrected by the agent's velocity.
+the share of its steps with the blue agent farther from the ball within 0.3 of its own goal's centre. Movement
+is the five discrete actions: along the larger of the two gaps to the policy's target point, corrected by the
+agent's velocity.
 """
 
 from __future__ import annotations
@@ -140,8 +141,11 @@ def main() -> None:
         from medoe.api import load_team
         for team in sorted((args.zoo / "football-defence").iterdir()):
             if (team / "team.json").exists():
-                rows.append(episodes(env, load_team(args.zoo, f"football-defence/{team.name}"), args.episodes,
-                                     args.seed, name=team.name))
+                policy = load_team(args.zoo, f"football-defence/{team.name}")
+                if policy.config.env != env.cfg:      # the same episodes only on the same drill
+                    raise SystemExit(f"--zoo: {team.name} was trained on another football-defence config "
+                                     f"({policy.config.env}); expected the preset's ({env.cfg})")
+                rows.append(episodes(env, policy, args.episodes, args.seed, name=team.name))
     print(f"football-defence, {args.episodes} episodes per policy, seed {args.seed}")
     print(f"{'policy':20s}{'conceded [95% CI]':>24s}{'cleared':>9s}{'timeout':>9s}{'normalised':>12s}"
           f"{'team':>8s}{'length':>8s}{'keeping':>9s}  conceded within " + ", ".join(f"{t}" for t in EARLY)

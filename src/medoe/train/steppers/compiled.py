@@ -9,7 +9,6 @@ holds them and a resumed run is bit-identical to an uninterrupted one.
 
 from __future__ import annotations
 
-import concurrent.futures
 import functools
 import time
 
@@ -116,15 +115,10 @@ class CompiledStepper:
         zero_sums = place({k: np.zeros(self.padded, np.float32) for k in stat_names})
         counts, flags = ((place(np.ones(self.padded, np.int32)), place(np.ones(self.padded, bool)))
                          if self.per_run_counts else (np.int32(1), np.bool_(True)))
-        # XLA compiles outside Python's lock: the chunk compiles on a thread of its own while the evaluation
-        # is traced, lowered and compiled here, so on a multi-core CPU the two compiles (both hold the
-        # environment's step) overlap instead of adding up. The executables are those of one after the other.
-        with concurrent.futures.ThreadPoolExecutor(1) as pool:
-            chunk_compile = pool.submit(jax.jit(chunk, donate_argnums=0).lower(states, hp, counts, zero_sums, flags,
-                                                                               n_local).compile)
-            eval_fn = jax.jit(evaluate).lower(states.params["actor"], hp, place(tables.eval_roots), np.int32(0),
-                                              n_local).compile()
-            chunk_fn = chunk_compile.result()
+        chunk_fn = jax.jit(chunk, donate_argnums=0).lower(states, hp, counts, zero_sums, flags,
+                                                          n_local).compile()
+        eval_fn = jax.jit(evaluate).lower(states.params["actor"], hp, place(tables.eval_roots), np.int32(0),
+                                          n_local).compile()
         return init_fn, chunk_fn, eval_fn, stat_names
 
     def advance(self, states, hp, update: int, n_updates: int, seconds: float | None = None, chunk_sums=None):
