@@ -29,13 +29,12 @@ from pathlib import Path
 
 import jax
 
+from football_profile import SCOPES as ENV_SCOPES     # the football env's named scopes
 from medoe.algos import make_algo
 from medoe.envs.build import build_env
 from medoe.train.config import load_config
 
 ROOT = Path(__file__).resolve().parents[1]
-ENV_SCOPES = ("ai", "off_ball", "shoot_or_pass", "shot_lanes", "pass_values", "go_to", "physics", "observations",
-              "reset")
 LINE = re.compile(r'^\s+(?:ROOT )?%([\w.\-]+) = (.*)$')
 
 

@@ -21,13 +21,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from football_fidelity import chase_actions, wilson    # this folder's fidelity benchmark: its policy, its CI
 from medoe.envs import env_config, make_env
 
 POLICIES = ("still", "random", "chase", "keeper_chase", "wall")
@@ -67,9 +67,7 @@ def actions_of(policy: str, env, state, key):
         return jax.random.randint(key, pos.shape[:2], 0, 5)
     chase_point = behind_ball(ball, their_goal)
     if policy == "chase":
-        act = towards(chase_point[:, None], pos, vel, lead=0.0)
-        near = jnp.hypot(*(chase_point[:, None] - pos).transpose(2, 0, 1)) < 0.02
-        return jnp.where(near, 2, act)
+        return chase_actions(env, state)
     keeper_point = on_goal_line(ball, own_goal, 0.12)
     if policy == "keeper_chase":
         chaser = jnp.argmin(jnp.linalg.norm(pos - ball[:, None], axis=-1), axis=1)            # [E]
@@ -114,18 +112,11 @@ def episodes(env, policy, n: int, seed: int, name: str | None = None) -> dict:
     _, _, _, outcome, length, kept = jax.device_get(run(init, key))
     conceded = outcome == 1
     k = int(conceded.sum())
-    return {"policy": name or policy, "episodes": n, "conceded": k / n, "conceded_ci": wilson(k, n),
+    return {"policy": name or policy, "episodes": n, "conceded": k / n, "conceded_ci": list(wilson(k, n)),
             "keeping": float(kept.sum() / length.sum()),
             "cleared": float((outcome == 2).mean()), "timeout": float((outcome == 3).mean()),
             "normalised_return": 1 - k / n, "team_return": -2 * k / n, "mean_length": float(length.mean()),
             "conceded_within": {str(t): float((conceded & (length <= t)).mean()) for t in EARLY}}
-
-
-def wilson(k: int, n: int) -> list[float]:
-    z, p = 1.959964, k / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return [max(0.0, centre - half), min(1.0, centre + half)]
 
 
 def main() -> None:
